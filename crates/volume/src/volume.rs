@@ -1,0 +1,357 @@
+//! The volume: a geometry, native voxels and what is known about their units.
+
+use crate::{DType, Error, Geometry, Voxel, VoxelData, with_voxels};
+
+/// A linear map from stored values to physical values (`value = stored * slope + intercept`),
+/// e.g. DICOM's RescaleSlope/RescaleIntercept to Hounsfield units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rescale {
+    /// Multiplier.
+    pub slope: f64,
+    /// Offset added after the multiplication.
+    pub intercept: f64,
+}
+
+impl Rescale {
+    /// The identity map.
+    pub const IDENTITY: Rescale = Rescale {
+        slope: 1.0,
+        intercept: 0.0,
+    };
+
+    /// True for slope 1 and intercept 0.
+    pub fn is_identity(&self) -> bool {
+        self.slope == 1.0 && self.intercept == 0.0
+    }
+}
+
+/// What is known about the meaning of the values.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Metadata {
+    /// Physical units of the values, e.g. `"HU"` for CT in Hounsfield units.
+    pub units: Option<String>,
+    /// The rescale that was applied to the stored values to give the voxels, if any.
+    pub rescale: Option<Rescale>,
+    /// Modality or kind of data when the file says (`"CT"`, `"MR"`, ...).
+    pub modality: Option<String>,
+    /// Things a user should know about how the volume was read (irregular slice spacing, ...).
+    pub warnings: Vec<String>,
+}
+
+/// A histogram of voxel values over equal-width bins spanning the value range.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Histogram {
+    /// Lower edge of the first bin.
+    pub min: f64,
+    /// Upper edge of the last bin.
+    pub max: f64,
+    /// Voxel count per bin.
+    pub counts: Vec<u64>,
+}
+
+impl Histogram {
+    /// Width of one bin.
+    pub fn bin_width(&self) -> f64 {
+        (self.max - self.min) / self.counts.len() as f64
+    }
+}
+
+/// A 3D scalar volume: geometry plus native voxels.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Volume {
+    geometry: Geometry,
+    data: VoxelData,
+    range: (f64, f64),
+    /// Units, applied rescale and warnings.
+    pub meta: Metadata,
+}
+
+impl Volume {
+    /// Builds a volume, checking the geometry and that the voxel count matches the dims.
+    pub fn new(geometry: Geometry, data: VoxelData) -> Result<Volume, Error> {
+        geometry.validate()?;
+        let expected = geometry.voxel_count().unwrap_or(usize::MAX);
+        if data.len() != expected {
+            return Err(Error::Geometry(format!(
+                "{} voxels for dimensions {:?} ({} expected)",
+                data.len(),
+                geometry.dims,
+                expected
+            )));
+        }
+        let range = value_range(&data);
+        Ok(Volume {
+            geometry,
+            data,
+            range,
+            meta: Metadata::default(),
+        })
+    }
+
+    /// The placement in world space.
+    pub fn geometry(&self) -> &Geometry {
+        &self.geometry
+    }
+
+    /// Replaces origin and direction (dims and spacing stay).
+    pub fn set_orientation(&mut self, origin: [f64; 3], direction: [[f64; 3]; 3]) -> Result<(), Error> {
+        let mut g = self.geometry.clone();
+        g.origin = origin;
+        g.direction = direction;
+        g.validate()?;
+        self.geometry = g;
+        Ok(())
+    }
+
+    /// Number of voxels along x, y, z.
+    pub fn dims(&self) -> [usize; 3] {
+        self.geometry.dims
+    }
+
+    /// Voxel spacing along x, y, z.
+    pub fn spacing(&self) -> [f64; 3] {
+        self.geometry.spacing
+    }
+
+    /// The native voxels.
+    pub fn data(&self) -> &VoxelData {
+        &self.data
+    }
+
+    /// Takes the voxels out.
+    pub fn into_data(self) -> VoxelData {
+        self.data
+    }
+
+    /// The voxel type.
+    pub fn dtype(&self) -> DType {
+        self.data.dtype()
+    }
+
+    /// Number of voxels.
+    pub fn voxel_count(&self) -> usize {
+        self.data.len()
+    }
+
+    /// Bytes the voxels occupy in memory.
+    pub fn size_in_bytes(&self) -> usize {
+        self.data.len() * self.dtype().size()
+    }
+
+    /// Smallest and largest value (NaNs ignored; `(0, 0)` if there is no finite value).
+    pub fn range(&self) -> (f64, f64) {
+        self.range
+    }
+
+    /// Linear index of voxel `(x, y, z)`.
+    pub fn index(&self, x: usize, y: usize, z: usize) -> usize {
+        let [nx, ny, _] = self.geometry.dims;
+        x + nx * (y + ny * z)
+    }
+
+    /// The voxel at `(x, y, z)` as `f64`.
+    pub fn get(&self, x: usize, y: usize, z: usize) -> f64 {
+        self.data.get_f64(self.index(x, y, z))
+    }
+
+    /// A histogram with `bins` equal bins over the value range.
+    pub fn histogram(&self, bins: usize) -> Histogram {
+        let bins = bins.max(1);
+        let (lo, hi) = self.range;
+        let mut counts = vec![0u64; bins];
+        let scale = if hi > lo { bins as f64 / (hi - lo) } else { 0.0 };
+        fn fill<T: Voxel>(v: &[T], lo: f64, scale: f64, counts: &mut [u64]) {
+            let last = counts.len() - 1;
+            for &x in v {
+                let f = x.to_f64();
+                if f.is_nan() {
+                    continue;
+                }
+                let b = ((f - lo) * scale) as usize;
+                counts[b.min(last)] += 1;
+            }
+        }
+        with_voxels!(&self.data, v => fill(v, lo, scale, &mut counts));
+        Histogram {
+            min: lo,
+            max: hi,
+            counts,
+        }
+    }
+
+    /// Applies `value = stored * slope + intercept` and records it, choosing the voxel type so
+    /// that nothing is lost: integer slope and intercept keep an integer type (the smallest one
+    /// that holds the new range, e.g. `u16` CT to `i16` HU); otherwise `f32` for data of up to
+    /// 16 bits and `f32` input, `f64` for wider integers and `f64` input.
+    pub fn rescaled(mut self, r: Rescale) -> Result<Volume, Error> {
+        if !(r.slope.is_finite() && r.intercept.is_finite()) || r.slope == 0.0 {
+            return Err(Error::Rescale(format!(
+                "slope {} and intercept {} must be finite and the slope non-zero",
+                r.slope, r.intercept
+            )));
+        }
+        if r.is_identity() {
+            return Ok(self);
+        }
+        let src = self.dtype();
+        let (lo, hi) = self.range;
+        let (a, b) = (lo * r.slope + r.intercept, hi * r.slope + r.intercept);
+        let (nlo, nhi) = (a.min(b), a.max(b));
+        let integral = r.slope.fract() == 0.0 && r.intercept.fract() == 0.0;
+        let target = if integral && !src.is_float() {
+            DType::ALL[..6]
+                .iter()
+                .copied()
+                .find(|t| {
+                    let (tl, th) = t.exact_range();
+                    nlo >= tl && nhi <= th
+                })
+                .unwrap_or(DType::F64)
+        } else if matches!(src, DType::U8 | DType::I8 | DType::U16 | DType::I16 | DType::F32) {
+            DType::F32
+        } else {
+            DType::F64
+        };
+        self.data = self.data.map_to(target, |v| v * r.slope + r.intercept);
+        self.range = value_range(&self.data);
+        self.meta.rescale = Some(r);
+        Ok(self)
+    }
+
+    /// Converts to `dtype`. With `rescale_to_full_range`, the value range is mapped linearly onto
+    /// the target's full integer range (`u8`: 0..255, `u16`: 0..65535); floats keep values.
+    /// Without it, values that the target cannot hold exactly are an error, never a silent loss.
+    pub fn converted(&self, dtype: DType, rescale_to_full_range: bool) -> Result<Volume, Error> {
+        let (lo, hi) = self.range;
+        let mut meta = self.meta.clone();
+        let data = if rescale_to_full_range && !dtype.is_float() {
+            let (tl, th) = dtype.exact_range();
+            let th = th.min(u32::MAX as f64);
+            let scale = if hi > lo { (th - tl) / (hi - lo) } else { 0.0 };
+            meta.units = None;
+            meta.warnings.push(format!(
+                "values {lo}..{hi} were mapped linearly onto {tl}..{th} ({dtype})"
+            ));
+            self.data.map_to(dtype, |v| tl + (v - lo) * scale)
+        } else {
+            let (tl, th) = dtype.exact_range();
+            if lo < tl || hi > th {
+                return Err(Error::Rescale(format!(
+                    "values {lo}..{hi} do not fit in {dtype} ({tl}..{th}); use rescaling"
+                )));
+            }
+            let src_float = self.dtype().is_float();
+            if src_float && !dtype.is_float() && has_fraction(&self.data) {
+                return Err(Error::Rescale(format!(
+                    "{} values with fractions cannot be stored as {dtype} without loss; use rescaling",
+                    self.dtype()
+                )));
+            }
+            if self.dtype() == DType::F64 && dtype == DType::F32 && !fits_f32(&self.data) {
+                return Err(Error::Rescale(
+                    "f64 values would lose precision as f32".into(),
+                ));
+            }
+            self.data.map_to(dtype, |v| v)
+        };
+        let mut v = Volume::new(self.geometry.clone(), data)?;
+        v.meta = meta;
+        Ok(v)
+    }
+}
+
+fn has_fraction(d: &VoxelData) -> bool {
+    match d {
+        VoxelData::F32(v) => v.iter().any(|x| x.fract() != 0.0),
+        VoxelData::F64(v) => v.iter().any(|x| x.fract() != 0.0),
+        _ => false,
+    }
+}
+
+fn fits_f32(d: &VoxelData) -> bool {
+    match d {
+        VoxelData::F64(v) => v.iter().all(|&x| (x as f32) as f64 == x || x.is_nan()),
+        _ => true,
+    }
+}
+
+fn value_range(data: &VoxelData) -> (f64, f64) {
+    fn mm<T: Voxel>(v: &[T]) -> (f64, f64) {
+        let mut lo = f64::INFINITY;
+        let mut hi = f64::NEG_INFINITY;
+        for &x in v {
+            let f = x.to_f64();
+            // NaN fails both comparisons and is skipped.
+            if f < lo {
+                lo = f;
+            }
+            if f > hi {
+                hi = f;
+            }
+        }
+        if lo > hi { (0.0, 0.0) } else { (lo, hi) }
+    }
+    with_voxels!(data, v => mm(v))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn vol(data: VoxelData, n: usize) -> Volume {
+        Volume::new(Geometry::new([n, 1, 1], [1.0; 3]), data).unwrap()
+    }
+
+    #[test]
+    fn range_and_histogram() {
+        let v = vol(VoxelData::U8(vec![0, 10, 10, 255]), 4);
+        assert_eq!(v.range(), (0.0, 255.0));
+        let h = v.histogram(2);
+        assert_eq!(h.counts, vec![3, 1]);
+        let f = vol(VoxelData::F32(vec![f32::NAN, 1.0, -2.0]), 3);
+        assert_eq!(f.range(), (-2.0, 1.0));
+        assert_eq!(f.histogram(4).counts.iter().sum::<u64>(), 2);
+    }
+
+    #[test]
+    fn count_must_match_dims() {
+        assert!(Volume::new(Geometry::new([3, 1, 1], [1.0; 3]), VoxelData::U8(vec![1, 2])).is_err());
+    }
+
+    #[test]
+    fn ct_rescale_to_hu_is_i16() {
+        let v = vol(VoxelData::U16(vec![0, 1024, 3272]), 3);
+        let hu = v
+            .rescaled(Rescale {
+                slope: 1.0,
+                intercept: -1024.0,
+            })
+            .unwrap();
+        assert_eq!(hu.data(), &VoxelData::I16(vec![-1024, 0, 2248]));
+        assert_eq!(hu.range(), (-1024.0, 2248.0));
+    }
+
+    #[test]
+    fn fractional_rescale_is_float() {
+        let v = vol(VoxelData::I16(vec![-2, 4]), 2);
+        let r = v
+            .rescaled(Rescale {
+                slope: 0.5,
+                intercept: 0.25,
+            })
+            .unwrap();
+        assert_eq!(r.data(), &VoxelData::F32(vec![-0.75, 2.25]));
+    }
+
+    #[test]
+    fn conversion_never_silently_loses() {
+        let v = vol(VoxelData::I16(vec![-5, 300]), 2);
+        assert!(v.converted(DType::U8, false).is_err());
+        let u = v.converted(DType::U8, true).unwrap();
+        assert_eq!(u.data(), &VoxelData::U8(vec![0, 255]));
+        let f = v.converted(DType::F32, false).unwrap();
+        assert_eq!(f.data(), &VoxelData::F32(vec![-5.0, 300.0]));
+        let frac = vol(VoxelData::F32(vec![0.5, 1.0]), 2);
+        assert!(frac.converted(DType::U16, false).is_err());
+    }
+}
