@@ -1,1 +1,155 @@
-//! tmp
+//! vge-io: volume files in and out.
+//!
+//! [`load`] reads a file or a folder into a [`vge_volume::Volume`], detecting the format by content
+//! first and by extension second, and reports which reader it used ([`Format`]). Readers: NRRD
+//! (attached/detached, raw/gzip/bzip2/ASCII, `%d` patterns and `LIST`), MetaImage (`.mha`/`.mhd`,
+//! zlib), NIfTI-1 (`.nii`, `.nii.gz`), DICOM (series folders, single and multi-frame files), legacy VTK
+//! structured points, TIFF (multi-page or a folder of slices), and headerless raw data (a file or a
+//! folder of numbered slices) described by [`RawParams`]. [`save`] writes NRRD and MetaImage.
+//!
+//! Every error ([`Error`]) names the file and the header line or byte offset, and no reader allocates
+//! more than the file can justify: declared sizes are checked against the file and against
+//! [`LoadOptions::max_voxels`] first.
+//!
+//! ```no_run
+//! let loaded = vge_io::load("engine.nhdr".as_ref(), &vge_io::LoadOptions::default())?;
+//! println!("{} read {:?}", loaded.format, loaded.volume.dims());
+//! # Ok::<(), vge_io::Error>(())
+//! ```
+#![deny(missing_docs)]
+
+mod detect;
+mod dicom;
+mod error;
+mod metaimage;
+mod nifti;
+mod nrrd;
+mod payload;
+mod progress;
+mod raw;
+mod tiff;
+mod vtk;
+mod write;
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+pub use error::{Error, ErrorKind, Location, Result};
+pub use write::{SaveFormat, save};
+
+use vge_volume::{DType, Volume};
+
+/// The default `--max-voxels` guard: 2^31 voxels (2 GiB of u8, 8 GiB of f32), well above any scan
+/// vge targets and far below what would exhaust memory by accident.
+pub const DEFAULT_MAX_VOXELS: u64 = 1 << 31;
+
+/// How to read headerless data: the `--raw-*` options.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RawParams {
+    /// Voxels along x, y, z. For a folder of slices, z is the number of slice files.
+    pub dims: [u64; 3],
+    /// Voxel type.
+    pub dtype: DType,
+    /// Byte order.
+    pub big_endian: bool,
+    /// Spacing (1, 1, 1 if not given).
+    pub spacing: Option<[f64; 3]>,
+    /// Bytes to skip at the start of the file (of every slice file, for a folder).
+    pub offset: u64,
+}
+
+/// Options for [`load`].
+#[derive(Clone, Debug)]
+pub struct LoadOptions {
+    /// Read the path as headerless raw data with these parameters.
+    pub raw: Option<RawParams>,
+    /// Pick this DICOM SeriesInstanceUID instead of the largest series.
+    pub series: Option<String>,
+    /// Refuse volumes with more voxels than this.
+    pub max_voxels: u64,
+    /// Show progress bars on a terminal for slow loads (they are hidden when stderr is not one).
+    pub progress: bool,
+}
+
+impl Default for LoadOptions {
+    fn default() -> Self {
+        LoadOptions {
+            raw: None,
+            series: None,
+            max_voxels: DEFAULT_MAX_VOXELS,
+            progress: true,
+        }
+    }
+}
+
+/// The reader that produced a volume.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// NRRD, attached (`.nrrd`) or detached (`.nhdr`) header.
+    Nrrd,
+    /// MetaImage `.mha` or `.mhd`.
+    MetaImage,
+    /// NIfTI-1 `.nii` or `.nii.gz`.
+    Nifti,
+    /// A DICOM series (or a single, possibly multi-frame, file).
+    Dicom,
+    /// Legacy VTK `STRUCTURED_POINTS`.
+    Vtk,
+    /// A multi-page TIFF or a folder of 2D TIFFs.
+    Tiff,
+    /// Headerless raw data, one file.
+    Raw,
+    /// Headerless raw data, a folder of numbered slice files.
+    RawSlices,
+}
+
+impl Format {
+    /// Short lowercase name, as printed by `vge info` and in its JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Nrrd => "nrrd",
+            Format::MetaImage => "metaimage",
+            Format::Nifti => "nifti",
+            Format::Dicom => "dicom",
+            Format::Vtk => "vtk",
+            Format::Tiff => "tiff",
+            Format::Raw => "raw",
+            Format::RawSlices => "raw-slices",
+        }
+    }
+}
+
+impl fmt::Display for Format {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A volume and how it was read.
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    /// The volume.
+    pub volume: Volume,
+    /// The reader used.
+    pub format: Format,
+    /// The files the voxels came from, in the order used.
+    pub files: Vec<PathBuf>,
+    /// What the reader wants the user to know (series found, detection, ...).
+    pub notes: Vec<String>,
+}
+
+/// Reads the volume at `path` (a file or a folder).
+pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
+    detect::load(path, opts)
+}
+
+/// Reads `path` with the reader for `format`, skipping detection (raw formats need
+/// [`LoadOptions::raw`]).
+pub fn load_as(path: &Path, format: Format, opts: &LoadOptions) -> Result<Loaded> {
+    detect::load_with(format, path, opts)
+}
+
+/// Converts a `vge_volume` error into an error about `path`.
+pub(crate) fn volume_error(path: &Path, location: Location, e: vge_volume::Error) -> Error {
+    Error::new(ErrorKind::Header, path, location, e.to_string())
+}

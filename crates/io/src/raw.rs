@@ -1,0 +1,94 @@
+//! Headerless raw data: one file, or a folder of numbered slice files, described by `--raw-*`.
+
+use std::path::{Path, PathBuf};
+
+use vge_volume::{Geometry, Volume, VoxelData};
+
+use crate::error::{Error, ErrorKind, Location, Result};
+use crate::payload::{Layout, check_dims, read_bytes};
+use crate::{Format, LoadOptions, Loaded, RawParams, progress, volume_error};
+
+fn geometry(p: &RawParams) -> Geometry {
+    Geometry::new(
+        p.dims.map(|d| d as usize),
+        p.spacing.unwrap_or([1.0; 3]),
+    )
+}
+
+fn check_spacing(path: &Path, p: &RawParams) -> Result<()> {
+    if let Some(s) = p.spacing
+        && s.iter().any(|v| !(v.is_finite() && *v > 0.0))
+    {
+        return Err(Error::file(
+            ErrorKind::Header,
+            path,
+            format!("--raw-spacing {s:?} must be positive and finite"),
+        ));
+    }
+    Ok(())
+}
+
+/// Reads one raw file: `offset` bytes skipped, then the voxels; extra trailing bytes are noted.
+pub(crate) fn read_file(path: &Path, p: &RawParams, opts: &LoadOptions) -> Result<Loaded> {
+    check_spacing(path, p)?;
+    let n = check_dims(path, Location::File, p.dims, opts.max_voxels)?;
+    let bytes = n * p.dtype.size();
+    let data = read_bytes(path, &Layout::raw(p.offset), bytes)?;
+    let len = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
+    let mut notes = Vec::new();
+    let extra = len.saturating_sub(p.offset + bytes as u64);
+    if extra > 0 {
+        notes.push(format!(
+            "{extra} bytes after the voxels were ignored (the file has {len}, the parameters describe {})",
+            p.offset + bytes as u64
+        ));
+    }
+    let volume = Volume::new(geometry(p), VoxelData::from_bytes(p.dtype, &data, p.big_endian))
+        .map_err(|e| volume_error(path, Location::File, e))?;
+    Ok(Loaded {
+        volume,
+        format: Format::Raw,
+        files: vec![path.to_path_buf()],
+        notes,
+    })
+}
+
+/// Reads numbered slice files (already in numeric order), one z-slice each.
+pub(crate) fn read_slices(
+    dir: &Path,
+    slices: &[PathBuf],
+    p: &RawParams,
+    opts: &LoadOptions,
+) -> Result<Loaded> {
+    check_spacing(dir, p)?;
+    if p.dims[2] != slices.len() as u64 {
+        return Err(Error::file(
+            ErrorKind::Header,
+            dir,
+            format!(
+                "--raw-dims gives {} slices but the folder holds {} numbered files ({} .. {})",
+                p.dims[2],
+                slices.len(),
+                slices[0].display(),
+                slices[slices.len() - 1].display()
+            ),
+        ));
+    }
+    let n = check_dims(dir, Location::File, p.dims, opts.max_voxels)?;
+    let per_slice = (p.dims[0] * p.dims[1]) as usize * p.dtype.size();
+    let mut data = Vec::with_capacity(n * p.dtype.size());
+    let pb = progress::bar(slices.len() as u64, "slices", opts.progress && slices.len() > 200);
+    for s in slices {
+        data.extend_from_slice(&read_bytes(s, &Layout::raw(p.offset), per_slice)?);
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    let volume = Volume::new(geometry(p), VoxelData::from_bytes(p.dtype, &data, p.big_endian))
+        .map_err(|e| volume_error(dir, Location::File, e))?;
+    Ok(Loaded {
+        volume,
+        format: Format::RawSlices,
+        files: slices.to_vec(),
+        notes: vec![format!("{} slice files read in numeric order", slices.len())],
+    })
+}
