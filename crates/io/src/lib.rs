@@ -21,6 +21,7 @@
 mod detect;
 mod dicom;
 mod error;
+mod header;
 mod metaimage;
 mod nifti;
 mod nrrd;

@@ -1,16 +1,394 @@
-//! MetaImage (placeholder).
+//! MetaImage (ITK): `.mha` with the data attached, `.mhd` with a data file; `CompressedData = True`
+//! (zlib); `ElementDataFile` as `LOCAL`, one file, `LIST` or a `%d` pattern with min/max/step.
+//!
+//! Written here because no maintained Rust crate reads MetaImage (the header is `Key = Value` text;
+//! see <https://itk.org/Wiki/ITK/MetaIO/Documentation>).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use crate::error::{Error, ErrorKind, Result};
-use crate::{LoadOptions, Loaded};
+use vge_volume::{DType, Geometry, IDENTITY, Volume, VoxelData};
 
-/// True if `head` starts like a MetaImage header.
+use crate::error::{Error, ErrorKind, Location, Result};
+use crate::header::{self, Line};
+use crate::payload::{Codec, Layout, Skip, check_dims, format_index, read_ascii, read_bytes};
+use crate::{Format, LoadOptions, Loaded, progress, volume_error};
+
+/// Keys that may open a MetaImage header.
+const FIRST_KEYS: &[&str] = &[
+    "ObjectType",
+    "ObjectSubType",
+    "NDims",
+    "Comment",
+    "Name",
+    "TransformType",
+    "ID",
+    "ParentID",
+    "FormTypeName",
+];
+
+/// True if the first line of `head` is a MetaImage `Key = Value` line with a key that opens headers.
 pub(crate) fn looks_like(head: &[u8]) -> bool {
-    head.starts_with(b"ObjectType")
+    let end = head.iter().position(|&b| b == b'\n').unwrap_or(head.len());
+    let Ok(first) = std::str::from_utf8(&head[..end]) else {
+        return false;
+    };
+    match first.split_once('=') {
+        Some((k, _)) => FIRST_KEYS.iter().any(|f| k.trim().eq_ignore_ascii_case(f)),
+        None => false,
+    }
 }
 
-/// Reads a MetaImage file.
-pub(crate) fn read(path: &Path, _opts: &LoadOptions) -> Result<Loaded> {
-    Err(Error::file(ErrorKind::Unsupported, path, "MetaImage reader not built yet"))
+/// Maps a `MET_*` element type to a voxel type.
+pub(crate) fn parse_type(s: &str) -> Option<std::result::Result<DType, &'static str>> {
+    Some(Ok(match s {
+        "MET_UCHAR" | "MET_UINT8" => DType::U8,
+        "MET_CHAR" | "MET_INT8" => DType::I8,
+        "MET_USHORT" | "MET_UINT16" => DType::U16,
+        "MET_SHORT" | "MET_INT16" => DType::I16,
+        "MET_UINT" | "MET_UINT32" => DType::U32,
+        "MET_INT" | "MET_INT32" => DType::I32,
+        "MET_FLOAT" => DType::F32,
+        "MET_DOUBLE" => DType::F64,
+        // MetaIO's LONG is 4 bytes on every platform ITK writes it from.
+        "MET_ULONG" => DType::U32,
+        "MET_LONG" => DType::I32,
+        "MET_LONG_LONG" | "MET_ULONG_LONG" | "MET_INT64" | "MET_UINT64" => {
+            return Some(Err("64-bit integers"));
+        }
+        t if t.ends_with("_ARRAY") => return Some(Err("vector elements")),
+        _ => return None,
+    }))
+}
+
+/// The `MET_*` name vge writes for a voxel type.
+pub(crate) fn type_name(t: DType) -> &'static str {
+    match t {
+        DType::U8 => "MET_UCHAR",
+        DType::I8 => "MET_CHAR",
+        DType::U16 => "MET_USHORT",
+        DType::I16 => "MET_SHORT",
+        DType::U32 => "MET_UINT",
+        DType::I32 => "MET_INT",
+        DType::F32 => "MET_FLOAT",
+        DType::F64 => "MET_DOUBLE",
+    }
+}
+
+fn bool_value(path: &Path, line: usize, key: &str, v: &str) -> Result<bool> {
+    match v.to_ascii_lowercase().as_str() {
+        "true" | "1" | "yes" => Ok(true),
+        "false" | "0" | "no" => Ok(false),
+        _ => Err(Error::header(path, line, format!("{key} = '{v}' is not True or False"))),
+    }
+}
+
+/// Reads a `.mha` or `.mhd` file.
+pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
+    // ElementDataFile is the last field; a LIST is followed by file names to the end of the file.
+    let mut list = false;
+    let (lines, header_end) = header::read_lines(path, |l| {
+        match l.split_once('=') {
+            Some((k, v)) if k.trim() == "ElementDataFile" => {
+                let v = v.trim();
+                list = v.split_whitespace().next() == Some("LIST");
+                !list
+            }
+            _ => false,
+        }
+    })?;
+    let mut ndims = None;
+    let mut dim_size: Option<(Vec<u64>, usize)> = None;
+    let mut dtype = None;
+    let mut spacing: Option<(Vec<f64>, usize)> = None;
+    let mut elem_size: Option<(Vec<f64>, usize)> = None;
+    let mut origin: Option<(Vec<f64>, usize)> = None;
+    let mut matrix: Option<(Vec<f64>, usize)> = None;
+    let mut big = false;
+    let mut binary = true;
+    let mut compressed = false;
+    let mut header_size = Skip::None;
+    let mut data: Option<(String, usize, usize)> = None;
+    for (idx, Line { number: n, text }) in lines.iter().enumerate() {
+        let n = *n;
+        if text.trim().is_empty() {
+            continue;
+        }
+        let Some((k, v)) = text.split_once('=') else {
+            return Err(Error::header(
+                path,
+                n,
+                format!("'{}' is not a 'Key = Value' line", crate::payload::truncate(text, 60)),
+            ));
+        };
+        let (k, v) = (k.trim(), v.trim());
+        match k {
+            "ObjectType" if !v.eq_ignore_ascii_case("Image") => {
+                return Err(Error::new(
+                    ErrorKind::Unsupported,
+                    path,
+                    Location::Line(n),
+                    format!("ObjectType {v} is not an image"),
+                ));
+            }
+            "NDims" => {
+                let d: usize = v.parse().ok().filter(|d| (1..=4).contains(d)).ok_or_else(|| {
+                    Error::header(path, n, format!("NDims = '{v}' must be 1 to 4"))
+                })?;
+                ndims = Some((d, n));
+            }
+            "DimSize" => dim_size = Some((header::numbers(path, n, k, v)?, n)),
+            "ElementType" => match parse_type(v) {
+                Some(Ok(t)) => dtype = Some(t),
+                Some(Err(what)) => {
+                    return Err(Error::new(
+                        ErrorKind::Unsupported,
+                        path,
+                        Location::Line(n),
+                        format!("ElementType {v} ({what}) is not supported"),
+                    ));
+                }
+                None => return Err(Error::header(path, n, format!("unknown ElementType '{v}'"))),
+            },
+            "ElementNumberOfChannels" if v != "1" => {
+                return Err(Error::new(
+                    ErrorKind::Unsupported,
+                    path,
+                    Location::Line(n),
+                    format!("ElementNumberOfChannels = {v}: only scalar images are supported"),
+                ));
+            }
+            "ElementSpacing" => spacing = Some((header::numbers(path, n, k, v)?, n)),
+            "ElementSize" => elem_size = Some((header::numbers(path, n, k, v)?, n)),
+            "Offset" | "Position" | "Origin" => origin = Some((header::numbers(path, n, k, v)?, n)),
+            "TransformMatrix" | "Rotation" | "Orientation" => {
+                matrix = Some((header::numbers(path, n, k, v)?, n))
+            }
+            "ElementByteOrderMSB" | "BinaryDataByteOrderMSB" => big = bool_value(path, n, k, v)?,
+            "BinaryData" => binary = bool_value(path, n, k, v)?,
+            "CompressedData" => compressed = bool_value(path, n, k, v)?,
+            "HeaderSize" => {
+                header_size = match v.parse::<i64>() {
+                    Ok(-1) => Skip::FromEnd,
+                    Ok(b) if b >= 0 => Skip::Bytes(b as u64),
+                    _ => return Err(Error::header(path, n, format!("HeaderSize = '{v}' must be -1 or a count"))),
+                }
+            }
+            "ElementDataFile" => {
+                data = Some((v.to_string(), n, idx));
+                break;
+            }
+            _ => {}
+        }
+    }
+    let last = lines.len().max(1);
+    let missing = |what: &str| Error::header(path, last, format!("required field '{what}' is missing"));
+    let (ndims, nd_line) = ndims.ok_or_else(|| missing("NDims"))?;
+    let (sizes, size_line) = dim_size.ok_or_else(|| missing("DimSize"))?;
+    let dtype = dtype.ok_or_else(|| missing("ElementType"))?;
+    let (data_value, data_line, data_idx) = data.ok_or_else(|| missing("ElementDataFile"))?;
+    if sizes.len() != ndims {
+        return Err(Error::header(
+            path,
+            size_line,
+            format!("DimSize has {} values but NDims (line {nd_line}) is {ndims}", sizes.len()),
+        ));
+    }
+    if ndims == 4 && sizes[3] != 1 {
+        return Err(Error::new(
+            ErrorKind::Unsupported,
+            path,
+            Location::Line(size_line),
+            "a 4-D MetaImage with more than one time point is not a scalar volume",
+        ));
+    }
+    let mut dims = [1u64; 3];
+    for a in 0..ndims.min(3) {
+        dims[a] = sizes[a];
+    }
+    let count = check_dims(path, Location::Line(size_line), dims, opts.max_voxels)?;
+
+    let geo_vec = |v: &Option<(Vec<f64>, usize)>, what: &str, fill: f64| -> Result<Option<[f64; 3]>> {
+        let Some((vals, line)) = v else { return Ok(None) };
+        if vals.len() < ndims.min(3) {
+            return Err(Error::header(path, *line, format!("{what} has {} values, {ndims} expected", vals.len())));
+        }
+        let mut out = [fill; 3];
+        out[..ndims.min(3)].copy_from_slice(&vals[..ndims.min(3)]);
+        Ok(Some(out))
+    };
+    let sp = geo_vec(&spacing, "ElementSpacing", 1.0)?
+        .or(geo_vec(&elem_size, "ElementSize", 1.0)?)
+        .unwrap_or([1.0; 3]);
+    if let Some(bad) = sp.iter().find(|s| !(s.is_finite() && **s > 0.0)) {
+        let line = spacing.as_ref().or(elem_size.as_ref()).map_or(last, |(_, l)| *l);
+        return Err(Error::header(path, line, format!("spacing {bad} must be positive and finite")));
+    }
+    let org = geo_vec(&origin, "Offset", 0.0)?.unwrap_or([0.0; 3]);
+    let mut direction = IDENTITY;
+    if let Some((m, line)) = &matrix {
+        let n = ndims.min(3);
+        if m.len() != ndims * ndims {
+            return Err(Error::header(path, *line, format!("TransformMatrix has {} values, {} expected", m.len(), ndims * ndims)));
+        }
+        // MetaIO stores the direction of axis i as values i*N .. i*N+N (ITK's MetaImageIO).
+        for axis in 0..n {
+            for r in 0..n {
+                direction[r][axis] = m[axis * ndims + r];
+            }
+        }
+    }
+
+    let codec = match (binary, compressed) {
+        (false, _) => Codec::Ascii,
+        (true, true) => Codec::Zlib,
+        (true, false) => Codec::Raw,
+    };
+    let parts: Vec<&str> = data_value.split_whitespace().collect();
+    let (files, start): (Vec<PathBuf>, u64) = match parts.as_slice() {
+        ["LOCAL"] => (vec![path.to_path_buf()], header_end),
+        ["LIST", ..] => {
+            let v: Vec<PathBuf> = lines[data_idx + 1..]
+                .iter()
+                .map(|l| l.text.trim())
+                .filter(|t| !t.is_empty())
+                .map(|t| header::relative_to(path, t))
+                .collect();
+            if v.is_empty() {
+                return Err(Error::header(path, data_line, "ElementDataFile = LIST is followed by no file names"));
+            }
+            (v, 0)
+        }
+        [pattern, min, max, step] if pattern.contains('%') => {
+            let num = |s: &str| {
+                s.parse::<i64>().map_err(|_| {
+                    Error::header(path, data_line, format!("ElementDataFile: '{s}' is not an integer"))
+                })
+            };
+            let (min, max, step) = (num(min)?, num(max)?, num(step)?);
+            if step <= 0 || max < min || (max - min) / step > 1_000_000 {
+                return Err(Error::header(path, data_line, format!("ElementDataFile: bad range {min} {max} {step}")));
+            }
+            let mut v = Vec::new();
+            let mut i = min;
+            while i <= max {
+                let name = format_index(pattern, i).ok_or_else(|| {
+                    Error::header(path, data_line, format!("ElementDataFile: '{pattern}' has no %d conversion"))
+                })?;
+                v.push(header::relative_to(path, &name));
+                i += step;
+            }
+            (v, 0)
+        }
+        _ => (vec![header::relative_to(path, &data_value)], 0),
+    };
+    if count % files.len() != 0 {
+        return Err(Error::header(
+            path,
+            data_line,
+            format!("{count} voxels cannot be split evenly over {} data files", files.len()),
+        ));
+    }
+    let per_file = count / files.len();
+    let pb = progress::bar(files.len() as u64, "files", opts.progress && files.len() > 200);
+    let mut bytes = Vec::new();
+    let mut ascii: Vec<f64> = Vec::new();
+    for f in &files {
+        let mut layout = Layout {
+            start,
+            line_skip: 0,
+            skip: if start > 0 { Skip::None } else { header_size },
+            codec,
+        };
+        if codec == Codec::Zlib && is_gzip(f, start)? {
+            layout.codec = Codec::Gzip;
+        }
+        if codec == Codec::Ascii {
+            if let VoxelData::F64(v) = read_ascii(f, &layout, per_file, DType::F64)? {
+                ascii.extend(v);
+            }
+        } else {
+            bytes.extend_from_slice(&read_bytes(f, &layout, per_file * dtype.size())?);
+        }
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    let voxels = if codec == Codec::Ascii {
+        VoxelData::F64(ascii).map_to(dtype, |v| v)
+    } else {
+        VoxelData::from_bytes(dtype, &bytes, big)
+    };
+    let geometry = Geometry {
+        dims: dims.map(|d| d as usize),
+        spacing: sp,
+        origin: org,
+        direction,
+    };
+    let volume = Volume::new(geometry, voxels).map_err(|e| volume_error(path, Location::Line(last), e))?;
+    let mut notes = Vec::new();
+    if files.len() > 1 {
+        notes.push(format!("data read from {} files", files.len()));
+    }
+    Ok(Loaded {
+        volume,
+        format: Format::MetaImage,
+        files,
+        notes,
+    })
+}
+
+/// MetaIO inflates with automatic zlib/gzip detection; so do we.
+fn is_gzip(path: &Path, start: u64) -> Result<bool> {
+    use std::io::{Read, Seek, SeekFrom};
+    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    f.seek(SeekFrom::Start(start)).map_err(|e| Error::io(path, e))?;
+    let mut magic = [0u8; 2];
+    Ok(f.read_exact(&mut magic).is_ok() && magic == [0x1f, 0x8b])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sniffing() {
+        assert!(looks_like(b"ObjectType = Image\n"));
+        assert!(looks_like(b"NDims=3\n"));
+        assert!(!looks_like(b"DimSize = 3\n"));
+        assert!(!looks_like(b"hello world"));
+    }
+
+    #[test]
+    fn mhd_with_pattern_and_matrix() {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::write(d.path().join("s1.raw"), [0u8, 1, 0, 2]).unwrap();
+        std::fs::write(d.path().join("s2.raw"), [0u8, 3, 0, 4]).unwrap();
+        let p = d.path().join("v.mhd");
+        std::fs::write(
+            &p,
+            "ObjectType = Image\nNDims = 3\nDimSize = 2 1 2\nElementType = MET_SHORT\n\
+             ElementSpacing = 0.5 0.5 2\nOffset = 1 2 3\nTransformMatrix = 0 1 0 -1 0 0 0 0 1\n\
+             ElementByteOrderMSB = True\nElementDataFile = s%d.raw 1 2 1\n",
+        )
+        .unwrap();
+        let l = read(&p, &LoadOptions::default()).unwrap();
+        assert_eq!(l.volume.data(), &VoxelData::I16(vec![1, 2, 3, 4]));
+        let g = l.volume.geometry();
+        assert_eq!(g.origin, [1.0, 2.0, 3.0]);
+        // axis 0 points along +y, axis 1 along -x
+        assert_eq!(g.direction[1][0], 1.0);
+        assert_eq!(g.direction[0][1], -1.0);
+        assert_eq!(l.files.len(), 2);
+    }
+
+    #[test]
+    fn bad_fields_name_the_line() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("b.mha");
+        std::fs::write(&p, "NDims = 3\nDimSize = 2 2\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n").unwrap();
+        assert_eq!(read(&p, &LoadOptions::default()).unwrap_err().location(), &Location::Line(2));
+        std::fs::write(&p, "NDims = 3\nDimSize = 2 2 2\nElementType = MET_QUAT\nElementDataFile = LOCAL\n").unwrap();
+        assert_eq!(read(&p, &LoadOptions::default()).unwrap_err().location(), &Location::Line(3));
+        std::fs::write(&p, "NDims = 3\nDimSize = 2 2 2\nElementSpacing = 1 -1 1\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n").unwrap();
+        assert_eq!(read(&p, &LoadOptions::default()).unwrap_err().location(), &Location::Line(3));
+    }
 }

@@ -1,11 +1,567 @@
-//! NRRD (placeholder).
+//! NRRD: attached (`.nrrd`) and detached (`.nhdr`) headers; raw, gzip, bzip2 and ASCII encodings;
+//! `data file` as one file, a `%d` pattern with min/max/step, or `LIST`; `byte skip`, `line skip`.
+//!
+//! Written here because no maintained Rust crate reads NRRD (the format is a short text header;
+//! see <http://teem.sourceforge.net/nrrd/format.html>).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use crate::error::{Error, ErrorKind, Result};
-use crate::{LoadOptions, Loaded};
+use vge_volume::{DType, Geometry, IDENTITY, Volume, VoxelData};
 
-/// Reads an NRRD file.
-pub(crate) fn read(path: &Path, _opts: &LoadOptions) -> Result<Loaded> {
-    Err(Error::file(ErrorKind::Unsupported, path, "NRRD reader not built yet"))
+use crate::error::{Error, ErrorKind, Location, Result};
+use crate::header::{self, Line};
+use crate::payload::{Codec, Layout, Skip, check_dims, format_index, read_ascii, read_bytes};
+use crate::{Format, LoadOptions, Loaded, progress, volume_error};
+
+/// Maps a NRRD type name to a voxel type.
+pub(crate) fn parse_type(s: &str) -> Option<std::result::Result<DType, &'static str>> {
+    let t = match s.trim() {
+        "signed char" | "int8" | "int8_t" => DType::I8,
+        "uchar" | "unsigned char" | "uint8" | "uint8_t" => DType::U8,
+        "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t" => {
+            DType::I16
+        }
+        "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => DType::U16,
+        "int" | "signed int" | "int32" | "int32_t" => DType::I32,
+        "uint" | "unsigned int" | "uint32" | "uint32_t" => DType::U32,
+        "float" => DType::F32,
+        "double" => DType::F64,
+        "longlong" | "long long" | "long long int" | "signed long long" | "signed long long int"
+        | "int64" | "int64_t" | "ulonglong" | "unsigned long long" | "unsigned long long int"
+        | "uint64" | "uint64_t" => return Some(Err("64-bit integers")),
+        "block" => return Some(Err("block")),
+        _ => return None,
+    };
+    Some(Ok(t))
+}
+
+/// The NRRD type name vge writes for a voxel type.
+pub(crate) fn type_name(t: DType) -> &'static str {
+    match t {
+        DType::U8 => "uint8",
+        DType::I8 => "int8",
+        DType::U16 => "uint16",
+        DType::I16 => "int16",
+        DType::U32 => "uint32",
+        DType::I32 => "int32",
+        DType::F32 => "float",
+        DType::F64 => "double",
+    }
+}
+
+/// The data files named by `data file`, in order, each holding an equal share of the data.
+type DataFiles = Vec<PathBuf>;
+
+/// The fields vge uses, with the line each came from.
+#[derive(Default)]
+struct Fields {
+    dimension: Option<(usize, usize)>,
+    dtype: Option<(DType, usize)>,
+    encoding: Option<(Codec, usize)>,
+    sizes: Option<(Vec<u64>, usize)>,
+    big_endian: Option<bool>,
+    spacings: Option<(Vec<f64>, usize)>,
+    directions: Option<(Vec<Option<[f64; 3]>>, usize)>,
+    origin: Option<([f64; 3], usize)>,
+    space_flip: [f64; 3],
+    data: Option<(DataFiles, usize)>,
+    byte_skip: Skip,
+    line_skip: usize,
+    sample_units: Option<String>,
+}
+
+fn parse_vector(path: &Path, line: usize, field: &str, s: &str) -> Result<[f64; 3]> {
+    let inner = s.trim().strip_prefix('(').and_then(|t| t.strip_suffix(')'));
+    let Some(inner) = inner else {
+        return Err(Error::header(
+            path,
+            line,
+            format!("{field}: '{}' is not a vector like (1,0,0)", crate::payload::truncate(s, 40)),
+        ));
+    };
+    let v: Vec<f64> = header::n_numbers(path, line, field, inner, 3)?;
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(Error::header(path, line, format!("{field}: {s} is not finite")));
+    }
+    Ok([v[0], v[1], v[2]])
+}
+
+/// Splits a `space directions` value into its vectors and `none`s.
+fn parse_directions(path: &Path, line: usize, s: &str) -> Result<Vec<Option<[f64; 3]>>> {
+    let mut out = Vec::new();
+    let mut rest = s.trim();
+    while !rest.is_empty() {
+        if let Some(r) = rest.strip_prefix("none") {
+            out.push(None);
+            rest = r.trim_start();
+        } else if rest.starts_with('(') {
+            let end = rest.find(')').ok_or_else(|| {
+                Error::header(path, line, "space directions: unclosed '('")
+            })?;
+            out.push(Some(parse_vector(path, line, "space directions", &rest[..=end])?));
+            rest = rest[end + 1..].trim_start();
+        } else {
+            return Err(Error::header(
+                path,
+                line,
+                format!("space directions: unexpected '{}'", crate::payload::truncate(rest, 30)),
+            ));
+        }
+    }
+    Ok(out)
+}
+
+fn parse_data_file(path: &Path, line: usize, value: &str, rest: &[Line]) -> Result<(DataFiles, usize)> {
+    let parts: Vec<&str> = value.split_whitespace().collect();
+    let files = match parts.as_slice() {
+        ["LIST", ..] => {
+            let v: Vec<PathBuf> = rest
+                .iter()
+                .filter(|l| !l.text.trim().is_empty())
+                .map(|l| header::relative_to(path, l.text.trim()))
+                .collect();
+            if v.is_empty() {
+                return Err(Error::header(path, line, "data file: LIST is followed by no file names"));
+            }
+            v
+        }
+        [pattern, min, max, step, ..] if pattern.contains('%') => {
+            let num = |s: &str, what: &str| {
+                s.parse::<i64>().map_err(|_| {
+                    Error::header(path, line, format!("data file: {what} '{s}' is not an integer"))
+                })
+            };
+            let (min, max, step) = (num(min, "min")?, num(max, "max")?, num(step, "step")?);
+            if step == 0 || (max - min).signum() * step.signum() < 0 {
+                return Err(Error::header(
+                    path,
+                    line,
+                    format!("data file: step {step} never gets from {min} to {max}"),
+                ));
+            }
+            let count = (max - min) / step + 1;
+            if count > 1_000_000 {
+                return Err(Error::header(path, line, format!("data file: {count} files is absurd")));
+            }
+            let mut v = Vec::with_capacity(count as usize);
+            let mut i = min;
+            while (step > 0 && i <= max) || (step < 0 && i >= max) {
+                let name = format_index(pattern, i).ok_or_else(|| {
+                    Error::header(path, line, format!("data file: '{pattern}' has no %d conversion"))
+                })?;
+                v.push(header::relative_to(path, &name));
+                i += step;
+            }
+            v
+        }
+        [name] => vec![header::relative_to(path, name)],
+        _ => {
+            return Err(Error::header(
+                path,
+                line,
+                format!("data file: cannot parse '{value}' (one name, 'pattern min max step' or LIST)"),
+            ));
+        }
+    };
+    Ok((files, line))
+}
+
+fn parse_fields(path: &Path, lines: &[Line]) -> Result<Fields> {
+    let mut f = Fields {
+        space_flip: [1.0; 3],
+        byte_skip: Skip::Bytes(0),
+        ..Default::default()
+    };
+    for (idx, l) in lines.iter().enumerate().skip(1) {
+        let n = l.number;
+        let text = l.text.as_str();
+        if text.starts_with('#') || text.trim().is_empty() {
+            continue;
+        }
+        if let Some((_, _)) = text.split_once(":=") {
+            continue; // key/value pairs carry no geometry
+        }
+        let Some((key, value)) = text.split_once(": ") else {
+            return Err(Error::header(
+                path,
+                n,
+                format!("'{}' is not a 'field: value' line", crate::payload::truncate(text, 60)),
+            ));
+        };
+        let value = value.trim();
+        match key.trim() {
+            "dimension" => {
+                let d: usize = value.parse().map_err(|_| {
+                    Error::header(path, n, format!("dimension '{value}' is not a number"))
+                })?;
+                if !(1..=16).contains(&d) {
+                    return Err(Error::header(path, n, format!("dimension {d} is out of range")));
+                }
+                f.dimension = Some((d, n));
+            }
+            "type" => match parse_type(value) {
+                Some(Ok(t)) => f.dtype = Some((t, n)),
+                Some(Err(what)) => {
+                    return Err(Error::new(
+                        ErrorKind::Unsupported,
+                        path,
+                        Location::Line(n),
+                        format!("type '{value}' ({what}) is not supported"),
+                    ));
+                }
+                None => return Err(Error::header(path, n, format!("unknown type '{value}'"))),
+            },
+            "encoding" => {
+                let c = match value {
+                    "raw" => Codec::Raw,
+                    "gz" | "gzip" => Codec::Gzip,
+                    "bz2" | "bzip2" => Codec::Bzip2,
+                    "txt" | "text" | "ascii" => Codec::Ascii,
+                    "hex" | "zrl" => {
+                        return Err(Error::new(
+                            ErrorKind::Unsupported,
+                            path,
+                            Location::Line(n),
+                            format!("encoding '{value}' is not supported"),
+                        ));
+                    }
+                    _ => return Err(Error::header(path, n, format!("unknown encoding '{value}'"))),
+                };
+                f.encoding = Some((c, n));
+            }
+            "sizes" => f.sizes = Some((header::numbers(path, n, "sizes", value)?, n)),
+            "endian" => {
+                f.big_endian = Some(match value {
+                    "little" => false,
+                    "big" => true,
+                    _ => return Err(Error::header(path, n, format!("endian '{value}' is not little or big"))),
+                })
+            }
+            "spacings" => {
+                let v: Vec<f64> = value
+                    .split_whitespace()
+                    .map(|s| {
+                        if s.eq_ignore_ascii_case("nan") {
+                            Ok(f64::NAN)
+                        } else {
+                            s.parse::<f64>().map_err(|_| {
+                                Error::header(path, n, format!("spacings: '{s}' is not a number"))
+                            })
+                        }
+                    })
+                    .collect::<Result<_>>()?;
+                f.spacings = Some((v, n));
+            }
+            "space directions" => f.directions = Some((parse_directions(path, n, value)?, n)),
+            "space origin" => f.origin = Some((parse_vector(path, n, "space origin", value)?, n)),
+            "space" => {
+                f.space_flip = match value.to_ascii_lowercase().as_str() {
+                    "left-posterior-superior" | "lps" | "3d-right-handed" | "3d-left-handed"
+                    | "scanner-xyz" | "3d-right-handed-time" | "3d-left-handed-time"
+                    | "left-posterior-superior-time" => [1.0, 1.0, 1.0],
+                    "right-anterior-superior" | "ras" | "right-anterior-superior-time" => [-1.0, -1.0, 1.0],
+                    "left-anterior-superior" | "las" | "left-anterior-superior-time" => [1.0, -1.0, 1.0],
+                    _ => {
+                        return Err(Error::new(
+                            ErrorKind::Unsupported,
+                            path,
+                            Location::Line(n),
+                            format!("space '{value}' is not a 3D space vge knows"),
+                        ));
+                    }
+                }
+            }
+            "space dimension" => {
+                if value != "3" {
+                    return Err(Error::new(
+                        ErrorKind::Unsupported,
+                        path,
+                        Location::Line(n),
+                        format!("space dimension {value} (only 3 is supported)"),
+                    ));
+                }
+            }
+            "data file" | "datafile" => f.data = Some(parse_data_file(path, n, value, &lines[idx + 1..])?),
+            "byte skip" | "byteskip" => {
+                f.byte_skip = match value.parse::<i64>() {
+                    Ok(-1) => Skip::FromEnd,
+                    Ok(b) if b >= 0 => Skip::Bytes(b as u64),
+                    _ => return Err(Error::header(path, n, format!("byte skip '{value}' must be -1 or a count"))),
+                }
+            }
+            "line skip" | "lineskip" => {
+                f.line_skip = value
+                    .parse::<usize>()
+                    .ok()
+                    .filter(|&v| v < 1_000_000)
+                    .ok_or_else(|| Error::header(path, n, format!("line skip '{value}' is not a count")))?
+            }
+            "sample units" | "sampleunits" => f.sample_units = Some(value.trim_matches('"').to_string()),
+            _ => {} // content, kinds, centers, units, min, max, labels, ...: nothing to do
+        }
+        let is_data = matches!(key.trim(), "data file" | "datafile");
+        if is_data && value.split_whitespace().next() == Some("LIST") {
+            break; // the rest of the header is the file list
+        }
+    }
+    Ok(f)
+}
+
+/// Reads a NRRD file (attached or detached header).
+pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
+    let (lines, header_end) = header::read_lines(path, |l| l.is_empty())?;
+    match lines.first() {
+        Some(l) if l.text.starts_with("NRRD000") => {}
+        _ => return Err(Error::header(path, 1, "missing the NRRD000x magic line")),
+    }
+    let f = parse_fields(path, &lines)?;
+    let last = lines.len();
+    let missing = |what: &str| Error::header(path, last, format!("required field '{what}' is missing"));
+    let (dimension, dim_line) = f.dimension.ok_or_else(|| missing("dimension"))?;
+    let (dtype, _) = f.dtype.ok_or_else(|| missing("type"))?;
+    let (codec, _) = f.encoding.ok_or_else(|| missing("encoding"))?;
+    let (sizes, sizes_line) = f.sizes.clone().ok_or_else(|| missing("sizes"))?;
+    if sizes.len() != dimension {
+        return Err(Error::header(
+            path,
+            sizes_line,
+            format!("sizes has {} values but dimension (line {dim_line}) is {dimension}", sizes.len()),
+        ));
+    }
+    // Keep the (at most three) axes longer than 1; pad to three.
+    let kept: Vec<usize> = if dimension <= 3 {
+        (0..dimension).collect()
+    } else {
+        (0..dimension).filter(|&a| sizes[a] > 1).collect()
+    };
+    if kept.len() > 3 {
+        return Err(Error::new(
+            ErrorKind::Unsupported,
+            path,
+            Location::Line(sizes_line),
+            format!("sizes {sizes:?}: a {dimension}-D or multi-component NRRD is not a scalar volume"),
+        ));
+    }
+    let mut dims = [1u64; 3];
+    for (i, &a) in kept.iter().enumerate() {
+        dims[i] = sizes[a];
+    }
+    let count = check_dims(path, Location::Line(sizes_line), dims, opts.max_voxels)?;
+
+    // Geometry: space directions win over spacings (the spec forbids both).
+    let mut spacing = [1.0f64; 3];
+    let mut direction = IDENTITY;
+    let mut notes = Vec::new();
+    if let Some((dirs, line)) = &f.directions {
+        if dirs.len() != dimension {
+            return Err(Error::header(
+                path,
+                *line,
+                format!("space directions has {} entries but dimension is {dimension}", dirs.len()),
+            ));
+        }
+        for (i, &a) in kept.iter().enumerate() {
+            let Some(v) = dirs[a] else {
+                return Err(Error::header(path, *line, format!("space direction of axis {a} is 'none'")));
+            };
+            let v = [v[0] * f.space_flip[0], v[1] * f.space_flip[1], v[2] * f.space_flip[2]];
+            let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            if !(len > 0.0 && len.is_finite()) {
+                return Err(Error::header(path, *line, format!("space direction of axis {a} has zero length")));
+            }
+            spacing[i] = len;
+            for r in 0..3 {
+                direction[r][i] = v[r] / len;
+            }
+        }
+    } else if let Some((sp, line)) = &f.spacings {
+        if sp.len() != dimension {
+            return Err(Error::header(
+                path,
+                *line,
+                format!("spacings has {} values but dimension is {dimension}", sp.len()),
+            ));
+        }
+        for (i, &a) in kept.iter().enumerate() {
+            let s = sp[a];
+            if s.is_nan() {
+                notes.push(format!("spacing of axis {a} is nan; 1 was used"));
+                continue;
+            }
+            if !(s.is_finite() && s > 0.0) {
+                return Err(Error::header(path, *line, format!("spacing {s} of axis {a} must be positive")));
+            }
+            spacing[i] = s;
+        }
+    }
+    let origin = f.origin.map_or([0.0; 3], |(o, _)| {
+        [o[0] * f.space_flip[0], o[1] * f.space_flip[1], o[2] * f.space_flip[2]]
+    });
+
+    let big_endian = match f.big_endian {
+        Some(b) => b,
+        None => {
+            if dtype.size() > 1 && codec != Codec::Ascii {
+                notes.push("no 'endian' field; little-endian was assumed".into());
+            }
+            false
+        }
+    };
+    let data_line = f.data.as_ref().map_or(last, |(_, l)| *l);
+    let (files, start) = match f.data {
+        None => (vec![path.to_path_buf()], header_end),
+        Some((v, _)) => (v, 0),
+    };
+    if count % files.len() != 0 {
+        return Err(Error::header(
+            path,
+            data_line,
+            format!("{count} voxels cannot be split evenly over {} data files", files.len()),
+        ));
+    }
+    let per_file = count / files.len();
+    let layout = Layout {
+        start,
+        line_skip: f.line_skip,
+        skip: f.byte_skip,
+        codec,
+    };
+    let pb = progress::bar(files.len() as u64, "files", opts.progress && files.len() > 200);
+    let data = if codec == Codec::Ascii {
+        let mut all: Option<VoxelData> = None;
+        for file in &files {
+            let part = read_ascii(file, &layout, per_file, dtype)?;
+            all = Some(match all {
+                None => part,
+                Some(prev) => concat(prev, part),
+            });
+            pb.inc(1);
+        }
+        all.expect("at least one data file")
+    } else {
+        let mut bytes = Vec::with_capacity(count * dtype.size());
+        for file in &files {
+            bytes.extend_from_slice(&read_bytes(file, &layout, per_file * dtype.size())?);
+            pb.inc(1);
+        }
+        VoxelData::from_bytes(dtype, &bytes, big_endian)
+    };
+    pb.finish_and_clear();
+    let geometry = Geometry {
+        dims: dims.map(|d| d as usize),
+        spacing,
+        origin,
+        direction,
+    };
+    let mut volume = Volume::new(geometry, data).map_err(|e| volume_error(path, Location::Line(last), e))?;
+    volume.meta.units = f.sample_units;
+    if files.len() > 1 {
+        notes.push(format!("data read from {} files", files.len()));
+    }
+    Ok(Loaded {
+        volume,
+        format: Format::Nrrd,
+        files,
+        notes,
+    })
+}
+
+fn concat(a: VoxelData, b: VoxelData) -> VoxelData {
+    match (a, b) {
+        (VoxelData::F64(mut x), VoxelData::F64(y)) => {
+            x.extend(y);
+            VoxelData::F64(x)
+        }
+        (a, b) => {
+            let dt = a.dtype();
+            let mut x = match a.map_to(DType::F64, |v| v) {
+                VoxelData::F64(x) => x,
+                _ => unreachable!(),
+            };
+            if let VoxelData::F64(y) = b.map_to(DType::F64, |v| v) {
+                x.extend(y);
+            }
+            VoxelData::F64(x).map_to(dt, |v| v)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+        let p = dir.join(name);
+        std::fs::write(&p, bytes).unwrap();
+        p
+    }
+
+    #[test]
+    fn attached_raw_with_directions_and_ras() {
+        let d = tempfile::tempdir().unwrap();
+        let mut b = b"NRRD0004\n# comment\ntype: int16\ndimension: 3\nsizes: 2 1 2\nspace: RAS\n\
+space directions: (2,0,0) (0,3,0) (0,0,4)\nspace origin: (10,20,30)\nendian: big\nencoding: raw\n\n"
+            .to_vec();
+        b.extend_from_slice(&[0, 1, 0, 2, 0xff, 0xff, 1, 0]);
+        let p = write(d.path(), "a.nrrd", &b);
+        let l = read(&p, &LoadOptions::default()).unwrap();
+        let v = &l.volume;
+        assert_eq!(v.dims(), [2, 1, 2]);
+        assert_eq!(v.spacing(), [2.0, 3.0, 4.0]);
+        assert_eq!(v.geometry().origin, [-10.0, -20.0, 30.0]);
+        assert_eq!(v.geometry().direction[0][0], -1.0);
+        assert_eq!(v.data(), &VoxelData::I16(vec![1, 2, -1, 256]));
+    }
+
+    #[test]
+    fn errors_name_the_line() {
+        let d = tempfile::tempdir().unwrap();
+        let p = write(d.path(), "b.nhdr", b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2\nencoding: raw\n");
+        let e = read(&p, &LoadOptions::default()).unwrap_err();
+        assert_eq!(e.location(), &Location::Line(4), "{e}");
+        let p = write(d.path(), "c.nhdr", b"NRRD0004\ntype: quaternion\n");
+        assert_eq!(read(&p, &LoadOptions::default()).unwrap_err().location(), &Location::Line(2));
+        let p = write(
+            d.path(),
+            "d.nhdr",
+            b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nspacings: 1 0 1\nencoding: raw\ndata file: x.raw\n",
+        );
+        let e = read(&p, &LoadOptions::default()).unwrap_err();
+        assert_eq!(e.location(), &Location::Line(5), "{e}");
+    }
+
+    #[test]
+    fn list_and_pattern_and_ascii() {
+        let d = tempfile::tempdir().unwrap();
+        write(d.path(), "s1.txt", b"1 2\n3 4\n");
+        write(d.path(), "s2.txt", b"5 6 7 8");
+        let p = write(
+            d.path(),
+            "l.nhdr",
+            b"NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 2\nencoding: ascii\ndata file: LIST\ns1.txt\ns2.txt\n",
+        );
+        let l = read(&p, &LoadOptions::default()).unwrap();
+        assert_eq!(l.volume.data(), &VoxelData::F32(vec![1., 2., 3., 4., 5., 6., 7., 8.]));
+        write(d.path(), "r001.raw", &[1, 2]);
+        write(d.path(), "r003.raw", &[3, 4]);
+        let p = write(
+            d.path(),
+            "p.nhdr",
+            b"NRRD0004\ntype: uint8\ndimension: 2\nsizes: 2 2\nencoding: raw\ndata file: r%03d.raw 1 3 2\n",
+        );
+        let l = read(&p, &LoadOptions::default()).unwrap();
+        assert_eq!(l.volume.dims(), [2, 2, 1]);
+        assert_eq!(l.volume.data(), &VoxelData::U8(vec![1, 2, 3, 4]));
+    }
+
+    #[test]
+    fn four_d_with_unit_axis_is_3d() {
+        let d = tempfile::tempdir().unwrap();
+        let mut b = b"NRRD0005\ntype: uint8\ndimension: 4\nsizes: 1 2 2 1\nspacings: nan 1 2 3\nencoding: raw\n\n".to_vec();
+        b.extend_from_slice(&[1, 2, 3, 4]);
+        let p = write(d.path(), "e.nrrd", &b);
+        let l = read(&p, &LoadOptions::default()).unwrap();
+        assert_eq!(l.volume.dims(), [2, 2, 1]);
+        assert_eq!(l.volume.spacing(), [1.0, 2.0, 1.0]);
+    }
 }

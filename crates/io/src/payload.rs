@@ -31,8 +31,11 @@ pub(crate) enum Codec {
 }
 
 /// How many bytes to skip before the data.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub(crate) enum Skip {
+    /// No skip.
+    #[default]
+    None,
     /// Skip this many bytes (in the decoded stream for compressed codecs).
     Bytes(u64),
     /// The data is the last bytes of the file (NRRD `byte skip: -1`, MetaImage `HeaderSize = -1`).
@@ -142,6 +145,7 @@ fn seek_to_data(path: &Path, layout: &Layout, expected: u64) -> Result<(BufReade
     }
     if layout.codec == Codec::Raw {
         match layout.skip {
+            Skip::None => {}
             Skip::Bytes(b) => pos = pos.saturating_add(b),
             Skip::FromEnd => pos = len.saturating_sub(expected).max(pos),
         }
@@ -189,6 +193,7 @@ pub(crate) fn read_bytes(path: &Path, layout: &Layout, expected: usize) -> Resul
                 DEFLATE_MAX_RATIO
             };
             let skip = match layout.skip {
+                Skip::None => 0,
                 Skip::Bytes(b) => b,
                 Skip::FromEnd => {
                     return Err(Error::at_byte(

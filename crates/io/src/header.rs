@@ -1,0 +1,127 @@
+//! Reading the text header lines of NRRD and MetaImage files, bounded so that random bytes or a
+//! huge binary file fail fast instead of being slurped.
+
+use std::fs::File;
+use std::io::{BufRead, BufReader, Read};
+use std::path::Path;
+
+use crate::error::{Error, ErrorKind, Result};
+
+/// The longest header line accepted.
+const MAX_LINE: usize = 64 * 1024;
+/// The most header bytes accepted (a NRRD `LIST` of many slice files needs room).
+const MAX_HEADER: u64 = 8 * 1024 * 1024;
+
+/// One header line: its 1-based number, its text without the line ending.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Line {
+    pub number: usize,
+    pub text: String,
+}
+
+/// Reads header lines of `path` until `stop` says a line ends the header (that line is included)
+/// or the file ends. Returns the lines and the byte offset just after the last one read.
+pub(crate) fn read_lines(path: &Path, mut stop: impl FnMut(&str) -> bool) -> Result<(Vec<Line>, u64)> {
+    let f = File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut r = BufReader::new(f);
+    let mut lines = Vec::new();
+    let mut offset = 0u64;
+    let mut buf = Vec::new();
+    loop {
+        buf.clear();
+        let got = (&mut r)
+            .take(MAX_LINE as u64 + 1)
+            .read_until(b'\n', &mut buf)
+            .map_err(|e| Error::io(path, e))?;
+        if got == 0 {
+            break;
+        }
+        let number = lines.len() + 1;
+        if got > MAX_LINE {
+            return Err(Error::header(
+                path,
+                number,
+                format!("header line is longer than {MAX_LINE} bytes; this is not a text header"),
+            ));
+        }
+        offset += got as u64;
+        if offset > MAX_HEADER {
+            return Err(Error::header(
+                path,
+                number,
+                format!("header is longer than {MAX_HEADER} bytes"),
+            ));
+        }
+        while matches!(buf.last(), Some(b'\n' | b'\r')) {
+            buf.pop();
+        }
+        let text = match std::str::from_utf8(&buf) {
+            Ok(t) => t.to_string(),
+            Err(_) => {
+                return Err(Error::new(
+                    ErrorKind::Format,
+                    path,
+                    crate::Location::Line(number),
+                    "header line is not text",
+                ));
+            }
+        };
+        let done = stop(&text);
+        lines.push(Line { number, text });
+        if done {
+            break;
+        }
+    }
+    Ok((lines, offset))
+}
+
+/// Parses whitespace- or comma-separated numbers, naming the field on failure.
+pub(crate) fn numbers<T: std::str::FromStr>(
+    path: &Path,
+    line: usize,
+    field: &str,
+    value: &str,
+) -> Result<Vec<T>> {
+    value
+        .split(|c: char| c.is_whitespace() || c == ',')
+        .filter(|s| !s.is_empty())
+        .map(|s| {
+            s.parse::<T>().map_err(|_| {
+                Error::header(
+                    path,
+                    line,
+                    format!("{field}: '{}' is not a valid number", crate::payload::truncate(s, 40)),
+                )
+            })
+        })
+        .collect()
+}
+
+/// Parses exactly `n` numbers.
+pub(crate) fn n_numbers<T: std::str::FromStr>(
+    path: &Path,
+    line: usize,
+    field: &str,
+    value: &str,
+    n: usize,
+) -> Result<Vec<T>> {
+    let v = numbers(path, line, field, value)?;
+    if v.len() != n {
+        return Err(Error::header(
+            path,
+            line,
+            format!("{field} has {} values, {n} expected", v.len()),
+        ));
+    }
+    Ok(v)
+}
+
+/// Resolves a data file name relative to the header's folder.
+pub(crate) fn relative_to(header: &Path, name: &str) -> std::path::PathBuf {
+    let p = Path::new(name);
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        header.parent().unwrap_or(Path::new(".")).join(p)
+    }
+}
