@@ -246,11 +246,17 @@ pub(crate) fn read_bytes(path: &Path, layout: &Layout, expected: usize) -> Resul
 }
 
 fn corrupt(path: &Path, pos: u64, name: &str, e: std::io::Error) -> Error {
+    // A stream cut short (a truncated file) is reported as such, not as corruption.
+    let (kind, what) = if e.kind() == std::io::ErrorKind::UnexpectedEof {
+        (ErrorKind::Truncated, "ends early (is the file truncated?)")
+    } else {
+        (ErrorKind::Format, "is corrupt")
+    };
     Error::at_byte(
-        ErrorKind::Format,
+        kind,
         path,
         pos,
-        format!("the {name} stream starting here is corrupt: {e}"),
+        format!("the {name} stream starting here {what}: {e}"),
     )
     .with_source(e)
 }
