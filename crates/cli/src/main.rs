@@ -1,1 +1,64 @@
-fn main() {}
+//! The `vge` command line: load, inspect, convert (and, as vge grows, render, compare, encode,
+//! bench, sim, view) volumes.
+
+mod cmd;
+mod input;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// vge: a real-time CPU volume renderer with adaptive, error-bounded sampling.
+///
+/// With no volume given, commands use the embedded default: the GE engine block CT
+/// (256x256x128, u8; volvis.org).
+#[derive(Parser)]
+#[command(name = "vge", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    /// Worker threads (default: one per core). Results are identical whatever the count.
+    #[arg(long, global = true, value_name = "N")]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Show what a volume file holds: reader used, dims, type, spacing, orientation, value range,
+    /// memory and a histogram.
+    Info(cmd::info::Args),
+    /// Convert a volume to NRRD (.nrrd, .nhdr; gzip) or MetaImage (.mha, .mhd), optionally to
+    /// another voxel type.
+    Convert(cmd::convert::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    if let Some(n) = cli.threads {
+        if n == 0 {
+            eprintln!("error: --threads must be at least 1");
+            return ExitCode::from(2);
+        }
+        if let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(n).build_global() {
+            eprintln!("error: cannot start {n} threads: {e}");
+            return ExitCode::FAILURE;
+        }
+    }
+    let result = match cli.command {
+        Command::Info(a) => cmd::info::run(a),
+        Command::Convert(a) => cmd::convert::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            for cause in e.chain().skip(1) {
+                let (msg, top) = (cause.to_string(), e.to_string());
+                if !top.contains(&msg) {
+                    eprintln!("  caused by: {msg}");
+                }
+            }
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,151 @@
+//! `vge info`: what a volume holds and how it was read.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use serde_json::json;
+use vge_io::Loaded;
+
+use crate::input::{self, LoadArgs};
+
+/// Arguments of `vge info`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A volume file or folder (DICOM series, TIFF or numbered raw slices). Default: the embedded
+    /// engine CT.
+    pub path: Option<PathBuf>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Histogram bins.
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    pub bins: u32,
+    #[command(flatten)]
+    pub load: LoadArgs,
+}
+
+const BARS: [char; 8] = ['▁', '▂', '▃', '▄', '▅', '▆', '▇', '█'];
+
+/// A sparkline of counts on a log scale (so that small peaks next to the background show).
+pub fn sparkline(counts: &[u64]) -> String {
+    let logs: Vec<f64> = counts.iter().map(|&c| ((c as f64) + 1.0).ln()).collect();
+    let max = logs.iter().cloned().fold(0.0, f64::max);
+    logs.iter()
+        .zip(counts)
+        .map(|(l, &c)| {
+            if c == 0 {
+                ' '
+            } else {
+                let i = if max > 0.0 { (l / max * 7.0).round() as usize } else { 0 };
+                BARS[i.min(7)]
+            }
+        })
+        .collect()
+}
+
+fn human_bytes(b: usize) -> String {
+    let mut v = b as f64;
+    for unit in ["B", "KiB", "MiB", "GiB"] {
+        if v < 1024.0 || unit == "GiB" {
+            return if unit == "B" { format!("{b} B") } else { format!("{v:.1} {unit}") };
+        }
+        v /= 1024.0;
+    }
+    unreachable!()
+}
+
+fn fmt3(v: [f64; 3]) -> String {
+    format!("{} x {} x {}", v[0], v[1], v[2])
+}
+
+/// Runs `vge info`.
+pub fn run(a: Args) -> Result<()> {
+    let loaded = input::load(a.path.as_deref(), &a.load)?;
+    let path = match &a.path {
+        Some(p) => p.clone(),
+        None => input::default_volume_path()?,
+    };
+    if a.json {
+        println!("{}", serde_json::to_string(&to_json(&loaded, &path, a.bins as usize))?);
+    } else {
+        print_text(&loaded, &path, a.bins as usize);
+    }
+    Ok(())
+}
+
+fn to_json(l: &Loaded, path: &std::path::Path, bins: usize) -> serde_json::Value {
+    let v = &l.volume;
+    let g = v.geometry();
+    let h = v.histogram(bins);
+    json!({
+        "path": path.display().to_string(),
+        "format": l.format.name(),
+        "files": l.files.len(),
+        "dims": g.dims,
+        "spacing": g.spacing,
+        "origin": g.origin,
+        "direction": g.direction,
+        "dtype": v.dtype().name(),
+        "range": [v.range().0, v.range().1],
+        "units": v.meta.units,
+        "modality": v.meta.modality,
+        "rescale": v.meta.rescale.map(|r| json!({"slope": r.slope, "intercept": r.intercept})),
+        "voxels": v.voxel_count(),
+        "bytes": v.size_in_bytes(),
+        "histogram": {"min": h.min, "max": h.max, "counts": h.counts},
+        "notes": l.notes,
+        "warnings": v.meta.warnings,
+    })
+}
+
+fn print_text(l: &Loaded, path: &std::path::Path, bins: usize) {
+    let v = &l.volume;
+    let g = v.geometry();
+    let d = g.dims;
+    println!("file       {}", path.display());
+    let files = if l.files.len() > 1 {
+        format!(" ({} files)", l.files.len())
+    } else {
+        String::new()
+    };
+    println!("reader     {}{files}", l.format);
+    println!("dims       {} x {} x {}  ({} voxels)", d[0], d[1], d[2], v.voxel_count());
+    println!("type       {}", v.dtype());
+    println!("spacing    {}", fmt3(g.spacing));
+    println!("origin     ({}, {}, {})", g.origin[0], g.origin[1], g.origin[2]);
+    let cols: Vec<String> = (0..3)
+        .map(|c| format!("({}, {}, {})", g.direction[0][c], g.direction[1][c], g.direction[2][c]))
+        .collect();
+    println!("direction  {}  (i, j, k axes in LPS world space)", cols.join(" "));
+    let (lo, hi) = v.range();
+    let units = v.meta.units.as_deref().map_or(String::new(), |u| format!(" {u}"));
+    println!("range      {lo} .. {hi}{units}");
+    if let Some(r) = v.meta.rescale {
+        println!("rescale    stored * {} + {} (applied)", r.slope, r.intercept);
+    }
+    if let Some(m) = &v.meta.modality {
+        println!("modality   {m}");
+    }
+    println!("memory     {}", human_bytes(v.size_in_bytes()));
+    let h = v.histogram(bins);
+    println!("histogram  {lo} |{}| {hi}  (log scale)", sparkline(&h.counts));
+    for n in &l.notes {
+        println!("note       {n}");
+    }
+    for w in &v.meta.warnings {
+        println!("warning    {w}");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sparkline_is_log_scaled() {
+        let s: Vec<char> = sparkline(&[0, 1, 1000, 1_000_000]).chars().collect();
+        assert_eq!(s[0], ' ');
+        assert_eq!(s[3], '█');
+        assert!(s[2] > s[1]);
+    }
+}
