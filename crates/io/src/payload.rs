@@ -233,12 +233,17 @@ pub(crate) fn read_bytes(path: &Path, layout: &Layout, expected: usize) -> Resul
                 }
             }
             let mut out = Vec::with_capacity(expected);
-            dec.take(expected64)
+            (&mut dec)
+                .take(expected64)
                 .read_to_end(&mut out)
                 .map_err(|e| corrupt(path, pos, name, e))?;
             if out.len() < expected {
                 return Err(truncated(out.len() as u64, &format!("{name} stream")));
             }
+            // Read on to the end of the stream so its checksum (gzip CRC-32, zlib Adler-32, bzip2
+            // CRC) is verified: a corrupt stream can inflate to the right length. Any data beyond the
+            // declared size is decoded into a sink, never kept.
+            std::io::copy(&mut dec, &mut std::io::sink()).map_err(|e| corrupt(path, pos, name, e))?;
             Ok(out)
         }
         Codec::Ascii => unreachable!("ASCII data is read with read_ascii"),
