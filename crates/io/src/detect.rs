@@ -146,14 +146,22 @@ pub(crate) fn list_files(dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 /// Splits a file name into (prefix, trailing number, suffix-free), e.g. `CThead.12` -> ("CThead.", 12).
+/// The number may also sit just before a final alphabetic extension (`slice12.tif` -> ("slice", 12),
+/// grouped apart from other extensions).
 fn numbered(path: &Path) -> Option<(String, u64)> {
     let name = path.file_name()?.to_string_lossy().into_owned();
-    let digits = name.bytes().rev().take_while(u8::is_ascii_digit).count();
+    let (stem, ext) = match name.rfind('.') {
+        Some(i) if i + 1 < name.len() && name[i + 1..].bytes().all(|b| b.is_ascii_alphabetic()) => {
+            name.split_at(i)
+        }
+        _ => (name.as_str(), ""),
+    };
+    let digits = stem.bytes().rev().take_while(u8::is_ascii_digit).count();
     if digits == 0 || digits > 18 {
         return None;
     }
-    let (prefix, num) = name.split_at(name.len() - digits);
-    Some((prefix.to_string(), num.parse().ok()?))
+    let (prefix, num) = stem.split_at(stem.len() - digits);
+    Some((format!("{prefix}\0{ext}"), num.parse().ok()?))
 }
 
 /// The largest group of files named `<prefix><number>`, in numeric (not lexicographic) order.
@@ -269,6 +277,12 @@ mod tests {
         let s = numbered_slices(&files);
         let names: Vec<_> = s.iter().map(|p| p.file_name().unwrap().to_str().unwrap()).collect();
         assert_eq!(names, ["CThead.1", "CThead.2", "CThead.10"]);
+        let files: Vec<PathBuf> = ["s10.tif", "s9.tif", "s1.tif", "s2.png", "notes.txt"]
+            .iter()
+            .map(PathBuf::from)
+            .collect();
+        let s = numbered_slices(&files);
+        assert_eq!(s, ["s1.tif", "s9.tif", "s10.tif"].map(PathBuf::from));
     }
 
     #[test]
