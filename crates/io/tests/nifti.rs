@@ -144,7 +144,7 @@ fn kmeans_t1_loads() {
     .unwrap();
     assert_eq!(raw.len(), 352 + 128 * 128 * 62 * 2);
     let want = VoxelData::from_bytes(DType::I16, &raw[352..], false);
-    assert_eq!(v.data(), &want);
+    assert!(v.data() == &want, "voxels differ");
     let mean: f64 = (0..want.len()).map(|i| want.get_f64(i)).sum::<f64>() / want.len() as f64;
     assert!(
         (mean - 19.23).abs() < 0.01,
@@ -177,7 +177,7 @@ fn kmeans_uncompressed_and_big_endian_copies_load_equal() {
     let nii = write(dir.path(), "k.nii", &raw);
     let plain = load(&nii, &common::opts()).unwrap();
     assert_eq!(plain.format, Format::Nifti);
-    assert_eq!(plain.volume, reference);
+    assert!(plain.volume == reference, "uncompressed copy differs");
 
     // Swap every header field and voxel to big-endian using the fields we know.
     let mut h = Hdr::new([128, 128, 62], 4, 16);
@@ -187,7 +187,7 @@ fn kmeans_uncompressed_and_big_endian_copies_load_equal() {
     be.extend(raw[352..].chunks(2).flat_map(|c| [c[1], c[0]]));
     let bep = write(dir.path(), "k_be.nii.gz", &gzip(&be));
     let big = load(&bep, &common::opts()).unwrap();
-    assert_eq!(big.volume.data(), reference.data());
+    assert!(big.volume.data() == reference.data(), "voxels differ");
     assert_eq!(big.volume.spacing(), [2.0, 2.0, 3.0]);
     assert!(big.notes[0].contains("big-endian"), "{:?}", big.notes);
 
@@ -257,7 +257,7 @@ fn every_datatype_round_trips() {
             }
             let p = write(dir.path(), &format!("t{code}{big}.nii"), &b);
             let l = load(&p, &common::opts()).unwrap();
-            assert_eq!(l.volume.data(), &data, "datatype {code} big {big}");
+            assert!(l.volume.data() == &data, "datatype {code} big {big}");
             assert_eq!(l.volume.dims(), [4, 3, 2]);
             assert_eq!(l.volume.spacing(), [1.5, 2.0, 2.5]);
         }
@@ -363,7 +363,10 @@ fn header_image_pair() {
     let img = write(dir.path(), "pair.img", &data);
     let l = load(&hdr, &common::opts()).unwrap();
     assert_eq!(l.format, Format::Nifti);
-    assert_eq!(l.volume.data(), &VoxelData::U8(data.clone()));
+    assert!(
+        l.volume.data() == &VoxelData::U8(data.clone()),
+        "voxels differ"
+    );
     assert_eq!(l.files, vec![hdr.clone(), img.clone()]);
     // Compressed image file.
     std::fs::remove_file(&img).unwrap();

@@ -96,7 +96,7 @@ fn ironprot_ascii_copy_loads_equal() {
     let a = write(dir.path(), "iron_ascii.vtk", text.as_bytes());
     let ascii = load(&a, &common::opts()).unwrap();
     assert_eq!(ascii.format, Format::Vtk);
-    assert_eq!(ascii.volume, binary);
+    assert!(ascii.volume == binary, "ASCII and binary copies differ");
 
     // Cut copies of the real file: the data ends early, or the header does.
     let raw = std::fs::read(&p).unwrap();
@@ -158,8 +158,8 @@ fn headsq_binary_and_ascii_in_every_type_load_equal() {
         let a = write(dir.path(), &format!("h_{ty}_ascii.vtk"), text.as_bytes());
         let lb = load(&b, &common::opts()).unwrap();
         let la = load(&a, &common::opts()).unwrap();
-        assert_eq!(lb.volume.data(), &values, "{ty} binary");
-        assert_eq!(la.volume, lb.volume, "{ty} ascii vs binary");
+        assert!(lb.volume.data() == &values, "{ty} binary");
+        assert!(la.volume == lb.volume, "{ty} ascii vs binary");
         assert_eq!(lb.volume.spacing(), [3.2, 3.2, 1.5]);
         assert_eq!(lb.volume.dims(), [64, 64, 6]);
     }
