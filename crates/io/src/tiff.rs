@@ -34,8 +34,6 @@ struct Page {
     width: u32,
     height: u32,
     dtype: DType,
-    /// Whether the decoded size is bounded by `stored` (known codec).
-    bounded: bool,
 }
 
 impl Page {
@@ -80,7 +78,8 @@ fn open(path: &Path, opts: &LoadOptions) -> Result<(Dec, u64)> {
     Ok((dec, len))
 }
 
-/// How many decoded bytes a codec can make of one stored byte, if bounded.
+/// The compression methods vge reads, with how many decoded bytes each can make of one stored
+/// byte (generous bounds: a header claiming more is lying).
 fn expansion(compression: u16) -> Option<u64> {
     match compression {
         1 => Some(1),
@@ -90,6 +89,8 @@ fn expansion(compression: u16) -> Option<u64> {
         5 => Some(4096),
         // Deflate, as in payload.rs.
         8 | 32946 => Some(1032),
+        // JPEG: every 8x8 block costs at least a few bits.
+        6 | 7 => Some(1024),
         _ => None,
     }
 }
@@ -247,12 +248,20 @@ fn describe(
         max_voxels,
     )?;
     let needed = width as u64 * height as u64 * dtype.size() as u64;
-    let ratio = expansion(compression);
-    if let Some(r) = ratio
-        && needed
-            > stored
-                .saturating_mul(r)
-                .saturating_add(if r == 1 { 0 } else { 4096 })
+    let Some(r) = expansion(compression) else {
+        return Err(Error::new(
+            ErrorKind::Unsupported,
+            path,
+            loc,
+            format!(
+                "{what}: compression method {compression} is not supported (vge reads none, LZW, Deflate, PackBits and JPEG)"
+            ),
+        ));
+    };
+    if needed
+        > stored
+            .saturating_mul(r)
+            .saturating_add(if r == 1 { 0 } else { 4096 })
     {
         return Err(Error::new(
             ErrorKind::Truncated,
@@ -275,7 +284,6 @@ fn describe(
         width,
         height,
         dtype,
-        bounded: ratio.is_some(),
     }))
 }
 
@@ -521,8 +529,8 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         dims.map(|d| d as u64),
         opts.max_voxels,
     )?;
-    let bounded = pages.iter().all(|p| p.bounded);
-    let mut data = empty(first.dtype, if bounded { count } else { 0 });
+    // Every page's size is bounded by the bytes it occupies in the file (checked above).
+    let mut data = empty(first.dtype, count);
 
     dec.seek_to_image(first.index)
         .map_err(|e| tiff_error(path, Location::Byte(first.ifd), "page 0", e))?;
@@ -606,9 +614,8 @@ pub(crate) fn read_stack(dir: &Path, files: &[PathBuf], opts: &LoadOptions) -> R
             None => {
                 let dims = [page.width as u64, page.height as u64, files.len() as u64];
                 let count = check_dims(file, Location::Byte(page.ifd), dims, opts.max_voxels)?;
-                // Preallocate only when the stored bytes bound the decoded size.
-                let cap = if page.bounded { count } else { 0 };
-                data = Some(empty(page.dtype, cap));
+                // Bounded by the first slice's bytes in its file; the other files must match it.
+                data = Some(empty(page.dtype, count));
                 spacing_info = Some(spacing(&mut dec));
                 first = Some((page.clone(), file.clone()));
             }
@@ -719,6 +726,7 @@ mod tests {
     fn codec_bounds() {
         assert_eq!(expansion(1), Some(1));
         assert_eq!(expansion(8), Some(1032));
-        assert_eq!(expansion(7), None);
+        assert_eq!(expansion(7), Some(1024));
+        assert_eq!(expansion(34712), None);
     }
 }

@@ -504,6 +504,15 @@ fn bad_files_fail_cleanly() {
         ErrorKind::Truncated,
     );
     assert!(e.message().contains("past the end"), "{e}");
+    // A compression method vge does not read (JPEG 2000).
+    let mut j2k = one.clone();
+    patch_tag(&mut j2k, 259, 34712);
+    let e = expect_err(
+        &write(dir.path(), "j2k.tif", &j2k),
+        &opts,
+        ErrorKind::Unsupported,
+    );
+    assert!(e.message().contains("34712"), "{e}");
     // Colour and unsupported sample types.
     let rgb = encode::<colortype::RGB8>(4, 4, &[vec![0u8; 48]], Compression::Uncompressed, None);
     let e = expect_err(
