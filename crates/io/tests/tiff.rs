@@ -454,14 +454,19 @@ fn bad_files_fail_cleanly() {
     let opts = common::opts();
     let good = encode::<colortype::Gray16>(64, 64, &src, Compression::Uncompressed, None);
 
-    // Cut copies: every length fails cleanly and names the file.
-    for cut in [good.len() - 1, good.len() / 2, 9000, 100, 10, 5] {
-        let p = write(dir.path(), "cut.tif", &good[..cut]);
-        let e = expect_err_any(&p, &opts);
-        assert!(
-            matches!(e.kind(), ErrorKind::Truncated | ErrorKind::Format),
-            "{cut}: {e}"
-        );
+    // Cut copies (of the committed real-slice file and of a written one): every length fails
+    // cleanly and names the file. The encoder writes the directory after the pixels, so most cuts
+    // lose the directory (Format or Truncated, as the tiff crate finds it).
+    let committed = std::fs::read(common::repo_data(HEADSQ_FILE)).unwrap();
+    for bytes in [&committed, &good] {
+        for cut in [bytes.len() - 1, bytes.len() / 2, 9000, 100, 10, 5] {
+            let p = write(dir.path(), "cut.tif", &bytes[..cut]);
+            let e = expect_err_any(&p, &opts);
+            assert!(
+                matches!(e.kind(), ErrorKind::Truncated | ErrorKind::Format),
+                "{cut}: {e}"
+            );
+        }
     }
     // The header says the first page is taller than its strips hold.
     let mut tall = good.clone();
