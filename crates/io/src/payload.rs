@@ -330,7 +330,10 @@ pub(crate) fn format_index(pattern: &str, i: i64) -> Option<String> {
         return None;
     }
     let zero = spec.starts_with('0');
-    let width: usize = spec.trim_start_matches(['0', '-', '+']).parse().unwrap_or(0);
+    let width: usize = match spec.trim_start_matches(['0', '-', '+']) {
+        "" => 0,
+        w => w.parse().ok().filter(|&w| w <= 64)?,
+    };
     let num = if zero {
         if i < 0 {
             format!("-{:0w$}", -i, w = width.saturating_sub(1))
@@ -355,6 +358,8 @@ mod tests {
         assert_eq!(format_index("s%3d", 7).unwrap(), "s  7");
         assert!(format_index("plain", 1).is_none());
         assert!(format_index("bad%s", 1).is_none());
+        // Found by fuzzing: an absurd field width is refused, not a panic.
+        assert!(format_index("q.%0000000000007368716760379526712d", 1).is_none());
     }
 
     #[test]
