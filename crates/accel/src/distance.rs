@@ -1,0 +1,285 @@
+//! The distance map for space leaping (Zuiderveld et al. 1992): per cell, the chessboard (L∞)
+//! distance in cells to the nearest cell that can produce opacity, clamped to 255.
+//!
+//! A ray at a point in cell `c` with `D(c) = n ≥ 2` may advance `(n - 1) / ‖u‖∞` (u the ray
+//! direction in cell units) without passing any cell that can be visible: every cell within
+//! chessboard distance `n - 1` of `c` is empty.
+//!
+//! Two exact algorithms: the classic two-pass raster sweep with the 26-neighbourhood
+//! (Rosenfeld-Pfaltz; the paper's era), and a separable lower-envelope transform per line (Meijster,
+//! Roerdink and Hesselink 2000, with the L∞ `f` and `Sep`), parallel over lines. No crate offers
+//! either for 3D masks, so both are written here; a test proves they agree.
+
+use rayon::prelude::*;
+
+/// The largest stored distance.
+pub const MAX_DISTANCE: u8 = 255;
+
+/// Chessboard distance per cell (x fastest), 0 on visible cells.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DistanceMap {
+    /// Cells along x, y, z.
+    pub dims: [usize; 3],
+    /// Distance per cell.
+    pub d: Vec<u8>,
+}
+
+/// Which algorithm builds the map.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Algorithm {
+    /// Forward and backward raster sweeps over the 26-neighbourhood (sequential).
+    TwoPass,
+    /// Three separable 1D passes (x, y, z), each parallel over lines.
+    Separable,
+}
+
+impl DistanceMap {
+    /// Builds the map of `mask` (true = visible cell) over `dims` cells.
+    pub fn build(mask: &[bool], dims: [usize; 3], algorithm: Algorithm) -> DistanceMap {
+        assert_eq!(mask.len(), dims[0] * dims[1] * dims[2], "one mask entry per cell");
+        let d = match algorithm {
+            Algorithm::TwoPass => two_pass(mask, dims),
+            Algorithm::Separable => separable(mask, dims),
+        };
+        DistanceMap { dims, d }
+    }
+
+    /// The distance at cell `(x, y, z)`.
+    #[inline(always)]
+    pub fn get(&self, x: usize, y: usize, z: usize) -> u8 {
+        self.d[x + self.dims[0] * (y + self.dims[1] * z)]
+    }
+
+    /// Fraction of cells with a distance of at least 2 (where a ray leaps).
+    pub fn leapable_fraction(&self) -> f64 {
+        self.d.iter().filter(|&&v| v >= 2).count() as f64 / self.d.len().max(1) as f64
+    }
+}
+
+fn two_pass(mask: &[bool], [nx, ny, nz]: [usize; 3]) -> Vec<u8> {
+    let mut d: Vec<u8> = mask.iter().map(|&m| if m { 0 } else { MAX_DISTANCE }).collect();
+    let idx = |x: usize, y: usize, z: usize| x + nx * (y + ny * z);
+    // Forward: the 13 neighbours that come earlier in raster order.
+    for z in 0..nz {
+        for y in 0..ny {
+            for x in 0..nx {
+                let i = idx(x, y, z);
+                if d[i] == 0 {
+                    continue;
+                }
+                let mut m = d[i];
+                let mut see = |xx: isize, yy: isize, zz: isize| {
+                    if xx >= 0 && yy >= 0 && zz >= 0 && (xx as usize) < nx && (yy as usize) < ny {
+                        let v = d[idx(xx as usize, yy as usize, zz as usize)];
+                        m = m.min(v.saturating_add(1));
+                    }
+                };
+                let (x, y, z) = (x as isize, y as isize, z as isize);
+                see(x - 1, y, z);
+                for dx in -1..=1 {
+                    see(x + dx, y - 1, z);
+                }
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        see(x + dx, y + dy, z - 1);
+                    }
+                }
+                d[i] = m;
+            }
+        }
+    }
+    // Backward: the 13 neighbours that come later.
+    for z in (0..nz).rev() {
+        for y in (0..ny).rev() {
+            for x in (0..nx).rev() {
+                let i = idx(x, y, z);
+                if d[i] == 0 {
+                    continue;
+                }
+                let mut m = d[i];
+                let mut see = |xx: usize, yy: isize, zz: usize, dx: isize| {
+                    let xx = xx as isize + dx;
+                    if xx >= 0 && yy >= 0 && (xx as usize) < nx && (yy as usize) < ny && zz < nz {
+                        let v = d[idx(xx as usize, yy as usize, zz)];
+                        m = m.min(v.saturating_add(1));
+                    }
+                };
+                see(x, y as isize, z, 1);
+                for dx in -1..=1 {
+                    see(x, y as isize + 1, z, dx);
+                }
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        see(x, y as isize + dy, z + 1, dx);
+                    }
+                }
+                d[i] = m;
+            }
+        }
+    }
+    d
+}
+
+/// "Infinite" distance for the separable passes (larger than any real one, small enough to add).
+const INF: i32 = 1 << 20;
+
+/// Meijster's second phase for the L∞ metric on one line: `out[x] = min_i max(|x - i|, g[i])`.
+/// `s` and `t` are scratch buffers of the line's length.
+fn envelope_line(g: &[i32], out: &mut [i32], s: &mut [usize], t: &mut [i32]) {
+    let m = g.len();
+    let f = |x: i32, i: usize| (x - i as i32).abs().max(g[i]);
+    let sep = |i: usize, u: usize| -> i32 {
+        let (i32i, i32u) = (i as i32, u as i32);
+        if g[i] <= g[u] {
+            (i32i + g[u]).max((i32i + i32u) / 2)
+        } else {
+            (i32u - g[i]).min((i32i + i32u) / 2)
+        }
+    };
+    let mut q: isize = 0;
+    s[0] = 0;
+    t[0] = 0;
+    for u in 1..m {
+        while q >= 0 && f(t[q as usize], s[q as usize]) > f(t[q as usize], u) {
+            q -= 1;
+        }
+        if q < 0 {
+            q = 0;
+            s[0] = u;
+        } else {
+            let w = 1 + sep(s[q as usize], u);
+            if w < m as i32 {
+                q += 1;
+                s[q as usize] = u;
+                t[q as usize] = w;
+            }
+        }
+    }
+    for u in (0..m).rev() {
+        out[u] = f(u as i32, s[q as usize]);
+        if u as i32 == t[q as usize] {
+            q -= 1;
+        }
+    }
+}
+
+fn separable(mask: &[bool], [nx, ny, nz]: [usize; 3]) -> Vec<u8> {
+    // Pass 1, along x: distance to the nearest visible cell in the row.
+    let mut g: Vec<i32> = vec![INF; mask.len()];
+    g.par_chunks_mut(nx)
+        .zip(mask.par_chunks(nx))
+        .for_each(|(row, m)| {
+            let mut last = None;
+            for x in 0..nx {
+                if m[x] {
+                    last = Some(x);
+                }
+                if let Some(l) = last {
+                    row[x] = (x - l) as i32;
+                }
+            }
+            let mut next = None;
+            for x in (0..nx).rev() {
+                if m[x] {
+                    next = Some(x);
+                }
+                if let Some(n) = next {
+                    row[x] = row[x].min((n - x) as i32);
+                }
+            }
+        });
+    // Passes 2 and 3, along y within each z slice, then along z within each y row of slabs.
+    let slice = nx * ny;
+    g.par_chunks_mut(slice).for_each(|sl| {
+        let (mut col, mut out) = (vec![0i32; ny], vec![0i32; ny]);
+        let (mut s, mut t) = (vec![0usize; ny], vec![0i32; ny]);
+        for x in 0..nx {
+            for y in 0..ny {
+                col[y] = sl[x + nx * y];
+            }
+            envelope_line(&col, &mut out, &mut s, &mut t);
+            for y in 0..ny {
+                sl[x + nx * y] = out[y];
+            }
+        }
+    });
+    // Along z: work on columns gathered per (x, y); split the columns over threads by y.
+    let cols: Vec<Vec<u8>> = (0..ny)
+        .into_par_iter()
+        .map(|y| {
+            let (mut col, mut out) = (vec![0i32; nz], vec![0i32; nz]);
+            let (mut s, mut t) = (vec![0usize; nz], vec![0i32; nz]);
+            let mut res = vec![0u8; nx * nz];
+            for x in 0..nx {
+                for z in 0..nz {
+                    col[z] = g[x + nx * (y + ny * z)];
+                }
+                envelope_line(&col, &mut out, &mut s, &mut t);
+                for z in 0..nz {
+                    res[x + nx * z] = out[z].min(MAX_DISTANCE as i32) as u8;
+                }
+            }
+            res
+        })
+        .collect();
+    let mut d = vec![0u8; mask.len()];
+    d.par_chunks_mut(slice).enumerate().for_each(|(z, sl)| {
+        for (y, col) in cols.iter().enumerate() {
+            sl[nx * y..nx * (y + 1)].copy_from_slice(&col[nx * z..nx * (z + 1)]);
+        }
+    });
+    d
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn brute(mask: &[bool], [nx, ny, _]: [usize; 3]) -> Vec<u8> {
+        let pts: Vec<(i64, i64, i64)> = (0..mask.len())
+            .filter(|&i| mask[i])
+            .map(|i| ((i % nx) as i64, ((i / nx) % ny) as i64, (i / (nx * ny)) as i64))
+            .collect();
+        (0..mask.len())
+            .map(|i| {
+                let (x, y, z) = ((i % nx) as i64, ((i / nx) % ny) as i64, (i / (nx * ny)) as i64);
+                let d = pts
+                    .iter()
+                    .map(|p| (p.0 - x).abs().max((p.1 - y).abs()).max((p.2 - z).abs()))
+                    .min()
+                    .unwrap_or(255);
+                d.min(255) as u8
+            })
+            .collect()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn both_algorithms_are_exact(
+            nx in 1usize..9, ny in 1usize..9, nz in 1usize..9,
+            seed in any::<u64>(), density in 0.0f64..0.3
+        ) {
+            let mut s = seed | 1;
+            let mask: Vec<bool> = (0..nx * ny * nz).map(|_| {
+                s ^= s << 13; s ^= s >> 7; s ^= s << 17;
+                (s % 1000) as f64 / 1000.0 < density
+            }).collect();
+            let want = brute(&mask, [nx, ny, nz]);
+            prop_assert_eq!(&two_pass(&mask, [nx, ny, nz]), &want);
+            prop_assert_eq!(&separable(&mask, [nx, ny, nz]), &want);
+        }
+    }
+
+    #[test]
+    fn empty_mask_is_all_max_and_clamps() {
+        let m = DistanceMap::build(&[false; 27], [3, 3, 3], Algorithm::Separable);
+        assert!(m.d.iter().all(|&d| d == 255));
+        let mut mask = vec![false; 300];
+        mask[0] = true;
+        let m = DistanceMap::build(&mask, [300, 1, 1], Algorithm::Separable);
+        assert_eq!(m.d[299], 255);
+        assert_eq!(m.d[200], 200);
+    }
+}
