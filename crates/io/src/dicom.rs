@@ -853,6 +853,12 @@ impl Walker<'_> {
                 }
                 return Ok(p);
             }
+            // Zero padding after the pixel data (some writers round files up) is not an element.
+            if seen.as_deref().is_some_and(|s| s.pixel.is_some())
+                && self.buf[p..end].iter().all(|&b| b == 0)
+            {
+                return Ok(end);
+            }
             let h = self.head(p, end, mode)?;
             if h.tag.0 == 0xFFFE {
                 if delimited && h.tag == ITEM_END {
@@ -1289,10 +1295,12 @@ fn open_object(
 ) -> Result<DefaultDicomObject> {
     let parsed = catch_unwind(AssertUnwindSafe(
         || -> std::result::Result<DefaultDicomObject, String> {
-            let mut o = OpenFileOptions::new();
-            if until_pixels {
-                o = o.read_until(tags::PIXEL_DATA);
-            }
+            // Nothing after the pixel data is needed (trailing padding is never parsed).
+            let o = if until_pixels {
+                OpenFileOptions::new().read_until(tags::PIXEL_DATA)
+            } else {
+                OpenFileOptions::new().read_to(tags::PIXEL_DATA)
+            };
             if let Some(start) = scan.headless {
                 // dicom-rs needs file meta information to know the encoding: make one up.
                 let meta = FileMetaTableBuilder::new()
@@ -2153,7 +2161,7 @@ fn read_pixels(info: &FileInfo, img: &Image) -> Result<VoxelData> {
     if syntax.is_jpeg()
         && let Some(first) = px.fragments.first()
     {
-        check_jpeg(path, syntax, &bytes[first.clone()])?;
+        check_jpeg(path, syntax, &scan.dataset(&bytes)[first.clone()])?;
     }
     let obj = open_object(path, &bytes, &scan, false)?;
     drop(bytes);

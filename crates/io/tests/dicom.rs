@@ -483,3 +483,283 @@ fn damaged_copies_of_a_repo_sample_fail_cleanly() {
         }
     }
 }
+
+// Synthetic files written with dicom-rs: cases the samples do not cover (multi-frame, per-frame
+// functional groups, differing rescales, masked signed samples, missing positions). They run
+// without the shared datasets.
+
+mod synth {
+    use std::path::Path;
+
+    use dicom_core::value::{DataSetSequence, Value};
+    use dicom_core::{DataElement, PrimitiveValue, Tag, VR};
+    use dicom_dictionary_std::tags;
+    use dicom_object::mem::InMemElement;
+    use dicom_object::{FileMetaTableBuilder, InMemDicomObject};
+
+    pub fn el(tag: Tag, vr: VR, v: impl Into<Value<InMemDicomObject, Vec<u8>>>) -> InMemElement {
+        DataElement::new(tag, vr, v)
+    }
+
+    pub fn seq(tag: Tag, items: Vec<Vec<InMemElement>>) -> InMemElement {
+        let items: Vec<InMemDicomObject> = items
+            .into_iter()
+            .map(InMemDicomObject::from_element_iter)
+            .collect();
+        DataElement::new(tag, VR::SQ, DataSetSequence::from(items))
+    }
+
+    /// A monochrome image: `rows` x `cols` x frames of 16-bit samples, plus `extra` elements.
+    pub fn image(
+        rows: u16,
+        cols: u16,
+        pixels: &[u16],
+        extra: Vec<InMemElement>,
+    ) -> Vec<InMemElement> {
+        let bytes: Vec<u8> = pixels.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let mut e = vec![
+            el(tags::SOP_CLASS_UID, VR::UI, "1.2.840.10008.5.1.4.1.1.2"),
+            el(tags::MODALITY, VR::CS, "CT"),
+            el(tags::SERIES_INSTANCE_UID, VR::UI, "2.25.77"),
+            el(tags::SAMPLES_PER_PIXEL, VR::US, PrimitiveValue::from(1u16)),
+            el(tags::PHOTOMETRIC_INTERPRETATION, VR::CS, "MONOCHROME2"),
+            el(tags::ROWS, VR::US, PrimitiveValue::from(rows)),
+            el(tags::COLUMNS, VR::US, PrimitiveValue::from(cols)),
+            el(tags::BITS_ALLOCATED, VR::US, PrimitiveValue::from(16u16)),
+            el(tags::BITS_STORED, VR::US, PrimitiveValue::from(16u16)),
+            el(tags::HIGH_BIT, VR::US, PrimitiveValue::from(15u16)),
+            el(
+                tags::PIXEL_REPRESENTATION,
+                VR::US,
+                PrimitiveValue::from(0u16),
+            ),
+            el(tags::PIXEL_DATA, VR::OW, PrimitiveValue::from(bytes)),
+        ];
+        e.extend(extra);
+        e
+    }
+
+    /// Writes `elements` (later ones replace earlier ones with the same tag) as a DICOM file.
+    pub fn write(path: &Path, instance: &str, elements: Vec<InMemElement>, ts: &str) {
+        let mut obj = InMemDicomObject::from_element_iter(elements);
+        obj.put(el(tags::SOP_INSTANCE_UID, VR::UI, instance));
+        obj.with_meta(FileMetaTableBuilder::new().transfer_syntax(ts))
+            .unwrap()
+            .write_to_file(path)
+            .unwrap();
+    }
+
+    pub const EXPLICIT_LE: &str = "1.2.840.10008.1.2.1";
+    pub const IMPLICIT_LE: &str = "1.2.840.10008.1.2";
+}
+
+#[test]
+fn enhanced_multi_frame_frames_are_sorted_by_their_functional_group_positions() {
+    use dicom_core::VR;
+    use dicom_dictionary_std::tags;
+    use synth::*;
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("enhanced.dcm");
+    // 3 frames of 2 x 3, frame f holding 100 f + i, stored at z = 6, 0, 3.
+    let pixels: Vec<u16> = (0..3)
+        .flat_map(|f| (0..6).map(move |i| 100 * f + i))
+        .collect();
+    let per_frame = [6, 0, 3]
+        .iter()
+        .map(|z| {
+            vec![seq(
+                tags::PLANE_POSITION_SEQUENCE,
+                vec![vec![el(
+                    tags::IMAGE_POSITION_PATIENT,
+                    VR::DS,
+                    format!("10\\20\\{z}"),
+                )]],
+            )]
+        })
+        .collect();
+    let shared = vec![vec![
+        seq(
+            tags::PIXEL_MEASURES_SEQUENCE,
+            vec![vec![
+                el(tags::PIXEL_SPACING, VR::DS, "0.5\\0.7"),
+                el(tags::SLICE_THICKNESS, VR::DS, "3"),
+            ]],
+        ),
+        seq(
+            tags::PLANE_ORIENTATION_SEQUENCE,
+            vec![vec![el(
+                tags::IMAGE_ORIENTATION_PATIENT,
+                VR::DS,
+                "1\\0\\0\\0\\1\\0",
+            )]],
+        ),
+        seq(
+            tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
+            vec![vec![
+                el(tags::RESCALE_INTERCEPT, VR::DS, "-1024"),
+                el(tags::RESCALE_SLOPE, VR::DS, "1"),
+            ]],
+        ),
+    ]];
+    let extra = vec![
+        el(tags::SOP_CLASS_UID, VR::UI, "1.2.840.10008.5.1.4.1.1.2.1"),
+        el(tags::NUMBER_OF_FRAMES, VR::IS, "3"),
+        seq(tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE, shared),
+        seq(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE, per_frame),
+    ];
+    write(&p, "2.25.1", image(2, 3, &pixels, extra), EXPLICIT_LE);
+    let v = load(&p).unwrap().volume;
+    assert_eq!(v.dims(), [3, 2, 3]);
+    // PixelSpacing is row\column: x spacing is the second value.
+    assert_eq!(v.spacing(), [0.7, 0.5, 3.0]);
+    assert_eq!(v.geometry().origin, [10.0, 20.0, 0.0]);
+    assert_eq!(v.meta.units.as_deref(), Some("HU"));
+    let want: Vec<i16> = [1, 2, 0]
+        .iter()
+        .flat_map(|f| (0..6).map(move |i| (100 * f + i) as i16 - 1024))
+        .collect();
+    assert_eq!(v.data(), &VoxelData::I16(want));
+}
+
+#[test]
+fn frames_without_positions_keep_file_order_with_the_declared_spacing() {
+    use dicom_core::VR;
+    use dicom_dictionary_std::tags;
+    use synth::*;
+    let dir = tempfile::tempdir().unwrap();
+    let pixels: Vec<u16> = (0..4).flat_map(|f| [f, f, f, f]).collect();
+    let base = |extra: Vec<_>| {
+        let mut e = vec![
+            el(tags::NUMBER_OF_FRAMES, VR::IS, "4"),
+            el(tags::IMAGE_POSITION_PATIENT, VR::DS, "0\\0\\0"),
+            el(tags::IMAGE_ORIENTATION_PATIENT, VR::DS, "1\\0\\0\\0\\1\\0"),
+            el(tags::PIXEL_SPACING, VR::DS, "1\\1"),
+        ];
+        e.extend(extra);
+        image(2, 2, &pixels, e)
+    };
+    let p = dir.path().join("legacy.dcm");
+    write(
+        &p,
+        "2.25.2",
+        base(vec![el(tags::SPACING_BETWEEN_SLICES, VR::DS, "2.5")]),
+        EXPLICIT_LE,
+    );
+    let l = load(&p).unwrap();
+    assert_eq!(l.volume.dims(), [2, 2, 4]);
+    assert_eq!(l.volume.spacing()[2], 2.5);
+    assert!(
+        l.volume.meta.warnings.is_empty(),
+        "{:?}",
+        l.volume.meta.warnings
+    );
+    assert!(
+        l.notes.iter().any(|n| n.contains("file order")),
+        "{:?}",
+        l.notes
+    );
+    assert_eq!(l.volume.get(0, 0, 3), 3.0);
+
+    write(&p, "2.25.2", base(vec![]), EXPLICIT_LE);
+    let v = load(&p).unwrap().volume;
+    assert_eq!(v.spacing()[2], 1.0);
+    assert!(
+        v.meta
+            .warnings
+            .iter()
+            .any(|w| w.contains("1 mm slice spacing assumed")),
+        "{:?}",
+        v.meta.warnings
+    );
+}
+
+#[test]
+fn slices_with_different_rescales_are_each_rescaled_into_f32() {
+    use dicom_core::VR;
+    use dicom_dictionary_std::tags;
+    use synth::*;
+    let dir = tempfile::tempdir().unwrap();
+    for (i, (z, slope)) in [(1, "2"), (0, "1")].iter().enumerate() {
+        let extra = vec![
+            el(tags::IMAGE_POSITION_PATIENT, VR::DS, format!("0\\0\\{z}")),
+            el(tags::IMAGE_ORIENTATION_PATIENT, VR::DS, "1\\0\\0\\0\\1\\0"),
+            el(tags::RESCALE_SLOPE, VR::DS, *slope),
+            el(tags::RESCALE_INTERCEPT, VR::DS, "-10"),
+        ];
+        let p = dir.path().join(format!("s{i}.dcm"));
+        write(
+            &p,
+            &format!("2.25.3.{i}"),
+            image(1, 2, &[5, 7], extra),
+            EXPLICIT_LE,
+        );
+    }
+    let v = load(dir.path()).unwrap().volume;
+    // z = 0 (slope 1) first, then z = 1 (slope 2).
+    assert_eq!(v.data(), &VoxelData::F32(vec![-5.0, -3.0, 0.0, 4.0]));
+    assert_eq!(v.meta.rescale, None);
+    assert!(
+        v.meta
+            .warnings
+            .iter()
+            .any(|w| w.contains("different RescaleSlope")),
+        "{:?}",
+        v.meta.warnings
+    );
+}
+
+#[test]
+fn stored_bits_are_masked_and_signed_values_sign_extended() {
+    use dicom_core::{PrimitiveValue, VR};
+    use dicom_dictionary_std::tags;
+    use synth::*;
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("12bit.dcm");
+    let extra = vec![
+        el(tags::BITS_STORED, VR::US, PrimitiveValue::from(12u16)),
+        el(tags::HIGH_BIT, VR::US, PrimitiveValue::from(11u16)),
+        el(
+            tags::PIXEL_REPRESENTATION,
+            VR::US,
+            PrimitiveValue::from(1u16),
+        ),
+    ];
+    // Junk (overlay bits) above bit 11.
+    write(
+        &p,
+        "2.25.4",
+        image(1, 4, &[0xF800, 0x17FF, 0xA001, 0x0FFF], extra),
+        IMPLICIT_LE,
+    );
+    let v = load(&p).unwrap().volume;
+    assert_eq!(v.data(), &VoxelData::I16(vec![-2048, 2047, 1, -1]));
+}
+
+#[test]
+fn slices_without_positions_fall_back_to_instance_number_with_a_note() {
+    use dicom_core::VR;
+    use dicom_dictionary_std::tags;
+    use synth::*;
+    let dir = tempfile::tempdir().unwrap();
+    // File names in the opposite order of InstanceNumber.
+    for (name, instance, value) in [("a.dcm", "3", 30), ("b.dcm", "2", 20), ("c.dcm", "1", 10)] {
+        let extra = vec![
+            el(tags::INSTANCE_NUMBER, VR::IS, instance),
+            el(tags::SLICE_THICKNESS, VR::DS, "4"),
+        ];
+        write(
+            &dir.path().join(name),
+            &format!("2.25.5.{instance}"),
+            image(1, 1, &[value], extra),
+            EXPLICIT_LE,
+        );
+    }
+    let l = load(dir.path()).unwrap();
+    assert_eq!(l.volume.data(), &VoxelData::U16(vec![10, 20, 30]));
+    assert_eq!(l.volume.spacing()[2], 4.0);
+    assert!(
+        l.notes.iter().any(|n| n.contains("InstanceNumber")),
+        "{:?}",
+        l.notes
+    );
+}
