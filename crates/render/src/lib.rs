@@ -1,1 +1,44 @@
-//! placeholder
+//! vge-render: the ray caster.
+//!
+//! A [`Renderer`] holds a volume's sample grid (value and gradient per voxel, bricked) and per-cell
+//! value ranges; [`Renderer::prepare`] tabulates a transfer function and builds the distance map;
+//! [`Renderer::render`] casts one ray per pixel from a [`Camera`] in 8x8 tiles over threads, each
+//! ray walked by [`walk`] (enter, leap, sample, classify, shade, composite, terminate, exit).
+//! [`compare`] measures one image against another.
+//!
+//! ```
+//! use vge_render::{Camera, Orbit, Renderer, Settings};
+//! use vge_transfer::TransferFunction;
+//! use vge_volume::{Geometry, Volume, VoxelData};
+//!
+//! // A 16³ cube of value 200 in a 32³ volume.
+//! let n = 32;
+//! let data: Vec<u8> = (0..n * n * n)
+//!     .map(|i| {
+//!         let (x, y, z) = (i % n, (i / n) % n, i / (n * n));
+//!         if (8..24).contains(&x) && (8..24).contains(&y) && (8..24).contains(&z) { 200 } else { 0 }
+//!     })
+//!     .collect();
+//! let vol = Volume::new(Geometry::new([n, n, n], [1.0; 3]), VoxelData::U8(data)).unwrap();
+//! let tf = TransferFunction::from_json(r#"{"opacity": [[100, 0], [150, 0.5]]}"#, "inline").unwrap();
+//! let r = Renderer::new(&vol);
+//! let s = Settings::default();
+//! let frame = r.render(&r.prepare(&tf, &s), &Camera::orbit(vol.geometry(), &Orbit::default()), 32, 32, &s);
+//! assert!(frame.image.rgb[16 * 32 + 16][0] > 0.5); // the centre pixel sees the cube
+//! assert_eq!(frame.image.rgb[0], [0.0; 3]);        // the corner sees the background
+//! ```
+#![deny(missing_docs)]
+
+mod camera;
+mod grid;
+mod image;
+mod render;
+mod shade;
+mod walk;
+
+pub use camera::{AxisView, Camera, Orbit, Projection, RayGen, bounds};
+pub use grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
+pub use image::{Image, ImageError, to_u8, write_apng, write_file};
+pub use render::{Accel, DEFAULT_ERT, Frame, Mode, Prepared, REFERENCE_REFINEMENT, Renderer, Settings, Stats};
+pub use shade::{ShadeFrame, ShadeRay, Shading};
+pub use walk::{ClipPlane, Counts, IndexRay, RaySpace, Visitor, walk};

@@ -1,0 +1,337 @@
+//! The renderer's copy of the volume: per voxel one word holding the value and its central-
+//! difference gradient, so a trilinear sample of both is one 2x2x2 fetch (the paper's cube), laid
+//! out in bricks of 8³ cells with a one-voxel apron so that every cube lies inside one brick.
+
+use rayon::prelude::*;
+use vge_transfer::Domain;
+use vge_volume::{DType, Volume, Voxel, VoxelData, with_voxels};
+use wide::f32x4;
+
+/// One voxel's value and gradient in the grid's storage type.
+pub trait Word: Copy + Default + Send + Sync + 'static {
+    /// Lane 0: the value (in sample units); lanes 1-3: the gradient per voxel step.
+    fn unpack(self) -> f32x4;
+    /// Packs a sample value and gradient (already in sample units), saturating.
+    fn pack(v: f32, g: [f32; 3]) -> Self;
+}
+
+impl Word for [i8; 4] {
+    #[inline(always)]
+    fn unpack(self) -> f32x4 {
+        f32x4::from([self[0] as f32, self[1] as f32, self[2] as f32, self[3] as f32])
+    }
+    fn pack(v: f32, g: [f32; 3]) -> Self {
+        let q = |x: f32| x.round().clamp(-127.0, 127.0) as i8;
+        [v as i8, q(g[0]), q(g[1]), q(g[2])]
+    }
+}
+
+impl Word for [i16; 4] {
+    #[inline(always)]
+    fn unpack(self) -> f32x4 {
+        f32x4::from([self[0] as f32, self[1] as f32, self[2] as f32, self[3] as f32])
+    }
+    fn pack(v: f32, g: [f32; 3]) -> Self {
+        let q = |x: f32| x.round().clamp(-32767.0, 32767.0) as i16;
+        [v as i16, q(g[0]), q(g[1]), q(g[2])]
+    }
+}
+
+impl Word for [f32; 4] {
+    #[inline(always)]
+    fn unpack(self) -> f32x4 {
+        f32x4::from(self)
+    }
+    fn pack(v: f32, g: [f32; 3]) -> Self {
+        [v, g[0], g[1], g[2]]
+    }
+}
+
+/// Where a cell's 2x2x2 cube sits in memory.
+pub trait Layout: Send + Sync + 'static {
+    /// Builds the layout for a grid of `dims` voxels.
+    fn new(dims: [usize; 3]) -> Self;
+    /// Number of words stored.
+    fn len(&self) -> usize;
+    /// The word index of voxel `(x, y, z)` when it is the lowest corner of a cube, and the
+    /// 8 corner offsets from it.
+    fn base(&self, c: [usize; 3]) -> usize;
+    /// Offsets of the 8 corners (x fastest) from `base`.
+    fn corners(&self) -> &[usize; 8];
+    /// Every stored word's voxel, in storage order (for filling).
+    fn voxel_of(&self, index: usize) -> [usize; 3];
+}
+
+/// x fastest, then y, then z: the file's order.
+#[derive(Clone, Debug)]
+pub struct Linear {
+    dims: [usize; 3],
+    corners: [usize; 8],
+}
+
+impl Layout for Linear {
+    fn new(dims: [usize; 3]) -> Self {
+        let (sy, sz) = (dims[0], dims[0] * dims[1]);
+        Linear {
+            dims,
+            corners: [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1],
+        }
+    }
+    fn len(&self) -> usize {
+        self.dims[0] * self.dims[1] * self.dims[2]
+    }
+    #[inline(always)]
+    fn base(&self, c: [usize; 3]) -> usize {
+        c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
+    }
+    #[inline(always)]
+    fn corners(&self) -> &[usize; 8] {
+        &self.corners
+    }
+    fn voxel_of(&self, i: usize) -> [usize; 3] {
+        let [nx, ny, _] = self.dims;
+        [i % nx, (i / nx) % ny, i / (nx * ny)]
+    }
+}
+
+/// Cells per brick edge.
+pub const BRICK: usize = 8;
+const APRON: usize = BRICK + 1;
+const BRICK_WORDS: usize = APRON * APRON * APRON;
+
+/// Bricks of 8³ cells, each storing its 9³ voxels (the shared faces are duplicated), bricks in
+/// x-fastest order. A cube never straddles two bricks.
+#[derive(Clone, Debug)]
+pub struct Bricked {
+    dims: [usize; 3],
+    bricks: [usize; 3],
+    corners: [usize; 8],
+}
+
+impl Layout for Bricked {
+    fn new(dims: [usize; 3]) -> Self {
+        let cells = dims.map(|n| n.saturating_sub(1).max(1));
+        let (sy, sz) = (APRON, APRON * APRON);
+        Bricked {
+            dims,
+            bricks: cells.map(|c| c.div_ceil(BRICK)),
+            corners: [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1],
+        }
+    }
+    fn len(&self) -> usize {
+        self.bricks[0] * self.bricks[1] * self.bricks[2] * BRICK_WORDS
+    }
+    #[inline(always)]
+    fn base(&self, c: [usize; 3]) -> usize {
+        let b = (c[0] / BRICK) + self.bricks[0] * ((c[1] / BRICK) + self.bricks[1] * (c[2] / BRICK));
+        let l = (c[0] % BRICK) + APRON * ((c[1] % BRICK) + APRON * (c[2] % BRICK));
+        b * BRICK_WORDS + l
+    }
+    #[inline(always)]
+    fn corners(&self) -> &[usize; 8] {
+        &self.corners
+    }
+    fn voxel_of(&self, i: usize) -> [usize; 3] {
+        let (b, l) = (i / BRICK_WORDS, i % BRICK_WORDS);
+        let [bx, by, _] = self.bricks;
+        let bc = [b % bx, (b / bx) % by, b / (bx * by)];
+        let lc = [l % APRON, (l / APRON) % APRON, l / (APRON * APRON)];
+        [0, 1, 2].map(|a| (bc[a] * BRICK + lc[a]).min(self.dims[a] - 1))
+    }
+}
+
+/// Value and gradient words of a volume in layout `L`.
+pub struct SampleGrid<W: Word, L: Layout> {
+    words: Vec<W>,
+    layout: L,
+    dims: [usize; 3],
+    /// Upper bound for a cell index along each axis (cells - 1).
+    max_cell: [usize; 3],
+}
+
+/// A volume's words, for the three storage types.
+pub enum AnyGrid<L: Layout> {
+    /// 8-bit data (u8 shifted to signed, i8).
+    I8(SampleGrid<[i8; 4], L>),
+    /// 16-bit data (u16 shifted to signed, i16).
+    I16(SampleGrid<[i16; 4], L>),
+    /// Everything else, as f32.
+    F32(SampleGrid<[f32; 4], L>),
+}
+
+impl<W: Word, L: Layout> SampleGrid<W, L> {
+    /// Voxels along x, y, z.
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+
+    /// The largest cell index along each axis (cells - 1).
+    #[inline(always)]
+    pub fn max_cell(&self) -> [usize; 3] {
+        self.max_cell
+    }
+
+    /// Trilinear value (lane 0) and gradient (lanes 1-3, per voxel step) at index-space point `p`
+    /// (voxel centres at integers), clamped to the grid.
+    #[inline(always)]
+    pub fn sample(&self, p: [f32; 3]) -> f32x4 {
+        let mut c = [0usize; 3];
+        let mut f = [0f32; 3];
+        for a in 0..3 {
+            // `as` truncates toward zero and saturates: points a hair outside clamp to the border.
+            let i = (p[a].max(0.0) as usize).min(self.max_cell[a]);
+            c[a] = i;
+            f[a] = (p[a] - i as f32).clamp(0.0, 1.0);
+        }
+        let base = self.layout.base(c);
+        let o = self.layout.corners();
+        let w = &self.words;
+        let get = |k: usize| w[base + o[k]].unpack();
+        let (fx, fy, fz) = (f32x4::splat(f[0]), f32x4::splat(f[1]), f32x4::splat(f[2]));
+        let lerp = |a: f32x4, b: f32x4, t: f32x4| a + (b - a) * t;
+        let x00 = lerp(get(0), get(1), fx);
+        let x10 = lerp(get(2), get(3), fx);
+        let x01 = lerp(get(4), get(5), fx);
+        let x11 = lerp(get(6), get(7), fx);
+        lerp(lerp(x00, x10, fy), lerp(x01, x11, fy), fz)
+    }
+
+    /// The value (lane 0 of the word) of voxel `(x, y, z)`.
+    pub fn voxel(&self, x: usize, y: usize, z: usize) -> f32 {
+        let c = [x.min(self.max_cell[0]), y.min(self.max_cell[1]), z.min(self.max_cell[2])];
+        let base = self.layout.base(c);
+        let o = self.layout.corners();
+        let k = (x - c[0]) + 2 * (y - c[1]) + 4 * (z - c[2]);
+        self.words[base + o[k]].unpack().to_array()[0]
+    }
+}
+
+/// Per voxel, the sample value and central-difference gradient (one-sided at the border), in
+/// sample units, x fastest.
+fn gradients<T: Voxel>(v: &[T], dims: [usize; 3], shift: f32, x: usize, y: usize, z: usize) -> (f32, [f32; 3]) {
+    let [nx, ny, nz] = dims;
+    let at = |x: usize, y: usize, z: usize| v[x + nx * (y + ny * z)].to_f64() as f32;
+    let d = |lo: f32, hi: f32, span: usize| if span == 0 { 0.0 } else { (hi - lo) / span as f32 };
+    let (x0, x1) = (x.saturating_sub(1), (x + 1).min(nx - 1));
+    let (y0, y1) = (y.saturating_sub(1), (y + 1).min(ny - 1));
+    let (z0, z1) = (z.saturating_sub(1), (z + 1).min(nz - 1));
+    let g = [
+        d(at(x0, y, z), at(x1, y, z), x1 - x0),
+        d(at(x, y0, z), at(x, y1, z), y1 - y0),
+        d(at(x, y, z0), at(x, y, z1), z1 - z0),
+    ];
+    (at(x, y, z) - shift, g)
+}
+
+fn build<W: Word, L: Layout, T: Voxel>(v: &[T], dims: [usize; 3], shift: f32) -> SampleGrid<W, L> {
+    let layout = L::new(dims);
+    let mut words = vec![W::default(); layout.len()];
+    words.par_chunks_mut(4096).enumerate().for_each(|(chunk, out)| {
+        for (j, w) in out.iter_mut().enumerate() {
+            let [x, y, z] = layout.voxel_of(chunk * 4096 + j);
+            let (s, g) = gradients(v, dims, shift, x, y, z);
+            *w = W::pack(s, g);
+        }
+    });
+    SampleGrid {
+        words,
+        layout,
+        dims,
+        max_cell: dims.map(|n| n.saturating_sub(2)),
+    }
+}
+
+/// The value offset of a storage type: sample = physical - shift.
+fn shift_of(dtype: DType) -> f32 {
+    match dtype {
+        DType::U8 => 128.0,
+        DType::U16 => 32768.0,
+        _ => 0.0,
+    }
+}
+
+impl<L: Layout> AnyGrid<L> {
+    /// Builds the grid of `volume` and the table domain of its sample values.
+    pub fn new(volume: &Volume) -> (AnyGrid<L>, Domain) {
+        let dims = volume.dims();
+        let dtype = volume.dtype();
+        let shift = shift_of(dtype);
+        let (lo, hi) = volume.range();
+        let integer = !dtype.is_float();
+        let domain = Domain::new(lo - shift as f64, hi - shift as f64, integer, 1.0, shift as f64);
+        let grid = match volume.data() {
+            VoxelData::U8(v) => AnyGrid::I8(build(v, dims, shift)),
+            VoxelData::I8(v) => AnyGrid::I8(build(v, dims, shift)),
+            VoxelData::U16(v) => AnyGrid::I16(build(v, dims, shift)),
+            VoxelData::I16(v) => AnyGrid::I16(build(v, dims, shift)),
+            d => with_voxels!(d, v => AnyGrid::F32(build(v, dims, shift))),
+        };
+        (grid, domain)
+    }
+
+    /// Per voxel (x fastest), the table bin of its value: input to the cell ranges.
+    pub fn voxel_bins(&self, domain: &Domain) -> Vec<u16> {
+        fn bins<W: Word, L: Layout>(g: &SampleGrid<W, L>, d: &Domain) -> Vec<u16> {
+            let [nx, ny, nz] = g.dims;
+            let mut out = vec![0u16; nx * ny * nz];
+            out.par_chunks_mut(nx * ny).enumerate().for_each(|(z, sl)| {
+                for y in 0..ny {
+                    for x in 0..nx {
+                        sl[x + nx * y] = d.bin(g.voxel(x, y, z)) as u16;
+                    }
+                }
+            });
+            out
+        }
+        match self {
+            AnyGrid::I8(g) => bins(g, domain),
+            AnyGrid::I16(g) => bins(g, domain),
+            AnyGrid::F32(g) => bins(g, domain),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vge_volume::Geometry;
+
+    fn ramp(dims: [usize; 3]) -> Volume {
+        let n = dims[0] * dims[1] * dims[2];
+        let data: Vec<u8> = (0..n)
+            .map(|i| {
+                let (x, y, z) = (i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1]));
+                (x + 2 * y + 3 * z) as u8
+            })
+            .collect();
+        Volume::new(Geometry::new(dims, [1.0; 3]), VoxelData::U8(data)).unwrap()
+    }
+
+    #[test]
+    fn trilinear_reproduces_linear_fields_in_both_layouts() {
+        let v = ramp([19, 11, 10]);
+        let (AnyGrid::I8(lin), _) = AnyGrid::<Linear>::new(&v) else { panic!() };
+        let (AnyGrid::I8(bri), _) = AnyGrid::<Bricked>::new(&v) else { panic!() };
+        for p in [[0.0, 0.0, 0.0], [3.25, 7.5, 2.75], [17.9, 9.99, 8.5], [8.0, 8.0, 8.0], [18.0, 10.0, 9.0]] {
+            let want = p[0] + 2.0 * p[1] + 3.0 * p[2] - 128.0;
+            for s in [lin.sample(p), bri.sample(p)] {
+                let a = s.to_array();
+                assert!((a[0] - want).abs() < 1e-4, "{p:?}: {a:?}");
+                // Interior gradient of x + 2y + 3z.
+                if p[0] > 1.0 && p[0] < 17.0 && p[1] > 1.0 && p[1] < 9.0 && p[2] > 1.0 && p[2] < 8.0 {
+                    assert_eq!(&a[1..], &[1.0, 2.0, 3.0]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bins_follow_the_domain() {
+        let v = ramp([4, 4, 4]);
+        let (g, d) = AnyGrid::<Bricked>::new(&v);
+        let b = g.voxel_bins(&d);
+        assert_eq!(b[0], 0);
+        assert_eq!(b[63] as usize, d.bin(3.0 + 6.0 + 9.0 - 128.0));
+        assert_eq!(d.physical(b[63] as usize), 18.0);
+    }
+}

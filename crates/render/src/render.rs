@@ -1,0 +1,535 @@
+//! The renderer: one ray per pixel in 8x8 tiles (the paper's ray bundles) over threads, each ray
+//! walked by [`crate::walk`] and consumed by the blend mode's visitor.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+use vge_accel::{Algorithm, CellRanges, DistanceMap};
+use vge_transfer::{Domain, Lut, TransferFunction};
+use vge_volume::{Geometry, Volume};
+use wide::f32x4;
+
+use crate::camera::{Camera, RayGen};
+use crate::grid::{AnyGrid, Bricked, Layout, SampleGrid, Word};
+use crate::image::Image;
+use crate::shade::{ShadeFrame, ShadeRay, Shading, light_f64};
+use crate::walk::{ClipPlane, Counts, IndexRay, RaySpace, Visitor, walk};
+
+/// How samples along a ray become a pixel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Mode {
+    /// Front-to-back emission-absorption compositing.
+    Composite,
+    /// Maximum intensity projection (the TF colour and opacity of the largest value).
+    Mip,
+    /// Minimum intensity projection.
+    Minip,
+    /// Mean value along the ray, through the TF.
+    Average,
+    /// The first crossing of this value (physical units), shaded, opaque.
+    Iso(f64),
+}
+
+/// Which accelerations are on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Accel {
+    /// Every lattice point is sampled; rays run to the end.
+    None,
+    /// Space leaping with the distance map.
+    Leap,
+    /// Space leaping and early ray termination.
+    LeapErt,
+}
+
+/// Everything about a frame but the camera and the transfer function.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    /// Blend mode.
+    pub mode: Mode,
+    /// Accelerations.
+    pub accel: Accel,
+    /// Distance between samples along a ray, world units.
+    pub step: f64,
+    /// Early termination once the accumulated opacity reaches this.
+    pub ert: f32,
+    /// Phong shading, or `None` for unshaded emission.
+    pub shading: Option<Shading>,
+    /// Background colour.
+    pub background: [f32; 3],
+    /// Index-space crop box (voxel coordinates, inclusive).
+    pub crop: Option<([f64; 3], [f64; 3])>,
+    /// Up to six world-space clipping half-spaces.
+    pub planes: Vec<ClipPlane>,
+    /// Seed of the per-pixel lattice jitter against wood grain, or `None`.
+    pub jitter: Option<u64>,
+    /// The ground truth: step / 16, f64 accumulation, exact transfer function, no leaping, no
+    /// termination.
+    pub reference: bool,
+}
+
+/// The default early-termination threshold (see docs/benchmarks.md for its measured error).
+pub const DEFAULT_ERT: f32 = 0.98;
+
+/// How much finer the reference samples than the frame's step.
+pub const REFERENCE_REFINEMENT: f64 = 16.0;
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            mode: Mode::Composite,
+            accel: Accel::LeapErt,
+            step: 1.0,
+            ert: DEFAULT_ERT,
+            shading: Some(Shading::default()),
+            background: [0.0; 3],
+            crop: None,
+            planes: Vec::new(),
+            jitter: None,
+            reference: false,
+        }
+    }
+}
+
+/// What a frame cost.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Stats {
+    /// Wall-clock milliseconds of the ray casting.
+    pub ms: f64,
+    /// Rays cast (one per pixel).
+    pub rays: u64,
+    /// Rays that entered the volume.
+    pub rays_hit: u64,
+    /// Work counts summed over rays.
+    pub counts: Counts,
+    /// Voxels in the volume.
+    pub voxels: u64,
+}
+
+impl Stats {
+    /// Samples per voxel of the volume (the paper's "% of voxels" / 100).
+    pub fn samples_per_voxel(&self) -> f64 {
+        self.counts.samples as f64 / self.voxels.max(1) as f64
+    }
+    /// Visits (samples and leaps) per voxel.
+    pub fn visits_per_voxel(&self) -> f64 {
+        self.counts.visits as f64 / self.voxels.max(1) as f64
+    }
+}
+
+/// The transfer-function-dependent state: tables and the distance map.
+pub struct Prepared {
+    /// The table for the frame's step.
+    pub lut: Lut,
+    /// The table at unit distance (projection modes).
+    unit_lut: Lut,
+    /// The distance map, when leaping.
+    pub dist: Option<DistanceMap>,
+    /// Milliseconds to build the emptiness mask.
+    pub mask_ms: f64,
+    /// Milliseconds to build the distance map.
+    pub distance_ms: f64,
+    tf: TransferFunction,
+    mode: Mode,
+    step: f64,
+}
+
+/// A volume ready to render.
+pub struct Renderer {
+    grid: AnyGrid<Bricked>,
+    domain: Domain,
+    geometry: Geometry,
+    range: (f64, f64),
+    ranges: CellRanges,
+    voxels: u64,
+}
+
+/// A rendered frame.
+pub struct Frame {
+    /// The image.
+    pub image: Image,
+    /// Its cost.
+    pub stats: Stats,
+}
+
+impl Renderer {
+    /// Builds the sample grid (values and gradients) and the per-cell value ranges.
+    pub fn new(volume: &Volume) -> Renderer {
+        let (grid, domain) = AnyGrid::new(volume);
+        let bins = grid.voxel_bins(&domain);
+        let ranges = CellRanges::from_voxel_bins(&bins, volume.dims());
+        Renderer {
+            grid,
+            domain,
+            geometry: volume.geometry().clone(),
+            range: volume.range(),
+            ranges,
+            voxels: volume.voxel_count() as u64,
+        }
+    }
+
+    /// The table domain (sample value to bin).
+    pub fn domain(&self) -> &Domain {
+        &self.domain
+    }
+
+    /// The volume's geometry.
+    pub fn geometry(&self) -> &Geometry {
+        &self.geometry
+    }
+
+    /// Tabulates `tf` for the settings' step and builds the distance map when leaping.
+    pub fn prepare(&self, tf: &TransferFunction, s: &Settings) -> Prepared {
+        let lut = Lut::new(tf, self.domain, s.step);
+        let unit_lut = Lut::new(tf, self.domain, tf.unit_distance);
+        let leap = s.accel != Accel::None && !s.reference;
+        let t0 = Instant::now();
+        let mask = match s.mode {
+            _ if !leap => None,
+            Mode::Composite => Some(self.ranges.visible_mask(&lut)),
+            Mode::Iso(v) => Some(self.ranges.iso_mask(self.domain.bin((v - self.domain.offset) as f32))),
+            // Projections look at every value; emptiness under the TF does not bound them.
+            Mode::Mip | Mode::Minip | Mode::Average => None,
+        };
+        let mask_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let t1 = Instant::now();
+        let dist = mask.map(|m| DistanceMap::build(&m, self.ranges.dims, Algorithm::Separable));
+        let distance_ms = t1.elapsed().as_secs_f64() * 1e3;
+        Prepared {
+            lut,
+            unit_lut,
+            dist,
+            mask_ms,
+            distance_ms,
+            tf: tf.clone(),
+            mode: s.mode,
+            step: s.step,
+        }
+    }
+
+    /// True if `p` was prepared for this transfer function and these settings.
+    pub fn is_prepared_for(&self, p: &Prepared, tf: &TransferFunction, s: &Settings) -> bool {
+        let leap = s.accel != Accel::None && !s.reference;
+        p.tf == *tf && p.mode == s.mode && p.step == s.step && (p.dist.is_some() == leap || !matches!(s.mode, Mode::Composite | Mode::Iso(_)))
+    }
+
+    /// Renders one frame.
+    pub fn render(&self, prep: &Prepared, camera: &Camera, width: usize, height: usize, s: &Settings) -> Frame {
+        let t0 = Instant::now();
+        let (image, counts, hit) = match &self.grid {
+            AnyGrid::I8(g) => self.render_grid(g, prep, camera, width, height, s),
+            AnyGrid::I16(g) => self.render_grid(g, prep, camera, width, height, s),
+            AnyGrid::F32(g) => self.render_grid(g, prep, camera, width, height, s),
+        };
+        let stats = Stats {
+            ms: t0.elapsed().as_secs_f64() * 1e3,
+            rays: (width * height) as u64,
+            rays_hit: hit,
+            counts,
+            voxels: self.voxels,
+        };
+        Frame { image, stats }
+    }
+
+    fn render_grid<W: Word, L: Layout>(
+        &self,
+        grid: &SampleGrid<W, L>,
+        prep: &Prepared,
+        camera: &Camera,
+        width: usize,
+        height: usize,
+        s: &Settings,
+    ) -> (Image, Counts, u64) {
+        let rays = camera.rays(width, height);
+        let mut space = RaySpace::new(&self.geometry);
+        if let Some((lo, hi)) = s.crop {
+            for a in 0..3 {
+                space.lo[a] = space.lo[a].max(lo[a].min(hi[a]));
+                space.hi[a] = space.hi[a].min(hi[a].max(lo[a]));
+            }
+        }
+        space.planes = s.planes.clone();
+        let shade = ShadeFrame::new(s.shading.unwrap_or_default(), &self.geometry, self.range);
+        let ctx = Ctx {
+            grid,
+            prep,
+            rays,
+            space,
+            shade,
+            s,
+            domain: self.domain,
+        };
+        const T: usize = 8;
+        let (tx, ty) = (width.div_ceil(T), height.div_ceil(T));
+        let tiles: Vec<(Vec<[f32; 3]>, Counts, u64)> = (0..tx * ty)
+            .into_par_iter()
+            .map(|i| ctx.tile((i % tx) * T, (i / tx) * T, width, height))
+            .collect();
+        let mut image = Image::new(width, height, s.background);
+        let mut counts = Counts::default();
+        let mut hit = 0;
+        for (i, (px, c, h)) in tiles.into_iter().enumerate() {
+            let (x0, y0) = ((i % tx) * T, (i / tx) * T);
+            let w = T.min(width - x0);
+            for (j, p) in px.into_iter().enumerate() {
+                image.rgb[(y0 + j / w) * width + x0 + j % w] = p;
+            }
+            counts += c;
+            hit += h;
+        }
+        (image, counts, hit)
+    }
+}
+
+/// Everything a tile needs.
+struct Ctx<'a, W: Word, L: Layout> {
+    grid: &'a SampleGrid<W, L>,
+    prep: &'a Prepared,
+    rays: RayGen,
+    space: RaySpace,
+    shade: ShadeFrame,
+    s: &'a Settings,
+    domain: Domain,
+}
+
+/// A deterministic per-pixel value in 0..1 (splitmix64).
+fn jitter(seed: u64, x: usize, y: usize) -> f64 {
+    let mut z = seed ^ ((x as u64) << 32 | y as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64
+}
+
+impl<W: Word, L: Layout> Ctx<'_, W, L> {
+    fn tile(&self, x0: usize, y0: usize, width: usize, height: usize) -> (Vec<[f32; 3]>, Counts, u64) {
+        let (x1, y1) = ((x0 + 8).min(width), (y0 + 8).min(height));
+        let mut out = Vec::with_capacity((x1 - x0) * (y1 - y0));
+        let mut counts = Counts::default();
+        let mut hit = 0;
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let (o, d) = self.rays.ray(x, y);
+                let step = if self.s.reference { self.s.step / REFERENCE_REFINEMENT } else { self.s.step };
+                let offset = self.s.jitter.map_or(0.0, |seed| jitter(seed, x, y) * self.s.step);
+                let ray = self.space.ray(o, d, step, offset);
+                if !ray.is_empty() {
+                    hit += 1;
+                }
+                out.push(self.pixel(&ray, d, &mut counts));
+            }
+        }
+        (out, counts, hit)
+    }
+
+    fn pixel(&self, ray: &IndexRay, d: [f64; 3], counts: &mut Counts) -> [f32; 3] {
+        let bg = self.s.background;
+        let shade_ray = self.shade.ray(d);
+        let leap = if self.s.reference || self.s.accel == Accel::None { None } else { self.prep.dist.as_ref() };
+        match self.s.mode {
+            Mode::Composite if self.s.reference => {
+                let mut v = Reference {
+                    tf: &self.prep.tf,
+                    shade: &self.shade,
+                    ray: shade_ray,
+                    shading: self.s.shading.is_some(),
+                    offset: self.domain.offset,
+                    step: ray.step as f64,
+                    c: [0.0; 3],
+                    a: 0.0,
+                };
+                walk(self.grid, None, ray, &mut v, counts);
+                [0, 1, 2].map(|i| (v.c[i] + (1.0 - v.a) * bg[i] as f64) as f32)
+            }
+            Mode::Composite => {
+                let ert = if self.s.accel == Accel::LeapErt { self.s.ert } else { f32::INFINITY };
+                let mut v = Composite {
+                    lut: &self.prep.lut,
+                    shade: &self.shade,
+                    ray: shade_ray,
+                    shading: self.s.shading.is_some(),
+                    gradient_opacity: self.prep.lut.has_gradient_opacity(),
+                    step: ray.step,
+                    c: [0.0; 3],
+                    a: 0.0,
+                    ert,
+                };
+                walk(self.grid, leap, ray, &mut v, counts);
+                [0, 1, 2].map(|i| v.c[i] + (1.0 - v.a) * bg[i])
+            }
+            Mode::Mip | Mode::Minip | Mode::Average => {
+                let mut v = Projection {
+                    max: f32::NEG_INFINITY,
+                    min: f32::INFINITY,
+                    sum: 0.0,
+                    n: 0,
+                };
+                walk(self.grid, None, ray, &mut v, counts);
+                if v.n == 0 {
+                    return bg;
+                }
+                let value = match self.s.mode {
+                    Mode::Mip => v.max,
+                    Mode::Minip => v.min,
+                    _ => (v.sum / v.n as f64) as f32,
+                };
+                let e = self.prep.unit_lut.lookup(value);
+                [0, 1, 2].map(|i| e[i] * e[3] + (1.0 - e[3]) * bg[i])
+            }
+            Mode::Iso(iso) => {
+                let mut v = Iso {
+                    grid: self.grid,
+                    ray,
+                    iso: (iso - self.domain.offset) as f32,
+                    prev: None,
+                    hit: None,
+                };
+                walk(self.grid, leap, ray, &mut v, counts);
+                let Some(s) = v.hit else { return bg };
+                let s = s.to_array();
+                let e = self.prep.unit_lut.lookup(s[0]);
+                let (gw, mag) = self.shade.world_gradient([s[1], s[2], s[3]]);
+                let (diff, spec) = if self.s.shading.is_some() {
+                    self.shade.light(&shade_ray, gw, mag)
+                } else {
+                    (1.0, 0.0)
+                };
+                [0, 1, 2].map(|i| (e[i] * diff + spec).min(1.0))
+            }
+        }
+    }
+}
+
+/// Front-to-back compositing in f32 with the step's table.
+struct Composite<'a> {
+    lut: &'a Lut,
+    shade: &'a ShadeFrame,
+    ray: ShadeRay,
+    shading: bool,
+    gradient_opacity: bool,
+    step: f32,
+    c: [f32; 3],
+    a: f32,
+    ert: f32,
+}
+
+impl Visitor for Composite<'_> {
+    #[inline(always)]
+    fn sample(&mut self, _k: u32, _t: f32, s: f32x4) -> bool {
+        let s = s.to_array();
+        let bin = self.lut.domain.bin(s[0]);
+        let e = self.lut.rgba[bin];
+        let mut alpha = e[3];
+        if alpha <= 0.0 {
+            return true;
+        }
+        let mut rgb = [e[0], e[1], e[2]];
+        if self.shading || self.gradient_opacity {
+            let (gw, mag) = self.shade.world_gradient([s[1], s[2], s[3]]);
+            if self.gradient_opacity {
+                // Gradient opacity scales the extinction: alpha = 1 - exp(-sigma f step).
+                let f = self.lut.gradient_factor(mag);
+                alpha = 1.0 - (-self.lut.sigma[bin] * f * self.step).exp();
+            }
+            if self.shading {
+                let (d, sp) = self.shade.light(&self.ray, gw, mag);
+                rgb = rgb.map(|c| (c * d + sp).min(1.0));
+            }
+        }
+        let w = (1.0 - self.a) * alpha;
+        for (c, x) in self.c.iter_mut().zip(rgb) {
+            *c += w * x;
+        }
+        self.a += w;
+        self.a < self.ert
+    }
+}
+
+/// The ground truth: f64 accumulation, exact transfer function, exact opacity correction.
+struct Reference<'a> {
+    tf: &'a TransferFunction,
+    shade: &'a ShadeFrame,
+    ray: ShadeRay,
+    shading: bool,
+    offset: f64,
+    step: f64,
+    c: [f64; 3],
+    a: f64,
+}
+
+impl Visitor for Reference<'_> {
+    fn sample(&mut self, _k: u32, _t: f32, s: f32x4) -> bool {
+        let s = s.to_array();
+        let v = s[0] as f64 + self.offset;
+        let a_unit = self.tf.opacity_at(v);
+        if a_unit <= 0.0 {
+            return true;
+        }
+        let g = [s[1] as f64, s[2] as f64, s[3] as f64];
+        let (diff, spec, mag) = light_f64(self.shade, &self.ray, g);
+        let sigma = -(1.0 - a_unit.min(1.0 - 1e-6)).ln() / self.tf.unit_distance;
+        let alpha = 1.0 - (-sigma * self.tf.gradient_factor(mag) * self.step).exp();
+        let col = self.tf.color_at(v);
+        let rgb = if self.shading { col.map(|c| (c * diff + spec).min(1.0)) } else { col };
+        let w = (1.0 - self.a) * alpha;
+        for (c, x) in self.c.iter_mut().zip(rgb) {
+            *c += w * x;
+        }
+        self.a += w;
+        true
+    }
+}
+
+/// Maximum, minimum and mean of the values along a ray.
+struct Projection {
+    max: f32,
+    min: f32,
+    sum: f64,
+    n: u64,
+}
+
+impl Visitor for Projection {
+    #[inline(always)]
+    fn sample(&mut self, _k: u32, _t: f32, s: f32x4) -> bool {
+        let v = s.to_array()[0];
+        self.max = self.max.max(v);
+        self.min = self.min.min(v);
+        self.sum += v as f64;
+        self.n += 1;
+        true
+    }
+}
+
+/// The first crossing of the iso value, refined linearly between the two samples around it.
+struct Iso<'a, W: Word, L: Layout> {
+    grid: &'a SampleGrid<W, L>,
+    ray: &'a IndexRay,
+    iso: f32,
+    prev: Option<(f32, f32)>,
+    hit: Option<f32x4>,
+}
+
+impl<W: Word, L: Layout> Visitor for Iso<'_, W, L> {
+    fn sample(&mut self, _k: u32, t: f32, s: f32x4) -> bool {
+        let v = s.to_array()[0];
+        if let Some((pt, pv)) = self.prev
+            && (pv - self.iso) * (v - self.iso) <= 0.0
+            && pv != v
+        {
+            let f = ((self.iso - pv) / (v - pv)).clamp(0.0, 1.0);
+            let th = pt + f * (t - pt);
+            let p = [0, 1, 2].map(|a| self.ray.origin[a] + th * self.ray.dir[a]);
+            self.hit = Some(self.grid.sample(p));
+            return false;
+        }
+        if v == self.iso {
+            self.hit = Some(s);
+            return false;
+        }
+        self.prev = Some((t, v));
+        true
+    }
+    fn leap(&mut self, _from: u32, _to: u32) {
+        // The leapt cells do not contain the iso value, so no crossing spans a leap.
+        self.prev = None;
+    }
+}

@@ -1,0 +1,277 @@
+//! The ray walk: what one ray does, in one place. It enters the volume on the sample lattice,
+//! leaps where the distance map proves space empty, samples (trilinear value and gradient from the
+//! 2x2x2 cube), hands each sample to a [`Visitor`] (which classifies, shades and composites, and
+//! says when to terminate), and exits. The renderer, the adaptive renderer and the VGE simulator all
+//! consume this walk, so their sample streams are the same by construction.
+
+use vge_accel::DistanceMap;
+use vge_volume::Geometry;
+use wide::f32x4;
+
+use crate::camera::{dot, sub};
+use crate::grid::{Layout, SampleGrid, Word};
+
+/// A ray in the grid's index space with its sample lattice `t_k = offset + k * step`
+/// (t in world units along the ray, from the eye or the image plane).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IndexRay {
+    /// Index-space position at t = 0.
+    pub origin: [f32; 3],
+    /// Index-space displacement per world unit of t.
+    pub dir: [f32; 3],
+    /// World-space distance between samples.
+    pub step: f32,
+    /// Lattice offset (jitter), in world units, in `0..step`.
+    pub offset: f32,
+    /// First lattice index inside the volume (and the crop box and clip planes).
+    pub k_first: u32,
+    /// Last lattice index inside; the ray is empty when `k_first > k_last`.
+    pub k_last: u32,
+    /// `1 / max(|dir|)`: world distance per index unit along the ray's fastest axis.
+    pub inv_linf: f32,
+}
+
+impl IndexRay {
+    /// t of lattice point `k`.
+    #[inline(always)]
+    pub fn t(&self, k: u32) -> f32 {
+        self.offset + k as f32 * self.step
+    }
+
+    /// Index-space position of lattice point `k`. Always computed from `k`, never accumulated,
+    /// so a point reached by a leap is bit-identical to the same point reached by unit steps.
+    #[inline(always)]
+    pub fn point(&self, k: u32) -> [f32; 3] {
+        let t = self.t(k);
+        [
+            self.origin[0] + t * self.dir[0],
+            self.origin[1] + t * self.dir[1],
+            self.origin[2] + t * self.dir[2],
+        ]
+    }
+
+    /// True when the ray misses the volume.
+    pub fn is_empty(&self) -> bool {
+        self.k_first > self.k_last
+    }
+}
+
+/// A world-space half-space `normal · (p - point) >= 0` that is kept.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ClipPlane {
+    /// A point on the plane.
+    pub point: [f64; 3],
+    /// The normal, pointing into the kept side.
+    pub normal: [f64; 3],
+}
+
+/// Maps world rays into a grid's index space and clips them.
+#[derive(Clone, Debug)]
+pub struct RaySpace {
+    inv: [[f64; 3]; 3],
+    origin: [f64; 3],
+    /// Index-space box kept (voxel-centre coordinates), by default the whole grid.
+    pub lo: [f64; 3],
+    /// Upper corner of the kept box.
+    pub hi: [f64; 3],
+    /// Extra half-spaces.
+    pub planes: Vec<ClipPlane>,
+}
+
+fn invert(m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+    let c = |r0: usize, c0: usize, r1: usize, c1: usize| m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0];
+    let inv = [
+        [c(1, 1, 2, 2), -c(0, 1, 2, 2), c(0, 1, 1, 2)],
+        [-c(1, 0, 2, 2), c(0, 0, 2, 2), -c(0, 0, 1, 2)],
+        [c(1, 0, 2, 1), -c(0, 0, 2, 1), c(0, 0, 1, 1)],
+    ];
+    inv.map(|r| r.map(|x| x / det))
+}
+
+impl RaySpace {
+    /// The index space of `g`, the whole grid kept.
+    pub fn new(g: &Geometry) -> RaySpace {
+        let mut m = [[0.0; 3]; 3];
+        for (r, row) in m.iter_mut().enumerate() {
+            for (c, cell) in row.iter_mut().enumerate() {
+                *cell = g.direction[r][c] * g.spacing[c];
+            }
+        }
+        RaySpace {
+            inv: invert(m),
+            origin: g.origin,
+            lo: [0.0; 3],
+            hi: g.dims.map(|n| n.saturating_sub(1) as f64),
+            planes: Vec::new(),
+        }
+    }
+
+    /// World point to index space.
+    pub fn to_index(&self, p: [f64; 3]) -> [f64; 3] {
+        let d = sub(p, self.origin);
+        self.inv.map(|r| dot(r, d))
+    }
+
+    /// World direction to index space.
+    pub fn dir_to_index(&self, d: [f64; 3]) -> [f64; 3] {
+        self.inv.map(|r| dot(r, d))
+    }
+
+    /// The index ray of world ray `(o, d)` (d a unit vector) with samples `step` apart, the first
+    /// lattice point at `offset + k * step`, clipped to the kept box and half-spaces.
+    pub fn ray(&self, o: [f64; 3], d: [f64; 3], step: f64, offset: f64) -> IndexRay {
+        let oi = self.to_index(o);
+        let di = self.dir_to_index(d);
+        let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+        for a in 0..3 {
+            if di[a].abs() < 1e-12 {
+                if oi[a] < self.lo[a] || oi[a] > self.hi[a] {
+                    t1 = -1.0;
+                }
+            } else {
+                let (ta, tb) = ((self.lo[a] - oi[a]) / di[a], (self.hi[a] - oi[a]) / di[a]);
+                t0 = t0.max(ta.min(tb));
+                t1 = t1.min(ta.max(tb));
+            }
+        }
+        for p in &self.planes {
+            let den = dot(p.normal, d);
+            let num = dot(p.normal, sub(p.point, o));
+            if den.abs() < 1e-12 {
+                if num > 0.0 {
+                    t1 = -1.0; // parallel and outside
+                }
+            } else if den > 0.0 {
+                t0 = t0.max(num / den);
+            } else {
+                t1 = t1.min(num / den);
+            }
+        }
+        let linf = di.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-12);
+        let (k_first, k_last) = if t1 >= t0 {
+            let kf = ((t0 - offset) / step).ceil().max(0.0);
+            let kl = ((t1 - offset) / step).floor();
+            if kl >= kf && kl < u32::MAX as f64 {
+                (kf as u32, kl as u32)
+            } else {
+                (1, 0)
+            }
+        } else {
+            (1, 0)
+        };
+        IndexRay {
+            origin: oi.map(|x| x as f32),
+            dir: di.map(|x| x as f32),
+            step: step as f32,
+            offset: offset as f32,
+            k_first,
+            k_last,
+            inv_linf: (1.0 / linf) as f32,
+        }
+    }
+}
+
+/// What a ray's consumer does with each step of the walk.
+pub trait Visitor {
+    /// A sample at lattice point `k` (t in world units): lane 0 the value, lanes 1-3 the gradient
+    /// per voxel step. Return false to terminate the ray.
+    fn sample(&mut self, k: u32, t: f32, s: f32x4) -> bool;
+    /// A leap from lattice point `from` (in an empty cell) to `to`; every point in between is in
+    /// a cell proven empty. The default ignores it.
+    #[inline(always)]
+    fn leap(&mut self, _from: u32, _to: u32) {}
+}
+
+/// What one walk did: the paper's units of work.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Counts {
+    /// Positions where the ray read its cube or its distance value (leaps included).
+    pub visits: u64,
+    /// Samples: cubes read, interpolated and handed to the visitor.
+    pub samples: u64,
+    /// Leaps taken.
+    pub leaps: u64,
+    /// Rays that ended by early termination.
+    pub terminated: u64,
+}
+
+impl std::ops::AddAssign for Counts {
+    fn add_assign(&mut self, o: Counts) {
+        self.visits += o.visits;
+        self.samples += o.samples;
+        self.leaps += o.leaps;
+        self.terminated += o.terminated;
+    }
+}
+
+/// Index-space points this far inside a leap's proven-empty radius are the last skipped; the
+/// margin absorbs float rounding in the positions, so leaping can never skip a visible cell.
+const LEAP_MARGIN: f32 = 1e-3;
+
+/// Walks `ray` through `grid`, leaping with `dist` when given, feeding `visitor`.
+#[inline(always)]
+pub fn walk<W: Word, L: Layout, V: Visitor>(
+    grid: &SampleGrid<W, L>,
+    dist: Option<&DistanceMap>,
+    ray: &IndexRay,
+    visitor: &mut V,
+    counts: &mut Counts,
+) {
+    if ray.is_empty() {
+        return;
+    }
+    let max_cell = grid.max_cell();
+    let mut k = ray.k_first;
+    while k <= ray.k_last {
+        let p = ray.point(k);
+        counts.visits += 1;
+        if let Some(dm) = dist {
+            let c = [0, 1, 2].map(|a| (p[a].max(0.0) as usize).min(max_cell[a]));
+            let n = dm.d[c[0] + dm.dims[0] * (c[1] + dm.dims[1] * c[2])];
+            if n >= 2 {
+                // Enter, leap: every cell within chessboard distance n-1 is empty, so every
+                // lattice point closer than (n-1)/‖u‖∞ can be skipped; land on the lattice.
+                let reach = ((n - 1) as f32 - LEAP_MARGIN) * ray.inv_linf;
+                let m = ((reach / ray.step).ceil() as u32).max(1);
+                let to = k.saturating_add(m);
+                visitor.leap(k, to);
+                counts.leaps += 1;
+                k = to;
+                continue;
+            }
+        }
+        counts.samples += 1;
+        let s = grid.sample(p);
+        if !visitor.sample(k, ray.t(k), s) {
+            counts.terminated += 1;
+            return;
+        }
+        k += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rays_are_clipped_to_the_grid_on_the_lattice() {
+        let g = Geometry::new([11, 11, 11], [1.0, 1.0, 2.0]);
+        let s = RaySpace::new(&g);
+        // Along +z from below, through the centre: world z from 0 to 20.
+        let r = s.ray([5.0, 5.0, -10.0], [0.0, 0.0, 1.0], 1.0, 0.0);
+        assert_eq!((r.k_first, r.k_last), (10, 30));
+        assert_eq!(r.point(10), [5.0, 5.0, 0.0]);
+        assert_eq!(r.point(30)[2], 10.0);
+        assert_eq!(r.inv_linf, 2.0);
+        // Missing the grid entirely.
+        assert!(s.ray([50.0, 5.0, -10.0], [0.0, 0.0, 1.0], 1.0, 0.0).is_empty());
+        // A clip plane keeping z >= 10 (world).
+        let mut c = s.clone();
+        c.planes.push(ClipPlane { point: [0.0, 0.0, 10.0], normal: [0.0, 0.0, 1.0] });
+        assert_eq!(c.ray([5.0, 5.0, -10.0], [0.0, 0.0, 1.0], 1.0, 0.0).k_first, 20);
+    }
+}
