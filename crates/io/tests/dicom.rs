@@ -763,3 +763,38 @@ fn slices_without_positions_fall_back_to_instance_number_with_a_note() {
         l.notes
     );
 }
+
+#[test]
+fn random_damage_never_reaches_a_decoder_panic() {
+    // Damage anywhere in the files, compressed pixel data included. Errors are expected; a
+    // panic inside dicom-rs would be caught and reported as "(it panicked)": that must not happen
+    // either, since the checks before decoding are meant to keep bad streams away from it.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("m.dcm");
+    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut rnd = || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x
+    };
+    for name in ["dicom/MR_small_RLE.dcm", "dicom/MR_small.dcm"] {
+        let original = fs::read(common::repo_data(name)).unwrap();
+        for _ in 0..400 {
+            let mut b = original.clone();
+            for _ in 0..1 + rnd() % 6 {
+                let i = (rnd() as usize) % b.len();
+                b[i] = rnd() as u8;
+            }
+            if rnd() % 5 == 0 {
+                let cut = (rnd() as usize) % b.len();
+                b.truncate(cut);
+            }
+            fs::write(&p, &b).unwrap();
+            if let Err(e) = load(&p) {
+                assert!(!e.message().contains("panicked"), "{e}");
+                assert_names_file(&e, "m.dcm");
+            }
+        }
+    }
+}
