@@ -23,7 +23,9 @@
 //! - Slices whose RescaleSlope/RescaleIntercept differ are each rescaled by their own values into
 //!   f32 (noted in `meta.warnings`; `meta.rescale` is then `None` since no single map applies).
 //! - Files without pixel data in a folder (DICOMDIR, RT plans, reports) are skipped with a note; a
-//!   file that cannot be read at all is an error naming it, even in a folder.
+//!   file that cannot be read at all (truncated, malformed) is an error naming it, even in a
+//!   folder and even in another series. A valid file vge cannot decode (colour, a codec it lacks)
+//!   is an error only when its series is the one read; other such series are named in a note.
 //! - Colour images, JPEG-LS, 12-bit lossy JPEG and other codecs without a pure-Rust decoder give
 //!   [`ErrorKind::Unsupported`] naming the transfer syntax and its UID.
 
@@ -1220,14 +1222,6 @@ fn scan(path: &Path, bytes: &[u8]) -> Result<Scan> {
             format!("unknown transfer syntax UID '{uid}'; vge cannot decode it"),
         ));
     };
-    if let Some(why) = syntax.missing {
-        return Err(Error::new(
-            ErrorKind::Unsupported,
-            path,
-            element(tags::TRANSFER_SYNTAX_UID),
-            format!("transfer syntax {} is not supported: {why}", syntax.label()),
-        ));
-    }
     let inflated = if syntax.encoding == Encoding::Deflated {
         Some(inflate(path, &bytes[start..], start)?)
     } else {
@@ -1532,7 +1526,7 @@ struct Image {
 }
 
 /// What pass 1 learns about a file.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 struct FileInfo {
     path: PathBuf,
     syntax: &'static Syntax,
@@ -1542,6 +1536,9 @@ struct FileInfo {
     series_desc: Option<String>,
     instance: Option<i64>,
     image: Option<Image>,
+    /// Why the pixel data cannot be read (colour, a codec vge lacks, ...): an error only if the
+    /// file's series is the one read.
+    unsupported: Option<Error>,
     /// How a file without meta information was read.
     headless_note: Option<String>,
 }
@@ -1586,7 +1583,21 @@ fn total_bytes(img: &Image, frames: usize) -> u64 {
 fn read_header(path: &Path, opts: &LoadOptions) -> Result<FileInfo> {
     let bytes = read_bytes(path)?;
     let scan = scan(path, &bytes)?;
-    let obj = open_object(path, &bytes, &scan, true)?;
+    let unsupported_syntax = scan.syntax.missing.map(|why| {
+        Error::new(
+            ErrorKind::Unsupported,
+            path,
+            element(tags::TRANSFER_SYNTAX_UID),
+            format!(
+                "transfer syntax {} is not supported: {why}",
+                scan.syntax.label()
+            ),
+        )
+    });
+    let obj = match open_object(path, &bytes, &scan, true) {
+        Ok(o) => o,
+        Err(e) => return Err(unsupported_syntax.unwrap_or(e)),
+    };
     let lenient_int = |tag| int(path, top(&obj, tag), tag).ok().flatten();
     let mut info = FileInfo {
         path: path.to_path_buf(),
@@ -1597,6 +1608,7 @@ fn read_header(path: &Path, opts: &LoadOptions) -> Result<FileInfo> {
         series_desc: text(&obj, tags::SERIES_DESCRIPTION),
         instance: lenient_int(tags::INSTANCE_NUMBER),
         image: None,
+        unsupported: None,
         headless_note: scan.headless.map(|skip| {
             let mut n = format!(
                 "{} has no file meta information: read as {}",
@@ -1612,16 +1624,25 @@ fn read_header(path: &Path, opts: &LoadOptions) -> Result<FileInfo> {
             n
         }),
     };
-    if scan.seen.float_pixels && scan.seen.pixel.is_none() {
-        return Err(Error::new(
+    let image = if let Some(e) = unsupported_syntax {
+        Err(e)
+    } else if scan.seen.float_pixels && scan.seen.pixel.is_none() {
+        Err(Error::new(
             ErrorKind::Unsupported,
             path,
             element(tags::FLOAT_PIXEL_DATA),
             "floating-point pixel data (parametric maps) is not supported",
-        ));
-    }
-    if let Some(px) = &scan.seen.pixel {
-        info.image = Some(image_info(path, &obj, &scan, px, &info, opts)?);
+        ))
+    } else if let Some(px) = &scan.seen.pixel {
+        image_info(path, &obj, &scan, px, &info, opts).map(Some)
+    } else {
+        Ok(None)
+    };
+    match image {
+        Ok(image) => info.image = image,
+        // Decided once the series is chosen: fatal only for the series read.
+        Err(e) if e.kind() == ErrorKind::Unsupported => info.unsupported = Some(e),
+        Err(e) => return Err(e),
     }
     Ok(info)
 }
@@ -2578,9 +2599,10 @@ pub(crate) fn read_files(files: &[PathBuf], opts: &LoadOptions) -> Result<Loaded
         })
         .collect();
     pb.finish_and_clear();
-    let infos = results.into_iter().collect::<Result<Vec<FileInfo>>>()?;
+    let mut infos = results.into_iter().collect::<Result<Vec<FileInfo>>>()?;
 
-    let others: Vec<&FileInfo> = infos.iter().filter(|i| i.image.is_none()).collect();
+    let has_pixels = |i: &FileInfo| i.image.is_some() || i.unsupported.is_some();
+    let others: Vec<&FileInfo> = infos.iter().filter(|i| !has_pixels(i)).collect();
     if others.len() == infos.len() {
         if infos.len() == 1 {
             return Err(Error::file(
@@ -2613,7 +2635,7 @@ pub(crate) fn read_files(files: &[PathBuf], opts: &LoadOptions) -> Result<Loaded
     // Series: grouped by UID, in order of first appearance.
     let mut series: Vec<(String, Vec<usize>)> = Vec::new();
     for (i, info) in infos.iter().enumerate() {
-        if info.image.is_none() {
+        if !has_pixels(info) {
             continue;
         }
         let uid = info.series_uid.clone().unwrap_or_default();
@@ -2622,11 +2644,14 @@ pub(crate) fn read_files(files: &[PathBuf], opts: &LoadOptions) -> Result<Loaded
             None => series.push((uid, vec![i])),
         }
     }
-    let slices_of = |members: &[usize]| -> usize {
-        members
+    // Readable series first, then the most slices (an unreadable file counts as one).
+    let rank = |members: &[usize]| -> (bool, usize) {
+        let readable = members.iter().all(|&i| infos[i].unsupported.is_none());
+        let slices = members
             .iter()
-            .map(|&i| infos[i].image.as_ref().map_or(0, |im| im.frames.len()))
-            .sum()
+            .map(|&i| infos[i].image.as_ref().map_or(1, |im| im.frames.len()))
+            .sum();
+        (readable, slices)
     };
     let listing = || {
         series
@@ -2653,7 +2678,7 @@ pub(crate) fn read_files(files: &[PathBuf], opts: &LoadOptions) -> Result<Loaded
         None => {
             let mut best = 0;
             for (i, (_, m)) in series.iter().enumerate() {
-                if slices_of(m) > slices_of(&series[best].1) {
+                if rank(m) > rank(&series[best].1) {
                     best = i;
                 }
             }
@@ -2673,11 +2698,22 @@ pub(crate) fn read_files(files: &[PathBuf], opts: &LoadOptions) -> Result<Loaded
             if opts.series.is_some() {
                 " as asked"
             } else {
-                ", the largest (choose another with --series UID)"
+                ", the largest readable one (choose another with --series UID)"
             }
         ));
+        for (k, (uid, m)) in series.iter().enumerate() {
+            if let Some(e) = m.iter().find_map(|&i| infos[i].unsupported.as_ref())
+                && k != chosen
+            {
+                notes.push(format!("series {uid} cannot be read: {e}"));
+            }
+        }
     }
     let members = series[chosen].1.clone();
+    // The series read must be readable throughout.
+    if let Some(&i) = members.iter().find(|&&i| infos[i].unsupported.is_some()) {
+        return Err(infos[i].unsupported.take().expect("checked above"));
+    }
     build(files, &infos, &members, opts, notes)
 }
 
@@ -3246,11 +3282,17 @@ mod tests {
     fn unsupported_syntax_is_named() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("x.dcm");
+        let opts = LoadOptions {
+            progress: false,
+            ..LoadOptions::default()
+        };
         let mut file = vec![0u8; 128];
         file.extend_from_slice(b"DICM");
         file.extend(ele(0x0002, 0x0010, b"UI", b"1.2.840.10008.1.2.4.81\0"));
-        let e = scan(&path, &file).err().unwrap();
-        assert_eq!(e.kind(), ErrorKind::Unsupported);
+        file.extend(ele(0x0008, 0x0060, b"CS", b"CT"));
+        std::fs::write(&path, &file).unwrap();
+        let e = read_files(std::slice::from_ref(&path), &opts).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::Unsupported, "{e}");
         assert!(
             e.message().contains("JPEG-LS Lossy") && e.message().contains("1.2.840.10008.1.2.4.81"),
             "{e}"
@@ -3258,7 +3300,8 @@ mod tests {
         let mut file = vec![0u8; 128];
         file.extend_from_slice(b"DICM");
         file.extend(ele(0x0002, 0x0010, b"UI", b"1.2.3.4\0"));
-        let e = scan(&path, &file).err().unwrap();
+        std::fs::write(&path, &file).unwrap();
+        let e = read_files(std::slice::from_ref(&path), &opts).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::Unsupported);
         assert!(e.message().contains("1.2.3.4"), "{e}");
     }

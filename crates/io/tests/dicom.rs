@@ -355,6 +355,42 @@ fn the_largest_series_is_taken_unless_one_is_asked_for() {
 }
 
 #[test]
+fn an_unreadable_series_beside_a_good_one_is_skipped_with_a_note() {
+    let Some(root) = common::datasets() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    copy_cthead(&root, dir.path(), 3);
+    // A colour image and a JPEG-LS image: valid DICOM in other series that vge cannot read.
+    for name in ["ExplVR_BigEnd.dcm", "MR_small_jpeg_ls_lossless.dcm"] {
+        fs::copy(single(&root, name), dir.path().join(name)).unwrap();
+    }
+    let l = load(dir.path()).unwrap();
+    assert_eq!(l.volume.dims(), [256, 256, 3]);
+    let skipped: Vec<&String> = l
+        .notes
+        .iter()
+        .filter(|n| n.contains("cannot be read"))
+        .collect();
+    assert_eq!(skipped.len(), 2, "{:?}", l.notes);
+    assert!(skipped.iter().any(|n| n.contains("colour")), "{skipped:?}");
+    assert!(
+        skipped.iter().any(|n| n.contains("JPEG-LS Lossless")),
+        "{skipped:?}"
+    );
+
+    // Asking for the unreadable series gives its error.
+    let mr = "1.3.6.1.4.1.5962.1.3.4.1.20040826185059.5457";
+    let opts = vge_io::LoadOptions {
+        series: Some(mr.into()),
+        ..common::opts()
+    };
+    let e = vge_io::load(dir.path(), &opts).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Unsupported, "{e}");
+    assert_names_file(&e, "MR_small_jpeg_ls_lossless.dcm");
+}
+
+#[test]
 fn a_truncated_slice_among_good_ones_is_named() {
     let Some(root) = common::datasets() else {
         return;
