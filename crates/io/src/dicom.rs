@@ -26,8 +26,8 @@
 //!   file that cannot be read at all (truncated, malformed) is an error naming it, even in a
 //!   folder and even in another series. A valid file vge cannot decode (colour, a codec it lacks)
 //!   is an error only when its series is the one read; other such series are named in a note.
-//! - Colour images, JPEG-LS, 12-bit lossy JPEG and other codecs without a pure-Rust decoder give
-//!   [`ErrorKind::Unsupported`] naming the transfer syntax and its UID.
+//! - Colour images give [`ErrorKind::Unsupported`]; so do JPEG-LS, 12-bit lossy JPEG and other
+//!   codecs without a pure-Rust decoder, with a message naming the transfer syntax and its UID.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
