@@ -36,7 +36,11 @@ pub enum Algorithm {
 impl DistanceMap {
     /// Builds the map of `mask` (true = visible cell) over `dims` cells.
     pub fn build(mask: &[bool], dims: [usize; 3], algorithm: Algorithm) -> DistanceMap {
-        assert_eq!(mask.len(), dims[0] * dims[1] * dims[2], "one mask entry per cell");
+        assert_eq!(
+            mask.len(),
+            dims[0] * dims[1] * dims[2],
+            "one mask entry per cell"
+        );
         let d = match algorithm {
             Algorithm::TwoPass => two_pass(mask, dims),
             Algorithm::Separable => separable(mask, dims),
@@ -57,7 +61,10 @@ impl DistanceMap {
 }
 
 fn two_pass(mask: &[bool], [nx, ny, nz]: [usize; 3]) -> Vec<u8> {
-    let mut d: Vec<u8> = mask.iter().map(|&m| if m { 0 } else { MAX_DISTANCE }).collect();
+    let mut d: Vec<u8> = mask
+        .iter()
+        .map(|&m| if m { 0 } else { MAX_DISTANCE })
+        .collect();
     let idx = |x: usize, y: usize, z: usize| x + nx * (y + ny * z);
     // Forward: the 13 neighbours that come earlier in raster order.
     for z in 0..nz {
@@ -239,11 +246,21 @@ mod tests {
     fn brute(mask: &[bool], [nx, ny, _]: [usize; 3]) -> Vec<u8> {
         let pts: Vec<(i64, i64, i64)> = (0..mask.len())
             .filter(|&i| mask[i])
-            .map(|i| ((i % nx) as i64, ((i / nx) % ny) as i64, (i / (nx * ny)) as i64))
+            .map(|i| {
+                (
+                    (i % nx) as i64,
+                    ((i / nx) % ny) as i64,
+                    (i / (nx * ny)) as i64,
+                )
+            })
             .collect();
         (0..mask.len())
             .map(|i| {
-                let (x, y, z) = ((i % nx) as i64, ((i / nx) % ny) as i64, (i / (nx * ny)) as i64);
+                let (x, y, z) = (
+                    (i % nx) as i64,
+                    ((i / nx) % ny) as i64,
+                    (i / (nx * ny)) as i64,
+                );
                 let d = pts
                     .iter()
                     .map(|p| (p.0 - x).abs().max((p.1 - y).abs()).max((p.2 - z).abs()))

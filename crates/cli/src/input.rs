@@ -27,7 +27,12 @@ pub struct LoadArgs {
     #[arg(long, value_name = "SX,SY,SZ", value_parser = parse_spacing, help_heading = "Raw data")]
     pub raw_spacing: Option<[f64; 3]>,
     /// Headerless data: bytes to skip at the start of the file (of every slice file).
-    #[arg(long, value_name = "BYTES", default_value_t = 0, help_heading = "Raw data")]
+    #[arg(
+        long,
+        value_name = "BYTES",
+        default_value_t = 0,
+        help_heading = "Raw data"
+    )]
     pub raw_offset: u64,
     /// DICOM: read this SeriesInstanceUID (default: the series with the most files).
     #[arg(long, value_name = "UID", help_heading = "Input")]
@@ -40,9 +45,14 @@ pub struct LoadArgs {
 fn parse_list<T: std::str::FromStr>(s: &str, what: &str) -> Result<[T; 3], String> {
     let v: Vec<&str> = s.split(',').map(str::trim).collect();
     if v.len() != 3 {
-        return Err(format!("expected three comma-separated {what}, like 256,256,113"));
+        return Err(format!(
+            "expected three comma-separated {what}, like 256,256,113"
+        ));
     }
-    let p = |x: &str| x.parse::<T>().map_err(|_| format!("'{x}' is not a valid {what}"));
+    let p = |x: &str| {
+        x.parse::<T>()
+            .map_err(|_| format!("'{x}' is not a valid {what}"))
+    };
     Ok([p(v[0])?, p(v[1])?, p(v[2])?])
 }
 
@@ -72,7 +82,9 @@ impl LoadArgs {
         let raw = match (self.raw_dims, self.raw_type, &self.raw_endian) {
             (None, None, None) => {
                 if self.raw_spacing.is_some() || self.raw_offset != 0 {
-                    bail!("--raw-spacing and --raw-offset need --raw-dims, --raw-type and --raw-endian");
+                    bail!(
+                        "--raw-spacing and --raw-offset need --raw-dims, --raw-type and --raw-endian"
+                    );
                 }
                 None
             }
@@ -91,7 +103,9 @@ impl LoadArgs {
                     offset: self.raw_offset,
                 })
             }
-            _ => bail!("raw data needs both --raw-dims and --raw-type (and --raw-endian for multi-byte types)"),
+            _ => bail!(
+                "raw data needs both --raw-dims and --raw-type (and --raw-endian for multi-byte types)"
+            ),
         };
         Ok(LoadOptions {
             raw,

@@ -3,6 +3,7 @@
 
 mod cmd;
 mod input;
+mod scene;
 
 use std::process::ExitCode;
 
@@ -30,6 +31,10 @@ enum Command {
     /// Convert a volume to NRRD (.nrrd, .nhdr; gzip) or MetaImage (.mha, .mhd), optionally to
     /// another voxel type.
     Convert(cmd::convert::Args),
+    /// Render a volume to PNG (and PFM), one frame or a turntable, with statistics.
+    Render(Box<cmd::render::Args>),
+    /// Benchmarks: `bench frame` times frames of a turntable or of a peers' scene.
+    Bench(cmd::bench::Args),
 }
 
 fn main() -> ExitCode {
@@ -39,7 +44,10 @@ fn main() -> ExitCode {
             eprintln!("error: --threads must be at least 1");
             return ExitCode::from(2);
         }
-        if let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(n).build_global() {
+        if let Err(e) = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+        {
             eprintln!("error: cannot start {n} threads: {e}");
             return ExitCode::FAILURE;
         }
@@ -47,6 +55,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info(a) => cmd::info::run(a),
         Command::Convert(a) => cmd::convert::run(a),
+        Command::Render(a) => cmd::render::run(*a),
+        Command::Bench(a) => cmd::bench::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

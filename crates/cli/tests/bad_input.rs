@@ -27,8 +27,19 @@ fn truncated_gzip_data() {
 fn header_declares_more_than_the_file_holds() {
     let d = tempfile::tempdir().unwrap();
     write(d.path(), "engine.raw.gz", &engine_gz());
-    let h = write(d.path(), "engine.nhdr", ENGINE_NHDR.replace("256 256 128", "256 256 300").as_bytes());
-    assert_fails(&info(&h), &["engine.raw.gz", "declares 19660800 bytes", "holds only 8388608"]);
+    let h = write(
+        d.path(),
+        "engine.nhdr",
+        ENGINE_NHDR.replace("256 256 128", "256 256 300").as_bytes(),
+    );
+    assert_fails(
+        &info(&h),
+        &[
+            "engine.raw.gz",
+            "declares 19660800 bytes",
+            "holds only 8388608",
+        ],
+    );
     // Raw data: the file is checked before anything is allocated.
     write(d.path(), "small.raw", &[0u8; 1000]);
     let h = write(
@@ -36,7 +47,10 @@ fn header_declares_more_than_the_file_holds() {
         "r.nhdr",
         b"NRRD0004\ntype: uint16\ndimension: 3\nsizes: 2048 2048 256\nendian: little\nencoding: raw\ndata file: small.raw\n",
     );
-    assert_fails(&info(&h), &["small.raw", "declares 2147483648 bytes", "holds only 1000"]);
+    assert_fails(
+        &info(&h),
+        &["small.raw", "declares 2147483648 bytes", "holds only 1000"],
+    );
 }
 
 #[test]
@@ -54,7 +68,12 @@ fn absurd_dimensions_hit_the_guard() {
         b"ObjectType = Image\nNDims = 3\nDimSize = 100000 100000 100000\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n",
     );
     assert_fails(&info(&m), &["huge.mha", "line 3", "--max-voxels"]);
-    let r = vge(&["info".as_ref(), engine().as_os_str(), "--max-voxels".as_ref(), "1000".as_ref()]);
+    let r = vge(&[
+        "info".as_ref(),
+        engine().as_os_str(),
+        "--max-voxels".as_ref(),
+        "1000".as_ref(),
+    ]);
     assert_fails(&r, &["engine.nhdr", "more than the limit of 1000"]);
 }
 
@@ -62,7 +81,13 @@ fn absurd_dimensions_hit_the_guard() {
 fn zero_or_negative_spacing() {
     let d = tempfile::tempdir().unwrap();
     write(d.path(), "engine.raw.gz", &engine_gz());
-    let h = write(d.path(), "z.nhdr", ENGINE_NHDR.replace("spacings: 1 1 1", "spacings: 1 0 1").as_bytes());
+    let h = write(
+        d.path(),
+        "z.nhdr",
+        ENGINE_NHDR
+            .replace("spacings: 1 1 1", "spacings: 1 0 1")
+            .as_bytes(),
+    );
     assert_fails(&info(&h), &["z.nhdr", "line 5", "spacing 0"]);
     let m = write(
         d.path(),
@@ -70,7 +95,16 @@ fn zero_or_negative_spacing() {
         b"ObjectType = Image\nNDims = 3\nDimSize = 2 2 2\nElementSpacing = 1 -2 1\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n\0\0\0\0\0\0\0\0",
     );
     assert_fails(&info(&m), &["n.mha", "line 4", "-2"]);
-    let r = vge(&["info", "x", "--raw-dims", "2,2,2", "--raw-type", "u8", "--raw-spacing", "1,0,1"]);
+    let r = vge(&[
+        "info",
+        "x",
+        "--raw-dims",
+        "2,2,2",
+        "--raw-type",
+        "u8",
+        "--raw-spacing",
+        "1,0,1",
+    ]);
     assert_eq!(r.code, 2, "clap rejects it: {}", r.stderr);
     assert!(r.stderr.contains("positive"));
 }
@@ -78,17 +112,39 @@ fn zero_or_negative_spacing() {
 #[test]
 fn unknown_types() {
     let d = tempfile::tempdir().unwrap();
-    let h = write(d.path(), "t.nhdr", ENGINE_NHDR.replace("unsigned char", "quaternion").as_bytes());
-    assert_fails(&info(&h), &["t.nhdr", "line 2", "unknown type 'quaternion'"]);
+    let h = write(
+        d.path(),
+        "t.nhdr",
+        ENGINE_NHDR
+            .replace("unsigned char", "quaternion")
+            .as_bytes(),
+    );
+    assert_fails(
+        &info(&h),
+        &["t.nhdr", "line 2", "unknown type 'quaternion'"],
+    );
     let m = write(
         d.path(),
         "t.mha",
         b"NDims = 3\nDimSize = 2 2 2\nElementType = MET_COMPLEX\nElementDataFile = LOCAL\n",
     );
     assert_fails(&info(&m), &["t.mha", "line 3", "MET_COMPLEX"]);
-    let r = vge(&["info", "x", "--raw-dims", "2,2,2", "--raw-type", "u64", "--raw-endian", "little"]);
+    let r = vge(&[
+        "info",
+        "x",
+        "--raw-dims",
+        "2,2,2",
+        "--raw-type",
+        "u64",
+        "--raw-endian",
+        "little",
+    ]);
     assert_eq!(r.code, 2);
-    assert!(r.stderr.contains("unknown voxel type 'u64'"), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("unknown voxel type 'u64'"),
+        "{}",
+        r.stderr
+    );
 }
 
 #[test]
@@ -105,7 +161,10 @@ fn random_bytes_and_missing_files() {
         })
         .collect();
     let p = write(d.path(), "noise.bin", &bytes);
-    assert_fails(&info(&p), &["noise.bin", "not a volume format", "--raw-dims"]);
+    assert_fails(
+        &info(&p),
+        &["noise.bin", "not a volume format", "--raw-dims"],
+    );
     let p = write(d.path(), "noise.nhdr", &bytes);
     assert_fails(&info(&p), &["noise.nhdr"]);
     let p = write(d.path(), "noise.mha", &bytes);
@@ -149,8 +208,18 @@ fn raw_file_smaller_than_its_parameters() {
         "--raw-offset".as_ref(),
         "4".as_ref(),
     ]);
-    assert_fails(&r, &["v.raw", "byte 4", "declares 200 bytes", "holds only 96"]);
-    let r = vge(&["info".as_ref(), p.as_os_str(), "--raw-dims".as_ref(), "10,10,1".as_ref(), "--raw-type".as_ref(), "u16".as_ref()]);
+    assert_fails(
+        &r,
+        &["v.raw", "byte 4", "declares 200 bytes", "holds only 96"],
+    );
+    let r = vge(&[
+        "info".as_ref(),
+        p.as_os_str(),
+        "--raw-dims".as_ref(),
+        "10,10,1".as_ref(),
+        "--raw-type".as_ref(),
+        "u16".as_ref(),
+    ]);
     assert_fails(&r, &["--raw-endian"]);
 }
 

@@ -55,5 +55,9 @@ fn help_lists_the_commands() {
         assert!(r.stdout.contains(c), "{}", r.stdout);
     }
     let r = vge(&["info", "--help"]);
-    assert!(r.stdout.contains("--raw-dims") && r.stdout.contains("--max-voxels"), "{}", r.stdout);
+    assert!(
+        r.stdout.contains("--raw-dims") && r.stdout.contains("--max-voxels"),
+        "{}",
+        r.stdout
+    );
 }

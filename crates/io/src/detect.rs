@@ -83,7 +83,11 @@ fn by_content(head: &[u8]) -> Option<Format> {
     if head.len() >= 132 && &head[128..132] == b"DICM" {
         return Some(Format::Dicom);
     }
-    if head.starts_with(b"II*\0") || head.starts_with(b"MM\0*") || head.starts_with(b"II+\0") || head.starts_with(b"MM\0+") {
+    if head.starts_with(b"II*\0")
+        || head.starts_with(b"MM\0*")
+        || head.starts_with(b"II+\0")
+        || head.starts_with(b"MM\0+")
+    {
         return Some(Format::Tiff);
     }
     if nifti::is_nifti_header(head) {
@@ -196,23 +200,31 @@ fn load_dir(dir: &Path, opts: &LoadOptions) -> Result<Loaded> {
     for f in &files {
         let head = read_head(f)?;
         if let Some(fmt) = by_content(&head).or_else(|| by_extension(f)) {
-            by_format.entry(fmt.name()).or_insert((fmt, Vec::new())).1.push(f.clone());
+            by_format
+                .entry(fmt.name())
+                .or_insert((fmt, Vec::new()))
+                .1
+                .push(f.clone());
         }
     }
     if let Some((_, dcm)) = by_format.remove("dicom") {
         let mut loaded = dicom::read_files(&dcm, opts)?;
         let skipped = files.len() - dcm.len();
         if skipped > 0 {
-            loaded
-                .notes
-                .push(format!("{skipped} non-DICOM file(s) in the folder were ignored"));
+            loaded.notes.push(format!(
+                "{skipped} non-DICOM file(s) in the folder were ignored"
+            ));
         }
         return Ok(loaded);
     }
     if let Some((_, tifs)) = by_format.remove("tiff") {
         if tifs.len() > 1 {
             let ordered = numbered_slices(&tifs);
-            let ordered = if ordered.len() == tifs.len() { ordered } else { tifs };
+            let ordered = if ordered.len() == tifs.len() {
+                ordered
+            } else {
+                tifs
+            };
             return tiff::read_stack(dir, &ordered, opts);
         }
         by_format.insert("tiff", (Format::Tiff, tifs));
@@ -256,7 +268,11 @@ fn load_dir(dir: &Path, opts: &LoadOptions) -> Result<Loaded> {
             format!(
                 "the folder holds several volumes ({}); name the one to read",
                 many.iter()
-                    .map(|(_, p)| p.file_name().unwrap_or_default().to_string_lossy().into_owned())
+                    .map(|(_, p)| p
+                        .file_name()
+                        .unwrap_or_default()
+                        .to_string_lossy()
+                        .into_owned())
                     .collect::<Vec<_>>()
                     .join(", ")
             ),
@@ -270,12 +286,21 @@ mod tests {
 
     #[test]
     fn numeric_not_lexicographic() {
-        let files: Vec<PathBuf> = ["a/CThead.10", "a/CThead.2", "a/CThead.1", "a/SOURCE.md", "a/x.9"]
-            .iter()
-            .map(PathBuf::from)
-            .collect();
+        let files: Vec<PathBuf> = [
+            "a/CThead.10",
+            "a/CThead.2",
+            "a/CThead.1",
+            "a/SOURCE.md",
+            "a/x.9",
+        ]
+        .iter()
+        .map(PathBuf::from)
+        .collect();
         let s = numbered_slices(&files);
-        let names: Vec<_> = s.iter().map(|p| p.file_name().unwrap().to_str().unwrap()).collect();
+        let names: Vec<_> = s
+            .iter()
+            .map(|p| p.file_name().unwrap().to_str().unwrap())
+            .collect();
         assert_eq!(names, ["CThead.1", "CThead.2", "CThead.10"]);
         let files: Vec<PathBuf> = ["s10.tif", "s9.tif", "s1.tif", "s2.png", "notes.txt"]
             .iter()

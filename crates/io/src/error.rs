@@ -77,7 +77,12 @@ impl Error {
     }
 
     /// A problem at a byte offset.
-    pub fn at_byte(kind: ErrorKind, path: impl AsRef<Path>, offset: u64, message: impl Into<String>) -> Error {
+    pub fn at_byte(
+        kind: ErrorKind,
+        path: impl AsRef<Path>,
+        offset: u64,
+        message: impl Into<String>,
+    ) -> Error {
         Error::new(kind, path, Location::Byte(offset), message)
     }
 

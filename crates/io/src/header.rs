@@ -21,7 +21,10 @@ pub(crate) struct Line {
 
 /// Reads header lines of `path` until `stop` says a line ends the header (that line is included)
 /// or the file ends. Returns the lines and the byte offset just after the last one read.
-pub(crate) fn read_lines(path: &Path, mut stop: impl FnMut(&str) -> bool) -> Result<(Vec<Line>, u64)> {
+pub(crate) fn read_lines(
+    path: &Path,
+    mut stop: impl FnMut(&str) -> bool,
+) -> Result<(Vec<Line>, u64)> {
     let f = File::open(path).map_err(|e| Error::io(path, e))?;
     let mut r = BufReader::new(f);
     let mut lines = Vec::new();
@@ -90,7 +93,10 @@ pub(crate) fn numbers<T: std::str::FromStr>(
                 Error::header(
                     path,
                     line,
-                    format!("{field}: '{}' is not a valid number", crate::payload::truncate(s, 40)),
+                    format!(
+                        "{field}: '{}' is not a valid number",
+                        crate::payload::truncate(s, 40)
+                    ),
                 )
             })
         })

@@ -78,7 +78,11 @@ fn bool_value(path: &Path, line: usize, key: &str, v: &str) -> Result<bool> {
     match v.to_ascii_lowercase().as_str() {
         "true" | "1" | "yes" => Ok(true),
         "false" | "0" | "no" => Ok(false),
-        _ => Err(Error::header(path, line, format!("{key} = '{v}' is not True or False"))),
+        _ => Err(Error::header(
+            path,
+            line,
+            format!("{key} = '{v}' is not True or False"),
+        )),
     }
 }
 
@@ -86,15 +90,13 @@ fn bool_value(path: &Path, line: usize, key: &str, v: &str) -> Result<bool> {
 pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     // ElementDataFile is the last field; a LIST is followed by file names to the end of the file.
     let mut list = false;
-    let (lines, header_end) = header::read_lines(path, |l| {
-        match l.split_once('=') {
-            Some((k, v)) if k.trim() == "ElementDataFile" => {
-                let v = v.trim();
-                list = v.split_whitespace().next() == Some("LIST");
-                !list
-            }
-            _ => false,
+    let (lines, header_end) = header::read_lines(path, |l| match l.split_once('=') {
+        Some((k, v)) if k.trim() == "ElementDataFile" => {
+            let v = v.trim();
+            list = v.split_whitespace().next() == Some("LIST");
+            !list
         }
+        _ => false,
     })?;
     let mut ndims = None;
     let mut dim_size: Option<(Vec<u64>, usize)> = None;
@@ -117,7 +119,10 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
             return Err(Error::header(
                 path,
                 n,
-                format!("'{}' is not a 'Key = Value' line", crate::payload::truncate(text, 60)),
+                format!(
+                    "'{}' is not a 'Key = Value' line",
+                    crate::payload::truncate(text, 60)
+                ),
             ));
         };
         let (k, v) = (k.trim(), v.trim());
@@ -131,9 +136,13 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
                 ));
             }
             "NDims" => {
-                let d: usize = v.parse().ok().filter(|d| (1..=4).contains(d)).ok_or_else(|| {
-                    Error::header(path, n, format!("NDims = '{v}' must be 1 to 4"))
-                })?;
+                let d: usize = v
+                    .parse()
+                    .ok()
+                    .filter(|d| (1..=4).contains(d))
+                    .ok_or_else(|| {
+                        Error::header(path, n, format!("NDims = '{v}' must be 1 to 4"))
+                    })?;
                 ndims = Some((d, n));
             }
             "DimSize" => dim_size = Some((header::numbers(path, n, k, v)?, n)),
@@ -170,7 +179,13 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
                 header_size = match v.parse::<i64>() {
                     Ok(-1) => Skip::FromEnd,
                     Ok(b) if b >= 0 => Skip::Bytes(b as u64),
-                    _ => return Err(Error::header(path, n, format!("HeaderSize = '{v}' must be -1 or a count"))),
+                    _ => {
+                        return Err(Error::header(
+                            path,
+                            n,
+                            format!("HeaderSize = '{v}' must be -1 or a count"),
+                        ));
+                    }
                 }
             }
             "ElementDataFile" => {
@@ -181,7 +196,8 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         }
     }
     let last = lines.len().max(1);
-    let missing = |what: &str| Error::header(path, last, format!("required field '{what}' is missing"));
+    let missing =
+        |what: &str| Error::header(path, last, format!("required field '{what}' is missing"));
     let (ndims, nd_line) = ndims.ok_or_else(|| missing("NDims"))?;
     let (sizes, size_line) = dim_size.ok_or_else(|| missing("DimSize"))?;
     let dtype = dtype.ok_or_else(|| missing("ElementType"))?;
@@ -190,7 +206,10 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         return Err(Error::header(
             path,
             size_line,
-            format!("DimSize has {} values but NDims (line {nd_line}) is {ndims}", sizes.len()),
+            format!(
+                "DimSize has {} values but NDims (line {nd_line}) is {ndims}",
+                sizes.len()
+            ),
         ));
     }
     if ndims == 4 && sizes[3] != 1 {
@@ -202,33 +221,53 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         ));
     }
     let mut dims = [1u64; 3];
-    for a in 0..ndims.min(3) {
-        dims[a] = sizes[a];
-    }
+    dims[..ndims.min(3)].copy_from_slice(&sizes[..ndims.min(3)]);
     let count = check_dims(path, Location::Line(size_line), dims, opts.max_voxels)?;
 
-    let geo_vec = |v: &Option<(Vec<f64>, usize)>, what: &str, fill: f64| -> Result<Option<[f64; 3]>> {
-        let Some((vals, line)) = v else { return Ok(None) };
-        if vals.len() < ndims.min(3) {
-            return Err(Error::header(path, *line, format!("{what} has {} values, {ndims} expected", vals.len())));
-        }
-        let mut out = [fill; 3];
-        out[..ndims.min(3)].copy_from_slice(&vals[..ndims.min(3)]);
-        Ok(Some(out))
-    };
+    let geo_vec =
+        |v: &Option<(Vec<f64>, usize)>, what: &str, fill: f64| -> Result<Option<[f64; 3]>> {
+            let Some((vals, line)) = v else {
+                return Ok(None);
+            };
+            if vals.len() < ndims.min(3) {
+                return Err(Error::header(
+                    path,
+                    *line,
+                    format!("{what} has {} values, {ndims} expected", vals.len()),
+                ));
+            }
+            let mut out = [fill; 3];
+            out[..ndims.min(3)].copy_from_slice(&vals[..ndims.min(3)]);
+            Ok(Some(out))
+        };
     let sp = geo_vec(&spacing, "ElementSpacing", 1.0)?
         .or(geo_vec(&elem_size, "ElementSize", 1.0)?)
         .unwrap_or([1.0; 3]);
     if let Some(bad) = sp.iter().find(|s| !(s.is_finite() && **s > 0.0)) {
-        let line = spacing.as_ref().or(elem_size.as_ref()).map_or(last, |(_, l)| *l);
-        return Err(Error::header(path, line, format!("spacing {bad} must be positive and finite")));
+        let line = spacing
+            .as_ref()
+            .or(elem_size.as_ref())
+            .map_or(last, |(_, l)| *l);
+        return Err(Error::header(
+            path,
+            line,
+            format!("spacing {bad} must be positive and finite"),
+        ));
     }
     let org = geo_vec(&origin, "Offset", 0.0)?.unwrap_or([0.0; 3]);
     let mut direction = IDENTITY;
     if let Some((m, line)) = &matrix {
         let n = ndims.min(3);
         if m.len() != ndims * ndims {
-            return Err(Error::header(path, *line, format!("TransformMatrix has {} values, {} expected", m.len(), ndims * ndims)));
+            return Err(Error::header(
+                path,
+                *line,
+                format!(
+                    "TransformMatrix has {} values, {} expected",
+                    m.len(),
+                    ndims * ndims
+                ),
+            ));
         }
         // MetaIO stores the direction of axis i as values i*N .. i*N+N (ITK's MetaImageIO).
         for axis in 0..n {
@@ -254,25 +293,41 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
                 .map(|t| header::relative_to(path, t))
                 .collect();
             if v.is_empty() {
-                return Err(Error::header(path, data_line, "ElementDataFile = LIST is followed by no file names"));
+                return Err(Error::header(
+                    path,
+                    data_line,
+                    "ElementDataFile = LIST is followed by no file names",
+                ));
             }
             (v, 0)
         }
         [pattern, min, max, step] if pattern.contains('%') => {
             let num = |s: &str| {
                 s.parse::<i64>().map_err(|_| {
-                    Error::header(path, data_line, format!("ElementDataFile: '{s}' is not an integer"))
+                    Error::header(
+                        path,
+                        data_line,
+                        format!("ElementDataFile: '{s}' is not an integer"),
+                    )
                 })
             };
             let (min, max, step) = (num(min)?, num(max)?, num(step)?);
             if step <= 0 || max < min || (max - min) / step > 1_000_000 {
-                return Err(Error::header(path, data_line, format!("ElementDataFile: bad range {min} {max} {step}")));
+                return Err(Error::header(
+                    path,
+                    data_line,
+                    format!("ElementDataFile: bad range {min} {max} {step}"),
+                ));
             }
             let mut v = Vec::new();
             let mut i = min;
             while i <= max {
                 let name = format_index(pattern, i).ok_or_else(|| {
-                    Error::header(path, data_line, format!("ElementDataFile: '{pattern}' has no %d conversion"))
+                    Error::header(
+                        path,
+                        data_line,
+                        format!("ElementDataFile: '{pattern}' has no %d conversion"),
+                    )
                 })?;
                 v.push(header::relative_to(path, &name));
                 i += step;
@@ -285,11 +340,18 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         return Err(Error::header(
             path,
             data_line,
-            format!("{count} voxels cannot be split evenly over {} data files", files.len()),
+            format!(
+                "{count} voxels cannot be split evenly over {} data files",
+                files.len()
+            ),
         ));
     }
     let per_file = count / files.len();
-    let pb = progress::bar(files.len() as u64, "files", opts.progress && files.len() > 200);
+    let pb = progress::bar(
+        files.len() as u64,
+        "files",
+        opts.progress && files.len() > 200,
+    );
     let mut bytes = Vec::new();
     let mut ascii: Vec<f64> = Vec::new();
     for f in &files {
@@ -323,7 +385,8 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         origin: org,
         direction,
     };
-    let volume = Volume::new(geometry, voxels).map_err(|e| volume_error(path, Location::Line(last), e))?;
+    let volume =
+        Volume::new(geometry, voxels).map_err(|e| volume_error(path, Location::Line(last), e))?;
     let mut notes = Vec::new();
     if files.len() > 1 {
         notes.push(format!("data read from {} files", files.len()));
@@ -340,7 +403,8 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
 fn is_gzip(path: &Path, start: u64) -> Result<bool> {
     use std::io::{Read, Seek, SeekFrom};
     let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    f.seek(SeekFrom::Start(start)).map_err(|e| Error::io(path, e))?;
+    f.seek(SeekFrom::Start(start))
+        .map_err(|e| Error::io(path, e))?;
     let mut magic = [0u8; 2];
     Ok(f.read_exact(&mut magic).is_ok() && magic == [0x1f, 0x8b])
 }
@@ -384,11 +448,28 @@ mod tests {
     fn bad_fields_name_the_line() {
         let d = tempfile::tempdir().unwrap();
         let p = d.path().join("b.mha");
-        std::fs::write(&p, "NDims = 3\nDimSize = 2 2\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n").unwrap();
-        assert_eq!(read(&p, &LoadOptions::default()).unwrap_err().location(), &Location::Line(2));
-        std::fs::write(&p, "NDims = 3\nDimSize = 2 2 2\nElementType = MET_QUAT\nElementDataFile = LOCAL\n").unwrap();
-        assert_eq!(read(&p, &LoadOptions::default()).unwrap_err().location(), &Location::Line(3));
+        std::fs::write(
+            &p,
+            "NDims = 3\nDimSize = 2 2\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n",
+        )
+        .unwrap();
+        assert_eq!(
+            read(&p, &LoadOptions::default()).unwrap_err().location(),
+            &Location::Line(2)
+        );
+        std::fs::write(
+            &p,
+            "NDims = 3\nDimSize = 2 2 2\nElementType = MET_QUAT\nElementDataFile = LOCAL\n",
+        )
+        .unwrap();
+        assert_eq!(
+            read(&p, &LoadOptions::default()).unwrap_err().location(),
+            &Location::Line(3)
+        );
         std::fs::write(&p, "NDims = 3\nDimSize = 2 2 2\nElementSpacing = 1 -1 1\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n").unwrap();
-        assert_eq!(read(&p, &LoadOptions::default()).unwrap_err().location(), &Location::Line(3));
+        assert_eq!(
+            read(&p, &LoadOptions::default()).unwrap_err().location(),
+            &Location::Line(3)
+        );
     }
 }

@@ -26,9 +26,18 @@ pub(crate) fn parse_type(s: &str) -> Option<std::result::Result<DType, &'static 
         "uint" | "unsigned int" | "uint32" | "uint32_t" => DType::U32,
         "float" => DType::F32,
         "double" => DType::F64,
-        "longlong" | "long long" | "long long int" | "signed long long" | "signed long long int"
-        | "int64" | "int64_t" | "ulonglong" | "unsigned long long" | "unsigned long long int"
-        | "uint64" | "uint64_t" => return Some(Err("64-bit integers")),
+        "longlong"
+        | "long long"
+        | "long long int"
+        | "signed long long"
+        | "signed long long int"
+        | "int64"
+        | "int64_t"
+        | "ulonglong"
+        | "unsigned long long"
+        | "unsigned long long int"
+        | "uint64"
+        | "uint64_t" => return Some(Err("64-bit integers")),
         "block" => return Some(Err("block")),
         _ => return None,
     };
@@ -76,12 +85,19 @@ fn parse_vector(path: &Path, line: usize, field: &str, s: &str) -> Result<[f64; 
         return Err(Error::header(
             path,
             line,
-            format!("{field}: '{}' is not a vector like (1,0,0)", crate::payload::truncate(s, 40)),
+            format!(
+                "{field}: '{}' is not a vector like (1,0,0)",
+                crate::payload::truncate(s, 40)
+            ),
         ));
     };
     let v: Vec<f64> = header::n_numbers(path, line, field, inner, 3)?;
     if v.iter().any(|x| !x.is_finite()) {
-        return Err(Error::header(path, line, format!("{field}: {s} is not finite")));
+        return Err(Error::header(
+            path,
+            line,
+            format!("{field}: {s} is not finite"),
+        ));
     }
     Ok([v[0], v[1], v[2]])
 }
@@ -95,23 +111,36 @@ fn parse_directions(path: &Path, line: usize, s: &str) -> Result<Vec<Option<[f64
             out.push(None);
             rest = r.trim_start();
         } else if rest.starts_with('(') {
-            let end = rest.find(')').ok_or_else(|| {
-                Error::header(path, line, "space directions: unclosed '('")
-            })?;
-            out.push(Some(parse_vector(path, line, "space directions", &rest[..=end])?));
+            let end = rest
+                .find(')')
+                .ok_or_else(|| Error::header(path, line, "space directions: unclosed '('"))?;
+            out.push(Some(parse_vector(
+                path,
+                line,
+                "space directions",
+                &rest[..=end],
+            )?));
             rest = rest[end + 1..].trim_start();
         } else {
             return Err(Error::header(
                 path,
                 line,
-                format!("space directions: unexpected '{}'", crate::payload::truncate(rest, 30)),
+                format!(
+                    "space directions: unexpected '{}'",
+                    crate::payload::truncate(rest, 30)
+                ),
             ));
         }
     }
     Ok(out)
 }
 
-fn parse_data_file(path: &Path, line: usize, value: &str, rest: &[Line]) -> Result<(DataFiles, usize)> {
+fn parse_data_file(
+    path: &Path,
+    line: usize,
+    value: &str,
+    rest: &[Line],
+) -> Result<(DataFiles, usize)> {
     let parts: Vec<&str> = value.split_whitespace().collect();
     let files = match parts.as_slice() {
         ["LIST", ..] => {
@@ -121,14 +150,22 @@ fn parse_data_file(path: &Path, line: usize, value: &str, rest: &[Line]) -> Resu
                 .map(|l| header::relative_to(path, l.text.trim()))
                 .collect();
             if v.is_empty() {
-                return Err(Error::header(path, line, "data file: LIST is followed by no file names"));
+                return Err(Error::header(
+                    path,
+                    line,
+                    "data file: LIST is followed by no file names",
+                ));
             }
             v
         }
         [pattern, min, max, step, ..] if pattern.contains('%') => {
             let num = |s: &str, what: &str| {
                 s.parse::<i64>().map_err(|_| {
-                    Error::header(path, line, format!("data file: {what} '{s}' is not an integer"))
+                    Error::header(
+                        path,
+                        line,
+                        format!("data file: {what} '{s}' is not an integer"),
+                    )
                 })
             };
             let (min, max, step) = (num(min, "min")?, num(max, "max")?, num(step, "step")?);
@@ -141,13 +178,21 @@ fn parse_data_file(path: &Path, line: usize, value: &str, rest: &[Line]) -> Resu
             }
             let count = (max - min) / step + 1;
             if count > 1_000_000 {
-                return Err(Error::header(path, line, format!("data file: {count} files is absurd")));
+                return Err(Error::header(
+                    path,
+                    line,
+                    format!("data file: {count} files is absurd"),
+                ));
             }
             let mut v = Vec::with_capacity(count as usize);
             let mut i = min;
             while (step > 0 && i <= max) || (step < 0 && i >= max) {
                 let name = format_index(pattern, i).ok_or_else(|| {
-                    Error::header(path, line, format!("data file: '{pattern}' has no %d conversion"))
+                    Error::header(
+                        path,
+                        line,
+                        format!("data file: '{pattern}' has no %d conversion"),
+                    )
                 })?;
                 v.push(header::relative_to(path, &name));
                 i += step;
@@ -159,7 +204,9 @@ fn parse_data_file(path: &Path, line: usize, value: &str, rest: &[Line]) -> Resu
             return Err(Error::header(
                 path,
                 line,
-                format!("data file: cannot parse '{value}' (one name, 'pattern min max step' or LIST)"),
+                format!(
+                    "data file: cannot parse '{value}' (one name, 'pattern min max step' or LIST)"
+                ),
             ));
         }
     };
@@ -185,7 +232,10 @@ fn parse_fields(path: &Path, lines: &[Line]) -> Result<Fields> {
             return Err(Error::header(
                 path,
                 n,
-                format!("'{}' is not a 'field: value' line", crate::payload::truncate(text, 60)),
+                format!(
+                    "'{}' is not a 'field: value' line",
+                    crate::payload::truncate(text, 60)
+                ),
             ));
         };
         let value = value.trim();
@@ -195,7 +245,11 @@ fn parse_fields(path: &Path, lines: &[Line]) -> Result<Fields> {
                     Error::header(path, n, format!("dimension '{value}' is not a number"))
                 })?;
                 if !(1..=16).contains(&d) {
-                    return Err(Error::header(path, n, format!("dimension {d} is out of range")));
+                    return Err(Error::header(
+                        path,
+                        n,
+                        format!("dimension {d} is out of range"),
+                    ));
                 }
                 f.dimension = Some((d, n));
             }
@@ -225,7 +279,13 @@ fn parse_fields(path: &Path, lines: &[Line]) -> Result<Fields> {
                             format!("encoding '{value}' is not supported"),
                         ));
                     }
-                    _ => return Err(Error::header(path, n, format!("unknown encoding '{value}'"))),
+                    _ => {
+                        return Err(Error::header(
+                            path,
+                            n,
+                            format!("unknown encoding '{value}'"),
+                        ));
+                    }
                 };
                 f.encoding = Some((c, n));
             }
@@ -234,7 +294,13 @@ fn parse_fields(path: &Path, lines: &[Line]) -> Result<Fields> {
                 f.big_endian = Some(match value {
                     "little" => false,
                     "big" => true,
-                    _ => return Err(Error::header(path, n, format!("endian '{value}' is not little or big"))),
+                    _ => {
+                        return Err(Error::header(
+                            path,
+                            n,
+                            format!("endian '{value}' is not little or big"),
+                        ));
+                    }
                 })
             }
             "spacings" => {
@@ -256,11 +322,20 @@ fn parse_fields(path: &Path, lines: &[Line]) -> Result<Fields> {
             "space origin" => f.origin = Some((parse_vector(path, n, "space origin", value)?, n)),
             "space" => {
                 f.space_flip = match value.to_ascii_lowercase().as_str() {
-                    "left-posterior-superior" | "lps" | "3d-right-handed" | "3d-left-handed"
-                    | "scanner-xyz" | "3d-right-handed-time" | "3d-left-handed-time"
+                    "left-posterior-superior"
+                    | "lps"
+                    | "3d-right-handed"
+                    | "3d-left-handed"
+                    | "scanner-xyz"
+                    | "3d-right-handed-time"
+                    | "3d-left-handed-time"
                     | "left-posterior-superior-time" => [1.0, 1.0, 1.0],
-                    "right-anterior-superior" | "ras" | "right-anterior-superior-time" => [-1.0, -1.0, 1.0],
-                    "left-anterior-superior" | "las" | "left-anterior-superior-time" => [1.0, -1.0, 1.0],
+                    "right-anterior-superior" | "ras" | "right-anterior-superior-time" => {
+                        [-1.0, -1.0, 1.0]
+                    }
+                    "left-anterior-superior" | "las" | "left-anterior-superior-time" => {
+                        [1.0, -1.0, 1.0]
+                    }
                     _ => {
                         return Err(Error::new(
                             ErrorKind::Unsupported,
@@ -271,22 +346,28 @@ fn parse_fields(path: &Path, lines: &[Line]) -> Result<Fields> {
                     }
                 }
             }
-            "space dimension" => {
-                if value != "3" {
-                    return Err(Error::new(
-                        ErrorKind::Unsupported,
-                        path,
-                        Location::Line(n),
-                        format!("space dimension {value} (only 3 is supported)"),
-                    ));
-                }
+            "space dimension" if value != "3" => {
+                return Err(Error::new(
+                    ErrorKind::Unsupported,
+                    path,
+                    Location::Line(n),
+                    format!("space dimension {value} (only 3 is supported)"),
+                ));
             }
-            "data file" | "datafile" => f.data = Some(parse_data_file(path, n, value, &lines[idx + 1..])?),
+            "data file" | "datafile" => {
+                f.data = Some(parse_data_file(path, n, value, &lines[idx + 1..])?)
+            }
             "byte skip" | "byteskip" => {
                 f.byte_skip = match value.parse::<i64>() {
                     Ok(-1) => Skip::FromEnd,
                     Ok(b) if b >= 0 => Skip::Bytes(b as u64),
-                    _ => return Err(Error::header(path, n, format!("byte skip '{value}' must be -1 or a count"))),
+                    _ => {
+                        return Err(Error::header(
+                            path,
+                            n,
+                            format!("byte skip '{value}' must be -1 or a count"),
+                        ));
+                    }
                 }
             }
             "line skip" | "lineskip" => {
@@ -294,9 +375,13 @@ fn parse_fields(path: &Path, lines: &[Line]) -> Result<Fields> {
                     .parse::<usize>()
                     .ok()
                     .filter(|&v| v < 1_000_000)
-                    .ok_or_else(|| Error::header(path, n, format!("line skip '{value}' is not a count")))?
+                    .ok_or_else(|| {
+                        Error::header(path, n, format!("line skip '{value}' is not a count"))
+                    })?
             }
-            "sample units" | "sampleunits" => f.sample_units = Some(value.trim_matches('"').to_string()),
+            "sample units" | "sampleunits" => {
+                f.sample_units = Some(value.trim_matches('"').to_string())
+            }
             _ => {} // content, kinds, centers, units, min, max, labels, ...: nothing to do
         }
         let is_data = matches!(key.trim(), "data file" | "datafile");
@@ -316,7 +401,8 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     }
     let f = parse_fields(path, &lines)?;
     let last = lines.len();
-    let missing = |what: &str| Error::header(path, last, format!("required field '{what}' is missing"));
+    let missing =
+        |what: &str| Error::header(path, last, format!("required field '{what}' is missing"));
     let (dimension, dim_line) = f.dimension.ok_or_else(|| missing("dimension"))?;
     let (dtype, _) = f.dtype.ok_or_else(|| missing("type"))?;
     let (codec, _) = f.encoding.ok_or_else(|| missing("encoding"))?;
@@ -325,7 +411,10 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         return Err(Error::header(
             path,
             sizes_line,
-            format!("sizes has {} values but dimension (line {dim_line}) is {dimension}", sizes.len()),
+            format!(
+                "sizes has {} values but dimension (line {dim_line}) is {dimension}",
+                sizes.len()
+            ),
         ));
     }
     // Keep the (at most three) axes longer than 1; pad to three.
@@ -339,7 +428,9 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
             ErrorKind::Unsupported,
             path,
             Location::Line(sizes_line),
-            format!("sizes {sizes:?}: a {dimension}-D or multi-component NRRD is not a scalar volume"),
+            format!(
+                "sizes {sizes:?}: a {dimension}-D or multi-component NRRD is not a scalar volume"
+            ),
         ));
     }
     let mut dims = [1u64; 3];
@@ -357,17 +448,32 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
             return Err(Error::header(
                 path,
                 *line,
-                format!("space directions has {} entries but dimension is {dimension}", dirs.len()),
+                format!(
+                    "space directions has {} entries but dimension is {dimension}",
+                    dirs.len()
+                ),
             ));
         }
         for (i, &a) in kept.iter().enumerate() {
             let Some(v) = dirs[a] else {
-                return Err(Error::header(path, *line, format!("space direction of axis {a} is 'none'")));
+                return Err(Error::header(
+                    path,
+                    *line,
+                    format!("space direction of axis {a} is 'none'"),
+                ));
             };
-            let v = [v[0] * f.space_flip[0], v[1] * f.space_flip[1], v[2] * f.space_flip[2]];
+            let v = [
+                v[0] * f.space_flip[0],
+                v[1] * f.space_flip[1],
+                v[2] * f.space_flip[2],
+            ];
             let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
             if !(len > 0.0 && len.is_finite()) {
-                return Err(Error::header(path, *line, format!("space direction of axis {a} has zero length")));
+                return Err(Error::header(
+                    path,
+                    *line,
+                    format!("space direction of axis {a} has zero length"),
+                ));
             }
             spacing[i] = len;
             for r in 0..3 {
@@ -379,7 +485,10 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
             return Err(Error::header(
                 path,
                 *line,
-                format!("spacings has {} values but dimension is {dimension}", sp.len()),
+                format!(
+                    "spacings has {} values but dimension is {dimension}",
+                    sp.len()
+                ),
             ));
         }
         for (i, &a) in kept.iter().enumerate() {
@@ -389,13 +498,21 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
                 continue;
             }
             if !(s.is_finite() && s > 0.0) {
-                return Err(Error::header(path, *line, format!("spacing {s} of axis {a} must be positive")));
+                return Err(Error::header(
+                    path,
+                    *line,
+                    format!("spacing {s} of axis {a} must be positive"),
+                ));
             }
             spacing[i] = s;
         }
     }
     let origin = f.origin.map_or([0.0; 3], |(o, _)| {
-        [o[0] * f.space_flip[0], o[1] * f.space_flip[1], o[2] * f.space_flip[2]]
+        [
+            o[0] * f.space_flip[0],
+            o[1] * f.space_flip[1],
+            o[2] * f.space_flip[2],
+        ]
     });
 
     let big_endian = match f.big_endian {
@@ -416,7 +533,10 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         return Err(Error::header(
             path,
             data_line,
-            format!("{count} voxels cannot be split evenly over {} data files", files.len()),
+            format!(
+                "{count} voxels cannot be split evenly over {} data files",
+                files.len()
+            ),
         ));
     }
     let per_file = count / files.len();
@@ -426,7 +546,11 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         skip: f.byte_skip,
         codec,
     };
-    let pb = progress::bar(files.len() as u64, "files", opts.progress && files.len() > 200);
+    let pb = progress::bar(
+        files.len() as u64,
+        "files",
+        opts.progress && files.len() > 200,
+    );
     let data = if codec == Codec::Ascii {
         let mut all: Option<VoxelData> = None;
         for file in &files {
@@ -453,7 +577,8 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         origin,
         direction,
     };
-    let mut volume = Volume::new(geometry, data).map_err(|e| volume_error(path, Location::Line(last), e))?;
+    let mut volume =
+        Volume::new(geometry, data).map_err(|e| volume_error(path, Location::Line(last), e))?;
     volume.meta.units = f.sample_units;
     if files.len() > 1 {
         notes.push(format!("data read from {} files", files.len()));
@@ -516,11 +641,18 @@ space directions: (2,0,0) (0,3,0) (0,0,4)\nspace origin: (10,20,30)\nendian: big
     #[test]
     fn errors_name_the_line() {
         let d = tempfile::tempdir().unwrap();
-        let p = write(d.path(), "b.nhdr", b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2\nencoding: raw\n");
+        let p = write(
+            d.path(),
+            "b.nhdr",
+            b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2\nencoding: raw\n",
+        );
         let e = read(&p, &LoadOptions::default()).unwrap_err();
         assert_eq!(e.location(), &Location::Line(4), "{e}");
         let p = write(d.path(), "c.nhdr", b"NRRD0004\ntype: quaternion\n");
-        assert_eq!(read(&p, &LoadOptions::default()).unwrap_err().location(), &Location::Line(2));
+        assert_eq!(
+            read(&p, &LoadOptions::default()).unwrap_err().location(),
+            &Location::Line(2)
+        );
         let p = write(
             d.path(),
             "d.nhdr",
@@ -541,7 +673,10 @@ space directions: (2,0,0) (0,3,0) (0,0,4)\nspace origin: (10,20,30)\nendian: big
             b"NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 2\nencoding: ascii\ndata file: LIST\ns1.txt\ns2.txt\n",
         );
         let l = read(&p, &LoadOptions::default()).unwrap();
-        assert_eq!(l.volume.data(), &VoxelData::F32(vec![1., 2., 3., 4., 5., 6., 7., 8.]));
+        assert_eq!(
+            l.volume.data(),
+            &VoxelData::F32(vec![1., 2., 3., 4., 5., 6., 7., 8.])
+        );
         write(d.path(), "r001.raw", &[1, 2]);
         write(d.path(), "r003.raw", &[3, 4]);
         let p = write(

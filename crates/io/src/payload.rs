@@ -80,7 +80,10 @@ pub(crate) fn check_dims(
             ErrorKind::Header,
             path,
             location,
-            format!("dimensions {}x{}x{} contain a zero", dims[0], dims[1], dims[2]),
+            format!(
+                "dimensions {}x{}x{} contain a zero",
+                dims[0], dims[1], dims[2]
+            ),
         ));
     }
     let n = dims
@@ -113,7 +116,11 @@ fn open(path: &Path) -> Result<(File, u64)> {
 
 /// Positions a reader at the start of the data: after `start`, `line_skip` lines and (for raw
 /// data) the byte skip. Returns the reader, the offset reached and the bytes left in the file.
-fn seek_to_data(path: &Path, layout: &Layout, expected: u64) -> Result<(BufReader<File>, u64, u64)> {
+fn seek_to_data(
+    path: &Path,
+    layout: &Layout,
+    expected: u64,
+) -> Result<(BufReader<File>, u64, u64)> {
     let (f, len) = open(path)?;
     let mut r = BufReader::new(f);
     let mut pos = layout.start;
@@ -125,7 +132,8 @@ fn seek_to_data(path: &Path, layout: &Layout, expected: u64) -> Result<(BufReade
             format!("data should start at byte {pos} but the file has only {len} bytes"),
         ));
     }
-    r.seek(SeekFrom::Start(pos)).map_err(|e| Error::io(path, e))?;
+    r.seek(SeekFrom::Start(pos))
+        .map_err(|e| Error::io(path, e))?;
     let mut line = Vec::new();
     for n in 0..layout.line_skip {
         line.clear();
@@ -138,7 +146,10 @@ fn seek_to_data(path: &Path, layout: &Layout, expected: u64) -> Result<(BufReade
                 ErrorKind::Truncated,
                 path,
                 pos,
-                format!("file ends after {n} of the {} lines to skip", layout.line_skip),
+                format!(
+                    "file ends after {n} of the {} lines to skip",
+                    layout.line_skip
+                ),
             ));
         }
         pos += got as u64;
@@ -157,7 +168,8 @@ fn seek_to_data(path: &Path, layout: &Layout, expected: u64) -> Result<(BufReade
                 format!("data should start at byte {pos} but the file has only {len} bytes"),
             ));
         }
-        r.seek(SeekFrom::Start(pos)).map_err(|e| Error::io(path, e))?;
+        r.seek(SeekFrom::Start(pos))
+            .map_err(|e| Error::io(path, e))?;
     }
     Ok((r, pos, len - pos))
 }
@@ -243,7 +255,8 @@ pub(crate) fn read_bytes(path: &Path, layout: &Layout, expected: usize) -> Resul
             // Read on to the end of the stream so its checksum (gzip CRC-32, zlib Adler-32, bzip2
             // CRC) is verified: a corrupt stream can inflate to the right length. Any data beyond the
             // declared size is decoded into a sink, never kept.
-            std::io::copy(&mut dec, &mut std::io::sink()).map_err(|e| corrupt(path, pos, name, e))?;
+            std::io::copy(&mut dec, &mut std::io::sink())
+                .map_err(|e| corrupt(path, pos, name, e))?;
             Ok(out)
         }
         Codec::Ascii => unreachable!("ASCII data is read with read_ascii"),
@@ -267,7 +280,12 @@ fn corrupt(path: &Path, pos: u64, name: &str, e: std::io::Error) -> Error {
 }
 
 /// Reads `count` whitespace-separated numbers as voxels of `dtype`.
-pub(crate) fn read_ascii(path: &Path, layout: &Layout, count: usize, dtype: DType) -> Result<VoxelData> {
+pub(crate) fn read_ascii(
+    path: &Path,
+    layout: &Layout,
+    count: usize,
+    dtype: DType,
+) -> Result<VoxelData> {
     let (mut r, pos, left) = seek_to_data(path, layout, 0)?;
     // Every number needs at least one character and one separator.
     if (count as u64).saturating_mul(2) > left.saturating_add(1) {
@@ -280,7 +298,12 @@ pub(crate) fn read_ascii(path: &Path, layout: &Layout, count: usize, dtype: DTyp
     }
     let mut text = String::new();
     r.read_to_string(&mut text).map_err(|e| {
-        Error::at_byte(ErrorKind::Format, path, pos, format!("ASCII data is not valid text: {e}"))
+        Error::at_byte(
+            ErrorKind::Format,
+            path,
+            pos,
+            format!("ASCII data is not valid text: {e}"),
+        )
     })?;
     let mut values = Vec::with_capacity(count);
     let mut offset = 0usize;
@@ -302,7 +325,10 @@ pub(crate) fn read_ascii(path: &Path, layout: &Layout, count: usize, dtype: DTyp
             ErrorKind::Truncated,
             path,
             pos + text.len() as u64,
-            format!("the header declares {count} values but the file holds only {}", values.len()),
+            format!(
+                "the header declares {count} values but the file holds only {}",
+                values.len()
+            ),
         ));
     }
     Ok(VoxelData::F64(values).map_to(dtype, |v| v))
@@ -391,7 +417,10 @@ mod tests {
         l.skip = Skip::Bytes(0);
         l.line_skip = 2;
         assert_eq!(read_bytes(&p, &l, 4).unwrap(), b"ABCD");
-        assert_eq!(read_bytes(&p, &l, 5).unwrap_err().kind(), ErrorKind::Truncated);
+        assert_eq!(
+            read_bytes(&p, &l, 5).unwrap_err().kind(),
+            ErrorKind::Truncated
+        );
     }
 
     #[test]
@@ -419,6 +448,9 @@ mod tests {
         assert!(check_dims(p, Location::File, [100_000; 3], 1 << 30).is_err());
         assert!(check_dims(p, Location::File, [u64::MAX, 2, 2], u64::MAX).is_err());
         assert!(check_dims(p, Location::File, [0, 2, 2], 1 << 30).is_err());
-        assert_eq!(check_dims(p, Location::File, [2, 3, 4], 1 << 30).unwrap(), 24);
+        assert_eq!(
+            check_dims(p, Location::File, [2, 3, 4], 1 << 30).unwrap(),
+            24
+        );
     }
 }

@@ -9,10 +9,7 @@ use crate::payload::{Layout, check_dims, read_bytes};
 use crate::{Format, LoadOptions, Loaded, RawParams, progress, volume_error};
 
 fn geometry(p: &RawParams) -> Geometry {
-    Geometry::new(
-        p.dims.map(|d| d as usize),
-        p.spacing.unwrap_or([1.0; 3]),
-    )
+    Geometry::new(p.dims.map(|d| d as usize), p.spacing.unwrap_or([1.0; 3]))
 }
 
 fn check_spacing(path: &Path, p: &RawParams) -> Result<()> {
@@ -34,7 +31,9 @@ pub(crate) fn read_file(path: &Path, p: &RawParams, opts: &LoadOptions) -> Resul
     let n = check_dims(path, Location::File, p.dims, opts.max_voxels)?;
     let bytes = n * p.dtype.size();
     let data = read_bytes(path, &Layout::raw(p.offset), bytes)?;
-    let len = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
+    let len = std::fs::metadata(path)
+        .map_err(|e| Error::io(path, e))?
+        .len();
     let mut notes = Vec::new();
     let extra = len.saturating_sub(p.offset + bytes as u64);
     if extra > 0 {
@@ -43,8 +42,11 @@ pub(crate) fn read_file(path: &Path, p: &RawParams, opts: &LoadOptions) -> Resul
             p.offset + bytes as u64
         ));
     }
-    let volume = Volume::new(geometry(p), VoxelData::from_bytes(p.dtype, &data, p.big_endian))
-        .map_err(|e| volume_error(path, Location::File, e))?;
+    let volume = Volume::new(
+        geometry(p),
+        VoxelData::from_bytes(p.dtype, &data, p.big_endian),
+    )
+    .map_err(|e| volume_error(path, Location::File, e))?;
     Ok(Loaded {
         volume,
         format: Format::Raw,
@@ -77,18 +79,28 @@ pub(crate) fn read_slices(
     let n = check_dims(dir, Location::File, p.dims, opts.max_voxels)?;
     let per_slice = (p.dims[0] * p.dims[1]) as usize * p.dtype.size();
     let mut data = Vec::with_capacity(n * p.dtype.size());
-    let pb = progress::bar(slices.len() as u64, "slices", opts.progress && slices.len() > 200);
+    let pb = progress::bar(
+        slices.len() as u64,
+        "slices",
+        opts.progress && slices.len() > 200,
+    );
     for s in slices {
         data.extend_from_slice(&read_bytes(s, &Layout::raw(p.offset), per_slice)?);
         pb.inc(1);
     }
     pb.finish_and_clear();
-    let volume = Volume::new(geometry(p), VoxelData::from_bytes(p.dtype, &data, p.big_endian))
-        .map_err(|e| volume_error(dir, Location::File, e))?;
+    let volume = Volume::new(
+        geometry(p),
+        VoxelData::from_bytes(p.dtype, &data, p.big_endian),
+    )
+    .map_err(|e| volume_error(dir, Location::File, e))?;
     Ok(Loaded {
         volume,
         format: Format::RawSlices,
         files: slices.to_vec(),
-        notes: vec![format!("{} slice files read in numeric order", slices.len())],
+        notes: vec![format!(
+            "{} slice files read in numeric order",
+            slices.len()
+        )],
     })
 }

@@ -47,7 +47,11 @@ fn num(v: f64) -> String {
 }
 
 fn data_name(path: &Path, ext: &str) -> PathBuf {
-    let stem = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
+    let stem = path
+        .file_stem()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned();
     path.with_file_name(format!("{stem}{ext}"))
 }
 
@@ -73,8 +77,15 @@ pub fn save(volume: &Volume, path: &Path, force: bool) -> Result<Vec<PathBuf>> {
                 outputs.push((path.to_path_buf(), h));
             } else {
                 let data = data_name(path, ".raw.gz");
-                let name = data.file_name().unwrap_or_default().to_string_lossy().into_owned();
-                outputs.push((path.to_path_buf(), nrrd_header(volume, Some(&name)).into_bytes()));
+                let name = data
+                    .file_name()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+                    .into_owned();
+                outputs.push((
+                    path.to_path_buf(),
+                    nrrd_header(volume, Some(&name)).into_bytes(),
+                ));
                 outputs.push((data, gz));
             }
         }
@@ -86,8 +97,15 @@ pub fn save(volume: &Volume, path: &Path, force: bool) -> Result<Vec<PathBuf>> {
         }
         SaveFormat::Mhd => {
             let data = data_name(path, ".raw");
-            let name = data.file_name().unwrap_or_default().to_string_lossy().into_owned();
-            outputs.push((path.to_path_buf(), mha_header(volume, &name, None).into_bytes()));
+            let name = data
+                .file_name()
+                .unwrap_or_default()
+                .to_string_lossy()
+                .into_owned();
+            outputs.push((
+                path.to_path_buf(),
+                mha_header(volume, &name, None).into_bytes(),
+            ));
             outputs.push((data, raw));
         }
     }
@@ -145,7 +163,11 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 fn tempfile_in(dir: &Path, target: &Path) -> Result<(PathBuf, fs::File)> {
-    let name = target.file_name().unwrap_or_default().to_string_lossy().into_owned();
+    let name = target
+        .file_name()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned();
     for i in 0..1000u32 {
         let p = dir.join(format!(".{name}.{}.{i}.tmp", std::process::id()));
         match fs::OpenOptions::new().write(true).create_new(true).open(&p) {
@@ -154,7 +176,11 @@ fn tempfile_in(dir: &Path, target: &Path) -> Result<(PathBuf, fs::File)> {
             Err(e) => return Err(Error::io(&p, e)),
         }
     }
-    Err(Error::file(ErrorKind::Io, target, "could not create a temporary file beside it"))
+    Err(Error::file(
+        ErrorKind::Io,
+        target,
+        "could not create a temporary file beside it",
+    ))
 }
 
 fn nrrd_header(v: &Volume, data_file: Option<&str>) -> String {
@@ -192,7 +218,9 @@ fn nrrd_header(v: &Volume, data_file: Option<&str>) -> String {
 
 fn mha_header(v: &Volume, data_file: &str, compressed: Option<usize>) -> String {
     let g = v.geometry();
-    let mut h = String::from("ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = False\n");
+    let mut h = String::from(
+        "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = False\n",
+    );
     match compressed {
         Some(n) => h += &format!("CompressedData = True\nCompressedDataSize = {n}\n"),
         None => h += "CompressedData = False\n",
@@ -203,7 +231,12 @@ fn mha_header(v: &Volume, data_file: &str, compressed: Option<usize>) -> String 
         .map(|(a, r)| num(g.direction[r][a]))
         .collect();
     h += &format!("TransformMatrix = {}\n", m.join(" "));
-    h += &format!("Offset = {} {} {}\n", num(g.origin[0]), num(g.origin[1]), num(g.origin[2]));
+    h += &format!(
+        "Offset = {} {} {}\n",
+        num(g.origin[0]),
+        num(g.origin[1]),
+        num(g.origin[2])
+    );
     h += &format!(
         "ElementSpacing = {} {} {}\n",
         num(g.spacing[0]),
@@ -254,7 +287,10 @@ mod tests {
         let e = save(&sample(), &p, false).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::Exists);
         assert!(!p.exists(), "nothing written when one output exists");
-        assert_eq!(std::fs::read(d.path().join("x.raw.gz")).unwrap(), b"precious");
+        assert_eq!(
+            std::fs::read(d.path().join("x.raw.gz")).unwrap(),
+            b"precious"
+        );
         save(&sample(), &p, true).unwrap();
         let left: Vec<_> = std::fs::read_dir(d.path()).unwrap().collect();
         assert_eq!(left.len(), 2, "no temporary files left behind");

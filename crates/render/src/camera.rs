@@ -88,7 +88,11 @@ pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 pub(crate) fn normalize(a: [f64; 3]) -> [f64; 3] {
     let l = dot(a, a).sqrt();
@@ -101,7 +105,10 @@ pub fn bounds(g: &Geometry) -> ([f64; 3], f64) {
     let centre = g.index_to_world([hi[0] / 2.0, hi[1] / 2.0, hi[2] / 2.0]);
     let corner = g.index_to_world(hi);
     let origin = g.index_to_world([0.0; 3]);
-    (centre, (dot(sub(corner, origin), sub(corner, origin))).sqrt() / 2.0)
+    (
+        centre,
+        (dot(sub(corner, origin), sub(corner, origin))).sqrt() / 2.0,
+    )
 }
 
 impl Camera {
@@ -111,7 +118,11 @@ impl Camera {
         let (az, el) = (o.azimuth.to_radians(), o.elevation.to_radians());
         // Azimuth 0 looks along +y; positive azimuth moves the eye towards +x.
         let back = [az.sin() * el.cos(), -az.cos() * el.cos(), el.sin()];
-        let up = if el.cos().abs() < 1e-9 { [0.0, 1.0, 0.0] } else { [0.0, 0.0, 1.0] };
+        let up = if el.cos().abs() < 1e-9 {
+            [0.0, 1.0, 0.0]
+        } else {
+            [0.0, 0.0, 1.0]
+        };
         Self::looking(centre, back, up, radius, o)
     }
 
@@ -134,9 +145,17 @@ impl Camera {
         let (dist, projection) = match o.perspective {
             Some(fov) => {
                 let half = (fov.clamp(1.0, 170.0) / 2.0).to_radians();
-                (radius / half.sin() / zoom, Projection::Perspective { fov_deg: fov })
+                (
+                    radius / half.sin() / zoom,
+                    Projection::Perspective { fov_deg: fov },
+                )
             }
-            None => (radius * 3.0, Projection::Parallel { half_height: radius / zoom }),
+            None => (
+                radius * 3.0,
+                Projection::Parallel {
+                    half_height: radius / zoom,
+                },
+            ),
         };
         // Pan moves the target in the image plane.
         let fwd = scale(back, -1.0);
@@ -146,7 +165,10 @@ impl Camera {
             Projection::Perspective { fov_deg } => dist * (fov_deg.to_radians() / 2.0).tan(),
             Projection::Parallel { half_height } => half_height,
         };
-        let shift = add(scale(right, o.pan[0] * 2.0 * h), scale(true_up, o.pan[1] * 2.0 * h));
+        let shift = add(
+            scale(right, o.pan[0] * 2.0 * h),
+            scale(true_up, o.pan[1] * 2.0 * h),
+        );
         let target = add(centre, shift);
         Camera {
             eye: add(target, scale(back, dist)),
@@ -202,10 +224,22 @@ impl RayGen {
         let sx = (2.0 * (x as f64 + 0.5) / self.width as f64 - 1.0) * self.aspect;
         let sy = 1.0 - 2.0 * (y as f64 + 0.5) / self.height as f64;
         if self.parallel {
-            let o = add(self.eye, add(scale(self.right, sx * self.half), scale(self.up, sy * self.half)));
+            let o = add(
+                self.eye,
+                add(
+                    scale(self.right, sx * self.half),
+                    scale(self.up, sy * self.half),
+                ),
+            );
             (o, self.fwd)
         } else {
-            let d = add(self.fwd, add(scale(self.right, sx * self.half), scale(self.up, sy * self.half)));
+            let d = add(
+                self.fwd,
+                add(
+                    scale(self.right, sx * self.half),
+                    scale(self.up, sy * self.half),
+                ),
+            );
             (self.eye, normalize(d))
         }
     }
@@ -237,14 +271,27 @@ mod tests {
     #[test]
     fn azimuth_moves_the_eye_towards_plus_x() {
         let g = Geometry::new([10, 10, 10], [1.0; 3]);
-        let c = Camera::orbit(&g, &Orbit { azimuth: 10.0, ..Orbit::default() });
+        let c = Camera::orbit(
+            &g,
+            &Orbit {
+                azimuth: 10.0,
+                ..Orbit::default()
+            },
+        );
         assert!(c.eye[0] > 4.5);
     }
 
     #[test]
     fn parallel_rays_are_parallel_and_span_the_half_height() {
         let g = Geometry::new([11, 11, 11], [1.0; 3]);
-        let c = Camera::axis(&g, AxisView::PosZ, &Orbit { perspective: None, ..Orbit::default() });
+        let c = Camera::axis(
+            &g,
+            AxisView::PosZ,
+            &Orbit {
+                perspective: None,
+                ..Orbit::default()
+            },
+        );
         let r = c.rays(100, 50);
         let (o0, d0) = r.ray(0, 0);
         let (o1, d1) = r.ray(99, 49);

@@ -2,45 +2,76 @@
 //! difference gradient, so a trilinear sample of both is one 2x2x2 fetch (the paper's cube), laid
 //! out in bricks of 8³ cells with a one-voxel apron so that every cube lies inside one brick.
 
+use crate::simd::F4;
 use rayon::prelude::*;
 use vge_transfer::Domain;
 use vge_volume::{DType, Volume, Voxel, VoxelData, with_voxels};
-use wide::f32x4;
+
+/// Rounds half away from zero without a libm call (x86-64's baseline has no round instruction).
+#[inline]
+fn round(x: f32) -> f32 {
+    (x + 0.5f32.copysign(x)).trunc()
+}
 
 /// One voxel's value and gradient in the grid's storage type.
 pub trait Word: Copy + Default + Send + Sync + 'static {
     /// Lane 0: the value (in sample units); lanes 1-3: the gradient per voxel step.
-    fn unpack(self) -> f32x4;
+    fn unpack(self) -> F4;
+    /// The two words `pair[0]` and `pair[1]` (x neighbours, adjacent in memory) at once.
+    #[inline(always)]
+    fn unpack_pair(pair: &[Self]) -> (F4, F4) {
+        (pair[0].unpack(), pair[1].unpack())
+    }
     /// Packs a sample value and gradient (already in sample units), saturating.
     fn pack(v: f32, g: [f32; 3]) -> Self;
 }
 
 impl Word for [i8; 4] {
     #[inline(always)]
-    fn unpack(self) -> f32x4 {
-        f32x4::from([self[0] as f32, self[1] as f32, self[2] as f32, self[3] as f32])
+    fn unpack(self) -> F4 {
+        F4::new([
+            self[0] as f32,
+            self[1] as f32,
+            self[2] as f32,
+            self[3] as f32,
+        ])
+    }
+    #[inline(always)]
+    fn unpack_pair(pair: &[Self]) -> (F4, F4) {
+        let bytes: &[i8] = pair[..2].as_flattened();
+        F4::from_i8x8(bytes.try_into().expect("two words"))
     }
     fn pack(v: f32, g: [f32; 3]) -> Self {
-        let q = |x: f32| x.round().clamp(-127.0, 127.0) as i8;
+        let q = |x: f32| round(x).clamp(-127.0, 127.0) as i8;
         [v as i8, q(g[0]), q(g[1]), q(g[2])]
     }
 }
 
 impl Word for [i16; 4] {
     #[inline(always)]
-    fn unpack(self) -> f32x4 {
-        f32x4::from([self[0] as f32, self[1] as f32, self[2] as f32, self[3] as f32])
+    fn unpack(self) -> F4 {
+        F4::new([
+            self[0] as f32,
+            self[1] as f32,
+            self[2] as f32,
+            self[3] as f32,
+        ])
+    }
+    #[inline(always)]
+    fn unpack_pair(pair: &[Self]) -> (F4, F4) {
+        let v: &[i16] = pair[..2].as_flattened();
+        F4::from_i16x8(v.try_into().expect("two words"))
     }
     fn pack(v: f32, g: [f32; 3]) -> Self {
-        let q = |x: f32| x.round().clamp(-32767.0, 32767.0) as i16;
+        let q = |x: f32| round(x).clamp(-32767.0, 32767.0) as i16;
         [v as i16, q(g[0]), q(g[1]), q(g[2])]
     }
 }
 
 impl Word for [f32; 4] {
     #[inline(always)]
-    fn unpack(self) -> f32x4 {
-        f32x4::from(self)
+    fn unpack(self) -> F4 {
+        F4::new(self)
     }
     fn pack(v: f32, g: [f32; 3]) -> Self {
         [v, g[0], g[1], g[2]]
@@ -52,7 +83,7 @@ pub trait Layout: Send + Sync + 'static {
     /// Builds the layout for a grid of `dims` voxels.
     fn new(dims: [usize; 3]) -> Self;
     /// Number of words stored.
-    fn len(&self) -> usize;
+    fn word_count(&self) -> usize;
     /// The word index of voxel `(x, y, z)` when it is the lowest corner of a cube, and the
     /// 8 corner offsets from it.
     fn base(&self, c: [usize; 3]) -> usize;
@@ -77,7 +108,7 @@ impl Layout for Linear {
             corners: [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1],
         }
     }
-    fn len(&self) -> usize {
+    fn word_count(&self) -> usize {
         self.dims[0] * self.dims[1] * self.dims[2]
     }
     #[inline(always)]
@@ -118,12 +149,13 @@ impl Layout for Bricked {
             corners: [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1],
         }
     }
-    fn len(&self) -> usize {
+    fn word_count(&self) -> usize {
         self.bricks[0] * self.bricks[1] * self.bricks[2] * BRICK_WORDS
     }
     #[inline(always)]
     fn base(&self, c: [usize; 3]) -> usize {
-        let b = (c[0] / BRICK) + self.bricks[0] * ((c[1] / BRICK) + self.bricks[1] * (c[2] / BRICK));
+        let b =
+            (c[0] / BRICK) + self.bricks[0] * ((c[1] / BRICK) + self.bricks[1] * (c[2] / BRICK));
         let l = (c[0] % BRICK) + APRON * ((c[1] % BRICK) + APRON * (c[2] % BRICK));
         b * BRICK_WORDS + l
     }
@@ -174,7 +206,7 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
     /// Trilinear value (lane 0) and gradient (lanes 1-3, per voxel step) at index-space point `p`
     /// (voxel centres at integers), clamped to the grid.
     #[inline(always)]
-    pub fn sample(&self, p: [f32; 3]) -> f32x4 {
+    pub fn sample(&self, p: [f32; 3]) -> [f32; 4] {
         let mut c = [0usize; 3];
         let mut f = [0f32; 3];
         for a in 0..3 {
@@ -186,19 +218,27 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
         let base = self.layout.base(c);
         let o = self.layout.corners();
         let w = &self.words;
-        let get = |k: usize| w[base + o[k]].unpack();
-        let (fx, fy, fz) = (f32x4::splat(f[0]), f32x4::splat(f[1]), f32x4::splat(f[2]));
-        let lerp = |a: f32x4, b: f32x4, t: f32x4| a + (b - a) * t;
-        let x00 = lerp(get(0), get(1), fx);
-        let x10 = lerp(get(2), get(3), fx);
-        let x01 = lerp(get(4), get(5), fx);
-        let x11 = lerp(get(6), get(7), fx);
-        lerp(lerp(x00, x10, fy), lerp(x01, x11, fy), fz)
+        // The cube: corners 2i and 2i+1 are x neighbours, adjacent in both layouts.
+        let pair = |k: usize| W::unpack_pair(&w[base + o[k]..base + o[k] + 2]);
+        let (fx, fy, fz) = (F4::splat(f[0]), F4::splat(f[1]), F4::splat(f[2]));
+        let (c0, c1) = pair(0);
+        let (c2, c3) = pair(2);
+        let (c4, c5) = pair(4);
+        let (c6, c7) = pair(6);
+        let x00 = c0.lerp(c1, fx);
+        let x10 = c2.lerp(c3, fx);
+        let x01 = c4.lerp(c5, fx);
+        let x11 = c6.lerp(c7, fx);
+        x00.lerp(x10, fy).lerp(x01.lerp(x11, fy), fz).to_array()
     }
 
     /// The value (lane 0 of the word) of voxel `(x, y, z)`.
     pub fn voxel(&self, x: usize, y: usize, z: usize) -> f32 {
-        let c = [x.min(self.max_cell[0]), y.min(self.max_cell[1]), z.min(self.max_cell[2])];
+        let c = [
+            x.min(self.max_cell[0]),
+            y.min(self.max_cell[1]),
+            z.min(self.max_cell[2]),
+        ];
         let base = self.layout.base(c);
         let o = self.layout.corners();
         let k = (x - c[0]) + 2 * (y - c[1]) + 4 * (z - c[2]);
@@ -208,10 +248,23 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
 
 /// Per voxel, the sample value and central-difference gradient (one-sided at the border), in
 /// sample units, x fastest.
-fn gradients<T: Voxel>(v: &[T], dims: [usize; 3], shift: f32, x: usize, y: usize, z: usize) -> (f32, [f32; 3]) {
+fn gradients<T: Voxel>(
+    v: &[T],
+    dims: [usize; 3],
+    shift: f32,
+    x: usize,
+    y: usize,
+    z: usize,
+) -> (f32, [f32; 3]) {
     let [nx, ny, nz] = dims;
     let at = |x: usize, y: usize, z: usize| v[x + nx * (y + ny * z)].to_f64() as f32;
-    let d = |lo: f32, hi: f32, span: usize| if span == 0 { 0.0 } else { (hi - lo) / span as f32 };
+    let d = |lo: f32, hi: f32, span: usize| {
+        if span == 0 {
+            0.0
+        } else {
+            (hi - lo) / span as f32
+        }
+    };
     let (x0, x1) = (x.saturating_sub(1), (x + 1).min(nx - 1));
     let (y0, y1) = (y.saturating_sub(1), (y + 1).min(ny - 1));
     let (z0, z1) = (z.saturating_sub(1), (z + 1).min(nz - 1));
@@ -225,14 +278,17 @@ fn gradients<T: Voxel>(v: &[T], dims: [usize; 3], shift: f32, x: usize, y: usize
 
 fn build<W: Word, L: Layout, T: Voxel>(v: &[T], dims: [usize; 3], shift: f32) -> SampleGrid<W, L> {
     let layout = L::new(dims);
-    let mut words = vec![W::default(); layout.len()];
-    words.par_chunks_mut(4096).enumerate().for_each(|(chunk, out)| {
-        for (j, w) in out.iter_mut().enumerate() {
-            let [x, y, z] = layout.voxel_of(chunk * 4096 + j);
-            let (s, g) = gradients(v, dims, shift, x, y, z);
-            *w = W::pack(s, g);
-        }
-    });
+    let mut words = vec![W::default(); layout.word_count()];
+    words
+        .par_chunks_mut(4096)
+        .enumerate()
+        .for_each(|(chunk, out)| {
+            for (j, w) in out.iter_mut().enumerate() {
+                let [x, y, z] = layout.voxel_of(chunk * 4096 + j);
+                let (s, g) = gradients(v, dims, shift, x, y, z);
+                *w = W::pack(s, g);
+            }
+        });
     SampleGrid {
         words,
         layout,
@@ -258,7 +314,13 @@ impl<L: Layout> AnyGrid<L> {
         let shift = shift_of(dtype);
         let (lo, hi) = volume.range();
         let integer = !dtype.is_float();
-        let domain = Domain::new(lo - shift as f64, hi - shift as f64, integer, 1.0, shift as f64);
+        let domain = Domain::new(
+            lo - shift as f64,
+            hi - shift as f64,
+            integer,
+            1.0,
+            shift as f64,
+        );
         let grid = match volume.data() {
             VoxelData::U8(v) => AnyGrid::I8(build(v, dims, shift)),
             VoxelData::I8(v) => AnyGrid::I8(build(v, dims, shift)),
@@ -300,7 +362,11 @@ mod tests {
         let n = dims[0] * dims[1] * dims[2];
         let data: Vec<u8> = (0..n)
             .map(|i| {
-                let (x, y, z) = (i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1]));
+                let (x, y, z) = (
+                    i % dims[0],
+                    (i / dims[0]) % dims[1],
+                    i / (dims[0] * dims[1]),
+                );
                 (x + 2 * y + 3 * z) as u8
             })
             .collect();
@@ -310,15 +376,25 @@ mod tests {
     #[test]
     fn trilinear_reproduces_linear_fields_in_both_layouts() {
         let v = ramp([19, 11, 10]);
-        let (AnyGrid::I8(lin), _) = AnyGrid::<Linear>::new(&v) else { panic!() };
-        let (AnyGrid::I8(bri), _) = AnyGrid::<Bricked>::new(&v) else { panic!() };
-        for p in [[0.0, 0.0, 0.0], [3.25, 7.5, 2.75], [17.9, 9.99, 8.5], [8.0, 8.0, 8.0], [18.0, 10.0, 9.0]] {
+        let (AnyGrid::I8(lin), _) = AnyGrid::<Linear>::new(&v) else {
+            panic!()
+        };
+        let (AnyGrid::I8(bri), _) = AnyGrid::<Bricked>::new(&v) else {
+            panic!()
+        };
+        for p in [
+            [0.0, 0.0, 0.0],
+            [3.25, 7.5, 2.75],
+            [17.9, 9.99, 8.5],
+            [8.0, 8.0, 8.0],
+            [18.0, 10.0, 9.0],
+        ] {
             let want = p[0] + 2.0 * p[1] + 3.0 * p[2] - 128.0;
-            for s in [lin.sample(p), bri.sample(p)] {
-                let a = s.to_array();
+            for a in [lin.sample(p), bri.sample(p)] {
                 assert!((a[0] - want).abs() < 1e-4, "{p:?}: {a:?}");
                 // Interior gradient of x + 2y + 3z.
-                if p[0] > 1.0 && p[0] < 17.0 && p[1] > 1.0 && p[1] < 9.0 && p[2] > 1.0 && p[2] < 8.0 {
+                if p[0] > 1.0 && p[0] < 17.0 && p[1] > 1.0 && p[1] < 9.0 && p[2] > 1.0 && p[2] < 8.0
+                {
                     assert_eq!(&a[1..], &[1.0, 2.0, 3.0]);
                 }
             }

@@ -112,13 +112,20 @@ impl Image {
 
     /// Rec. 709 luminance of each pixel.
     pub fn luminance(&self) -> Vec<f32> {
-        self.rgb.iter().map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]).collect()
+        self.rgb
+            .iter()
+            .map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2])
+            .collect()
     }
 }
 
 /// Writes `bytes` to `path` through a temporary file and a rename.
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), ImageError> {
-    let name = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
+    let name = path
+        .file_name()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned();
     let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
     let res = (|| {
         let mut f = File::create(&tmp)?;
@@ -142,8 +149,11 @@ fn write_png_bytes(path: &Path, w: usize, h: usize, rgb: &[u8]) -> Result<(), Im
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
         enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
-        let mut wr = enc.write_header().map_err(|e| format(path, e.to_string()))?;
-        wr.write_image_data(rgb).map_err(|e| format(path, e.to_string()))?;
+        let mut wr = enc
+            .write_header()
+            .map_err(|e| format(path, e.to_string()))?;
+        wr.write_image_data(rgb)
+            .map_err(|e| format(path, e.to_string()))?;
     }
     write_file(path, &buf)
 }
@@ -159,11 +169,16 @@ pub fn write_apng(path: &Path, frames: &[Image], delay_ms: u16) -> Result<(), Im
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
         enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
-        enc.set_animated(frames.len() as u32, 0).map_err(|e| format(path, e.to_string()))?;
-        enc.set_frame_delay(delay_ms, 1000).map_err(|e| format(path, e.to_string()))?;
-        let mut wr = enc.write_header().map_err(|e| format(path, e.to_string()))?;
+        enc.set_animated(frames.len() as u32, 0)
+            .map_err(|e| format(path, e.to_string()))?;
+        enc.set_frame_delay(delay_ms, 1000)
+            .map_err(|e| format(path, e.to_string()))?;
+        let mut wr = enc
+            .write_header()
+            .map_err(|e| format(path, e.to_string()))?;
         for f in frames {
-            wr.write_image_data(&f.to_rgb8()).map_err(|e| format(path, e.to_string()))?;
+            wr.write_image_data(&f.to_rgb8())
+                .map_err(|e| format(path, e.to_string()))?;
         }
         wr.finish().map_err(|e| format(path, e.to_string()))?;
     }
@@ -179,8 +194,14 @@ fn read_png(path: &Path) -> Result<Image, ImageError> {
     if w.saturating_mul(h) > 1 << 28 {
         return Err(format(path, format!("{w}x{h} is too large")));
     }
-    let mut buf = vec![0; r.output_buffer_size().ok_or_else(|| format(path, "image too large"))?];
-    let info = r.next_frame(&mut buf).map_err(|e| format(path, e.to_string()))?;
+    let mut buf = vec![
+        0;
+        r.output_buffer_size()
+            .ok_or_else(|| format(path, "image too large"))?
+    ];
+    let info = r
+        .next_frame(&mut buf)
+        .map_err(|e| format(path, e.to_string()))?;
     let (ct, depth) = (info.color_type, info.bit_depth);
     let ch = match ct {
         png::ColorType::Grayscale => 1,
@@ -189,7 +210,11 @@ fn read_png(path: &Path) -> Result<Image, ImageError> {
         png::ColorType::Rgba => 4,
         png::ColorType::Indexed => return Err(format(path, "indexed PNG was not expanded")),
     };
-    let bytes = if depth == png::BitDepth::Sixteen { 2 } else { 1 };
+    let bytes = if depth == png::BitDepth::Sixteen {
+        2
+    } else {
+        1
+    };
     let max = if bytes == 2 { 65535.0 } else { 255.0 };
     let at = |i: usize| -> f32 {
         if bytes == 2 {
@@ -209,7 +234,11 @@ fn read_png(path: &Path) -> Result<Image, ImageError> {
             }
         })
         .collect();
-    Ok(Image { width: w, height: h, rgb })
+    Ok(Image {
+        width: w,
+        height: h,
+        rgb,
+    })
 }
 
 fn read_pfm(path: &Path) -> Result<Image, ImageError> {
@@ -236,29 +265,55 @@ fn read_pfm(path: &Path) -> Result<Image, ImageError> {
         }
     }
     let ch = if tokens[0] == "PF" { 3 } else { 1 };
-    let w: usize = tokens[1].parse().map_err(|_| format(path, "bad PFM width"))?;
-    let h: usize = tokens[2].parse().map_err(|_| format(path, "bad PFM height"))?;
-    let scale: f32 = tokens[3].parse().map_err(|_| format(path, "bad PFM scale"))?;
+    let w: usize = tokens[1]
+        .parse()
+        .map_err(|_| format(path, "bad PFM width"))?;
+    let h: usize = tokens[2]
+        .parse()
+        .map_err(|_| format(path, "bad PFM height"))?;
+    let scale: f32 = tokens[3]
+        .parse()
+        .map_err(|_| format(path, "bad PFM scale"))?;
     let need = (w as u64) * (h as u64) * ch as u64 * 4;
     if need > len.saturating_sub(header.len() as u64) {
-        return Err(format(path, format!("{w}x{h} PFM needs {need} bytes of pixels; the file is shorter")));
+        return Err(format(
+            path,
+            format!("{w}x{h} PFM needs {need} bytes of pixels; the file is shorter"),
+        ));
     }
     let mut data = vec![0u8; need as usize];
     r.read_exact(&mut data).map_err(io(path))?;
     let le = scale < 0.0;
     let val = |i: usize| {
-        let b = [data[4 * i], data[4 * i + 1], data[4 * i + 2], data[4 * i + 3]];
-        if le { f32::from_le_bytes(b) } else { f32::from_be_bytes(b) }
+        let b = [
+            data[4 * i],
+            data[4 * i + 1],
+            data[4 * i + 2],
+            data[4 * i + 3],
+        ];
+        if le {
+            f32::from_le_bytes(b)
+        } else {
+            f32::from_be_bytes(b)
+        }
     };
     let mut rgb = vec![[0f32; 3]; w * h];
     for y in 0..h {
         let row = h - 1 - y; // stored bottom to top
         for x in 0..w {
             let i = (y * w + x) * ch;
-            rgb[row * w + x] = if ch == 3 { [val(i), val(i + 1), val(i + 2)] } else { [val(i); 3] };
+            rgb[row * w + x] = if ch == 3 {
+                [val(i), val(i + 1), val(i + 2)]
+            } else {
+                [val(i); 3]
+            };
         }
     }
-    Ok(Image { width: w, height: h, rgb })
+    Ok(Image {
+        width: w,
+        height: h,
+        rgb,
+    })
 }
 
 #[cfg(test)]

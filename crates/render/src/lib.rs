@@ -34,11 +34,14 @@ mod grid;
 mod image;
 mod render;
 mod shade;
+mod simd;
 mod walk;
 
 pub use camera::{AxisView, Camera, Orbit, Projection, RayGen, bounds};
 pub use grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
 pub use image::{Image, ImageError, to_u8, write_apng, write_file};
-pub use render::{Accel, DEFAULT_ERT, Frame, Mode, Prepared, REFERENCE_REFINEMENT, Renderer, Settings, Stats};
+pub use render::{
+    Accel, DEFAULT_ERT, Frame, Mode, Prepared, REFERENCE_REFINEMENT, Renderer, Settings, Stats,
+};
 pub use shade::{ShadeFrame, ShadeRay, Shading};
 pub use walk::{ClipPlane, Counts, IndexRay, RaySpace, Visitor, walk};

@@ -7,7 +7,6 @@ use rayon::prelude::*;
 use vge_accel::{Algorithm, CellRanges, DistanceMap};
 use vge_transfer::{Domain, Lut, TransferFunction};
 use vge_volume::{Geometry, Volume};
-use wide::f32x4;
 
 use crate::camera::{Camera, RayGen};
 use crate::grid::{AnyGrid, Bricked, Layout, SampleGrid, Word};
@@ -186,7 +185,10 @@ impl Renderer {
         let mask = match s.mode {
             _ if !leap => None,
             Mode::Composite => Some(self.ranges.visible_mask(&lut)),
-            Mode::Iso(v) => Some(self.ranges.iso_mask(self.domain.bin((v - self.domain.offset) as f32))),
+            Mode::Iso(v) => Some(
+                self.ranges
+                    .iso_mask(self.domain.bin((v - self.domain.offset) as f32)),
+            ),
             // Projections look at every value; emptiness under the TF does not bound them.
             Mode::Mip | Mode::Minip | Mode::Average => None,
         };
@@ -209,11 +211,21 @@ impl Renderer {
     /// True if `p` was prepared for this transfer function and these settings.
     pub fn is_prepared_for(&self, p: &Prepared, tf: &TransferFunction, s: &Settings) -> bool {
         let leap = s.accel != Accel::None && !s.reference;
-        p.tf == *tf && p.mode == s.mode && p.step == s.step && (p.dist.is_some() == leap || !matches!(s.mode, Mode::Composite | Mode::Iso(_)))
+        p.tf == *tf
+            && p.mode == s.mode
+            && p.step == s.step
+            && (p.dist.is_some() == leap || !matches!(s.mode, Mode::Composite | Mode::Iso(_)))
     }
 
     /// Renders one frame.
-    pub fn render(&self, prep: &Prepared, camera: &Camera, width: usize, height: usize, s: &Settings) -> Frame {
+    pub fn render(
+        &self,
+        prep: &Prepared,
+        camera: &Camera,
+        width: usize,
+        height: usize,
+        s: &Settings,
+    ) -> Frame {
         let t0 = Instant::now();
         let (image, counts, hit) = match &self.grid {
             AnyGrid::I8(g) => self.render_grid(g, prep, camera, width, height, s),
@@ -301,7 +313,13 @@ fn jitter(seed: u64, x: usize, y: usize) -> f64 {
 }
 
 impl<W: Word, L: Layout> Ctx<'_, W, L> {
-    fn tile(&self, x0: usize, y0: usize, width: usize, height: usize) -> (Vec<[f32; 3]>, Counts, u64) {
+    fn tile(
+        &self,
+        x0: usize,
+        y0: usize,
+        width: usize,
+        height: usize,
+    ) -> (Vec<[f32; 3]>, Counts, u64) {
         let (x1, y1) = ((x0 + 8).min(width), (y0 + 8).min(height));
         let mut out = Vec::with_capacity((x1 - x0) * (y1 - y0));
         let mut counts = Counts::default();
@@ -309,8 +327,15 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         for y in y0..y1 {
             for x in x0..x1 {
                 let (o, d) = self.rays.ray(x, y);
-                let step = if self.s.reference { self.s.step / REFERENCE_REFINEMENT } else { self.s.step };
-                let offset = self.s.jitter.map_or(0.0, |seed| jitter(seed, x, y) * self.s.step);
+                let step = if self.s.reference {
+                    self.s.step / REFERENCE_REFINEMENT
+                } else {
+                    self.s.step
+                };
+                let offset = self
+                    .s
+                    .jitter
+                    .map_or(0.0, |seed| jitter(seed, x, y) * self.s.step);
                 let ray = self.space.ray(o, d, step, offset);
                 if !ray.is_empty() {
                     hit += 1;
@@ -324,7 +349,11 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
     fn pixel(&self, ray: &IndexRay, d: [f64; 3], counts: &mut Counts) -> [f32; 3] {
         let bg = self.s.background;
         let shade_ray = self.shade.ray(d);
-        let leap = if self.s.reference || self.s.accel == Accel::None { None } else { self.prep.dist.as_ref() };
+        let leap = if self.s.reference || self.s.accel == Accel::None {
+            None
+        } else {
+            self.prep.dist.as_ref()
+        };
         match self.s.mode {
             Mode::Composite if self.s.reference => {
                 let mut v = Reference {
@@ -341,7 +370,11 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 [0, 1, 2].map(|i| (v.c[i] + (1.0 - v.a) * bg[i] as f64) as f32)
             }
             Mode::Composite => {
-                let ert = if self.s.accel == Accel::LeapErt { self.s.ert } else { f32::INFINITY };
+                let ert = if self.s.accel == Accel::LeapErt {
+                    self.s.ert
+                } else {
+                    f32::INFINITY
+                };
                 let mut v = Composite {
                     lut: &self.prep.lut,
                     shade: &self.shade,
@@ -385,7 +418,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 };
                 walk(self.grid, leap, ray, &mut v, counts);
                 let Some(s) = v.hit else { return bg };
-                let s = s.to_array();
+
                 let e = self.prep.unit_lut.lookup(s[0]);
                 let (gw, mag) = self.shade.world_gradient([s[1], s[2], s[3]]);
                 let (diff, spec) = if self.s.shading.is_some() {
@@ -414,8 +447,7 @@ struct Composite<'a> {
 
 impl Visitor for Composite<'_> {
     #[inline(always)]
-    fn sample(&mut self, _k: u32, _t: f32, s: f32x4) -> bool {
-        let s = s.to_array();
+    fn sample(&mut self, _k: u32, _t: f32, s: [f32; 4]) -> bool {
         let bin = self.lut.domain.bin(s[0]);
         let e = self.lut.rgba[bin];
         let mut alpha = e[3];
@@ -457,8 +489,7 @@ struct Reference<'a> {
 }
 
 impl Visitor for Reference<'_> {
-    fn sample(&mut self, _k: u32, _t: f32, s: f32x4) -> bool {
-        let s = s.to_array();
+    fn sample(&mut self, _k: u32, _t: f32, s: [f32; 4]) -> bool {
         let v = s[0] as f64 + self.offset;
         let a_unit = self.tf.opacity_at(v);
         if a_unit <= 0.0 {
@@ -469,7 +500,11 @@ impl Visitor for Reference<'_> {
         let sigma = -(1.0 - a_unit.min(1.0 - 1e-6)).ln() / self.tf.unit_distance;
         let alpha = 1.0 - (-sigma * self.tf.gradient_factor(mag) * self.step).exp();
         let col = self.tf.color_at(v);
-        let rgb = if self.shading { col.map(|c| (c * diff + spec).min(1.0)) } else { col };
+        let rgb = if self.shading {
+            col.map(|c| (c * diff + spec).min(1.0))
+        } else {
+            col
+        };
         let w = (1.0 - self.a) * alpha;
         for (c, x) in self.c.iter_mut().zip(rgb) {
             *c += w * x;
@@ -489,8 +524,8 @@ struct Projection {
 
 impl Visitor for Projection {
     #[inline(always)]
-    fn sample(&mut self, _k: u32, _t: f32, s: f32x4) -> bool {
-        let v = s.to_array()[0];
+    fn sample(&mut self, _k: u32, _t: f32, s: [f32; 4]) -> bool {
+        let v = s[0];
         self.max = self.max.max(v);
         self.min = self.min.min(v);
         self.sum += v as f64;
@@ -505,12 +540,12 @@ struct Iso<'a, W: Word, L: Layout> {
     ray: &'a IndexRay,
     iso: f32,
     prev: Option<(f32, f32)>,
-    hit: Option<f32x4>,
+    hit: Option<[f32; 4]>,
 }
 
 impl<W: Word, L: Layout> Visitor for Iso<'_, W, L> {
-    fn sample(&mut self, _k: u32, t: f32, s: f32x4) -> bool {
-        let v = s.to_array()[0];
+    fn sample(&mut self, _k: u32, t: f32, s: [f32; 4]) -> bool {
+        let v = s[0];
         if let Some((pt, pv)) = self.prev
             && (pv - self.iso) * (v - self.iso) <= 0.0
             && pv != v

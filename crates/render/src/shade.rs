@@ -114,7 +114,9 @@ impl ShadeFrame {
         let inv = 1.0 / mag;
         let n = [gw[0] * inv, gw[1] * inv, gw[2] * inv];
         let ndl = (n[0] * r.l[0] + n[1] * r.l[1] + n[2] * r.l[2]).abs();
-        let ndh = (n[0] * r.h[0] + n[1] * r.h[1] + n[2] * r.h[2]).abs().min(1.0);
+        let ndh = (n[0] * r.h[0] + n[1] * r.h[1] + n[2] * r.h[2])
+            .abs()
+            .min(1.0);
         let spec = self.spec[(ndh * (SPEC_BINS - 1) as f32) as usize];
         let diffuse = p.ambient + p.diffuse * (w * ndl + (1.0 - w));
         (diffuse, w * p.specular * spec)
@@ -124,7 +126,8 @@ impl ShadeFrame {
 /// The same shading in f64, for the reference renderer (no tables).
 pub(crate) fn light_f64(f: &ShadeFrame, r: &ShadeRay, g: [f64; 3]) -> (f64, f64, f64) {
     let m = &f.to_world;
-    let w = [0, 1, 2].map(|i| m[i][0] as f64 * g[0] + m[i][1] as f64 * g[1] + m[i][2] as f64 * g[2]);
+    let w =
+        [0, 1, 2].map(|i| m[i][0] as f64 * g[0] + m[i][1] as f64 * g[1] + m[i][2] as f64 * g[2]);
     let mag = dot(w, w).sqrt();
     let p = &f.p;
     let flat = f.flat as f64;
@@ -138,7 +141,11 @@ pub(crate) fn light_f64(f: &ShadeFrame, r: &ShadeRay, g: [f64; 3]) -> (f64, f64,
     let ndl = dot(n, l).abs();
     let ndh = dot(n, h).abs().min(1.0);
     let diffuse = p.ambient as f64 + p.diffuse as f64 * (fade * ndl + (1.0 - fade));
-    (diffuse, fade * p.specular as f64 * ndh.powf(p.shininess as f64), mag)
+    (
+        diffuse,
+        fade * p.specular as f64 * ndh.powf(p.shininess as f64),
+        mag,
+    )
 }
 
 #[cfg(test)]

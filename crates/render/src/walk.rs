@@ -6,7 +6,6 @@
 
 use vge_accel::DistanceMap;
 use vge_volume::Geometry;
-use wide::f32x4;
 
 use crate::camera::{dot, sub};
 use crate::grid::{Layout, SampleGrid, Word};
@@ -82,7 +81,8 @@ fn invert(m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
     let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
         - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
         + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
-    let c = |r0: usize, c0: usize, r1: usize, c1: usize| m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0];
+    let c =
+        |r0: usize, c0: usize, r1: usize, c1: usize| m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0];
     let inv = [
         [c(1, 1, 2, 2), -c(0, 1, 2, 2), c(0, 1, 1, 2)],
         [-c(1, 0, 2, 2), c(0, 0, 2, 2), -c(0, 0, 1, 2)],
@@ -178,7 +178,7 @@ impl RaySpace {
 pub trait Visitor {
     /// A sample at lattice point `k` (t in world units): lane 0 the value, lanes 1-3 the gradient
     /// per voxel step. Return false to terminate the ray.
-    fn sample(&mut self, k: u32, t: f32, s: f32x4) -> bool;
+    fn sample(&mut self, k: u32, t: f32, s: [f32; 4]) -> bool;
     /// A leap from lattice point `from` (in an empty cell) to `to`; every point in between is in
     /// a cell proven empty. The default ignores it.
     #[inline(always)]
@@ -268,10 +268,19 @@ mod tests {
         assert_eq!(r.point(30)[2], 10.0);
         assert_eq!(r.inv_linf, 2.0);
         // Missing the grid entirely.
-        assert!(s.ray([50.0, 5.0, -10.0], [0.0, 0.0, 1.0], 1.0, 0.0).is_empty());
+        assert!(
+            s.ray([50.0, 5.0, -10.0], [0.0, 0.0, 1.0], 1.0, 0.0)
+                .is_empty()
+        );
         // A clip plane keeping z >= 10 (world).
         let mut c = s.clone();
-        c.planes.push(ClipPlane { point: [0.0, 0.0, 10.0], normal: [0.0, 0.0, 1.0] });
-        assert_eq!(c.ray([5.0, 5.0, -10.0], [0.0, 0.0, 1.0], 1.0, 0.0).k_first, 20);
+        c.planes.push(ClipPlane {
+            point: [0.0, 0.0, 10.0],
+            normal: [0.0, 0.0, 1.0],
+        });
+        assert_eq!(
+            c.ray([5.0, 5.0, -10.0], [0.0, 0.0, 1.0], 1.0, 0.0).k_first,
+            20
+        );
     }
 }

@@ -117,7 +117,12 @@ impl Lut {
             if a > 0.0 {
                 count += 1;
             }
-            rgba.push([c[0] as f32, c[1] as f32, c[2] as f32, correct_opacity(a, ell) as f32]);
+            rgba.push([
+                c[0] as f32,
+                c[1] as f32,
+                c[2] as f32,
+                correct_opacity(a, ell) as f32,
+            ]);
             sigma.push((-(1.0 - a.min(ALPHA_CAP)).ln() / tf.unit_distance) as f32);
         }
         visible.push(count);
@@ -126,7 +131,9 @@ impl Lut {
                 let gmax = p[p.len() - 1][0].max(1e-12);
                 let n = 1024;
                 let scale = (n - 1) as f64 / gmax;
-                let t = (0..n).map(|i| tf.gradient_factor(i as f64 / scale) as f32).collect();
+                let t = (0..n)
+                    .map(|i| tf.gradient_factor(i as f64 / scale) as f32)
+                    .collect();
                 (t, scale as f32)
             }
             None => (Vec::new(), 0.0),

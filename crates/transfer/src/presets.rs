@@ -43,7 +43,12 @@ pub fn otsu(h: &Histogram) -> f64 {
     if total == 0.0 || h.max <= h.min {
         return h.min;
     }
-    let sum_all: f64 = h.counts.iter().enumerate().map(|(i, &c)| i as f64 * c as f64).sum();
+    let sum_all: f64 = h
+        .counts
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| i as f64 * c as f64)
+        .sum();
     // Where several thresholds separate equally well (an empty gap between the classes), take
     // the middle of them rather than the edge of the background.
     let (mut w0, mut sum0, mut best, mut first, mut last) = (0.0, 0.0, -1.0, 0usize, 0usize);
@@ -90,8 +95,18 @@ pub fn preset(name: &str, stats: &VolumeStats) -> Result<TransferFunction, Error
     Ok(match name {
         // Hounsfield units: air -1000, fat -100, water 0, soft tissue 20..80, bone 300..2000.
         "ct-bone" => tf(
-            &[[-1024.0, 0.0], [150.0, 0.0], [300.0, 0.4], [700.0, 0.85], [3071.0, 0.9]],
-            &[[150.0, 0.75, 0.35, 0.3], [400.0, 0.95, 0.85, 0.65], [1000.0, 1.0, 1.0, 0.95]],
+            &[
+                [-1024.0, 0.0],
+                [150.0, 0.0],
+                [300.0, 0.4],
+                [700.0, 0.85],
+                [3071.0, 0.9],
+            ],
+            &[
+                [150.0, 0.75, 0.35, 0.3],
+                [400.0, 0.95, 0.85, 0.65],
+                [1000.0, 1.0, 1.0, 0.95],
+            ],
         ),
         "ct-soft-tissue" => tf(
             &[
@@ -113,12 +128,34 @@ pub fn preset(name: &str, stats: &VolumeStats) -> Result<TransferFunction, Error
             ],
         ),
         "ct-muscle" => tf(
-            &[[-1024.0, 0.0], [-50.0, 0.0], [40.0, 0.15], [100.0, 0.3], [300.0, 0.6], [3071.0, 0.8]],
-            &[[0.0, 0.6, 0.15, 0.1], [100.0, 0.85, 0.3, 0.25], [300.0, bone[0], bone[1], bone[2]]],
+            &[
+                [-1024.0, 0.0],
+                [-50.0, 0.0],
+                [40.0, 0.15],
+                [100.0, 0.3],
+                [300.0, 0.6],
+                [3071.0, 0.8],
+            ],
+            &[
+                [0.0, 0.6, 0.15, 0.1],
+                [100.0, 0.85, 0.3, 0.25],
+                [300.0, bone[0], bone[1], bone[2]],
+            ],
         ),
         "ct-lung" => tf(
-            &[[-1024.0, 0.0], [-950.0, 0.0], [-850.0, 0.03], [-600.0, 0.08], [-450.0, 0.0], [3071.0, 0.0]],
-            &[[-950.0, 0.55, 0.65, 0.9], [-700.0, 0.9, 0.6, 0.6], [-450.0, 1.0, 0.85, 0.8]],
+            &[
+                [-1024.0, 0.0],
+                [-950.0, 0.0],
+                [-850.0, 0.03],
+                [-600.0, 0.08],
+                [-450.0, 0.0],
+                [3071.0, 0.0],
+            ],
+            &[
+                [-950.0, 0.55, 0.65, 0.9],
+                [-700.0, 0.9, 0.6, 0.6],
+                [-450.0, 1.0, 0.85, 0.8],
+            ],
         ),
         "mr-default" => {
             let bg = otsu(&stats.histogram);
@@ -130,7 +167,11 @@ pub fn preset(name: &str, stats: &VolumeStats) -> Result<TransferFunction, Error
                     [bg + 0.5 * (hi - bg), 0.15],
                     [hi, 0.3],
                 ],
-                &[[bg, 0.6, 0.35, 0.3], [bg + 0.4 * (hi - bg), 0.9, 0.75, 0.65], [hi, 1.0, 1.0, 1.0]],
+                &[
+                    [bg, 0.6, 0.35, 0.3],
+                    [bg + 0.4 * (hi - bg), 0.9, 0.75, 0.65],
+                    [hi, 1.0, 1.0, 1.0],
+                ],
             )
         }
         "opaque" => {
@@ -139,7 +180,12 @@ pub fn preset(name: &str, stats: &VolumeStats) -> Result<TransferFunction, Error
             let t = quantile_above(&stats.histogram, bg, 0.5).clamp(lo, hi);
             let w = 0.02 * span;
             tf(
-                &[[lo, 0.0], [t, 0.0], [(t + w).min(hi.max(t + w)), 1.0], [hi.max(t + w), 1.0]],
+                &[
+                    [lo, 0.0],
+                    [t, 0.0],
+                    [(t + w).min(hi.max(t + w)), 1.0],
+                    [hi.max(t + w), 1.0],
+                ],
                 &[[lo, 0.85, 0.8, 0.75], [hi, 1.0, 1.0, 1.0]],
             )
         }
@@ -148,7 +194,12 @@ pub fn preset(name: &str, stats: &VolumeStats) -> Result<TransferFunction, Error
             let mid = quantile_above(&stats.histogram, bg, 0.5).max(bg);
             tf(
                 &[[lo, 0.0], [bg, 0.0], [mid, 0.1], [hi, 0.5]],
-                &[[bg, 0.3, 0.4, 0.8], [mid, 0.6, 0.7, 0.9], [0.5 * (mid + hi), 0.95, 0.85, 0.6], [hi, 1.0, 1.0, 1.0]],
+                &[
+                    [bg, 0.3, 0.4, 0.8],
+                    [mid, 0.6, 0.7, 0.9],
+                    [0.5 * (mid + hi), 0.95, 0.85, 0.6],
+                    [hi, 1.0, 1.0, 1.0],
+                ],
             )
         }
         "transparent" => {
@@ -170,7 +221,11 @@ pub fn preset(name: &str, stats: &VolumeStats) -> Result<TransferFunction, Error
 /// The transfer function used when none is given: `ct-bone` for CT in Hounsfield units,
 /// otherwise `semi` placed from the histogram.
 pub fn auto(stats: &VolumeStats) -> TransferFunction {
-    let name = if stats.units.as_deref() == Some("HU") { "ct-bone" } else { "semi" };
+    let name = if stats.units.as_deref() == Some("HU") {
+        "ct-bone"
+    } else {
+        "semi"
+    };
     preset(name, stats).expect("built-in preset")
 }
 
@@ -203,7 +258,12 @@ mod tests {
         for p in PRESETS {
             preset(p, &stats()).unwrap().validate(p).unwrap();
         }
-        assert!(preset("ct-nope", &stats()).unwrap_err().to_string().contains("ct-bone"));
+        assert!(
+            preset("ct-nope", &stats())
+                .unwrap_err()
+                .to_string()
+                .contains("ct-bone")
+        );
     }
 
     #[test]

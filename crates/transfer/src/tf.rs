@@ -51,7 +51,11 @@ impl TransferFunction {
 
     /// Colour at value `v`.
     pub fn color_at(&self, v: f64) -> [f64; 3] {
-        [eval(&self.color, v, 1), eval(&self.color, v, 2), eval(&self.color, v, 3)]
+        [
+            eval(&self.color, v, 1),
+            eval(&self.color, v, 2),
+            eval(&self.color, v, 3),
+        ]
     }
 
     /// The gradient-magnitude factor at `g` (1 when there is no gradient opacity).
@@ -135,7 +139,10 @@ impl TransferFunction {
             "comment",
         ];
         if let Some(k) = o.keys().find(|k| !known.contains(&k.as_str())) {
-            return Err(invalid(k, "unknown key (expected opacity, color, unit_distance, gradient_opacity)"));
+            return Err(invalid(
+                k,
+                "unknown key (expected opacity, color, unit_distance, gradient_opacity)",
+            ));
         }
         let opacity = points::<2>(o.get("opacity"), "opacity", source)?
             .ok_or_else(|| invalid("opacity", "missing: a list of [value, opacity] points"))?;
@@ -179,14 +186,21 @@ impl TransferFunction {
     }
 }
 
-fn check_points<const N: usize>(pts: &[[f64; N]], name: &str, range: (f64, f64)) -> Result<(), (String, String)> {
+fn check_points<const N: usize>(
+    pts: &[[f64; N]],
+    name: &str,
+    range: (f64, f64),
+) -> Result<(), (String, String)> {
     if pts.is_empty() {
         return Err((name.into(), "needs at least one point".into()));
     }
     for (i, p) in pts.iter().enumerate() {
         for (j, x) in p.iter().enumerate() {
             if !x.is_finite() {
-                return Err((format!("{name}[{i}][{j}]"), format!("{x} is not a finite number")));
+                return Err((
+                    format!("{name}[{i}][{j}]"),
+                    format!("{x} is not a finite number"),
+                ));
             }
             if j > 0 && !(range.0..=range.1).contains(x) {
                 return Err((
@@ -198,7 +212,11 @@ fn check_points<const N: usize>(pts: &[[f64; N]], name: &str, range: (f64, f64))
         if i > 0 && p[0] < pts[i - 1][0] {
             return Err((
                 format!("{name}[{i}][0]"),
-                format!("value {} is below the previous point's {}: points must be sorted", p[0], pts[i - 1][0]),
+                format!(
+                    "value {} is below the previous point's {}: points must be sorted",
+                    p[0],
+                    pts[i - 1][0]
+                ),
             ));
         }
     }
@@ -206,27 +224,36 @@ fn check_points<const N: usize>(pts: &[[f64; N]], name: &str, range: (f64, f64))
 }
 
 /// Reads a list of `[v, y...]` points of `N` numbers each.
-fn points<const N: usize>(v: Option<&Value>, name: &str, source: &str) -> Result<Option<Vec<[f64; N]>>, Error> {
+fn points<const N: usize>(
+    v: Option<&Value>,
+    name: &str,
+    source: &str,
+) -> Result<Option<Vec<[f64; N]>>, Error> {
     let Some(v) = v else { return Ok(None) };
     let invalid = |path: String, msg: String| Error::Invalid {
         file: source.to_string(),
         path,
         msg,
     };
-    let arr = v
-        .as_array()
-        .ok_or_else(|| invalid(name.into(), format!("must be a list of [{}] points", point_shape(N))))?;
+    let arr = v.as_array().ok_or_else(|| {
+        invalid(
+            name.into(),
+            format!("must be a list of [{}] points", point_shape(N)),
+        )
+    })?;
     let mut out = Vec::with_capacity(arr.len());
     for (i, p) in arr.iter().enumerate() {
-        let a = p
-            .as_array()
-            .filter(|a| a.len() == N)
-            .ok_or_else(|| invalid(format!("{name}[{i}]"), format!("must be [{}]", point_shape(N))))?;
+        let a = p.as_array().filter(|a| a.len() == N).ok_or_else(|| {
+            invalid(
+                format!("{name}[{i}]"),
+                format!("must be [{}]", point_shape(N)),
+            )
+        })?;
         let mut q = [0.0; N];
         for (j, x) in a.iter().enumerate() {
-            q[j] = x
-                .as_f64()
-                .ok_or_else(|| invalid(format!("{name}[{i}][{j}]"), format!("{x} is not a number")))?;
+            q[j] = x.as_f64().ok_or_else(|| {
+                invalid(format!("{name}[{i}][{j}]"), format!("{x} is not a number"))
+            })?;
         }
         out.push(q);
     }
@@ -247,13 +274,21 @@ fn paraview(m: &Value, source: &str) -> Result<TransferFunction, Error> {
     };
     let flat = |key: &str, stride: usize| -> Result<Option<Vec<f64>>, Error> {
         let Some(v) = m.get(key) else { return Ok(None) };
-        let a = v.as_array().ok_or_else(|| invalid(key, "must be a list of numbers".into()))?;
+        let a = v
+            .as_array()
+            .ok_or_else(|| invalid(key, "must be a list of numbers".into()))?;
         if a.is_empty() || a.len() % stride != 0 {
-            return Err(invalid(key, format!("has {} numbers, not a multiple of {stride}", a.len())));
+            return Err(invalid(
+                key,
+                format!("has {} numbers, not a multiple of {stride}", a.len()),
+            ));
         }
         a.iter()
             .enumerate()
-            .map(|(i, x)| x.as_f64().ok_or_else(|| invalid(&format!("{key}[{i}]"), format!("{x} is not a number"))))
+            .map(|(i, x)| {
+                x.as_f64()
+                    .ok_or_else(|| invalid(&format!("{key}[{i}]"), format!("{x} is not a number")))
+            })
             .collect::<Result<Vec<f64>, Error>>()
             .map(Some)
     };
@@ -306,7 +341,11 @@ mod tests {
 
     #[test]
     fn malformed_files_name_the_place() {
-        let e = |s: &str| TransferFunction::from_json(s, "bad.json").unwrap_err().to_string();
+        let e = |s: &str| {
+            TransferFunction::from_json(s, "bad.json")
+                .unwrap_err()
+                .to_string()
+        };
         assert!(e("{").contains("bad.json: line 1"), "{}", e("{"));
         assert!(e(r#"{"opacity": [[0, 2]]}"#).contains("opacity[0][1]"));
         assert!(e(r#"{"opacity": [[5, 0], [1, 1]]}"#).contains("must be sorted"));

@@ -144,9 +144,21 @@ mod tests {
     #[test]
     fn rejects_bad_geometry() {
         assert!(Geometry::new([0, 1, 1], [1.0; 3]).validate().is_err());
-        assert!(Geometry::new([1, 1, 1], [1.0, 0.0, 1.0]).validate().is_err());
-        assert!(Geometry::new([1, 1, 1], [1.0, -2.0, 1.0]).validate().is_err());
-        assert!(Geometry::new([1, 1, 1], [1.0, f64::NAN, 1.0]).validate().is_err());
+        assert!(
+            Geometry::new([1, 1, 1], [1.0, 0.0, 1.0])
+                .validate()
+                .is_err()
+        );
+        assert!(
+            Geometry::new([1, 1, 1], [1.0, -2.0, 1.0])
+                .validate()
+                .is_err()
+        );
+        assert!(
+            Geometry::new([1, 1, 1], [1.0, f64::NAN, 1.0])
+                .validate()
+                .is_err()
+        );
         let mut g = Geometry::new([2, 2, 2], [1.0; 3]);
         g.direction = [[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
         assert!(g.validate().is_err());

@@ -94,7 +94,11 @@ impl Volume {
     }
 
     /// Replaces origin and direction (dims and spacing stay).
-    pub fn set_orientation(&mut self, origin: [f64; 3], direction: [[f64; 3]; 3]) -> Result<(), Error> {
+    pub fn set_orientation(
+        &mut self,
+        origin: [f64; 3],
+        direction: [[f64; 3]; 3],
+    ) -> Result<(), Error> {
         let mut g = self.geometry.clone();
         g.origin = origin;
         g.direction = direction;
@@ -159,7 +163,11 @@ impl Volume {
         let bins = bins.max(1);
         let (lo, hi) = self.range;
         let mut counts = vec![0u64; bins];
-        let scale = if hi > lo { bins as f64 / (hi - lo) } else { 0.0 };
+        let scale = if hi > lo {
+            bins as f64 / (hi - lo)
+        } else {
+            0.0
+        };
         fn fill<T: Voxel>(v: &[T], lo: f64, scale: f64, counts: &mut [u64]) {
             let last = counts.len() - 1;
             for &x in v {
@@ -207,7 +215,10 @@ impl Volume {
                     nlo >= tl && nhi <= th
                 })
                 .unwrap_or(DType::F64)
-        } else if matches!(src, DType::U8 | DType::I8 | DType::U16 | DType::I16 | DType::F32) {
+        } else if matches!(
+            src,
+            DType::U8 | DType::I8 | DType::U16 | DType::I16 | DType::F32
+        ) {
             DType::F32
         } else {
             DType::F64
@@ -315,7 +326,13 @@ mod tests {
 
     #[test]
     fn count_must_match_dims() {
-        assert!(Volume::new(Geometry::new([3, 1, 1], [1.0; 3]), VoxelData::U8(vec![1, 2])).is_err());
+        assert!(
+            Volume::new(
+                Geometry::new([3, 1, 1], [1.0; 3]),
+                VoxelData::U8(vec![1, 2])
+            )
+            .is_err()
+        );
     }
 
     #[test]

@@ -36,7 +36,11 @@ pub fn sparkline(counts: &[u64]) -> String {
             if c == 0 {
                 ' '
             } else {
-                let i = if max > 0.0 { (l / max * 7.0).round() as usize } else { 0 };
+                let i = if max > 0.0 {
+                    (l / max * 7.0).round() as usize
+                } else {
+                    0
+                };
                 BARS[i.min(7)]
             }
         })
@@ -47,7 +51,11 @@ fn human_bytes(b: usize) -> String {
     let mut v = b as f64;
     for unit in ["B", "KiB", "MiB", "GiB"] {
         if v < 1024.0 || unit == "GiB" {
-            return if unit == "B" { format!("{b} B") } else { format!("{v:.1} {unit}") };
+            return if unit == "B" {
+                format!("{b} B")
+            } else {
+                format!("{v:.1} {unit}")
+            };
         }
         v /= 1024.0;
     }
@@ -66,7 +74,10 @@ pub fn run(a: Args) -> Result<()> {
         None => input::default_volume_path()?,
     };
     if a.json {
-        println!("{}", serde_json::to_string(&to_json(&loaded, &path, a.bins as usize))?);
+        println!(
+            "{}",
+            serde_json::to_string(&to_json(&loaded, &path, a.bins as usize))?
+        );
     } else {
         print_text(&loaded, &path, a.bins as usize);
     }
@@ -109,26 +120,53 @@ fn print_text(l: &Loaded, path: &std::path::Path, bins: usize) {
         String::new()
     };
     println!("reader     {}{files}", l.format);
-    println!("dims       {} x {} x {}  ({} voxels)", d[0], d[1], d[2], v.voxel_count());
+    println!(
+        "dims       {} x {} x {}  ({} voxels)",
+        d[0],
+        d[1],
+        d[2],
+        v.voxel_count()
+    );
     println!("type       {}", v.dtype());
     println!("spacing    {}", fmt3(g.spacing));
-    println!("origin     ({}, {}, {})", g.origin[0], g.origin[1], g.origin[2]);
+    println!(
+        "origin     ({}, {}, {})",
+        g.origin[0], g.origin[1], g.origin[2]
+    );
     let cols: Vec<String> = (0..3)
-        .map(|c| format!("({}, {}, {})", g.direction[0][c], g.direction[1][c], g.direction[2][c]))
+        .map(|c| {
+            format!(
+                "({}, {}, {})",
+                g.direction[0][c], g.direction[1][c], g.direction[2][c]
+            )
+        })
         .collect();
-    println!("direction  {}  (i, j, k axes in LPS world space)", cols.join(" "));
+    println!(
+        "direction  {}  (i, j, k axes in LPS world space)",
+        cols.join(" ")
+    );
     let (lo, hi) = v.range();
-    let units = v.meta.units.as_deref().map_or(String::new(), |u| format!(" {u}"));
+    let units = v
+        .meta
+        .units
+        .as_deref()
+        .map_or(String::new(), |u| format!(" {u}"));
     println!("range      {lo} .. {hi}{units}");
     if let Some(r) = v.meta.rescale {
-        println!("rescale    stored * {} + {} (applied)", r.slope, r.intercept);
+        println!(
+            "rescale    stored * {} + {} (applied)",
+            r.slope, r.intercept
+        );
     }
     if let Some(m) = &v.meta.modality {
         println!("modality   {m}");
     }
     println!("memory     {}", human_bytes(v.size_in_bytes()));
     let h = v.histogram(bins);
-    println!("histogram  {lo} |{}| {hi}  (log scale)", sparkline(&h.counts));
+    println!(
+        "histogram  {lo} |{}| {hi}  (log scale)",
+        sparkline(&h.counts)
+    );
     for n in &l.notes {
         println!("note       {n}");
     }

@@ -40,7 +40,10 @@ pub fn datasets() -> Option<PathBuf> {
     if p.is_dir() {
         Some(p.canonicalize().unwrap())
     } else if std::env::var_os("CI").is_some() {
-        panic!("CI is set but the shared datasets folder {} is missing", p.display());
+        panic!(
+            "CI is set but the shared datasets folder {} is missing",
+            p.display()
+        );
     } else {
         eprintln!("skipping: {} is missing", p.display());
         None

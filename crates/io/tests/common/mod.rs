@@ -10,7 +10,10 @@ pub fn datasets() -> Option<PathBuf> {
     if p.is_dir() {
         Some(p.canonicalize().unwrap())
     } else if std::env::var_os("CI").is_some() {
-        panic!("CI is set but the shared datasets folder {} is missing", p.display());
+        panic!(
+            "CI is set but the shared datasets folder {} is missing",
+            p.display()
+        );
     } else {
         eprintln!("skipping: {} is missing", p.display());
         None
@@ -19,7 +22,9 @@ pub fn datasets() -> Option<PathBuf> {
 
 /// Files inside the repository (small test data under `tests/data`).
 pub fn repo_data(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
 }
 
 /// Default load options without progress bars.

@@ -1,0 +1,138 @@
+//! `vge bench`: reproducible timings. `bench frame` renders a turntable (or replays a peers'
+//! scene) and reports the median, min and max milliseconds per frame and samples per second.
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use serde_json::json;
+
+use crate::cmd::render::ViewArgs;
+use crate::input::LoadArgs;
+
+/// Arguments of `vge bench`.
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    pub what: What,
+}
+
+/// The benchmarks.
+#[derive(clap::Subcommand)]
+pub enum What {
+    /// Time frames of a turntable (or of a --scene's camera path).
+    Frame(Box<FrameArgs>),
+}
+
+/// Arguments of `vge bench frame`.
+#[derive(clap::Args)]
+pub struct FrameArgs {
+    /// The volume. Default: the embedded engine (or the --scene's volume).
+    pub path: Option<PathBuf>,
+    /// Frames to time (a turntable of this many steps; for a scene, its first N frames, repeating).
+    #[arg(long, default_value_t = 36)]
+    pub frames: usize,
+    /// Untimed frames first.
+    #[arg(long, default_value_t = 2)]
+    pub warmup: usize,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    #[command(flatten)]
+    pub load: LoadArgs,
+}
+
+/// Median of a non-empty list.
+pub fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        (s[n / 2 - 1] + s[n / 2]) / 2.0
+    }
+}
+
+/// Runs `vge bench`.
+pub fn run(a: Args) -> Result<()> {
+    match a.what {
+        What::Frame(f) => frame(*f),
+    }
+}
+
+fn frame(a: FrameArgs) -> Result<()> {
+    if a.frames == 0 {
+        bail!("--frames must be at least 1");
+    }
+    let job = a.view.job(a.path.as_deref(), &a.load, a.frames)?;
+    let t0 = std::time::Instant::now();
+    let prep = job.renderer.prepare(&job.tf, &job.settings);
+    let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let cams = &job.cameras;
+    let pb = indicatif::ProgressBar::with_draw_target(
+        Some((a.warmup + a.frames) as u64),
+        indicatif::ProgressDrawTarget::stderr(),
+    );
+    for _ in 0..a.warmup {
+        job.renderer
+            .render(&prep, &cams[0], job.width, job.height, &job.settings);
+        pb.inc(1);
+    }
+    let mut ms = Vec::with_capacity(a.frames);
+    let mut samples = 0u64;
+    let mut visits = 0u64;
+    for i in 0..a.frames {
+        let f = job.renderer.render(
+            &prep,
+            &cams[i % cams.len()],
+            job.width,
+            job.height,
+            &job.settings,
+        );
+        ms.push(f.stats.ms);
+        samples += f.stats.counts.samples;
+        visits += f.stats.counts.visits;
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    let total_s: f64 = ms.iter().sum::<f64>() / 1e3;
+    let med = median(&ms);
+    let min = ms.iter().cloned().fold(f64::INFINITY, f64::min);
+    let max = ms.iter().cloned().fold(0.0, f64::max);
+    let threads = rayon::current_num_threads();
+    let out = json!({
+        "median_ms": med,
+        "min_ms": min,
+        "max_ms": max,
+        "frames": a.frames,
+        "samples_per_s": samples as f64 / total_s,
+        "samples_per_s_per_thread": samples as f64 / total_s / threads as f64,
+        "visits_per_s": visits as f64 / total_s,
+        "samples_per_frame": samples as f64 / a.frames as f64,
+        "visits_per_frame": visits as f64 / a.frames as f64,
+        "prepare_ms": prepare_ms,
+        "distance_ms": prep.distance_ms,
+        "mask_ms": prep.mask_ms,
+        "threads": threads,
+        "width": job.width,
+        "height": job.height,
+        "tf": job.tf_name,
+        "accel": format!("{:?}", job.settings.accel),
+        "scene": a.view.scene.as_ref().map(|p| p.display().to_string()),
+    });
+    if a.json {
+        println!("{out}");
+    } else {
+        println!(
+            "{} frames {}x{} on {threads} threads: median {med:.1} ms (min {min:.1}, max {max:.1}), {:.1} M samples/s, {:.0} samples/frame",
+            a.frames,
+            job.width,
+            job.height,
+            samples as f64 / total_s / 1e6,
+            samples as f64 / a.frames as f64
+        );
+    }
+    Ok(())
+}
