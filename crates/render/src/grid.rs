@@ -19,7 +19,7 @@ pub trait Word: Copy + Default + Send + Sync + 'static {
     fn unpack(self) -> F4;
     /// The two words `pair[0]` and `pair[1]` (x neighbours, adjacent in memory) at once.
     #[inline(always)]
-    fn unpack_pair(pair: &[Self]) -> (F4, F4) {
+    fn unpack_pair(pair: &[Self; 2]) -> (F4, F4) {
         (pair[0].unpack(), pair[1].unpack())
     }
     /// Packs a sample value and gradient (already in sample units), saturating.
@@ -37,9 +37,9 @@ impl Word for [i8; 4] {
         ])
     }
     #[inline(always)]
-    fn unpack_pair(pair: &[Self]) -> (F4, F4) {
-        let bytes: &[i8] = pair[..2].as_flattened();
-        F4::from_i8x8(bytes.try_into().expect("two words"))
+    fn unpack_pair(pair: &[Self; 2]) -> (F4, F4) {
+        // SAFETY: [[i8; 4]; 2] and [i8; 8] have the same size, alignment and layout.
+        F4::from_i8x8(unsafe { &*(pair as *const [Self; 2] as *const [i8; 8]) })
     }
     fn pack(v: f32, g: [f32; 3]) -> Self {
         let q = |x: f32| round(x).clamp(-127.0, 127.0) as i8;
@@ -58,9 +58,9 @@ impl Word for [i16; 4] {
         ])
     }
     #[inline(always)]
-    fn unpack_pair(pair: &[Self]) -> (F4, F4) {
-        let v: &[i16] = pair[..2].as_flattened();
-        F4::from_i16x8(v.try_into().expect("two words"))
+    fn unpack_pair(pair: &[Self; 2]) -> (F4, F4) {
+        // SAFETY: [[i16; 4]; 2] and [i16; 8] have the same size, alignment and layout.
+        F4::from_i16x8(unsafe { &*(pair as *const [Self; 2] as *const [i16; 8]) })
     }
     fn pack(v: f32, g: [f32; 3]) -> Self {
         let q = |x: f32| round(x).clamp(-32767.0, 32767.0) as i16;
@@ -86,11 +86,18 @@ pub trait Layout: Send + Sync + 'static {
     fn word_count(&self) -> usize;
     /// The word index of voxel `(x, y, z)` when it is the lowest corner of a cube, and the
     /// 8 corner offsets from it.
-    fn base(&self, c: [usize; 3]) -> usize;
+    fn base(&self, c: [u32; 3]) -> usize;
     /// Offsets of the 8 corners (x fastest) from `base`.
     fn corners(&self) -> &[usize; 8];
     /// Every stored word's voxel, in storage order (for filling).
     fn voxel_of(&self, index: usize) -> [usize; 3];
+    /// The word base of cell `c` (as [`Layout::base`]) and the cell's index in the layout's cell
+    /// order (for per-cell maps such as the distance map, stored in the same bricks).
+    fn base_and_cell(&self, c: [u32; 3]) -> (usize, usize);
+    /// Number of cells in the layout's cell order (padding included).
+    fn cell_count(&self) -> usize;
+    /// The cell of index `i` in the layout's cell order, `None` for padding.
+    fn cell_of(&self, i: usize) -> Option<[usize; 3]>;
 }
 
 /// x fastest, then y, then z: the file's order.
@@ -112,8 +119,8 @@ impl Layout for Linear {
         self.dims[0] * self.dims[1] * self.dims[2]
     }
     #[inline(always)]
-    fn base(&self, c: [usize; 3]) -> usize {
-        c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
+    fn base(&self, c: [u32; 3]) -> usize {
+        c[0] as usize + self.dims[0] * (c[1] as usize + self.dims[1] * c[2] as usize)
     }
     #[inline(always)]
     fn corners(&self) -> &[usize; 8] {
@@ -123,12 +130,26 @@ impl Layout for Linear {
         let [nx, ny, _] = self.dims;
         [i % nx, (i / nx) % ny, i / (nx * ny)]
     }
+    #[inline(always)]
+    fn base_and_cell(&self, c: [u32; 3]) -> (usize, usize) {
+        let (cx, cy) = (self.dims[0] - 1, self.dims[1] - 1);
+        let cell = c[0] as usize + cx * (c[1] as usize + cy * c[2] as usize);
+        (self.base(c), cell)
+    }
+    fn cell_count(&self) -> usize {
+        self.dims.iter().map(|n| n - 1).product()
+    }
+    fn cell_of(&self, i: usize) -> Option<[usize; 3]> {
+        let (cx, cy) = (self.dims[0] - 1, self.dims[1] - 1);
+        Some([i % cx, (i / cx) % cy, i / (cx * cy)])
+    }
 }
 
 /// Cells per brick edge.
 pub const BRICK: usize = 8;
 const APRON: usize = BRICK + 1;
 const BRICK_WORDS: usize = APRON * APRON * APRON;
+const BRICK_CELLS: usize = BRICK * BRICK * BRICK;
 
 /// Bricks of 8³ cells, each storing its 9³ voxels (the shared faces are duplicated), bricks in
 /// x-fastest order. A cube never straddles two bricks.
@@ -153,7 +174,8 @@ impl Layout for Bricked {
         self.bricks[0] * self.bricks[1] * self.bricks[2] * BRICK_WORDS
     }
     #[inline(always)]
-    fn base(&self, c: [usize; 3]) -> usize {
+    fn base(&self, c: [u32; 3]) -> usize {
+        let c = c.map(|x| x as usize);
         let b =
             (c[0] / BRICK) + self.bricks[0] * ((c[1] / BRICK) + self.bricks[1] * (c[2] / BRICK));
         let l = (c[0] % BRICK) + APRON * ((c[1] % BRICK) + APRON * (c[2] % BRICK));
@@ -170,6 +192,27 @@ impl Layout for Bricked {
         let lc = [l % APRON, (l / APRON) % APRON, l / (APRON * APRON)];
         [0, 1, 2].map(|a| (bc[a] * BRICK + lc[a]).min(self.dims[a] - 1))
     }
+    #[inline(always)]
+    fn base_and_cell(&self, c: [u32; 3]) -> (usize, usize) {
+        let c = c.map(|x| x as usize);
+        let b =
+            (c[0] / BRICK) + self.bricks[0] * ((c[1] / BRICK) + self.bricks[1] * (c[2] / BRICK));
+        let (lx, ly, lz) = (c[0] % BRICK, c[1] % BRICK, c[2] % BRICK);
+        let word = b * BRICK_WORDS + lx + APRON * (ly + APRON * lz);
+        let cell = b * BRICK_CELLS + lx + BRICK * (ly + BRICK * lz);
+        (word, cell)
+    }
+    fn cell_count(&self) -> usize {
+        self.bricks[0] * self.bricks[1] * self.bricks[2] * BRICK_CELLS
+    }
+    fn cell_of(&self, i: usize) -> Option<[usize; 3]> {
+        let (b, l) = (i / BRICK_CELLS, i % BRICK_CELLS);
+        let [bx, by, _] = self.bricks;
+        let bc = [b % bx, (b / bx) % by, b / (bx * by)];
+        let lc = [l % BRICK, (l / BRICK) % BRICK, l / (BRICK * BRICK)];
+        let c = [0, 1, 2].map(|a| bc[a] * BRICK + lc[a]);
+        (0..3).all(|a| c[a] < self.dims[a] - 1).then_some(c)
+    }
 }
 
 /// Value and gradient words of a volume in layout `L`.
@@ -179,6 +222,7 @@ pub struct SampleGrid<W: Word, L: Layout> {
     dims: [usize; 3],
     /// Upper bound for a cell index along each axis (cells - 1).
     max_cell: [usize; 3],
+    max_cell_f: [f32; 3],
 }
 
 /// A volume's words, for the three storage types.
@@ -203,23 +247,75 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
         self.max_cell
     }
 
+    /// Cells along x, y, z.
+    pub fn cells(&self) -> [usize; 3] {
+        self.max_cell.map(|m| m + 1)
+    }
+
+    /// The layout.
+    pub fn layout(&self) -> &L {
+        &self.layout
+    }
+
+    /// A per-cell map (x-fastest over [`Self::cells`]) reordered into the layout's cell order,
+    /// so a ray reads it from the same brick as its cube. Padding cells get `fill`.
+    pub fn cell_order(&self, map: &[u8], fill: u8) -> Vec<u8> {
+        let [cx, cy, cz] = self.cells();
+        assert_eq!(map.len(), cx * cy * cz, "one entry per cell");
+        let mut out = vec![fill; self.layout.cell_count()];
+        out.par_chunks_mut(4096).enumerate().for_each(|(chunk, o)| {
+            for (j, v) in o.iter_mut().enumerate() {
+                if let Some(c) = self.layout.cell_of(chunk * 4096 + j) {
+                    *v = map[c[0] + cx * (c[1] + cy * c[2])];
+                }
+            }
+        });
+        out
+    }
+
+    /// The cell holding index-space point `p` (clamped to the grid) and the position inside it.
+    #[inline(always)]
+    pub fn locate(&self, p: [f32; 3]) -> ([u32; 3], [f32; 3]) {
+        let mut c = [0u32; 3];
+        let mut f = [0f32; 3];
+        for a in 0..3 {
+            // max/min also turn NaN into 0, so the conversion below is always in range.
+            let x = p[a].max(0.0).min(self.max_cell_f[a]);
+            // SAFETY: x is finite and in 0..=max_cell, which fits i32.
+            let i = unsafe { x.to_int_unchecked::<i32>() };
+            c[a] = i as u32;
+            f[a] = (p[a] - i as f32).max(0.0).min(1.0);
+        }
+        (c, f)
+    }
+
     /// Trilinear value (lane 0) and gradient (lanes 1-3, per voxel step) at index-space point `p`
     /// (voxel centres at integers), clamped to the grid.
     #[inline(always)]
     pub fn sample(&self, p: [f32; 3]) -> [f32; 4] {
-        let mut c = [0usize; 3];
-        let mut f = [0f32; 3];
-        for a in 0..3 {
-            // `as` truncates toward zero and saturates: points a hair outside clamp to the border.
-            let i = (p[a].max(0.0) as usize).min(self.max_cell[a]);
-            c[a] = i;
-            f[a] = (p[a] - i as f32).clamp(0.0, 1.0);
-        }
-        let base = self.layout.base(c);
+        let (c, f) = self.locate(p);
+        self.sample_cell(c, f)
+    }
+
+    /// The trilinear sample at fraction `f` inside cell `c` (as returned by [`Self::locate`]).
+    #[inline(always)]
+    pub fn sample_cell(&self, c: [u32; 3], f: [f32; 3]) -> [f32; 4] {
+        self.sample_base(self.layout.base(c), f)
+    }
+
+    /// The trilinear sample at fraction `f` of the cube whose lowest corner word is `base`.
+    #[inline(always)]
+    pub fn sample_base(&self, base: usize, f: [f32; 3]) -> [f32; 4] {
         let o = self.layout.corners();
         let w = &self.words;
+        assert!(
+            base + o[7] < w.len(),
+            "cube at word {base} outside the grid"
+        );
         // The cube: corners 2i and 2i+1 are x neighbours, adjacent in both layouts.
-        let pair = |k: usize| W::unpack_pair(&w[base + o[k]..base + o[k] + 2]);
+        // SAFETY: the largest index read is base + o[7] = base + o[6] + 1, checked above.
+        let pair =
+            |k: usize| W::unpack_pair(unsafe { &*(w.as_ptr().add(base + o[k]) as *const [W; 2]) });
         let (fx, fy, fz) = (F4::splat(f[0]), F4::splat(f[1]), F4::splat(f[2]));
         let (c0, c1) = pair(0);
         let (c2, c3) = pair(2);
@@ -239,7 +335,7 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
             y.min(self.max_cell[1]),
             z.min(self.max_cell[2]),
         ];
-        let base = self.layout.base(c);
+        let base = self.layout.base(c.map(|v| v as u32));
         let o = self.layout.corners();
         let k = (x - c[0]) + 2 * (y - c[1]) + 4 * (z - c[2]);
         self.words[base + o[k]].unpack().to_array()[0]
@@ -277,7 +373,9 @@ fn gradients<T: Voxel>(
 }
 
 fn build<W: Word, L: Layout, T: Voxel>(v: &[T], dims: [usize; 3], shift: f32) -> SampleGrid<W, L> {
-    let layout = L::new(dims);
+    // A one-voxel-thin axis is stored twice so every cell has its 8 corners.
+    let stored = dims.map(|n| n.max(2));
+    let layout = L::new(stored);
     let mut words = vec![W::default(); layout.word_count()];
     words
         .par_chunks_mut(4096)
@@ -285,15 +383,18 @@ fn build<W: Word, L: Layout, T: Voxel>(v: &[T], dims: [usize; 3], shift: f32) ->
         .for_each(|(chunk, out)| {
             for (j, w) in out.iter_mut().enumerate() {
                 let [x, y, z] = layout.voxel_of(chunk * 4096 + j);
+                let [x, y, z] = [x.min(dims[0] - 1), y.min(dims[1] - 1), z.min(dims[2] - 1)];
                 let (s, g) = gradients(v, dims, shift, x, y, z);
                 *w = W::pack(s, g);
             }
         });
+    let max_cell = stored.map(|n| n - 2);
     SampleGrid {
         words,
         layout,
-        dims,
-        max_cell: dims.map(|n| n.saturating_sub(2)),
+        dims: stored,
+        max_cell,
+        max_cell_f: max_cell.map(|m| m as f32),
     }
 }
 

@@ -41,7 +41,8 @@ pub use camera::{AxisView, Camera, Orbit, Projection, RayGen, bounds};
 pub use grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
 pub use image::{Image, ImageError, to_u8, write_apng, write_file};
 pub use render::{
-    Accel, DEFAULT_ERT, Frame, Mode, Prepared, REFERENCE_REFINEMENT, Renderer, Settings, Stats,
+    Accel, DEFAULT_ERT, Frame, MemoryLayout, Mode, Prepared, REFERENCE_REFINEMENT, Renderer,
+    Settings, Stats,
 };
 pub use shade::{ShadeFrame, ShadeRay, Shading};
 pub use walk::{ClipPlane, Counts, IndexRay, RaySpace, Visitor, walk};

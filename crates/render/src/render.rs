@@ -9,7 +9,7 @@ use vge_transfer::{Domain, Lut, TransferFunction};
 use vge_volume::{Geometry, Volume};
 
 use crate::camera::{Camera, RayGen};
-use crate::grid::{AnyGrid, Bricked, Layout, SampleGrid, Word};
+use crate::grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
 use crate::image::Image;
 use crate::shade::{ShadeFrame, ShadeRay, Shading, light_f64};
 use crate::walk::{ClipPlane, Counts, IndexRay, RaySpace, Visitor, walk};
@@ -123,6 +123,8 @@ pub struct Prepared {
     unit_lut: Lut,
     /// The distance map, when leaping.
     pub dist: Option<DistanceMap>,
+    /// The same in the grid's cell order (read by the walk).
+    cells: Option<Vec<u8>>,
     /// Milliseconds to build the emptiness mask.
     pub mask_ms: f64,
     /// Milliseconds to build the distance map.
@@ -132,9 +134,24 @@ pub struct Prepared {
     step: f64,
 }
 
+/// How the sample grid is laid out in memory.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MemoryLayout {
+    /// Bricks of 8³ cells with a one-voxel apron (the default).
+    #[default]
+    Bricked,
+    /// The file's order, x fastest.
+    Linear,
+}
+
+enum Grids {
+    Bricked(AnyGrid<Bricked>),
+    Linear(AnyGrid<Linear>),
+}
+
 /// A volume ready to render.
 pub struct Renderer {
-    grid: AnyGrid<Bricked>,
+    grid: Grids,
     domain: Domain,
     geometry: Geometry,
     range: (f64, f64),
@@ -153,8 +170,23 @@ pub struct Frame {
 impl Renderer {
     /// Builds the sample grid (values and gradients) and the per-cell value ranges.
     pub fn new(volume: &Volume) -> Renderer {
-        let (grid, domain) = AnyGrid::new(volume);
-        let bins = grid.voxel_bins(&domain);
+        Self::with_layout(volume, MemoryLayout::default())
+    }
+
+    /// Like [`Renderer::new`] with a chosen memory layout.
+    pub fn with_layout(volume: &Volume, layout: MemoryLayout) -> Renderer {
+        let (grid, domain, bins) = match layout {
+            MemoryLayout::Bricked => {
+                let (g, d) = AnyGrid::<Bricked>::new(volume);
+                let b = g.voxel_bins(&d);
+                (Grids::Bricked(g), d, b)
+            }
+            MemoryLayout::Linear => {
+                let (g, d) = AnyGrid::<Linear>::new(volume);
+                let b = g.voxel_bins(&d);
+                (Grids::Linear(g), d, b)
+            }
+        };
         let ranges = CellRanges::from_voxel_bins(&bins, volume.dims());
         Renderer {
             grid,
@@ -163,6 +195,17 @@ impl Renderer {
             range: volume.range(),
             ranges,
             voxels: volume.voxel_count() as u64,
+        }
+    }
+
+    fn cell_order(&self, map: &[u8]) -> Vec<u8> {
+        match &self.grid {
+            Grids::Bricked(AnyGrid::I8(g)) => g.cell_order(map, 0),
+            Grids::Bricked(AnyGrid::I16(g)) => g.cell_order(map, 0),
+            Grids::Bricked(AnyGrid::F32(g)) => g.cell_order(map, 0),
+            Grids::Linear(AnyGrid::I8(g)) => g.cell_order(map, 0),
+            Grids::Linear(AnyGrid::I16(g)) => g.cell_order(map, 0),
+            Grids::Linear(AnyGrid::F32(g)) => g.cell_order(map, 0),
         }
     }
 
@@ -195,11 +238,13 @@ impl Renderer {
         let mask_ms = t0.elapsed().as_secs_f64() * 1e3;
         let t1 = Instant::now();
         let dist = mask.map(|m| DistanceMap::build(&m, self.ranges.dims, Algorithm::Separable));
+        let cells = dist.as_ref().map(|d| self.cell_order(&d.d));
         let distance_ms = t1.elapsed().as_secs_f64() * 1e3;
         Prepared {
             lut,
             unit_lut,
             dist,
+            cells,
             mask_ms,
             distance_ms,
             tf: tf.clone(),
@@ -228,9 +273,12 @@ impl Renderer {
     ) -> Frame {
         let t0 = Instant::now();
         let (image, counts, hit) = match &self.grid {
-            AnyGrid::I8(g) => self.render_grid(g, prep, camera, width, height, s),
-            AnyGrid::I16(g) => self.render_grid(g, prep, camera, width, height, s),
-            AnyGrid::F32(g) => self.render_grid(g, prep, camera, width, height, s),
+            Grids::Bricked(AnyGrid::I8(g)) => self.render_grid(g, prep, camera, width, height, s),
+            Grids::Bricked(AnyGrid::I16(g)) => self.render_grid(g, prep, camera, width, height, s),
+            Grids::Bricked(AnyGrid::F32(g)) => self.render_grid(g, prep, camera, width, height, s),
+            Grids::Linear(AnyGrid::I8(g)) => self.render_grid(g, prep, camera, width, height, s),
+            Grids::Linear(AnyGrid::I16(g)) => self.render_grid(g, prep, camera, width, height, s),
+            Grids::Linear(AnyGrid::F32(g)) => self.render_grid(g, prep, camera, width, height, s),
         };
         let stats = Stats {
             ms: t0.elapsed().as_secs_f64() * 1e3,
@@ -352,7 +400,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         let leap = if self.s.reference || self.s.accel == Accel::None {
             None
         } else {
-            self.prep.dist.as_ref()
+            self.prep.cells.as_deref()
         };
         match self.s.mode {
             Mode::Composite if self.s.reference => {
@@ -420,9 +468,9 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 let Some(s) = v.hit else { return bg };
 
                 let e = self.prep.unit_lut.lookup(s[0]);
-                let (gw, mag) = self.shade.world_gradient([s[1], s[2], s[3]]);
+                let g = [s[1], s[2], s[3]];
                 let (diff, spec) = if self.s.shading.is_some() {
-                    self.shade.light(&shade_ray, gw, mag)
+                    self.shade.light(&shade_ray, g, self.shade.magnitude(g))
                 } else {
                     (1.0, 0.0)
                 };
@@ -456,14 +504,15 @@ impl Visitor for Composite<'_> {
         }
         let mut rgb = [e[0], e[1], e[2]];
         if self.shading || self.gradient_opacity {
-            let (gw, mag) = self.shade.world_gradient([s[1], s[2], s[3]]);
+            let g = [s[1], s[2], s[3]];
+            let mag = self.shade.magnitude(g);
             if self.gradient_opacity {
                 // Gradient opacity scales the extinction: alpha = 1 - exp(-sigma f step).
                 let f = self.lut.gradient_factor(mag);
                 alpha = 1.0 - (-self.lut.sigma[bin] * f * self.step).exp();
             }
             if self.shading {
-                let (d, sp) = self.shade.light(&self.ray, gw, mag);
+                let (d, sp) = self.shade.light(&self.ray, g, mag);
                 rgb = rgb.map(|c| (c * d + sp).min(1.0));
             }
         }

@@ -37,39 +37,65 @@ impl Default for Shading {
 const SPEC_BINS: usize = 1024;
 
 /// Per-frame shading state: the gradient-to-world transform and the power table.
+///
+/// With `M` the map from a gradient per voxel step to per world unit (`D · diag(1/spacing)`),
+/// the world gradient is `M g`; rather than transforming every sample's gradient, each ray folds
+/// `M` into its light and half vectors (`n · l = g · (Mᵀ l) / |M g|`) and the magnitude comes from
+/// the Gram matrix `MᵀM` (diagonal for the usual orthonormal directions).
 #[derive(Clone, Debug)]
 pub struct ShadeFrame {
-    /// Row-major matrix taking a gradient per voxel step to per world unit (world axes).
+    /// Row-major `M`.
     to_world: [[f32; 3]; 3],
+    /// `MᵀM`: diagonal, then the (0,1), (0,2), (1,2) entries.
+    gram: [f32; 6],
+    /// True when the off-diagonal Gram entries vanish.
+    diagonal: bool,
     pub(crate) p: Shading,
     spec: Vec<f32>,
     /// Gradient magnitudes (value units per world unit) below this are "flat".
     flat: f32,
 }
 
-/// Per-ray shading state: light and half vectors.
+/// Per-ray shading state: light and half vectors folded with the gradient transform.
 #[derive(Clone, Copy, Debug)]
 pub struct ShadeRay {
+    /// `Mᵀ l`.
     l: [f32; 3],
+    /// `Mᵀ h`.
     h: [f32; 3],
+    /// World-space unit vectors, for the f64 reference.
+    lw: [f64; 3],
+    hw: [f64; 3],
 }
 
 impl ShadeFrame {
     /// Shading for a volume with geometry `g` and value range `range`.
     pub fn new(p: Shading, g: &Geometry, range: (f64, f64)) -> ShadeFrame {
-        // World gradient = D · diag(1/spacing) · index gradient.
-        let mut m = [[0f32; 3]; 3];
+        let mut m = [[0f64; 3]; 3];
         for (r, row) in m.iter_mut().enumerate() {
             for (c, cell) in row.iter_mut().enumerate() {
-                *cell = (g.direction[r][c] / g.spacing[c]) as f32;
+                *cell = g.direction[r][c] / g.spacing[c];
             }
         }
+        let gram_at = |i: usize, j: usize| (0..3).map(|r| m[r][i] * m[r][j]).sum::<f64>();
+        let gram = [
+            gram_at(0, 0),
+            gram_at(1, 1),
+            gram_at(2, 2),
+            gram_at(0, 1),
+            gram_at(0, 2),
+            gram_at(1, 2),
+        ];
+        let scale = gram[0].max(gram[1]).max(gram[2]);
+        let diagonal = gram[3..].iter().all(|x| x.abs() <= 1e-9 * scale);
         let min_spacing = g.spacing.iter().cloned().fold(f64::INFINITY, f64::min);
         let spec = (0..SPEC_BINS)
             .map(|i| (i as f32 / (SPEC_BINS - 1) as f32).powf(p.shininess))
             .collect();
         ShadeFrame {
-            to_world: m,
+            to_world: m.map(|r| r.map(|x| x as f32)),
+            gram: gram.map(|x| x as f32),
+            diagonal,
             p,
             spec,
             flat: ((range.1 - range.0).abs().max(1e-12) / 256.0 / min_spacing) as f32,
@@ -84,40 +110,47 @@ impl ShadeFrame {
             None => v,
         };
         let h = normalize([l[0] + v[0], l[1] + v[1], l[2] + v[2]]);
+        let m = &self.to_world;
+        let fold = |x: [f64; 3]| {
+            [0, 1, 2].map(|c| (0..3).map(|r| m[r][c] as f64 * x[r]).sum::<f64>() as f32)
+        };
         ShadeRay {
-            l: l.map(|x| x as f32),
-            h: h.map(|x| x as f32),
+            l: fold(l),
+            h: fold(h),
+            lw: l,
+            hw: h,
         }
     }
 
-    /// The world gradient and its magnitude for a gradient per voxel step.
+    /// The world-space magnitude of a gradient per voxel step (value units per world unit).
     #[inline(always)]
-    pub fn world_gradient(&self, g: [f32; 3]) -> ([f32; 3], f32) {
-        let m = &self.to_world;
-        let w = [
-            m[0][0] * g[0] + m[0][1] * g[1] + m[0][2] * g[2],
-            m[1][0] * g[0] + m[1][1] * g[1] + m[1][2] * g[2],
-            m[2][0] * g[0] + m[2][1] * g[1] + m[2][2] * g[2],
-        ];
-        (w, (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt())
+    pub fn magnitude(&self, g: [f32; 3]) -> f32 {
+        let q = &self.gram;
+        let mut m2 = q[0] * g[0] * g[0] + q[1] * g[1] * g[1] + q[2] * g[2] * g[2];
+        if !self.diagonal {
+            m2 += 2.0 * (q[3] * g[0] * g[1] + q[4] * g[0] * g[2] + q[5] * g[1] * g[2]);
+        }
+        m2.max(0.0).sqrt()
     }
 
-    /// `(diffuse factor, specular term)`: the colour is `c * diffuse + specular`.
+    /// `(diffuse factor, specular term)` for gradient `g` (per voxel step) of world magnitude
+    /// `mag`: the shaded colour is `c * diffuse + specular`.
     #[inline(always)]
-    pub fn light(&self, r: &ShadeRay, gw: [f32; 3], mag: f32) -> (f32, f32) {
+    pub fn light(&self, r: &ShadeRay, g: [f32; 3], mag: f32) -> (f32, f32) {
         let p = &self.p;
         // Fade from unshaded (as if lit head-on, no highlight) to shaded over [flat, 2 flat].
-        let w = ((mag - self.flat) / self.flat).clamp(0.0, 1.0);
-        if w == 0.0 {
+        if mag <= self.flat {
             return (p.ambient + p.diffuse, 0.0);
         }
         let inv = 1.0 / mag;
-        let n = [gw[0] * inv, gw[1] * inv, gw[2] * inv];
-        let ndl = (n[0] * r.l[0] + n[1] * r.l[1] + n[2] * r.l[2]).abs();
-        let ndh = (n[0] * r.h[0] + n[1] * r.h[1] + n[2] * r.h[2])
-            .abs()
-            .min(1.0);
-        let spec = self.spec[(ndh * (SPEC_BINS - 1) as f32) as usize];
+        let w = ((mag - self.flat) * (1.0 / self.flat)).min(1.0);
+        let ndl = (g[0] * r.l[0] + g[1] * r.l[1] + g[2] * r.l[2]).abs() * inv;
+        let ndh = ((g[0] * r.h[0] + g[1] * r.h[1] + g[2] * r.h[2]).abs() * inv).min(1.0);
+        // SAFETY: ndh is in 0..=1 (NaN cannot occur: mag > flat > 0), so the index is in range.
+        let spec = unsafe {
+            let i = (ndh * (SPEC_BINS - 1) as f32).to_int_unchecked::<i32>() as usize;
+            *self.spec.get_unchecked(i)
+        };
         let diffuse = p.ambient + p.diffuse * (w * ndl + (1.0 - w));
         (diffuse, w * p.specular * spec)
     }
@@ -128,6 +161,7 @@ pub(crate) fn light_f64(f: &ShadeFrame, r: &ShadeRay, g: [f64; 3]) -> (f64, f64,
     let m = &f.to_world;
     let w =
         [0, 1, 2].map(|i| m[i][0] as f64 * g[0] + m[i][1] as f64 * g[1] + m[i][2] as f64 * g[2]);
+    let (l, h) = (r.lw, r.hw);
     let mag = dot(w, w).sqrt();
     let p = &f.p;
     let flat = f.flat as f64;
@@ -136,8 +170,6 @@ pub(crate) fn light_f64(f: &ShadeFrame, r: &ShadeRay, g: [f64; 3]) -> (f64, f64,
         return ((p.ambient + p.diffuse) as f64, 0.0, mag);
     }
     let n = scale(w, 1.0 / mag);
-    let l = r.l.map(|x| x as f64);
-    let h = r.h.map(|x| x as f64);
     let ndl = dot(n, l).abs();
     let ndh = dot(n, h).abs().min(1.0);
     let diffuse = p.ambient as f64 + p.diffuse as f64 * (fade * ndl + (1.0 - fade));
@@ -157,24 +189,29 @@ mod tests {
         let g = Geometry::new([4, 4, 4], [1.0; 3]);
         let f = ShadeFrame::new(Shading::default(), &g, (0.0, 255.0));
         let r = f.ray([0.0, 1.0, 0.0]);
-        let (gw, m) = f.world_gradient([0.0, 0.0, 0.0]);
-        let (d, s) = f.light(&r, gw, m);
+        let g = [0.0, 0.0, 0.0];
+        let (d, s) = f.light(&r, g, f.magnitude(g));
         assert_eq!((d, s), (0.9, 0.0));
         // A gradient facing the headlight: full diffuse and the highlight.
-        let (gw, m) = f.world_gradient([0.0, -50.0, 0.0]);
-        let (d, s) = f.light(&r, gw, m);
+        let g = [0.0, -50.0, 0.0];
+        let (d, s) = f.light(&r, g, f.magnitude(g));
         assert!((d - 0.9).abs() < 1e-6 && (s - 0.25).abs() < 1e-3, "{d} {s}");
         // Sideways: ambient only.
-        let (gw, m) = f.world_gradient([50.0, 0.0, 0.0]);
-        assert!((f.light(&r, gw, m).0 - 0.15).abs() < 1e-6);
+        let g = [50.0, 0.0, 0.0];
+        assert!((f.light(&r, g, f.magnitude(g)).0 - 0.15).abs() < 1e-6);
+        // The f64 reference agrees.
+        let (d64, s64, m64) = light_f64(&f, &r, [0.0, -50.0, 0.0]);
+        assert!((d64 - 0.9).abs() < 1e-6 && (s64 - 0.25).abs() < 1e-6 && m64 == 50.0);
     }
 
     #[test]
     fn anisotropic_spacing_scales_the_gradient() {
         let g = Geometry::new([4, 4, 4], [1.0, 1.0, 2.0]);
         let f = ShadeFrame::new(Shading::default(), &g, (0.0, 255.0));
-        let (w, m) = f.world_gradient([0.0, 0.0, 10.0]);
-        assert_eq!(w, [0.0, 0.0, 5.0]);
-        assert_eq!(m, 5.0);
+        assert_eq!(f.magnitude([0.0, 0.0, 10.0]), 5.0);
+        // A gradient along z lit from +z (folded through M) is fully diffuse.
+        let r = f.ray([0.0, 0.0, -1.0]);
+        let g = [0.0, 0.0, 100.0];
+        assert!((f.light(&r, g, f.magnitude(g)).0 - 0.9).abs() < 1e-6);
     }
 }

@@ -4,7 +4,6 @@
 //! says when to terminate), and exits. The renderer, the adaptive renderer and the VGE simulator all
 //! consume this walk, so their sample streams are the same by construction.
 
-use vge_accel::DistanceMap;
 use vge_volume::Geometry;
 
 use crate::camera::{dot, sub};
@@ -28,13 +27,16 @@ pub struct IndexRay {
     pub k_last: u32,
     /// `1 / max(|dir|)`: world distance per index unit along the ray's fastest axis.
     pub inv_linf: f32,
+    /// `inv_linf / step`: lattice steps per index unit along the fastest axis.
+    pub leap_scale: f32,
 }
 
 impl IndexRay {
     /// t of lattice point `k`.
     #[inline(always)]
     pub fn t(&self, k: u32) -> f32 {
-        self.offset + k as f32 * self.step
+        // Lattice indices stay far below 2^31; a signed conversion is one instruction.
+        self.offset + (k as i32) as f32 * self.step
     }
 
     /// Index-space position of lattice point `k`. Always computed from `k`, never accumulated,
@@ -170,6 +172,7 @@ impl RaySpace {
             k_first,
             k_last,
             inv_linf: (1.0 / linf) as f32,
+            leap_scale: (1.0 / linf / step) as f32,
         }
     }
 }
@@ -211,11 +214,21 @@ impl std::ops::AddAssign for Counts {
 /// margin absorbs float rounding in the positions, so leaping can never skip a visible cell.
 const LEAP_MARGIN: f32 = 1e-3;
 
-/// Walks `ray` through `grid`, leaping with `dist` when given, feeding `visitor`.
+/// `ceil` for non-negative x without a libm call (x86-64's baseline has no rounding instruction).
+#[inline(always)]
+fn ceil_u32(x: f32) -> u32 {
+    let x = x.max(0.0).min(4.0e9);
+    // SAFETY: x is finite and in 0..4e9, which fits u32.
+    let t = unsafe { x.to_int_unchecked::<u32>() };
+    t + ((t as f32) < x) as u32
+}
+
+/// Walks `ray` through `grid`, leaping with `dist` (a distance map in the grid's cell order,
+/// see [`SampleGrid::cell_order`]) when given, feeding `visitor`.
 #[inline(always)]
 pub fn walk<W: Word, L: Layout, V: Visitor>(
     grid: &SampleGrid<W, L>,
-    dist: Option<&DistanceMap>,
+    dist: Option<&[u8]>,
     ray: &IndexRay,
     visitor: &mut V,
     counts: &mut Counts,
@@ -223,34 +236,46 @@ pub fn walk<W: Word, L: Layout, V: Visitor>(
     if ray.is_empty() {
         return;
     }
-    let max_cell = grid.max_cell();
+    if let Some(d) = dist {
+        assert_eq!(
+            d.len(),
+            grid.layout().cell_count(),
+            "distance map and grid disagree"
+        );
+    }
+    let (mut visits, mut samples, mut leaps) = (0u64, 0u64, 0u64);
     let mut k = ray.k_first;
+    let mut terminated = false;
     while k <= ray.k_last {
-        let p = ray.point(k);
-        counts.visits += 1;
-        if let Some(dm) = dist {
-            let c = [0, 1, 2].map(|a| (p[a].max(0.0) as usize).min(max_cell[a]));
-            let n = dm.d[c[0] + dm.dims[0] * (c[1] + dm.dims[1] * c[2])];
+        let (c, f) = grid.locate(ray.point(k));
+        let (base, cell) = grid.layout().base_and_cell(c);
+        visits += 1;
+        if let Some(d) = dist {
+            // SAFETY: locate clamps c into the grid's cells; cell < cell_count = d.len().
+            let n = unsafe { *d.get_unchecked(cell) };
             if n >= 2 {
                 // Enter, leap: every cell within chessboard distance n-1 is empty, so every
                 // lattice point closer than (n-1)/‖u‖∞ can be skipped; land on the lattice.
-                let reach = ((n - 1) as f32 - LEAP_MARGIN) * ray.inv_linf;
-                let m = ((reach / ray.step).ceil() as u32).max(1);
+                let m = ceil_u32(((n - 1) as f32 - LEAP_MARGIN) * ray.leap_scale).max(1);
                 let to = k.saturating_add(m);
                 visitor.leap(k, to);
-                counts.leaps += 1;
+                leaps += 1;
                 k = to;
                 continue;
             }
         }
-        counts.samples += 1;
-        let s = grid.sample(p);
+        samples += 1;
+        let s = grid.sample_base(base, f);
         if !visitor.sample(k, ray.t(k), s) {
-            counts.terminated += 1;
-            return;
+            terminated = true;
+            break;
         }
         k += 1;
     }
+    counts.visits += visits;
+    counts.samples += samples;
+    counts.leaps += leaps;
+    counts.terminated += terminated as u64;
 }
 
 #[cfg(test)]

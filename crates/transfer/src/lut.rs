@@ -17,6 +17,8 @@ pub struct Domain {
     pub scale: f32,
     /// Number of bins.
     pub bins: usize,
+    /// `bins - 1` as f32, the clamp of a bin index.
+    pub top: f32,
     /// Physical value = stored * slope + offset.
     pub slope: f64,
     /// See `slope`.
@@ -43,6 +45,7 @@ impl Domain {
             lo: lo as f32,
             scale: scale as f32,
             bins,
+            top: (bins - 1) as f32,
             slope,
             offset,
         }
@@ -51,9 +54,10 @@ impl Domain {
     /// The bin a stored sample value falls in.
     #[inline(always)]
     pub fn bin(&self, s: f32) -> usize {
-        let x = (s - self.lo) * self.scale + 0.5;
-        // `as` saturates: negative values and NaN give 0.
-        (x as usize).min(self.bins - 1)
+        // max/min map NaN to 0 and clamp, so the conversion is always in range.
+        let x = ((s - self.lo) * self.scale + 0.5).max(0.0).min(self.top);
+        // SAFETY: x is finite and in 0..=bins-1.
+        unsafe { x.to_int_unchecked::<u32>() as usize }
     }
 
     /// The physical value at the centre of bin `i`.

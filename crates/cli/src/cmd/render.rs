@@ -6,8 +6,8 @@ use anyhow::{Context, Result, anyhow, bail};
 use serde_json::json;
 use vge_io::Loaded;
 use vge_render::{
-    Accel, AxisView, Camera, ClipPlane, Frame, Image, Mode, Orbit, Renderer, Settings, Shading,
-    write_apng,
+    Accel, AxisView, Camera, ClipPlane, Frame, Image, MemoryLayout, Mode, Orbit, Renderer,
+    Settings, Shading, write_apng,
 };
 use vge_transfer::{TransferFunction, VolumeStats};
 
@@ -115,6 +115,9 @@ pub struct ViewArgs {
     /// Keep the world half-space in front of a plane: PX,PY,PZ,NX,NY,NZ (point, normal). Up to 6.
     #[arg(long, value_name = "PX,PY,PZ,NX,NY,NZ", value_parser = parse_plane, allow_negative_numbers = true, help_heading = "Clipping")]
     pub clip: Vec<ClipPlane>,
+    /// Memory layout of the sample grid (for measurements): bricked or linear.
+    #[arg(long, default_value = "bricked", value_parser = ["bricked", "linear"], help_heading = "Rendering")]
+    pub layout: String,
     /// Replay a peers' scene file (its TF, shading, step, image size and camera path).
     #[arg(long, value_name = "FILE", help_heading = "Scene")]
     pub scene: Option<PathBuf>,
@@ -352,7 +355,12 @@ impl ViewArgs {
         if self.view.is_some() && frames > 1 {
             bail!("--view and --turntable do not combine (a turntable orbits)");
         }
-        let renderer = Renderer::new(vol);
+        let layout = if self.layout == "linear" {
+            MemoryLayout::Linear
+        } else {
+            MemoryLayout::Bricked
+        };
+        let renderer = Renderer::with_layout(vol, layout);
         Ok(Job {
             loaded,
             renderer,
