@@ -274,6 +274,8 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
     }
 
     /// The cell holding index-space point `p` (clamped to the grid) and the position inside it.
+    // max/min rather than clamp: they map NaN to the bound instead of propagating it.
+    #[allow(clippy::manual_clamp)]
     #[inline(always)]
     pub fn locate(&self, p: [f32; 3]) -> ([u32; 3], [f32; 3]) {
         let mut c = [0u32; 3];

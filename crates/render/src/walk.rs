@@ -215,6 +215,8 @@ impl std::ops::AddAssign for Counts {
 const LEAP_MARGIN: f32 = 1e-3;
 
 /// `ceil` for non-negative x without a libm call (x86-64's baseline has no rounding instruction).
+// max/min rather than clamp: they map NaN to the bound instead of propagating it.
+#[allow(clippy::manual_clamp)]
 #[inline(always)]
 fn ceil_u32(x: f32) -> u32 {
     let x = x.max(0.0).min(4.0e9);
