@@ -33,6 +33,9 @@ enum Command {
     Convert(cmd::convert::Args),
     /// Render a volume to PNG (and PFM), one frame or a turntable, with statistics.
     Render(Box<cmd::render::Args>),
+    /// Image error metrics of an image against a reference (E_rel, NRMSE, PSNR, SSIM, max, p99)
+    /// and a difference heatmap.
+    Compare(cmd::compare::Args),
     /// Benchmarks: `bench frame` times frames of a turntable or of a peers' scene.
     Bench(cmd::bench::Args),
 }
@@ -57,6 +60,7 @@ fn main() -> ExitCode {
         Command::Convert(a) => cmd::convert::run(a),
         Command::Render(a) => cmd::render::run(*a),
         Command::Bench(a) => cmd::bench::run(a),
+        Command::Compare(a) => cmd::compare::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -32,6 +32,7 @@
 mod camera;
 mod grid;
 mod image;
+mod metrics;
 mod render;
 mod shade;
 mod simd;
@@ -40,9 +41,10 @@ mod walk;
 pub use camera::{AxisView, Camera, Orbit, Projection, RayGen, bounds};
 pub use grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
 pub use image::{Image, ImageError, to_u8, write_apng, write_file};
+pub use metrics::{Metrics, SizeMismatch, compare, heatmap, ssim};
 pub use render::{
-    Accel, DEFAULT_ERT, Frame, MemoryLayout, Mode, Prepared, REFERENCE_REFINEMENT, Renderer,
-    Settings, Stats,
+    Accel, DEFAULT_ERT, Frame, Integrator, MemoryLayout, Mode, Prepared, REFERENCE_REFINEMENT,
+    Renderer, Settings, Stats,
 };
 pub use shade::{ShadeFrame, ShadeRay, Shading};
 pub use walk::{ClipPlane, Counts, IndexRay, RaySpace, Visitor, walk};

@@ -29,6 +29,20 @@ pub enum Mode {
     Iso(f64),
 }
 
+/// How the ray integral is approximated between samples.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Integrator {
+    /// Each sample stands for one step (the rectangle rule with opacity correction): the paper's
+    /// baseline and VTK's method (the default: on real, noisy data it is the more accurate of the
+    /// two at the same step, see docs/benchmarks.md).
+    #[default]
+    Rectangle,
+    /// Pre-integrated classification (Engel, Kraus, Ertl 2001) by integral functions: each segment
+    /// between two samples is integrated exactly through the transfer function, assuming the value
+    /// varies linearly along it. Same samples, far less error on sharp TF features of smooth data.
+    PreIntegrated,
+}
+
 /// Which accelerations are on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Accel {
@@ -47,6 +61,8 @@ pub struct Settings {
     pub mode: Mode,
     /// Accelerations.
     pub accel: Accel,
+    /// How segments between samples are integrated.
+    pub integrator: Integrator,
     /// Distance between samples along a ray, world units.
     pub step: f64,
     /// Early termination once the accumulated opacity reaches this.
@@ -77,6 +93,7 @@ impl Default for Settings {
         Settings {
             mode: Mode::Composite,
             accel: Accel::LeapErt,
+            integrator: Integrator::default(),
             step: 1.0,
             ert: DEFAULT_ERT,
             shading: Some(Shading::default()),
@@ -417,6 +434,27 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 walk(self.grid, None, ray, &mut v, counts);
                 [0, 1, 2].map(|i| (v.c[i] + (1.0 - v.a) * bg[i] as f64) as f32)
             }
+            Mode::Composite if self.s.integrator == Integrator::PreIntegrated => {
+                let ert = if self.s.accel == Accel::LeapErt {
+                    self.s.ert
+                } else {
+                    f32::INFINITY
+                };
+                let mut v = PreIntegrated {
+                    lut: &self.prep.lut,
+                    shade: &self.shade,
+                    ray: shade_ray,
+                    shading: self.s.shading.is_some(),
+                    gradient_opacity: self.prep.lut.has_gradient_opacity(),
+                    step: ray.step,
+                    prev: None,
+                    c: [0.0; 3],
+                    a: 0.0,
+                    ert,
+                };
+                walk(self.grid, leap, ray, &mut v, counts);
+                [0, 1, 2].map(|i| v.c[i] + (1.0 - v.a) * bg[i])
+            }
             Mode::Composite => {
                 let ert = if self.s.accel == Accel::LeapErt {
                     self.s.ert
@@ -525,6 +563,103 @@ impl Visitor for Composite<'_> {
     }
 }
 
+/// `exp(-x)` for `x >= 0` to about 1e-7 relative, without a libm call: 2^(-x log2 e) split into
+/// an integer power (built in the exponent bits) and a Taylor polynomial on the rest.
+#[allow(clippy::manual_clamp)]
+#[inline(always)]
+pub(crate) fn exp_neg(x: f32) -> f32 {
+    let z = x.max(0.0).min(87.0) * std::f32::consts::LOG2_E; // exp(-x) = 2^-z, z in 0..=125.6
+    // SAFETY: z + 0.5 is finite and in 0..127.
+    let c = unsafe { (z + 0.5).to_int_unchecked::<i32>() }; // round(z)
+    let f = c as f32 - z; // 2^-z = 2^-c * 2^f, f in [-0.5, 0.5]
+    let l = std::f32::consts::LN_2 * f;
+    let p = 1.0
+        + l * (1.0
+            + l * (0.5
+                + l * (1.0 / 6.0
+                    + l * (1.0 / 24.0 + l * (1.0 / 120.0 + l * (1.0 / 720.0 + l / 5040.0))))));
+    f32::from_bits(((127 - c) as u32) << 23) * p
+}
+
+/// Pre-integrated compositing: each segment between consecutive samples is integrated through
+/// the transfer function's integral functions (T = ∫σ, K = ∫σc), assuming the value is linear
+/// along the segment; the colour is the extinction-weighted mean colour, shaded at the back
+/// sample.
+struct PreIntegrated<'a> {
+    lut: &'a Lut,
+    shade: &'a ShadeFrame,
+    ray: ShadeRay,
+    shading: bool,
+    gradient_opacity: bool,
+    step: f32,
+    prev: Option<(f32, [f32; 4])>,
+    c: [f32; 3],
+    a: f32,
+    ert: f32,
+}
+
+impl Visitor for PreIntegrated<'_> {
+    const SEGMENTS: bool = true;
+
+    #[inline(always)]
+    fn sample(&mut self, _k: u32, _t: f32, s: [f32; 4]) -> bool {
+        let v = s[0];
+        let cur = self.lut.integral_at(v);
+        let Some((pv, pi)) = self.prev.replace((v, cur)) else {
+            return true;
+        };
+        let dv = v - pv;
+        let dt = cur[3] - pi[3];
+        let d = &self.lut.domain;
+        let (mut tau, mut rgb);
+        if (dv * d.scale).abs() > 1.0 {
+            // τ = Δ (T(b) - T(f)) / (b - f); colour = ΔK / ΔT.
+            tau = self.step * (dt / dv);
+            if tau <= 1e-7 {
+                return true;
+            }
+            let inv = 1.0 / dt;
+            rgb = [
+                (cur[0] - pi[0]) * inv,
+                (cur[1] - pi[1]) * inv,
+                (cur[2] - pi[2]) * inv,
+            ];
+        } else {
+            // Within a bin the value is constant to the table's resolution.
+            let bin = d.bin(0.5 * (v + pv));
+            tau = self.step * self.lut.sigma[bin];
+            if tau <= 1e-7 {
+                return true;
+            }
+            let e = self.lut.rgba[bin];
+            rgb = [e[0], e[1], e[2]];
+        }
+        if self.shading || self.gradient_opacity {
+            let g = [s[1], s[2], s[3]];
+            let mag = self.shade.magnitude(g);
+            if self.gradient_opacity {
+                tau *= self.lut.gradient_factor(mag);
+            }
+            if self.shading {
+                let (df, sp) = self.shade.light(&self.ray, g, mag);
+                rgb = rgb.map(|c| (c * df + sp).min(1.0));
+            }
+        }
+        let alpha = 1.0 - exp_neg(tau);
+        let w = (1.0 - self.a) * alpha;
+        for (c, x) in self.c.iter_mut().zip(rgb) {
+            *c += w * x;
+        }
+        self.a += w;
+        self.a < self.ert
+    }
+
+    #[inline(always)]
+    fn leap(&mut self, _from: u32, _to: u32) {
+        self.prev = None;
+    }
+}
+
 /// The ground truth: f64 accumulation, exact transfer function, exact opacity correction.
 struct Reference<'a> {
     tf: &'a TransferFunction,
@@ -615,5 +750,24 @@ impl<W: Word, L: Layout> Visitor for Iso<'_, W, L> {
     fn leap(&mut self, _from: u32, _to: u32) {
         // The leapt cells do not contain the iso value, so no crossing spans a leap.
         self.prev = None;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_exp_is_accurate() {
+        let mut x = 0.0f32;
+        while x < 80.0 {
+            let (a, b) = (exp_neg(x), (-x).exp());
+            // The rounding of x·log2(e) grows with x; far below what compositing can see.
+            assert!(((a - b) / b).abs() < 1e-7 * (1.0 + x), "x {x}: {a} vs {b}");
+            x += 0.0137;
+        }
+        assert_eq!(exp_neg(0.0), 1.0);
+        assert!(exp_neg(1000.0) < 1e-37);
+        assert_eq!(exp_neg(f32::NAN), 1.0);
     }
 }

@@ -179,6 +179,10 @@ impl RaySpace {
 
 /// What a ray's consumer does with each step of the walk.
 pub trait Visitor {
+    /// True when the visitor integrates segments between consecutive samples (pre-integration):
+    /// a leap then lands one lattice point early, on a point still inside the proven-empty region,
+    /// so the first segment after the leap has its true front sample.
+    const SEGMENTS: bool = false;
     /// A sample at lattice point `k` (t in world units): lane 0 the value, lanes 1-3 the gradient
     /// per voxel step. Return false to terminate the ray.
     fn sample(&mut self, k: u32, t: f32, s: [f32; 4]) -> bool;
@@ -259,11 +263,13 @@ pub fn walk<W: Word, L: Layout, V: Visitor>(
                 // Enter, leap: every cell within chessboard distance n-1 is empty, so every
                 // lattice point closer than (n-1)/‖u‖∞ can be skipped; land on the lattice.
                 let m = ceil_u32(((n - 1) as f32 - LEAP_MARGIN) * ray.leap_scale).max(1);
-                let to = k.saturating_add(m);
-                visitor.leap(k, to);
-                leaps += 1;
-                k = to;
-                continue;
+                let to = k.saturating_add(m - V::SEGMENTS as u32);
+                if to > k {
+                    visitor.leap(k, to);
+                    leaps += 1;
+                    k = to;
+                    continue;
+                }
             }
         }
         samples += 1;

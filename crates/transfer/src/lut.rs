@@ -95,6 +95,9 @@ pub struct Lut {
     pub sigma: Vec<f32>,
     /// `visible[i]` = number of bins before `i` with positive opacity (length `bins + 1`).
     visible: Vec<u32>,
+    /// Per bin: the integrals from bin 0 of extinction times colour (lanes 0-2) and of extinction
+    /// (lane 3) over the stored value, for pre-integrated segments.
+    integral: Vec<[f32; 4]>,
     /// Gradient-magnitude factors over `0..=grad_max` (empty when the TF has none).
     grad: Vec<f32>,
     grad_scale: f32,
@@ -130,6 +133,27 @@ impl Lut {
             sigma.push((-(1.0 - a.min(ALPHA_CAP)).ln() / tf.unit_distance) as f32);
         }
         visible.push(count);
+        // Trapezoid sums over the bins (in stored units: one bin is 1/scale wide), in f64 so that
+        // runs of transparent bins give exactly equal f32 values.
+        let mut integral = Vec::with_capacity(domain.bins);
+        let mut acc = [0f64; 4];
+        let width = 1.0 / domain.scale as f64;
+        let mut prev: Option<[f64; 4]> = None;
+        for (e, &sg) in rgba.iter().zip(&sigma) {
+            let cur = [
+                sg as f64 * e[0] as f64,
+                sg as f64 * e[1] as f64,
+                sg as f64 * e[2] as f64,
+                sg as f64,
+            ];
+            if let Some(p) = prev {
+                for c in 0..4 {
+                    acc[c] += 0.5 * (p[c] + cur[c]) * width;
+                }
+            }
+            integral.push(acc.map(|x| x as f32));
+            prev = Some(cur);
+        }
         let (grad, grad_scale) = match &tf.gradient_opacity {
             Some(p) => {
                 let gmax = p[p.len() - 1][0].max(1e-12);
@@ -147,6 +171,7 @@ impl Lut {
             rgba,
             sigma,
             visible,
+            integral,
             grad,
             grad_scale,
             step,
@@ -157,6 +182,22 @@ impl Lut {
     #[inline(always)]
     pub fn lookup(&self, s: f32) -> [f32; 4] {
         self.rgba[self.domain.bin(s)]
+    }
+
+    /// The pre-integration integrals at stored value `s`, interpolated linearly between bins:
+    /// `[∫σ·r, ∫σ·g, ∫σ·b, ∫σ]` from the domain's low end (stored units × per world unit).
+    // max/min rather than clamp: they map NaN to the bound instead of propagating it.
+    #[allow(clippy::manual_clamp)]
+    #[inline(always)]
+    pub fn integral_at(&self, s: f32) -> [f32; 4] {
+        let d = &self.domain;
+        let x = ((s - d.lo) * d.scale).max(0.0).min(d.top);
+        // SAFETY: x is finite and in 0..=bins-1.
+        let i = unsafe { x.to_int_unchecked::<u32>() } as usize;
+        let j = (i + 1).min(d.bins - 1);
+        let f = x - i as f32;
+        let (a, b) = (self.integral[i], self.integral[j]);
+        [0, 1, 2, 3].map(|c| a[c] + (b[c] - a[c]) * f)
     }
 
     /// True if any bin in `lo..=hi` has positive opacity: the exact emptiness test for a cell

@@ -6,8 +6,8 @@ use anyhow::{Context, Result, anyhow, bail};
 use serde_json::json;
 use vge_io::Loaded;
 use vge_render::{
-    Accel, AxisView, Camera, ClipPlane, Frame, Image, MemoryLayout, Mode, Orbit, Renderer,
-    Settings, Shading, write_apng,
+    Accel, AxisView, Camera, ClipPlane, Frame, Image, Integrator, MemoryLayout, Mode, Orbit,
+    Renderer, Settings, Shading, write_apng,
 };
 use vge_transfer::{TransferFunction, VolumeStats};
 
@@ -76,6 +76,11 @@ pub struct ViewArgs {
     /// Acceleration: none, leap (space leaping), leap+ert (and early ray termination).
     #[arg(long, default_value = "leap+ert", value_parser = ["none", "leap", "leap+ert"], help_heading = "Rendering")]
     pub accel: String,
+    /// How segments between samples are integrated: rectangle (one opacity-corrected sample per
+    /// step: the paper's and VTK's method, the default) or preintegrated (exact through the TF for
+    /// a value varying linearly between samples; see docs/benchmarks.md for when it pays).
+    #[arg(long, default_value = "rectangle", value_parser = ["rectangle", "preintegrated"], help_heading = "Rendering")]
+    pub integrator: String,
     /// Early termination threshold (accumulated opacity).
     #[arg(long, default_value_t = vge_render::DEFAULT_ERT, help_heading = "Rendering")]
     pub ert: f32,
@@ -91,18 +96,18 @@ pub struct ViewArgs {
     /// Phong shading on or off.
     #[arg(long, default_value = "on", value_parser = ["on", "off"], help_heading = "Shading")]
     pub shading: String,
-    /// Ambient weight.
-    #[arg(long, default_value_t = 0.15, help_heading = "Shading")]
-    pub ambient: f32,
-    /// Diffuse weight.
-    #[arg(long, default_value_t = 0.75, help_heading = "Shading")]
-    pub diffuse: f32,
-    /// Specular weight.
-    #[arg(long, default_value_t = 0.25, help_heading = "Shading")]
-    pub specular: f32,
-    /// Specular exponent.
-    #[arg(long, default_value_t = 16.0, help_heading = "Shading")]
-    pub shininess: f32,
+    /// Ambient weight (default 0.15).
+    #[arg(long, value_name = "W", help_heading = "Shading")]
+    pub ambient: Option<f32>,
+    /// Diffuse weight (default 0.75).
+    #[arg(long, value_name = "W", help_heading = "Shading")]
+    pub diffuse: Option<f32>,
+    /// Specular weight (default 0.25).
+    #[arg(long, value_name = "W", help_heading = "Shading")]
+    pub specular: Option<f32>,
+    /// Specular exponent (default 16).
+    #[arg(long, value_name = "W", help_heading = "Shading")]
+    pub shininess: Option<f32>,
     /// Direction towards the light, world X,Y,Z (default: a headlight).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_negative_numbers = true, help_heading = "Shading")]
     pub light: Option<[f64; 3]>,
@@ -195,7 +200,7 @@ fn parse_view(s: &str) -> Result<AxisView, String> {
     })
 }
 
-fn parse_background(s: &str) -> Result<[f32; 3], String> {
+pub fn parse_background(s: &str) -> Result<[f32; 3], String> {
     match s {
         "black" => Ok([0.0; 3]),
         "white" => Ok([1.0; 3]),
@@ -295,19 +300,26 @@ impl ViewArgs {
         if self.iso.is_some() && !matches!(mode, Mode::Iso(_)) {
             bail!("--iso only applies to --mode iso");
         }
-        let shading = (self.shading == "on").then_some(Shading {
-            ambient: self.ambient,
-            diffuse: self.diffuse,
-            specular: self.specular,
-            shininess: self.shininess,
-            light: self.light,
-        });
+        // Explicit shading options override the defaults (or a scene's values).
+        let shade_with = |base: Shading| Shading {
+            ambient: self.ambient.unwrap_or(base.ambient),
+            diffuse: self.diffuse.unwrap_or(base.diffuse),
+            specular: self.specular.unwrap_or(base.specular),
+            shininess: self.shininess.unwrap_or(base.shininess),
+            light: self.light.or(base.light),
+        };
+        let shading = (self.shading == "on").then(|| shade_with(Shading::default()));
         let mut settings = Settings {
             mode,
             accel: match self.accel.as_str() {
                 "none" => Accel::None,
                 "leap" => Accel::Leap,
                 _ => Accel::LeapErt,
+            },
+            integrator: if self.integrator == "rectangle" {
+                Integrator::Rectangle
+            } else {
+                Integrator::PreIntegrated
             },
             step: self.step * min_spacing,
             ert: self.ert,
@@ -321,12 +333,12 @@ impl ViewArgs {
         let (mut width, mut height) = self.size;
         let cameras = match &scene {
             Some(s) => {
-                // The scene fixes what it describes; explicit options still override the TF.
+                // The scene fixes what it describes; explicit TF and shading options still override it.
                 settings.step = s.step * self.step;
                 settings.shading = if self.shading == "off" {
                     None
                 } else {
-                    s.shading
+                    s.shading.map(shade_with)
                 };
                 settings.background = s.background;
                 (width, height) = (s.width, s.height);

@@ -1,0 +1,85 @@
+//! Physical invariants of the integration, on volumes whose integrals are known.
+
+use vge_render::{Accel, AxisView, Camera, Integrator, Orbit, Renderer, Settings};
+use vge_transfer::TransferFunction;
+use vge_volume::{Geometry, Volume, VoxelData};
+
+fn volume(dims: [usize; 3], f: impl Fn(usize, usize, usize) -> u8) -> Volume {
+    let mut v = Vec::with_capacity(dims[0] * dims[1] * dims[2]);
+    for z in 0..dims[2] {
+        for y in 0..dims[1] {
+            for x in 0..dims[0] {
+                v.push(f(x, y, z));
+            }
+        }
+    }
+    Volume::new(Geometry::new(dims, [1.0; 3]), VoxelData::U8(v)).unwrap()
+}
+
+fn tf(json: &str) -> TransferFunction {
+    TransferFunction::from_json(json, "test").unwrap()
+}
+
+/// The centre pixel of a parallel view down the z axis, unshaded.
+fn centre(vol: &Volume, tf: &TransferFunction, s: &Settings) -> [f32; 3] {
+    let cam = Camera::axis(
+        vol.geometry(),
+        AxisView::NegZ,
+        &Orbit {
+            perspective: None,
+            zoom: 4.0,
+            ..Orbit::default()
+        },
+    );
+    let r = Renderer::new(vol);
+    let f = r.render(&r.prepare(tf, s), &cam, 9, 9, s);
+    f.image.rgb[4 * 9 + 4]
+}
+
+fn settings(integrator: Integrator, reference: bool) -> Settings {
+    Settings {
+        shading: None,
+        integrator,
+        reference,
+        accel: Accel::Leap,
+        ..Settings::default()
+    }
+}
+
+#[test]
+fn homogeneous_slab_matches_beer_lambert() {
+    // Value 200 everywhere; opacity 0.05 per unit: the ray crosses 31 units (voxel centres 0..31).
+    let vol = volume([8, 8, 32], |_, _, _| 200);
+    let t = tf(r#"{"opacity": [[0, 0], [100, 0.05]], "color": [[0, 1, 1, 1]]}"#);
+    let want = 1.0 - 0.95f64.powf(31.0);
+    let reference = centre(&vol, &t, &settings(Integrator::Rectangle, true))[0] as f64;
+    assert!(
+        (reference - want).abs() / want < 0.005,
+        "reference {reference} vs {want}"
+    );
+    for i in [Integrator::Rectangle, Integrator::PreIntegrated] {
+        let got = centre(
+            &vol,
+            &t,
+            &Settings {
+                accel: Accel::LeapErt,
+                ..settings(i, false)
+            },
+        )[0] as f64;
+        assert!((got - want).abs() / want < 0.02, "{i:?}: {got} vs {want}");
+    }
+}
+
+#[test]
+fn preintegration_is_exact_for_a_linear_ramp_through_a_sharp_step() {
+    // Value rises 4 per voxel along z; the TF jumps from transparent to 0.3 per unit at 101..102.
+    let vol = volume([8, 8, 64], |_, _, z| (z * 4) as u8);
+    let t =
+        tf(r#"{"opacity": [[0, 0], [101, 0], [102, 0.3], [255, 0.3]], "color": [[0, 1, 1, 1]]}"#);
+    let reference = centre(&vol, &t, &settings(Integrator::Rectangle, true))[0] as f64;
+    let pre = centre(&vol, &t, &settings(Integrator::PreIntegrated, false))[0] as f64;
+    assert!(
+        (pre - reference).abs() / reference < 0.002,
+        "pre-integrated {pre} vs reference {reference}"
+    );
+}
