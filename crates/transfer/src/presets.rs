@@ -193,7 +193,7 @@ pub fn preset(name: &str, stats: &VolumeStats) -> Result<TransferFunction, Error
             let bg = otsu(&stats.histogram);
             let mid = quantile_above(&stats.histogram, bg, 0.5).max(bg);
             tf(
-                &[[lo, 0.0], [bg, 0.0], [mid, 0.1], [hi, 0.5]],
+                &[[lo, 0.0], [bg, 0.0], [mid, 0.03], [hi, 0.3]],
                 &[
                     [bg, 0.3, 0.4, 0.8],
                     [mid, 0.6, 0.7, 0.9],

@@ -51,8 +51,8 @@ pub struct ViewArgs {
         help_heading = "Camera"
     )]
     pub elevation: f64,
-    /// Magnification (1 frames the whole volume).
-    #[arg(long, default_value_t = 1.0, help_heading = "Camera")]
+    /// Magnification (1 fits the volume's bounding sphere; the default 1.5 fills the image).
+    #[arg(long, default_value_t = 1.5, help_heading = "Camera")]
     pub zoom: f64,
     /// Shift in the image plane, in image heights: X,Y.
     #[arg(long, value_name = "X,Y", value_parser = parse_pair, allow_negative_numbers = true, help_heading = "Camera")]
