@@ -220,6 +220,7 @@ pub struct RayGen {
 impl RayGen {
     /// Origin and unit direction of the ray through the centre of pixel `(x, y)` (row 0 at the
     /// top).
+    #[inline]
     pub fn ray(&self, x: usize, y: usize) -> ([f64; 3], [f64; 3]) {
         let sx = (2.0 * (x as f64 + 0.5) / self.width as f64 - 1.0) * self.aspect;
         let sy = 1.0 - 2.0 * (y as f64 + 0.5) / self.height as f64;

@@ -47,4 +47,4 @@ pub use render::{
     Renderer, Settings, Stats,
 };
 pub use shade::{ShadeFrame, ShadeRay, Shading};
-pub use walk::{ClipPlane, Counts, IndexRay, RaySpace, Visitor, walk};
+pub use walk::{ClipPlane, Counts, IndexRay, RaySpace, Visitor, Walker, check_map, walk};

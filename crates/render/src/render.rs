@@ -12,7 +12,7 @@ use crate::camera::{Camera, RayGen};
 use crate::grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
 use crate::image::Image;
 use crate::shade::{ShadeFrame, ShadeRay, Shading, light_f64};
-use crate::walk::{ClipPlane, Counts, IndexRay, RaySpace, Visitor, walk};
+use crate::walk::{ClipPlane, Counts, IndexRay, RaySpace, Visitor, Walker, check_map};
 
 /// How samples along a ray become a pixel.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -377,6 +377,21 @@ fn jitter(seed: u64, x: usize, y: usize) -> f64 {
     (z >> 11) as f64 / (1u64 << 53) as f64
 }
 
+/// True when this CPU has AVX2 and FMA (checked once): the tile loop is then compiled a second
+/// time for them. No FMA contraction happens (Rust never fuses on its own), so both versions
+/// compute the same IEEE operations and give identical images.
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+        *AVX2.get_or_init(|| is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma"))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 impl<W: Word, L: Layout> Ctx<'_, W, L> {
     fn tile(
         &self,
@@ -385,135 +400,221 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         width: usize,
         height: usize,
     ) -> (Vec<[f32; 3]>, Counts, u64) {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2() {
+            // SAFETY: the CPU supports the features the function is compiled for (checked above).
+            return unsafe { self.tile_avx2(x0, y0, width, height) };
+        }
+        self.tile_impl(x0, y0, width, height)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+    unsafe fn tile_avx2(
+        &self,
+        x0: usize,
+        y0: usize,
+        width: usize,
+        height: usize,
+    ) -> (Vec<[f32; 3]>, Counts, u64) {
+        self.tile_impl(x0, y0, width, height)
+    }
+
+    #[inline(always)]
+    fn tile_impl(
+        &self,
+        x0: usize,
+        y0: usize,
+        width: usize,
+        height: usize,
+    ) -> (Vec<[f32; 3]>, Counts, u64) {
         let (x1, y1) = ((x0 + 8).min(width), (y0 + 8).min(height));
-        let mut out = Vec::with_capacity((x1 - x0) * (y1 - y0));
-        let mut counts = Counts::default();
+        let step = if self.s.reference {
+            self.s.step / REFERENCE_REFINEMENT
+        } else {
+            self.s.step
+        };
+        let mut rays = Vec::with_capacity((x1 - x0) * (y1 - y0));
         let mut hit = 0;
         for y in y0..y1 {
             for x in x0..x1 {
                 let (o, d) = self.rays.ray(x, y);
-                let step = if self.s.reference {
-                    self.s.step / REFERENCE_REFINEMENT
-                } else {
-                    self.s.step
-                };
                 let offset = self
                     .s
                     .jitter
                     .map_or(0.0, |seed| jitter(seed, x, y) * self.s.step);
                 let ray = self.space.ray(o, d, step, offset);
-                if !ray.is_empty() {
-                    hit += 1;
-                }
-                out.push(self.pixel(&ray, d, &mut counts));
+                hit += !ray.is_empty() as u64;
+                rays.push((ray, d));
             }
         }
+        let mut out = Vec::with_capacity(rays.len());
+        let mut counts = Counts::default();
+        self.pixels(&rays, &mut out, &mut counts);
         (out, counts, hit)
     }
 
-    fn pixel(&self, ray: &IndexRay, d: [f64; 3], counts: &mut Counts) -> [f32; 3] {
+    /// Walks the rays of a bundle together, front to back: in each round every ray advances to
+    /// a few lattice steps beyond the slowest one, so the bundle works through the volume slab by
+    /// slab and the slab's bricks stay in the first-level cache (the software form of the VGE's
+    /// depth-sorted ray queue).
+    #[inline(always)]
+    fn bundle<V: Visitor>(
+        &self,
+        rays: &[(IndexRay, [f64; 3])],
+        dist: Option<&[u8]>,
+        make: impl Fn(&IndexRay, [f64; 3]) -> V,
+        finish: impl Fn(&V, [f64; 3]) -> [f32; 3],
+        out: &mut Vec<[f32; 3]>,
+        counts: &mut Counts,
+    ) {
+        /// Lattice steps a ray may run ahead of the slowest one in its bundle.
+        const BAND: u32 = 4;
+        check_map(self.grid, dist);
+        let mut lanes: Vec<(Walker, V)> = rays
+            .iter()
+            .map(|(r, d)| (Walker::new(r), make(r, *d)))
+            .collect();
+        loop {
+            let slowest = lanes
+                .iter()
+                .filter(|(w, _)| !w.done)
+                .map(|(w, _)| w.k)
+                .min();
+            let Some(slowest) = slowest else { break };
+            let front = slowest.saturating_add(BAND);
+            for ((w, v), (r, _)) in lanes.iter_mut().zip(rays) {
+                while !w.done && w.k < front {
+                    w.step(self.grid, dist, r, v);
+                }
+            }
+        }
+        for ((w, v), (_, d)) in lanes.iter().zip(rays) {
+            *counts += w.counts;
+            out.push(finish(v, *d));
+        }
+    }
+
+    #[inline(always)]
+    fn pixels(&self, rays: &[(IndexRay, [f64; 3])], out: &mut Vec<[f32; 3]>, counts: &mut Counts) {
         let bg = self.s.background;
-        let shade_ray = self.shade.ray(d);
         let leap = if self.s.reference || self.s.accel == Accel::None {
             None
         } else {
             self.prep.cells.as_deref()
         };
+        let ert = if self.s.accel == Accel::LeapErt {
+            self.s.ert
+        } else {
+            f32::INFINITY
+        };
+        let shading = self.s.shading.is_some();
+        let gradient_opacity = self.prep.lut.has_gradient_opacity();
         match self.s.mode {
-            Mode::Composite if self.s.reference => {
-                let mut v = Reference {
+            Mode::Composite if self.s.reference => self.bundle(
+                rays,
+                None,
+                |r, d| Reference {
                     tf: &self.prep.tf,
                     shade: &self.shade,
-                    ray: shade_ray,
-                    shading: self.s.shading.is_some(),
+                    ray: self.shade.ray(d),
+                    shading,
                     offset: self.domain.offset,
-                    step: ray.step as f64,
+                    step: r.step as f64,
                     c: [0.0; 3],
                     a: 0.0,
-                };
-                walk(self.grid, None, ray, &mut v, counts);
-                [0, 1, 2].map(|i| (v.c[i] + (1.0 - v.a) * bg[i] as f64) as f32)
-            }
-            Mode::Composite if self.s.integrator == Integrator::PreIntegrated => {
-                let ert = if self.s.accel == Accel::LeapErt {
-                    self.s.ert
-                } else {
-                    f32::INFINITY
-                };
-                let mut v = PreIntegrated {
+                },
+                |v, _| [0, 1, 2].map(|i| (v.c[i] + (1.0 - v.a) * bg[i] as f64) as f32),
+                out,
+                counts,
+            ),
+            Mode::Composite if self.s.integrator == Integrator::PreIntegrated => self.bundle(
+                rays,
+                leap,
+                |r, d| PreIntegrated {
                     lut: &self.prep.lut,
                     shade: &self.shade,
-                    ray: shade_ray,
-                    shading: self.s.shading.is_some(),
-                    gradient_opacity: self.prep.lut.has_gradient_opacity(),
-                    step: ray.step,
+                    ray: self.shade.ray(d),
+                    shading,
+                    gradient_opacity,
+                    step: r.step,
                     prev: None,
                     c: [0.0; 3],
                     a: 0.0,
                     ert,
-                };
-                walk(self.grid, leap, ray, &mut v, counts);
-                [0, 1, 2].map(|i| v.c[i] + (1.0 - v.a) * bg[i])
-            }
-            Mode::Composite => {
-                let ert = if self.s.accel == Accel::LeapErt {
-                    self.s.ert
-                } else {
-                    f32::INFINITY
-                };
-                let mut v = Composite {
+                },
+                |v, _| [0, 1, 2].map(|i| v.c[i] + (1.0 - v.a) * bg[i]),
+                out,
+                counts,
+            ),
+            Mode::Composite => self.bundle(
+                rays,
+                leap,
+                |r, d| Composite {
                     lut: &self.prep.lut,
                     shade: &self.shade,
-                    ray: shade_ray,
-                    shading: self.s.shading.is_some(),
-                    gradient_opacity: self.prep.lut.has_gradient_opacity(),
-                    step: ray.step,
+                    ray: self.shade.ray(d),
+                    shading,
+                    gradient_opacity,
+                    step: r.step,
                     c: [0.0; 3],
                     a: 0.0,
                     ert,
-                };
-                walk(self.grid, leap, ray, &mut v, counts);
-                [0, 1, 2].map(|i| v.c[i] + (1.0 - v.a) * bg[i])
-            }
-            Mode::Mip | Mode::Minip | Mode::Average => {
-                let mut v = Projection {
+                },
+                |v, _| [0, 1, 2].map(|i| v.c[i] + (1.0 - v.a) * bg[i]),
+                out,
+                counts,
+            ),
+            Mode::Mip | Mode::Minip | Mode::Average => self.bundle(
+                rays,
+                None,
+                |_, _| Projection {
                     max: f32::NEG_INFINITY,
                     min: f32::INFINITY,
                     sum: 0.0,
                     n: 0,
-                };
-                walk(self.grid, None, ray, &mut v, counts);
-                if v.n == 0 {
-                    return bg;
-                }
-                let value = match self.s.mode {
-                    Mode::Mip => v.max,
-                    Mode::Minip => v.min,
-                    _ => (v.sum / v.n as f64) as f32,
-                };
-                let e = self.prep.unit_lut.lookup(value);
-                [0, 1, 2].map(|i| e[i] * e[3] + (1.0 - e[3]) * bg[i])
-            }
-            Mode::Iso(iso) => {
-                let mut v = Iso {
+                },
+                |v, _| {
+                    if v.n == 0 {
+                        return bg;
+                    }
+                    let value = match self.s.mode {
+                        Mode::Mip => v.max,
+                        Mode::Minip => v.min,
+                        _ => (v.sum / v.n as f64) as f32,
+                    };
+                    let e = self.prep.unit_lut.lookup(value);
+                    [0, 1, 2].map(|i| e[i] * e[3] + (1.0 - e[3]) * bg[i])
+                },
+                out,
+                counts,
+            ),
+            Mode::Iso(iso) => self.bundle(
+                rays,
+                leap,
+                |r, _| Iso {
                     grid: self.grid,
-                    ray,
+                    origin: r.origin,
+                    dir: r.dir,
                     iso: (iso - self.domain.offset) as f32,
                     prev: None,
                     hit: None,
-                };
-                walk(self.grid, leap, ray, &mut v, counts);
-                let Some(s) = v.hit else { return bg };
-
-                let e = self.prep.unit_lut.lookup(s[0]);
-                let g = [s[1], s[2], s[3]];
-                let (diff, spec) = if self.s.shading.is_some() {
-                    self.shade.light(&shade_ray, g, self.shade.magnitude(g))
-                } else {
-                    (1.0, 0.0)
-                };
-                [0, 1, 2].map(|i| (e[i] * diff + spec).min(1.0))
-            }
+                },
+                |v, d| {
+                    let Some(s) = v.hit else { return bg };
+                    let e = self.prep.unit_lut.lookup(s[0]);
+                    let g = [s[1], s[2], s[3]];
+                    let (diff, spec) = if shading {
+                        self.shade
+                            .light(&self.shade.ray(d), g, self.shade.magnitude(g))
+                    } else {
+                        (1.0, 0.0)
+                    };
+                    [0, 1, 2].map(|i| (e[i] * diff + spec).min(1.0))
+                },
+                out,
+                counts,
+            ),
         }
     }
 }
@@ -721,7 +822,8 @@ impl Visitor for Projection {
 /// The first crossing of the iso value, refined linearly between the two samples around it.
 struct Iso<'a, W: Word, L: Layout> {
     grid: &'a SampleGrid<W, L>,
-    ray: &'a IndexRay,
+    origin: [f32; 3],
+    dir: [f32; 3],
     iso: f32,
     prev: Option<(f32, f32)>,
     hit: Option<[f32; 4]>,
@@ -736,7 +838,7 @@ impl<W: Word, L: Layout> Visitor for Iso<'_, W, L> {
         {
             let f = ((self.iso - pv) / (v - pv)).clamp(0.0, 1.0);
             let th = pt + f * (t - pt);
-            let p = [0, 1, 2].map(|a| self.ray.origin[a] + th * self.ray.dir[a]);
+            let p = [0, 1, 2].map(|a| self.origin[a] + th * self.dir[a]);
             self.hit = Some(self.grid.sample(p));
             return false;
         }

@@ -124,6 +124,7 @@ impl RaySpace {
 
     /// The index ray of world ray `(o, d)` (d a unit vector) with samples `step` apart, the first
     /// lattice point at `offset + k * step`, clipped to the kept box and half-spaces.
+    #[inline]
     pub fn ray(&self, o: [f64; 3], d: [f64; 3], step: f64, offset: f64) -> IndexRay {
         let oi = self.to_index(o);
         let di = self.dir_to_index(d);
@@ -229,35 +230,50 @@ fn ceil_u32(x: f32) -> u32 {
     t + ((t as f32) < x) as u32
 }
 
-/// Walks `ray` through `grid`, leaping with `dist` (a distance map in the grid's cell order,
-/// see [`SampleGrid::cell_order`]) when given, feeding `visitor`.
-#[inline(always)]
-pub fn walk<W: Word, L: Layout, V: Visitor>(
-    grid: &SampleGrid<W, L>,
-    dist: Option<&[u8]>,
-    ray: &IndexRay,
-    visitor: &mut V,
-    counts: &mut Counts,
-) {
-    if ray.is_empty() {
-        return;
+/// A ray's progress through the walk: its next lattice point and what it did so far.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Walker {
+    /// The next lattice point.
+    pub k: u32,
+    /// True once the ray left the volume or the visitor terminated it.
+    pub done: bool,
+    /// The work done.
+    pub counts: Counts,
+}
+
+impl Walker {
+    /// A walker at the first lattice point of `ray` (done at once if the ray misses).
+    pub fn new(ray: &IndexRay) -> Walker {
+        Walker {
+            k: ray.k_first,
+            done: ray.is_empty(),
+            counts: Counts::default(),
+        }
     }
-    if let Some(d) = dist {
-        assert_eq!(
-            d.len(),
-            grid.layout().cell_count(),
-            "distance map and grid disagree"
-        );
-    }
-    let (mut visits, mut samples, mut leaps) = (0u64, 0u64, 0u64);
-    let mut k = ray.k_first;
-    let mut terminated = false;
-    while k <= ray.k_last {
+
+    /// One visit: at lattice point `k`, locate the cell and read its distance value; leap, or
+    /// read the cube and hand the sample to `visitor`. `dist` is the distance map in the grid's
+    /// cell order (see [`SampleGrid::cell_order`]).
+    #[inline(always)]
+    pub fn step<W: Word, L: Layout, V: Visitor>(
+        &mut self,
+        grid: &SampleGrid<W, L>,
+        dist: Option<&[u8]>,
+        ray: &IndexRay,
+        visitor: &mut V,
+    ) {
+        let k = self.k;
+        if k > ray.k_last {
+            self.done = true;
+            return;
+        }
         let (c, f) = grid.locate(ray.point(k));
         let (base, cell) = grid.layout().base_and_cell(c);
-        visits += 1;
+        self.counts.visits += 1;
         if let Some(d) = dist {
-            // SAFETY: locate clamps c into the grid's cells; cell < cell_count = d.len().
+            debug_assert_eq!(d.len(), grid.layout().cell_count());
+            // SAFETY: locate clamps c into the grid's cells, so cell < cell_count, which the
+            // callers check equals d.len() (see `walk` and the renderer).
             let n = unsafe { *d.get_unchecked(cell) };
             if n >= 2 {
                 // Enter, leap: every cell within chessboard distance n-1 is empty, so every
@@ -266,24 +282,49 @@ pub fn walk<W: Word, L: Layout, V: Visitor>(
                 let to = k.saturating_add(m - V::SEGMENTS as u32);
                 if to > k {
                     visitor.leap(k, to);
-                    leaps += 1;
-                    k = to;
-                    continue;
+                    self.counts.leaps += 1;
+                    self.k = to;
+                    return;
                 }
             }
         }
-        samples += 1;
+        self.counts.samples += 1;
         let s = grid.sample_base(base, f);
-        if !visitor.sample(k, ray.t(k), s) {
-            terminated = true;
-            break;
+        if visitor.sample(k, ray.t(k), s) {
+            self.k = k + 1;
+        } else {
+            self.counts.terminated += 1;
+            self.done = true;
         }
-        k += 1;
     }
-    counts.visits += visits;
-    counts.samples += samples;
-    counts.leaps += leaps;
-    counts.terminated += terminated as u64;
+}
+
+/// Checks that a distance map fits the grid's cell order (the walk reads it unchecked).
+pub fn check_map<W: Word, L: Layout>(grid: &SampleGrid<W, L>, dist: Option<&[u8]>) {
+    if let Some(d) = dist {
+        assert_eq!(
+            d.len(),
+            grid.layout().cell_count(),
+            "distance map and grid disagree"
+        );
+    }
+}
+
+/// Walks `ray` through `grid` to its end, leaping with `dist` when given, feeding `visitor`.
+#[inline(always)]
+pub fn walk<W: Word, L: Layout, V: Visitor>(
+    grid: &SampleGrid<W, L>,
+    dist: Option<&[u8]>,
+    ray: &IndexRay,
+    visitor: &mut V,
+    counts: &mut Counts,
+) {
+    check_map(grid, dist);
+    let mut w = Walker::new(ray);
+    while !w.done {
+        w.step(grid, dist, ray, visitor);
+    }
+    *counts += w.counts;
 }
 
 #[cfg(test)]
