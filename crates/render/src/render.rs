@@ -830,6 +830,10 @@ struct Iso<'a, W: Word, L: Layout> {
 }
 
 impl<W: Word, L: Layout> Visitor for Iso<'_, W, L> {
+    // A crossing is detected between consecutive samples, so a leap must land one point early
+    // to keep the sample before the first one it reaches.
+    const SEGMENTS: bool = true;
+
     fn sample(&mut self, _k: u32, t: f32, s: [f32; 4]) -> bool {
         let v = s[0];
         if let Some((pt, pv)) = self.prev
@@ -850,7 +854,7 @@ impl<W: Word, L: Layout> Visitor for Iso<'_, W, L> {
         true
     }
     fn leap(&mut self, _from: u32, _to: u32) {
-        // The leapt cells do not contain the iso value, so no crossing spans a leap.
+        // The leapt cells do not contain the iso value, so no crossing lies inside a leap.
         self.prev = None;
     }
 }
