@@ -10,13 +10,19 @@ use vge_render::{Camera, Image, Mode, Orbit, Renderer, Settings, compare};
 use vge_transfer::{VolumeStats, preset};
 
 fn golden(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden").join(format!("{name}.png"))
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/golden")
+        .join(format!("{name}.png"))
 }
 
 #[test]
 fn every_blend_mode_matches_its_golden_image() {
     let vol = common::engine();
-    let stats = VolumeStats { range: vol.range(), histogram: vol.histogram(256), units: None };
+    let stats = VolumeStats {
+        range: vol.range(),
+        histogram: vol.histogram(256),
+        units: None,
+    };
     let semi = preset("semi", &stats).unwrap();
     // Projections show the value itself: a grey ramp that is opaque from the background up.
     let ramp = vge_transfer::TransferFunction::from_json(
@@ -25,7 +31,15 @@ fn every_blend_mode_matches_its_golden_image() {
     )
     .unwrap();
     let r = Renderer::new(&vol);
-    let cam = Camera::orbit(vol.geometry(), &Orbit { azimuth: 35.0, elevation: 25.0, zoom: 1.5, ..Orbit::default() });
+    let cam = Camera::orbit(
+        vol.geometry(),
+        &Orbit {
+            azimuth: 35.0,
+            elevation: 25.0,
+            zoom: 1.5,
+            ..Orbit::default()
+        },
+    );
     let bless = std::env::var_os("VGE_BLESS").is_some();
     for (name, mode) in [
         ("composite", Mode::Composite),
@@ -34,8 +48,15 @@ fn every_blend_mode_matches_its_golden_image() {
         ("average", Mode::Average),
         ("iso", Mode::Iso(150.0)),
     ] {
-        let s = Settings { mode, ..Settings::default() };
-        let tf = if matches!(mode, Mode::Composite | Mode::Iso(_)) { &semi } else { &ramp };
+        let s = Settings {
+            mode,
+            ..Settings::default()
+        };
+        let tf = if matches!(mode, Mode::Composite | Mode::Iso(_)) {
+            &semi
+        } else {
+            &ramp
+        };
         let img = r.render(&r.prepare(tf, &s), &cam, 64, 64, &s).image;
         let path = golden(name);
         if bless {
@@ -43,9 +64,17 @@ fn every_blend_mode_matches_its_golden_image() {
             img.write_png(&path).unwrap();
             continue;
         }
-        let want = Image::read(&path).unwrap_or_else(|e| panic!("{e} (run with VGE_BLESS=1 to create it)"));
+        let want = Image::read(&path)
+            .unwrap_or_else(|e| panic!("{e} (run with VGE_BLESS=1 to create it)"));
         // Quantise ours the same way before comparing: the golden image is 8-bit.
-        let ours = Image { rgb: img.to_rgb8().chunks(3).map(|c| [0, 1, 2].map(|i| c[i] as f32 / 255.0)).collect(), ..img };
+        let ours = Image {
+            rgb: img
+                .to_rgb8()
+                .chunks(3)
+                .map(|c| [0, 1, 2].map(|i| c[i] as f32 / 255.0))
+                .collect(),
+            ..img
+        };
         let m = compare(&ours, &want, [0.0; 3]).unwrap();
         // Tolerance for other CPUs' float rounding: at most 2 steps anywhere, a tiny mean error.
         assert!(m.max_diff <= 2.0 && m.e_rel < 0.5, "{name}: {m:?}");
@@ -56,12 +85,28 @@ fn every_blend_mode_matches_its_golden_image() {
 #[test]
 fn opacity_correction_makes_the_step_irrelevant() {
     let vol = common::engine();
-    let stats = VolumeStats { range: vol.range(), histogram: vol.histogram(256), units: None };
+    let stats = VolumeStats {
+        range: vol.range(),
+        histogram: vol.histogram(256),
+        units: None,
+    };
     let tf = preset("semi", &stats).unwrap();
     let r = Renderer::new(&vol);
-    let cam = Camera::orbit(vol.geometry(), &Orbit { azimuth: 15.0, elevation: 20.0, zoom: 1.5, ..Orbit::default() });
+    let cam = Camera::orbit(
+        vol.geometry(),
+        &Orbit {
+            azimuth: 15.0,
+            elevation: 20.0,
+            zoom: 1.5,
+            ..Orbit::default()
+        },
+    );
     let render = |step: f64| {
-        let s = Settings { step, shading: None, ..Settings::default() };
+        let s = Settings {
+            step,
+            shading: None,
+            ..Settings::default()
+        };
         r.render(&r.prepare(&tf, &s), &cam, 96, 96, &s).image
     };
     let (full, half) = (render(1.0), render(0.5));

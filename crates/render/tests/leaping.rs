@@ -13,7 +13,11 @@ fn bits(rgb: &[[f32; 3]]) -> Vec<u32> {
 
 /// The first pixel where two images differ in any bit.
 fn first_difference(a: &[[f32; 3]], b: &[[f32; 3]]) -> Option<(usize, [f32; 3], [f32; 3])> {
-    a.iter().zip(b).enumerate().find(|(_, (p, q))| bits(&[**p]) != bits(&[**q])).map(|(i, (p, q))| (i, *p, *q))
+    a.iter()
+        .zip(b)
+        .enumerate()
+        .find(|(_, (p, q))| bits(&[**p]) != bits(&[**q]))
+        .map(|(i, (p, q))| (i, *p, *q))
 }
 
 #[test]
@@ -26,23 +30,54 @@ fn leaping_is_lossless_on_every_dataset_and_preset() {
         };
         let r = Renderer::new(&vol);
         let cams = [
-            Camera::orbit(vol.geometry(), &Orbit { azimuth: 30.0, elevation: 20.0, zoom: 1.4, ..Orbit::default() }),
-            Camera::orbit(vol.geometry(), &Orbit { azimuth: 200.0, elevation: -35.0, perspective: None, ..Orbit::default() }),
+            Camera::orbit(
+                vol.geometry(),
+                &Orbit {
+                    azimuth: 30.0,
+                    elevation: 20.0,
+                    zoom: 1.4,
+                    ..Orbit::default()
+                },
+            ),
+            Camera::orbit(
+                vol.geometry(),
+                &Orbit {
+                    azimuth: 200.0,
+                    elevation: -35.0,
+                    perspective: None,
+                    ..Orbit::default()
+                },
+            ),
         ];
         let mid = 0.5 * (vol.range().0 + vol.range().1);
         let mut checked = 0;
         for p in PRESETS {
             let tf = preset(p, &stats).unwrap();
-            let modes = [(Mode::Composite, Integrator::Rectangle), (Mode::Composite, Integrator::PreIntegrated), (Mode::Iso(mid), Integrator::Rectangle)];
+            let modes = [
+                (Mode::Composite, Integrator::Rectangle),
+                (Mode::Composite, Integrator::PreIntegrated),
+                (Mode::Iso(mid), Integrator::Rectangle),
+            ];
             for (mode, integrator) in modes {
-                let plain = Settings { mode, integrator, accel: Accel::None, ..Settings::default() };
-                let leap = Settings { accel: Accel::Leap, ..plain.clone() };
+                let plain = Settings {
+                    mode,
+                    integrator,
+                    accel: Accel::None,
+                    ..Settings::default()
+                };
+                let leap = Settings {
+                    accel: Accel::Leap,
+                    ..plain.clone()
+                };
                 let (pp, pl) = (r.prepare(&tf, &plain), r.prepare(&tf, &leap));
                 for cam in &cams {
                     let a = r.render(&pp, cam, 40, 32, &plain);
                     let b = r.render(&pl, cam, 40, 32, &leap);
                     let diff = first_difference(&a.image.rgb, &b.image.rgb);
-                    assert!(diff.is_none(), "{name}, {p}, {mode:?} {integrator:?}: leaping changed pixel {diff:?}");
+                    assert!(
+                        diff.is_none(),
+                        "{name}, {p}, {mode:?} {integrator:?}: leaping changed pixel {diff:?}"
+                    );
                     assert!(b.stats.counts.samples <= a.stats.counts.samples);
                     checked += 1;
                 }
@@ -55,30 +90,66 @@ fn leaping_is_lossless_on_every_dataset_and_preset() {
 #[test]
 fn leaping_skips_most_of_the_engine() {
     let vol = common::engine();
-    let stats = VolumeStats { range: vol.range(), histogram: vol.histogram(256), units: None };
+    let stats = VolumeStats {
+        range: vol.range(),
+        histogram: vol.histogram(256),
+        units: None,
+    };
     let tf = preset("opaque", &stats).unwrap();
     let r = Renderer::new(&vol);
     let cam = Camera::orbit(vol.geometry(), &Orbit::default());
-    let plain = Settings { accel: Accel::None, ..Settings::default() };
+    let plain = Settings {
+        accel: Accel::None,
+        ..Settings::default()
+    };
     let fast = Settings::default();
     let a = r.render(&r.prepare(&tf, &plain), &cam, 64, 64, &plain);
     let b = r.render(&r.prepare(&tf, &fast), &cam, 64, 64, &fast);
-    assert!(b.stats.counts.samples * 5 < a.stats.counts.samples, "{:?} vs {:?}", b.stats.counts, a.stats.counts);
+    assert!(
+        b.stats.counts.samples * 5 < a.stats.counts.samples,
+        "{:?} vs {:?}",
+        b.stats.counts,
+        a.stats.counts
+    );
 }
 
 #[test]
 fn identical_bytes_with_1_2_and_8_threads() {
     let vol = common::engine();
-    let stats = VolumeStats { range: vol.range(), histogram: vol.histogram(256), units: None };
+    let stats = VolumeStats {
+        range: vol.range(),
+        histogram: vol.histogram(256),
+        units: None,
+    };
     let tf = preset("semi", &stats).unwrap();
     let r = Renderer::new(&vol);
-    let cam = Camera::orbit(vol.geometry(), &Orbit { azimuth: 40.0, elevation: 25.0, ..Orbit::default() });
-    for s in [Settings::default(), Settings { jitter: Some(7), ..Settings::default() }, Settings { reference: true, ..Settings::default() }] {
+    let cam = Camera::orbit(
+        vol.geometry(),
+        &Orbit {
+            azimuth: 40.0,
+            elevation: 25.0,
+            ..Orbit::default()
+        },
+    );
+    for s in [
+        Settings::default(),
+        Settings {
+            jitter: Some(7),
+            ..Settings::default()
+        },
+        Settings {
+            reference: true,
+            ..Settings::default()
+        },
+    ] {
         let prep = r.prepare(&tf, &s);
         let images: Vec<Vec<u32>> = [1, 2, 8]
             .iter()
             .map(|&n| {
-                let pool = rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build()
+                    .unwrap();
                 pool.install(|| bits(&r.render(&prep, &cam, 50, 37, &s).image.rgb))
             })
             .collect();

@@ -35,7 +35,9 @@ pub fn datasets() -> Option<PathBuf> {
 
 /// Every shared volume (name, volume).
 pub fn shared_volumes() -> Vec<(String, Volume)> {
-    let Some(root) = datasets() else { return Vec::new() };
+    let Some(root) = datasets() else {
+        return Vec::new();
+    };
     let cthead = LoadOptions {
         raw: Some(RawParams {
             dims: [256, 256, 113],
@@ -62,6 +64,13 @@ pub fn shared_volumes() -> Vec<(String, Volume)> {
         ("vtk-ironprot", opts()),
     ];
     list.into_iter()
-        .map(|(name, o)| (name.to_string(), vge_io::load(&root.join(name), &o).unwrap_or_else(|e| panic!("{e}")).volume))
+        .map(|(name, o)| {
+            (
+                name.to_string(),
+                vge_io::load(&root.join(name), &o)
+                    .unwrap_or_else(|e| panic!("{e}"))
+                    .volume,
+            )
+        })
         .collect()
 }

@@ -1,0 +1,258 @@
+//! `vge render`, `vge compare` and `vge bench` from the command line, and their bad input.
+
+mod common;
+use common::*;
+
+fn json(r: &Run) -> serde_json::Value {
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    serde_json::from_str(r.stdout.trim()).expect("one JSON object")
+}
+
+#[test]
+fn render_writes_a_png_and_reports_the_counts() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("e.png");
+    let pfm = d.path().join("e.pfm");
+    let r = vge(&[
+        "render".as_ref(),
+        "--size".as_ref(),
+        "64".as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--out-float".as_ref(),
+        pfm.as_os_str(),
+        "--json".as_ref(),
+    ]);
+    let v = json(&r);
+    for k in ["ms", "rays", "samples", "visits", "samples_per_voxel"] {
+        assert!(v[k].is_number(), "{k} missing: {v}");
+    }
+    assert_eq!(v["rays"], 64 * 64);
+    assert!(v["visits"].as_u64().unwrap() >= v["samples"].as_u64().unwrap());
+    let img = vge_render::Image::read(&out).unwrap();
+    assert_eq!((img.width, img.height), (64, 64));
+    assert!(img.rgb.iter().any(|p| p[0] > 0.1), "the engine is visible");
+    assert_eq!(vge_render::Image::read(&pfm).unwrap().width, 64);
+}
+
+#[test]
+fn compare_reports_the_metrics_and_writes_a_heatmap() {
+    let d = tempfile::tempdir().unwrap();
+    let a = d.path().join("a.pfm");
+    let b = d.path().join("b.pfm");
+    let heat = d.path().join("heat.png");
+    for (f, extra) in [(&a, vec![]), (&b, vec!["--reference"])] {
+        let mut argv: Vec<std::ffi::OsString> = vec![
+            "render".into(),
+            "--size".into(),
+            "48".into(),
+            "--out".into(),
+            d.path().join("x.png").into(),
+            "--out-float".into(),
+            f.into(),
+        ];
+        argv.extend(extra.iter().map(|s| s.into()));
+        assert_eq!(vge(&argv).code, 0);
+    }
+    let v = json(&vge(&[
+        "compare".as_ref(),
+        a.as_os_str(),
+        b.as_os_str(),
+        "--json".as_ref(),
+        "--diff".as_ref(),
+        heat.as_os_str(),
+    ]));
+    for k in ["e_rel", "nrmse", "psnr", "ssim", "max_diff", "p99_diff"] {
+        assert!(v[k].is_number(), "{k} missing: {v}");
+    }
+    assert!(
+        v["e_rel"].as_f64().unwrap() > 0.0 && v["e_rel"].as_f64().unwrap() < 10.0,
+        "{v}"
+    );
+    assert!(heat.exists());
+    let same = json(&vge(&[
+        "compare".as_ref(),
+        a.as_os_str(),
+        a.as_os_str(),
+        "--json".as_ref(),
+    ]));
+    assert_eq!(same["e_rel"], 0.0);
+    assert_eq!(same["ssim"], 1.0);
+}
+
+#[test]
+fn turntable_writes_frames_and_an_animated_png() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("t.png");
+    let r = vge(&[
+        "render".as_ref(),
+        "--size".as_ref(),
+        "32".as_ref(),
+        "--turntable".as_ref(),
+        "3".as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    for i in 0..3 {
+        assert!(d.path().join(format!("t_{i:03}.png")).exists());
+    }
+    let bytes = std::fs::read(&out).unwrap();
+    assert!(bytes.windows(4).any(|w| w == b"acTL"), "animated PNG");
+}
+
+#[test]
+fn every_mode_and_camera_option_runs() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("m.png");
+    for extra in [
+        vec!["--mode", "mip"],
+        vec!["--mode", "minip"],
+        vec!["--mode", "average"],
+        vec!["--mode", "iso", "--iso", "150"],
+        vec!["--view", "-z", "--projection", "parallel"],
+        vec!["--accel", "none", "--shading", "off"],
+        vec!["--crop", "0,0,0,128,128,64", "--clip", "128,128,64,1,0,0"],
+        vec![
+            "--jitter",
+            "3",
+            "--background",
+            "white",
+            "--integrator",
+            "preintegrated",
+        ],
+        vec![
+            "--fov", "45", "--zoom", "2", "--pan", "0.1,-0.1", "--light", "1,0,1",
+        ],
+        vec!["--preset", "opaque", "--step", "0.5", "--ert", "0.9"],
+        vec!["--reference"],
+    ] {
+        let mut args: Vec<std::ffi::OsString> = vec![
+            "render".into(),
+            "--size".into(),
+            "32".into(),
+            "--out".into(),
+            out.clone().into(),
+        ];
+        args.extend(extra.iter().map(|s| s.into()));
+        let r = vge(&args);
+        assert_eq!(r.code, 0, "{extra:?}: {}", r.stderr);
+    }
+}
+
+#[test]
+fn malformed_transfer_functions_and_bad_options_are_rejected() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("x.png");
+    let bad = [
+        ("{", "line 1"),
+        (r#"{"opacity": [[0, 1.5]]}"#, "opacity[0][1]"),
+        (r#"{"opacity": [[10, 0], [5, 1]]}"#, "sorted"),
+        (
+            r#"{"opacity": [[0, 0]], "unit_distance": -1}"#,
+            "unit_distance",
+        ),
+        (r#"{"opacity": [[0, 0]], "colour": []}"#, "unknown key"),
+        (r#"{"opacity": "none"}"#, "opacity"),
+    ];
+    for (i, (text, needle)) in bad.iter().enumerate() {
+        let tf = write(d.path(), &format!("tf{i}.json"), text.as_bytes());
+        let r = vge(&[
+            "render".as_ref(),
+            "--tf".as_ref(),
+            tf.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ]);
+        assert_fails(&r, &[&format!("tf{i}.json"), needle]);
+    }
+    assert_fails(
+        &vge(&["render", "--preset", "ct-nonsense"]),
+        &["unknown preset 'ct-nonsense'", "ct-bone"],
+    );
+    // A non-square size works.
+    let r = vge(&[
+        "render".as_ref(),
+        "--size".as_ref(),
+        "40x30".as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let img = vge_render::Image::read(&out).unwrap();
+    assert_eq!((img.width, img.height), (40, 30));
+    assert_fails(&vge(&["render", "--mode", "iso"]), &["--iso"]);
+    assert_fails(&vge(&["render", "--step", "0"]), &["--step"]);
+    assert_fails(&vge(&["render", "--frame", "2"]), &["--scene"]);
+    for args in [
+        vec!["render", "--size", "0"],
+        vec!["render", "--size", "12x"],
+        vec!["render", "--view", "+w"],
+        vec!["render", "--accel", "warp"],
+        vec!["render", "--background", "300,0,0"],
+        vec!["render", "--crop", "1,2,3"],
+        vec!["render", "--clip", "0,0,0,0,0,0"],
+        vec!["render", "--threads", "0"],
+    ] {
+        let r = vge(&args);
+        assert_eq!(r.code, 2, "{args:?}: {}", r.stderr);
+        assert!(!r.stderr.contains("panicked"));
+    }
+}
+
+#[test]
+fn render_never_overwrites_a_file_that_is_not_an_image() {
+    let d = tempfile::tempdir().unwrap();
+    let notes = write(d.path(), "notes.png", b"my notes, not a picture");
+    assert_fails(
+        &vge(&[
+            "render".as_ref(),
+            "--size".as_ref(),
+            "16".as_ref(),
+            "--out".as_ref(),
+            notes.as_os_str(),
+        ]),
+        &["notes.png", "not a PNG or PFM"],
+    );
+    assert_eq!(std::fs::read(&notes).unwrap(), b"my notes, not a picture");
+}
+
+#[test]
+fn scenes_replay_and_bench_reports_medians() {
+    let Some(root) = datasets() else { return };
+    let scene = root.join("../peers/scenes/engine-semi_256.json");
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("s.png");
+    let v = json(&vge(&[
+        "render".as_ref(),
+        "--scene".as_ref(),
+        scene.as_os_str(),
+        "--frame".as_ref(),
+        "3".as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--json".as_ref(),
+    ]));
+    assert_eq!(
+        (v["width"].as_u64(), v["height"].as_u64()),
+        (Some(256), Some(256))
+    );
+    let b = json(&vge(&[
+        "bench".as_ref(),
+        "frame".as_ref(),
+        "--scene".as_ref(),
+        scene.as_os_str(),
+        "--frames".as_ref(),
+        "2".as_ref(),
+        "--warmup".as_ref(),
+        "0".as_ref(),
+        "--json".as_ref(),
+    ]));
+    for k in ["median_ms", "min_ms", "max_ms", "samples_per_s"] {
+        assert!(b[k].as_f64().unwrap() > 0.0, "{k}: {b}");
+    }
+    let b = json(&vge(&[
+        "bench", "frame", "--frames", "2", "--warmup", "0", "--size", "32", "--json",
+    ]));
+    assert!(b["median_ms"].as_f64().unwrap() > 0.0);
+}
