@@ -54,6 +54,31 @@ impl DistanceMap {
         self.d[x + self.dims[0] * (y + self.dims[1] * z)]
     }
 
+    /// The map of blocks of `block`³ cells: a block is visible if any of its cells is. Its
+    /// distance in blocks, times `block`, bounds the distance in cells from anywhere in the block
+    /// from below: `D_cells(c) >= block * (D_block(b) - 1)` for every cell c of block b.
+    pub fn coarse(
+        mask: &[bool],
+        dims: [usize; 3],
+        block: usize,
+        algorithm: Algorithm,
+    ) -> DistanceMap {
+        let bd = dims.map(|n| n.div_ceil(block));
+        let mut coarse = vec![false; bd[0] * bd[1] * bd[2]];
+        for z in 0..dims[2] {
+            for y in 0..dims[1] {
+                let row = &mask[dims[0] * (y + dims[1] * z)..][..dims[0]];
+                let base = bd[0] * (y / block + bd[1] * (z / block));
+                for (x, &m) in row.iter().enumerate() {
+                    if m {
+                        coarse[base + x / block] = true;
+                    }
+                }
+            }
+        }
+        DistanceMap::build(&coarse, bd, algorithm)
+    }
+
     /// Fraction of cells with a distance of at least 2 (where a ray leaps).
     pub fn leapable_fraction(&self) -> f64 {
         self.d.iter().filter(|&&v| v >= 2).count() as f64 / self.d.len().max(1) as f64
@@ -286,6 +311,29 @@ mod tests {
             let want = brute(&mask, [nx, ny, nz]);
             prop_assert_eq!(&two_pass(&mask, [nx, ny, nz]), &want);
             prop_assert_eq!(&separable(&mask, [nx, ny, nz]), &want);
+        }
+    }
+
+    #[test]
+    fn coarse_distances_bound_the_fine_ones() {
+        let dims = [37, 20, 9];
+        let mut mask = vec![false; dims[0] * dims[1] * dims[2]];
+        mask[5 + 37 * (3 + 20 * 4)] = true;
+        mask[30 + 37 * (17 + 20)] = true; // (30, 17, 1)
+        let fine = DistanceMap::build(&mask, dims, Algorithm::Separable);
+        let coarse = DistanceMap::coarse(&mask, dims, 8, Algorithm::Separable);
+        assert_eq!(coarse.dims, [5, 3, 2]);
+        for z in 0..dims[2] {
+            for y in 0..dims[1] {
+                for x in 0..dims[0] {
+                    let b = coarse.get(x / 8, y / 8, z / 8) as usize;
+                    let f = fine.get(x, y, z) as usize;
+                    assert!(
+                        f >= 8 * b.saturating_sub(1),
+                        "({x},{y},{z}): fine {f}, coarse {b}"
+                    );
+                }
+            }
         }
     }
 

@@ -47,4 +47,6 @@ pub use render::{
     Renderer, Settings, Stats,
 };
 pub use shade::{ShadeFrame, ShadeRay, Shading};
-pub use walk::{ClipPlane, Counts, IndexRay, RaySpace, Visitor, Walker, check_map, walk};
+pub use walk::{
+    BLOCK, ClipPlane, Counts, IndexRay, LeapMap, RaySpace, Visitor, Walker, check_map, walk,
+};

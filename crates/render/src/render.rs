@@ -12,7 +12,9 @@ use crate::camera::{Camera, RayGen};
 use crate::grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
 use crate::image::Image;
 use crate::shade::{ShadeFrame, ShadeRay, Shading, light_f64};
-use crate::walk::{ClipPlane, Counts, IndexRay, RaySpace, Visitor, Walker, check_map};
+use crate::walk::{
+    BLOCK, ClipPlane, Counts, IndexRay, LeapMap, RaySpace, Visitor, Walker, check_map,
+};
 
 /// How samples along a ray become a pixel.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -142,6 +144,8 @@ pub struct Prepared {
     pub dist: Option<DistanceMap>,
     /// The same in the grid's cell order (read by the walk).
     cells: Option<Vec<u8>>,
+    /// The distance map of blocks of `BLOCK`³ cells.
+    blocks: Option<DistanceMap>,
     /// Milliseconds to build the emptiness mask.
     pub mask_ms: f64,
     /// Milliseconds to build the distance map.
@@ -254,6 +258,9 @@ impl Renderer {
         };
         let mask_ms = t0.elapsed().as_secs_f64() * 1e3;
         let t1 = Instant::now();
+        let blocks = mask
+            .as_ref()
+            .map(|m| DistanceMap::coarse(m, self.ranges.dims, BLOCK, Algorithm::Separable));
         let dist = mask.map(|m| DistanceMap::build(&m, self.ranges.dims, Algorithm::Separable));
         let cells = dist.as_ref().map(|d| self.cell_order(&d.d));
         let distance_ms = t1.elapsed().as_secs_f64() * 1e3;
@@ -262,6 +269,7 @@ impl Renderer {
             unit_lut,
             dist,
             cells,
+            blocks,
             mask_ms,
             distance_ms,
             tf: tf.clone(),
@@ -462,7 +470,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
     fn bundle<V: Visitor>(
         &self,
         rays: &[(IndexRay, [f64; 3])],
-        dist: Option<&[u8]>,
+        dist: Option<LeapMap>,
         make: impl Fn(&IndexRay, [f64; 3]) -> V,
         finish: impl Fn(&V, [f64; 3]) -> [f32; 3],
         out: &mut Vec<[f32; 3]>,
@@ -501,7 +509,14 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         let leap = if self.s.reference || self.s.accel == Accel::None {
             None
         } else {
-            self.prep.cells.as_deref()
+            match (&self.prep.cells, &self.prep.blocks) {
+                (Some(c), Some(b)) => Some(LeapMap {
+                    cells: c,
+                    blocks: &b.d,
+                    block_dims: b.dims,
+                }),
+                _ => None,
+            }
         };
         let ert = if self.s.accel == Accel::LeapErt {
             self.s.ert
@@ -648,7 +663,7 @@ impl Visitor for Composite<'_> {
             if self.gradient_opacity {
                 // Gradient opacity scales the extinction: alpha = 1 - exp(-sigma f step).
                 let f = self.lut.gradient_factor(mag);
-                alpha = 1.0 - (-self.lut.sigma[bin] * f * self.step).exp();
+                alpha = 1.0 - exp_neg(self.lut.sigma[bin] * f * self.step);
             }
             if self.shading {
                 let (d, sp) = self.shade.light(&self.ray, g, mag);

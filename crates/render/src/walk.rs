@@ -230,6 +230,23 @@ fn ceil_u32(x: f32) -> u32 {
     t + ((t as f32) < x) as u32
 }
 
+/// The distance maps a walk leaps with: per cell in the grid's cell order (see
+/// [`SampleGrid::cell_order`]) and per block of [`BLOCK`]³ cells, x fastest. The block map is
+/// small enough to stay in the first-level cache and is read first; the cell map only near
+/// visible blocks.
+#[derive(Clone, Copy, Debug)]
+pub struct LeapMap<'a> {
+    /// Chessboard distance per cell, in the grid's cell order.
+    pub cells: &'a [u8],
+    /// Chessboard distance per block, in blocks.
+    pub blocks: &'a [u8],
+    /// Blocks along x, y, z.
+    pub block_dims: [usize; 3],
+}
+
+/// Cells per block edge of the coarse distance map.
+pub const BLOCK: usize = 8;
+
 /// A ray's progress through the walk: its next lattice point and what it did so far.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Walker {
@@ -258,7 +275,7 @@ impl Walker {
     pub fn step<W: Word, L: Layout, V: Visitor>(
         &mut self,
         grid: &SampleGrid<W, L>,
-        dist: Option<&[u8]>,
+        dist: Option<LeapMap>,
         ray: &IndexRay,
         visitor: &mut V,
     ) {
@@ -270,15 +287,24 @@ impl Walker {
         let (c, f) = grid.locate(ray.point(k));
         let (base, cell) = grid.layout().base_and_cell(c);
         self.counts.visits += 1;
-        if let Some(d) = dist {
-            debug_assert_eq!(d.len(), grid.layout().cell_count());
-            // SAFETY: locate clamps c into the grid's cells, so cell < cell_count, which the
-            // callers check equals d.len() (see `walk` and the renderer).
-            let n = unsafe { *d.get_unchecked(cell) };
-            if n >= 2 {
-                // Enter, leap: every cell within chessboard distance n-1 is empty, so every
-                // lattice point closer than (n-1)/‖u‖∞ can be skipped; land on the lattice.
-                let m = ceil_u32(((n - 1) as f32 - LEAP_MARGIN) * ray.leap_scale).max(1);
+        if let Some(map) = dist {
+            let bd = map.block_dims;
+            let b = (c[0] as usize / BLOCK)
+                + bd[0] * ((c[1] as usize / BLOCK) + bd[1] * (c[2] as usize / BLOCK));
+            // SAFETY: c is within the grid's cells (locate clamps); check_map verified that the
+            // block map covers them and that the cell map has one entry per cell of the layout.
+            let nb = unsafe { *map.blocks.get_unchecked(b) };
+            // Every cell within BLOCK·(nb-1) of this one is empty (a block within nb-1 blocks
+            // is empty); otherwise the cell's own distance decides.
+            let reach = if nb >= 2 {
+                (BLOCK as f32) * (nb - 1) as f32
+            } else {
+                (unsafe { *map.cells.get_unchecked(cell) } as f32) - 1.0
+            };
+            if reach >= 1.0 {
+                // Enter, leap: every lattice point closer than reach/‖u‖∞ lies in an empty cell;
+                // land on the lattice.
+                let m = ceil_u32((reach - LEAP_MARGIN) * ray.leap_scale).max(1);
                 let to = k.saturating_add(m - V::SEGMENTS as u32);
                 if to > k {
                     visitor.leap(k, to);
@@ -286,6 +312,14 @@ impl Walker {
                     self.k = to;
                     return;
                 }
+            }
+            if reach == 0.0 && !V::SEGMENTS {
+                // The cell itself is empty (only its neighbourhood is not): its sample would be
+                // transparent, so the cube is not read. Segment visitors need it as a front.
+                visitor.leap(k, k + 1);
+                self.counts.leaps += 1;
+                self.k = k + 1;
+                return;
             }
         }
         self.counts.samples += 1;
@@ -300,12 +334,19 @@ impl Walker {
 }
 
 /// Checks that a distance map fits the grid's cell order (the walk reads it unchecked).
-pub fn check_map<W: Word, L: Layout>(grid: &SampleGrid<W, L>, dist: Option<&[u8]>) {
-    if let Some(d) = dist {
+pub fn check_map<W: Word, L: Layout>(grid: &SampleGrid<W, L>, dist: Option<LeapMap>) {
+    if let Some(m) = dist {
         assert_eq!(
-            d.len(),
+            m.cells.len(),
             grid.layout().cell_count(),
             "distance map and grid disagree"
+        );
+        let want = grid.cells().map(|n| n.div_ceil(BLOCK));
+        assert_eq!(m.block_dims, want, "block map and grid disagree");
+        assert_eq!(
+            m.blocks.len(),
+            want.iter().product::<usize>(),
+            "block map size"
         );
     }
 }
@@ -314,7 +355,7 @@ pub fn check_map<W: Word, L: Layout>(grid: &SampleGrid<W, L>, dist: Option<&[u8]
 #[inline(always)]
 pub fn walk<W: Word, L: Layout, V: Visitor>(
     grid: &SampleGrid<W, L>,
-    dist: Option<&[u8]>,
+    dist: Option<LeapMap>,
     ray: &IndexRay,
     visitor: &mut V,
     counts: &mut Counts,
