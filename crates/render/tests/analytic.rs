@@ -83,3 +83,21 @@ fn preintegration_is_exact_for_a_linear_ramp_through_a_sharp_step() {
         "pre-integrated {pre} vs reference {reference}"
     );
 }
+
+#[test]
+fn gradient_opacity_hides_homogeneous_material() {
+    // A constant volume has no gradient: with opacity scaled to 0 at zero gradient magnitude it
+    // disappears; a ramp along z (gradient 4 per voxel) stays visible.
+    let flat = volume([8, 8, 32], |_, _, _| 200);
+    let ramp = volume([8, 8, 64], |_, _, z| (z * 4) as u8);
+    let plain = tf(r#"{"opacity": [[0, 0.05]], "color": [[0, 1, 1, 1]]}"#);
+    let gated = tf(r#"{"opacity": [[0, 0.05]], "color": [[0, 1, 1, 1]], "gradient_opacity": [[0, 0], [2, 1]]}"#);
+    let s = settings(Integrator::Rectangle, false);
+    assert!(centre(&flat, &plain, &s)[0] > 0.5);
+    assert_eq!(centre(&flat, &gated, &s)[0], 0.0);
+    let (a, b) = (centre(&ramp, &plain, &s)[0], centre(&ramp, &gated, &s)[0]);
+    assert!((a - b).abs() < 1e-3 * a, "{a} vs {b}");
+    // The reference applies it the same way.
+    let r = settings(Integrator::Rectangle, true);
+    assert_eq!(centre(&flat, &gated, &r)[0], 0.0);
+}
