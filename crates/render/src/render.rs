@@ -675,7 +675,18 @@ impl Visitor for Composite<'_> {
             *c += w * x;
         }
         self.a += w;
-        self.a < self.ert
+        if self.a < self.ert {
+            return true;
+        }
+        // Terminate: what lies behind is most likely more of the material just sampled, so the
+        // remaining transmittance takes its colour rather than being dropped (measured: it never
+        // raises the error and cuts the termination error severalfold, see docs/benchmarks.md).
+        let rest = 1.0 - self.a;
+        for (c, x) in self.c.iter_mut().zip(rgb) {
+            *c += rest * x;
+        }
+        self.a = 1.0;
+        false
     }
 }
 
@@ -767,7 +778,16 @@ impl Visitor for PreIntegrated<'_> {
             *c += w * x;
         }
         self.a += w;
-        self.a < self.ert
+        if self.a < self.ert {
+            return true;
+        }
+        // Terminate as the rectangle rule does: the rest takes the last segment's colour.
+        let rest = 1.0 - self.a;
+        for (c, x) in self.c.iter_mut().zip(rgb) {
+            *c += rest * x;
+        }
+        self.a = 1.0;
+        false
     }
 
     #[inline(always)]

@@ -91,7 +91,9 @@ fn gradient_opacity_hides_homogeneous_material() {
     let flat = volume([8, 8, 32], |_, _, _| 200);
     let ramp = volume([8, 8, 64], |_, _, z| (z * 4) as u8);
     let plain = tf(r#"{"opacity": [[0, 0.05]], "color": [[0, 1, 1, 1]]}"#);
-    let gated = tf(r#"{"opacity": [[0, 0.05]], "color": [[0, 1, 1, 1]], "gradient_opacity": [[0, 0], [2, 1]]}"#);
+    let gated = tf(
+        r#"{"opacity": [[0, 0.05]], "color": [[0, 1, 1, 1]], "gradient_opacity": [[0, 0], [2, 1]]}"#,
+    );
     let s = settings(Integrator::Rectangle, false);
     assert!(centre(&flat, &plain, &s)[0] > 0.5);
     assert_eq!(centre(&flat, &gated, &s)[0], 0.0);
