@@ -17,6 +17,12 @@
 
 mod cells;
 mod distance;
+mod stepmap;
 
 pub use cells::{CellRanges, cell_dims};
 pub use distance::{Algorithm, DistanceMap, MAX_DISTANCE};
+pub use stepmap::{
+    cell_codes, encode_exhaustive, max_error,
+    Field, HEURISTIC_START, MAX_CODE, Order, encode_heuristic, encode_voxel, encode_voxel_literal,
+    omega, omega14,
+};
