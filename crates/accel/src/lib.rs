@@ -22,7 +22,6 @@ mod stepmap;
 pub use cells::{CellRanges, cell_dims};
 pub use distance::{Algorithm, DistanceMap, MAX_DISTANCE};
 pub use stepmap::{
-    cell_codes, encode_exhaustive, max_error,
-    Field, HEURISTIC_START, MAX_CODE, Order, encode_heuristic, encode_voxel, encode_voxel_literal,
-    omega, omega14,
+    Field, HEURISTIC_START, MAX_CODE, Order, cell_codes, encode_exhaustive, encode_heuristic,
+    encode_voxel, encode_voxel_literal, max_error, omega, omega14,
 };

@@ -32,8 +32,9 @@ pub struct Field<'a> {
     pub values: &'a [f32],
     /// Voxels along x, y, z.
     pub dims: [usize; 3],
-    /// Index-space displacement of one base step along each world axis (Δ / spacing).
-    pub step_index: [f32; 3],
+    /// Row-major map from a unit world direction to the index-space displacement of one base
+    /// step along it (`Δ · diag(1/spacing) · Dᵀ`, D the direction matrix).
+    pub to_index: [[f32; 3]; 3],
     /// Per table bin: optical depth of one base step (σ·Δ).
     pub tau: &'a [f32],
     /// Per table bin: emitted luminance of one base step (σ·Δ·c).
@@ -45,6 +46,13 @@ pub struct Field<'a> {
 }
 
 impl Field<'_> {
+    /// Index-space displacement of one base step along unit world direction u.
+    #[inline(always)]
+    fn displacement(&self, u: [f32; 3]) -> [f32; 3] {
+        let m = &self.to_index;
+        [0, 1, 2].map(|r| m[r][0] * u[0] + m[r][1] * u[1] + m[r][2] * u[2])
+    }
+
     #[inline(always)]
     fn bin(&self, v: f32) -> usize {
         let x = ((v - self.lo) * self.scale + 0.5).max(0.0);
@@ -131,7 +139,7 @@ pub fn omega(r: i32) -> Vec<[f32; 3]> {
 #[inline]
 fn path(field: &Field, v: [usize; 3], u: [f32; 3], n: usize, out: &mut Vec<(f32, f32)>) {
     out.clear();
-    let d = [0, 1, 2].map(|a| u[a] * field.step_index[a]);
+    let d = field.displacement(u);
     let p0 = v.map(|x| x as f32);
     for k in 0..=n {
         let t = k as f32;
@@ -209,7 +217,7 @@ pub fn encode_voxel_literal(
     let p0 = v.map(|x| x as f32);
     'd: for d in (2..=d_start.max(1)).rev() {
         for u in dirs {
-            let step = [0, 1, 2].map(|a| u[a] * field.step_index[a]);
+            let step = field.displacement(*u);
             let at = |k: usize| {
                 let t = k as f32;
                 field.g([
@@ -421,7 +429,7 @@ mod tests {
         Field {
             values,
             dims,
-            step_index: [1.0; 3],
+            to_index: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
             tau,
             emission: em,
             lo: 0.0,
@@ -455,7 +463,11 @@ mod tests {
         assert_eq!(omega14().len(), 14);
         // Centrally symmetric.
         for u in omega(2) {
-            assert!(omega(2).iter().any(|w| (0..3).all(|a| (w[a] + u[a]).abs() < 1e-6)));
+            assert!(
+                omega(2)
+                    .iter()
+                    .any(|w| (0..3).all(|a| (w[a] + u[a]).abs() < 1e-6))
+            );
         }
     }
 
@@ -507,7 +519,10 @@ mod tests {
         let b = encode_exhaustive(&f, &dirs, 4, 0.03, true, None);
         assert_eq!(a, b);
         let some = [0usize, 17, 200, 342];
-        assert_eq!(encode_exhaustive(&f, &dirs, 4, 0.03, false, Some(&some)), some.map(|i| a[i]));
+        assert_eq!(
+            encode_exhaustive(&f, &dirs, 4, 0.03, false, Some(&some)),
+            some.map(|i| a[i])
+        );
     }
 
     #[test]
@@ -525,7 +540,10 @@ mod tests {
         let cells = [15, 11, 9];
         let dist = vec![0u8; 15 * 11 * 9];
         let a = encode_heuristic(&f, &dist, cells, 0.02, Order::Slices);
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
         let b = pool.install(|| encode_heuristic(&f, &dist, cells, 0.02, Order::Slices));
         assert_eq!(a, b);
         let c = encode_heuristic(&f, &dist, cells, 0.02, Order::Sequential);

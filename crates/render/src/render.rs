@@ -54,6 +54,23 @@ pub enum Accel {
     Leap,
     /// Space leaping and early ray termination.
     LeapErt,
+    /// Leaping, termination and the paper's adaptive sampling: in occupied cells the next sample
+    /// is as far as the cell's step code allows, and the segment between is integrated by the
+    /// trapezoid rule on extinction.
+    Adaptive,
+}
+
+/// Which encoder builds the step map for [`Accel::Adaptive`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Encoder {
+    /// The paper's heuristic (start at 9, neighbours + 1, Ω14), slice-parallel and deterministic.
+    #[default]
+    Heuristic,
+    /// The same in strict raster order on one thread (the paper's timing).
+    HeuristicSequential,
+    /// The paper's exhaustive encoder (Ω_2: 98 directions, from half the volume size): slow, for
+    /// small volumes.
+    Exhaustive,
 }
 
 /// Everything about a frame but the camera and the transfer function.
@@ -65,6 +82,10 @@ pub struct Settings {
     pub accel: Accel,
     /// How segments between samples are integrated.
     pub integrator: Integrator,
+    /// Adaptive sampling: the error bound ε of the step codes (optical-depth units).
+    pub epsilon: f32,
+    /// Adaptive sampling: the encoder.
+    pub encoder: Encoder,
     /// Distance between samples along a ray, world units.
     pub step: f64,
     /// Early termination once the accumulated opacity reaches this.
@@ -87,6 +108,9 @@ pub struct Settings {
 /// The default early-termination threshold (see docs/benchmarks.md for its measured error).
 pub const DEFAULT_ERT: f32 = 0.98;
 
+/// The default error bound of the adaptive step codes (see docs/paper-reproduction.md).
+pub const DEFAULT_EPSILON: f32 = 0.01;
+
 /// How much finer the reference samples than the frame's step.
 pub const REFERENCE_REFINEMENT: f64 = 16.0;
 
@@ -96,6 +120,8 @@ impl Default for Settings {
             mode: Mode::Composite,
             accel: Accel::LeapErt,
             integrator: Integrator::default(),
+            epsilon: DEFAULT_EPSILON,
+            encoder: Encoder::default(),
             step: 1.0,
             ert: DEFAULT_ERT,
             shading: Some(Shading::default()),
@@ -146,6 +172,12 @@ pub struct Prepared {
     cells: Option<Vec<u8>>,
     /// The distance map of blocks of `BLOCK`³ cells.
     blocks: Option<DistanceMap>,
+    /// Adaptive sampling: the step code per voxel (x fastest).
+    pub codes: Option<Vec<u8>>,
+    /// Adaptive sampling: per cell, the smallest corner code, in the grid's cell order.
+    cell_codes: Option<Vec<u8>>,
+    /// Milliseconds to encode the step map.
+    pub encode_ms: f64,
     /// Milliseconds to build the emptiness mask.
     pub mask_ms: f64,
     /// Milliseconds to build the distance map.
@@ -219,6 +251,100 @@ impl Renderer {
         }
     }
 
+    /// Voxels along x, y, z of the sample grid (thin axes are stored twice).
+    fn grid_dims(&self) -> [usize; 3] {
+        match &self.grid {
+            Grids::Bricked(AnyGrid::I8(g)) => g.dims(),
+            Grids::Bricked(AnyGrid::I16(g)) => g.dims(),
+            Grids::Bricked(AnyGrid::F32(g)) => g.dims(),
+            Grids::Linear(AnyGrid::I8(g)) => g.dims(),
+            Grids::Linear(AnyGrid::I16(g)) => g.dims(),
+            Grids::Linear(AnyGrid::F32(g)) => g.dims(),
+        }
+    }
+
+    /// The sample values of every voxel of the grid, x fastest (the encoder's input).
+    fn values(&self) -> Vec<f32> {
+        fn vals<W: Word, L: Layout>(g: &SampleGrid<W, L>) -> Vec<f32> {
+            let [nx, ny, nz] = g.dims();
+            let mut out = vec![0f32; nx * ny * nz];
+            out.par_chunks_mut(nx * ny).enumerate().for_each(|(z, sl)| {
+                for y in 0..ny {
+                    for x in 0..nx {
+                        sl[x + nx * y] = g.voxel(x, y, z);
+                    }
+                }
+            });
+            out
+        }
+        match &self.grid {
+            Grids::Bricked(AnyGrid::I8(g)) => vals(g),
+            Grids::Bricked(AnyGrid::I16(g)) => vals(g),
+            Grids::Bricked(AnyGrid::F32(g)) => vals(g),
+            Grids::Linear(AnyGrid::I8(g)) => vals(g),
+            Grids::Linear(AnyGrid::I16(g)) => vals(g),
+            Grids::Linear(AnyGrid::F32(g)) => vals(g),
+        }
+    }
+
+    /// The step code of every voxel (x fastest) for `lut` at base step `step` (world units), with
+    /// the distance map `cell_dist` (x-fastest cells) of the same transfer function.
+    pub fn encode(
+        &self,
+        lut: &Lut,
+        cell_dist: &[u8],
+        eps: f32,
+        encoder: Encoder,
+        step: f64,
+    ) -> Vec<u8> {
+        let values = self.values();
+        let (tau, emission) = stepmap_tables(lut, step);
+        let g = &self.geometry;
+        // A unit world direction u moves diag(1/s)·Dᵀ·u·Δ in index space per base step.
+        let mut to_index = [[0f32; 3]; 3];
+        for (r, row) in to_index.iter_mut().enumerate() {
+            for (c, cell) in row.iter_mut().enumerate() {
+                *cell = (g.direction[c][r] / g.spacing[r] * step) as f32;
+            }
+        }
+        let field = vge_accel::Field {
+            values: &values,
+            dims: self.grid_dims(),
+            to_index,
+            tau: &tau,
+            emission: &emission,
+            lo: lut.domain.lo,
+            scale: lut.domain.scale,
+        };
+        match encoder {
+            Encoder::Heuristic => vge_accel::encode_heuristic(
+                &field,
+                cell_dist,
+                self.ranges.dims,
+                eps,
+                vge_accel::Order::Slices,
+            ),
+            Encoder::HeuristicSequential => vge_accel::encode_heuristic(
+                &field,
+                cell_dist,
+                self.ranges.dims,
+                eps,
+                vge_accel::Order::Sequential,
+            ),
+            Encoder::Exhaustive => {
+                let d_start = self.grid_dims().iter().min().copied().unwrap_or(2) / 2;
+                vge_accel::encode_exhaustive(
+                    &field,
+                    &vge_accel::omega(2),
+                    d_start.max(1),
+                    eps,
+                    false,
+                    None,
+                )
+            }
+        }
+    }
+
     fn cell_order(&self, map: &[u8]) -> Vec<u8> {
         match &self.grid {
             Grids::Bricked(AnyGrid::I8(g)) => g.cell_order(map, 0),
@@ -264,12 +390,25 @@ impl Renderer {
         let dist = mask.map(|m| DistanceMap::build(&m, self.ranges.dims, Algorithm::Separable));
         let cells = dist.as_ref().map(|d| self.cell_order(&d.d));
         let distance_ms = t1.elapsed().as_secs_f64() * 1e3;
+        let t2 = Instant::now();
+        let (codes, cell_codes) = match (&dist, s.accel == Accel::Adaptive && !s.reference) {
+            (Some(d), true) => {
+                let codes = self.encode(&lut, &d.d, s.epsilon, s.encoder, s.step);
+                let cc = vge_accel::cell_codes(&codes, self.grid_dims(), self.ranges.dims);
+                (Some(codes), Some(self.cell_order(&cc)))
+            }
+            _ => (None, None),
+        };
+        let encode_ms = t2.elapsed().as_secs_f64() * 1e3;
         Prepared {
             lut,
             unit_lut,
             dist,
             cells,
             blocks,
+            codes,
+            cell_codes,
+            encode_ms,
             mask_ms,
             distance_ms,
             tf: tf.clone(),
@@ -514,11 +653,16 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                     cells: c,
                     blocks: &b.d,
                     block_dims: b.dims,
+                    codes: if self.s.accel == Accel::Adaptive {
+                        self.prep.cell_codes.as_deref()
+                    } else {
+                        None
+                    },
                 }),
                 _ => None,
             }
         };
-        let ert = if self.s.accel == Accel::LeapErt {
+        let ert = if matches!(self.s.accel, Accel::LeapErt | Accel::Adaptive) {
             self.s.ert
         } else {
             f32::INFINITY
@@ -543,6 +687,31 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 out,
                 counts,
             ),
+            Mode::Composite
+                if self.s.accel == Accel::Adaptive
+                    && self.s.integrator == Integrator::Rectangle =>
+            {
+                self.bundle(
+                    rays,
+                    leap,
+                    |r, d| Adaptive {
+                        lut: &self.prep.lut,
+                        shade: &self.shade,
+                        ray: self.shade.ray(d),
+                        shading,
+                        gradient_opacity,
+                        step: r.step,
+                        prev: None,
+                        c: [0.0; 3],
+                        a: 0.0,
+                        ert,
+                        done: false,
+                    },
+                    |v, _| [0, 1, 2].map(|i| v.c[i] + (1.0 - v.a) * bg[i]),
+                    out,
+                    counts,
+                )
+            }
             Mode::Composite if self.s.integrator == Integrator::PreIntegrated => self.bundle(
                 rays,
                 leap,
@@ -687,6 +856,134 @@ impl Visitor for Composite<'_> {
         }
         self.a = 1.0;
         false
+    }
+}
+
+/// The encoder's classification: per bin, the optical depth of one base step (σ·Δ) and its
+/// emitted luminance (σ·Δ·Y of the TF colour).
+pub fn stepmap_tables(lut: &Lut, step: f64) -> (Vec<f32>, Vec<f32>) {
+    let tau: Vec<f32> = lut.sigma.iter().map(|s| s * step as f32).collect();
+    let emission = tau
+        .iter()
+        .zip(&lut.rgba)
+        .map(|(t, e)| t * (0.2126 * e[0] + 0.7152 * e[1] + 0.0722 * e[2]))
+        .collect();
+    (tau, emission)
+}
+
+/// The paper's adaptive compositing: where the step code is 1 a sample stands for one unit step
+/// (the rectangle rule, exactly as [`Composite`]); where it is ℓ > 1 the segment to the next
+/// sample is integrated by the trapezoid rule on extinction, `τ = ℓΔ(σ0 + σ1)/2`, with the
+/// extinction-weighted mean of the two shaded colours. Each sample is composited when the next
+/// one (or a leap, or the end of the ray) says how long its segment is.
+struct Adaptive<'a> {
+    lut: &'a Lut,
+    shade: &'a ShadeFrame,
+    ray: ShadeRay,
+    shading: bool,
+    gradient_opacity: bool,
+    step: f32,
+    /// The sample whose segment is still open: lattice point, σ (per world unit), unit-step
+    /// opacity, shaded colour.
+    prev: Option<(u32, f32, f32, [f32; 3])>,
+    c: [f32; 3],
+    a: f32,
+    ert: f32,
+    done: bool,
+}
+
+impl Adaptive<'_> {
+    /// Composites one segment; false once the ray is opaque enough to stop.
+    #[inline(always)]
+    fn composite(&mut self, alpha: f32, rgb: [f32; 3]) -> bool {
+        let w = (1.0 - self.a) * alpha;
+        for (c, x) in self.c.iter_mut().zip(rgb) {
+            *c += w * x;
+        }
+        self.a += w;
+        if self.a < self.ert {
+            return true;
+        }
+        let rest = 1.0 - self.a;
+        for (c, x) in self.c.iter_mut().zip(rgb) {
+            *c += rest * x;
+        }
+        self.a = 1.0;
+        self.done = true;
+        false
+    }
+
+    /// Closes the open segment at lattice point `k` whose sample has extinction `sigma1` and
+    /// colour `rgb1`.
+    #[inline(always)]
+    fn close(&mut self, k: u32, sigma1: f32, rgb1: [f32; 3]) -> bool {
+        let Some((k0, s0, a0, rgb0)) = self.prev.take() else {
+            return true;
+        };
+        let len = k - k0;
+        if len <= 1 {
+            return a0 <= 0.0 || self.composite(a0, rgb0);
+        }
+        let sum = s0 + sigma1;
+        if sum <= 0.0 {
+            return true;
+        }
+        let tau = len as f32 * self.step * 0.5 * sum;
+        let (w0, w1) = (s0 / sum, sigma1 / sum);
+        let rgb = [0, 1, 2].map(|i| w0 * rgb0[i] + w1 * rgb1[i]);
+        self.composite(1.0 - exp_neg(tau), rgb)
+    }
+}
+
+impl Visitor for Adaptive<'_> {
+    #[inline(always)]
+    fn sample(&mut self, k: u32, _t: f32, s: [f32; 4]) -> bool {
+        let bin = self.lut.domain.bin(s[0]);
+        let e = self.lut.rgba[bin];
+        let mut alpha = e[3];
+        let mut sigma = self.lut.sigma[bin];
+        let mut rgb = [e[0], e[1], e[2]];
+        if alpha > 0.0 && (self.shading || self.gradient_opacity) {
+            let g = [s[1], s[2], s[3]];
+            let mag = self.shade.magnitude(g);
+            if self.gradient_opacity {
+                let f = self.lut.gradient_factor(mag);
+                sigma *= f;
+                alpha = 1.0 - exp_neg(self.lut.sigma[bin] * f * self.step);
+            }
+            if self.shading {
+                let (d, sp) = self.shade.light(&self.ray, g, mag);
+                rgb = rgb.map(|c| (c * d + sp).min(1.0));
+            }
+        }
+        if alpha <= 0.0 {
+            sigma = 0.0;
+        }
+        if !self.close(k, sigma, rgb) {
+            return false;
+        }
+        self.prev = Some((k, sigma, alpha, rgb));
+        true
+    }
+
+    #[inline(always)]
+    fn leap(&mut self, from: u32, _to: u32) {
+        // The leap starts in an empty cell: the open segment ends there with zero extinction.
+        if !self.done {
+            self.close(from, 0.0, [0.0; 3]);
+        }
+        self.prev = None;
+    }
+
+    #[inline(always)]
+    fn end(&mut self) {
+        // The last sample stands for one step, as in the rectangle rule.
+        if let Some((_, _, a0, rgb0)) = self.prev.take()
+            && a0 > 0.0
+            && !self.done
+        {
+            self.composite(a0, rgb0);
+        }
     }
 }
 

@@ -191,6 +191,9 @@ pub trait Visitor {
     /// a cell proven empty. The default ignores it.
     #[inline(always)]
     fn leap(&mut self, _from: u32, _to: u32) {}
+    /// The ray left the volume (not called after a termination). The default does nothing.
+    #[inline(always)]
+    fn end(&mut self) {}
 }
 
 /// What one walk did: the paper's units of work.
@@ -242,6 +245,9 @@ pub struct LeapMap<'a> {
     pub blocks: &'a [u8],
     /// Blocks along x, y, z.
     pub block_dims: [usize; 3],
+    /// Adaptive sampling: per cell (grid cell order) the step code, the lattice steps to the next
+    /// sample (the smallest code of the cell's 8 corners); `None` samples every lattice point.
+    pub codes: Option<&'a [u8]>,
 }
 
 /// Cells per block edge of the coarse distance map.
@@ -281,6 +287,7 @@ impl Walker {
     ) {
         let k = self.k;
         if k > ray.k_last {
+            visitor.end();
             self.done = true;
             return;
         }
@@ -325,7 +332,18 @@ impl Walker {
         self.counts.samples += 1;
         let s = grid.sample_base(base, f);
         if visitor.sample(k, ray.t(k), s) {
-            self.k = k + 1;
+            // Adaptive sampling: the cell's step code says how far the next sample may be; the
+            // last segment is clamped to the last lattice point.
+            let m = match dist.and_then(|d| d.codes) {
+                // SAFETY: as for the distance map (check_map verified the length).
+                Some(c) => (unsafe { *c.get_unchecked(cell) } as u32).max(1),
+                None => 1,
+            };
+            self.k = if m > 1 && k < ray.k_last {
+                (k + m).min(ray.k_last)
+            } else {
+                k + 1
+            };
         } else {
             self.counts.terminated += 1;
             self.done = true;

@@ -6,8 +6,8 @@ use anyhow::{Context, Result, anyhow, bail};
 use serde_json::json;
 use vge_io::Loaded;
 use vge_render::{
-    Accel, AxisView, Camera, ClipPlane, Frame, Image, Integrator, MemoryLayout, Mode, Orbit,
-    Renderer, Settings, Shading, write_apng,
+    Accel, AxisView, Camera, ClipPlane, Encoder, Frame, Image, Integrator, MemoryLayout, Mode,
+    Orbit, Renderer, Settings, Shading, write_apng,
 };
 use vge_transfer::{TransferFunction, VolumeStats};
 
@@ -73,9 +73,17 @@ pub struct ViewArgs {
     /// The isovalue for --mode iso (volume units).
     #[arg(long, allow_negative_numbers = true, help_heading = "Rendering")]
     pub iso: Option<f64>,
-    /// Acceleration: none, leap (space leaping), leap+ert (and early ray termination).
-    #[arg(long, default_value = "leap+ert", value_parser = ["none", "leap", "leap+ert"], help_heading = "Rendering")]
+    /// Acceleration: none, leap (space leaping), leap+ert (and early ray termination), adaptive
+    /// (and the paper's adaptive sampling by per-voxel step codes).
+    #[arg(long, default_value = "leap+ert", value_parser = ["none", "leap", "leap+ert", "adaptive"], help_heading = "Rendering")]
     pub accel: String,
+    /// Adaptive sampling: the error bound ε of the step codes, in optical-depth units.
+    #[arg(long, default_value_t = vge_render::DEFAULT_EPSILON, help_heading = "Rendering")]
+    pub epsilon: f32,
+    /// Adaptive sampling: heuristic (the paper's fast encoder, slice-parallel), sequential (the same
+    /// in raster order), exhaustive (98 directions from half the volume size; small volumes only).
+    #[arg(long, default_value = "heuristic", value_parser = ["heuristic", "sequential", "exhaustive"], help_heading = "Rendering")]
+    pub encoder: String,
     /// How segments between samples are integrated: rectangle (one opacity-corrected sample per
     /// step: the paper's and VTK's method, the default) or preintegrated (exact through the TF for
     /// a value varying linearly between samples; see docs/benchmarks.md for when it pays).
@@ -281,6 +289,9 @@ impl ViewArgs {
         if !(self.step.is_finite() && self.step > 0.0 && self.step <= 64.0) {
             bail!("--step must be in (0, 64]");
         }
+        if !(self.epsilon.is_finite() && self.epsilon >= 0.0) {
+            bail!("--epsilon must be a non-negative number");
+        }
         if !(self.ert > 0.0 && self.ert <= 1.0) {
             bail!("--ert must be in (0, 1]");
         }
@@ -314,7 +325,14 @@ impl ViewArgs {
             accel: match self.accel.as_str() {
                 "none" => Accel::None,
                 "leap" => Accel::Leap,
+                "adaptive" => Accel::Adaptive,
                 _ => Accel::LeapErt,
+            },
+            epsilon: self.epsilon,
+            encoder: match self.encoder.as_str() {
+                "sequential" => Encoder::HeuristicSequential,
+                "exhaustive" => Encoder::Exhaustive,
+                _ => Encoder::Heuristic,
             },
             integrator: if self.integrator == "rectangle" {
                 Integrator::Rectangle
@@ -430,7 +448,7 @@ pub fn check_output(path: &Path) -> Result<()> {
 }
 
 /// The JSON statistics of a frame.
-pub fn stats_json(job: &Job, frame: &Frame, prep_ms: (f64, f64)) -> serde_json::Value {
+pub fn stats_json(job: &Job, frame: &Frame, prep_ms: (f64, f64, f64)) -> serde_json::Value {
     let s = &frame.stats;
     json!({
         "ms": s.ms,
@@ -453,6 +471,7 @@ pub fn stats_json(job: &Job, frame: &Frame, prep_ms: (f64, f64)) -> serde_json::
         "reference": job.settings.reference,
         "mask_ms": prep_ms.0,
         "distance_ms": prep_ms.1,
+        "encode_ms": prep_ms.2,
     })
 }
 
@@ -503,7 +522,11 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(f) = &a.out_float {
         frame.image.write_pfm(f)?;
     }
-    let j = stats_json(&job, &frame, (prep.mask_ms, prep.distance_ms));
+    let j = stats_json(
+        &job,
+        &frame,
+        (prep.mask_ms, prep.distance_ms, prep.encode_ms),
+    );
     if a.json {
         println!("{j}");
     } else {
