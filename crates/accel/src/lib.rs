@@ -15,6 +15,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod cache;
 mod cells;
 mod distance;
 mod stepmap;

@@ -4,6 +4,7 @@
 mod cmd;
 mod input;
 mod scene;
+mod stepcache;
 
 use std::process::ExitCode;
 

@@ -251,7 +251,11 @@ impl Renderer {
         }
     }
 
-    /// Voxels along x, y, z of the sample grid (thin axes are stored twice).
+    /// Voxels along x, y, z of the sample grid, the step map's dims (thin axes are stored twice).
+    pub fn voxel_dims(&self) -> [usize; 3] {
+        self.grid_dims()
+    }
+
     fn grid_dims(&self) -> [usize; 3] {
         match &self.grid {
             Grids::Bricked(AnyGrid::I8(g)) => g.dims(),
@@ -285,6 +289,17 @@ impl Renderer {
             Grids::Linear(AnyGrid::I16(g)) => vals(g),
             Grids::Linear(AnyGrid::F32(g)) => vals(g),
         }
+    }
+
+    /// The step codes of every voxel for `tf` under settings `s` (encoder, ε, step), and the
+    /// milliseconds the encoding took (the distance map it needs is built first and not timed).
+    pub fn encode_for(&self, tf: &TransferFunction, s: &Settings) -> (Vec<u8>, f64) {
+        let lut = Lut::new(tf, self.domain, s.step);
+        let mask = self.ranges.visible_mask(&lut);
+        let dist = DistanceMap::build(&mask, self.ranges.dims, Algorithm::Separable);
+        let t = Instant::now();
+        let codes = self.encode(&lut, &dist.d, s.epsilon, s.encoder, s.step);
+        (codes, t.elapsed().as_secs_f64() * 1e3)
     }
 
     /// The step code of every voxel (x fastest) for `lut` at base step `step` (world units), with
@@ -366,8 +381,15 @@ impl Renderer {
         &self.geometry
     }
 
-    /// Tabulates `tf` for the settings' step and builds the distance map when leaping.
+    /// Tabulates `tf` for the settings' step and builds the distance map when leaping (and the
+    /// step map for adaptive sampling).
     pub fn prepare(&self, tf: &TransferFunction, s: &Settings) -> Prepared {
+        self.prepare_with(tf, s, None)
+    }
+
+    /// Like [`Renderer::prepare`], with the step codes given (e.g. from a cache) instead of
+    /// encoded; they must have one code per voxel of [`Renderer::voxel_dims`].
+    pub fn prepare_with(&self, tf: &TransferFunction, s: &Settings, codes: Option<Vec<u8>>) -> Prepared {
         let lut = Lut::new(tf, self.domain, s.step);
         let unit_lut = Lut::new(tf, self.domain, tf.unit_distance);
         let leap = s.accel != Accel::None && !s.reference;
@@ -391,9 +413,10 @@ impl Renderer {
         let cells = dist.as_ref().map(|d| self.cell_order(&d.d));
         let distance_ms = t1.elapsed().as_secs_f64() * 1e3;
         let t2 = Instant::now();
+        let given = codes.filter(|c| c.len() == self.grid_dims().iter().product::<usize>());
         let (codes, cell_codes) = match (&dist, s.accel == Accel::Adaptive && !s.reference) {
             (Some(d), true) => {
-                let codes = self.encode(&lut, &d.d, s.epsilon, s.encoder, s.step);
+                let codes = given.unwrap_or_else(|| self.encode(&lut, &d.d, s.epsilon, s.encoder, s.step));
                 let cc = vge_accel::cell_codes(&codes, self.grid_dims(), self.ranges.dims);
                 (Some(codes), Some(self.cell_order(&cc)))
             }

@@ -68,7 +68,7 @@ fn frame(a: FrameArgs) -> Result<()> {
     }
     let job = a.view.job(a.path.as_deref(), &a.load, a.frames)?;
     let t0 = std::time::Instant::now();
-    let prep = job.renderer.prepare(&job.tf, &job.settings);
+    let (prep, _) = job.prepare(a.view.no_cache);
     let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
     let cams = &job.cameras;
     let pb = indicatif::ProgressBar::with_draw_target(
@@ -114,6 +114,7 @@ fn frame(a: FrameArgs) -> Result<()> {
         "visits_per_frame": visits as f64 / a.frames as f64,
         "prepare_ms": prepare_ms,
         "distance_ms": prep.distance_ms,
+        "encode_ms": prep.encode_ms,
         "mask_ms": prep.mask_ms,
         "threads": threads,
         "width": job.width,

@@ -128,6 +128,9 @@ pub struct ViewArgs {
     /// Keep the world half-space in front of a plane: PX,PY,PZ,NX,NY,NZ (point, normal). Up to 6.
     #[arg(long, value_name = "PX,PY,PZ,NX,NY,NZ", value_parser = parse_plane, allow_negative_numbers = true, help_heading = "Clipping")]
     pub clip: Vec<ClipPlane>,
+    /// Adaptive sampling: do not read or write the step-map cache (see `vge encode`).
+    #[arg(long, help_heading = "Rendering")]
+    pub no_cache: bool,
     /// Memory layout of the sample grid (for measurements): bricked or linear.
     #[arg(long, default_value = "bricked", value_parser = ["bricked", "linear"], help_heading = "Rendering")]
     pub layout: String,
@@ -226,6 +229,27 @@ pub fn parse_background(s: &str) -> Result<[f32; 3], String> {
     }
 }
 
+/// The transfer function a user asked for: a preset, a file, or the automatic choice; and its
+/// name for reports.
+pub fn resolve_tf(preset: Option<&str>, file: Option<&Path>, vol: &vge_volume::Volume) -> Result<(TransferFunction, String)> {
+    let stats = VolumeStats {
+        range: vol.range(),
+        histogram: vol.histogram(256),
+        units: vol.meta.units.clone(),
+    };
+    Ok(match (preset, file) {
+        (Some(p), _) => (vge_transfer::preset(p, &stats)?, p.to_string()),
+        (None, Some(f)) => {
+            let text = std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
+            (TransferFunction::from_json(&text, &f.display().to_string())?, f.display().to_string())
+        }
+        (None, None) => {
+            let name = if stats.units.as_deref() == Some("HU") { "ct-bone (auto)" } else { "semi (auto)" };
+            (vge_transfer::auto(&stats), name.to_string())
+        }
+    })
+}
+
 /// A volume with everything needed to render frames of it.
 pub struct Job {
     /// The loaded volume.
@@ -259,31 +283,9 @@ impl ViewArgs {
             (_, p) => input::load(p, load)?,
         };
         let vol = &loaded.volume;
-        let stats = VolumeStats {
-            range: vol.range(),
-            histogram: vol.histogram(256),
-            units: vol.meta.units.clone(),
-        };
         let (tf, tf_name) = match (&self.preset, &self.tf, &scene) {
-            (Some(p), _, _) => (vge_transfer::preset(p, &stats)?, p.clone()),
-            (None, Some(f), _) => {
-                let text = std::fs::read_to_string(f)
-                    .with_context(|| format!("reading {}", f.display()))?;
-                (
-                    TransferFunction::from_json(&text, &f.display().to_string())?,
-                    f.display().to_string(),
-                )
-            }
             (None, None, Some(s)) => (s.tf.clone(), format!("scene {}", s.name)),
-            (None, None, None) => {
-                let auto = vge_transfer::auto(&stats);
-                let name = if stats.units.as_deref() == Some("HU") {
-                    "ct-bone (auto)"
-                } else {
-                    "semi (auto)"
-                };
-                (auto, name.to_string())
-            }
+            (p, f, _) => resolve_tf(p.as_deref(), f.as_deref(), vol)?,
         };
         let min_spacing = vol.spacing().iter().cloned().fold(f64::INFINITY, f64::min);
         if !(self.step.is_finite() && self.step > 0.0 && self.step <= 64.0) {
@@ -433,6 +435,21 @@ pub struct Args {
     pub load: LoadArgs,
 }
 
+impl Job {
+    /// The TF-dependent state, with adaptive step maps through the cache.
+    pub fn prepare(&self, no_cache: bool) -> (vge_render::Prepared, Option<crate::stepcache::Report>) {
+        if self.settings.accel == Accel::Adaptive && !self.settings.reference {
+            let (codes, report) =
+                crate::stepcache::codes(&self.renderer, &self.loaded.volume, &self.tf, &self.settings, !no_cache);
+            let mut p = self.renderer.prepare_with(&self.tf, &self.settings, Some(codes));
+            p.encode_ms = report.encode_ms;
+            (p, Some(report))
+        } else {
+            (self.renderer.prepare(&self.tf, &self.settings), None)
+        }
+    }
+}
+
 /// Refuses to replace a file that is not an image vge could have written.
 pub fn check_output(path: &Path) -> Result<()> {
     if path.is_dir() {
@@ -498,7 +515,7 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(f) = &a.out_float {
         check_output(f)?;
     }
-    let prep = job.renderer.prepare(&job.tf, &job.settings);
+    let (prep, cache) = job.prepare(a.view.no_cache);
     let mut images = Vec::new();
     let mut last = None;
     for (i, cam) in cameras.iter().enumerate() {
@@ -522,11 +539,14 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(f) = &a.out_float {
         frame.image.write_pfm(f)?;
     }
-    let j = stats_json(
-        &job,
-        &frame,
-        (prep.mask_ms, prep.distance_ms, prep.encode_ms),
-    );
+    let mut j = stats_json(&job, &frame, (prep.mask_ms, prep.distance_ms, prep.encode_ms));
+    if let Some(c) = &cache {
+        j["step_map_cached"] = serde_json::json!(c.hit);
+        j["step_map_file"] = serde_json::json!(c.path.display().to_string());
+        if let Some(m) = &c.miss {
+            j["step_map_rebuilt_because"] = serde_json::json!(m);
+        }
+    }
     if a.json {
         println!("{j}");
     } else {

@@ -1,0 +1,83 @@
+//! Step maps through the on-disk cache: keyed by the volume's content, the transfer function and
+//! the encoding parameters; a missing, stale or corrupt file is rebuilt (and said so).
+
+use std::path::PathBuf;
+
+use vge_accel::cache::{self, CacheMiss, fnv1a};
+use vge_render::{Encoder, Renderer, Settings};
+use vge_transfer::TransferFunction;
+use vge_volume::Volume;
+
+/// The format version of the key: bump when the encoder's output changes.
+const KEY_VERSION: u64 = 1;
+
+/// Where cached maps live: `$VGE_CACHE`, else `$XDG_CACHE_HOME/vge/stepmaps`, else
+/// `~/.cache/vge/stepmaps`.
+pub fn dir() -> PathBuf {
+    if let Some(d) = std::env::var_os("VGE_CACHE") {
+        return PathBuf::from(d);
+    }
+    let base = std::env::var_os("XDG_CACHE_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
+        .unwrap_or_else(std::env::temp_dir);
+    base.join("vge").join("stepmaps")
+}
+
+/// The cache key of a volume, a transfer function and the settings that shape the codes.
+pub fn key(vol: &Volume, tf: &TransferFunction, s: &Settings) -> u64 {
+    let g = vol.geometry();
+    let mut h = fnv1a(&vol.data().to_le_bytes(), KEY_VERSION);
+    let mut meta = format!("{:?}{:?}{:?}{:?}|", g.dims, g.spacing, g.direction, vol.dtype());
+    meta += &tf.to_json().to_string();
+    let enc = match s.encoder {
+        Encoder::Heuristic => "heuristic",
+        Encoder::HeuristicSequential => "sequential",
+        Encoder::Exhaustive => "exhaustive",
+    };
+    meta += &format!("|{:08x}|{:016x}|{enc}", s.epsilon.to_bits(), s.step.to_bits());
+    h ^= fnv1a(meta.as_bytes(), h);
+    h
+}
+
+/// What happened when the codes were looked up.
+pub struct Report {
+    /// The codes came from the cache.
+    pub hit: bool,
+    /// Why the cache was not used (absent, or the reason it was rejected).
+    pub miss: Option<String>,
+    /// Milliseconds of encoding (0 on a hit).
+    pub encode_ms: f64,
+    /// The cache file.
+    pub path: PathBuf,
+}
+
+/// The step codes for this volume, TF and settings: from the cache when valid, otherwise encoded
+/// and stored (a failure to store is reported, not fatal).
+pub fn codes(r: &Renderer, vol: &Volume, tf: &TransferFunction, s: &Settings, use_cache: bool) -> (Vec<u8>, Report) {
+    let k = key(vol, tf, s);
+    let d = dir();
+    let dims = r.voxel_dims();
+    let path = cache::cache_path(&d, k);
+    let miss = if use_cache {
+        match cache::load(&d, k, dims) {
+            Ok(c) => {
+                return (c, Report { hit: true, miss: None, encode_ms: 0.0, path });
+            }
+            Err(CacheMiss::Absent) => None,
+            Err(CacheMiss::Invalid(why)) => Some(why),
+        }
+    } else {
+        Some("cache disabled".to_string())
+    };
+    let (c, ms) = r.encode_for(tf, s);
+    if use_cache && let Err(e) = cache::store(&d, k, dims, &c) {
+        eprintln!("warning: could not cache the step map in {}: {e}", d.display());
+    }
+    if let Some(why) = &miss {
+        if use_cache {
+            eprintln!("note: rebuilt the step map: {why}");
+        }
+    }
+    (c, Report { hit: false, miss, encode_ms: ms, path })
+}
