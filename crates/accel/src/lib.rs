@@ -24,5 +24,5 @@ pub use cells::{CellRanges, cell_dims};
 pub use distance::{Algorithm, DistanceMap, MAX_DISTANCE};
 pub use stepmap::{
     Field, HEURISTIC_START, MAX_CODE, Order, cell_codes, encode_exhaustive, encode_heuristic,
-    encode_voxel, encode_voxel_literal, max_error, omega, omega14,
+    encode_voxel, encode_voxel_literal, in_empty_space, max_error, omega, omega14,
 };

@@ -258,7 +258,7 @@ pub enum Order {
 
 /// True if every cell touching voxel v is leapable (distance ≥ 2): there the renderer leaps and
 /// never reads the code, which then only feeds the neighbours' start (H2).
-fn in_empty_space(cell_dist: &[u8], cells: [usize; 3], v: [usize; 3]) -> bool {
+pub fn in_empty_space(cell_dist: &[u8], cells: [usize; 3], v: [usize; 3]) -> bool {
     let [cx, cy, cz] = cells;
     for dz in 0..2 {
         for dy in 0..2 {

@@ -37,6 +37,9 @@ enum Command {
     /// Image error metrics of an image against a reference (E_rel, NRMSE, PSNR, SSIM, max, p99)
     /// and a difference heatmap.
     Compare(cmd::compare::Args),
+    /// The paper's adaptive step codes: encode a volume under a transfer function (heuristic or
+    /// exhaustive), with timings and the histogram of codes.
+    Encode(cmd::encode::Args),
     /// Benchmarks: `bench frame` times frames of a turntable or of a peers' scene.
     Bench(cmd::bench::Args),
 }
@@ -62,6 +65,7 @@ fn main() -> ExitCode {
         Command::Render(a) => cmd::render::run(*a),
         Command::Bench(a) => cmd::bench::run(a),
         Command::Compare(a) => cmd::compare::run(a),
+        Command::Encode(a) => cmd::encode::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -302,6 +302,54 @@ impl Renderer {
         (codes, t.elapsed().as_secs_f64() * 1e3)
     }
 
+    /// Per voxel (x fastest over [`Renderer::voxel_dims`]): true where every touching cell is
+    /// leapable under `tf`, so the renderer never reads the voxel's step code.
+    pub fn empty_space_voxels(&self, tf: &TransferFunction, s: &Settings) -> Vec<bool> {
+        let lut = Lut::new(tf, self.domain, s.step);
+        let mask = self.ranges.visible_mask(&lut);
+        let dist = DistanceMap::build(&mask, self.ranges.dims, Algorithm::Separable);
+        let [nx, ny, nz] = self.grid_dims();
+        (0..nx * ny * nz)
+            .into_par_iter()
+            .map(|i| vge_accel::in_empty_space(&dist.d, self.ranges.dims, [i % nx, (i / nx) % ny, i / (nx * ny)]))
+            .collect()
+    }
+
+    /// The exhaustive encoder on the listed voxels only (linear indices into
+    /// [`Renderer::voxel_dims`]): Ω_2 (98 directions) from half the volume size, prefix sums or the
+    /// paper-literal recomputation; for timing and for checking the heuristic on volumes too big
+    /// to encode exhaustively. Returns the codes and the milliseconds.
+    pub fn encode_exhaustive_sample(&self, tf: &TransferFunction, s: &Settings, voxels: &[usize], literal: bool) -> (Vec<u8>, f64) {
+        let lut = Lut::new(tf, self.domain, s.step);
+        let values = self.values();
+        let (tau, emission) = stepmap_tables(&lut, s.step);
+        let field = self.field(&values, &tau, &emission, &lut, s.step);
+        let d_start = (self.grid_dims().iter().min().copied().unwrap_or(2) / 2).max(1);
+        let t = Instant::now();
+        let codes = vge_accel::encode_exhaustive(&field, &vge_accel::omega(2), d_start, s.epsilon, literal, Some(voxels));
+        (codes, t.elapsed().as_secs_f64() * 1e3)
+    }
+
+    fn field<'a>(&self, values: &'a [f32], tau: &'a [f32], emission: &'a [f32], lut: &Lut, step: f64) -> vge_accel::Field<'a> {
+        let g = &self.geometry;
+        // A unit world direction u moves diag(1/s)·Dᵀ·u·Δ in index space per base step.
+        let mut to_index = [[0f32; 3]; 3];
+        for (r, row) in to_index.iter_mut().enumerate() {
+            for (c, cell) in row.iter_mut().enumerate() {
+                *cell = (g.direction[c][r] / g.spacing[r] * step) as f32;
+            }
+        }
+        vge_accel::Field {
+            values,
+            dims: self.grid_dims(),
+            to_index,
+            tau,
+            emission,
+            lo: lut.domain.lo,
+            scale: lut.domain.scale,
+        }
+    }
+
     /// The step code of every voxel (x fastest) for `lut` at base step `step` (world units), with
     /// the distance map `cell_dist` (x-fastest cells) of the same transfer function.
     pub fn encode(
@@ -314,23 +362,7 @@ impl Renderer {
     ) -> Vec<u8> {
         let values = self.values();
         let (tau, emission) = stepmap_tables(lut, step);
-        let g = &self.geometry;
-        // A unit world direction u moves diag(1/s)·Dᵀ·u·Δ in index space per base step.
-        let mut to_index = [[0f32; 3]; 3];
-        for (r, row) in to_index.iter_mut().enumerate() {
-            for (c, cell) in row.iter_mut().enumerate() {
-                *cell = (g.direction[c][r] / g.spacing[r] * step) as f32;
-            }
-        }
-        let field = vge_accel::Field {
-            values: &values,
-            dims: self.grid_dims(),
-            to_index,
-            tau: &tau,
-            emission: &emission,
-            lo: lut.domain.lo,
-            scale: lut.domain.scale,
-        };
+        let field = self.field(&values, &tau, &emission, lut, step);
         match encoder {
             Encoder::Heuristic => vge_accel::encode_heuristic(
                 &field,

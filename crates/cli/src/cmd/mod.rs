@@ -3,5 +3,6 @@
 pub mod bench;
 pub mod compare;
 pub mod convert;
+pub mod encode;
 pub mod info;
 pub mod render;
