@@ -67,7 +67,10 @@ pub fn decode(bytes: &[u8], key: u64, dims: [usize; 3]) -> Result<Vec<u8>, Strin
     let sum = u64_at(bytes, 48);
     let payload = &bytes[HEADER..];
     if payload.len() != len {
-        return Err(format!("payload of {} bytes, the header says {len} (truncated?)", payload.len()));
+        return Err(format!(
+            "payload of {} bytes, the header says {len} (truncated?)",
+            payload.len()
+        ));
     }
     if fnv1a(payload, 0) != sum {
         return Err("checksum mismatch (corrupt)".into());
@@ -111,7 +114,11 @@ pub fn store(dir: &Path, key: u64, dims: [usize; 3], codes: &[u8]) -> std::io::R
 
 /// Writes `bytes` to `path` through a temporary file beside it and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let name = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
+    let name = path
+        .file_name()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned();
     let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
     let res = (|| {
         let mut f = fs::File::create(&tmp)?;

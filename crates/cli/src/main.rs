@@ -3,6 +3,7 @@
 
 mod cmd;
 mod input;
+mod plot;
 mod scene;
 mod stepcache;
 

@@ -28,14 +28,24 @@ pub fn dir() -> PathBuf {
 pub fn key(vol: &Volume, tf: &TransferFunction, s: &Settings) -> u64 {
     let g = vol.geometry();
     let mut h = fnv1a(&vol.data().to_le_bytes(), KEY_VERSION);
-    let mut meta = format!("{:?}{:?}{:?}{:?}|", g.dims, g.spacing, g.direction, vol.dtype());
+    let mut meta = format!(
+        "{:?}{:?}{:?}{:?}|",
+        g.dims,
+        g.spacing,
+        g.direction,
+        vol.dtype()
+    );
     meta += &tf.to_json().to_string();
     let enc = match s.encoder {
         Encoder::Heuristic => "heuristic",
         Encoder::HeuristicSequential => "sequential",
         Encoder::Exhaustive => "exhaustive",
     };
-    meta += &format!("|{:08x}|{:016x}|{enc}", s.epsilon.to_bits(), s.step.to_bits());
+    meta += &format!(
+        "|{:08x}|{:016x}|{enc}",
+        s.epsilon.to_bits(),
+        s.step.to_bits()
+    );
     h ^= fnv1a(meta.as_bytes(), h);
     h
 }
@@ -54,7 +64,13 @@ pub struct Report {
 
 /// The step codes for this volume, TF and settings: from the cache when valid, otherwise encoded
 /// and stored (a failure to store is reported, not fatal).
-pub fn codes(r: &Renderer, vol: &Volume, tf: &TransferFunction, s: &Settings, use_cache: bool) -> (Vec<u8>, Report) {
+pub fn codes(
+    r: &Renderer,
+    vol: &Volume,
+    tf: &TransferFunction,
+    s: &Settings,
+    use_cache: bool,
+) -> (Vec<u8>, Report) {
     let k = key(vol, tf, s);
     let d = dir();
     let dims = r.voxel_dims();
@@ -62,7 +78,15 @@ pub fn codes(r: &Renderer, vol: &Volume, tf: &TransferFunction, s: &Settings, us
     let miss = if use_cache {
         match cache::load(&d, k, dims) {
             Ok(c) => {
-                return (c, Report { hit: true, miss: None, encode_ms: 0.0, path });
+                return (
+                    c,
+                    Report {
+                        hit: true,
+                        miss: None,
+                        encode_ms: 0.0,
+                        path,
+                    },
+                );
             }
             Err(CacheMiss::Absent) => None,
             Err(CacheMiss::Invalid(why)) => Some(why),
@@ -72,12 +96,23 @@ pub fn codes(r: &Renderer, vol: &Volume, tf: &TransferFunction, s: &Settings, us
     };
     let (c, ms) = r.encode_for(tf, s);
     if use_cache && let Err(e) = cache::store(&d, k, dims, &c) {
-        eprintln!("warning: could not cache the step map in {}: {e}", d.display());
+        eprintln!(
+            "warning: could not cache the step map in {}: {e}",
+            d.display()
+        );
     }
-    if let Some(why) = &miss {
-        if use_cache {
-            eprintln!("note: rebuilt the step map: {why}");
-        }
+    if let Some(why) = &miss
+        && use_cache
+    {
+        eprintln!("note: rebuilt the step map: {why}");
     }
-    (c, Report { hit: false, miss, encode_ms: ms, path })
+    (
+        c,
+        Report {
+            hit: false,
+            miss,
+            encode_ms: ms,
+            path,
+        },
+    )
 }

@@ -256,3 +256,113 @@ fn scenes_replay_and_bench_reports_medians() {
     ]));
     assert!(b["median_ms"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn encode_reports_codes_and_writes_them_as_a_volume() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("codes.nrrd");
+    let v = json(&vge(&[
+        "encode".as_ref(),
+        "--preset".as_ref(),
+        "semi".as_ref(),
+        "--json".as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]));
+    assert_eq!(v["voxels"], 256 * 256 * 128);
+    assert!(v["encode_ms"].as_f64().unwrap() > 0.0);
+    let hist = v["histogram"].as_object().unwrap();
+    let total: u64 = hist.values().map(|n| n.as_u64().unwrap()).sum();
+    assert_eq!(total, 256 * 256 * 128);
+    assert!(
+        hist.keys()
+            .all(|k| (1..=9).contains(&k.parse::<u32>().unwrap()))
+    );
+    let info = json(&vge(&["info".as_ref(), out.as_os_str(), "--json".as_ref()]));
+    assert_eq!(info["dtype"], "u8");
+    assert_eq!(info["dims"], serde_json::json!([256, 256, 128]));
+    // Never overwrites.
+    assert_fails(
+        &vge(&["encode".as_ref(), "--out".as_ref(), out.as_os_str()]),
+        &["codes.nrrd", "--force"],
+    );
+    let e = json(&vge(&[
+        "encode",
+        "--method",
+        "exhaustive",
+        "--sample",
+        "300",
+        "--json",
+    ]));
+    assert_eq!(e["extrapolated"], true);
+    assert!(e["agreement_with_heuristic"].as_f64().unwrap() > 0.5);
+    assert_fails(
+        &vge(&["encode", "--sample", "10"]),
+        &["--method exhaustive"],
+    );
+    assert_fails(&vge(&["encode", "--epsilon", "-1"]), &["--epsilon"]);
+}
+
+#[test]
+fn adaptive_rendering_uses_and_validates_the_step_map_cache() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("a.png");
+    let run = || {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_vge"));
+        c.env("VGE_CACHE", d.path().join("cache"));
+        c.args([
+            "render", "--accel", "adaptive", "--size", "32", "--json", "--out",
+        ])
+        .arg(&out);
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        (v, String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let (first, _) = run();
+    assert_eq!(first["step_map_cached"], false);
+    let (second, _) = run();
+    assert_eq!(second["step_map_cached"], true);
+    assert_eq!(second["encode_ms"], 0.0);
+    // Corrupt the cached file: it is detected, rebuilt, and the image is unchanged.
+    let file = std::path::PathBuf::from(second["step_map_file"].as_str().unwrap());
+    let mut bytes = std::fs::read(&file).unwrap();
+    let n = bytes.len();
+    bytes[n - 5] ^= 0x55;
+    std::fs::write(&file, &bytes).unwrap();
+    let (third, stderr) = run();
+    assert_eq!(third["step_map_cached"], false);
+    assert!(stderr.contains("checksum"), "{stderr}");
+    std::fs::write(&file, &bytes[..40]).unwrap();
+    let (fourth, stderr) = run();
+    assert_eq!(fourth["step_map_cached"], false);
+    assert!(stderr.contains("truncated"), "{stderr}");
+}
+
+#[test]
+fn bench_paper_quick_writes_its_tables_and_plot() {
+    if datasets().is_none() {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let r = vge(&[
+        "bench".as_ref(),
+        "paper".as_ref(),
+        "--quick".as_ref(),
+        "--out".as_ref(),
+        d.path().as_os_str(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let tables = std::fs::read_to_string(d.path().join("tables.md")).unwrap();
+    assert!(
+        tables.contains("Table 1")
+            && tables.contains("Table 2")
+            && tables.contains("marschnerlobb")
+    );
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.path().join("paper.json")).unwrap())
+            .unwrap();
+    assert_eq!(j["table2"].as_array().unwrap().len(), 4);
+    let png = vge_render::Image::read(&d.path().join("speed-error.png")).unwrap();
+    assert_eq!((png.width, png.height), (900, 600));
+}

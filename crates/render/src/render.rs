@@ -311,7 +311,13 @@ impl Renderer {
         let [nx, ny, nz] = self.grid_dims();
         (0..nx * ny * nz)
             .into_par_iter()
-            .map(|i| vge_accel::in_empty_space(&dist.d, self.ranges.dims, [i % nx, (i / nx) % ny, i / (nx * ny)]))
+            .map(|i| {
+                vge_accel::in_empty_space(
+                    &dist.d,
+                    self.ranges.dims,
+                    [i % nx, (i / nx) % ny, i / (nx * ny)],
+                )
+            })
             .collect()
     }
 
@@ -319,18 +325,38 @@ impl Renderer {
     /// [`Renderer::voxel_dims`]): Ω_2 (98 directions) from half the volume size, prefix sums or the
     /// paper-literal recomputation; for timing and for checking the heuristic on volumes too big
     /// to encode exhaustively. Returns the codes and the milliseconds.
-    pub fn encode_exhaustive_sample(&self, tf: &TransferFunction, s: &Settings, voxels: &[usize], literal: bool) -> (Vec<u8>, f64) {
+    pub fn encode_exhaustive_sample(
+        &self,
+        tf: &TransferFunction,
+        s: &Settings,
+        voxels: &[usize],
+        literal: bool,
+    ) -> (Vec<u8>, f64) {
         let lut = Lut::new(tf, self.domain, s.step);
         let values = self.values();
         let (tau, emission) = stepmap_tables(&lut, s.step);
         let field = self.field(&values, &tau, &emission, &lut, s.step);
         let d_start = (self.grid_dims().iter().min().copied().unwrap_or(2) / 2).max(1);
         let t = Instant::now();
-        let codes = vge_accel::encode_exhaustive(&field, &vge_accel::omega(2), d_start, s.epsilon, literal, Some(voxels));
+        let codes = vge_accel::encode_exhaustive(
+            &field,
+            &vge_accel::omega(2),
+            d_start,
+            s.epsilon,
+            literal,
+            Some(voxels),
+        );
         (codes, t.elapsed().as_secs_f64() * 1e3)
     }
 
-    fn field<'a>(&self, values: &'a [f32], tau: &'a [f32], emission: &'a [f32], lut: &Lut, step: f64) -> vge_accel::Field<'a> {
+    fn field<'a>(
+        &self,
+        values: &'a [f32],
+        tau: &'a [f32],
+        emission: &'a [f32],
+        lut: &Lut,
+        step: f64,
+    ) -> vge_accel::Field<'a> {
         let g = &self.geometry;
         // A unit world direction u moves diag(1/s)·Dᵀ·u·Δ in index space per base step.
         let mut to_index = [[0f32; 3]; 3];
@@ -421,7 +447,12 @@ impl Renderer {
 
     /// Like [`Renderer::prepare`], with the step codes given (e.g. from a cache) instead of
     /// encoded; they must have one code per voxel of [`Renderer::voxel_dims`].
-    pub fn prepare_with(&self, tf: &TransferFunction, s: &Settings, codes: Option<Vec<u8>>) -> Prepared {
+    pub fn prepare_with(
+        &self,
+        tf: &TransferFunction,
+        s: &Settings,
+        codes: Option<Vec<u8>>,
+    ) -> Prepared {
         let lut = Lut::new(tf, self.domain, s.step);
         let unit_lut = Lut::new(tf, self.domain, tf.unit_distance);
         let leap = s.accel != Accel::None && !s.reference;
@@ -448,7 +479,8 @@ impl Renderer {
         let given = codes.filter(|c| c.len() == self.grid_dims().iter().product::<usize>());
         let (codes, cell_codes) = match (&dist, s.accel == Accel::Adaptive && !s.reference) {
             (Some(d), true) => {
-                let codes = given.unwrap_or_else(|| self.encode(&lut, &d.d, s.epsilon, s.encoder, s.step));
+                let codes =
+                    given.unwrap_or_else(|| self.encode(&lut, &d.d, s.epsilon, s.encoder, s.step));
                 let cc = vge_accel::cell_codes(&codes, self.grid_dims(), self.ranges.dims);
                 (Some(codes), Some(self.cell_order(&cc)))
             }
@@ -1071,7 +1103,7 @@ struct PreIntegrated<'a> {
     shading: bool,
     gradient_opacity: bool,
     step: f32,
-    prev: Option<(f32, [f32; 4])>,
+    prev: Option<(u32, f32, [f32; 4])>,
     c: [f32; 3],
     a: f32,
     ert: f32,
@@ -1081,19 +1113,21 @@ impl Visitor for PreIntegrated<'_> {
     const SEGMENTS: bool = true;
 
     #[inline(always)]
-    fn sample(&mut self, _k: u32, _t: f32, s: [f32; 4]) -> bool {
+    fn sample(&mut self, k: u32, _t: f32, s: [f32; 4]) -> bool {
         let v = s[0];
         let cur = self.lut.integral_at(v);
-        let Some((pv, pi)) = self.prev.replace((v, cur)) else {
+        let Some((pk, pv, pi)) = self.prev.replace((k, v, cur)) else {
             return true;
         };
+        // Segments are one lattice step, or longer under adaptive sampling.
+        let len = (k - pk) as f32 * self.step;
         let dv = v - pv;
         let dt = cur[3] - pi[3];
         let d = &self.lut.domain;
         let (mut tau, mut rgb);
         if (dv * d.scale).abs() > 1.0 {
             // τ = Δ (T(b) - T(f)) / (b - f); colour = ΔK / ΔT.
-            tau = self.step * (dt / dv);
+            tau = len * (dt / dv);
             if tau <= 1e-7 {
                 return true;
             }
@@ -1106,7 +1140,7 @@ impl Visitor for PreIntegrated<'_> {
         } else {
             // Within a bin the value is constant to the table's resolution.
             let bin = d.bin(0.5 * (v + pv));
-            tau = self.step * self.lut.sigma[bin];
+            tau = len * self.lut.sigma[bin];
             if tau <= 1e-7 {
                 return true;
             }
@@ -1262,5 +1296,86 @@ mod tests {
         assert_eq!(exp_neg(0.0), 1.0);
         assert!(exp_neg(1000.0) < 1e-37);
         assert_eq!(exp_neg(f32::NAN), 1.0);
+    }
+}
+
+#[cfg(test)]
+mod trapezoid_tests {
+    use super::*;
+    use vge_volume::Geometry;
+
+    /// A table whose extinction is exactly linear in the value at integer values: opacity
+    /// 1 - exp(-c·v) at every integer.
+    fn linear_sigma_lut(c: f64) -> Lut {
+        let pts: Vec<[f64; 2]> = (0..=255)
+            .map(|v| [v as f64, 1.0 - (-c * v as f64).exp()])
+            .collect();
+        let tf = TransferFunction {
+            opacity: pts,
+            color: vec![[0.0, 1.0, 1.0, 1.0]],
+            unit_distance: 1.0,
+            gradient_opacity: None,
+        };
+        Lut::new(&tf, Domain::new(0.0, 255.0, true, 1.0, 0.0), 1.0)
+    }
+
+    fn visitor<'a>(lut: &'a Lut, shade: &'a ShadeFrame) -> Adaptive<'a> {
+        Adaptive {
+            lut,
+            shade,
+            ray: shade.ray([0.0, 0.0, 1.0]),
+            shading: false,
+            gradient_opacity: false,
+            step: 1.0,
+            prev: None,
+            c: [0.0; 3],
+            a: 0.0,
+            ert: f32::INFINITY,
+            done: false,
+        }
+    }
+
+    #[test]
+    fn the_trapezoid_is_exact_for_linearly_varying_extinction() {
+        let c = 0.004;
+        let lut = linear_sigma_lut(c);
+        let shade = ShadeFrame::new(
+            Shading::default(),
+            &Geometry::new([2, 2, 2], [1.0; 3]),
+            (0.0, 255.0),
+        );
+        // Values 40 → 72 over 8 lattice steps: σ rises linearly from 0.16 to 0.288 per unit.
+        let mut v = visitor(&lut, &shade);
+        assert!(v.sample(0, 0.0, [40.0, 0.0, 0.0, 0.0]));
+        assert!(v.sample(8, 8.0, [72.0, 0.0, 0.0, 0.0]));
+        let exact = 8.0 * c * (40.0 + 72.0) / 2.0; // ∫ of the linear σ over the segment
+        let want = 1.0 - (-exact).exp();
+        assert!((v.a as f64 - want).abs() < 1e-6, "{} vs {want}", v.a);
+        // The unit-step rectangle rule over the same 8 steps is off by half a step's slope.
+        let rect: f64 = (0..8).map(|k| c * (40.0 + 4.0 * k as f64)).sum();
+        assert!((rect - exact).abs() > 0.03 * exact);
+    }
+
+    #[test]
+    fn unit_steps_are_the_rectangle_rule() {
+        let lut = linear_sigma_lut(0.004);
+        let shade = ShadeFrame::new(
+            Shading::default(),
+            &Geometry::new([2, 2, 2], [1.0; 3]),
+            (0.0, 255.0),
+        );
+        let mut v = visitor(&lut, &shade);
+        let mut want_a = 0.0f32;
+        for k in 0..5u32 {
+            let val = 40.0 + 4.0 * k as f32;
+            v.sample(k, k as f32, [val, 0.0, 0.0, 0.0]);
+            if k > 0 {
+                let alpha = lut.lookup(val - 4.0)[3];
+                want_a += (1.0 - want_a) * alpha;
+            }
+        }
+        v.end();
+        want_a += (1.0 - want_a) * lut.lookup(56.0)[3];
+        assert_eq!(v.a, want_a);
     }
 }

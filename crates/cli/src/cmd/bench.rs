@@ -21,6 +21,8 @@ pub struct Args {
 pub enum What {
     /// Time frames of a turntable (or of a --scene's camera path).
     Frame(Box<FrameArgs>),
+    /// Reproduce the paper's Tables 1 and 2 and the speed/error plot (docs/paper).
+    Paper(crate::cmd::paper::Args),
 }
 
 /// Arguments of `vge bench frame`.
@@ -59,6 +61,7 @@ pub fn median(v: &[f64]) -> f64 {
 pub fn run(a: Args) -> Result<()> {
     match a.what {
         What::Frame(f) => frame(*f),
+        What::Paper(p) => crate::cmd::paper::run(p),
     }
 }
 

@@ -27,7 +27,7 @@ pub struct Args {
     #[arg(long, default_value = "heuristic", value_parser = ["heuristic", "sequential", "exhaustive"])]
     pub method: String,
     /// The error bound ε (optical-depth units).
-    #[arg(long, default_value_t = vge_render::DEFAULT_EPSILON)]
+    #[arg(long, default_value_t = vge_render::DEFAULT_EPSILON, allow_negative_numbers = true)]
     pub epsilon: f32,
     /// Base step in units of the smallest voxel spacing.
     #[arg(long, default_value_t = 1.0)]
@@ -92,7 +92,10 @@ pub fn run(a: Args) -> Result<()> {
         && o.exists()
         && !a.force
     {
-        bail!("{}: exists already; vge does not overwrite files without --force", o.display());
+        bail!(
+            "{}: exists already; vge does not overwrite files without --force",
+            o.display()
+        );
     }
     let loaded = input::load(a.path.as_deref(), &a.load)?;
     let vol = &loaded.volume;
@@ -110,7 +113,8 @@ pub fn run(a: Args) -> Result<()> {
         step: a.step * min_spacing,
         ..Settings::default()
     };
-    let spinner = indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stderr());
+    let spinner =
+        indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stderr());
     spinner.set_message(format!("encoding ({})", a.method));
     spinner.enable_steady_tick(std::time::Duration::from_millis(120));
     let r = Renderer::new(vol);
@@ -127,11 +131,24 @@ pub fn run(a: Args) -> Result<()> {
         Some(n) => {
             let list = sample_voxels(n, total);
             let (ex, ms) = r.encode_exhaustive_sample(&tf, &settings, &list, a.literal);
-            let heur = r.encode_for(&tf, &Settings { encoder: Encoder::Heuristic, ..settings.clone() }).0;
+            let heur = r
+                .encode_for(
+                    &tf,
+                    &Settings {
+                        encoder: Encoder::Heuristic,
+                        ..settings.clone()
+                    },
+                )
+                .0;
             // Compare where the renderer reads codes (not in empty space), the exhaustive code
             // capped at the heuristic's largest (9).
             let empty = r.empty_space_voxels(&tf, &settings);
-            let used: Vec<(usize, u8)> = list.iter().zip(&ex).filter(|(i, _)| !empty[**i]).map(|(i, e)| (*i, *e)).collect();
+            let used: Vec<(usize, u8)> = list
+                .iter()
+                .zip(&ex)
+                .filter(|(i, _)| !empty[**i])
+                .map(|(i, e)| (*i, *e))
+                .collect();
             let capped = |c: u8| c.min(vge_accel::HEURISTIC_START);
             let agree = used.iter().filter(|(i, e)| capped(*e) == heur[*i]).count();
             let larger = used.iter().filter(|(i, e)| heur[*i] > capped(*e)).count();
@@ -154,8 +171,12 @@ pub fn run(a: Args) -> Result<()> {
     };
     spinner.finish_and_clear();
     let h = histogram(&codes);
-    let hist: serde_json::Map<String, serde_json::Value> =
-        h.iter().enumerate().filter(|(_, n)| **n > 0).map(|(c, n)| (c.to_string(), json!(n))).collect();
+    let hist: serde_json::Map<String, serde_json::Value> = h
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| **n > 0)
+        .map(|(c, n)| (c.to_string(), json!(n)))
+        .collect();
     out["histogram"] = serde_json::Value::Object(hist);
     let mean = codes.iter().map(|&c| c as f64).sum::<f64>() / codes.len().max(1) as f64;
     out["mean_code"] = json!(mean);
@@ -164,24 +185,35 @@ pub fn run(a: Args) -> Result<()> {
             bail!("--out needs every voxel's code; drop --sample");
         }
         let g = vol.geometry();
-        let geom = Geometry {
-            dims,
-            ..g.clone()
-        };
+        let geom = Geometry { dims, ..g.clone() };
         let v = Volume::new(geom, VoxelData::U8(codes.clone()))?;
         let written = vge_io::save(&v, o, a.force)?;
-        out["out"] = json!(written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>());
+        out["out"] = json!(
+            written
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+        );
     }
     if a.json {
         println!("{out}");
     } else {
         let ms = out["encode_ms"].as_f64().unwrap_or(0.0);
-        let how = if a.sample.is_some() { " (extrapolated from the sample)" } else { "" };
+        let how = if a.sample.is_some() {
+            " (extrapolated from the sample)"
+        } else {
+            ""
+        };
         println!(
             "{} encoding of {total} voxels, epsilon {}: {:.0} ms{how}; mean code {mean:.2}",
             a.method, a.epsilon, ms
         );
-        let shown: Vec<String> = h.iter().enumerate().filter(|(_, n)| **n > 0).map(|(c, n)| format!("{c}:{n}")).collect();
+        let shown: Vec<String> = h
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| **n > 0)
+            .map(|(c, n)| format!("{c}:{n}"))
+            .collect();
         println!("codes  {}", shown.join("  "));
         if let Some(x) = out.get("agreement_with_heuristic") {
             println!(

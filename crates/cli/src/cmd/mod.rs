@@ -5,4 +5,5 @@ pub mod compare;
 pub mod convert;
 pub mod encode;
 pub mod info;
+pub mod paper;
 pub mod render;

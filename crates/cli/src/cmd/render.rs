@@ -78,7 +78,7 @@ pub struct ViewArgs {
     #[arg(long, default_value = "leap+ert", value_parser = ["none", "leap", "leap+ert", "adaptive"], help_heading = "Rendering")]
     pub accel: String,
     /// Adaptive sampling: the error bound ε of the step codes, in optical-depth units.
-    #[arg(long, default_value_t = vge_render::DEFAULT_EPSILON, help_heading = "Rendering")]
+    #[arg(long, default_value_t = vge_render::DEFAULT_EPSILON, allow_negative_numbers = true, help_heading = "Rendering")]
     pub epsilon: f32,
     /// Adaptive sampling: heuristic (the paper's fast encoder, slice-parallel), sequential (the same
     /// in raster order), exhaustive (98 directions from half the volume size; small volumes only).
@@ -231,7 +231,11 @@ pub fn parse_background(s: &str) -> Result<[f32; 3], String> {
 
 /// The transfer function a user asked for: a preset, a file, or the automatic choice; and its
 /// name for reports.
-pub fn resolve_tf(preset: Option<&str>, file: Option<&Path>, vol: &vge_volume::Volume) -> Result<(TransferFunction, String)> {
+pub fn resolve_tf(
+    preset: Option<&str>,
+    file: Option<&Path>,
+    vol: &vge_volume::Volume,
+) -> Result<(TransferFunction, String)> {
     let stats = VolumeStats {
         range: vol.range(),
         histogram: vol.histogram(256),
@@ -240,11 +244,19 @@ pub fn resolve_tf(preset: Option<&str>, file: Option<&Path>, vol: &vge_volume::V
     Ok(match (preset, file) {
         (Some(p), _) => (vge_transfer::preset(p, &stats)?, p.to_string()),
         (None, Some(f)) => {
-            let text = std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
-            (TransferFunction::from_json(&text, &f.display().to_string())?, f.display().to_string())
+            let text =
+                std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
+            (
+                TransferFunction::from_json(&text, &f.display().to_string())?,
+                f.display().to_string(),
+            )
         }
         (None, None) => {
-            let name = if stats.units.as_deref() == Some("HU") { "ct-bone (auto)" } else { "semi (auto)" };
+            let name = if stats.units.as_deref() == Some("HU") {
+                "ct-bone (auto)"
+            } else {
+                "semi (auto)"
+            };
             (vge_transfer::auto(&stats), name.to_string())
         }
     })
@@ -437,11 +449,21 @@ pub struct Args {
 
 impl Job {
     /// The TF-dependent state, with adaptive step maps through the cache.
-    pub fn prepare(&self, no_cache: bool) -> (vge_render::Prepared, Option<crate::stepcache::Report>) {
+    pub fn prepare(
+        &self,
+        no_cache: bool,
+    ) -> (vge_render::Prepared, Option<crate::stepcache::Report>) {
         if self.settings.accel == Accel::Adaptive && !self.settings.reference {
-            let (codes, report) =
-                crate::stepcache::codes(&self.renderer, &self.loaded.volume, &self.tf, &self.settings, !no_cache);
-            let mut p = self.renderer.prepare_with(&self.tf, &self.settings, Some(codes));
+            let (codes, report) = crate::stepcache::codes(
+                &self.renderer,
+                &self.loaded.volume,
+                &self.tf,
+                &self.settings,
+                !no_cache,
+            );
+            let mut p = self
+                .renderer
+                .prepare_with(&self.tf, &self.settings, Some(codes));
             p.encode_ms = report.encode_ms;
             (p, Some(report))
         } else {
@@ -539,7 +561,11 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(f) = &a.out_float {
         frame.image.write_pfm(f)?;
     }
-    let mut j = stats_json(&job, &frame, (prep.mask_ms, prep.distance_ms, prep.encode_ms));
+    let mut j = stats_json(
+        &job,
+        &frame,
+        (prep.mask_ms, prep.distance_ms, prep.encode_ms),
+    );
     if let Some(c) = &cache {
         j["step_map_cached"] = serde_json::json!(c.hit);
         j["step_map_file"] = serde_json::json!(c.path.display().to_string());

@@ -1,0 +1,596 @@
+//! `vge bench paper`: the paper's experiments on our data. Table 1 (encoding time, exhaustive
+//! against heuristic), Table 2 (speed-up of adaptive sampling over leap+ERT and its image error,
+//! against leap+ERT as the paper measures and against the reference), samples per frame as a
+//! share of the voxels per TF class, and a speed/error plot sweeping ε with the equal-cost uniform
+//! step and pre-integration on the same axes.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use serde_json::{Value, json};
+use vge_io::{LoadOptions, RawParams};
+use vge_render::{
+    Accel, Camera, Encoder, Image, Integrator, Orbit, Prepared, Renderer, Settings, compare,
+};
+use vge_transfer::TransferFunction;
+use vge_volume::{DType, Volume};
+
+use crate::cmd::bench::median;
+use crate::cmd::encode::sample_voxels;
+use crate::plot::{Plot, Series};
+
+/// Arguments of `vge bench paper`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Where the tables (tables.md), numbers (paper.json) and plot (speed-error.png) go.
+    #[arg(long, default_value = "docs/paper")]
+    pub out: PathBuf,
+    /// A quick run for CI: the Marschner-Lobb volume only, small images, few frames.
+    #[arg(long)]
+    pub quick: bool,
+    /// Image size of the timed frames.
+    #[arg(long)]
+    pub size: Option<usize>,
+    /// Frames per timing (a turntable; the median is reported).
+    #[arg(long)]
+    pub frames: Option<usize>,
+    /// Voxels sampled to extrapolate the exhaustive encoder's time on large volumes.
+    #[arg(long, default_value_t = 2000)]
+    pub exhaustive_sample: usize,
+}
+
+struct Case {
+    name: &'static str,
+    volume: Volume,
+    tfs: Vec<(&'static str, TransferFunction)>,
+}
+
+fn datasets() -> PathBuf {
+    let here = PathBuf::from("../shared/datasets");
+    if here.is_dir() {
+        here
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/datasets")
+    }
+}
+
+fn tf_file(dir: &Path, name: &str) -> Result<TransferFunction> {
+    let p = dir.join("tf").join(format!("{name}.json"));
+    let text = std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
+    Ok(TransferFunction::from_json(
+        &text,
+        &p.display().to_string(),
+    )?)
+}
+
+fn load(path: &Path, raw: Option<RawParams>) -> Result<Volume> {
+    let opts = LoadOptions {
+        raw,
+        progress: false,
+        ..LoadOptions::default()
+    };
+    Ok(vge_io::load(path, &opts)?.volume)
+}
+
+fn cases(quick: bool, tf_dir: &Path) -> Result<Vec<Case>> {
+    let d = datasets();
+    let both = |v: &str| -> Result<Vec<(&'static str, TransferFunction)>> {
+        Ok(vec![
+            ("opaque", tf_file(tf_dir, &format!("{v}-opaque"))?),
+            ("semi", tf_file(tf_dir, &format!("{v}-semi"))?),
+        ])
+    };
+    if quick {
+        return Ok(vec![Case {
+            name: "marschnerlobb",
+            volume: load(&d.join("volvis-marschnerlobb"), None)?,
+            tfs: both("marschnerlobb")?,
+        }]);
+    }
+    let cthead = RawParams {
+        dims: [256, 256, 113],
+        dtype: DType::U16,
+        big_endian: true,
+        spacing: Some([1.0, 1.0, 2.0]),
+        offset: 0,
+    };
+    Ok(vec![
+        Case {
+            name: "engine",
+            volume: load(&d.join("volvis-engine"), None)?,
+            tfs: both("engine")?,
+        },
+        Case {
+            name: "cthead",
+            volume: load(&d.join("cthead"), Some(cthead))?,
+            tfs: both("cthead")?,
+        },
+        Case {
+            name: "bonsai",
+            volume: load(&d.join("volvis-bonsai"), None)?,
+            tfs: both("bonsai")?,
+        },
+        Case {
+            name: "marschnerlobb",
+            volume: load(&d.join("volvis-marschnerlobb"), None)?,
+            tfs: both("marschnerlobb")?,
+        },
+    ])
+}
+
+/// One measured configuration.
+struct Run {
+    ms: f64,
+    samples: f64,
+    visits: f64,
+    image: Image,
+}
+
+struct Bench<'a> {
+    r: &'a Renderer,
+    cams: Vec<Camera>,
+    size: usize,
+}
+
+impl Bench<'_> {
+    fn run(&self, prep: &Prepared, s: &Settings) -> Run {
+        let mut ms = Vec::new();
+        let (mut samples, mut visits) = (0.0, 0.0);
+        let mut image = None;
+        // One untimed warm-up frame, then the turntable.
+        self.r.render(prep, &self.cams[0], self.size, self.size, s);
+        for cam in &self.cams {
+            let f = self.r.render(prep, cam, self.size, self.size, s);
+            ms.push(f.stats.ms);
+            samples += f.stats.counts.samples as f64;
+            visits += f.stats.counts.visits as f64;
+            if image.is_none() {
+                image = Some(f.image);
+            }
+        }
+        let n = self.cams.len() as f64;
+        Run {
+            ms: median(&ms),
+            samples: samples / n,
+            visits: visits / n,
+            image: image.expect("at least one frame"),
+        }
+    }
+}
+
+fn erel(a: &Image, b: &Image) -> f64 {
+    compare(a, b, [0.0; 3]).map(|m| m.e_rel).unwrap_or(f64::NAN)
+}
+
+fn fmt(v: f64, d: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.d$}")
+    } else {
+        "n/a".into()
+    }
+}
+
+/// Runs `vge bench paper`.
+pub fn run(a: Args) -> Result<()> {
+    let tf_dir = PathBuf::from("docs/paper");
+    let tf_dir = if tf_dir.join("tf").is_dir() {
+        tf_dir
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/paper")
+    };
+    let cases = cases(a.quick, &tf_dir)?;
+    let size = a.size.unwrap_or(if a.quick { 64 } else { 256 });
+    let frames = a.frames.unwrap_or(if a.quick { 2 } else { 6 });
+    if size == 0 || frames == 0 {
+        bail!("--size and --frames must be positive");
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let total_steps = cases.iter().map(|c| 1 + c.tfs.len() * 2).sum::<usize>() as u64 + 1;
+    let pb = indicatif::ProgressBar::with_draw_target(
+        Some(total_steps),
+        indicatif::ProgressDrawTarget::stderr(),
+    );
+    pb.set_style(
+        indicatif::ProgressStyle::with_template("{msg:>28} [{bar:30}] {pos}/{len} {elapsed}")
+            .expect("template"),
+    );
+    let t_start = std::time::Instant::now();
+    let eps = vge_render::DEFAULT_EPSILON;
+    let mut table1 = Vec::new();
+    let mut table2 = Vec::new();
+    let mut sweep: Option<Value> = None;
+    for case in &cases {
+        let vol = &case.volume;
+        let r = Renderer::new(vol);
+        let voxels = r.voxel_dims().iter().product::<usize>();
+        let min_spacing = vol.spacing().iter().cloned().fold(f64::INFINITY, f64::min);
+        let base = Settings {
+            step: min_spacing,
+            ..Settings::default()
+        };
+        // Table 1 on the semi-transparent TF (the harder case for the encoder).
+        pb.set_message(format!("{}: encoders", case.name));
+        let (_, semi) = case
+            .tfs
+            .iter()
+            .find(|(c, _)| *c == "semi")
+            .expect("a semi TF");
+        let adaptive = |e: Encoder, epsilon: f32| Settings {
+            accel: Accel::Adaptive,
+            encoder: e,
+            epsilon,
+            ..base.clone()
+        };
+        let (heur, heur_ms) = r.encode_for(semi, &adaptive(Encoder::Heuristic, eps));
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+        let seq_ms = pool.install(|| {
+            r.encode_for(semi, &adaptive(Encoder::HeuristicSequential, eps))
+                .1
+        });
+        let full_exhaustive = voxels <= 300_000;
+        let list: Vec<usize> = if full_exhaustive {
+            (0..voxels).collect()
+        } else {
+            sample_voxels(a.exhaustive_sample, voxels)
+        };
+        let (ex, ex_ms) =
+            r.encode_exhaustive_sample(semi, &adaptive(Encoder::Exhaustive, eps), &list, false);
+        let (_, lit_ms) = r.encode_exhaustive_sample(
+            semi,
+            &adaptive(Encoder::Exhaustive, eps),
+            &list[..list.len().min(200)],
+            true,
+        );
+        let lit_per_voxel = lit_ms / list.len().min(200) as f64;
+        let empty = r.empty_space_voxels(semi, &adaptive(Encoder::Heuristic, eps));
+        let capped = |c: u8| c.min(vge_accel::HEURISTIC_START);
+        let used: Vec<(usize, u8)> = list
+            .iter()
+            .zip(&ex)
+            .filter(|(i, _)| !empty[**i])
+            .map(|(i, e)| (*i, *e))
+            .collect();
+        let agree = used.iter().filter(|(i, e)| capped(*e) == heur[*i]).count() as f64
+            / used.len().max(1) as f64;
+        let larger = used.iter().filter(|(i, e)| heur[*i] > capped(*e)).count() as f64
+            / used.len().max(1) as f64;
+        table1.push(json!({
+            "volume": case.name,
+            "dims": r.voxel_dims(),
+            "voxels": voxels,
+            "heuristic_ms": heur_ms,
+            "heuristic_sequential_ms": seq_ms,
+            "exhaustive_ms": ex_ms * voxels as f64 / list.len() as f64,
+            "exhaustive_literal_ms": lit_per_voxel * voxels as f64,
+            "exhaustive_extrapolated": !full_exhaustive,
+            "exhaustive_sampled_voxels": list.len(),
+            "agreement": agree,
+            "heuristic_larger": larger,
+            "compared_voxels": used.len(),
+        }));
+        let full_ex_codes = full_exhaustive.then_some(ex);
+        pb.inc(1);
+        for (class, tf) in &case.tfs {
+            for (proj, fov) in [("parallel", None), ("perspective", Some(40.0))] {
+                pb.set_message(format!("{} {class} {proj}", case.name));
+                let cams: Vec<Camera> = (0..frames)
+                    .map(|i| {
+                        Camera::orbit(
+                            vol.geometry(),
+                            &Orbit {
+                                azimuth: 30.0 + 360.0 * i as f64 / frames as f64,
+                                elevation: 20.0,
+                                zoom: 1.4,
+                                perspective: fov,
+                                ..Orbit::default()
+                            },
+                        )
+                    })
+                    .collect();
+                let bench = Bench { r: &r, cams, size };
+                let reference = {
+                    let s = Settings {
+                        reference: true,
+                        ..base.clone()
+                    };
+                    r.render(&r.prepare(tf, &s), &bench.cams[0], size, size, &s)
+                        .image
+                };
+                let baseline = bench.run(&r.prepare(tf, &base), &base);
+                let s_h = adaptive(Encoder::Heuristic, eps);
+                let t0 = std::time::Instant::now();
+                let p_h = r.prepare(tf, &s_h);
+                let prep_h_ms = t0.elapsed().as_secs_f64() * 1e3;
+                let adapt = bench.run(&p_h, &s_h);
+                let exh = full_ex_codes.as_ref().map(|_| {
+                    let s_e = adaptive(Encoder::Exhaustive, eps);
+                    let codes = r.encode_for(tf, &s_e).0;
+                    bench.run(&r.prepare_with(tf, &s_e, Some(codes)), &s_e)
+                });
+                let row = json!({
+                    "volume": case.name,
+                    "tf": class,
+                    "projection": proj,
+                    "baseline_ms": baseline.ms,
+                    "adaptive_ms": adapt.ms,
+                    "speedup": baseline.ms / adapt.ms,
+                    "baseline_samples_pct": 100.0 * baseline.samples / voxels as f64,
+                    "adaptive_samples_pct": 100.0 * adapt.samples / voxels as f64,
+                    "baseline_visits_pct": 100.0 * baseline.visits / voxels as f64,
+                    "adaptive_visits_pct": 100.0 * adapt.visits / voxels as f64,
+                    "erel_adaptive_vs_baseline": erel(&adapt.image, &baseline.image),
+                    "erel_adaptive_vs_reference": erel(&adapt.image, &reference),
+                    "erel_baseline_vs_reference": erel(&baseline.image, &reference),
+                    "exhaustive_ms": exh.as_ref().map(|e| e.ms),
+                    "speedup_exhaustive": exh.as_ref().map(|e| baseline.ms / e.ms),
+                    "erel_exhaustive_vs_baseline": exh.as_ref().map(|e| erel(&e.image, &baseline.image)),
+                    "erel_exhaustive_vs_reference": exh.as_ref().map(|e| erel(&e.image, &reference)),
+                    "adaptive_prepare_ms": prep_h_ms,
+                });
+                table2.push(row);
+                // The speed/error sweep on the first volume's semi-transparent perspective scene.
+                if sweep.is_none() && *class == "semi" && proj == "perspective" {
+                    pb.set_message(format!("{}: sweep", case.name));
+                    sweep = Some(sweep_eps(
+                        &bench, &r, tf, &base, &baseline, &reference, a.quick,
+                    ));
+                }
+                pb.inc(1);
+            }
+        }
+    }
+    pb.finish_and_clear();
+    let elapsed = t_start.elapsed().as_secs_f64();
+    let report = json!({
+        "machine": format!("{} threads", rayon::current_num_threads()),
+        "size": size,
+        "frames": frames,
+        "epsilon": eps.to_string().parse::<f64>().unwrap_or(0.0),
+        "seconds": elapsed,
+        "table1": table1,
+        "table2": table2,
+        "sweep": sweep,
+    });
+    std::fs::write(
+        a.out.join("paper.json"),
+        serde_json::to_string_pretty(&report)?,
+    )?;
+    std::fs::write(a.out.join("tables.md"), tables_md(&report))?;
+    if let Some(sw) = &report["sweep"].as_object() {
+        plot(sw, &a.out.join("speed-error.png"))?;
+    }
+    eprintln!(
+        "wrote {}/tables.md, paper.json and speed-error.png in {elapsed:.0} s",
+        a.out.display()
+    );
+    Ok(())
+}
+
+/// Speed against error: adaptive over ε, the uniform step with the same sample count, and
+/// pre-integration over the same steps (adaptive codes) and over the uniform steps.
+fn sweep_eps(
+    bench: &Bench,
+    r: &Renderer,
+    tf: &TransferFunction,
+    base: &Settings,
+    baseline: &Run,
+    reference: &Image,
+    quick: bool,
+) -> Value {
+    let eps_list: &[f32] = if quick {
+        &[0.0, 0.02, 0.1]
+    } else {
+        &[0.0, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2]
+    };
+    let point = |run: &Run| json!({"ms": run.ms, "samples": run.samples, "erel_ref": erel(&run.image, reference), "erel_base": erel(&run.image, &baseline.image)});
+    let mut out = serde_json::Map::new();
+    let (mut adaptive, mut uniform, mut pre_a, mut pre_u) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for &e in eps_list {
+        let s = Settings {
+            accel: Accel::Adaptive,
+            epsilon: e,
+            ..base.clone()
+        };
+        let prep = r.prepare(tf, &s);
+        let run = bench.run(&prep, &s);
+        // The uniform step with about the same samples: scale the step by the sample ratio, then
+        // correct once by the measured ratio.
+        let mut step = base.step * (baseline.samples / run.samples.max(1.0)).max(1.0);
+        let mut u = bench.run(
+            &r.prepare(
+                tf,
+                &Settings {
+                    step,
+                    ..base.clone()
+                },
+            ),
+            &Settings {
+                step,
+                ..base.clone()
+            },
+        );
+        if e > 0.0 {
+            step *= (u.samples / run.samples.max(1.0)).max(0.25);
+            let su = Settings {
+                step,
+                ..base.clone()
+            };
+            u = bench.run(&r.prepare(tf, &su), &su);
+        }
+        let sp = Settings {
+            integrator: Integrator::PreIntegrated,
+            ..s.clone()
+        };
+        let pa = bench.run(&r.prepare_with(tf, &sp, prep.codes.clone()), &sp);
+        let su = Settings {
+            step,
+            integrator: Integrator::PreIntegrated,
+            ..base.clone()
+        };
+        let pu = bench.run(&r.prepare(tf, &su), &su);
+        let mut p = point(&run);
+        p["epsilon"] = json!(e.to_string().parse::<f64>().unwrap_or(0.0));
+        adaptive.push(p);
+        let mut q = point(&u);
+        q["step"] = json!(step / base.step);
+        uniform.push(q);
+        let mut q = point(&pa);
+        q["epsilon"] = json!(e.to_string().parse::<f64>().unwrap_or(0.0));
+        pre_a.push(q);
+        let mut q = point(&pu);
+        q["step"] = json!(step / base.step);
+        pre_u.push(q);
+    }
+    out.insert("baseline".into(), point(baseline));
+    out.insert("adaptive".into(), json!(adaptive));
+    out.insert("uniform_equal_cost".into(), json!(uniform));
+    out.insert("preintegrated_adaptive".into(), json!(pre_a));
+    out.insert("preintegrated_uniform".into(), json!(pre_u));
+    Value::Object(out)
+}
+
+fn plot(sw: &serde_json::Map<String, Value>, path: &Path) -> Result<()> {
+    let base_ms = sw["baseline"]["ms"].as_f64().unwrap_or(1.0);
+    let series = |key: &str, name: &str, color: [f32; 3]| Series {
+        name: name.into(),
+        color,
+        points: sw[key]
+            .as_array()
+            .map(|v| {
+                v.iter()
+                    .map(|p| {
+                        (
+                            p["erel_ref"].as_f64().unwrap_or(0.0),
+                            base_ms / p["ms"].as_f64().unwrap_or(1.0),
+                        )
+                    })
+                    .collect()
+            })
+            .unwrap_or_default(),
+    };
+    let p = Plot {
+        title: "SPEED-UP OVER LEAP+ERT AGAINST IMAGE ERROR (EPSILON SWEEP)".into(),
+        x_label: "E_REL AGAINST THE REFERENCE (%)".into(),
+        y_label: "SPEED-UP".into(),
+        series: vec![
+            series("adaptive", "ADAPTIVE (TRAPEZOID)", [0.85, 0.2, 0.1]),
+            series(
+                "uniform_equal_cost",
+                "UNIFORM, EQUAL SAMPLES",
+                [0.1, 0.35, 0.85],
+            ),
+            series(
+                "preintegrated_adaptive",
+                "PRE-INTEGRATED, ADAPTIVE",
+                [0.2, 0.65, 0.2],
+            ),
+            series(
+                "preintegrated_uniform",
+                "PRE-INTEGRATED, UNIFORM",
+                [0.6, 0.3, 0.7],
+            ),
+        ],
+    };
+    p.draw(900, 600).write_png(path)?;
+    Ok(())
+}
+
+fn tables_md(r: &Value) -> String {
+    let mut s = String::new();
+    s += &format!(
+        "Measured by `vge bench paper` ({} frames of {}x{} per timing, median; ε = {}; {}; {:.0} s in all).\n\n",
+        r["frames"],
+        r["size"],
+        r["size"],
+        r["epsilon"],
+        r["machine"].as_str().unwrap_or(""),
+        r["seconds"].as_f64().unwrap_or(0.0)
+    );
+    s += "### Table 1: encoding time (semi-transparent TF)\n\n";
+    s += "| volume | voxels | heuristic, 2 threads (ms) | heuristic, raster order, 1 thread (ms) | exhaustive, prefix sums (ms) | exhaustive, paper-literal (ms) | codes equal (outside empty space) | heuristic larger |\n|---|---|---|---|---|---|---|---|\n";
+    for t in r["table1"].as_array().into_iter().flatten() {
+        let ext = if t["exhaustive_extrapolated"].as_bool() == Some(true) {
+            format!(
+                " (extrapolated from {} voxels)",
+                t["exhaustive_sampled_voxels"]
+            )
+        } else {
+            String::new()
+        };
+        s += &format!(
+            "| {} | {} | {} | {} | {}{ext} | {} (extrapolated from 200 voxels) | {} % | {} % |\n",
+            t["volume"].as_str().unwrap_or(""),
+            t["voxels"],
+            fmt(t["heuristic_ms"].as_f64().unwrap_or(f64::NAN), 0),
+            fmt(t["heuristic_sequential_ms"].as_f64().unwrap_or(f64::NAN), 0),
+            fmt(t["exhaustive_ms"].as_f64().unwrap_or(f64::NAN), 0),
+            fmt(t["exhaustive_literal_ms"].as_f64().unwrap_or(f64::NAN), 0),
+            fmt(100.0 * t["agreement"].as_f64().unwrap_or(f64::NAN), 1),
+            fmt(
+                100.0 * t["heuristic_larger"].as_f64().unwrap_or(f64::NAN),
+                1
+            ),
+        );
+    }
+    s += "\n### Table 2: adaptive sampling (heuristic codes) against leap+ERT\n\n";
+    s += "| volume | TF | projection | leap+ERT (ms) | adaptive (ms) | speed-up | E_rel vs leap+ERT | E_rel vs reference (leap+ERT's own) | samples, % of voxels (leap+ERT / adaptive) | exhaustive codes: speed-up, E_rel vs leap+ERT, vs reference |\n|---|---|---|---|---|---|---|---|---|---|\n";
+    for t in r["table2"].as_array().into_iter().flatten() {
+        let f = |k: &str, d: usize| fmt(t[k].as_f64().unwrap_or(f64::NAN), d);
+        let ex = if t["exhaustive_ms"].is_null() {
+            "not encoded (too large; see Table 1)".to_string()
+        } else {
+            format!(
+                "{}x, {} %, {} %",
+                f("speedup_exhaustive", 2),
+                f("erel_exhaustive_vs_baseline", 2),
+                f("erel_exhaustive_vs_reference", 2)
+            )
+        };
+        s += &format!(
+            "| {} | {} | {} | {} | {} | {}x | {} % | {} % ({} %) | {} / {} | {ex} |\n",
+            t["volume"].as_str().unwrap_or(""),
+            t["tf"].as_str().unwrap_or(""),
+            t["projection"].as_str().unwrap_or(""),
+            f("baseline_ms", 1),
+            f("adaptive_ms", 1),
+            f("speedup", 2),
+            f("erel_adaptive_vs_baseline", 2),
+            f("erel_adaptive_vs_reference", 2),
+            f("erel_baseline_vs_reference", 2),
+            f("baseline_samples_pct", 1),
+            f("adaptive_samples_pct", 1),
+        );
+    }
+    if let Some(sw) = r["sweep"].as_object() {
+        s += "\n### The ε sweep (first volume, semi-transparent TF, 40° perspective): speed-up over leap+ERT and E_rel against the reference\n\n";
+        s += "| ε / step | adaptive | uniform, equal samples | pre-integrated, adaptive steps | pre-integrated, uniform steps |\n|---|---|---|---|---|\n";
+        let base_ms = sw["baseline"]["ms"].as_f64().unwrap_or(1.0);
+        let n = sw["adaptive"].as_array().map_or(0, |v| v.len());
+        let cell = |k: &str, i: usize| {
+            let p = &sw[k][i];
+            format!(
+                "{}x, {} %",
+                fmt(base_ms / p["ms"].as_f64().unwrap_or(f64::NAN), 2),
+                fmt(p["erel_ref"].as_f64().unwrap_or(f64::NAN), 2)
+            )
+        };
+        for i in 0..n {
+            s += &format!(
+                "| ε {} / step {} | {} | {} | {} | {} |\n",
+                sw["adaptive"][i]["epsilon"],
+                fmt(
+                    sw["uniform_equal_cost"][i]["step"]
+                        .as_f64()
+                        .unwrap_or(f64::NAN),
+                    2
+                ),
+                cell("adaptive", i),
+                cell("uniform_equal_cost", i),
+                cell("preintegrated_adaptive", i),
+                cell("preintegrated_uniform", i),
+            );
+        }
+    }
+    s
+}

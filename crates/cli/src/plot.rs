@@ -1,0 +1,305 @@
+//! Line plots as PNG for the benchmark reports, with a built-in 5x7 bitmap font (so that no font
+//! file is needed on the machine). Small on purpose: axes, ticks, grid, lines with markers,
+//! a legend and labels.
+
+use vge_render::Image;
+
+/// One line of a plot.
+pub struct Series {
+    /// Legend text.
+    pub name: String,
+    /// Colour, 0..1.
+    pub color: [f32; 3],
+    /// Points (x, y), drawn in the given order.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// A plot.
+pub struct Plot {
+    /// Title over the plot.
+    pub title: String,
+    /// Label of the x axis.
+    pub x_label: String,
+    /// Label of the y axis.
+    pub y_label: String,
+    /// The lines.
+    pub series: Vec<Series>,
+}
+
+/// 5x7 glyphs, rows top to bottom, bit 4 the leftmost pixel.
+fn glyph(c: char) -> [u8; 7] {
+    match c.to_ascii_uppercase() {
+        '0' => [0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E],
+        '1' => [0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E],
+        '2' => [0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F],
+        '3' => [0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E],
+        '4' => [0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02],
+        '5' => [0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E],
+        '6' => [0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E],
+        '7' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08],
+        '8' => [0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E],
+        '9' => [0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C],
+        'A' => [0x0E, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11],
+        'B' => [0x1E, 0x11, 0x11, 0x1E, 0x11, 0x11, 0x1E],
+        'C' => [0x0E, 0x11, 0x10, 0x10, 0x10, 0x11, 0x0E],
+        'D' => [0x1C, 0x12, 0x11, 0x11, 0x11, 0x12, 0x1C],
+        'E' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x1F],
+        'F' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x10],
+        'G' => [0x0E, 0x11, 0x10, 0x17, 0x11, 0x11, 0x0F],
+        'H' => [0x11, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11],
+        'I' => [0x0E, 0x04, 0x04, 0x04, 0x04, 0x04, 0x0E],
+        'J' => [0x07, 0x02, 0x02, 0x02, 0x02, 0x12, 0x0C],
+        'K' => [0x11, 0x12, 0x14, 0x18, 0x14, 0x12, 0x11],
+        'L' => [0x10, 0x10, 0x10, 0x10, 0x10, 0x10, 0x1F],
+        'M' => [0x11, 0x1B, 0x15, 0x15, 0x11, 0x11, 0x11],
+        'N' => [0x11, 0x11, 0x19, 0x15, 0x13, 0x11, 0x11],
+        'O' => [0x0E, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
+        'P' => [0x1E, 0x11, 0x11, 0x1E, 0x10, 0x10, 0x10],
+        'Q' => [0x0E, 0x11, 0x11, 0x11, 0x15, 0x12, 0x0D],
+        'R' => [0x1E, 0x11, 0x11, 0x1E, 0x14, 0x12, 0x11],
+        'S' => [0x0F, 0x10, 0x10, 0x0E, 0x01, 0x01, 0x1E],
+        'T' => [0x1F, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04],
+        'U' => [0x11, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
+        'V' => [0x11, 0x11, 0x11, 0x11, 0x11, 0x0A, 0x04],
+        'W' => [0x11, 0x11, 0x11, 0x15, 0x15, 0x15, 0x0A],
+        'X' => [0x11, 0x11, 0x0A, 0x04, 0x0A, 0x11, 0x11],
+        'Y' => [0x11, 0x11, 0x11, 0x0A, 0x04, 0x04, 0x04],
+        'Z' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x10, 0x1F],
+        '.' => [0x00, 0x00, 0x00, 0x00, 0x00, 0x0C, 0x0C],
+        ',' => [0x00, 0x00, 0x00, 0x00, 0x0C, 0x04, 0x08],
+        '-' => [0x00, 0x00, 0x00, 0x1F, 0x00, 0x00, 0x00],
+        '+' => [0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00],
+        '%' => [0x18, 0x19, 0x02, 0x04, 0x08, 0x13, 0x03],
+        '(' => [0x02, 0x04, 0x08, 0x08, 0x08, 0x04, 0x02],
+        ')' => [0x08, 0x04, 0x02, 0x02, 0x02, 0x04, 0x08],
+        '/' => [0x00, 0x01, 0x02, 0x04, 0x08, 0x10, 0x00],
+        ':' => [0x00, 0x0C, 0x0C, 0x00, 0x0C, 0x0C, 0x00],
+        '=' => [0x00, 0x00, 0x1F, 0x00, 0x1F, 0x00, 0x00],
+        '_' => [0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x1F],
+        '|' => [0x04, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04],
+        _ => [0x00; 7],
+    }
+}
+
+struct Canvas {
+    img: Image,
+}
+
+impl Canvas {
+    fn put(&mut self, x: i64, y: i64, c: [f32; 3]) {
+        if x >= 0 && y >= 0 && (x as usize) < self.img.width && (y as usize) < self.img.height {
+            self.img.rgb[y as usize * self.img.width + x as usize] = c;
+        }
+    }
+
+    fn line(&mut self, (x0, y0): (f64, f64), (x1, y1): (f64, f64), c: [f32; 3], thick: i64) {
+        let n = ((x1 - x0).abs().max((y1 - y0).abs()) as usize).max(1);
+        for i in 0..=n {
+            let t = i as f64 / n as f64;
+            let (x, y) = (x0 + (x1 - x0) * t, y0 + (y1 - y0) * t);
+            for dx in 0..thick {
+                for dy in 0..thick {
+                    self.put(x as i64 + dx - thick / 2, y as i64 + dy - thick / 2, c);
+                }
+            }
+        }
+    }
+
+    fn rect(&mut self, x: i64, y: i64, w: i64, h: i64, c: [f32; 3]) {
+        for yy in y..y + h {
+            for xx in x..x + w {
+                self.put(xx, yy, c);
+            }
+        }
+    }
+
+    /// Text with its top-left at (x, y), glyphs scaled by `s`; returns the width drawn.
+    fn text(&mut self, x: i64, y: i64, s: i64, t: &str, c: [f32; 3]) -> i64 {
+        let mut cx = x;
+        for ch in t.chars() {
+            let g = glyph(ch);
+            for (row, bits) in g.iter().enumerate() {
+                for col in 0..5 {
+                    if bits & (0x10 >> col) != 0 {
+                        self.rect(cx + col * s, y + row as i64 * s, s, s, c);
+                    }
+                }
+            }
+            cx += 6 * s;
+        }
+        cx - x
+    }
+
+    /// Text rotated a quarter turn (reading bottom to top), its bottom-left at (x, y).
+    fn text_up(&mut self, x: i64, y: i64, s: i64, t: &str, c: [f32; 3]) {
+        let mut cy = y;
+        for ch in t.chars() {
+            let g = glyph(ch);
+            for (row, bits) in g.iter().enumerate() {
+                for col in 0..5 {
+                    if bits & (0x10 >> col) != 0 {
+                        self.rect(x + row as i64 * s, cy - col * s, s, s, c);
+                    }
+                }
+            }
+            cy -= 6 * s;
+        }
+    }
+}
+
+fn text_width(t: &str, s: i64) -> i64 {
+    t.chars().count() as i64 * 6 * s
+}
+
+/// Tick positions: about five round numbers covering lo..hi.
+fn ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let span = (hi - lo).max(1e-12);
+    let raw = span / 5.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 2.5, 5.0, 10.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|s| span / s <= 6.0)
+        .unwrap_or(mag * 10.0);
+    let mut t = (lo / step).ceil() * step;
+    let mut out = Vec::new();
+    while t <= hi + 1e-9 * span {
+        out.push(t);
+        t += step;
+    }
+    out
+}
+
+fn label(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if v.abs() >= 100.0 {
+        format!("{v:.0}")
+    } else if v.abs() >= 10.0 {
+        format!("{v:.1}")
+            .trim_end_matches('0')
+            .trim_end_matches('.')
+            .to_string()
+    } else {
+        format!("{v:.2}")
+            .trim_end_matches('0')
+            .trim_end_matches('.')
+            .to_string()
+    }
+}
+
+impl Plot {
+    /// Draws the plot on a `w` x `h` white image.
+    pub fn draw(&self, w: usize, h: usize) -> Image {
+        let mut c = Canvas {
+            img: Image::new(w, h, [1.0; 3]),
+        };
+        let black = [0.0; 3];
+        let grey = [0.85; 3];
+        let (left, right, top, bottom) = (90i64, 30i64, 50i64, 70i64);
+        let (pw, ph) = (w as i64 - left - right, h as i64 - top - bottom);
+        let pts: Vec<(f64, f64)> = self
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().copied())
+            .collect();
+        let (mut x0, mut x1, mut y0, mut y1) =
+            (f64::INFINITY, f64::NEG_INFINITY, 0.0f64, f64::NEG_INFINITY);
+        for &(x, y) in &pts {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+        if !x0.is_finite() {
+            (x0, x1, y1) = (0.0, 1.0, 1.0);
+        }
+        x0 = x0.min(0.0);
+        let pad = (x1 - x0).max(1e-9) * 0.05;
+        x1 += pad;
+        y1 += (y1 - y0).max(1e-9) * 0.08;
+        let map = |x: f64, y: f64| {
+            (
+                left as f64 + (x - x0) / (x1 - x0) * pw as f64,
+                (top + ph) as f64 - (y - y0) / (y1 - y0) * ph as f64,
+            )
+        };
+        for t in ticks(x0, x1) {
+            let (px, _) = map(t, y0);
+            c.line((px, top as f64), (px, (top + ph) as f64), grey, 1);
+            let l = label(t);
+            c.text(
+                px as i64 - text_width(&l, 2) / 2,
+                top + ph + 10,
+                2,
+                &l,
+                black,
+            );
+        }
+        for t in ticks(y0, y1) {
+            let (_, py) = map(x0, t);
+            c.line((left as f64, py), ((left + pw) as f64, py), grey, 1);
+            let l = label(t);
+            c.text(left - 10 - text_width(&l, 2), py as i64 - 7, 2, &l, black);
+        }
+        c.line(
+            (left as f64, top as f64),
+            (left as f64, (top + ph) as f64),
+            black,
+            2,
+        );
+        c.line(
+            (left as f64, (top + ph) as f64),
+            ((left + pw) as f64, (top + ph) as f64),
+            black,
+            2,
+        );
+        for s in &self.series {
+            for win in s.points.windows(2) {
+                c.line(map(win[0].0, win[0].1), map(win[1].0, win[1].1), s.color, 2);
+            }
+            for &(x, y) in &s.points {
+                let (px, py) = map(x, y);
+                c.rect(px as i64 - 3, py as i64 - 3, 7, 7, s.color);
+            }
+        }
+        // Legend, bottom right inside the plot.
+        let lw = self
+            .series
+            .iter()
+            .map(|s| text_width(&s.name, 2))
+            .max()
+            .unwrap_or(0)
+            + 40;
+        let lh = self.series.len() as i64 * 22;
+        let (lx, mut ly) = (left + pw - lw - 10, top + ph - lh - 10);
+        c.rect(
+            lx - 6,
+            ly - 6,
+            lw + 12,
+            self.series.len() as i64 * 22 + 8,
+            [1.0; 3],
+        );
+        for s in &self.series {
+            c.rect(lx, ly + 4, 24, 6, s.color);
+            c.text(lx + 32, ly, 2, &s.name, black);
+            ly += 22;
+        }
+        c.text(left, 14, 2, &self.title, black);
+        c.text(
+            left + pw / 2 - text_width(&self.x_label, 2) / 2,
+            h as i64 - 30,
+            2,
+            &self.x_label,
+            black,
+        );
+        c.text_up(
+            14,
+            top + ph / 2 + text_width(&self.y_label, 2) / 2,
+            2,
+            &self.y_label,
+            black,
+        );
+        c.img
+    }
+}
