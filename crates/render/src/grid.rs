@@ -98,6 +98,19 @@ pub trait Layout: Send + Sync + 'static {
     fn cell_count(&self) -> usize;
     /// The cell of index `i` in the layout's cell order, `None` for padding.
     fn cell_of(&self, i: usize) -> Option<[usize; 3]>;
+    /// A per-cell map (x fastest over `cells`) in the layout's cell order, padding set to `fill`.
+    fn order_cells(&self, map: &[u8], cells: [usize; 3], fill: u8) -> Vec<u8> {
+        let [cx, cy, _] = cells;
+        let mut out = vec![fill; self.cell_count()];
+        out.par_chunks_mut(4096).enumerate().for_each(|(chunk, o)| {
+            for (j, v) in o.iter_mut().enumerate() {
+                if let Some(c) = self.cell_of(chunk * 4096 + j) {
+                    *v = map[c[0] + cx * (c[1] + cy * c[2])];
+                }
+            }
+        });
+        out
+    }
 }
 
 /// x fastest, then y, then z: the file's order.
@@ -142,6 +155,10 @@ impl Layout for Linear {
     fn cell_of(&self, i: usize) -> Option<[usize; 3]> {
         let (cx, cy) = (self.dims[0] - 1, self.dims[1] - 1);
         Some([i % cx, (i / cx) % cy, i / (cx * cy)])
+    }
+    fn order_cells(&self, map: &[u8], _cells: [usize; 3], _fill: u8) -> Vec<u8> {
+        // The linear cell order is the map's own.
+        map.to_vec()
     }
 }
 
@@ -213,6 +230,27 @@ impl Layout for Bricked {
         let c = [0, 1, 2].map(|a| bc[a] * BRICK + lc[a]);
         (0..3).all(|a| c[a] < self.dims[a] - 1).then_some(c)
     }
+    fn order_cells(&self, map: &[u8], cells: [usize; 3], fill: u8) -> Vec<u8> {
+        // Brick by brick, one row of up to 8 cells at a time.
+        let [cx, cy, cz] = cells;
+        let [bx, by, _] = self.bricks;
+        let mut out = vec![fill; self.cell_count()];
+        out.par_chunks_mut(BRICK_CELLS).enumerate().for_each(|(b, o)| {
+            let (x0, y0, z0) = ((b % bx) * BRICK, ((b / bx) % by) * BRICK, (b / (bx * by)) * BRICK);
+            if x0 >= cx {
+                return;
+            }
+            let n = BRICK.min(cx - x0);
+            for lz in 0..BRICK.min(cz.saturating_sub(z0)) {
+                for ly in 0..BRICK.min(cy.saturating_sub(y0)) {
+                    let src = x0 + cx * (y0 + ly + cy * (z0 + lz));
+                    let dst = BRICK * (ly + BRICK * lz);
+                    o[dst..dst + n].copy_from_slice(&map[src..src + n]);
+                }
+            }
+        });
+        out
+    }
 }
 
 /// Value and gradient words of a volume in layout `L`.
@@ -260,17 +298,9 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
     /// A per-cell map (x-fastest over [`Self::cells`]) reordered into the layout's cell order,
     /// so a ray reads it from the same brick as its cube. Padding cells get `fill`.
     pub fn cell_order(&self, map: &[u8], fill: u8) -> Vec<u8> {
-        let [cx, cy, cz] = self.cells();
-        assert_eq!(map.len(), cx * cy * cz, "one entry per cell");
-        let mut out = vec![fill; self.layout.cell_count()];
-        out.par_chunks_mut(4096).enumerate().for_each(|(chunk, o)| {
-            for (j, v) in o.iter_mut().enumerate() {
-                if let Some(c) = self.layout.cell_of(chunk * 4096 + j) {
-                    *v = map[c[0] + cx * (c[1] + cy * c[2])];
-                }
-            }
-        });
-        out
+        let cells = self.cells();
+        assert_eq!(map.len(), cells.iter().product::<usize>(), "one entry per cell");
+        self.layout.order_cells(map, cells, fill)
     }
 
     /// The cell holding index-space point `p` (clamped to the grid) and the position inside it.
@@ -500,6 +530,21 @@ mod tests {
                 {
                     assert_eq!(&a[1..], &[1.0, 2.0, 3.0]);
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn fast_cell_reordering_matches_the_definition() {
+        let dims = [21, 12, 10];
+        let b = Bricked::new(dims);
+        let cells = [20, 11, 9];
+        let map: Vec<u8> = (0..20 * 11 * 9).map(|i| (i % 251) as u8).collect();
+        let fast = b.order_cells(&map, cells, 7);
+        for (i, &v) in fast.iter().enumerate() {
+            match b.cell_of(i) {
+                Some(c) => assert_eq!(v, map[c[0] + 20 * (c[1] + 11 * c[2])], "cell {c:?}"),
+                None => assert_eq!(v, 7),
             }
         }
     }
