@@ -23,9 +23,15 @@ fn bench(c: &mut Criterion) {
     let (m, dims) = mask();
     let mut g = c.benchmark_group("distance");
     g.sample_size(10);
-    g.bench_function("separable", |b| b.iter(|| DistanceMap::build(&m, dims, Algorithm::Separable)));
-    g.bench_function("two_pass", |b| b.iter(|| DistanceMap::build(&m, dims, Algorithm::TwoPass)));
-    g.bench_function("coarse", |b| b.iter(|| DistanceMap::coarse(&m, dims, 8, Algorithm::Separable)));
+    g.bench_function("separable", |b| {
+        b.iter(|| DistanceMap::build(&m, dims, Algorithm::Separable))
+    });
+    g.bench_function("two_pass", |b| {
+        b.iter(|| DistanceMap::build(&m, dims, Algorithm::TwoPass))
+    });
+    g.bench_function("coarse", |b| {
+        b.iter(|| DistanceMap::coarse(&m, dims, 8, Algorithm::Separable))
+    });
     g.finish();
 }
 

@@ -256,8 +256,9 @@ pub enum Order {
     Slices,
 }
 
-/// True if every cell touching voxel v is leapable (distance ≥ 2): there the renderer leaps and
-/// never reads the code, which then only feeds the neighbours' start (H2).
+/// True if every cell touching voxel v is empty (distance ≥ 1): the renderer reads codes only in
+/// visible cells (it leaps over or steps through empty ones without a sample), so there the code
+/// only feeds the neighbours' start (H2).
 pub fn in_empty_space(cell_dist: &[u8], cells: [usize; 3], v: [usize; 3]) -> bool {
     let [cx, cy, cz] = cells;
     for dz in 0..2 {
@@ -273,7 +274,7 @@ pub fn in_empty_space(cell_dist: &[u8], cells: [usize; 3], v: [usize; 3]) -> boo
                 {
                     continue;
                 }
-                if cell_dist[x as usize + cx * (y as usize + cy * z as usize)] < 2 {
+                if cell_dist[x as usize + cx * (y as usize + cy * z as usize)] == 0 {
                     return false;
                 }
             }

@@ -235,20 +235,26 @@ impl Layout for Bricked {
         let [cx, cy, cz] = cells;
         let [bx, by, _] = self.bricks;
         let mut out = vec![fill; self.cell_count()];
-        out.par_chunks_mut(BRICK_CELLS).enumerate().for_each(|(b, o)| {
-            let (x0, y0, z0) = ((b % bx) * BRICK, ((b / bx) % by) * BRICK, (b / (bx * by)) * BRICK);
-            if x0 >= cx {
-                return;
-            }
-            let n = BRICK.min(cx - x0);
-            for lz in 0..BRICK.min(cz.saturating_sub(z0)) {
-                for ly in 0..BRICK.min(cy.saturating_sub(y0)) {
-                    let src = x0 + cx * (y0 + ly + cy * (z0 + lz));
-                    let dst = BRICK * (ly + BRICK * lz);
-                    o[dst..dst + n].copy_from_slice(&map[src..src + n]);
+        out.par_chunks_mut(BRICK_CELLS)
+            .enumerate()
+            .for_each(|(b, o)| {
+                let (x0, y0, z0) = (
+                    (b % bx) * BRICK,
+                    ((b / bx) % by) * BRICK,
+                    (b / (bx * by)) * BRICK,
+                );
+                if x0 >= cx {
+                    return;
                 }
-            }
-        });
+                let n = BRICK.min(cx - x0);
+                for lz in 0..BRICK.min(cz.saturating_sub(z0)) {
+                    for ly in 0..BRICK.min(cy.saturating_sub(y0)) {
+                        let src = x0 + cx * (y0 + ly + cy * (z0 + lz));
+                        let dst = BRICK * (ly + BRICK * lz);
+                        o[dst..dst + n].copy_from_slice(&map[src..src + n]);
+                    }
+                }
+            });
         out
     }
 }
@@ -299,7 +305,11 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
     /// so a ray reads it from the same brick as its cube. Padding cells get `fill`.
     pub fn cell_order(&self, map: &[u8], fill: u8) -> Vec<u8> {
         let cells = self.cells();
-        assert_eq!(map.len(), cells.iter().product::<usize>(), "one entry per cell");
+        assert_eq!(
+            map.len(),
+            cells.iter().product::<usize>(),
+            "one entry per cell"
+        );
         self.layout.order_cells(map, cells, fill)
     }
 

@@ -1023,8 +1023,12 @@ impl Adaptive<'_> {
 }
 
 impl Visitor for Adaptive<'_> {
+    fn sample(&mut self, k: u32, t: f32, s: [f32; 4]) -> bool {
+        self.sample_step(k, t, s, 1)
+    }
+
     #[inline(always)]
-    fn sample(&mut self, k: u32, _t: f32, s: [f32; 4]) -> bool {
+    fn sample_step(&mut self, k: u32, _t: f32, s: [f32; 4], next: u32) -> bool {
         let bin = self.lut.domain.bin(s[0]);
         let e = self.lut.rgba[bin];
         let mut alpha = e[3];
@@ -1048,6 +1052,10 @@ impl Visitor for Adaptive<'_> {
         }
         if !self.close(k, sigma, rgb) {
             return false;
+        }
+        if next == 1 {
+            // A unit step: the rectangle rule at once, exactly as leap+ERT composites.
+            return alpha <= 0.0 || self.composite(alpha, rgb);
         }
         self.prev = Some((k, sigma, alpha, rgb));
         true
@@ -1346,8 +1354,9 @@ mod trapezoid_tests {
         );
         // Values 40 → 72 over 8 lattice steps: σ rises linearly from 0.16 to 0.288 per unit.
         let mut v = visitor(&lut, &shade);
-        assert!(v.sample(0, 0.0, [40.0, 0.0, 0.0, 0.0]));
-        assert!(v.sample(8, 8.0, [72.0, 0.0, 0.0, 0.0]));
+        // The walker says the next sample is 8 steps on, then that another segment follows.
+        assert!(v.sample_step(0, 0.0, [40.0, 0.0, 0.0, 0.0], 8));
+        assert!(v.sample_step(8, 8.0, [72.0, 0.0, 0.0, 0.0], 2));
         let exact = 8.0 * c * (40.0 + 72.0) / 2.0; // ∫ of the linear σ over the segment
         let want = 1.0 - (-exact).exp();
         assert!((v.a as f64 - want).abs() < 1e-6, "{} vs {want}", v.a);

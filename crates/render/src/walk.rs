@@ -191,6 +191,13 @@ pub trait Visitor {
     /// a cell proven empty. The default ignores it.
     #[inline(always)]
     fn leap(&mut self, _from: u32, _to: u32) {}
+    /// Like [`Visitor::sample`], also told how many lattice steps away the next sample will be
+    /// (the step code under adaptive sampling, else 1). The default ignores it.
+    #[inline(always)]
+    fn sample_step(&mut self, k: u32, t: f32, s: [f32; 4], next: u32) -> bool {
+        let _ = next;
+        self.sample(k, t, s)
+    }
     /// The ray left the volume (not called after a termination). The default does nothing.
     #[inline(always)]
     fn end(&mut self) {}
@@ -331,19 +338,20 @@ impl Walker {
         }
         self.counts.samples += 1;
         let s = grid.sample_base(base, f);
-        if visitor.sample(k, ray.t(k), s) {
-            // Adaptive sampling: the cell's step code says how far the next sample may be; the
-            // last segment is clamped to the last lattice point.
-            let m = match dist.and_then(|d| d.codes) {
-                // SAFETY: as for the distance map (check_map verified the length).
-                Some(c) => (unsafe { *c.get_unchecked(cell) } as u32).max(1),
-                None => 1,
-            };
-            self.k = if m > 1 && k < ray.k_last {
-                (k + m).min(ray.k_last)
-            } else {
-                k + 1
-            };
+        // Adaptive sampling: the cell's step code says how far the next sample may be; the last
+        // segment is clamped to the last lattice point.
+        let m = match dist.and_then(|d| d.codes) {
+            // SAFETY: as for the distance map (check_map verified the length).
+            Some(c) => (unsafe { *c.get_unchecked(cell) } as u32).max(1),
+            None => 1,
+        };
+        let next = if m > 1 && k < ray.k_last {
+            (k + m).min(ray.k_last)
+        } else {
+            k + 1
+        };
+        if visitor.sample_step(k, ray.t(k), s, next - k) {
+            self.k = next;
         } else {
             self.counts.terminated += 1;
             self.done = true;
