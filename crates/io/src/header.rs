@@ -131,3 +131,16 @@ pub(crate) fn relative_to(header: &Path, name: &str) -> std::path::PathBuf {
         header.parent().unwrap_or(Path::new(".")).join(p)
     }
 }
+
+/// The voxels each of `files` holds when `count` voxels are split evenly over them, or an error
+/// at header line `line` of `path`.
+pub(crate) fn per_file(path: &Path, line: usize, count: usize, files: usize) -> Result<usize> {
+    if files == 0 || !count.is_multiple_of(files) {
+        return Err(Error::header(
+            path,
+            line,
+            format!("{count} voxels cannot be split evenly over {files} data files"),
+        ));
+    }
+    Ok(count / files)
+}

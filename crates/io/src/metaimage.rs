@@ -336,17 +336,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         }
         _ => (vec![header::relative_to(path, &data_value)], 0),
     };
-    if count % files.len() != 0 {
-        return Err(Error::header(
-            path,
-            data_line,
-            format!(
-                "{count} voxels cannot be split evenly over {} data files",
-                files.len()
-            ),
-        ));
-    }
-    let per_file = count / files.len();
+    let per_file = header::per_file(path, data_line, count, files.len())?;
     let pb = progress::bar(
         files.len() as u64,
         "files",

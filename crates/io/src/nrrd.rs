@@ -529,17 +529,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         None => (vec![path.to_path_buf()], header_end),
         Some((v, _)) => (v, 0),
     };
-    if count % files.len() != 0 {
-        return Err(Error::header(
-            path,
-            data_line,
-            format!(
-                "{count} voxels cannot be split evenly over {} data files",
-                files.len()
-            ),
-        ));
-    }
-    let per_file = count / files.len();
+    let per_file = header::per_file(path, data_line, count, files.len())?;
     let layout = Layout {
         start,
         line_skip: f.line_skip,

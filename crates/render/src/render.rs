@@ -789,12 +789,10 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                         gradient_opacity,
                         step: r.step,
                         prev: None,
-                        c: [0.0; 3],
-                        a: 0.0,
-                        ert,
+                        acc: Accum::new(ert),
                         done: false,
                     },
-                    |v, _| [0, 1, 2].map(|i| v.c[i] + (1.0 - v.a) * bg[i]),
+                    |v, _| v.acc.pixel(bg),
                     out,
                     counts,
                 )
@@ -810,11 +808,9 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                     gradient_opacity,
                     step: r.step,
                     prev: None,
-                    c: [0.0; 3],
-                    a: 0.0,
-                    ert,
+                    acc: Accum::new(ert),
                 },
-                |v, _| [0, 1, 2].map(|i| v.c[i] + (1.0 - v.a) * bg[i]),
+                |v, _| v.acc.pixel(bg),
                 out,
                 counts,
             ),
@@ -828,11 +824,9 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                     shading,
                     gradient_opacity,
                     step: r.step,
-                    c: [0.0; 3],
-                    a: 0.0,
-                    ert,
+                    acc: Accum::new(ert),
                 },
-                |v, _| [0, 1, 2].map(|i| v.c[i] + (1.0 - v.a) * bg[i]),
+                |v, _| v.acc.pixel(bg),
                 out,
                 counts,
             ),
@@ -890,6 +884,52 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
     }
 }
 
+/// Front-to-back accumulation with early termination, shared by every compositing visitor so
+/// that they do the same arithmetic (adaptive sampling at ε = 0 is leap+ERT bit for bit).
+#[derive(Clone, Copy, Debug)]
+struct Accum {
+    c: [f32; 3],
+    a: f32,
+    ert: f32,
+}
+
+impl Accum {
+    fn new(ert: f32) -> Accum {
+        Accum {
+            c: [0.0; 3],
+            a: 0.0,
+            ert,
+        }
+    }
+
+    /// Composites a segment of opacity `alpha` and colour `rgb`; false once the ray should stop.
+    #[inline(always)]
+    fn add(&mut self, alpha: f32, rgb: [f32; 3]) -> bool {
+        let w = (1.0 - self.a) * alpha;
+        for (c, x) in self.c.iter_mut().zip(rgb) {
+            *c += w * x;
+        }
+        self.a += w;
+        if self.a < self.ert {
+            return true;
+        }
+        // Terminate: what lies behind is most likely more of the material just sampled, so the
+        // remaining transmittance takes its colour rather than being dropped (measured: it never
+        // raises the error and cuts the termination error severalfold, see docs/benchmarks.md).
+        let rest = 1.0 - self.a;
+        for (c, x) in self.c.iter_mut().zip(rgb) {
+            *c += rest * x;
+        }
+        self.a = 1.0;
+        false
+    }
+
+    /// The pixel over background `bg`.
+    fn pixel(&self, bg: [f32; 3]) -> [f32; 3] {
+        [0, 1, 2].map(|i| self.c[i] + (1.0 - self.a) * bg[i])
+    }
+}
+
 /// Front-to-back compositing in f32 with the step's table.
 struct Composite<'a> {
     lut: &'a Lut,
@@ -898,9 +938,7 @@ struct Composite<'a> {
     shading: bool,
     gradient_opacity: bool,
     step: f32,
-    c: [f32; 3],
-    a: f32,
-    ert: f32,
+    acc: Accum,
 }
 
 impl Visitor for Composite<'_> {
@@ -926,23 +964,7 @@ impl Visitor for Composite<'_> {
                 rgb = rgb.map(|c| (c * d + sp).min(1.0));
             }
         }
-        let w = (1.0 - self.a) * alpha;
-        for (c, x) in self.c.iter_mut().zip(rgb) {
-            *c += w * x;
-        }
-        self.a += w;
-        if self.a < self.ert {
-            return true;
-        }
-        // Terminate: what lies behind is most likely more of the material just sampled, so the
-        // remaining transmittance takes its colour rather than being dropped (measured: it never
-        // raises the error and cuts the termination error severalfold, see docs/benchmarks.md).
-        let rest = 1.0 - self.a;
-        for (c, x) in self.c.iter_mut().zip(rgb) {
-            *c += rest * x;
-        }
-        self.a = 1.0;
-        false
+        self.acc.add(alpha, rgb)
     }
 }
 
@@ -973,9 +995,7 @@ struct Adaptive<'a> {
     /// The sample whose segment is still open: lattice point, σ (per world unit), unit-step
     /// opacity, shaded colour.
     prev: Option<(u32, f32, f32, [f32; 3])>,
-    c: [f32; 3],
-    a: f32,
-    ert: f32,
+    acc: Accum,
     done: bool,
 }
 
@@ -983,21 +1003,9 @@ impl Adaptive<'_> {
     /// Composites one segment; false once the ray is opaque enough to stop.
     #[inline(always)]
     fn composite(&mut self, alpha: f32, rgb: [f32; 3]) -> bool {
-        let w = (1.0 - self.a) * alpha;
-        for (c, x) in self.c.iter_mut().zip(rgb) {
-            *c += w * x;
-        }
-        self.a += w;
-        if self.a < self.ert {
-            return true;
-        }
-        let rest = 1.0 - self.a;
-        for (c, x) in self.c.iter_mut().zip(rgb) {
-            *c += rest * x;
-        }
-        self.a = 1.0;
-        self.done = true;
-        false
+        let go = self.acc.add(alpha, rgb);
+        self.done |= !go;
+        go
     }
 
     /// Closes the open segment at lattice point `k` whose sample has extinction `sigma1` and
@@ -1112,9 +1120,7 @@ struct PreIntegrated<'a> {
     gradient_opacity: bool,
     step: f32,
     prev: Option<(u32, f32, [f32; 4])>,
-    c: [f32; 3],
-    a: f32,
-    ert: f32,
+    acc: Accum,
 }
 
 impl Visitor for PreIntegrated<'_> {
@@ -1166,22 +1172,7 @@ impl Visitor for PreIntegrated<'_> {
                 rgb = rgb.map(|c| (c * df + sp).min(1.0));
             }
         }
-        let alpha = 1.0 - exp_neg(tau);
-        let w = (1.0 - self.a) * alpha;
-        for (c, x) in self.c.iter_mut().zip(rgb) {
-            *c += w * x;
-        }
-        self.a += w;
-        if self.a < self.ert {
-            return true;
-        }
-        // Terminate as the rectangle rule does: the rest takes the last segment's colour.
-        let rest = 1.0 - self.a;
-        for (c, x) in self.c.iter_mut().zip(rgb) {
-            *c += rest * x;
-        }
-        self.a = 1.0;
-        false
+        self.acc.add(1.0 - exp_neg(tau), rgb)
     }
 
     #[inline(always)]
@@ -1336,9 +1327,7 @@ mod trapezoid_tests {
             gradient_opacity: false,
             step: 1.0,
             prev: None,
-            c: [0.0; 3],
-            a: 0.0,
-            ert: f32::INFINITY,
+            acc: Accum::new(f32::INFINITY),
             done: false,
         }
     }
@@ -1359,7 +1348,11 @@ mod trapezoid_tests {
         assert!(v.sample_step(8, 8.0, [72.0, 0.0, 0.0, 0.0], 2));
         let exact = 8.0 * c * (40.0 + 72.0) / 2.0; // ∫ of the linear σ over the segment
         let want = 1.0 - (-exact).exp();
-        assert!((v.a as f64 - want).abs() < 1e-6, "{} vs {want}", v.a);
+        assert!(
+            (v.acc.a as f64 - want).abs() < 1e-6,
+            "{} vs {want}",
+            v.acc.a
+        );
         // The unit-step rectangle rule over the same 8 steps is off by half a step's slope.
         let rect: f64 = (0..8).map(|k| c * (40.0 + 4.0 * k as f64)).sum();
         assert!((rect - exact).abs() > 0.03 * exact);
@@ -1385,6 +1378,6 @@ mod trapezoid_tests {
         }
         v.end();
         want_a += (1.0 - want_a) * lut.lookup(56.0)[3];
-        assert_eq!(v.a, want_a);
+        assert_eq!(v.acc.a, want_a);
     }
 }
