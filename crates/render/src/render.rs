@@ -523,14 +523,8 @@ impl Renderer {
         s: &Settings,
     ) -> Frame {
         let t0 = Instant::now();
-        let (image, counts, hit) = match &self.grid {
-            Grids::Bricked(AnyGrid::I8(g)) => self.render_grid(g, prep, camera, width, height, s),
-            Grids::Bricked(AnyGrid::I16(g)) => self.render_grid(g, prep, camera, width, height, s),
-            Grids::Bricked(AnyGrid::F32(g)) => self.render_grid(g, prep, camera, width, height, s),
-            Grids::Linear(AnyGrid::I8(g)) => self.render_grid(g, prep, camera, width, height, s),
-            Grids::Linear(AnyGrid::I16(g)) => self.render_grid(g, prep, camera, width, height, s),
-            Grids::Linear(AnyGrid::F32(g)) => self.render_grid(g, prep, camera, width, height, s),
-        };
+        let mut none = Vec::new();
+        let (image, counts, hit) = self.dispatch::<false>(prep, camera, width, height, s, &mut none);
         let stats = Stats {
             ms: t0.elapsed().as_secs_f64() * 1e3,
             rays: (width * height) as u64,
@@ -541,7 +535,48 @@ impl Renderer {
         Frame { image, stats }
     }
 
-    fn render_grid<W: Word, L: Layout>(
+    /// Renders one frame and records every ray's walk (for the VGE simulator): the same image and
+    /// counts as [`Renderer::render`].
+    pub fn trace(&self, prep: &Prepared, camera: &Camera, width: usize, height: usize, s: &Settings) -> FrameTrace {
+        let t0 = Instant::now();
+        let mut rays = Vec::with_capacity(width * height);
+        let (image, counts, hit) = self.dispatch::<true>(prep, camera, width, height, s, &mut rays);
+        let stats = Stats {
+            ms: t0.elapsed().as_secs_f64() * 1e3,
+            rays: (width * height) as u64,
+            rays_hit: hit,
+            counts,
+            voxels: self.voxels,
+        };
+        FrameTrace {
+            frame: Frame { image, stats },
+            rays,
+            bundle: 8,
+        }
+    }
+
+    fn dispatch<const REC: bool>(
+        &self,
+        prep: &Prepared,
+        camera: &Camera,
+        width: usize,
+        height: usize,
+        s: &Settings,
+        traces: &mut Vec<RayTrace>,
+    ) -> (Image, Counts, u64) {
+        let (w, h) = (width, height);
+        match &self.grid {
+            Grids::Bricked(AnyGrid::I8(g)) => self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces),
+            Grids::Bricked(AnyGrid::I16(g)) => self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces),
+            Grids::Bricked(AnyGrid::F32(g)) => self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces),
+            Grids::Linear(AnyGrid::I8(g)) => self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces),
+            Grids::Linear(AnyGrid::I16(g)) => self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces),
+            Grids::Linear(AnyGrid::F32(g)) => self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces),
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn render_grid<W: Word, L: Layout, const REC: bool>(
         &self,
         grid: &SampleGrid<W, L>,
         prep: &Prepared,
@@ -549,6 +584,7 @@ impl Renderer {
         width: usize,
         height: usize,
         s: &Settings,
+        traces: &mut Vec<RayTrace>,
     ) -> (Image, Counts, u64) {
         let rays = camera.rays(width, height);
         let mut space = RaySpace::new(&self.geometry);
@@ -571,24 +607,66 @@ impl Renderer {
         };
         const T: usize = 8;
         let (tx, ty) = (width.div_ceil(T), height.div_ceil(T));
-        let tiles: Vec<(Vec<[f32; 3]>, Counts, u64)> = (0..tx * ty)
+        let tiles: Vec<Tile> = (0..tx * ty)
             .into_par_iter()
-            .map(|i| ctx.tile((i % tx) * T, (i / tx) * T, width, height))
+            .map(|i| ctx.tile::<REC>((i % tx) * T, (i / tx) * T, width, height))
             .collect();
         let mut image = Image::new(width, height, s.background);
         let mut counts = Counts::default();
         let mut hit = 0;
-        for (i, (px, c, h)) in tiles.into_iter().enumerate() {
+        for (i, tile) in tiles.into_iter().enumerate() {
             let (x0, y0) = ((i % tx) * T, (i / tx) * T);
             let w = T.min(width - x0);
-            for (j, p) in px.into_iter().enumerate() {
+            for (j, p) in tile.px.into_iter().enumerate() {
                 image.rgb[(y0 + j / w) * width + x0 + j % w] = p;
             }
-            counts += c;
-            hit += h;
+            counts += tile.counts;
+            hit += tile.hit;
+            // Traces stay in bundle order: tile by tile, the tile's rays row by row.
+            traces.extend(tile.traces);
         }
         (image, counts, hit)
     }
+}
+
+/// A rendered tile.
+struct Tile {
+    px: Vec<[f32; 3]>,
+    counts: Counts,
+    hit: u64,
+    traces: Vec<RayTrace>,
+}
+
+/// One visit of a ray: the cell whose cube (or distance value) it read, whether the cube was
+/// sampled (rather than a leap), and the ray parameter t (world units) there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Visit {
+    /// The cell.
+    pub cell: [u16; 3],
+    /// A sample (cube read, classified, composited) rather than a leap.
+    pub sample: bool,
+    /// Distance along the ray (its depth key in the VGE's ray queue).
+    pub t: f32,
+}
+
+/// Everything one ray did, in order.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RayTrace {
+    /// The visits.
+    pub visits: Vec<Visit>,
+    /// True if the ray ended by early termination at its last visit.
+    pub terminated: bool,
+}
+
+/// A frame's rays, as the VGE would process them: bundle (8x8 tile) by bundle in row-major tile
+/// order, the rays of a bundle row by row; with the image and statistics of the same frame.
+pub struct FrameTrace {
+    /// The frame.
+    pub frame: Frame,
+    /// Per ray, its walk.
+    pub rays: Vec<RayTrace>,
+    /// Rays per bundle edge (8).
+    pub bundle: usize,
 }
 
 /// Everything a tile needs.
@@ -627,41 +705,23 @@ fn has_avx2() -> bool {
 }
 
 impl<W: Word, L: Layout> Ctx<'_, W, L> {
-    fn tile(
-        &self,
-        x0: usize,
-        y0: usize,
-        width: usize,
-        height: usize,
-    ) -> (Vec<[f32; 3]>, Counts, u64) {
+    fn tile<const REC: bool>(&self, x0: usize, y0: usize, width: usize, height: usize) -> Tile {
         #[cfg(target_arch = "x86_64")]
         if has_avx2() {
             // SAFETY: the CPU supports the features the function is compiled for (checked above).
-            return unsafe { self.tile_avx2(x0, y0, width, height) };
+            return unsafe { self.tile_avx2::<REC>(x0, y0, width, height) };
         }
-        self.tile_impl(x0, y0, width, height)
+        self.tile_impl::<REC>(x0, y0, width, height)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
-    unsafe fn tile_avx2(
-        &self,
-        x0: usize,
-        y0: usize,
-        width: usize,
-        height: usize,
-    ) -> (Vec<[f32; 3]>, Counts, u64) {
-        self.tile_impl(x0, y0, width, height)
+    unsafe fn tile_avx2<const REC: bool>(&self, x0: usize, y0: usize, width: usize, height: usize) -> Tile {
+        self.tile_impl::<REC>(x0, y0, width, height)
     }
 
     #[inline(always)]
-    fn tile_impl(
-        &self,
-        x0: usize,
-        y0: usize,
-        width: usize,
-        height: usize,
-    ) -> (Vec<[f32; 3]>, Counts, u64) {
+    fn tile_impl<const REC: bool>(&self, x0: usize, y0: usize, width: usize, height: usize) -> Tile {
         let (x1, y1) = ((x0 + 8).min(width), (y0 + 8).min(height));
         let step = if self.s.reference {
             self.s.step / REFERENCE_REFINEMENT
@@ -684,8 +744,14 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         }
         let mut out = Vec::with_capacity(rays.len());
         let mut counts = Counts::default();
-        self.pixels(&rays, &mut out, &mut counts);
-        (out, counts, hit)
+        let mut traces = if REC { vec![RayTrace::default(); rays.len()] } else { Vec::new() };
+        self.pixels::<REC>(&rays, &mut out, &mut counts, &mut traces);
+        Tile {
+            px: out,
+            counts,
+            hit,
+            traces,
+        }
     }
 
     /// Walks the rays of a bundle together, front to back: in each round every ray advances to
@@ -693,7 +759,8 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
     /// slab and the slab's bricks stay in the first-level cache (the software form of the VGE's
     /// depth-sorted ray queue).
     #[inline(always)]
-    fn bundle<V: Visitor>(
+    #[allow(clippy::too_many_arguments)]
+    fn bundle<V: Visitor, const REC: bool>(
         &self,
         rays: &[(IndexRay, [f64; 3])],
         dist: Option<LeapMap>,
@@ -701,6 +768,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         finish: impl Fn(&V, [f64; 3]) -> [f32; 3],
         out: &mut Vec<[f32; 3]>,
         counts: &mut Counts,
+        traces: &mut Vec<RayTrace>,
     ) {
         /// Lattice steps a ray may run ahead of the slowest one in its bundle.
         const BAND: u32 = 4;
@@ -717,9 +785,26 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 .min();
             let Some(slowest) = slowest else { break };
             let front = slowest.saturating_add(BAND);
-            for ((w, v), (r, _)) in lanes.iter_mut().zip(rays) {
+            for (i, ((w, v), (r, _))) in lanes.iter_mut().zip(rays).enumerate() {
                 while !w.done && w.k < front {
-                    w.step(self.grid, dist, r, v);
+                    if REC {
+                        // Record the visit: which cube (or distance value) was read, and why.
+                        let k = w.k;
+                        let (c, _) = self.grid.locate(r.point(k));
+                        let before = w.counts;
+                        w.step(self.grid, dist, r, v);
+                        if w.counts.visits > before.visits {
+                            let t = &mut traces[i];
+                            t.visits.push(Visit {
+                                cell: c.map(|x| x as u16),
+                                sample: w.counts.samples > before.samples,
+                                t: r.t(k),
+                            });
+                            t.terminated |= w.counts.terminated > before.terminated;
+                        }
+                    } else {
+                        w.step(self.grid, dist, r, v);
+                    }
                 }
             }
         }
@@ -730,7 +815,13 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
     }
 
     #[inline(always)]
-    fn pixels(&self, rays: &[(IndexRay, [f64; 3])], out: &mut Vec<[f32; 3]>, counts: &mut Counts) {
+    fn pixels<const REC: bool>(
+        &self,
+        rays: &[(IndexRay, [f64; 3])],
+        out: &mut Vec<[f32; 3]>,
+        counts: &mut Counts,
+        traces: &mut Vec<RayTrace>,
+    ) {
         let bg = self.s.background;
         let leap = if self.s.reference || self.s.accel == Accel::None {
             None
@@ -757,7 +848,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         let shading = self.s.shading.is_some();
         let gradient_opacity = self.prep.lut.has_gradient_opacity();
         match self.s.mode {
-            Mode::Composite if self.s.reference => self.bundle(
+            Mode::Composite if self.s.reference => self.bundle::<_, REC>(
                 rays,
                 None,
                 |r, d| Reference {
@@ -773,12 +864,13 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 |v, _| [0, 1, 2].map(|i| (v.c[i] + (1.0 - v.a) * bg[i] as f64) as f32),
                 out,
                 counts,
+                traces,
             ),
             Mode::Composite
                 if self.s.accel == Accel::Adaptive
                     && self.s.integrator == Integrator::Rectangle =>
             {
-                self.bundle(
+                self.bundle::<_, REC>(
                     rays,
                     leap,
                     |r, d| Adaptive {
@@ -795,9 +887,10 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                     |v, _| v.acc.pixel(bg),
                     out,
                     counts,
+                    traces,
                 )
             }
-            Mode::Composite if self.s.integrator == Integrator::PreIntegrated => self.bundle(
+            Mode::Composite if self.s.integrator == Integrator::PreIntegrated => self.bundle::<_, REC>(
                 rays,
                 leap,
                 |r, d| PreIntegrated {
@@ -813,8 +906,9 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 |v, _| v.acc.pixel(bg),
                 out,
                 counts,
+                traces,
             ),
-            Mode::Composite => self.bundle(
+            Mode::Composite => self.bundle::<_, REC>(
                 rays,
                 leap,
                 |r, d| Composite {
@@ -829,8 +923,9 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 |v, _| v.acc.pixel(bg),
                 out,
                 counts,
+                traces,
             ),
-            Mode::Mip | Mode::Minip | Mode::Average => self.bundle(
+            Mode::Mip | Mode::Minip | Mode::Average => self.bundle::<_, REC>(
                 rays,
                 None,
                 |_, _| Projection {
@@ -853,8 +948,9 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 },
                 out,
                 counts,
+                traces,
             ),
-            Mode::Iso(iso) => self.bundle(
+            Mode::Iso(iso) => self.bundle::<_, REC>(
                 rays,
                 leap,
                 |r, _| Iso {
@@ -879,6 +975,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 },
                 out,
                 counts,
+                traces,
             ),
         }
     }
