@@ -524,7 +524,8 @@ impl Renderer {
     ) -> Frame {
         let t0 = Instant::now();
         let mut none = Vec::new();
-        let (image, counts, hit) = self.dispatch::<false>(prep, camera, width, height, s, &mut none);
+        let (image, counts, hit) =
+            self.dispatch::<false>(prep, camera, width, height, s, &mut none);
         let stats = Stats {
             ms: t0.elapsed().as_secs_f64() * 1e3,
             rays: (width * height) as u64,
@@ -537,7 +538,14 @@ impl Renderer {
 
     /// Renders one frame and records every ray's walk (for the VGE simulator): the same image and
     /// counts as [`Renderer::render`].
-    pub fn trace(&self, prep: &Prepared, camera: &Camera, width: usize, height: usize, s: &Settings) -> FrameTrace {
+    pub fn trace(
+        &self,
+        prep: &Prepared,
+        camera: &Camera,
+        width: usize,
+        height: usize,
+        s: &Settings,
+    ) -> FrameTrace {
         let t0 = Instant::now();
         let mut rays = Vec::with_capacity(width * height);
         let (image, counts, hit) = self.dispatch::<true>(prep, camera, width, height, s, &mut rays);
@@ -566,12 +574,24 @@ impl Renderer {
     ) -> (Image, Counts, u64) {
         let (w, h) = (width, height);
         match &self.grid {
-            Grids::Bricked(AnyGrid::I8(g)) => self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces),
-            Grids::Bricked(AnyGrid::I16(g)) => self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces),
-            Grids::Bricked(AnyGrid::F32(g)) => self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces),
-            Grids::Linear(AnyGrid::I8(g)) => self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces),
-            Grids::Linear(AnyGrid::I16(g)) => self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces),
-            Grids::Linear(AnyGrid::F32(g)) => self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces),
+            Grids::Bricked(AnyGrid::I8(g)) => {
+                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces)
+            }
+            Grids::Bricked(AnyGrid::I16(g)) => {
+                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces)
+            }
+            Grids::Bricked(AnyGrid::F32(g)) => {
+                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces)
+            }
+            Grids::Linear(AnyGrid::I8(g)) => {
+                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces)
+            }
+            Grids::Linear(AnyGrid::I16(g)) => {
+                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces)
+            }
+            Grids::Linear(AnyGrid::F32(g)) => {
+                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces)
+            }
         }
     }
 
@@ -645,6 +665,10 @@ pub struct Visit {
     pub cell: [u16; 3],
     /// A sample (cube read, classified, composited) rather than a leap.
     pub sample: bool,
+    /// Segments this visit composited (the next ones of [`RayTrace::segments`]); under adaptive
+    /// sampling a sample closes the previous segment and may composite its own, and a leap or
+    /// the ray's end closes the open one.
+    pub segments: u8,
     /// Distance along the ray (its depth key in the VGE's ray queue).
     pub t: f32,
 }
@@ -656,6 +680,9 @@ pub struct RayTrace {
     pub visits: Vec<Visit>,
     /// True if the ray ended by early termination at its last visit.
     pub terminated: bool,
+    /// Every segment the ray composited, in order, as (opacity, r, g, b): compositing them with
+    /// [`composite_segment`] and the frame's termination threshold gives the ray's pixel.
+    pub segments: Vec<[f32; 4]>,
 }
 
 /// A frame's rays, as the VGE would process them: bundle (8x8 tile) by bundle in row-major tile
@@ -716,12 +743,24 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
-    unsafe fn tile_avx2<const REC: bool>(&self, x0: usize, y0: usize, width: usize, height: usize) -> Tile {
+    unsafe fn tile_avx2<const REC: bool>(
+        &self,
+        x0: usize,
+        y0: usize,
+        width: usize,
+        height: usize,
+    ) -> Tile {
         self.tile_impl::<REC>(x0, y0, width, height)
     }
 
     #[inline(always)]
-    fn tile_impl<const REC: bool>(&self, x0: usize, y0: usize, width: usize, height: usize) -> Tile {
+    fn tile_impl<const REC: bool>(
+        &self,
+        x0: usize,
+        y0: usize,
+        width: usize,
+        height: usize,
+    ) -> Tile {
         let (x1, y1) = ((x0 + 8).min(width), (y0 + 8).min(height));
         let step = if self.s.reference {
             self.s.step / REFERENCE_REFINEMENT
@@ -744,7 +783,11 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         }
         let mut out = Vec::with_capacity(rays.len());
         let mut counts = Counts::default();
-        let mut traces = if REC { vec![RayTrace::default(); rays.len()] } else { Vec::new() };
+        let mut traces = if REC {
+            vec![RayTrace::default(); rays.len()]
+        } else {
+            Vec::new()
+        };
         self.pixels::<REC>(&rays, &mut out, &mut counts, &mut traces);
         Tile {
             px: out,
@@ -788,19 +831,27 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
             for (i, ((w, v), (r, _))) in lanes.iter_mut().zip(rays).enumerate() {
                 while !w.done && w.k < front {
                     if REC {
-                        // Record the visit: which cube (or distance value) was read, and why.
+                        // Record the visit: which cube (or distance value) was read, why, and
+                        // what it composited.
                         let k = w.k;
                         let (c, _) = self.grid.locate(r.point(k));
                         let before = w.counts;
                         w.step(self.grid, dist, r, v);
+                        let t = &mut traces[i];
+                        let n = t.segments.len();
+                        v.drain_segments(&mut t.segments);
+                        let segments = (t.segments.len() - n) as u8;
                         if w.counts.visits > before.visits {
-                            let t = &mut traces[i];
                             t.visits.push(Visit {
                                 cell: c.map(|x| x as u16),
                                 sample: w.counts.samples > before.samples,
+                                segments,
                                 t: r.t(k),
                             });
                             t.terminated |= w.counts.terminated > before.terminated;
+                        } else if let Some(last) = t.visits.last_mut() {
+                            // The end of the ray: what it composites belongs to the last visit.
+                            last.segments += segments;
                         }
                     } else {
                         w.step(self.grid, dist, r, v);
@@ -881,7 +932,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                         gradient_opacity,
                         step: r.step,
                         prev: None,
-                        acc: Accum::new(ert),
+                        acc: Accum::<REC>::new(ert),
                         done: false,
                     },
                     |v, _| v.acc.pixel(bg),
@@ -890,24 +941,25 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                     traces,
                 )
             }
-            Mode::Composite if self.s.integrator == Integrator::PreIntegrated => self.bundle::<_, REC>(
-                rays,
-                leap,
-                |r, d| PreIntegrated {
-                    lut: &self.prep.lut,
-                    shade: &self.shade,
-                    ray: self.shade.ray(d),
-                    shading,
-                    gradient_opacity,
-                    step: r.step,
-                    prev: None,
-                    acc: Accum::new(ert),
-                },
-                |v, _| v.acc.pixel(bg),
-                out,
-                counts,
-                traces,
-            ),
+            Mode::Composite if self.s.integrator == Integrator::PreIntegrated => self
+                .bundle::<_, REC>(
+                    rays,
+                    leap,
+                    |r, d| PreIntegrated {
+                        lut: &self.prep.lut,
+                        shade: &self.shade,
+                        ray: self.shade.ray(d),
+                        shading,
+                        gradient_opacity,
+                        step: r.step,
+                        prev: None,
+                        acc: Accum::<REC>::new(ert),
+                    },
+                    |v, _| v.acc.pixel(bg),
+                    out,
+                    counts,
+                    traces,
+                ),
             Mode::Composite => self.bundle::<_, REC>(
                 rays,
                 leap,
@@ -918,7 +970,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                     shading,
                     gradient_opacity,
                     step: r.step,
-                    acc: Accum::new(ert),
+                    acc: Accum::<REC>::new(ert),
                 },
                 |v, _| v.acc.pixel(bg),
                 out,
@@ -982,63 +1034,105 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
 }
 
 /// Front-to-back accumulation with early termination, shared by every compositing visitor so
-/// that they do the same arithmetic (adaptive sampling at ε = 0 is leap+ERT bit for bit).
+/// that they do the same arithmetic (adaptive sampling at ε = 0 is leap+ERT bit for bit). With
+/// `LOG` it also keeps the segments it composited since the last [`Accum::drain`], for the
+/// simulator's trace (the renderer's own frames compile without it).
 #[derive(Clone, Copy, Debug)]
-struct Accum {
+struct Accum<const LOG: bool> {
     c: [f32; 3],
     a: f32,
     ert: f32,
+    n: u8,
+    log: [[f32; 4]; 3],
 }
 
-impl Accum {
-    fn new(ert: f32) -> Accum {
+impl<const LOG: bool> Accum<LOG> {
+    fn new(ert: f32) -> Self {
         Accum {
             c: [0.0; 3],
             a: 0.0,
             ert,
+            n: 0,
+            log: [[0.0; 4]; 3],
         }
     }
 
     /// Composites a segment of opacity `alpha` and colour `rgb`; false once the ray should stop.
     #[inline(always)]
     fn add(&mut self, alpha: f32, rgb: [f32; 3]) -> bool {
-        let w = (1.0 - self.a) * alpha;
-        for (c, x) in self.c.iter_mut().zip(rgb) {
-            *c += w * x;
+        if LOG {
+            // A walk step composites at most three segments (adaptive: the open segment, the
+            // sample's own unit step, the end of the ray).
+            self.log[self.n as usize] = [alpha, rgb[0], rgb[1], rgb[2]];
+            self.n += 1;
         }
-        self.a += w;
-        if self.a < self.ert {
-            return true;
-        }
-        // Terminate: what lies behind is most likely more of the material just sampled, so the
-        // remaining transmittance takes its colour rather than being dropped (measured: it never
-        // raises the error and cuts the termination error severalfold, see docs/benchmarks.md).
-        let rest = 1.0 - self.a;
-        for (c, x) in self.c.iter_mut().zip(rgb) {
-            *c += rest * x;
-        }
-        self.a = 1.0;
-        false
+        composite_segment(&mut self.c, &mut self.a, self.ert, alpha, rgb)
+    }
+
+    /// Moves the logged segments to `out`.
+    fn drain(&mut self, out: &mut Vec<[f32; 4]>) {
+        out.extend_from_slice(&self.log[..self.n as usize]);
+        self.n = 0;
     }
 
     /// The pixel over background `bg`.
     fn pixel(&self, bg: [f32; 3]) -> [f32; 3] {
-        [0, 1, 2].map(|i| self.c[i] + (1.0 - self.a) * bg[i])
+        over_background(self.c, self.a, bg)
     }
 }
 
+/// Front-to-back compositing of one segment (opacity `alpha`, colour `rgb`) into colour `c` and
+/// opacity `a`: false once `a` reached `ert` and the ray should stop. Public so that the VGE
+/// simulator composites with exactly the renderer's arithmetic.
+#[inline(always)]
+pub fn composite_segment(
+    c: &mut [f32; 3],
+    a: &mut f32,
+    ert: f32,
+    alpha: f32,
+    rgb: [f32; 3],
+) -> bool {
+    let w = (1.0 - *a) * alpha;
+    for (c, x) in c.iter_mut().zip(rgb) {
+        *c += w * x;
+    }
+    *a += w;
+    if *a < ert {
+        return true;
+    }
+    // Terminate: what lies behind is most likely more of the material just sampled, so the
+    // remaining transmittance takes its colour rather than being dropped (measured: it never
+    // raises the error and cuts the termination error severalfold, see docs/benchmarks.md).
+    let rest = 1.0 - *a;
+    for (c, x) in c.iter_mut().zip(rgb) {
+        *c += rest * x;
+    }
+    *a = 1.0;
+    false
+}
+
+/// A composited colour `c` of opacity `a` over background `bg`.
+#[inline(always)]
+pub fn over_background(c: [f32; 3], a: f32, bg: [f32; 3]) -> [f32; 3] {
+    [0, 1, 2].map(|i| c[i] + (1.0 - a) * bg[i])
+}
+
 /// Front-to-back compositing in f32 with the step's table.
-struct Composite<'a> {
+struct Composite<'a, const LOG: bool> {
     lut: &'a Lut,
     shade: &'a ShadeFrame,
     ray: ShadeRay,
     shading: bool,
     gradient_opacity: bool,
     step: f32,
-    acc: Accum,
+    acc: Accum<LOG>,
 }
 
-impl Visitor for Composite<'_> {
+impl<const LOG: bool> Visitor for Composite<'_, LOG> {
+    fn drain_segments(&mut self, out: &mut Vec<[f32; 4]>) {
+        self.acc.drain(out);
+    }
+
     #[inline(always)]
     fn sample(&mut self, _k: u32, _t: f32, s: [f32; 4]) -> bool {
         let bin = self.lut.domain.bin(s[0]);
@@ -1082,7 +1176,7 @@ pub fn stepmap_tables(lut: &Lut, step: f64) -> (Vec<f32>, Vec<f32>) {
 /// sample is integrated by the trapezoid rule on extinction, `τ = ℓΔ(σ0 + σ1)/2`, with the
 /// extinction-weighted mean of the two shaded colours. Each sample is composited when the next
 /// one (or a leap, or the end of the ray) says how long its segment is.
-struct Adaptive<'a> {
+struct Adaptive<'a, const LOG: bool> {
     lut: &'a Lut,
     shade: &'a ShadeFrame,
     ray: ShadeRay,
@@ -1092,11 +1186,11 @@ struct Adaptive<'a> {
     /// The sample whose segment is still open: lattice point, σ (per world unit), unit-step
     /// opacity, shaded colour.
     prev: Option<(u32, f32, f32, [f32; 3])>,
-    acc: Accum,
+    acc: Accum<LOG>,
     done: bool,
 }
 
-impl Adaptive<'_> {
+impl<const LOG: bool> Adaptive<'_, LOG> {
     /// Composites one segment; false once the ray is opaque enough to stop.
     #[inline(always)]
     fn composite(&mut self, alpha: f32, rgb: [f32; 3]) -> bool {
@@ -1127,7 +1221,11 @@ impl Adaptive<'_> {
     }
 }
 
-impl Visitor for Adaptive<'_> {
+impl<const LOG: bool> Visitor for Adaptive<'_, LOG> {
+    fn drain_segments(&mut self, out: &mut Vec<[f32; 4]>) {
+        self.acc.drain(out);
+    }
+
     fn sample(&mut self, k: u32, t: f32, s: [f32; 4]) -> bool {
         self.sample_step(k, t, s, 1)
     }
@@ -1167,12 +1265,12 @@ impl Visitor for Adaptive<'_> {
     }
 
     #[inline(always)]
-    fn leap(&mut self, from: u32, _to: u32) {
-        // The leap starts in an empty cell: the open segment ends there with zero extinction.
-        if !self.done {
-            self.close(from, 0.0, [0.0; 3]);
-        }
+    fn leap(&mut self, from: u32, _to: u32) -> bool {
+        // The leap starts in an empty cell: the open segment ends there with zero extinction
+        // (and may make the ray opaque: then it stops here).
+        let go = self.close(from, 0.0, [0.0; 3]);
         self.prev = None;
+        go
     }
 
     #[inline(always)]
@@ -1209,7 +1307,7 @@ pub(crate) fn exp_neg(x: f32) -> f32 {
 /// the transfer function's integral functions (T = ∫σ, K = ∫σc), assuming the value is linear
 /// along the segment; the colour is the extinction-weighted mean colour, shaded at the back
 /// sample.
-struct PreIntegrated<'a> {
+struct PreIntegrated<'a, const LOG: bool> {
     lut: &'a Lut,
     shade: &'a ShadeFrame,
     ray: ShadeRay,
@@ -1217,10 +1315,14 @@ struct PreIntegrated<'a> {
     gradient_opacity: bool,
     step: f32,
     prev: Option<(u32, f32, [f32; 4])>,
-    acc: Accum,
+    acc: Accum<LOG>,
 }
 
-impl Visitor for PreIntegrated<'_> {
+impl<const LOG: bool> Visitor for PreIntegrated<'_, LOG> {
+    fn drain_segments(&mut self, out: &mut Vec<[f32; 4]>) {
+        self.acc.drain(out);
+    }
+
     const SEGMENTS: bool = true;
 
     #[inline(always)]
@@ -1273,8 +1375,9 @@ impl Visitor for PreIntegrated<'_> {
     }
 
     #[inline(always)]
-    fn leap(&mut self, _from: u32, _to: u32) {
+    fn leap(&mut self, _from: u32, _to: u32) -> bool {
         self.prev = None;
+        true
     }
 }
 
@@ -1370,9 +1473,10 @@ impl<W: Word, L: Layout> Visitor for Iso<'_, W, L> {
         self.prev = Some((t, v));
         true
     }
-    fn leap(&mut self, _from: u32, _to: u32) {
+    fn leap(&mut self, _from: u32, _to: u32) -> bool {
         // The leapt cells do not contain the iso value, so no crossing lies inside a leap.
         self.prev = None;
+        true
     }
 }
 
@@ -1415,7 +1519,7 @@ mod trapezoid_tests {
         Lut::new(&tf, Domain::new(0.0, 255.0, true, 1.0, 0.0), 1.0)
     }
 
-    fn visitor<'a>(lut: &'a Lut, shade: &'a ShadeFrame) -> Adaptive<'a> {
+    fn visitor<'a>(lut: &'a Lut, shade: &'a ShadeFrame) -> Adaptive<'a, false> {
         Adaptive {
             lut,
             shade,

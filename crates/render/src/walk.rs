@@ -188,9 +188,12 @@ pub trait Visitor {
     /// per voxel step. Return false to terminate the ray.
     fn sample(&mut self, k: u32, t: f32, s: [f32; 4]) -> bool;
     /// A leap from lattice point `from` (in an empty cell) to `to`; every point in between is in
-    /// a cell proven empty. The default ignores it.
+    /// a cell proven empty. Return false to terminate the ray (a leap may close a segment that
+    /// makes it opaque). The default ignores it.
     #[inline(always)]
-    fn leap(&mut self, _from: u32, _to: u32) {}
+    fn leap(&mut self, _from: u32, _to: u32) -> bool {
+        true
+    }
     /// Like [`Visitor::sample`], also told how many lattice steps away the next sample will be
     /// (the step code under adaptive sampling, else 1). The default ignores it.
     #[inline(always)]
@@ -201,6 +204,11 @@ pub trait Visitor {
     /// The ray left the volume (not called after a termination). The default does nothing.
     #[inline(always)]
     fn end(&mut self) {}
+    /// Moves the segments (opacity, colour) composited since the last call to `out`, when the
+    /// visitor logs them (for the simulator's trace). The default logs nothing.
+    fn drain_segments(&mut self, out: &mut Vec<[f32; 4]>) {
+        let _ = out;
+    }
 }
 
 /// What one walk did: the paper's units of work.
@@ -321,18 +329,24 @@ impl Walker {
                 let m = ceil_u32((reach - LEAP_MARGIN) * ray.leap_scale).max(1);
                 let to = k.saturating_add(m - V::SEGMENTS as u32);
                 if to > k {
-                    visitor.leap(k, to);
                     self.counts.leaps += 1;
                     self.k = to;
+                    if !visitor.leap(k, to) {
+                        self.counts.terminated += 1;
+                        self.done = true;
+                    }
                     return;
                 }
             }
             if reach == 0.0 && !V::SEGMENTS {
                 // The cell itself is empty (only its neighbourhood is not): its sample would be
                 // transparent, so the cube is not read. Segment visitors need it as a front.
-                visitor.leap(k, k + 1);
                 self.counts.leaps += 1;
                 self.k = k + 1;
+                if !visitor.leap(k, k + 1) {
+                    self.counts.terminated += 1;
+                    self.done = true;
+                }
                 return;
             }
         }
