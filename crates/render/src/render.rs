@@ -114,6 +114,17 @@ pub const DEFAULT_EPSILON: f32 = 0.01;
 /// How much finer the reference samples than the frame's step.
 pub const REFERENCE_REFINEMENT: f64 = 16.0;
 
+impl Settings {
+    /// The opacity at which rays stop: the ERT threshold with early termination, else never.
+    pub fn termination(&self) -> f32 {
+        if matches!(self.accel, Accel::LeapErt | Accel::Adaptive) {
+            self.ert
+        } else {
+            f32::INFINITY
+        }
+    }
+}
+
 impl Default for Settings {
     fn default() -> Self {
         Settings {
@@ -556,10 +567,14 @@ impl Renderer {
             counts,
             voxels: self.voxels,
         };
+        let ert = s.termination();
         FrameTrace {
             frame: Frame { image, stats },
             rays,
             bundle: 8,
+            ert,
+            background: s.background,
+            dims: self.voxel_dims(),
         }
     }
 
@@ -694,6 +709,12 @@ pub struct FrameTrace {
     pub rays: Vec<RayTrace>,
     /// Rays per bundle edge (8).
     pub bundle: usize,
+    /// The opacity at which rays terminated (infinite without early termination).
+    pub ert: f32,
+    /// The background the pixels were composited over.
+    pub background: [f32; 3],
+    /// Voxels along x, y, z of the sampled grid (cells + 1).
+    pub dims: [usize; 3],
 }
 
 /// Everything a tile needs.
@@ -811,7 +832,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         finish: impl Fn(&V, [f64; 3]) -> [f32; 3],
         out: &mut Vec<[f32; 3]>,
         counts: &mut Counts,
-        traces: &mut Vec<RayTrace>,
+        traces: &mut [RayTrace],
     ) {
         /// Lattice steps a ray may run ahead of the slowest one in its bundle.
         const BAND: u32 = 4;
@@ -871,7 +892,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         rays: &[(IndexRay, [f64; 3])],
         out: &mut Vec<[f32; 3]>,
         counts: &mut Counts,
-        traces: &mut Vec<RayTrace>,
+        traces: &mut [RayTrace],
     ) {
         let bg = self.s.background;
         let leap = if self.s.reference || self.s.accel == Accel::None {
@@ -891,11 +912,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 _ => None,
             }
         };
-        let ert = if matches!(self.s.accel, Accel::LeapErt | Accel::Adaptive) {
-            self.s.ert
-        } else {
-            f32::INFINITY
-        };
+        let ert = self.s.termination();
         let shading = self.s.shading.is_some();
         let gradient_opacity = self.prep.lut.has_gradient_opacity();
         match self.s.mode {

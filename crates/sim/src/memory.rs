@@ -1,0 +1,136 @@
+//! The voxel memory: 8 memories interleaved by voxel parity, so that any 2x2x2 cube reads one
+//! voxel from each; in each memory, banks with one open row each (ALGORITHMS.md §4.3).
+
+use crate::config::{Config, MemLayout};
+
+/// The state of the 8 memories' banks.
+#[derive(Clone, Debug)]
+pub(crate) struct Memory {
+    banks: usize,
+    /// log2 of the row brick's edge.
+    shift: u32,
+    layout: MemLayout,
+    /// Half-resolution voxels along x, y (z is not needed).
+    half: [usize; 2],
+    /// Bricks along x, y.
+    bricks: [usize; 2],
+    /// Words per row (linear layout).
+    row_words: usize,
+    hit: u32,
+    miss: u32,
+    /// Per memory and bank: the open row (`u32::MAX`: none).
+    open: Vec<u32>,
+    /// Per memory and bank: the cycle from which it accepts a request again.
+    busy_until: Vec<u64>,
+    /// Voxel reads that found their row open.
+    pub hits: u64,
+    /// Voxel reads that had to open their row.
+    pub misses: u64,
+}
+
+/// The rows and banks one cube read touches: per memory, (bank slot, row).
+type Plan = [(u32, u32); 8];
+
+impl Memory {
+    pub(crate) fn new(cfg: &Config, dims: [usize; 3]) -> Memory {
+        let half = [dims[0].div_ceil(2), dims[1].div_ceil(2)];
+        let shift = cfg.row_brick.trailing_zeros();
+        Memory {
+            banks: cfg.banks,
+            shift,
+            layout: cfg.layout,
+            half,
+            bricks: half.map(|n| n.div_ceil(cfg.row_brick)),
+            row_words: cfg.row_brick.pow(3),
+            hit: cfg.mem_hit,
+            miss: cfg.mem_miss,
+            open: vec![u32::MAX; 8 * cfg.banks],
+            busy_until: vec![0; 8 * cfg.banks],
+            hits: 0,
+            misses: 0,
+        }
+    }
+
+    /// The row that holds half-resolution voxel `h`.
+    #[inline(always)]
+    fn row(&self, h: [usize; 3]) -> u32 {
+        match self.layout {
+            MemLayout::Bricked => {
+                let b = h.map(|x| x >> self.shift);
+                (b[0] + self.bricks[0] * (b[1] + self.bricks[1] * b[2])) as u32
+            }
+            MemLayout::Linear => {
+                ((h[0] + self.half[0] * (h[1] + self.half[1] * h[2])) / self.row_words) as u32
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn plan(&self, cell: [u16; 3]) -> Plan {
+        let mut plan = [(0, 0); 8];
+        for (o, p) in plan.iter_mut().enumerate() {
+            let v = [
+                cell[0] as usize + (o & 1),
+                cell[1] as usize + ((o >> 1) & 1),
+                cell[2] as usize + ((o >> 2) & 1),
+            ];
+            let m = (v[0] & 1) | (v[1] & 1) << 1 | (v[2] & 1) << 2;
+            let row = self.row(v.map(|x| x >> 1));
+            *p = ((m * self.banks + row as usize % self.banks) as u32, row);
+        }
+        plan
+    }
+
+    /// Reads the cube at `cell` at cycle `now`: its latency, or `None` when a bank it needs is
+    /// still opening a row (the request is refused and nothing changes).
+    #[inline(always)]
+    pub(crate) fn read(&mut self, now: u64, cell: [u16; 3]) -> Option<u32> {
+        let plan = self.plan(cell);
+        if plan.iter().any(|&(b, _)| self.busy_until[b as usize] > now) {
+            return None;
+        }
+        let mut latency = self.hit;
+        for (b, row) in plan {
+            let b = b as usize;
+            if self.open[b] == row {
+                self.hits += 1;
+            } else {
+                // Precharge and activate: the bank is busy for the extra cycles of a miss.
+                self.misses += 1;
+                self.open[b] = row;
+                self.busy_until[b] = now + (self.miss - self.hit) as u64;
+                latency = self.miss;
+            }
+        }
+        Some(latency)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cube_reads_each_memory_once_and_reopens_rows_only_on_a_new_brick() {
+        let cfg = Config::default();
+        let m = Memory::new(&cfg, [64, 64, 64]);
+        for cell in [[0, 0, 0], [1, 0, 0], [5, 7, 3], [31, 30, 29]] {
+            let mut mems: Vec<u32> = m
+                .plan(cell)
+                .iter()
+                .map(|(b, _)| b / cfg.banks as u32)
+                .collect();
+            mems.sort();
+            assert_eq!(mems, (0..8).collect::<Vec<_>>(), "cell {cell:?}");
+        }
+        let mut m = Memory::new(&cfg, [64, 64, 64]);
+        assert_eq!(m.read(0, [0, 0, 0]), Some(cfg.mem_miss));
+        // The banks are opening their rows until mem_miss - mem_hit cycles later.
+        assert_eq!(m.read(1, [1, 1, 1]), None);
+        let free = (cfg.mem_miss - cfg.mem_hit) as u64;
+        assert_eq!(m.read(free, [1, 1, 1]), Some(cfg.mem_hit));
+        assert_eq!((m.hits, m.misses), (8, 8));
+        // Cell 15 reaches voxel 16, half-res 8: the next brick along x.
+        assert_eq!(m.read(free, [15, 0, 0]), Some(cfg.mem_miss));
+    }
+}
