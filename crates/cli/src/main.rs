@@ -43,6 +43,10 @@ enum Command {
     Encode(cmd::encode::Args),
     /// Benchmarks: `bench frame` times frames of a turntable or of a peers' scene.
     Bench(cmd::bench::Args),
+    /// The VGE hardware pipeline, simulated cycle by cycle on the renderer's own rays: cycles,
+    /// efficiency, frame rate at the clock, samples, page hits, queue occupancy, stall causes;
+    /// parameter sweeps with plots.
+    Sim(Box<cmd::sim::Args>),
 }
 
 fn main() -> ExitCode {
@@ -67,6 +71,7 @@ fn main() -> ExitCode {
         Command::Bench(a) => cmd::bench::run(a),
         Command::Compare(a) => cmd::compare::run(a),
         Command::Encode(a) => cmd::encode::run(a),
+        Command::Sim(a) => cmd::sim::run(*a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

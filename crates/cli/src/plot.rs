@@ -15,6 +15,7 @@ pub struct Series {
 }
 
 /// A plot.
+#[derive(Default)]
 pub struct Plot {
     /// Title over the plot.
     pub title: String,
@@ -24,6 +25,12 @@ pub struct Plot {
     pub y_label: String,
     /// The lines.
     pub series: Vec<Series>,
+    /// A base-2 logarithmic x axis (x must be positive), ticked at powers of two.
+    pub log_x: bool,
+    /// Bars instead of lines: each x a group, one bar per series.
+    pub bars: bool,
+    /// Named x ticks (position, label) instead of numbers.
+    pub x_names: Vec<(f64, String)>,
 }
 
 /// 5x7 glyphs, rows top to bottom, bit 4 the leftmost pixel.
@@ -198,10 +205,11 @@ impl Plot {
         let grey = [0.85; 3];
         let (left, right, top, bottom) = (90i64, 30i64, 50i64, 70i64);
         let (pw, ph) = (w as i64 - left - right, h as i64 - top - bottom);
+        let fx = |x: f64| if self.log_x { x.max(1e-300).log2() } else { x };
         let pts: Vec<(f64, f64)> = self
             .series
             .iter()
-            .flat_map(|s| s.points.iter().copied())
+            .flat_map(|s| s.points.iter().map(|&(x, y)| (fx(x), y)))
             .collect();
         let (mut x0, mut x1, mut y0, mut y1) =
             (f64::INFINITY, f64::NEG_INFINITY, 0.0f64, f64::NEG_INFINITY);
@@ -214,9 +222,18 @@ impl Plot {
         if !x0.is_finite() {
             (x0, x1, y1) = (0.0, 1.0, 1.0);
         }
-        x0 = x0.min(0.0);
-        let pad = (x1 - x0).max(1e-9) * 0.05;
-        x1 += pad;
+        if self.bars {
+            (x0, x1) = (x0 - 0.6, x1 + 0.6);
+        } else {
+            if !self.log_x {
+                x0 = x0.min(0.0);
+            }
+            let pad = (x1 - x0).max(1e-9) * 0.05;
+            x1 += pad;
+            if self.log_x {
+                x0 -= pad;
+            }
+        }
         y1 += (y1 - y0).max(1e-9) * 0.08;
         let map = |x: f64, y: f64| {
             (
@@ -224,10 +241,21 @@ impl Plot {
                 (top + ph) as f64 - (y - y0) / (y1 - y0) * ph as f64,
             )
         };
-        for t in ticks(x0, x1) {
+        let x_ticks: Vec<(f64, String)> = if !self.x_names.is_empty() {
+            self.x_names
+                .iter()
+                .map(|(x, l)| (fx(*x), l.clone()))
+                .collect()
+        } else if self.log_x {
+            (x0.ceil() as i64..=x1.floor() as i64)
+                .map(|k| (k as f64, label(2f64.powi(k as i32))))
+                .collect()
+        } else {
+            ticks(x0, x1).into_iter().map(|t| (t, label(t))).collect()
+        };
+        for (t, l) in x_ticks {
             let (px, _) = map(t, y0);
             c.line((px, top as f64), (px, (top + ph) as f64), grey, 1);
-            let l = label(t);
             c.text(
                 px as i64 - text_width(&l, 2) / 2,
                 top + ph + 10,
@@ -254,12 +282,35 @@ impl Plot {
             black,
             2,
         );
-        for s in &self.series {
+        let n = self.series.len().max(1) as f64;
+        for (si, s) in self.series.iter().enumerate() {
+            if self.bars {
+                // Groups are one x unit apart; the bars share 80% of it.
+                let bw = 0.8 / n;
+                for &(x, y) in &s.points {
+                    let xl = fx(x) - 0.4 + si as f64 * bw;
+                    let (ax, ay) = map(xl, y);
+                    let (bx, by) = map(xl + bw, y0);
+                    c.rect(
+                        ax as i64 + 1,
+                        ay as i64,
+                        (bx - ax) as i64 - 2,
+                        (by - ay) as i64,
+                        s.color,
+                    );
+                }
+                continue;
+            }
             for win in s.points.windows(2) {
-                c.line(map(win[0].0, win[0].1), map(win[1].0, win[1].1), s.color, 2);
+                c.line(
+                    map(fx(win[0].0), win[0].1),
+                    map(fx(win[1].0), win[1].1),
+                    s.color,
+                    2,
+                );
             }
             for &(x, y) in &s.points {
-                let (px, py) = map(x, y);
+                let (px, py) = map(fx(x), y);
                 c.rect(px as i64 - 3, py as i64 - 3, 7, 7, s.color);
             }
         }

@@ -44,8 +44,8 @@ pub use image::{Image, ImageError, to_u8, write_apng, write_file};
 pub use metrics::{Metrics, SizeMismatch, compare, heatmap, ssim};
 pub use render::{
     Accel, DEFAULT_EPSILON, DEFAULT_ERT, Encoder, Frame, FrameTrace, Integrator, MemoryLayout,
-    Mode, Prepared, REFERENCE_REFINEMENT, RayTrace, Renderer, Settings, Stats, Visit,
-    composite_segment, over_background, stepmap_tables,
+    Mode, NO_VISIT, Prepared, REFERENCE_REFINEMENT, RayRecord, Renderer, Settings, Stats, Trace,
+    Visit, composite_segment, over_background, stepmap_tables,
 };
 pub use shade::{ShadeFrame, ShadeRay, Shading};
 pub use walk::{

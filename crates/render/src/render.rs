@@ -534,7 +534,7 @@ impl Renderer {
         s: &Settings,
     ) -> Frame {
         let t0 = Instant::now();
-        let mut none = Vec::new();
+        let mut none = Trace::default();
         let (image, counts, hit) =
             self.dispatch::<false>(prep, camera, width, height, s, &mut none);
         let stats = Stats {
@@ -558,8 +558,9 @@ impl Renderer {
         s: &Settings,
     ) -> FrameTrace {
         let t0 = Instant::now();
-        let mut rays = Vec::with_capacity(width * height);
-        let (image, counts, hit) = self.dispatch::<true>(prep, camera, width, height, s, &mut rays);
+        let mut trace = Trace::default();
+        let (image, counts, hit) =
+            self.dispatch::<true>(prep, camera, width, height, s, &mut trace);
         let stats = Stats {
             ms: t0.elapsed().as_secs_f64() * 1e3,
             rays: (width * height) as u64,
@@ -570,7 +571,7 @@ impl Renderer {
         let ert = s.termination();
         FrameTrace {
             frame: Frame { image, stats },
-            rays,
+            trace,
             bundle: 8,
             ert,
             background: s.background,
@@ -585,27 +586,27 @@ impl Renderer {
         width: usize,
         height: usize,
         s: &Settings,
-        traces: &mut Vec<RayTrace>,
+        trace: &mut Trace,
     ) -> (Image, Counts, u64) {
         let (w, h) = (width, height);
         match &self.grid {
             Grids::Bricked(AnyGrid::I8(g)) => {
-                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces)
+                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, trace)
             }
             Grids::Bricked(AnyGrid::I16(g)) => {
-                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces)
+                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, trace)
             }
             Grids::Bricked(AnyGrid::F32(g)) => {
-                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces)
+                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, trace)
             }
             Grids::Linear(AnyGrid::I8(g)) => {
-                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces)
+                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, trace)
             }
             Grids::Linear(AnyGrid::I16(g)) => {
-                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces)
+                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, trace)
             }
             Grids::Linear(AnyGrid::F32(g)) => {
-                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, traces)
+                self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, trace)
             }
         }
     }
@@ -619,7 +620,7 @@ impl Renderer {
         width: usize,
         height: usize,
         s: &Settings,
-        traces: &mut Vec<RayTrace>,
+        trace: &mut Trace,
     ) -> (Image, Counts, u64) {
         let rays = camera.rays(width, height);
         let mut space = RaySpace::new(&self.geometry);
@@ -658,7 +659,9 @@ impl Renderer {
             counts += tile.counts;
             hit += tile.hit;
             // Traces stay in bundle order: tile by tile, the tile's rays row by row.
-            traces.extend(tile.traces);
+            if REC {
+                trace.append(tile.trace);
+            }
         }
         (image, counts, hit)
     }
@@ -669,35 +672,112 @@ struct Tile {
     px: Vec<[f32; 3]>,
     counts: Counts,
     hit: u64,
-    traces: Vec<RayTrace>,
+    trace: Trace,
 }
 
 /// One visit of a ray: the cell whose cube (or distance value) it read, whether the cube was
-/// sampled (rather than a leap), and the ray parameter t (world units) there.
+/// sampled (rather than a leap), what the visit composited, and the ray parameter t (world units)
+/// there.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Visit {
     /// The cell.
     pub cell: [u16; 3],
     /// A sample (cube read, classified, composited) rather than a leap.
     pub sample: bool,
-    /// Segments this visit composited (the next ones of [`RayTrace::segments`]); under adaptive
-    /// sampling a sample closes the previous segment and may composite its own, and a leap or
-    /// the ray's end closes the open one.
+    /// Segments this visit composited: `Trace::segments[seg..seg + segments]`. Under adaptive
+    /// sampling a sample closes the previous segment and may composite its own, and a leap or the
+    /// ray's end closes the open one.
     pub segments: u8,
     /// Distance along the ray (its depth key in the VGE's ray queue).
     pub t: f32,
+    /// The first of this visit's segments.
+    pub seg: u32,
+    /// The same ray's next visit ([`NO_VISIT`] after the last).
+    pub next: u32,
 }
 
-/// Everything one ray did, in order.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct RayTrace {
-    /// The visits.
-    pub visits: Vec<Visit>,
+/// No visit.
+pub const NO_VISIT: u32 = u32::MAX;
+
+/// One ray of a trace.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayRecord {
+    /// Its first visit ([`NO_VISIT`] if the ray misses the volume).
+    pub first: u32,
+    /// Its last visit.
+    pub last: u32,
+    /// Its visits.
+    pub visits: u32,
     /// True if the ray ended by early termination at its last visit.
     pub terminated: bool,
-    /// Every segment the ray composited, in order, as (opacity, r, g, b): compositing them with
-    /// [`composite_segment`] and the frame's termination threshold gives the ray's pixel.
+}
+
+impl Default for RayRecord {
+    fn default() -> Self {
+        RayRecord {
+            first: NO_VISIT,
+            last: NO_VISIT,
+            visits: 0,
+            terminated: false,
+        }
+    }
+}
+
+/// The walks of a set of rays. The visits of a bundle are stored in the order the renderer made
+/// them (the bundle's rays advance together, front to back), each linked to its ray's next one;
+/// so a consumer that follows the bundle's rays by depth reads them nearly in sequence.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Trace {
+    /// Per ray.
+    pub rays: Vec<RayRecord>,
+    /// Every visit.
+    pub visits: Vec<Visit>,
+    /// Every segment composited, as (opacity, r, g, b): compositing a ray's segments in order
+    /// with [`composite_segment`] and the frame's termination threshold gives its pixel.
     pub segments: Vec<[f32; 4]>,
+}
+
+impl Trace {
+    /// The visits of ray `i`, in order.
+    pub fn ray_visits(&self, i: usize) -> impl Iterator<Item = &Visit> + '_ {
+        let mut k = self.rays[i].first;
+        std::iter::from_fn(move || {
+            let v = self.visits.get(k as usize)?;
+            k = v.next;
+            Some(v)
+        })
+    }
+
+    /// Appends `o`'s rays after this trace's.
+    fn append(&mut self, o: Trace) {
+        let (dv, ds) = (self.visits.len() as u32, self.segments.len() as u32);
+        let shift = |k: u32| if k == NO_VISIT { NO_VISIT } else { k + dv };
+        self.rays.extend(o.rays.into_iter().map(|r| RayRecord {
+            first: shift(r.first),
+            last: shift(r.last),
+            ..r
+        }));
+        self.visits.extend(o.visits.into_iter().map(|v| Visit {
+            seg: v.seg + ds,
+            next: shift(v.next),
+            ..v
+        }));
+        self.segments.extend(o.segments);
+    }
+
+    /// Records a visit of ray `i`.
+    fn push(&mut self, i: usize, v: Visit) {
+        let k = self.visits.len() as u32;
+        let r = &mut self.rays[i];
+        if r.last == NO_VISIT {
+            r.first = k;
+        } else {
+            self.visits[r.last as usize].next = k;
+        }
+        r.last = k;
+        r.visits += 1;
+        self.visits.push(v);
+    }
 }
 
 /// A frame's rays, as the VGE would process them: bundle (8x8 tile) by bundle in row-major tile
@@ -705,8 +785,8 @@ pub struct RayTrace {
 pub struct FrameTrace {
     /// The frame.
     pub frame: Frame,
-    /// Per ray, its walk.
-    pub rays: Vec<RayTrace>,
+    /// The rays' walks.
+    pub trace: Trace,
     /// Rays per bundle edge (8).
     pub bundle: usize,
     /// The opacity at which rays terminated (infinite without early termination).
@@ -804,17 +884,16 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         }
         let mut out = Vec::with_capacity(rays.len());
         let mut counts = Counts::default();
-        let mut traces = if REC {
-            vec![RayTrace::default(); rays.len()]
-        } else {
-            Vec::new()
-        };
-        self.pixels::<REC>(&rays, &mut out, &mut counts, &mut traces);
+        let mut trace = Trace::default();
+        if REC {
+            trace.rays = vec![RayRecord::default(); rays.len()];
+        }
+        self.pixels::<REC>(&rays, &mut out, &mut counts, &mut trace);
         Tile {
             px: out,
             counts,
             hit,
-            traces,
+            trace,
         }
     }
 
@@ -832,7 +911,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         finish: impl Fn(&V, [f64; 3]) -> [f32; 3],
         out: &mut Vec<[f32; 3]>,
         counts: &mut Counts,
-        traces: &mut [RayTrace],
+        trace: &mut Trace,
     ) {
         /// Lattice steps a ray may run ahead of the slowest one in its bundle.
         const BAND: u32 = 4;
@@ -857,22 +936,26 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                         let k = w.k;
                         let (c, _) = self.grid.locate(r.point(k));
                         let before = w.counts;
+                        let seg = trace.segments.len();
                         w.step(self.grid, dist, r, v);
-                        let t = &mut traces[i];
-                        let n = t.segments.len();
-                        v.drain_segments(&mut t.segments);
-                        let segments = (t.segments.len() - n) as u8;
+                        if !w.done && w.k > r.k_last {
+                            // The end of the ray: what it composites belongs to this visit.
+                            w.step(self.grid, dist, r, v);
+                        }
+                        v.drain_segments(&mut trace.segments);
                         if w.counts.visits > before.visits {
-                            t.visits.push(Visit {
-                                cell: c.map(|x| x as u16),
-                                sample: w.counts.samples > before.samples,
-                                segments,
-                                t: r.t(k),
-                            });
-                            t.terminated |= w.counts.terminated > before.terminated;
-                        } else if let Some(last) = t.visits.last_mut() {
-                            // The end of the ray: what it composites belongs to the last visit.
-                            last.segments += segments;
+                            trace.push(
+                                i,
+                                Visit {
+                                    cell: c.map(|x| x as u16),
+                                    sample: w.counts.samples > before.samples,
+                                    segments: (trace.segments.len() - seg) as u8,
+                                    t: r.t(k),
+                                    seg: seg as u32,
+                                    next: NO_VISIT,
+                                },
+                            );
+                            trace.rays[i].terminated |= w.counts.terminated > before.terminated;
                         }
                     } else {
                         w.step(self.grid, dist, r, v);
@@ -892,7 +975,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         rays: &[(IndexRay, [f64; 3])],
         out: &mut Vec<[f32; 3]>,
         counts: &mut Counts,
-        traces: &mut [RayTrace],
+        trace: &mut Trace,
     ) {
         let bg = self.s.background;
         let leap = if self.s.reference || self.s.accel == Accel::None {
@@ -932,7 +1015,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 |v, _| [0, 1, 2].map(|i| (v.c[i] + (1.0 - v.a) * bg[i] as f64) as f32),
                 out,
                 counts,
-                traces,
+                trace,
             ),
             Mode::Composite
                 if self.s.accel == Accel::Adaptive
@@ -955,7 +1038,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                     |v, _| v.acc.pixel(bg),
                     out,
                     counts,
-                    traces,
+                    trace,
                 )
             }
             Mode::Composite if self.s.integrator == Integrator::PreIntegrated => self
@@ -975,7 +1058,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                     |v, _| v.acc.pixel(bg),
                     out,
                     counts,
-                    traces,
+                    trace,
                 ),
             Mode::Composite => self.bundle::<_, REC>(
                 rays,
@@ -992,7 +1075,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 |v, _| v.acc.pixel(bg),
                 out,
                 counts,
-                traces,
+                trace,
             ),
             Mode::Mip | Mode::Minip | Mode::Average => self.bundle::<_, REC>(
                 rays,
@@ -1017,7 +1100,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 },
                 out,
                 counts,
-                traces,
+                trace,
             ),
             Mode::Iso(iso) => self.bundle::<_, REC>(
                 rays,
@@ -1044,7 +1127,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 },
                 out,
                 counts,
-                traces,
+                trace,
             ),
         }
     }

@@ -23,7 +23,7 @@ use std::collections::{BinaryHeap, VecDeque};
 pub use config::{Config, ConfigError, MemLayout, Refill, Sort};
 use memory::Memory;
 use serde::Serialize;
-use vge_render::{FrameTrace, Image, composite_segment, over_background};
+use vge_render::{FrameTrace, Image, NO_VISIT, Trace, composite_segment, over_background};
 
 /// Why a cycle issued nothing.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
@@ -102,13 +102,19 @@ enum State {
 
 #[derive(Clone, Copy, Debug)]
 struct Ray {
-    /// Index into the trace.
-    trace: u32,
-    /// The next visit to issue (beyond the record: squashed reads after a termination).
-    next: u32,
-    /// The first segment of the next visit to composite.
-    seg: u32,
-    /// The visit that terminated the ray.
+    /// Index into the trace's rays (queue order).
+    rec: u32,
+    /// The next recorded visit to issue ([`NO_VISIT`] past the record: reads issued after a
+    /// termination, squashed when the feedback arrives).
+    cur: u32,
+    /// The last two recorded visits issued (for continuing the ray past its record).
+    last: u32,
+    prev: u32,
+    /// Visits issued so far (recorded or not).
+    issued: u32,
+    /// Recorded samples issued and not squashed.
+    samples: u32,
+    /// The visit (ordinal) that made the ray opaque.
     term: u32,
     state: State,
     c: [f32; 3],
@@ -121,8 +127,8 @@ enum Event {
     Ready(u32),
     /// The ray's update found it outside the volume.
     Exit(u32),
-    /// The back end composited visit `.1` of ray `.0`.
-    Composite(u32, u32),
+    /// The back end composited a visit: ray, visit index, its ordinal along the ray.
+    Composite(u32, u32, u32),
 }
 
 /// A ring of per-cycle event lists, longer than any latency.
@@ -197,22 +203,25 @@ impl Ready {
     }
 }
 
-/// The cell and depth of visit `j` of a recorded ray; beyond the record (reads issued after a
-/// termination, squashed later) the ray continues its last step.
+/// The cell and depth of a ray's next read; past the record (reads issued after a termination,
+/// squashed later) the ray continues its last step.
 #[inline(always)]
-fn visit_at(trace: &vge_render::RayTrace, j: usize, dims: [usize; 3]) -> ([u16; 3], f32) {
-    let v = &trace.visits;
-    if let Some(x) = v.get(j) {
-        return (x.cell, x.t);
+fn next_read(t: &Trace, ray: &Ray, dims: [usize; 3]) -> ([u16; 3], f32) {
+    if let Some(v) = t.visits.get(ray.cur as usize) {
+        return (v.cell, v.t);
     }
-    let last = v[v.len() - 1];
-    let prev = if v.len() >= 2 { v[v.len() - 2] } else { last };
-    let m = (j + 1 - v.len()) as i64;
+    let last = t.visits[ray.last as usize];
+    let prev = t.visits.get(ray.prev as usize).copied().unwrap_or(last);
+    let m = (ray.issued + 1 - t.rays[ray.rec as usize].visits) as i64;
     let cell = [0, 1, 2].map(|i| {
         let c = last.cell[i] as i64 + m * (last.cell[i] as i64 - prev.cell[i] as i64);
         c.clamp(0, dims[i].saturating_sub(2) as i64) as u16
     });
-    let dt = if v.len() >= 2 { last.t - prev.t } else { 1.0 };
+    let dt = if ray.prev == NO_VISIT {
+        1.0
+    } else {
+        last.t - prev.t
+    };
     (cell, last.t + m as f32 * dt)
 }
 
@@ -240,7 +249,8 @@ fn bundles(trace: &FrameTrace) -> (Vec<std::ops::Range<usize>>, Vec<usize>) {
 /// `cfg` describes. `cfg` must be valid ([`Config::validate`]).
 pub fn simulate(trace: &FrameTrace, cfg: &Config) -> Report {
     let (ranges, pixel) = bundles(trace);
-    assert_eq!(pixel.len(), trace.rays.len(), "trace and image disagree");
+    let tr = &trace.trace;
+    assert_eq!(pixel.len(), tr.rays.len(), "trace and image disagree");
     let dims = trace.dims;
     let backend = cfg.interpolate + cfg.gradient + cfg.classify + cfg.shade + cfg.composite;
     let mut wheel = Wheel::new(cfg.address + cfg.mem_miss + backend.max(cfg.update));
@@ -254,11 +264,14 @@ pub fn simulate(trace: &FrameTrace, cfg: &Config) -> Report {
     let mut bundle_end = Vec::with_capacity(ranges.len());
     for r in &ranges {
         for i in r.clone() {
-            if !trace.rays[i].visits.is_empty() {
+            if tr.rays[i].first != NO_VISIT {
                 rays.push(Ray {
-                    trace: i as u32,
-                    next: 0,
-                    seg: 0,
+                    rec: i as u32,
+                    cur: tr.rays[i].first,
+                    last: NO_VISIT,
+                    prev: NO_VISIT,
+                    issued: 0,
+                    samples: 0,
                     term: u32::MAX,
                     state: State::Waiting,
                     c: [0.0; 3],
@@ -299,9 +312,7 @@ pub fn simulate(trace: &FrameTrace, cfg: &Config) -> Report {
                 Event::Ready(r) => {
                     let ray = &rays[r as usize];
                     if ray.state == State::Queued {
-                        let (_, t) =
-                            visit_at(&trace.rays[ray.trace as usize], ray.next as usize, dims);
-                        ready.push(t, r);
+                        ready.push(next_read(tr, ray, dims).1, r);
                     }
                 }
                 Event::Exit(r) => {
@@ -312,25 +323,22 @@ pub fn simulate(trace: &FrameTrace, cfg: &Config) -> Report {
                         finished += 1;
                     }
                 }
-                Event::Composite(r, j) => {
+                Event::Composite(r, k, ord) => {
                     let ray = &mut rays[r as usize];
                     if ray.state == State::Terminated {
                         continue; // squashed
                     }
-                    let rt = &trace.rays[ray.trace as usize];
-                    let v = rt.visits[j as usize];
-                    let segs = &rt.segments[ray.seg as usize..][..v.segments as usize];
-                    ray.seg += v.segments as u32;
+                    let v = tr.visits[k as usize];
                     let mut opaque = false;
-                    for s in segs {
+                    for s in &tr.segments[v.seg as usize..][..v.segments as usize] {
                         if !composite_segment(&mut ray.c, &mut ray.a, ert, s[0], [s[1], s[2], s[3]])
                         {
                             opaque = true;
                             break;
                         }
                     }
-                    let last = j as usize + 1 == rt.visits.len();
-                    if !opaque && last && rt.terminated {
+                    let rec = tr.rays[ray.rec as usize];
+                    if !opaque && v.next == NO_VISIT && rec.terminated {
                         mismatches += 1;
                         opaque = true;
                     }
@@ -341,7 +349,15 @@ pub fn simulate(trace: &FrameTrace, cfg: &Config) -> Report {
                             terminated += 1;
                         }
                         ray.state = State::Terminated;
-                        ray.term = j;
+                        ray.term = ord;
+                        // The recorded samples issued after this one are squashed.
+                        let after = ray.issued.min(rec.visits) - ord - 1;
+                        let mut k = v.next;
+                        for _ in 0..after {
+                            let w = tr.visits[k as usize];
+                            ray.samples -= w.sample as u32;
+                            k = w.next;
+                        }
                     }
                 }
             }
@@ -367,49 +383,68 @@ pub fn simulate(trace: &FrameTrace, cfg: &Config) -> Report {
         while queued < cfg.queue && admitted < group_end {
             let ray = &mut rays[admitted];
             ray.state = State::Queued;
-            ready.push(trace.rays[ray.trace as usize].visits[0].t, admitted as u32);
+            ready.push(tr.visits[ray.cur as usize].t, admitted as u32);
             queued += 1;
             admitted += 1;
         }
         occupancy[queued] += 1;
 
         // 3. Issue: the ready ray nearest the viewer, if its banks accept the read.
-        let mut blocked = false;
+        let mut blocked = None;
         let mut did_issue = false;
         while let Some(r) = ready.pop() {
             let ray = rays[r as usize];
             if ray.state != State::Queued {
                 continue; // terminated while it waited
             }
-            let rt = &trace.rays[ray.trace as usize];
-            let j = ray.next as usize;
-            let (cell, t) = visit_at(rt, j, dims);
-            let Some(m) = mem.read(now, cell) else {
-                ready.unpop(t, r);
-                blocked = true;
-                break;
+            let (cell, t) = next_read(tr, &ray, dims);
+            let m = match mem.read(now, cell) {
+                Ok(m) => m,
+                Err(free) => {
+                    ready.unpop(t, r);
+                    blocked = Some(free);
+                    break;
+                }
             };
             issued += 1;
             did_issue = true;
             let back = now + (cfg.address + m) as u64;
-            let n = rt.visits.len();
-            if j < n && (rt.visits[j].segments > 0 || (j + 1 == n && rt.terminated)) {
-                wheel.push(back + backend as u64, Event::Composite(r, j as u32));
-            }
             let upd = back + cfg.update as u64;
-            if j + 1 == n && !rt.terminated {
-                wheel.push(upd, Event::Exit(r));
+            let rec = tr.rays[ray.rec as usize];
+            let ray = &mut rays[r as usize];
+            if let Some(v) = tr.visits.get(ray.cur as usize) {
+                if v.segments > 0 || (v.next == NO_VISIT && rec.terminated) {
+                    wheel.push(
+                        back + backend as u64,
+                        Event::Composite(r, ray.cur, ray.issued),
+                    );
+                }
+                ray.samples += v.sample as u32;
+                (ray.prev, ray.last) = (ray.last, ray.cur);
+                ray.cur = v.next;
+                if v.next == NO_VISIT && !rec.terminated {
+                    wheel.push(upd, Event::Exit(r));
+                } else {
+                    wheel.push(upd, Event::Ready(r));
+                }
             } else {
                 wheel.push(upd, Event::Ready(r));
             }
-            rays[r as usize].next += 1;
+            ray.issued += 1;
             break;
         }
         if did_issue {
             now += 1;
-        } else if blocked {
-            stalls.bank += 1;
-            now += 1;
+        } else if let Some(free) = blocked {
+            // The head ray waits for its banks; only an event can bring a ray ahead of it.
+            let next = if wheel.pending > 0 {
+                wheel.next_after(now).min(free)
+            } else {
+                free
+            };
+            stalls.bank += next - now;
+            occupancy[queued] += next - now - 1;
+            now = next;
         } else {
             // No ray is ready and nothing changes before the next event: skip to it.
             let cause = if admitted == rays.len() {
@@ -448,18 +483,18 @@ fn finish(
     terminated: u64,
 ) -> Report {
     let img = &trace.frame.image;
+    let tr = &trace.trace;
     let mut image = Image::new(img.width, img.height, trace.background);
     let (mut visits, mut samples) = (0u64, 0u64);
     for ray in rays {
-        let rt = &trace.rays[ray.trace as usize];
-        let n = if ray.state == State::Terminated {
-            ray.term as usize + 1
+        let rec = tr.rays[ray.rec as usize];
+        visits += if ray.state == State::Terminated {
+            ray.term as u64 + 1
         } else {
-            rt.visits.len()
+            rec.visits as u64
         };
-        visits += n as u64;
-        samples += rt.visits[..n].iter().filter(|v| v.sample).count() as u64;
-        image.rgb[pixel[ray.trace as usize]] = over_background(ray.c, ray.a, trace.background);
+        samples += ray.samples as u64;
+        image.rgb[pixel[ray.rec as usize]] = over_background(ray.c, ray.a, trace.background);
     }
     let voxels = trace.frame.stats.voxels;
     let clock = cfg.clock_mhz * 1e6;
@@ -514,28 +549,33 @@ fn finish(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vge_render::{Counts, Frame, RayTrace, Stats, Visit};
+    use vge_render::{Counts, Frame, RayRecord, Stats, Visit};
 
-    /// `n` rays (an n x 1 image) each sampling `k` times at the same cell, so that every read
-    /// after the first hits its open row.
-    fn synthetic(n: usize, k: usize, terminate: bool) -> FrameTrace {
-        let ray = RayTrace {
-            visits: (0..k)
-                .map(|j| Visit {
-                    cell: [2, 2, 2],
+    /// A trace of rays given as (cells, segment opacities, terminated), each visit a sample.
+    fn build(n: usize, rays: impl Fn(usize) -> (Vec<[u16; 3]>, Vec<f32>, bool)) -> FrameTrace {
+        let mut t = Trace::default();
+        for i in 0..n {
+            let (cells, alphas, terminated) = rays(i);
+            let first = t.visits.len() as u32;
+            for (j, c) in cells.iter().enumerate() {
+                let k = t.visits.len() as u32;
+                t.visits.push(Visit {
+                    cell: *c,
                     sample: true,
                     segments: 1,
                     t: j as f32,
-                })
-                .collect(),
-            terminated: terminate,
-            segments: (0..k)
-                .map(|j| {
-                    let a = if terminate && j + 1 == k { 1.0 } else { 0.001 };
-                    [a, 1.0, 0.5, 0.25]
-                })
-                .collect(),
-        };
+                    seg: t.segments.len() as u32,
+                    next: if j + 1 < cells.len() { k + 1 } else { NO_VISIT },
+                });
+                t.segments.push([alphas[j], 1.0, 0.5, 0.25]);
+            }
+            t.rays.push(RayRecord {
+                first,
+                last: t.visits.len() as u32 - 1,
+                visits: cells.len() as u32,
+                terminated,
+            });
+        }
         FrameTrace {
             frame: Frame {
                 image: Image::new(n, 1, [0.0; 3]),
@@ -547,12 +587,23 @@ mod tests {
                     voxels: 1000,
                 },
             },
-            rays: vec![ray; n],
+            trace: t,
             bundle: 8,
             ert: 0.98,
             background: [0.0; 3],
-            dims: [10, 10, 10],
+            dims: [10, 10, 256],
         }
+    }
+
+    /// `n` rays (an n x 1 image) each sampling `k` times at the same cell, so that every read
+    /// after the first hits its open row.
+    fn synthetic(n: usize, k: usize, terminate: bool) -> FrameTrace {
+        build(n, |_| {
+            let alphas = (0..k)
+                .map(|j| if terminate && j + 1 == k { 1.0 } else { 0.001 })
+                .collect();
+            (vec![[2, 2, 2]; k], alphas, terminate)
+        })
     }
 
     /// Every read hits (a miss costs as much as a hit and opens no bank late).
@@ -612,7 +663,7 @@ mod tests {
         assert_eq!(r.squashed, ((fb - 1) / l) as u64);
         assert_eq!(r.image.rgb[0], {
             let (mut col, mut a) = ([0.0f32; 3], 0.0f32);
-            for s in &synthetic(1, k, true).rays[0].segments {
+            for s in &synthetic(1, k, true).trace.segments {
                 if !composite_segment(&mut col, &mut a, 0.98, s[0], [s[1], s[2], s[3]]) {
                     break;
                 }
@@ -624,7 +675,7 @@ mod tests {
     #[test]
     fn a_record_that_disagrees_with_its_segments_is_counted() {
         let mut t = synthetic(1, 5, true);
-        t.rays[0].segments[4][0] = 0.0;
+        t.trace.segments[4][0] = 0.0;
         let r = simulate(&t, &flat(1));
         assert_eq!(r.mismatches, 1);
     }
@@ -632,13 +683,13 @@ mod tests {
     #[test]
     fn bank_conflicts_stall_and_are_counted() {
         // Eight rays reading different bricks in the same bank: every read misses.
-        let mut t = synthetic(8, 50, false);
-        for (i, ray) in t.rays.iter_mut().enumerate() {
-            for v in &mut ray.visits {
-                v.cell = [0, 0, (i * 16 * 4) as u16 % 200];
-            }
-        }
-        t.dims = [10, 10, 256];
+        let t = build(8, |i| {
+            (
+                vec![[0, 0, (i * 16 * 4) as u16 % 200]; 50],
+                vec![0.001; 50],
+                false,
+            )
+        });
         let c = Config {
             queue: 8,
             ..Config::default()

@@ -68,26 +68,33 @@ impl Memory {
     #[inline(always)]
     fn plan(&self, cell: [u16; 3]) -> Plan {
         let mut plan = [(0, 0); 8];
+        let c = cell.map(|x| x as usize);
         for (o, p) in plan.iter_mut().enumerate() {
-            let v = [
-                cell[0] as usize + (o & 1),
-                cell[1] as usize + ((o >> 1) & 1),
-                cell[2] as usize + ((o >> 2) & 1),
-            ];
+            let v = [c[0] + (o & 1), c[1] + ((o >> 1) & 1), c[2] + ((o >> 2) & 1)];
             let m = (v[0] & 1) | (v[1] & 1) << 1 | (v[2] & 1) << 2;
             let row = self.row(v.map(|x| x >> 1));
-            *p = ((m * self.banks + row as usize % self.banks) as u32, row);
+            let bank = if self.banks.is_power_of_two() {
+                row as usize & (self.banks - 1)
+            } else {
+                row as usize % self.banks
+            };
+            *p = ((m * self.banks + bank) as u32, row);
         }
         plan
     }
 
-    /// Reads the cube at `cell` at cycle `now`: its latency, or `None` when a bank it needs is
-    /// still opening a row (the request is refused and nothing changes).
+    /// Reads the cube at `cell` at cycle `now`: its latency, or `Err(t)` when a bank it needs is
+    /// still opening a row until cycle `t` (the request is refused and nothing changes).
     #[inline(always)]
-    pub(crate) fn read(&mut self, now: u64, cell: [u16; 3]) -> Option<u32> {
+    pub(crate) fn read(&mut self, now: u64, cell: [u16; 3]) -> Result<u32, u64> {
         let plan = self.plan(cell);
-        if plan.iter().any(|&(b, _)| self.busy_until[b as usize] > now) {
-            return None;
+        let free = plan
+            .iter()
+            .map(|&(b, _)| self.busy_until[b as usize])
+            .max()
+            .unwrap_or(0);
+        if free > now {
+            return Err(free);
         }
         let mut latency = self.hit;
         for (b, row) in plan {
@@ -102,7 +109,7 @@ impl Memory {
                 latency = self.miss;
             }
         }
-        Some(latency)
+        Ok(latency)
     }
 }
 
@@ -124,13 +131,13 @@ mod tests {
             assert_eq!(mems, (0..8).collect::<Vec<_>>(), "cell {cell:?}");
         }
         let mut m = Memory::new(&cfg, [64, 64, 64]);
-        assert_eq!(m.read(0, [0, 0, 0]), Some(cfg.mem_miss));
+        assert_eq!(m.read(0, [0, 0, 0]), Ok(cfg.mem_miss));
         // The banks are opening their rows until mem_miss - mem_hit cycles later.
-        assert_eq!(m.read(1, [1, 1, 1]), None);
         let free = (cfg.mem_miss - cfg.mem_hit) as u64;
-        assert_eq!(m.read(free, [1, 1, 1]), Some(cfg.mem_hit));
+        assert_eq!(m.read(1, [1, 1, 1]), Err(free));
+        assert_eq!(m.read(free, [1, 1, 1]), Ok(cfg.mem_hit));
         assert_eq!((m.hits, m.misses), (8, 8));
         // Cell 15 reaches voxel 16, half-res 8: the next brick along x.
-        assert_eq!(m.read(free, [15, 0, 0]), Some(cfg.mem_miss));
+        assert_eq!(m.read(free, [15, 0, 0]), Ok(cfg.mem_miss));
     }
 }

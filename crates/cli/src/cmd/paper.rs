@@ -491,6 +491,7 @@ fn plot(sw: &serde_json::Map<String, Value>, path: &Path) -> Result<()> {
                 [0.6, 0.3, 0.7],
             ),
         ],
+        ..Plot::default()
     };
     p.draw(900, 600).write_png(path)?;
     Ok(())
