@@ -15,10 +15,12 @@
 //! arrives) is not in the record: those squashed reads continue the ray's last step.
 
 pub mod config;
+mod heap;
 mod memory;
 
-use std::cmp::Reverse;
-use std::collections::{BinaryHeap, VecDeque};
+use std::collections::VecDeque;
+
+use heap::MinHeap;
 
 pub use config::{Config, ConfigError, MemLayout, Refill, Sort};
 use memory::Memory;
@@ -165,7 +167,7 @@ impl Wheel {
 
 /// The ready rays, by depth or in arrival order.
 enum Ready {
-    Depth(BinaryHeap<Reverse<(u32, u32)>>),
+    Depth(MinHeap),
     Fifo(VecDeque<u32>),
 }
 
@@ -180,7 +182,7 @@ impl Ready {
     #[inline(always)]
     fn push(&mut self, t: f32, ray: u32) {
         match self {
-            Ready::Depth(h) => h.push(Reverse((depth_key(t), ray))),
+            Ready::Depth(h) => h.push((depth_key(t) as u64) << 32 | ray as u64),
             Ready::Fifo(q) => q.push_back(ray),
         }
     }
@@ -188,7 +190,7 @@ impl Ready {
     #[inline(always)]
     fn pop(&mut self) -> Option<u32> {
         match self {
-            Ready::Depth(h) => h.pop().map(|Reverse((_, r))| r),
+            Ready::Depth(h) => h.pop().map(|k| k as u32),
             Ready::Fifo(q) => q.pop_front(),
         }
     }
@@ -197,7 +199,7 @@ impl Ready {
     #[inline(always)]
     fn unpop(&mut self, t: f32, ray: u32) {
         match self {
-            Ready::Depth(h) => h.push(Reverse((depth_key(t), ray))),
+            Ready::Depth(h) => h.push((depth_key(t) as u64) << 32 | ray as u64),
             Ready::Fifo(q) => q.push_front(ray),
         }
     }
@@ -256,7 +258,7 @@ pub fn simulate(trace: &FrameTrace, cfg: &Config) -> Report {
     let mut wheel = Wheel::new(cfg.address + cfg.mem_miss + backend.max(cfg.update));
     let mut mem = Memory::new(cfg, dims);
     let mut ready = match cfg.sort {
-        Sort::Depth => Ready::Depth(BinaryHeap::with_capacity(cfg.queue + 1)),
+        Sort::Depth => Ready::Depth(MinHeap::with_capacity(cfg.queue + 1)),
         Sort::Fifo => Ready::Fifo(VecDeque::with_capacity(cfg.queue + 1)),
     };
     // The rays that enter the volume, bundle by bundle.

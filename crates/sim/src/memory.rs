@@ -69,16 +69,40 @@ impl Memory {
     fn plan(&self, cell: [u16; 3]) -> Plan {
         let mut plan = [(0, 0); 8];
         let c = cell.map(|x| x as usize);
-        for (o, p) in plan.iter_mut().enumerate() {
-            let v = [c[0] + (o & 1), c[1] + ((o >> 1) & 1), c[2] + ((o >> 2) & 1)];
-            let m = (v[0] & 1) | (v[1] & 1) << 1 | (v[2] & 1) << 2;
-            let row = self.row(v.map(|x| x >> 1));
-            let bank = if self.banks.is_power_of_two() {
+        let bank = |row: u32| {
+            if self.banks.is_power_of_two() {
                 row as usize & (self.banks - 1)
             } else {
                 row as usize % self.banks
-            };
-            *p = ((m * self.banks + bank) as u32, row);
+            }
+        };
+        match self.layout {
+            MemLayout::Bricked => {
+                // The row index is a sum of one term per axis: per axis and offset o in {0, 1},
+                // voxel c + o's parity bit and its brick's term.
+                let stride = [1, self.bricks[0], self.bricks[0] * self.bricks[1]];
+                let axis = |i: usize| {
+                    [0, 1].map(|o| {
+                        let v = c[i] + o;
+                        ((v & 1) << i, ((v >> 1 >> self.shift) * stride[i]) as u32)
+                    })
+                };
+                let (x, y, z) = (axis(0), axis(1), axis(2));
+                for (o, p) in plan.iter_mut().enumerate() {
+                    let (a, b, d) = (x[o & 1], y[(o >> 1) & 1], z[o >> 2]);
+                    let m = a.0 | b.0 | d.0;
+                    let row = a.1 + b.1 + d.1;
+                    *p = ((m * self.banks + bank(row)) as u32, row);
+                }
+            }
+            MemLayout::Linear => {
+                for (o, p) in plan.iter_mut().enumerate() {
+                    let v = [c[0] + (o & 1), c[1] + ((o >> 1) & 1), c[2] + ((o >> 2) & 1)];
+                    let m = (v[0] & 1) | (v[1] & 1) << 1 | (v[2] & 1) << 2;
+                    let row = self.row(v.map(|x| x >> 1));
+                    *p = ((m * self.banks + bank(row)) as u32, row);
+                }
+            }
         }
         plan
     }
@@ -97,18 +121,20 @@ impl Memory {
             return Err(free);
         }
         let mut latency = self.hit;
+        let mut hits = 0;
         for (b, row) in plan {
             let b = b as usize;
             if self.open[b] == row {
-                self.hits += 1;
+                hits += 1;
             } else {
                 // Precharge and activate: the bank is busy for the extra cycles of a miss.
-                self.misses += 1;
                 self.open[b] = row;
                 self.busy_until[b] = now + (self.miss - self.hit) as u64;
                 latency = self.miss;
             }
         }
+        self.hits += hits;
+        self.misses += 8 - hits;
         Ok(latency)
     }
 }
@@ -129,6 +155,21 @@ mod tests {
                 .collect();
             mems.sort();
             assert_eq!(mems, (0..8).collect::<Vec<_>>(), "cell {cell:?}");
+        }
+        // The per-axis row sums equal the row of each voxel's half-resolution position.
+        let m = Memory::new(&cfg, [100, 90, 70]);
+        for cell in [
+            [0, 0, 0],
+            [15, 15, 15],
+            [16, 31, 47],
+            [98, 88, 68],
+            [33, 1, 62],
+        ] {
+            let plan = m.plan(cell);
+            for (o, &(_, row)) in plan.iter().enumerate() {
+                let v = [0, 1, 2].map(|i| (cell[i] as usize + (o >> i & 1)) >> 1);
+                assert_eq!(row, m.row(v), "cell {cell:?} offset {o}");
+            }
         }
         let mut m = Memory::new(&cfg, [64, 64, 64]);
         assert_eq!(m.read(0, [0, 0, 0]), Ok(cfg.mem_miss));
