@@ -52,6 +52,9 @@ pub struct Config {
     pub watermark: usize,
     /// Issue order.
     pub sort: Sort,
+    /// Ready rays the address stage may try, in issue order, when the first one's banks are
+    /// busy opening a row (1: strictly in order; the head ray blocks the pipeline).
+    pub lookahead: usize,
     /// Cycles for popping a ray and generating its address.
     pub address: u32,
     /// Memory latency of a cube read when every bank hits its open row.
@@ -87,6 +90,7 @@ impl Default for Config {
             refill: Refill::Strict,
             watermark: 32,
             sort: Sort::Depth,
+            lookahead: 1,
             address: 1,
             mem_hit: 4,
             mem_miss: 10,
@@ -146,6 +150,9 @@ impl Config {
         }
         if self.watermark == 0 || self.watermark > self.queue {
             return bad("watermark must be 1..=queue");
+        }
+        if self.lookahead == 0 || self.lookahead > self.queue {
+            return bad("lookahead must be 1..=queue");
         }
         if self.banks == 0 || self.banks > 64 {
             return bad("banks must be 1..=64");

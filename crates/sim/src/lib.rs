@@ -302,6 +302,7 @@ pub fn simulate(trace: &FrameTrace, cfg: &Config) -> Report {
     let mut occupancy = vec![0u64; cfg.queue + 1];
     let mut last_event = 0u64;
     let mut events = Vec::new();
+    let mut held: Vec<(f32, u32)> = Vec::with_capacity(cfg.lookahead);
     loop {
         // 1. Retire what completes now.
         std::mem::swap(&mut events, &mut wheel.slots[(now & wheel.mask) as usize]);
@@ -391,8 +392,9 @@ pub fn simulate(trace: &FrameTrace, cfg: &Config) -> Report {
         }
         occupancy[queued] += 1;
 
-        // 3. Issue: the ready ray nearest the viewer, if its banks accept the read.
-        let mut blocked = None;
+        // 3. Issue: the ready ray nearest the viewer, if its banks accept the read; with a
+        // lookahead, the next ready rays in order when they do not.
+        let mut blocked: Option<u64> = None;
         let mut did_issue = false;
         while let Some(r) = ready.pop() {
             let ray = rays[r as usize];
@@ -403,9 +405,12 @@ pub fn simulate(trace: &FrameTrace, cfg: &Config) -> Report {
             let m = match mem.read(now, cell) {
                 Ok(m) => m,
                 Err(free) => {
-                    ready.unpop(t, r);
-                    blocked = Some(free);
-                    break;
+                    held.push((t, r));
+                    blocked = Some(blocked.map_or(free, |b| b.min(free)));
+                    if held.len() == cfg.lookahead {
+                        break;
+                    }
+                    continue;
                 }
             };
             issued += 1;
@@ -435,10 +440,15 @@ pub fn simulate(trace: &FrameTrace, cfg: &Config) -> Report {
             ray.issued += 1;
             break;
         }
+        // The rays that could not issue go back, in their order.
+        for &(t, r) in held.iter().rev() {
+            ready.unpop(t, r);
+        }
+        held.clear();
         if did_issue {
             now += 1;
         } else if let Some(free) = blocked {
-            // The head ray waits for its banks; only an event can bring a ray ahead of it.
+            // The rays in reach wait for their banks; only an event can bring another ray.
             let next = if wheel.pending > 0 {
                 wheel.next_after(now).min(free)
             } else {
@@ -703,5 +713,20 @@ mod tests {
             r.stalls,
             r.page_hit_rate
         );
+        // The last four rays use another bank than the first four: looking past a blocked head
+        // ray hides some of the row openings, and changes nothing the rays composite.
+        let la = simulate(
+            &t,
+            &Config {
+                lookahead: 8,
+                ..c.clone()
+            },
+        );
+        assert!(la.cycles < r.cycles, "{} vs {}", la.cycles, r.cycles);
+        assert_eq!(
+            (la.samples, la.image.rgb.clone()),
+            (r.samples, r.image.rgb.clone())
+        );
+        assert!(Config { lookahead: 0, ..c }.validate().is_err());
     }
 }

@@ -18,6 +18,8 @@ pub(crate) struct Memory {
     row_words: usize,
     hit: u32,
     miss: u32,
+    /// [`Memory::bank_strides`].
+    bank_stride: [usize; 3],
     /// Per memory and bank: the open row (`u32::MAX`: none).
     open: Vec<u32>,
     /// Per memory and bank: the cycle from which it accepts a request again.
@@ -42,6 +44,7 @@ impl Memory {
             half,
             bricks: half.map(|n| n.div_ceil(cfg.row_brick)),
             row_words: cfg.row_brick.pow(3),
+            bank_stride: Memory::bank_strides(cfg.banks),
             hit: cfg.mem_hit,
             miss: cfg.mem_miss,
             open: vec![u32::MAX; 8 * cfg.banks],
@@ -65,6 +68,28 @@ impl Memory {
         }
     }
 
+    /// The bank of a brick whose key is `bx sx + by sy + bz sz` (the strides of
+    /// [`Memory::bank_strides`]): neighbours along any axis are in different banks, and with 8
+    /// banks or more so are the 8 bricks around any corner.
+    #[inline(always)]
+    fn brick_bank(&self, key: usize) -> usize {
+        if self.banks.is_power_of_two() {
+            key & (self.banks - 1)
+        } else {
+            key % self.banks
+        }
+    }
+
+    /// Per axis, the brick coordinate's weight in the bank key: 1, 2, 4, none a multiple of the
+    /// bank count (4 banks: 1, 2, 3; 2 or 3 banks: 1, 2 mod banks, 1).
+    fn bank_strides(banks: usize) -> [usize; 3] {
+        match banks {
+            1..=3 => [1, if banks == 2 { 1 } else { 2 }, 1],
+            4 => [1, 2, 3],
+            _ => [1, 2, 4],
+        }
+    }
+
     #[inline(always)]
     fn plan(&self, cell: [u16; 3]) -> Plan {
         let mut plan = [(0, 0); 8];
@@ -78,13 +103,19 @@ impl Memory {
         };
         match self.layout {
             MemLayout::Bricked => {
-                // The row index is a sum of one term per axis: per axis and offset o in {0, 1},
-                // voxel c + o's parity bit and its brick's term.
+                // The row index and the bank key are sums of one term per axis: per axis and
+                // offset o in {0, 1}, voxel c + o's parity bit, its brick's row term and its
+                // bank term.
                 let stride = [1, self.bricks[0], self.bricks[0] * self.bricks[1]];
                 let axis = |i: usize| {
                     [0, 1].map(|o| {
                         let v = c[i] + o;
-                        ((v & 1) << i, ((v >> 1 >> self.shift) * stride[i]) as u32)
+                        let b = v >> 1 >> self.shift;
+                        (
+                            (v & 1) << i,
+                            (b * stride[i]) as u32,
+                            b * self.bank_stride[i],
+                        )
                     })
                 };
                 let (x, y, z) = (axis(0), axis(1), axis(2));
@@ -92,7 +123,10 @@ impl Memory {
                     let (a, b, d) = (x[o & 1], y[(o >> 1) & 1], z[o >> 2]);
                     let m = a.0 | b.0 | d.0;
                     let row = a.1 + b.1 + d.1;
-                    *p = ((m * self.banks + bank(row)) as u32, row);
+                    *p = (
+                        (m * self.banks + self.brick_bank(a.2 + b.2 + d.2)) as u32,
+                        row,
+                    );
                 }
             }
             MemLayout::Linear => {
@@ -155,6 +189,43 @@ mod tests {
                 .collect();
             mems.sort();
             assert_eq!(mems, (0..8).collect::<Vec<_>>(), "cell {cell:?}");
+        }
+        // Bank mapping: neighbours along each axis differ; with 8 banks or more, the 8 bricks
+        // around a corner do.
+        for (banks, corner) in [
+            (16, true),
+            (8, true),
+            (6, false),
+            (4, false),
+            (3, false),
+            (2, false),
+        ] {
+            let m = Memory::new(
+                &Config {
+                    banks,
+                    ..cfg.clone()
+                },
+                [64, 64, 64],
+            );
+            let s = m.bank_stride;
+            let key = |b: [usize; 3]| m.brick_bank(b[0] * s[0] + b[1] * s[1] + b[2] * s[2]);
+            for b in [[0, 0, 0], [3, 1, 2], [2, 3, 1], [1, 1, 1], [7, 6, 5]] {
+                let near: Vec<usize> = (0..8)
+                    .map(|o| key([b[0] + (o & 1), b[1] + (o >> 1 & 1), b[2] + (o >> 2)]))
+                    .collect();
+                for axis in [1, 2, 4] {
+                    assert_ne!(
+                        near[0], near[axis],
+                        "{banks} banks, brick {b:?}, axis {axis}"
+                    );
+                }
+                if corner {
+                    let mut n = near.clone();
+                    n.sort();
+                    n.dedup();
+                    assert_eq!(n.len(), 8, "brick {b:?}");
+                }
+            }
         }
         // The per-axis row sums equal the row of each voxel's half-resolution position.
         let m = Memory::new(&cfg, [100, 90, 70]);

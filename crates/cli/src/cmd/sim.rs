@@ -70,6 +70,10 @@ pub struct HwArgs {
     /// [default: depth].
     #[arg(long, value_parser = ["depth", "fifo"], help_heading = "Pipeline")]
     pub sort: Option<String>,
+    /// Ready rays the address stage may try, nearest first, when the first one's memory banks
+    /// are busy opening a row [default: 1: strictly in order, the head ray blocks].
+    #[arg(long, help_heading = "Pipeline")]
+    pub lookahead: Option<usize>,
     /// Cycles to pop a ray and generate its address [default: 1].
     #[arg(long, help_heading = "Pipeline")]
     pub address: Option<u32>,
@@ -120,6 +124,7 @@ impl HwArgs {
             queue,
             bundle,
             watermark,
+            lookahead,
             address,
             mem_miss,
             banks,
@@ -239,7 +244,8 @@ fn config_json(c: &Config) -> Value {
     json!({
         "clock_mhz": c.clock_mhz, "queue": c.queue, "bundle": c.bundle,
         "refill": format!("{:?}", c.refill).to_lowercase(), "watermark": c.watermark,
-        "sort": format!("{:?}", c.sort).to_lowercase(), "address": c.address,
+        "sort": format!("{:?}", c.sort).to_lowercase(), "lookahead": c.lookahead,
+        "address": c.address,
         "mem_hit": c.mem_hit, "mem_miss": c.mem_miss, "banks": c.banks,
         "row_brick": c.row_brick, "layout": format!("{:?}", c.layout).to_lowercase(),
         "update": c.update, "interpolate": c.interpolate, "gradient": c.gradient,
