@@ -15,12 +15,12 @@
 //! arrives) is not in the record: those squashed reads continue the ray's last step.
 
 pub mod config;
-mod heap;
 mod memory;
+mod tournament;
 
 use std::collections::VecDeque;
 
-use heap::MinHeap;
+use tournament::Tournament;
 
 pub use config::{Config, ConfigError, MemLayout, Refill, Sort};
 use memory::Memory;
@@ -167,7 +167,9 @@ impl Wheel {
 
 /// The ready rays, by depth or in arrival order.
 enum Ready {
-    Depth(MinHeap),
+    /// A tournament over the queue's slots; `slot[ray]` is the ray's while it is queued.
+    Depth(Tournament, Vec<u32>),
+    /// Rays that left the queue are skipped when they come up.
     Fifo(VecDeque<u32>),
 }
 
@@ -179,10 +181,28 @@ fn depth_key(t: f32) -> u32 {
 }
 
 impl Ready {
+    /// A ray enters the queue.
+    #[inline(always)]
+    fn admit(&mut self, ray: u32) {
+        if let Ready::Depth(tree, slot) = self {
+            slot[ray as usize] = tree.take();
+        }
+    }
+
+    /// A ray leaves the queue (exited or terminated), ready or not.
+    #[inline(always)]
+    fn leave(&mut self, ray: u32) {
+        if let Ready::Depth(tree, slot) = self {
+            tree.release(slot[ray as usize]);
+        }
+    }
+
     #[inline(always)]
     fn push(&mut self, t: f32, ray: u32) {
         match self {
-            Ready::Depth(h) => h.push((depth_key(t) as u64) << 32 | ray as u64),
+            Ready::Depth(tree, slot) => {
+                tree.set(slot[ray as usize], (depth_key(t) as u64) << 32 | ray as u64)
+            }
             Ready::Fifo(q) => q.push_back(ray),
         }
     }
@@ -190,7 +210,11 @@ impl Ready {
     #[inline(always)]
     fn pop(&mut self) -> Option<u32> {
         match self {
-            Ready::Depth(h) => h.pop().map(|k| k as u32),
+            Ready::Depth(tree, slot) => {
+                let r = tree.min()? as u32;
+                tree.set(slot[r as usize], u64::MAX);
+                Some(r)
+            }
             Ready::Fifo(q) => q.pop_front(),
         }
     }
@@ -199,7 +223,7 @@ impl Ready {
     #[inline(always)]
     fn unpop(&mut self, t: f32, ray: u32) {
         match self {
-            Ready::Depth(h) => h.push((depth_key(t) as u64) << 32 | ray as u64),
+            Ready::Depth(..) => self.push(t, ray),
             Ready::Fifo(q) => q.push_front(ray),
         }
     }
@@ -257,10 +281,6 @@ pub fn simulate(trace: &FrameTrace, cfg: &Config) -> Report {
     let backend = cfg.interpolate + cfg.gradient + cfg.classify + cfg.shade + cfg.composite;
     let mut wheel = Wheel::new(cfg.address + cfg.mem_miss + backend.max(cfg.update));
     let mut mem = Memory::new(cfg, dims);
-    let mut ready = match cfg.sort {
-        Sort::Depth => Ready::Depth(MinHeap::with_capacity(cfg.queue + 1)),
-        Sort::Fifo => Ready::Fifo(VecDeque::with_capacity(cfg.queue + 1)),
-    };
     // The rays that enter the volume, bundle by bundle.
     let mut rays: Vec<Ray> = Vec::new();
     let mut bundle_end = Vec::with_capacity(ranges.len());
@@ -287,6 +307,10 @@ pub fn simulate(trace: &FrameTrace, cfg: &Config) -> Report {
     bundle_end.dedup();
     bundle_end.retain(|&e| e > 0);
     let per_group = (cfg.queue / (cfg.bundle * cfg.bundle)).max(1);
+    let mut ready = match cfg.sort {
+        Sort::Depth => Ready::Depth(Tournament::new(cfg.queue), vec![0; rays.len()]),
+        Sort::Fifo => Ready::Fifo(VecDeque::with_capacity(cfg.queue + 1)),
+    };
     let ert = trace.ert;
 
     let mut now: u64 = 0;
@@ -322,6 +346,7 @@ pub fn simulate(trace: &FrameTrace, cfg: &Config) -> Report {
                     let ray = &mut rays[r as usize];
                     if ray.state == State::Queued {
                         ray.state = State::Exited;
+                        ready.leave(r);
                         queued -= 1;
                         finished += 1;
                     }
@@ -347,6 +372,7 @@ pub fn simulate(trace: &FrameTrace, cfg: &Config) -> Report {
                     }
                     if opaque {
                         if ray.state == State::Queued {
+                            ready.leave(r);
                             queued -= 1;
                             finished += 1;
                             terminated += 1;
@@ -386,6 +412,7 @@ pub fn simulate(trace: &FrameTrace, cfg: &Config) -> Report {
         while queued < cfg.queue && admitted < group_end {
             let ray = &mut rays[admitted];
             ray.state = State::Queued;
+            ready.admit(admitted as u32);
             ready.push(tr.visits[ray.cur as usize].t, admitted as u32);
             queued += 1;
             admitted += 1;

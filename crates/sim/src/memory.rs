@@ -20,9 +20,9 @@ pub(crate) struct Memory {
     miss: u32,
     /// [`Memory::bank_strides`].
     bank_stride: [usize; 3],
-    /// Per memory and bank: the open row (`u32::MAX`: none).
+    /// Per bank and memory (index bank * 8 + memory): the open row (`u32::MAX`: none).
     open: Vec<u32>,
-    /// Per memory and bank: the cycle from which it accepts a request again.
+    /// Per bank and memory: the cycle from which it accepts a request again.
     busy_until: Vec<u64>,
     /// Voxel reads that found their row open.
     pub hits: u64,
@@ -123,10 +123,7 @@ impl Memory {
                     let (a, b, d) = (x[o & 1], y[(o >> 1) & 1], z[o >> 2]);
                     let m = a.0 | b.0 | d.0;
                     let row = a.1 + b.1 + d.1;
-                    *p = (
-                        (m * self.banks + self.brick_bank(a.2 + b.2 + d.2)) as u32,
-                        row,
-                    );
+                    *p = ((self.brick_bank(a.2 + b.2 + d.2) * 8 + m) as u32, row);
                 }
             }
             MemLayout::Linear => {
@@ -134,7 +131,7 @@ impl Memory {
                     let v = [c[0] + (o & 1), c[1] + ((o >> 1) & 1), c[2] + ((o >> 2) & 1)];
                     let m = (v[0] & 1) | (v[1] & 1) << 1 | (v[2] & 1) << 2;
                     let row = self.row(v.map(|x| x >> 1));
-                    *p = ((m * self.banks + bank(row)) as u32, row);
+                    *p = ((bank(row) * 8 + m) as u32, row);
                 }
             }
         }
@@ -145,6 +142,46 @@ impl Memory {
     /// still opening a row until cycle `t` (the request is refused and nothing changes).
     #[inline(always)]
     pub(crate) fn read(&mut self, now: u64, cell: [u16; 3]) -> Result<u32, u64> {
+        if self.layout == MemLayout::Bricked {
+            // Most cubes lie in one brick: one row, the same bank of all 8 memories.
+            let c = cell.map(|x| x as usize);
+            let b0 = c.map(|x| x >> 1 >> self.shift);
+            // (Scalar tests: comparing the arrays made the compiler store them and reload them
+            // wider, a store-forwarding stall.)
+            let same = |x: usize| (x >> 1 >> self.shift) == ((x + 1) >> 1 >> self.shift);
+            if same(c[0]) & same(c[1]) & same(c[2]) {
+                let row = (b0[0] + self.bricks[0] * (b0[1] + self.bricks[1] * b0[2])) as u32;
+                let s = self.bank_stride;
+                let base = self.brick_bank(b0[0] * s[0] + b0[1] * s[1] + b0[2] * s[2]) * 8;
+                let busy: &mut [u64; 8] =
+                    (&mut self.busy_until[base..base + 8]).try_into().unwrap();
+                let free = busy.iter().copied().max().unwrap_or(0);
+                if free > now {
+                    return Err(free);
+                }
+                let open: &mut [u32; 8] = (&mut self.open[base..base + 8]).try_into().unwrap();
+                let hits = open.iter().filter(|&&r| r == row).count() as u64;
+                self.hits += hits;
+                self.misses += 8 - hits;
+                if hits == 8 {
+                    return Ok(self.hit);
+                }
+                let until = now + (self.miss - self.hit) as u64;
+                for (o, b) in open.iter_mut().zip(busy.iter_mut()) {
+                    if *o != row {
+                        *o = row;
+                        *b = until;
+                    }
+                }
+                return Ok(self.miss);
+            }
+        }
+        self.read_planned(now, cell)
+    }
+
+    /// [`Memory::read`] through the full plan of the cube's 8 voxels.
+    #[inline(always)]
+    fn read_planned(&mut self, now: u64, cell: [u16; 3]) -> Result<u32, u64> {
         let plan = self.plan(cell);
         let free = plan
             .iter()
@@ -178,15 +215,36 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_one_brick_shortcut_reads_like_the_full_plan() {
+        let cfg = Config::default();
+        let (mut a, mut b) = (
+            Memory::new(&cfg, [100, 90, 70]),
+            Memory::new(&cfg, [100, 90, 70]),
+        );
+        let mut x = 12345u64;
+        let mut now = 0;
+        for _ in 0..20000 {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let cell = [(x >> 20) % 99, (x >> 30) % 89, (x >> 40) % 69].map(|v| v as u16);
+            assert_eq!(
+                a.read(now, cell),
+                b.read_planned(now, cell),
+                "cell {cell:?}"
+            );
+            now += (x >> 60) % 3;
+        }
+        assert_eq!((a.hits, a.misses), (b.hits, b.misses));
+        assert!(a.hits > 0 && a.misses > 0);
+    }
+
+    #[test]
     fn a_cube_reads_each_memory_once_and_reopens_rows_only_on_a_new_brick() {
         let cfg = Config::default();
         let m = Memory::new(&cfg, [64, 64, 64]);
         for cell in [[0, 0, 0], [1, 0, 0], [5, 7, 3], [31, 30, 29]] {
-            let mut mems: Vec<u32> = m
-                .plan(cell)
-                .iter()
-                .map(|(b, _)| b / cfg.banks as u32)
-                .collect();
+            let mut mems: Vec<u32> = m.plan(cell).iter().map(|(b, _)| b % 8).collect();
             mems.sort();
             assert_eq!(mems, (0..8).collect::<Vec<_>>(), "cell {cell:?}");
         }
