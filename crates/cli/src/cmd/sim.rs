@@ -494,7 +494,9 @@ fn sweep(a: &Args, job: &Job, cfg: &Config, spec: &str) -> Result<()> {
         .iter()
         .map(|(ci, x, c, r)| {
             json!({
-                "curve": curves[*ci].0, name.as_str(): x, "loop_latency": c.loop_latency(),
+                "curve": curves[*ci].0,
+                name.as_str(): if name == "clock_mhz" { json!(x) } else { json!(x.round() as u64) },
+                "loop_latency": c.loop_latency(),
                 "efficiency": r.efficiency, "fps": r.fps, "cycles": r.cycles,
                 "page_hit_rate": r.page_hit_rate, "samples": r.samples,
                 "samples_per_voxel": r.samples_per_voxel, "stalls": r.stalls,
@@ -522,8 +524,9 @@ fn sweep(a: &Args, job: &Job, cfg: &Config, spec: &str) -> Result<()> {
         let upper = name.to_uppercase().replace('_', " ");
         let plot = Plot {
             title: format!(
-                "PIPELINE EFFICIENCY AGAINST {upper} ({})",
-                job.tf_name.to_uppercase()
+                "PIPELINE EFFICIENCY AGAINST {upper} ({}, ROW MISS +{})",
+                job.tf_name.to_uppercase(),
+                cfg.mem_miss - cfg.mem_hit
             ),
             x_label: upper.clone(),
             y_label: "EFFICIENCY (%)".into(),
@@ -592,7 +595,9 @@ fn sweep_tf(a: &Args, job: &mut Job, cfg: &Config) -> Result<()> {
                 "tf": class, "accel": accel_name(*accel), "fps": r.fps,
                 "efficiency": r.efficiency, "cycles": r.cycles, "samples": r.samples,
                 "samples_per_voxel": r.samples_per_voxel, "issued": r.issued,
-                "page_hit_rate": r.page_hit_rate,
+                "leaps": r.leaps, "squashed": r.squashed,
+                "reads_per_voxel": r.issued as f64 / r.voxels.max(1) as f64,
+                "page_hit_rate": r.page_hit_rate, "stalls": r.stalls,
             })
         })
         .collect();
@@ -637,17 +642,18 @@ fn sweep_tf(a: &Args, job: &mut Job, cfg: &Config) -> Result<()> {
         println!("{out}");
     } else {
         println!(
-            "{:<12} {:<9} {:>9} {:>11} {:>10} {:>9}",
-            "tf", "accel", "Hz", "efficiency", "samples %", "page hits"
+            "{:<12} {:<9} {:>9} {:>11} {:>10} {:>8} {:>9}",
+            "tf", "accel", "Hz", "efficiency", "samples %", "reads %", "page hits"
         );
         for (_, class, accel, r) in &rows {
             println!(
-                "{:<12} {:<9} {:>9.1} {:>10.1}% {:>9.2}% {:>8.1}%",
+                "{:<12} {:<9} {:>9.1} {:>10.1}% {:>9.2}% {:>7.2}% {:>8.1}%",
                 class,
                 accel_name(*accel),
                 r.fps,
                 r.efficiency * 100.0,
                 r.samples_per_voxel * 100.0,
+                100.0 * r.issued as f64 / r.voxels.max(1) as f64,
                 r.page_hit_rate * 100.0
             );
         }
