@@ -130,4 +130,18 @@ fn sim_rejects_bad_parameters() {
     assert_fails(&vge(&["sim", "--sweep", "colour=1..3"]), &["colour"]);
     assert_fails(&vge(&["sim", "--sweep", "queue=4..1"]), &["queue=4..1"]);
     assert_fails(&vge(&["sim", "--mode", "mip"]), &["composite"]);
+    // A user's file where a report would go is left alone.
+    let out = d.path().join("mine");
+    std::fs::create_dir(&out).unwrap();
+    let notes = write(&out, "sim.json", b"my notes");
+    let r = vge(&[
+        "sim".as_ref(),
+        "--size".as_ref(),
+        "16".as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]);
+    assert_fails(&r, &["sim.json", "will not overwrite"]);
+    assert_eq!(std::fs::read(&notes).unwrap(), b"my notes");
+    assert!(!out.join("sim.png").exists());
 }

@@ -189,6 +189,35 @@ pub fn config(path: Option<&Path>, hw: &HwArgs) -> Result<Config> {
     Ok(c)
 }
 
+/// Refuses, before any work, to replace files in `dir` that vge sim did not write: an image
+/// that does not decode, or a JSON file that is not a vge sim report.
+fn check_outputs(dir: &Path, names: &[&str]) -> Result<()> {
+    for n in names {
+        let p = dir.join(n);
+        if n.ends_with(".png") {
+            crate::cmd::render::check_output(&p)?;
+        } else if p.exists() {
+            let ours = std::fs::read_to_string(&p)
+                .ok()
+                .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+                .is_some_and(|v| v.get("cycles").is_some() || v.get("sweep").is_some());
+            if !ours {
+                bail!(
+                    "{}: exists and is not a vge sim report; vge will not overwrite it (choose another --out)",
+                    p.display()
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Writes `v` as pretty JSON, atomically.
+fn write_json(path: &Path, v: &Value) -> Result<()> {
+    vge_render::write_file(path, (serde_json::to_string_pretty(v)? + "\n").as_bytes())
+        .with_context(|| format!("writing {}", path.display()))
+}
+
 /// Records the job's frame for the simulator.
 fn trace(job: &Job, no_cache: bool) -> Result<FrameTrace> {
     let s = &job.settings;
@@ -206,6 +235,15 @@ pub fn run(a: Args) -> Result<()> {
     let cfg = config(a.config.as_deref(), &a.hw)?;
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let stem = match a.sweep.as_deref() {
+            None => None,
+            Some("tf") => Some("sweep-tf".to_string()),
+            Some(spec) => Some(format!("sweep-{}", parse_sweep(spec)?.0.replace('_', "-"))),
+        };
+        match stem {
+            None => check_outputs(dir, &["sim.json", "sim.png", "occupancy.png"])?,
+            Some(s) => check_outputs(dir, &[&format!("{s}.json"), &format!("{s}.png")])?,
+        }
     }
     let mut job = a.view.job(a.path.as_deref(), &a.load, 1)?;
     match a.sweep.as_deref() {
@@ -270,9 +308,7 @@ fn single(a: &Args, job: &Job, cfg: &Config) -> Result<()> {
     let sim_s = t0.elapsed().as_secs_f64();
     let v = report_json(&r, cfg, job, sim_s);
     if let Some(dir) = &a.out {
-        let p = dir.join("sim.json");
-        std::fs::write(&p, serde_json::to_string_pretty(&v)? + "\n")
-            .with_context(|| format!("writing {}", p.display()))?;
+        write_json(&dir.join("sim.json"), &v)?;
         r.image.write_png(&dir.join("sim.png"))?;
         occupancy_plot(&r, cfg).write_png(&dir.join("occupancy.png"))?;
     }
@@ -537,10 +573,7 @@ fn sweep(a: &Args, job: &Job, cfg: &Config, spec: &str) -> Result<()> {
         let stem = format!("sweep-{}", name.replace('_', "-"));
         plot.draw(900, 600)
             .write_png(&dir.join(format!("{stem}.png")))?;
-        std::fs::write(
-            dir.join(format!("{stem}.json")),
-            serde_json::to_string_pretty(&out)? + "\n",
-        )?;
+        write_json(&dir.join(format!("{stem}.json")), &out)?;
     }
     if a.json {
         println!("{out}");
@@ -633,10 +666,7 @@ fn sweep_tf(a: &Args, job: &mut Job, cfg: &Config) -> Result<()> {
             ..Plot::default()
         };
         plot.draw(900, 600).write_png(&dir.join("sweep-tf.png"))?;
-        std::fs::write(
-            dir.join("sweep-tf.json"),
-            serde_json::to_string_pretty(&out)? + "\n",
-        )?;
+        write_json(&dir.join("sweep-tf.json"), &out)?;
     }
     if a.json {
         println!("{out}");
