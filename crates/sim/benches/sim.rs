@@ -1,5 +1,5 @@
-//! Simulation speed: one 256x256 parallel frame of the engine (the paper's volume), semi TF,
-//! leap+ERT, default pipeline. Reports time per frame; cycles per second = cycles / time (the
+//! Simulation speed: one 256x256 parallel frame of the engine (the paper's volume), semi and
+//! opaque TFs, leap+ERT, default pipeline, the camera of `vge sim --size 256 --projection parallel`. Reports time per frame; cycles per second = cycles / time (the
 //! cycle count is printed once).
 
 use std::path::PathBuf;
@@ -24,7 +24,10 @@ fn bench(c: &mut Criterion) {
     };
     let r = Renderer::new(&vol);
     let s = Settings::default();
+    // `vge sim --size 256 --projection parallel`'s camera.
     let orbit = Orbit {
+        elevation: 15.0,
+        zoom: 1.5,
         perspective: None,
         ..Orbit::default()
     };

@@ -24,6 +24,9 @@ pub(crate) struct Memory {
     open: Vec<u32>,
     /// Per bank and memory: the cycle from which it accepts a request again.
     busy_until: Vec<u64>,
+    /// Per bank: the latest `busy_until` of its 8 memories (busy times only grow, so this is
+    /// their maximum).
+    bank_busy: Vec<u64>,
     /// Voxel reads that found their row open.
     pub hits: u64,
     /// Voxel reads that had to open their row.
@@ -49,6 +52,7 @@ impl Memory {
             miss: cfg.mem_miss,
             open: vec![u32::MAX; 8 * cfg.banks],
             busy_until: vec![0; 8 * cfg.banks],
+            bank_busy: vec![0; cfg.banks],
             hits: 0,
             misses: 0,
         }
@@ -152,13 +156,14 @@ impl Memory {
             if same(c[0]) & same(c[1]) & same(c[2]) {
                 let row = (b0[0] + self.bricks[0] * (b0[1] + self.bricks[1] * b0[2])) as u32;
                 let s = self.bank_stride;
-                let base = self.brick_bank(b0[0] * s[0] + b0[1] * s[1] + b0[2] * s[2]) * 8;
-                let busy: &mut [u64; 8] =
-                    (&mut self.busy_until[base..base + 8]).try_into().unwrap();
-                let free = busy.iter().copied().max().unwrap_or(0);
+                let bank = self.brick_bank(b0[0] * s[0] + b0[1] * s[1] + b0[2] * s[2]);
+                let free = self.bank_busy[bank];
                 if free > now {
                     return Err(free);
                 }
+                let base = bank * 8;
+                let busy: &mut [u64; 8] =
+                    (&mut self.busy_until[base..base + 8]).try_into().unwrap();
                 let open: &mut [u32; 8] = (&mut self.open[base..base + 8]).try_into().unwrap();
                 let hits = open.iter().filter(|&&r| r == row).count() as u64;
                 self.hits += hits;
@@ -167,6 +172,7 @@ impl Memory {
                     return Ok(self.hit);
                 }
                 let until = now + (self.miss - self.hit) as u64;
+                self.bank_busy[bank] = until;
                 for (o, b) in open.iter_mut().zip(busy.iter_mut()) {
                     if *o != row {
                         *o = row;
@@ -201,6 +207,7 @@ impl Memory {
                 // Precharge and activate: the bank is busy for the extra cycles of a miss.
                 self.open[b] = row;
                 self.busy_until[b] = now + (self.miss - self.hit) as u64;
+                self.bank_busy[b / 8] = self.busy_until[b];
                 latency = self.miss;
             }
         }
