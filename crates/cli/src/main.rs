@@ -47,6 +47,10 @@ enum Command {
     /// efficiency, frame rate at the clock, samples, page hits, queue occupancy, stall causes;
     /// parameter sweeps with plots.
     Sim(Box<cmd::sim::Args>),
+    /// The interactive window: orbit, zoom and pan with the mouse, presets and a transfer-function
+    /// editor, level of detail, sessions, screenshots; `--frames N --orbit --screenshot` for
+    /// headless scripted runs.
+    View(Box<cmd::view::Args>),
 }
 
 fn main() -> ExitCode {
@@ -72,6 +76,7 @@ fn main() -> ExitCode {
         Command::Compare(a) => cmd::compare::run(a),
         Command::Encode(a) => cmd::encode::run(a),
         Command::Sim(a) => cmd::sim::run(*a),
+        Command::View(a) => cmd::view::run(*a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -8,3 +8,4 @@ pub mod info;
 pub mod paper;
 pub mod render;
 pub mod sim;
+pub mod view;

@@ -139,7 +139,7 @@ pub struct ViewArgs {
     pub scene: Option<PathBuf>,
 }
 
-fn parse_size(s: &str) -> Result<(usize, usize), String> {
+pub fn parse_size(s: &str) -> Result<(usize, usize), String> {
     let p = |x: &str| {
         x.parse::<usize>()
             .ok()

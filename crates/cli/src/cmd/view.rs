@@ -1,0 +1,140 @@
+//! `vge view`: the interactive window (vge-view), and its headless scripted runs.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use serde_json::json;
+use vge_view::session::{CameraState, RenderState, VolumeSource};
+use vge_view::{Headless, Options, Session};
+
+use crate::cmd::render::{parse_size, resolve_tf};
+use crate::input::{self, LoadArgs};
+
+/// Arguments of `vge view`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The volume (file or folder). Default: the embedded engine CT.
+    pub path: Option<PathBuf>,
+    /// A named transfer function (see `vge render --help`).
+    #[arg(long, value_name = "NAME", conflicts_with = "tf")]
+    pub preset: Option<String>,
+    /// A transfer function file.
+    #[arg(long, value_name = "FILE")]
+    pub tf: Option<PathBuf>,
+    /// Open a saved session (volume, TF, camera, settings) instead.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["path", "preset", "tf"])]
+    pub session: Option<PathBuf>,
+    /// Render at this fixed size (N or WxH) instead of the window's.
+    #[arg(long, value_name = "N|WxH", value_parser = parse_size)]
+    pub size: Option<(usize, usize)>,
+    /// The window's size in points, WxH.
+    #[arg(long, value_name = "WxH", default_value = "1280x800", value_parser = parse_size)]
+    pub window: (usize, usize),
+    /// Level of detail while the view moves: smaller frames to hold --target-fps.
+    #[arg(long, default_value = "on", value_parser = ["on", "off"])]
+    pub lod: String,
+    /// The frame rate level of detail aims for.
+    #[arg(long, default_value_t = 30.0)]
+    pub target_fps: f32,
+    /// Headless run: draw N frames, then exit (with --orbit, turning the camera 360/N degrees a frame).
+    #[arg(long, value_name = "N")]
+    pub frames: Option<usize>,
+    /// Headless run: orbit the camera.
+    #[arg(long, requires = "frames")]
+    pub orbit: bool,
+    /// Headless run: write the last frame at full quality to this PNG.
+    #[arg(long, value_name = "PNG", requires = "frames")]
+    pub screenshot: Option<PathBuf>,
+    /// Print the headless run's measurements as one JSON object.
+    #[arg(long, requires = "frames")]
+    pub json: bool,
+    #[command(flatten)]
+    pub load: LoadArgs,
+}
+
+/// The session a command line describes, and its volume.
+fn initial(a: &Args) -> Result<(Session, vge_volume::Volume)> {
+    if let Some(p) = &a.session {
+        let s = Session::read(p).map_err(anyhow::Error::msg)?;
+        let o = s.volume.options().map_err(anyhow::Error::msg)?;
+        let v = vge_io::load(&s.volume.path, &o)
+            .with_context(|| format!("{}: loading its volume", p.display()))?;
+        return Ok((s, v.volume));
+    }
+    let path = match &a.path {
+        Some(p) => p.clone(),
+        None => input::default_volume_path()?,
+    };
+    let loaded = input::load(Some(&path), &a.load)?;
+    let (tf, _) = resolve_tf(a.preset.as_deref(), a.tf.as_deref(), &loaded.volume)?;
+    let path = path.canonicalize().unwrap_or(path);
+    let s = Session {
+        volume: VolumeSource::new(&path, &a.load.options()?),
+        tf,
+        camera: CameraState::default(),
+        render: RenderState::default(),
+    };
+    Ok((s, loaded.volume))
+}
+
+/// Runs `vge view`.
+pub fn run(a: Args) -> Result<()> {
+    if a.frames == Some(0) {
+        bail!("--frames needs at least 1");
+    }
+    if !(a.target_fps.is_finite() && a.target_fps > 0.0 && a.target_fps <= 240.0) {
+        bail!("--target-fps must be in (0, 240]");
+    }
+    if let Some(p) = &a.screenshot {
+        crate::cmd::render::check_output(p)?;
+    }
+    let (session, volume) = initial(&a)?;
+    let o = Options {
+        session,
+        window: [a.window.0 as f32, a.window.1 as f32],
+        size: a.size,
+        lod: a.lod == "on",
+        target_fps: a.target_fps,
+        headless: a.frames.map(|frames| Headless {
+            frames,
+            orbit: a.orbit,
+            screenshot: a.screenshot.clone(),
+        }),
+    };
+    let out = vge_view::run(volume, o)?;
+    if let Some(e) = out.error {
+        bail!(e);
+    }
+    if let Some(n) = a.frames {
+        if out.frames < n {
+            bail!("the window closed after {} of {n} frames", out.frames);
+        }
+        if a.json {
+            println!(
+                "{}",
+                json!({
+                    "frames": out.frames, "fps": out.fps, "last_ms": out.last_ms,
+                    "lod": a.lod == "on", "lod_scale": out.lod_scale,
+                    "screenshot": out.screenshot,
+                })
+            );
+        } else {
+            println!(
+                "{} frames at {:.1} fps (last frame {:.1} ms, level of detail {}{})",
+                out.frames,
+                out.fps,
+                out.last_ms,
+                a.lod,
+                if a.lod == "on" {
+                    format!(", scale {:.2}", out.lod_scale)
+                } else {
+                    String::new()
+                }
+            );
+            if let Some(p) = out.screenshot {
+                println!("wrote {}", p.display());
+            }
+        }
+    }
+    Ok(())
+}

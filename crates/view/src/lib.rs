@@ -1,0 +1,89 @@
+//! The vge viewer: an eframe/egui window (the glow backend, which also runs on Mesa's software
+//! OpenGL under Xvfb) around vge-render.
+//!
+//! - A background thread renders ([`worker`]), so the interface never waits for a frame; the
+//!   latest finished frame is shown.
+//! - While the view moves, frames are rendered smaller to hold a target frame rate, then once at
+//!   full size when it rests. Screenshots are always full quality.
+//! - A transfer-function edit rebuilds the acceleration maps on a helper thread; meanwhile frames
+//!   use a safe mode (no leaping), never stale maps.
+//! - The whole state is a [`Session`], saved and loaded as JSON; `vge render --session` renders it.
+//! - Headless runs (`--frames N --orbit --screenshot`) drive a scripted orbit, for tests and demos.
+
+mod app;
+pub mod session;
+pub mod tfedit;
+pub mod worker;
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+
+pub use session::Session;
+use vge_volume::Volume;
+
+/// A scripted run.
+#[derive(Clone, Debug)]
+pub struct Headless {
+    /// Frames to draw (after the first).
+    pub frames: usize,
+    /// Turn the camera 360/N degrees per frame.
+    pub orbit: bool,
+    /// Where to write the last frame, at full quality.
+    pub screenshot: Option<PathBuf>,
+}
+
+/// How to open the window.
+pub struct Options {
+    /// The initial state (its volume is the one given to [`run`]).
+    pub session: Session,
+    /// The window's inner size, points.
+    pub window: [f32; 2],
+    /// A fixed render size instead of the panel's.
+    pub size: Option<(usize, usize)>,
+    /// Level of detail while moving.
+    pub lod: bool,
+    /// Its target frame rate.
+    pub target_fps: f32,
+    /// A scripted run, or `None` for a user's session.
+    pub headless: Option<Headless>,
+}
+
+/// What a run measured.
+#[derive(Clone, Debug, Default)]
+pub struct Outcome {
+    /// Frames drawn by the scripted run.
+    pub frames: usize,
+    /// Their rate.
+    pub fps: f64,
+    /// The render time of the last one, ms.
+    pub last_ms: f64,
+    /// The level-of-detail scale at the end (1: full size).
+    pub lod_scale: f32,
+    /// The screenshot written.
+    pub screenshot: Option<PathBuf>,
+    /// An error of the run (a screenshot that could not be written).
+    pub error: Option<String>,
+}
+
+/// Opens the window on `volume` and runs until it is closed (or the scripted run ends).
+pub fn run(volume: Volume, o: Options) -> anyhow::Result<Outcome> {
+    let outcome = Arc::new(Mutex::new(Outcome::default()));
+    let out = outcome.clone();
+    let source = o.session.volume.clone();
+    let loaded = app::Loaded::new(volume, source);
+    let native = eframe::NativeOptions {
+        viewport: eframe::egui::ViewportBuilder::default()
+            .with_inner_size(o.window)
+            .with_title("vge"),
+        renderer: eframe::Renderer::Glow,
+        ..Default::default()
+    };
+    eframe::run_native(
+        "vge",
+        native,
+        Box::new(move |cc| Ok(Box::new(app::App::new(cc, loaded, o, out)))),
+    )
+    .map_err(|e| anyhow::anyhow!("the window could not open: {e}"))?;
+    let o = outcome.lock().expect("outcome").clone();
+    Ok(o)
+}

@@ -1,0 +1,399 @@
+//! The viewer's whole state as a plain JSON file: the volume and how to load it, the transfer
+//! function, the camera and the render settings. `vge render --session FILE` renders exactly what
+//! the viewer showed.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use vge_io::{LoadOptions, RawParams};
+use vge_render::{Accel, Mode, Orbit, Settings, Shading};
+use vge_transfer::TransferFunction;
+
+/// The version this build writes and reads.
+pub const SESSION_VERSION: u32 = 1;
+
+/// Where the volume comes from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VolumeSource {
+    /// The file or folder.
+    pub path: PathBuf,
+    /// Headerless data: dims, type, byte order, spacing, offset.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub raw: Option<RawSpec>,
+    /// A DICOM series UID.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub series: Option<String>,
+    /// The voxel limit.
+    pub max_voxels: u64,
+}
+
+/// [`RawParams`] in plain fields.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSpec {
+    pub dims: [u64; 3],
+    /// A type name as `--raw-type` takes it (u8, i16, f32, ...).
+    pub dtype: String,
+    pub big_endian: bool,
+    #[serde(default)]
+    pub spacing: Option<[f64; 3]>,
+    #[serde(default)]
+    pub offset: u64,
+}
+
+impl VolumeSource {
+    /// The loader options.
+    pub fn options(&self) -> Result<LoadOptions, String> {
+        let raw = match &self.raw {
+            None => None,
+            Some(r) => Some(RawParams {
+                dims: r.dims,
+                dtype: r.dtype.parse().map_err(|e| format!("raw.dtype: {e}"))?,
+                big_endian: r.big_endian,
+                spacing: r.spacing,
+                offset: r.offset,
+            }),
+        };
+        Ok(LoadOptions {
+            raw,
+            series: self.series.clone(),
+            max_voxels: self.max_voxels,
+            progress: false,
+        })
+    }
+
+    /// From loader options.
+    pub fn new(path: &Path, o: &LoadOptions) -> VolumeSource {
+        VolumeSource {
+            path: path.to_path_buf(),
+            raw: o.raw.as_ref().map(|r| RawSpec {
+                dims: r.dims,
+                dtype: r.dtype.to_string(),
+                big_endian: r.big_endian,
+                spacing: r.spacing,
+                offset: r.offset,
+            }),
+            series: o.series.clone(),
+            max_voxels: o.max_voxels,
+        }
+    }
+}
+
+/// The orbit camera.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraState {
+    pub azimuth: f64,
+    pub elevation: f64,
+    pub zoom: f64,
+    pub pan: [f64; 2],
+    /// Field of view in degrees, or `None` for parallel projection.
+    pub perspective: Option<f64>,
+}
+
+impl Default for CameraState {
+    fn default() -> Self {
+        CameraState {
+            azimuth: 0.0,
+            elevation: 15.0,
+            zoom: 1.5,
+            pan: [0.0, 0.0],
+            perspective: Some(30.0),
+        }
+    }
+}
+
+impl CameraState {
+    /// The renderer's orbit.
+    pub fn orbit(&self) -> Orbit {
+        Orbit {
+            azimuth: self.azimuth,
+            elevation: self.elevation,
+            zoom: self.zoom,
+            pan: self.pan,
+            perspective: self.perspective,
+        }
+    }
+}
+
+/// Phong weights.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShadeState {
+    pub ambient: f32,
+    pub diffuse: f32,
+    pub specular: f32,
+    pub shininess: f32,
+}
+
+impl Default for ShadeState {
+    fn default() -> Self {
+        let s = Shading::default();
+        ShadeState {
+            ambient: s.ambient,
+            diffuse: s.diffuse,
+            specular: s.specular,
+            shininess: s.shininess,
+        }
+    }
+}
+
+/// Everything about a frame but the camera and the transfer function.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RenderState {
+    /// composite, mip, minip, average or iso.
+    pub mode: String,
+    /// The isovalue of `iso`.
+    #[serde(default)]
+    pub iso: Option<f64>,
+    /// none, leap, leap+ert or adaptive.
+    pub accel: String,
+    pub epsilon: f32,
+    /// Sample distance in units of the smallest voxel spacing.
+    pub step: f64,
+    pub ert: f32,
+    /// Phong shading, or `None` for none.
+    pub shading: Option<ShadeState>,
+    pub background: [f32; 3],
+    /// Index-space crop box.
+    #[serde(default)]
+    pub crop: Option<([f64; 3], [f64; 3])>,
+    /// The full-quality image size.
+    pub width: usize,
+    pub height: usize,
+}
+
+impl Default for RenderState {
+    fn default() -> Self {
+        RenderState {
+            mode: "composite".into(),
+            iso: None,
+            accel: "leap+ert".into(),
+            epsilon: vge_render::DEFAULT_EPSILON,
+            step: 1.0,
+            ert: vge_render::DEFAULT_ERT,
+            shading: Some(ShadeState::default()),
+            background: [0.0; 3],
+            crop: None,
+            width: 512,
+            height: 512,
+        }
+    }
+}
+
+/// The names [`RenderState::mode`] takes.
+pub const MODES: [&str; 5] = ["composite", "mip", "minip", "average", "iso"];
+/// The names [`RenderState::accel`] takes.
+pub const ACCELS: [&str; 4] = ["none", "leap", "leap+ert", "adaptive"];
+
+impl RenderState {
+    /// The renderer's settings for a volume whose smallest spacing is `min_spacing`.
+    pub fn settings(&self, min_spacing: f64) -> Result<Settings, String> {
+        let mode = match self.mode.as_str() {
+            "composite" => Mode::Composite,
+            "mip" => Mode::Mip,
+            "minip" => Mode::Minip,
+            "average" => Mode::Average,
+            "iso" => Mode::Iso(self.iso.ok_or("mode iso needs an iso value")?),
+            m => return Err(format!("mode '{m}' is not one of {}", MODES.join(", "))),
+        };
+        let accel = match self.accel.as_str() {
+            "none" => Accel::None,
+            "leap" => Accel::Leap,
+            "leap+ert" => Accel::LeapErt,
+            "adaptive" => Accel::Adaptive,
+            a => return Err(format!("accel '{a}' is not one of {}", ACCELS.join(", "))),
+        };
+        if !(self.step.is_finite() && self.step > 0.0 && self.step <= 64.0) {
+            return Err("step must be in (0, 64]".into());
+        }
+        if !(self.epsilon.is_finite() && self.epsilon >= 0.0) {
+            return Err("epsilon must be a non-negative number".into());
+        }
+        if !(self.ert > 0.0 && self.ert <= 1.0) {
+            return Err("ert must be in (0, 1]".into());
+        }
+        if !(1..=16384).contains(&self.width) || !(1..=16384).contains(&self.height) {
+            return Err("width and height must be 1..=16384".into());
+        }
+        Ok(Settings {
+            mode,
+            accel,
+            integrator: Default::default(),
+            epsilon: self.epsilon,
+            encoder: Default::default(),
+            step: self.step * min_spacing,
+            ert: self.ert,
+            shading: self.shading.map(|s| Shading {
+                ambient: s.ambient,
+                diffuse: s.diffuse,
+                specular: s.specular,
+                shininess: s.shininess,
+                light: None,
+            }),
+            background: self.background,
+            crop: self.crop,
+            planes: Vec::new(),
+            jitter: None,
+            reference: false,
+        })
+    }
+}
+
+/// The viewer's state.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Session {
+    pub volume: VolumeSource,
+    pub tf: TransferFunction,
+    pub camera: CameraState,
+    pub render: RenderState,
+}
+
+/// A session file as stored (the TF in vge's TF JSON).
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Stored {
+    vge_session: u32,
+    volume: VolumeSource,
+    tf: serde_json::Value,
+    camera: CameraState,
+    render: RenderState,
+}
+
+impl Session {
+    /// The session as JSON text.
+    pub fn to_json(&self) -> String {
+        let s = Stored {
+            vge_session: SESSION_VERSION,
+            volume: self.volume.clone(),
+            tf: self.tf.to_json(),
+            camera: self.camera.clone(),
+            render: self.render.clone(),
+        };
+        serde_json::to_string_pretty(&s).expect("a session serialises") + "\n"
+    }
+
+    /// Parses a session; `source` names the file in errors.
+    pub fn from_json(text: &str, source: &str) -> Result<Session, String> {
+        let s: Stored = serde_json::from_str(text).map_err(|e| format!("{source}: {e}"))?;
+        if s.vge_session != SESSION_VERSION {
+            return Err(format!(
+                "{source}: session version {} (this vge reads {SESSION_VERSION})",
+                s.vge_session
+            ));
+        }
+        let tf = TransferFunction::from_json(&s.tf.to_string(), &format!("{source}: tf"))
+            .map_err(|e| e.to_string())?;
+        s.render
+            .settings(1.0)
+            .map_err(|e| format!("{source}: render: {e}"))?;
+        if !(s.camera.zoom.is_finite() && s.camera.zoom > 0.0)
+            || s.camera
+                .perspective
+                .is_some_and(|f| !(f > 0.0 && f < 180.0))
+        {
+            return Err(format!(
+                "{source}: camera: zoom must be positive and the field of view in (0, 180)"
+            ));
+        }
+        Ok(Session {
+            volume: s.volume,
+            tf,
+            camera: s.camera,
+            render: s.render,
+        })
+    }
+
+    /// Reads a session file.
+    pub fn read(path: &Path) -> Result<Session, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        Session::from_json(&text, &path.display().to_string())
+    }
+
+    /// Writes the session atomically; refuses to replace a file that is not a session.
+    pub fn write(&self, path: &Path) -> Result<(), String> {
+        if path.exists() {
+            let ours = std::fs::read_to_string(path)
+                .ok()
+                .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+                .is_some_and(|v| v.get("vge_session").is_some());
+            if !ours {
+                return Err(format!(
+                    "{}: exists and is not a vge session; not overwritten",
+                    path.display()
+                ));
+            }
+        }
+        vge_render::write_file(path, self.to_json().as_bytes()).map_err(|e| e.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn session() -> Session {
+        Session {
+            volume: VolumeSource {
+                path: "a.nrrd".into(),
+                raw: Some(RawSpec {
+                    dims: [4, 5, 6],
+                    dtype: "i16".into(),
+                    big_endian: true,
+                    spacing: Some([1.0, 1.0, 2.0]),
+                    offset: 0,
+                }),
+                series: None,
+                max_voxels: 1000,
+            },
+            tf: TransferFunction {
+                opacity: vec![[0.0, 0.0], [100.0, 0.5]],
+                color: vec![[0.0, 1.0, 0.5, 0.25], [100.0, 1.0, 1.0, 1.0]],
+                unit_distance: 2.0,
+                gradient_opacity: None,
+            },
+            camera: CameraState {
+                azimuth: 33.0,
+                perspective: None,
+                ..CameraState::default()
+            },
+            render: RenderState {
+                mode: "mip".into(),
+                crop: Some(([1.0, 2.0, 3.0], [4.0, 5.0, 6.0])),
+                ..RenderState::default()
+            },
+        }
+    }
+
+    #[test]
+    fn a_session_survives_a_round_trip() {
+        let s = session();
+        let back = Session::from_json(&s.to_json(), "t.json").unwrap();
+        assert_eq!(back, s);
+        assert!(s.volume.options().unwrap().raw.unwrap().big_endian);
+    }
+
+    #[test]
+    fn bad_sessions_are_refused_with_the_file_and_the_field() {
+        let good = s_json();
+        for (bad, needle) in [
+            (good.replace("\"mip\"", "\"glow\""), "glow"),
+            (
+                good.replace("\"vge_session\": 1", "\"vge_session\": 9"),
+                "version 9",
+            ),
+            (good.replace("\"azimuth\"", "\"azimut\""), "azimut"),
+            (good.replace("\"step\": 1.0", "\"step\": -1.0"), "step"),
+            ("{".to_string(), "t.json"),
+        ] {
+            let e = Session::from_json(&bad, "t.json").unwrap_err();
+            assert!(e.contains("t.json") && e.contains(needle), "{e}");
+        }
+    }
+
+    fn s_json() -> String {
+        session().to_json()
+    }
+}
