@@ -254,7 +254,8 @@ impl App {
                 let mut o = self.outcome.lock().expect("outcome");
                 o.screenshot = Some(path);
                 o.error = self.message.as_ref().filter(|m| m.1).map(|m| m.0.clone());
-                ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                drop(o);
+                self.finish_headless(ctx, Some((d.image.width, d.image.height)));
             }
         }
         let img = egui::ColorImage::from_rgb([d.image.width, d.image.height], &d.image.to_rgb8());
@@ -294,12 +295,44 @@ impl App {
                         h.waiting_screenshot = true;
                         self.screenshot = Some((self.generation, p));
                     }
-                    None => ctx.send_viewport_cmd(egui::ViewportCommand::Close),
+                    None => self.finish_headless(ctx, None),
                 }
             } else if h.spec.orbit {
                 self.s.camera.azimuth += 360.0 / h.spec.frames as f64;
                 self.generation += 1;
             }
+        }
+    }
+
+    /// Ends a scripted run: records the session, takes the window's picture if asked, closes.
+    fn finish_headless(&mut self, ctx: &egui::Context, full: Option<(usize, usize)>) {
+        let mut s = self.s.clone();
+        s.volume = self.vol.source.clone();
+        if let Some((w, h)) = full {
+            (s.render.width, s.render.height) = (w, h);
+        }
+        self.outcome.lock().expect("outcome").session = Some(s);
+        let shot = self
+            .headless
+            .as_ref()
+            .and_then(|h| h.spec.window_shot.clone());
+        match shot {
+            Some(p) => {
+                let (c, out) = (ctx.clone(), self.outcome.clone());
+                ctx.request_screenshot(move |img| {
+                    let mut im = Image::new(img.width(), img.height(), [0.0; 3]);
+                    for (d, px) in im.rgb.iter_mut().zip(&img.pixels) {
+                        *d = [px.r(), px.g(), px.b()].map(|v| v as f32 / 255.0);
+                    }
+                    if let Err(e) = write_screenshot(&im, &p) {
+                        out.lock().expect("outcome").error = Some(e);
+                    }
+                    c.send_viewport_cmd(egui::ViewportCommand::Close);
+                    c.request_repaint();
+                });
+                ctx.request_repaint();
+            }
+            None => ctx.send_viewport_cmd(egui::ViewportCommand::Close),
         }
     }
 
@@ -728,9 +761,15 @@ impl eframe::App for App {
                 egui::ScrollArea::vertical().show(ui, |ui| self.side_panel(ui));
             });
         egui::CentralPanel::default().show(ui, |ui| self.central(ui));
-        // Keep refining after the last input settles.
-        if self.interacting() || self.loading.is_some() {
-            ctx.request_repaint_after(Duration::from_millis(30));
+        // Wake once the view settles, to post the full-size frame (frames wake the window
+        // themselves; repainting more often only takes CPU from the renderer).
+        if let Some(t) = self.last_input
+            && t.elapsed() < SETTLE
+        {
+            ctx.request_repaint_after(SETTLE - t.elapsed() + Duration::from_millis(5));
+        }
+        if self.loading.is_some() {
+            ctx.request_repaint_after(Duration::from_millis(100));
         }
     }
 }

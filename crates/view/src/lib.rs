@@ -30,6 +30,8 @@ pub struct Headless {
     pub orbit: bool,
     /// Where to write the last frame, at full quality.
     pub screenshot: Option<PathBuf>,
+    /// Where to write a picture of the whole window at the end.
+    pub window_shot: Option<PathBuf>,
 }
 
 /// How to open the window.
@@ -63,6 +65,8 @@ pub struct Outcome {
     pub screenshot: Option<PathBuf>,
     /// An error of the run (a screenshot that could not be written).
     pub error: Option<String>,
+    /// The state at the end, its size that of the last full-quality frame.
+    pub session: Option<Session>,
 }
 
 /// Opens the window on `volume` and runs until it is closed (or the scripted run ends).

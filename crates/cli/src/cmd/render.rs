@@ -418,6 +418,32 @@ impl ViewArgs {
     }
 }
 
+/// The job a `vge view` session describes.
+pub fn session_job(path: &Path) -> Result<Job> {
+    let s = vge_view::Session::read(path).map_err(anyhow::Error::msg)?;
+    let o = s.volume.options().map_err(anyhow::Error::msg)?;
+    let loaded = vge_io::load(&s.volume.path, &o)
+        .with_context(|| format!("{}: loading its volume", path.display()))?;
+    let vol = &loaded.volume;
+    let min_spacing = vol.spacing().iter().cloned().fold(f64::INFINITY, f64::min);
+    let settings = s
+        .render
+        .settings(min_spacing)
+        .map_err(|e| anyhow!("{}: render: {e}", path.display()))?;
+    let cameras = vec![Camera::orbit(vol.geometry(), &s.camera.orbit())];
+    let renderer = Renderer::new(vol);
+    Ok(Job {
+        renderer,
+        tf: s.tf,
+        tf_name: format!("session {}", path.display()),
+        settings,
+        width: s.render.width,
+        height: s.render.height,
+        cameras,
+        loaded,
+    })
+}
+
 /// Arguments of `vge render`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -435,6 +461,10 @@ pub struct Args {
     /// Which frame of a --scene to render.
     #[arg(long, value_name = "K", help_heading = "Scene")]
     pub frame: Option<usize>,
+    /// Render a `vge view` session (volume, TF, camera, settings and size) exactly as the viewer
+    /// showed it.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["path", "scene", "preset", "tf", "turntable"], help_heading = "Scene")]
+    pub session: Option<PathBuf>,
     /// Print the statistics.
     #[arg(long, help_heading = "Output")]
     pub stats: bool,
@@ -523,7 +553,10 @@ pub fn run(a: Args) -> Result<()> {
     if a.frame.is_some() && a.view.scene.is_none() {
         bail!("--frame selects a frame of a --scene");
     }
-    let job = a.view.job(a.path.as_deref(), &a.load, frames)?;
+    let job = match &a.session {
+        Some(p) => session_job(p)?,
+        None => a.view.job(a.path.as_deref(), &a.load, frames)?,
+    };
     let mut cameras = job.cameras.clone();
     if let Some(k) = a.frame {
         let c = *cameras

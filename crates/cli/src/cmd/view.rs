@@ -45,6 +45,12 @@ pub struct Args {
     /// Headless run: write the last frame at full quality to this PNG.
     #[arg(long, value_name = "PNG", requires = "frames")]
     pub screenshot: Option<PathBuf>,
+    /// Headless run: write a picture of the whole window at the end (PNG).
+    #[arg(long, value_name = "PNG", requires = "frames")]
+    pub window_shot: Option<PathBuf>,
+    /// Headless run: save the final state as a session (`vge render --session` renders it).
+    #[arg(long, value_name = "FILE", requires = "frames")]
+    pub save_session: Option<PathBuf>,
     /// Print the headless run's measurements as one JSON object.
     #[arg(long, requires = "frames")]
     pub json: bool,
@@ -85,7 +91,7 @@ pub fn run(a: Args) -> Result<()> {
     if !(a.target_fps.is_finite() && a.target_fps > 0.0 && a.target_fps <= 240.0) {
         bail!("--target-fps must be in (0, 240]");
     }
-    if let Some(p) = &a.screenshot {
+    for p in a.screenshot.iter().chain(&a.window_shot) {
         crate::cmd::render::check_output(p)?;
     }
     let (session, volume) = initial(&a)?;
@@ -99,6 +105,7 @@ pub fn run(a: Args) -> Result<()> {
             frames,
             orbit: a.orbit,
             screenshot: a.screenshot.clone(),
+            window_shot: a.window_shot.clone(),
         }),
     };
     let out = vge_view::run(volume, o)?;
@@ -108,6 +115,9 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(n) = a.frames {
         if out.frames < n {
             bail!("the window closed after {} of {n} frames", out.frames);
+        }
+        if let (Some(p), Some(s)) = (&a.save_session, &out.session) {
+            s.write(p).map_err(anyhow::Error::msg)?;
         }
         if a.json {
             println!(

@@ -1,0 +1,112 @@
+//! `vge view` headless under a display (CI runs the tests under Xvfb), sessions, and bad input.
+
+mod common;
+use common::*;
+
+/// An X display to draw on: `None` (skip) locally without one, a failure under CI.
+fn display() -> Option<()> {
+    if std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some() {
+        Some(())
+    } else if std::env::var_os("CI").is_some() {
+        panic!("CI is set but there is no DISPLAY: .ci/run runs the tests under xvfb-run");
+    } else {
+        eprintln!("skipping: no DISPLAY");
+        None
+    }
+}
+
+#[test]
+fn the_headless_viewer_orbits_draws_and_its_session_renders_the_same_image() {
+    if display().is_none() {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let (shot, win, sess, again) = (
+        d.path().join("shot.png"),
+        d.path().join("window.png"),
+        d.path().join("s.json"),
+        d.path().join("again.png"),
+    );
+    let r = vge(&[
+        "view".as_ref(),
+        "--frames".as_ref(),
+        "8".as_ref(),
+        "--orbit".as_ref(),
+        "--size".as_ref(),
+        "160x120".as_ref(),
+        "--window".as_ref(),
+        "800x600".as_ref(),
+        "--screenshot".as_ref(),
+        shot.as_os_str(),
+        "--window-shot".as_ref(),
+        win.as_os_str(),
+        "--save-session".as_ref(),
+        sess.as_os_str(),
+        "--json".as_ref(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let v: serde_json::Value = serde_json::from_str(r.stdout.trim()).unwrap();
+    assert_eq!(v["frames"], 8);
+    assert!(v["fps"].as_f64().unwrap() > 0.5, "{v}");
+    // The screenshot is the full-quality frame, and not blank.
+    let img = vge_render::Image::read(&shot).unwrap();
+    assert_eq!((img.width, img.height), (160, 120));
+    let lit = img.rgb.iter().filter(|p| p[0] + p[1] + p[2] > 0.3).count();
+    assert!(lit > img.rgb.len() / 20, "{lit} lit pixels");
+    // The window's picture holds the panel and the frame.
+    let w = vge_render::Image::read(&win).unwrap();
+    assert_eq!((w.width, w.height), (800, 600));
+    assert!(w.rgb.iter().any(|p| p[0] > 0.5));
+    // The session renders exactly what the viewer showed; the camera turned.
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&sess).unwrap()).unwrap();
+    assert!((s["camera"]["azimuth"].as_f64().unwrap() - 360.0).abs() < 1e-6);
+    let r = vge(&[
+        "render".as_ref(),
+        "--session".as_ref(),
+        sess.as_os_str(),
+        "--out".as_ref(),
+        again.as_os_str(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert_eq!(
+        vge_render::Image::read(&again).unwrap().rgb,
+        img.rgb,
+        "vge render --session gives the viewer's pixels"
+    );
+}
+
+#[test]
+fn bad_sessions_and_options_fail_cleanly() {
+    let d = tempfile::tempdir().unwrap();
+    let bad = write(d.path(), "bad.json", b"{\"vge_session\": 1, \"volume\": 3}");
+    for cmd in ["render", "view"] {
+        assert_fails(
+            &vge(&[cmd.as_ref(), "--session".as_ref(), bad.as_os_str()]),
+            &["bad.json", "line 1"],
+        );
+    }
+    let missing = d.path().join("nope.json");
+    assert_fails(
+        &vge(&["render".as_ref(), "--session".as_ref(), missing.as_os_str()]),
+        &["nope.json"],
+    );
+    assert_fails(&vge(&["view", "--frames", "0"]), &["--frames"]);
+    assert_fails(
+        &vge(&["view", "--target-fps", "0", "--frames", "1"]),
+        &["target-fps"],
+    );
+    // A screenshot never replaces a file that is not an image.
+    let notes = write(d.path(), "notes.png", b"my notes");
+    assert_fails(
+        &vge(&[
+            "view".as_ref(),
+            "--frames".as_ref(),
+            "1".as_ref(),
+            "--screenshot".as_ref(),
+            notes.as_os_str(),
+        ]),
+        &["notes.png", "will not overwrite"],
+    );
+    assert_eq!(std::fs::read(&notes).unwrap(), b"my notes");
+}
