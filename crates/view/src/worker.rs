@@ -213,7 +213,13 @@ fn run(shared: Arc<(Mutex<Slot>, Condvar)>, wake: Wake) {
                 };
                 let p = r.renderer.prepare(&r.tf, &safe);
                 safe_last = Some(r.clone());
-                render(&r, &p, &safe, true, maps_ms)
+                // A stopgap frame: at most a quarter of the pixels, so that the map builder
+                // gets the cores.
+                let mut small = r.clone();
+                if r.width * r.height > 128 * 128 {
+                    (small.width, small.height) = (r.width.div_ceil(2), r.height.div_ceil(2));
+                }
+                render(&small, &p, &safe, true, maps_ms)
             }
         };
         m.lock().expect("render slot").done = Some(done);
@@ -307,7 +313,7 @@ mod tests {
         let first = wait(&w);
         assert_eq!(first.generation, 1);
         if first.safe {
-            assert_eq!(first.image.rgb, safe_img.rgb);
+            assert_eq!(first.image.rgb, safe_img.rgb, "small frames stay full size");
             // The maps arrive and the same request is rendered again with them.
             let second = wait(&w);
             assert!(!second.safe);
