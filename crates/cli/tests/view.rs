@@ -77,6 +77,43 @@ fn the_headless_viewer_orbits_draws_and_its_session_renders_the_same_image() {
 }
 
 #[test]
+fn extreme_zoom_and_a_tiny_window_do_not_break_the_viewer() {
+    if display().is_none() {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let sess = d.path().join("s.json");
+    let r = vge(&[
+        "view".as_ref(),
+        "--frames".as_ref(),
+        "1".as_ref(),
+        "--size".as_ref(),
+        "32".as_ref(),
+        "--save-session".as_ref(),
+        sess.as_os_str(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let text = std::fs::read_to_string(&sess).unwrap();
+    for zoom in ["100.0", "0.05"] {
+        let s = text.replace("\"zoom\": 1.5", &format!("\"zoom\": {zoom}"));
+        assert_ne!(s, text);
+        std::fs::write(&sess, &s).unwrap();
+        let r = vge(&[
+            "view".as_ref(),
+            "--session".as_ref(),
+            sess.as_os_str(),
+            "--frames".as_ref(),
+            "3".as_ref(),
+            "--orbit".as_ref(),
+            "--window".as_ref(),
+            "60x40".as_ref(),
+        ]);
+        assert_eq!(r.code, 0, "zoom {zoom}: {}", r.stderr);
+        assert!(r.stdout.contains("3 frames"), "{}", r.stdout);
+    }
+}
+
+#[test]
 fn bad_sessions_and_options_fail_cleanly() {
     let d = tempfile::tempdir().unwrap();
     let bad = write(d.path(), "bad.json", b"{\"vge_session\": 1, \"volume\": 3}");

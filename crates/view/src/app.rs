@@ -101,6 +101,8 @@ impl Rate {
 
 struct HeadlessRun {
     spec: Headless,
+    /// The last frame received (a watchdog ends a run that stalls).
+    progress: Instant,
     done_frames: usize,
     start: Option<Instant>,
     finished_at: Option<Instant>,
@@ -172,6 +174,7 @@ impl App {
             screenshot: None,
             headless: o.headless.map(|spec| HeadlessRun {
                 spec,
+                progress: Instant::now(),
                 done_frames: 0,
                 start: None,
                 finished_at: None,
@@ -288,7 +291,11 @@ impl App {
                 o.frames = h.done_frames;
                 o.fps = h.done_frames as f64 / secs.max(1e-9);
                 o.last_ms = d.ms;
-                o.lod_scale = if self.lod { self.lod_scale } else { 1.0 };
+                o.lod_scale = if self.lod && h.spec.orbit {
+                    self.lod_scale
+                } else {
+                    1.0
+                };
                 drop(o);
                 match h.spec.screenshot.clone() {
                     Some(p) => {
@@ -297,8 +304,11 @@ impl App {
                     }
                     None => self.finish_headless(ctx, None),
                 }
-            } else if h.spec.orbit {
-                self.s.camera.azimuth += 360.0 / h.spec.frames as f64;
+            } else {
+                // The next frame: turned a step, or the same view drawn again.
+                if h.spec.orbit {
+                    self.s.camera.azimuth += 360.0 / h.spec.frames as f64;
+                }
                 self.generation += 1;
             }
         }
@@ -657,7 +667,9 @@ impl App {
                 (rect.height() * ppp * self.image_scale).round().max(0.0) as usize,
             ),
         };
-        if fw >= 8 && fh >= 8 {
+        // A tiny panel still gets a (tiny) frame, so that a scripted run always advances.
+        let (fw, fh) = (fw.max(8), fh.max(8));
+        {
             if let Some((g, _)) = &self.screenshot {
                 let g = *g;
                 if g == self.generation {
@@ -751,7 +763,18 @@ impl eframe::App for App {
             }
         }
         while let Some(d) = self.worker.take() {
+            if let Some(h) = &mut self.headless {
+                h.progress = Instant::now();
+            }
             self.receive(&ctx, d);
+        }
+        if let Some(h) = &self.headless {
+            if h.progress.elapsed() > Duration::from_secs(120) {
+                self.outcome.lock().expect("outcome").error =
+                    Some("the scripted run stalled: no frame for 120 s".into());
+                ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+            }
+            ctx.request_repaint_after(Duration::from_secs(1));
         }
         self.keys(&ctx);
         egui::Panel::right("controls")
@@ -791,4 +814,42 @@ pub(crate) fn write_screenshot(img: &Image, path: &Path) -> Result<(), String> {
         ));
     }
     img.write_png(path).map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_volume_that_fails_to_load_comes_back_as_a_message_naming_it() {
+        let d = std::env::temp_dir().join(format!("vge-view-bad-{}.nrrd", std::process::id()));
+        std::fs::write(&d, b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 4\n\n").unwrap();
+        for path in [d.clone(), PathBuf::from("/nonexistent/volume.nrrd")] {
+            let rx = load_async(VolumeSource {
+                path: path.clone(),
+                raw: None,
+                series: None,
+                max_voxels: 1 << 20,
+            });
+            let e = rx
+                .recv_timeout(Duration::from_secs(20))
+                .unwrap()
+                .err()
+                .expect("an error");
+            assert!(e.contains(&path.display().to_string()), "{e}");
+        }
+        let _ = std::fs::remove_file(&d);
+    }
+
+    #[test]
+    fn the_frame_rate_counts_the_last_two_seconds() {
+        let mut r = Rate::default();
+        assert_eq!(r.fps(), 0.0);
+        for _ in 0..5 {
+            r.tick();
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let f = r.fps();
+        assert!(f > 5.0 && f <= 101.0, "{f}");
+    }
 }
