@@ -218,6 +218,30 @@ impl RenderState {
         if !(1..=16384).contains(&self.width) || !(1..=16384).contains(&self.height) {
             return Err("width and height must be 1..=16384".into());
         }
+        if let Some(sh) = &self.shading {
+            let w = [sh.ambient, sh.diffuse, sh.specular];
+            if !w.iter().all(|x| x.is_finite() && (0.0..=100.0).contains(x))
+                || !(sh.shininess.is_finite() && (0.0..=10000.0).contains(&sh.shininess))
+            {
+                return Err(
+                    "shading weights must be in 0..=100 and the shininess in 0..=10000".into(),
+                );
+            }
+        }
+        if !self
+            .background
+            .iter()
+            .all(|c| c.is_finite() && (0.0..=1.0).contains(c))
+        {
+            return Err("background components must be in 0..=1".into());
+        }
+        if self.iso.is_some_and(|v| !v.is_finite())
+            || self
+                .crop
+                .is_some_and(|(a, b)| !a.iter().chain(&b).all(|x| x.is_finite()))
+        {
+            return Err("iso and crop must be finite".into());
+        }
         Ok(Settings {
             mode,
             accel,
@@ -284,11 +308,18 @@ impl Session {
                 s.vge_session
             ));
         }
-        let tf = TransferFunction::from_json(&s.tf.to_string(), &format!("{source}: tf"))
+        let tf = TransferFunction::from_value(&s.tf, &format!("{source}: tf"))
             .map_err(|e| e.to_string())?;
         s.render
             .settings(1.0)
             .map_err(|e| format!("{source}: render: {e}"))?;
+        let c = &s.camera;
+        if ![c.azimuth, c.elevation, c.pan[0], c.pan[1]]
+            .iter()
+            .all(|x| x.is_finite())
+        {
+            return Err(format!("{source}: camera: angles and pan must be finite"));
+        }
         if !(s.camera.zoom.is_finite() && s.camera.zoom > 0.0)
             || s.camera
                 .perspective
@@ -386,6 +417,20 @@ mod tests {
             ),
             (good.replace("\"azimuth\"", "\"azimut\""), "azimut"),
             (good.replace("\"step\": 1.0", "\"step\": -1.0"), "step"),
+            // Found by fuzzing: an f32 out of range was read as infinity and written back as
+            // null. It is now a parse error with its place, and absurd weights are refused.
+            (
+                good.replace("\"diffuse\": 0.75", "\"diffuse\": 6e49"),
+                "line",
+            ),
+            (
+                good.replace("\"diffuse\": 0.75", "\"diffuse\": 600.0"),
+                "shading",
+            ),
+            (
+                good.replace("\"azimuth\": 33.0", "\"azimuth\": 1e999"),
+                "t.json",
+            ),
             ("{".to_string(), "t.json"),
         ] {
             let e = Session::from_json(&bad, "t.json").unwrap_err();
