@@ -220,9 +220,9 @@ impl RenderState {
         }
         if let Some(sh) = &self.shading {
             let w = [sh.ambient, sh.diffuse, sh.specular];
-            if !w.iter().all(|x| x.is_finite() && (0.0..=100.0).contains(x))
-                || !(sh.shininess.is_finite() && (0.0..=10000.0).contains(&sh.shininess))
-            {
+            let weights_ok = w.iter().all(|x| x.is_finite() && (0.0..=100.0).contains(x));
+            let shininess_ok = sh.shininess.is_finite() && (0.0..=10000.0).contains(&sh.shininess);
+            if !(weights_ok && shininess_ok) {
                 return Err(
                     "shading weights must be in 0..=100 and the shininess in 0..=10000".into(),
                 );
