@@ -105,6 +105,9 @@ pub struct Settings {
     pub reference: bool,
 }
 
+/// The edge of the ray bundles (tiles) that walk together: 8x8, the VGE's.
+const BUNDLE: usize = 8;
+
 /// The default early-termination threshold (see docs/benchmarks.md for its measured error).
 pub const DEFAULT_ERT: f32 = 0.98;
 
@@ -533,10 +536,21 @@ impl Renderer {
         height: usize,
         s: &Settings,
     ) -> Frame {
+        self.frame::<false>(prep, camera, width, height, s, &mut Trace::default())
+    }
+
+    /// A frame, timed, with its statistics; `REC` records the walk into `trace`.
+    fn frame<const REC: bool>(
+        &self,
+        prep: &Prepared,
+        camera: &Camera,
+        width: usize,
+        height: usize,
+        s: &Settings,
+        trace: &mut Trace,
+    ) -> Frame {
         let t0 = Instant::now();
-        let mut none = Trace::default();
-        let (image, counts, hit) =
-            self.dispatch::<false>(prep, camera, width, height, s, &mut none);
+        let (image, counts, hit) = self.dispatch::<REC>(prep, camera, width, height, s, trace);
         let stats = Stats {
             ms: t0.elapsed().as_secs_f64() * 1e3,
             rays: (width * height) as u64,
@@ -557,23 +571,13 @@ impl Renderer {
         height: usize,
         s: &Settings,
     ) -> FrameTrace {
-        let t0 = Instant::now();
         let mut trace = Trace::default();
-        let (image, counts, hit) =
-            self.dispatch::<true>(prep, camera, width, height, s, &mut trace);
-        let stats = Stats {
-            ms: t0.elapsed().as_secs_f64() * 1e3,
-            rays: (width * height) as u64,
-            rays_hit: hit,
-            counts,
-            voxels: self.voxels,
-        };
-        let ert = s.termination();
+        let frame = self.frame::<true>(prep, camera, width, height, s, &mut trace);
         FrameTrace {
-            frame: Frame { image, stats },
+            frame,
             trace,
-            bundle: 8,
-            ert,
+            bundle: BUNDLE,
+            ert: s.termination(),
             background: s.background,
             dims: self.voxel_dims(),
         }
@@ -641,7 +645,7 @@ impl Renderer {
             s,
             domain: self.domain,
         };
-        const T: usize = 8;
+        const T: usize = BUNDLE;
         let (tx, ty) = (width.div_ceil(T), height.div_ceil(T));
         let tiles: Vec<Tile> = (0..tx * ty)
             .into_par_iter()
