@@ -88,7 +88,7 @@ impl ShadeFrame {
         ];
         let scale = gram[0].max(gram[1]).max(gram[2]);
         let diagonal = gram[3..].iter().all(|x| x.abs() <= 1e-9 * scale);
-        let min_spacing = g.spacing.iter().cloned().fold(f64::INFINITY, f64::min);
+        let min_spacing = g.min_spacing();
         let spec = (0..SPEC_BINS)
             .map(|i| (i as f32 / (SPEC_BINS - 1) as f32).powf(p.shininess))
             .collect();

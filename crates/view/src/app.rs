@@ -47,14 +47,6 @@ impl Loaded {
             source,
         }
     }
-
-    fn min_spacing(&self) -> f64 {
-        self.volume
-            .spacing()
-            .iter()
-            .cloned()
-            .fold(f64::INFINITY, f64::min)
-    }
 }
 
 /// Loads a volume on a helper thread.
@@ -201,7 +193,7 @@ impl App {
     }
 
     fn request(&self, w: usize, h: usize, full: bool) -> Result<Request, String> {
-        let settings = self.s.render.settings(self.vol.min_spacing())?;
+        let settings = self.s.render.settings(self.vol.volume.min_spacing())?;
         let camera = Camera::orbit(self.vol.volume.geometry(), &self.s.camera.orbit());
         Ok(Request {
             generation: self.generation,

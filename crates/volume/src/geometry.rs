@@ -24,6 +24,11 @@ pub struct Geometry {
 pub const IDENTITY: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
 impl Geometry {
+    /// The smallest voxel spacing (the unit of sample steps).
+    pub fn min_spacing(&self) -> f64 {
+        self.spacing.iter().cloned().fold(f64::INFINITY, f64::min)
+    }
+
     /// A grid with the given dims and spacing, at the origin, axis-aligned.
     pub fn new(dims: [usize; 3], spacing: [f64; 3]) -> Geometry {
         Geometry {

@@ -117,6 +117,11 @@ impl Volume {
         self.geometry.spacing
     }
 
+    /// The smallest voxel spacing.
+    pub fn min_spacing(&self) -> f64 {
+        self.geometry.min_spacing()
+    }
+
     /// The native voxels.
     pub fn data(&self) -> &VoxelData {
         &self.data

@@ -100,7 +100,7 @@ pub fn run(a: Args) -> Result<()> {
     let loaded = input::load(a.path.as_deref(), &a.load)?;
     let vol = &loaded.volume;
     let (tf, tf_name) = resolve_tf(a.preset.as_deref(), a.tf.as_deref(), vol)?;
-    let min_spacing = vol.spacing().iter().cloned().fold(f64::INFINITY, f64::min);
+    let min_spacing = vol.min_spacing();
     let encoder = match a.method.as_str() {
         "sequential" => Encoder::HeuristicSequential,
         "exhaustive" => Encoder::Exhaustive,

@@ -203,7 +203,7 @@ pub fn run(a: Args) -> Result<()> {
         let vol = &case.volume;
         let r = Renderer::new(vol);
         let voxels = r.voxel_dims().iter().product::<usize>();
-        let min_spacing = vol.spacing().iter().cloned().fold(f64::INFINITY, f64::min);
+        let min_spacing = vol.min_spacing();
         let base = Settings {
             step: min_spacing,
             ..Settings::default()

@@ -299,7 +299,7 @@ impl ViewArgs {
             (None, None, Some(s)) => (s.tf.clone(), format!("scene {}", s.name)),
             (p, f, _) => resolve_tf(p.as_deref(), f.as_deref(), vol)?,
         };
-        let min_spacing = vol.spacing().iter().cloned().fold(f64::INFINITY, f64::min);
+        let min_spacing = vol.min_spacing();
         if !(self.step.is_finite() && self.step > 0.0 && self.step <= 64.0) {
             bail!("--step must be in (0, 64]");
         }
@@ -425,7 +425,7 @@ pub fn session_job(path: &Path) -> Result<Job> {
     let loaded = vge_io::load(&s.volume.path, &o)
         .with_context(|| format!("{}: loading its volume", path.display()))?;
     let vol = &loaded.volume;
-    let min_spacing = vol.spacing().iter().cloned().fold(f64::INFINITY, f64::min);
+    let min_spacing = vol.min_spacing();
     let settings = s
         .render
         .settings(min_spacing)
