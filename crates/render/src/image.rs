@@ -119,6 +119,12 @@ impl Image {
     }
 }
 
+/// Whether vge may write an image at `path`: nothing is there, or an image it could have written
+/// (a PNG or PFM that decodes). Anything else is a user's file and is never replaced.
+pub fn may_replace(path: &Path) -> bool {
+    !path.exists() || Image::read(path).is_ok()
+}
+
 /// Writes `bytes` to `path` through a temporary file and a rename.
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), ImageError> {
     vge_accel::cache::write_atomic(path, bytes).map_err(io(path))

@@ -40,7 +40,7 @@ mod walk;
 
 pub use camera::{AxisView, Camera, Orbit, Projection, RayGen, bounds};
 pub use grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
-pub use image::{Image, ImageError, to_u8, write_apng, write_file};
+pub use image::{Image, ImageError, may_replace, to_u8, write_apng, write_file};
 pub use metrics::{Metrics, SizeMismatch, compare, heatmap, ssim};
 pub use render::{
     Accel, DEFAULT_EPSILON, DEFAULT_ERT, Encoder, Frame, FrameTrace, Integrator, MemoryLayout,

@@ -799,7 +799,7 @@ fn next_free(stem: &str, ext: &str) -> PathBuf {
 
 /// Writes a screenshot; never replaces a file that is not an image.
 pub(crate) fn write_screenshot(img: &Image, path: &Path) -> Result<(), String> {
-    if path.exists() && Image::read(path).is_err() {
+    if !vge_render::may_replace(path) {
         return Err(format!(
             "{}: exists and is not a PNG or PFM image; not overwritten",
             path.display()

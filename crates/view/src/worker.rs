@@ -148,7 +148,7 @@ fn run(shared: Arc<(Mutex<Slot>, Condvar)>, wake: Wake) {
             }
         };
         if let Some((k, p)) = arrived {
-            maps_ms = Some((p.mask_ms + p.distance_ms, p.encode_ms));
+            maps_ms = Some(build_ms(&p));
             ready = Some((k, Arc::new(p)));
         }
         let Some(r) = request.or_else(|| safe_last.take()) else {
@@ -185,7 +185,7 @@ fn run(shared: Arc<(Mutex<Slot>, Condvar)>, wake: Wake) {
                     return;
                 }
                 if let Some((k, p)) = g.maps.take() {
-                    maps_ms = Some((p.mask_ms + p.distance_ms, p.encode_ms));
+                    maps_ms = Some(build_ms(&p));
                     let p = Arc::new(p);
                     let matches = k == key;
                     ready = Some((k, p.clone()));
@@ -225,6 +225,11 @@ fn run(shared: Arc<(Mutex<Slot>, Condvar)>, wake: Wake) {
         m.lock().expect("render slot").done = Some(done);
         wake();
     }
+}
+
+/// A map build's times: emptiness mask and distance map, and step codes, ms.
+fn build_ms(p: &Prepared) -> (f64, f64) {
+    (p.mask_ms + p.distance_ms, p.encode_ms)
 }
 
 fn render(

@@ -7,7 +7,7 @@ use serde_json::json;
 use vge_render::{Accel, Encoder, Renderer, Settings};
 use vge_volume::{Geometry, Volume, VoxelData};
 
-use crate::cmd::render::resolve_tf;
+use crate::cmd::render::TfArgs;
 use crate::input::{self, LoadArgs};
 
 /// Arguments of `vge encode`.
@@ -15,12 +15,8 @@ use crate::input::{self, LoadArgs};
 pub struct Args {
     /// The volume. Default: the embedded engine CT.
     pub path: Option<PathBuf>,
-    /// A named transfer function (see `vge render --help`).
-    #[arg(long, value_name = "NAME", conflicts_with = "tf")]
-    pub preset: Option<String>,
-    /// A transfer function file.
-    #[arg(long, value_name = "FILE")]
-    pub tf: Option<PathBuf>,
+    #[command(flatten)]
+    pub transfer: TfArgs,
     /// heuristic: the paper's fast encoder (start 9, neighbours + 1, 14 directions), parallel by
     /// slices; sequential: the same in raster order on one thread (the paper's timing); exhaustive:
     /// 98 directions searched down from half the volume size (use --sample on large volumes).
@@ -99,7 +95,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     let loaded = input::load(a.path.as_deref(), &a.load)?;
     let vol = &loaded.volume;
-    let (tf, tf_name) = resolve_tf(a.preset.as_deref(), a.tf.as_deref(), vol)?;
+    let (tf, tf_name) = a.transfer.resolve(vol)?;
     let min_spacing = vol.min_spacing();
     let encoder = match a.method.as_str() {
         "sequential" => Encoder::HeuristicSequential,

@@ -6,17 +6,17 @@ use anyhow::{Context, Result, anyhow, bail};
 use serde_json::json;
 use vge_io::Loaded;
 use vge_render::{
-    Accel, AxisView, Camera, ClipPlane, Encoder, Frame, Image, Integrator, MemoryLayout, Mode,
-    Orbit, Renderer, Settings, Shading, write_apng,
+    Accel, AxisView, Camera, ClipPlane, Encoder, Frame, Integrator, MemoryLayout, Mode, Orbit,
+    Renderer, Settings, Shading, write_apng,
 };
 use vge_transfer::{TransferFunction, VolumeStats};
 
 use crate::input::{self, LoadArgs};
 use crate::scene::Scene;
 
-/// The transfer function, camera and quality options shared by `render` and `bench frame`.
-#[derive(clap::Args, Clone, Debug)]
-pub struct ViewArgs {
+/// The transfer function a user picks, shared by every command that classifies a volume.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct TfArgs {
     /// A named transfer function: ct-bone, ct-soft-tissue, ct-muscle, ct-lung, mr-default (in the
     /// volume's units: HU for CT), or opaque, semi, transparent (placed from the histogram).
     #[arg(
@@ -31,6 +31,25 @@ pub struct ViewArgs {
     /// ParaView's colour-map JSON. Default: chosen from the histogram.
     #[arg(long, value_name = "FILE", help_heading = "Transfer function")]
     pub tf: Option<PathBuf>,
+}
+
+impl TfArgs {
+    /// True if either option was given.
+    pub fn given(&self) -> bool {
+        self.preset.is_some() || self.tf.is_some()
+    }
+
+    /// The transfer function for `vol` and its name ([`resolve_tf`]).
+    pub fn resolve(&self, vol: &vge_volume::Volume) -> Result<(TransferFunction, String)> {
+        resolve_tf(self.preset.as_deref(), self.tf.as_deref(), vol)
+    }
+}
+
+/// The transfer function, camera and quality options shared by `render` and `bench frame`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ViewArgs {
+    #[command(flatten)]
+    pub transfer: TfArgs,
 
     /// Image size: N (square) or WxH.
     #[arg(long, value_name = "N|WxH", default_value = "512", value_parser = parse_size, help_heading = "Camera")]
@@ -295,9 +314,9 @@ impl ViewArgs {
             (_, p) => input::load(p, load)?,
         };
         let vol = &loaded.volume;
-        let (tf, tf_name) = match (&self.preset, &self.tf, &scene) {
-            (None, None, Some(s)) => (s.tf.clone(), format!("scene {}", s.name)),
-            (p, f, _) => resolve_tf(p.as_deref(), f.as_deref(), vol)?,
+        let (tf, tf_name) = match &scene {
+            Some(s) if !self.transfer.given() => (s.tf.clone(), format!("scene {}", s.name)),
+            _ => self.transfer.resolve(vol)?,
         };
         let min_spacing = vol.min_spacing();
         if !(self.step.is_finite() && self.step > 0.0 && self.step <= 64.0) {
@@ -507,7 +526,7 @@ pub fn check_output(path: &Path) -> Result<()> {
     if path.is_dir() {
         bail!("{}: is a folder", path.display());
     }
-    if path.exists() && Image::read(path).is_err() {
+    if !vge_render::may_replace(path) {
         bail!(
             "{}: exists and is not a PNG or PFM image; vge will not overwrite it (choose another --out)",
             path.display()

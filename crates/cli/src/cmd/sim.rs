@@ -599,7 +599,7 @@ fn sweep(a: &Args, job: &Job, cfg: &Config, spec: &str) -> Result<()> {
 
 /// Frame rate per TF class with and without adaptive sampling.
 fn sweep_tf(a: &Args, job: &mut Job, cfg: &Config) -> Result<()> {
-    if a.view.tf.is_some() || a.view.preset.is_some() {
+    if a.view.transfer.given() {
         bail!(
             "--sweep tf runs the opaque, semi and transparent presets itself: drop --tf / --preset"
         );

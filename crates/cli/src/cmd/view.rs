@@ -7,7 +7,7 @@ use serde_json::json;
 use vge_view::session::{CameraState, RenderState, VolumeSource};
 use vge_view::{Headless, Options, Session};
 
-use crate::cmd::render::{parse_size, resolve_tf};
+use crate::cmd::render::{TfArgs, parse_size};
 use crate::input::{self, LoadArgs};
 
 /// Arguments of `vge view`.
@@ -15,12 +15,8 @@ use crate::input::{self, LoadArgs};
 pub struct Args {
     /// The volume (file or folder). Default: the embedded engine CT.
     pub path: Option<PathBuf>,
-    /// A named transfer function (see `vge render --help`).
-    #[arg(long, value_name = "NAME", conflicts_with = "tf")]
-    pub preset: Option<String>,
-    /// A transfer function file.
-    #[arg(long, value_name = "FILE")]
-    pub tf: Option<PathBuf>,
+    #[command(flatten)]
+    pub transfer: TfArgs,
     /// Open a saved session (volume, TF, camera, settings) instead.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["path", "preset", "tf"])]
     pub session: Option<PathBuf>,
@@ -72,7 +68,7 @@ fn initial(a: &Args) -> Result<(Session, vge_volume::Volume)> {
         None => input::default_volume_path()?,
     };
     let loaded = input::load(Some(&path), &a.load)?;
-    let (tf, _) = resolve_tf(a.preset.as_deref(), a.tf.as_deref(), &loaded.volume)?;
+    let (tf, _) = a.transfer.resolve(&loaded.volume)?;
     let path = path.canonicalize().unwrap_or(path);
     let s = Session {
         volume: VolumeSource::new(&path, &a.load.options()?),
