@@ -437,12 +437,18 @@ impl ViewArgs {
     }
 }
 
-/// The job a `vge view` session describes.
-pub fn session_job(path: &Path) -> Result<Job> {
+/// A `vge view` session and its volume, loaded.
+pub fn read_session(path: &Path) -> Result<(vge_view::Session, Loaded)> {
     let s = vge_view::Session::read(path).map_err(anyhow::Error::msg)?;
     let o = s.volume.options().map_err(anyhow::Error::msg)?;
     let loaded = vge_io::load(&s.volume.path, &o)
         .with_context(|| format!("{}: loading its volume", path.display()))?;
+    Ok((s, loaded))
+}
+
+/// The job a `vge view` session describes.
+pub fn session_job(path: &Path) -> Result<Job> {
+    let (s, loaded) = read_session(path)?;
     let vol = &loaded.volume;
     let min_spacing = vol.min_spacing();
     let settings = s

@@ -2,12 +2,12 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use serde_json::json;
 use vge_view::session::{CameraState, RenderState, VolumeSource};
 use vge_view::{Headless, Options, Session};
 
-use crate::cmd::render::{TfArgs, parse_size};
+use crate::cmd::render::{TfArgs, parse_size, read_session};
 use crate::input::{self, LoadArgs};
 
 /// Arguments of `vge view`.
@@ -57,11 +57,8 @@ pub struct Args {
 /// The session a command line describes, and its volume.
 fn initial(a: &Args) -> Result<(Session, vge_volume::Volume)> {
     if let Some(p) = &a.session {
-        let s = Session::read(p).map_err(anyhow::Error::msg)?;
-        let o = s.volume.options().map_err(anyhow::Error::msg)?;
-        let v = vge_io::load(&s.volume.path, &o)
-            .with_context(|| format!("{}: loading its volume", p.display()))?;
-        return Ok((s, v.volume));
+        let (s, loaded) = read_session(p)?;
+        return Ok((s, loaded.volume));
     }
     let path = match &a.path {
         Some(p) => p.clone(),
