@@ -13,11 +13,7 @@ fn bits(rgb: &[[f32; 3]]) -> Vec<u32> {
 #[test]
 fn at_epsilon_zero_adaptive_is_leap_ert_bit_for_bit() {
     let vol = common::engine();
-    let stats = VolumeStats {
-        range: vol.range(),
-        histogram: vol.histogram(256),
-        units: None,
-    };
+    let stats = VolumeStats::of(&vol);
     let r = Renderer::new(&vol);
     for p in ["semi", "opaque", "transparent"] {
         let tf = preset(p, &stats).unwrap();
@@ -54,11 +50,7 @@ fn at_epsilon_zero_adaptive_is_leap_ert_bit_for_bit() {
 #[test]
 fn adaptive_converges_to_leap_ert_as_epsilon_shrinks() {
     let vol = common::engine();
-    let stats = VolumeStats {
-        range: vol.range(),
-        histogram: vol.histogram(256),
-        units: None,
-    };
+    let stats = VolumeStats::of(&vol);
     let tf = preset("semi", &stats).unwrap();
     let r = Renderer::new(&vol);
     let cam = Camera::orbit(
@@ -104,11 +96,7 @@ fn heuristic_and_exhaustive_codes_on_real_data() {
     let vol = vge_io::load(&root.join("volvis-marschnerlobb"), &common::opts())
         .unwrap()
         .volume;
-    let stats = VolumeStats {
-        range: vol.range(),
-        histogram: vol.histogram(256),
-        units: None,
-    };
+    let stats = VolumeStats::of(&vol);
     let tf = preset("semi", &stats).unwrap();
     let r = Renderer::new(&vol);
     let s = Settings {

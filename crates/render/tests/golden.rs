@@ -18,11 +18,7 @@ fn golden(name: &str) -> PathBuf {
 #[test]
 fn every_blend_mode_matches_its_golden_image() {
     let vol = common::engine();
-    let stats = VolumeStats {
-        range: vol.range(),
-        histogram: vol.histogram(256),
-        units: None,
-    };
+    let stats = VolumeStats::of(&vol);
     let semi = preset("semi", &stats).unwrap();
     // Projections show the value itself: a grey ramp that is opaque from the background up.
     let ramp = vge_transfer::TransferFunction::from_json(
@@ -85,11 +81,7 @@ fn every_blend_mode_matches_its_golden_image() {
 #[test]
 fn opacity_correction_makes_the_step_irrelevant() {
     let vol = common::engine();
-    let stats = VolumeStats {
-        range: vol.range(),
-        histogram: vol.histogram(256),
-        units: None,
-    };
+    let stats = VolumeStats::of(&vol);
     let tf = preset("semi", &stats).unwrap();
     let r = Renderer::new(&vol);
     let cam = Camera::orbit(

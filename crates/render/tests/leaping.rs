@@ -23,11 +23,7 @@ fn first_difference(a: &[[f32; 3]], b: &[[f32; 3]]) -> Option<(usize, [f32; 3], 
 #[test]
 fn leaping_is_lossless_on_every_dataset_and_preset() {
     for (name, vol) in common::shared_volumes() {
-        let stats = VolumeStats {
-            range: vol.range(),
-            histogram: vol.histogram(256),
-            units: vol.meta.units.clone(),
-        };
+        let stats = VolumeStats::of(&vol);
         let r = Renderer::new(&vol);
         let cams = [
             Camera::orbit(
@@ -90,11 +86,7 @@ fn leaping_is_lossless_on_every_dataset_and_preset() {
 #[test]
 fn leaping_skips_most_of_the_engine() {
     let vol = common::engine();
-    let stats = VolumeStats {
-        range: vol.range(),
-        histogram: vol.histogram(256),
-        units: None,
-    };
+    let stats = VolumeStats::of(&vol);
     let tf = preset("opaque", &stats).unwrap();
     let r = Renderer::new(&vol);
     let cam = Camera::orbit(vol.geometry(), &Orbit::default());
@@ -116,11 +108,7 @@ fn leaping_skips_most_of_the_engine() {
 #[test]
 fn identical_bytes_with_1_2_and_8_threads() {
     let vol = common::engine();
-    let stats = VolumeStats {
-        range: vol.range(),
-        histogram: vol.histogram(256),
-        units: None,
-    };
+    let stats = VolumeStats::of(&vol);
     let tf = preset("semi", &stats).unwrap();
     let r = Renderer::new(&vol);
     let cam = Camera::orbit(

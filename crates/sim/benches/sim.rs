@@ -17,11 +17,7 @@ fn bench(c: &mut Criterion) {
         ..LoadOptions::default()
     };
     let vol = vge_io::load(&p, &o).unwrap().volume;
-    let stats = VolumeStats {
-        range: vol.range(),
-        histogram: vol.histogram(256),
-        units: None,
-    };
+    let stats = VolumeStats::of(&vol);
     let r = Renderer::new(&vol);
     let s = Settings::default();
     // `vge sim --size 256 --projection parallel`'s camera.

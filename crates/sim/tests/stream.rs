@@ -24,11 +24,7 @@ fn bits(rgb: &[[f32; 3]]) -> Vec<u32> {
 #[test]
 fn the_simulator_composites_the_renderers_image_and_counts_its_samples() {
     let vol = engine();
-    let stats = VolumeStats {
-        range: vol.range(),
-        histogram: vol.histogram(256),
-        units: None,
-    };
+    let stats = VolumeStats::of(&vol);
     let r = Renderer::new(&vol);
     let configs = [
         Config::default(),

@@ -16,6 +16,17 @@ pub struct VolumeStats {
     pub units: Option<String>,
 }
 
+impl VolumeStats {
+    /// The statistics of `vol`: its range, a 256-bin histogram and its units.
+    pub fn of(vol: &vge_volume::Volume) -> VolumeStats {
+        VolumeStats {
+            range: vol.range(),
+            histogram: vol.histogram(256),
+            units: vol.meta.units.clone(),
+        }
+    }
+}
+
 /// Every preset name, as `--preset` accepts them.
 pub const PRESETS: &[&str] = &[
     "ct-bone",

@@ -33,12 +33,8 @@ pub(crate) struct Loaded {
 impl Loaded {
     pub(crate) fn new(volume: Volume, source: VolumeSource) -> Loaded {
         let renderer = Arc::new(Renderer::new(&volume));
-        let hist = volume.histogram(256);
-        let stats = VolumeStats {
-            range: volume.range(),
-            histogram: hist.clone(),
-            units: volume.meta.units.clone(),
-        };
+        let stats = VolumeStats::of(&volume);
+        let hist = stats.histogram.clone();
         Loaded {
             volume,
             renderer,

@@ -282,11 +282,7 @@ mod tests {
     fn safe_frames_until_the_maps_arrive_then_the_renderers_own_image() {
         let vol = engine();
         let ren = Arc::new(Renderer::new(&vol));
-        let stats = vge_transfer::VolumeStats {
-            range: vol.range(),
-            histogram: vol.histogram(256),
-            units: None,
-        };
+        let stats = vge_transfer::VolumeStats::of(&vol);
         let tf = vge_transfer::preset("semi", &stats).unwrap();
         let settings = Settings::default();
         let camera = Camera::orbit(vol.geometry(), &Orbit::default());

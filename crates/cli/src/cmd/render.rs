@@ -255,11 +255,7 @@ pub fn resolve_tf(
     file: Option<&Path>,
     vol: &vge_volume::Volume,
 ) -> Result<(TransferFunction, String)> {
-    let stats = VolumeStats {
-        range: vol.range(),
-        histogram: vol.histogram(256),
-        units: vol.meta.units.clone(),
-    };
+    let stats = VolumeStats::of(vol);
     Ok(match (preset, file) {
         (Some(p), _) => (vge_transfer::preset(p, &stats)?, p.to_string()),
         (None, Some(f)) => {
