@@ -14,6 +14,7 @@
 //! assert_eq!(map.d, vec![2, 1, 0, 1, 2]);
 //! ```
 #![deny(missing_docs)]
+#![forbid(unsafe_code)]
 
 pub mod cache;
 mod cells;

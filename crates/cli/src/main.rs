@@ -1,5 +1,6 @@
 //! The `vge` command line: load, inspect, convert (and, as vge grows, render, compare, encode,
 //! bench, sim, view) volumes.
+#![forbid(unsafe_code)]
 
 mod cmd;
 mod input;

@@ -17,6 +17,7 @@
 //! # Ok::<(), vge_io::Error>(())
 //! ```
 #![deny(missing_docs)]
+#![forbid(unsafe_code)]
 
 mod detect;
 mod dicom;

@@ -13,6 +13,7 @@
 //! [`vge_render::Renderer::trace`]'s record of the renderer's walk, so the simulator composites
 //! the renderer's image. Only what a ray issues after its termination (until the feedback
 //! arrives) is not in the record: those squashed reads continue the ray's last step.
+#![forbid(unsafe_code)]
 
 pub mod config;
 mod memory;

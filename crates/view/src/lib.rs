@@ -9,6 +9,7 @@
 //!   use a safe mode (no leaping), never stale maps.
 //! - The whole state is a [`Session`], saved and loaded as JSON; `vge render --session` renders it.
 //! - Headless runs (`--frames N --orbit --screenshot`) drive a scripted orbit, for tests and demos.
+#![forbid(unsafe_code)]
 
 mod app;
 pub mod session;

@@ -16,6 +16,7 @@
 //! assert_eq!(hu.get(1, 0, 0), 0.0);
 //! ```
 #![deny(missing_docs)]
+#![forbid(unsafe_code)]
 
 mod dtype;
 mod geometry;
