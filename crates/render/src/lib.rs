@@ -34,6 +34,7 @@ mod grid;
 mod image;
 mod metrics;
 mod render;
+mod settings;
 mod shade;
 mod simd;
 mod walk;
@@ -43,9 +44,12 @@ pub use grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
 pub use image::{Image, ImageError, may_replace, to_u8, write_apng, write_file};
 pub use metrics::{Metrics, SizeMismatch, compare, heatmap, ssim};
 pub use render::{
-    Accel, DEFAULT_EPSILON, DEFAULT_ERT, Encoder, Frame, FrameTrace, Integrator, MemoryLayout,
-    Mode, NO_VISIT, Prepared, REFERENCE_REFINEMENT, RayRecord, Renderer, Settings, Stats, Trace,
-    Visit, composite_segment, over_background, stepmap_tables,
+    Frame, FrameTrace, NO_VISIT, Prepared, RayRecord, Renderer, Stats, Trace, Visit,
+    composite_segment, over_background, stepmap_tables,
+};
+pub use settings::{
+    Accel, DEFAULT_EPSILON, DEFAULT_ERT, Encoder, Integrator, MAX_CLIP_PLANES, MAX_STEP_VOXELS,
+    MemoryLayout, Mode, ModeError, REFERENCE_REFINEMENT, Settings, SettingsError, UnknownName,
 };
 pub use shade::{ShadeFrame, ShadeRay, Shading};
 pub use walk::{

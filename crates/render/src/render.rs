@@ -11,142 +11,12 @@ use vge_volume::{Geometry, Volume};
 use crate::camera::{Camera, RayGen};
 use crate::grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
 use crate::image::Image;
-use crate::shade::{ShadeFrame, ShadeRay, Shading, light_f64};
-use crate::walk::{
-    BLOCK, ClipPlane, Counts, IndexRay, LeapMap, RaySpace, Visitor, Walker, check_map,
-};
-
-/// How samples along a ray become a pixel.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Mode {
-    /// Front-to-back emission-absorption compositing.
-    Composite,
-    /// Maximum intensity projection (the TF colour and opacity of the largest value).
-    Mip,
-    /// Minimum intensity projection.
-    Minip,
-    /// Mean value along the ray, through the TF.
-    Average,
-    /// The first crossing of this value (physical units), shaded, opaque.
-    Iso(f64),
-}
-
-/// How the ray integral is approximated between samples.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum Integrator {
-    /// Each sample stands for one step (the rectangle rule with opacity correction): the paper's
-    /// baseline and VTK's method (the default: on real, noisy data it is the more accurate of the
-    /// two at the same step, see docs/benchmarks.md).
-    #[default]
-    Rectangle,
-    /// Pre-integrated classification (Engel, Kraus, Ertl 2001) by integral functions: each segment
-    /// between two samples is integrated exactly through the transfer function, assuming the value
-    /// varies linearly along it. Same samples, far less error on sharp TF features of smooth data.
-    PreIntegrated,
-}
-
-/// Which accelerations are on.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Accel {
-    /// Every lattice point is sampled; rays run to the end.
-    None,
-    /// Space leaping with the distance map.
-    Leap,
-    /// Space leaping and early ray termination.
-    LeapErt,
-    /// Leaping, termination and the paper's adaptive sampling: in occupied cells the next sample
-    /// is as far as the cell's step code allows, and the segment between is integrated by the
-    /// trapezoid rule on extinction.
-    Adaptive,
-}
-
-/// Which encoder builds the step map for [`Accel::Adaptive`].
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum Encoder {
-    /// The paper's heuristic (start at 9, neighbours + 1, Ω14), slice-parallel and deterministic.
-    #[default]
-    Heuristic,
-    /// The same in strict raster order on one thread (the paper's timing).
-    HeuristicSequential,
-    /// The paper's exhaustive encoder (Ω_2: 98 directions, from half the volume size): slow, for
-    /// small volumes.
-    Exhaustive,
-}
-
-/// Everything about a frame but the camera and the transfer function.
-#[derive(Clone, Debug)]
-pub struct Settings {
-    /// Blend mode.
-    pub mode: Mode,
-    /// Accelerations.
-    pub accel: Accel,
-    /// How segments between samples are integrated.
-    pub integrator: Integrator,
-    /// Adaptive sampling: the error bound ε of the step codes (optical-depth units).
-    pub epsilon: f32,
-    /// Adaptive sampling: the encoder.
-    pub encoder: Encoder,
-    /// Distance between samples along a ray, world units.
-    pub step: f64,
-    /// Early termination once the accumulated opacity reaches this.
-    pub ert: f32,
-    /// Phong shading, or `None` for unshaded emission.
-    pub shading: Option<Shading>,
-    /// Background colour.
-    pub background: [f32; 3],
-    /// Index-space crop box (voxel coordinates, inclusive).
-    pub crop: Option<([f64; 3], [f64; 3])>,
-    /// Up to six world-space clipping half-spaces.
-    pub planes: Vec<ClipPlane>,
-    /// Seed of the per-pixel lattice jitter against wood grain, or `None`.
-    pub jitter: Option<u64>,
-    /// The ground truth: step / 16, f64 accumulation, exact transfer function, no leaping, no
-    /// termination.
-    pub reference: bool,
-}
+use crate::settings::{Accel, Encoder, Integrator, MemoryLayout, Mode, Settings};
+use crate::shade::{ShadeFrame, ShadeRay, light_f64};
+use crate::walk::{BLOCK, Counts, IndexRay, LeapMap, RaySpace, Visitor, Walker, check_map};
 
 /// The edge of the ray bundles (tiles) that walk together: 8x8, the VGE's.
 const BUNDLE: usize = 8;
-
-/// The default early-termination threshold (see docs/benchmarks.md for its measured error).
-pub const DEFAULT_ERT: f32 = 0.98;
-
-/// The default error bound of the adaptive step codes (see docs/paper-reproduction.md).
-pub const DEFAULT_EPSILON: f32 = 0.01;
-
-/// How much finer the reference samples than the frame's step.
-pub const REFERENCE_REFINEMENT: f64 = 16.0;
-
-impl Settings {
-    /// The opacity at which rays stop: the ERT threshold with early termination, else never.
-    pub fn termination(&self) -> f32 {
-        if matches!(self.accel, Accel::LeapErt | Accel::Adaptive) {
-            self.ert
-        } else {
-            f32::INFINITY
-        }
-    }
-}
-
-impl Default for Settings {
-    fn default() -> Self {
-        Settings {
-            mode: Mode::Composite,
-            accel: Accel::LeapErt,
-            integrator: Integrator::default(),
-            epsilon: DEFAULT_EPSILON,
-            encoder: Encoder::default(),
-            step: 1.0,
-            ert: DEFAULT_ERT,
-            shading: Some(Shading::default()),
-            background: [0.0; 3],
-            crop: None,
-            planes: Vec::new(),
-            jitter: None,
-            reference: false,
-        }
-    }
-}
 
 /// What a frame cost.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -199,16 +69,6 @@ pub struct Prepared {
     tf: TransferFunction,
     mode: Mode,
     step: f64,
-}
-
-/// How the sample grid is laid out in memory.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum MemoryLayout {
-    /// Bricks of 8³ cells with a one-voxel apron (the default).
-    #[default]
-    Bricked,
-    /// The file's order, x fastest.
-    Linear,
 }
 
 enum Grids {
@@ -469,7 +329,7 @@ impl Renderer {
     ) -> Prepared {
         let lut = Lut::new(tf, self.domain, s.step);
         let unit_lut = Lut::new(tf, self.domain, tf.unit_distance);
-        let leap = s.accel != Accel::None && !s.reference;
+        let leap = s.leaps();
         let t0 = Instant::now();
         let mask = match s.mode {
             _ if !leap => None,
@@ -491,7 +351,7 @@ impl Renderer {
         let distance_ms = t1.elapsed().as_secs_f64() * 1e3;
         let t2 = Instant::now();
         let given = codes.filter(|c| c.len() == self.grid_dims().iter().product::<usize>());
-        let (codes, cell_codes) = match (&dist, s.accel == Accel::Adaptive && !s.reference) {
+        let (codes, cell_codes) = match (&dist, s.adaptive()) {
             (Some(d), true) => {
                 let codes =
                     given.unwrap_or_else(|| self.encode(&lut, &d.d, s.epsilon, s.encoder, s.step));
@@ -520,7 +380,7 @@ impl Renderer {
 
     /// True if `p` was prepared for this transfer function and these settings.
     pub fn is_prepared_for(&self, p: &Prepared, tf: &TransferFunction, s: &Settings) -> bool {
-        let leap = s.accel != Accel::None && !s.reference;
+        let leap = s.leaps();
         p.tf == *tf
             && p.mode == s.mode
             && p.step == s.step
@@ -867,11 +727,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         height: usize,
     ) -> Tile {
         let (x1, y1) = ((x0 + 8).min(width), (y0 + 8).min(height));
-        let step = if self.s.reference {
-            self.s.step / REFERENCE_REFINEMENT
-        } else {
-            self.s.step
-        };
+        let step = self.s.sample_step();
         let mut rays = Vec::with_capacity((x1 - x0) * (y1 - y0));
         let mut hit = 0;
         for y in y0..y1 {
@@ -982,7 +838,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         trace: &mut Trace,
     ) {
         let bg = self.s.background;
-        let leap = if self.s.reference || self.s.accel == Accel::None {
+        let leap = if !self.s.leaps() {
             None
         } else {
             match (&self.prep.cells, &self.prep.blocks) {
@@ -1606,6 +1462,7 @@ mod tests {
 #[cfg(test)]
 mod trapezoid_tests {
     use super::*;
+    use crate::shade::Shading;
     use vge_volume::Geometry;
 
     /// A table whose extinction is exactly linear in the value at integer values: opacity

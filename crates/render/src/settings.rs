@@ -1,0 +1,447 @@
+//! What a frame is rendered with, apart from the camera and the transfer function: the blend
+//! mode, the accelerations, the integrator, the step, termination, shading, crop and clip planes;
+//! their names (one table per enum, used by the CLI, the viewer's sessions, the simulator and the
+//! step-map cache) and their one range check, [`Settings::validate`].
+
+use std::fmt;
+use std::str::FromStr;
+
+use crate::shade::Shading;
+use crate::walk::ClipPlane;
+
+/// How samples along a ray become a pixel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Mode {
+    /// Front-to-back emission-absorption compositing.
+    Composite,
+    /// Maximum intensity projection (the TF colour and opacity of the largest value).
+    Mip,
+    /// Minimum intensity projection.
+    Minip,
+    /// Mean value along the ray, through the TF.
+    Average,
+    /// The first crossing of this value (physical units), shaded, opaque.
+    Iso(f64),
+}
+
+/// How the ray integral is approximated between samples.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Integrator {
+    /// Each sample stands for one step (the rectangle rule with opacity correction): the paper's
+    /// baseline and VTK's method (the default: on real, noisy data it is the more accurate of the
+    /// two at the same step, see docs/benchmarks.md).
+    #[default]
+    Rectangle,
+    /// Pre-integrated classification (Engel, Kraus, Ertl 2001) by integral functions: each segment
+    /// between two samples is integrated exactly through the transfer function, assuming the value
+    /// varies linearly along it. Same samples, far less error on sharp TF features of smooth data.
+    PreIntegrated,
+}
+
+/// Which accelerations are on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Accel {
+    /// Every lattice point is sampled; rays run to the end.
+    None,
+    /// Space leaping with the distance map.
+    Leap,
+    /// Space leaping and early ray termination.
+    LeapErt,
+    /// Leaping, termination and the paper's adaptive sampling: in occupied cells the next sample
+    /// is as far as the cell's step code allows, and the segment between is integrated by the
+    /// trapezoid rule on extinction.
+    Adaptive,
+}
+
+/// Which encoder builds the step map for [`Accel::Adaptive`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Encoder {
+    /// The paper's heuristic (start at 9, neighbours + 1, Ω14), slice-parallel and deterministic.
+    #[default]
+    Heuristic,
+    /// The same in strict raster order on one thread (the paper's timing).
+    HeuristicSequential,
+    /// The paper's exhaustive encoder (Ω_2: 98 directions, from half the volume size): slow, for
+    /// small volumes.
+    Exhaustive,
+}
+
+/// How the sample grid is laid out in memory.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MemoryLayout {
+    /// Bricks of 8³ cells with a one-voxel apron (the default).
+    #[default]
+    Bricked,
+    /// The file's order, x fastest.
+    Linear,
+}
+
+/// A name that is not in an enum's table.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{what} '{given}' is not one of {}", .choices.join(", "))]
+pub struct UnknownName {
+    /// What was named ("mode", "accel", ...).
+    pub what: &'static str,
+    /// The name given.
+    pub given: String,
+    /// The names accepted.
+    pub choices: &'static [&'static str],
+}
+
+/// One name table per enum: `NAMES[i]` is the name of `ALL[i]`, and `FromStr` and `Display` use
+/// exactly these, so every place that spells an option agrees.
+macro_rules! names {
+    ($ty:ident, $what:literal, [$($variant:ident => $name:literal),+ $(,)?]) => {
+        impl $ty {
+            /// Every value, in the order of [`Self::NAMES`].
+            pub const ALL: &'static [$ty] = &[$($ty::$variant),+];
+            /// The names, as the CLI, sessions and caches spell them.
+            pub const NAMES: &'static [&'static str] = &[$($name),+];
+
+            /// This value's name.
+            pub fn name(self) -> &'static str {
+                match self {
+                    $($ty::$variant => $name),+
+                }
+            }
+        }
+
+        impl FromStr for $ty {
+            type Err = UnknownName;
+            fn from_str(s: &str) -> Result<Self, UnknownName> {
+                match s {
+                    $($name => Ok($ty::$variant),)+
+                    _ => Err(UnknownName { what: $what, given: s.to_string(), choices: Self::NAMES }),
+                }
+            }
+        }
+
+        impl fmt::Display for $ty {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+    };
+}
+
+names!(Accel, "accel", [None => "none", Leap => "leap", LeapErt => "leap+ert", Adaptive => "adaptive"]);
+names!(Encoder, "encoder", [
+    Heuristic => "heuristic",
+    HeuristicSequential => "sequential",
+    Exhaustive => "exhaustive",
+]);
+names!(Integrator, "integrator", [Rectangle => "rectangle", PreIntegrated => "preintegrated"]);
+names!(MemoryLayout, "layout", [Bricked => "bricked", Linear => "linear"]);
+
+impl Mode {
+    /// The names of the modes, as the CLI and sessions spell them; `iso` takes a value besides.
+    pub const NAMES: &'static [&'static str] = &["composite", "mip", "minip", "average", "iso"];
+
+    /// This mode's name (the iso value is not part of it).
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Composite => "composite",
+            Mode::Mip => "mip",
+            Mode::Minip => "minip",
+            Mode::Average => "average",
+            Mode::Iso(_) => "iso",
+        }
+    }
+
+    /// The mode called `name`; `iso` is the iso value, which mode `iso` needs and the others
+    /// refuse.
+    pub fn from_name(name: &str, iso: Option<f64>) -> Result<Mode, ModeError> {
+        let mode = match name {
+            "composite" => Mode::Composite,
+            "mip" => Mode::Mip,
+            "minip" => Mode::Minip,
+            "average" => Mode::Average,
+            "iso" => Mode::Iso(iso.ok_or(ModeError::IsoWithoutValue)?),
+            _ => {
+                return Err(ModeError::Unknown(UnknownName {
+                    what: "mode",
+                    given: name.to_string(),
+                    choices: Self::NAMES,
+                }));
+            }
+        };
+        if iso.is_some() && !matches!(mode, Mode::Iso(_)) {
+            return Err(ModeError::ValueWithoutIso);
+        }
+        Ok(mode)
+    }
+
+    /// True for the projections (MIP, MinIP, average), which look at every value.
+    pub fn is_projection(self) -> bool {
+        matches!(self, Mode::Mip | Mode::Minip | Mode::Average)
+    }
+}
+
+/// A mode name and iso value that do not fit together.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ModeError {
+    /// Not a mode's name.
+    #[error(transparent)]
+    Unknown(UnknownName),
+    /// Mode `iso` without a value.
+    #[error("mode iso needs an iso value")]
+    IsoWithoutValue,
+    /// An iso value with another mode.
+    #[error("an iso value only applies to mode iso")]
+    ValueWithoutIso,
+}
+
+impl fmt::Display for Mode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Everything about a frame but the camera and the transfer function.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    /// Blend mode.
+    pub mode: Mode,
+    /// Accelerations.
+    pub accel: Accel,
+    /// How segments between samples are integrated.
+    pub integrator: Integrator,
+    /// Adaptive sampling: the error bound ε of the step codes (optical-depth units).
+    pub epsilon: f32,
+    /// Adaptive sampling: the encoder.
+    pub encoder: Encoder,
+    /// Distance between samples along a ray, world units.
+    pub step: f64,
+    /// Early termination once the accumulated opacity reaches this.
+    pub ert: f32,
+    /// Phong shading, or `None` for unshaded emission.
+    pub shading: Option<Shading>,
+    /// Background colour.
+    pub background: [f32; 3],
+    /// Index-space crop box (voxel coordinates, inclusive).
+    pub crop: Option<([f64; 3], [f64; 3])>,
+    /// Up to six world-space clipping half-spaces.
+    pub planes: Vec<ClipPlane>,
+    /// Seed of the per-pixel lattice jitter against wood grain, or `None`.
+    pub jitter: Option<u64>,
+    /// The ground truth: step / 16, f64 accumulation, exact transfer function, no leaping, no
+    /// termination.
+    pub reference: bool,
+}
+
+/// The default early-termination threshold (see docs/benchmarks.md for its measured error).
+pub const DEFAULT_ERT: f32 = 0.98;
+
+/// The default error bound of the adaptive step codes (see docs/paper-reproduction.md).
+pub const DEFAULT_EPSILON: f32 = 0.01;
+
+/// How much finer the reference samples than the frame's step.
+pub const REFERENCE_REFINEMENT: f64 = 16.0;
+
+/// The longest step [`Settings::validate`] accepts, in units of the volume's smallest spacing.
+pub const MAX_STEP_VOXELS: f64 = 64.0;
+
+/// The most clip planes a frame takes.
+pub const MAX_CLIP_PLANES: usize = 6;
+
+/// A setting out of its range; the message names the setting as the CLI and sessions do.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum SettingsError {
+    /// The step.
+    #[error("step must be in (0, 64] (in units of the smallest voxel spacing)")]
+    Step,
+    /// The termination threshold.
+    #[error("ert must be in (0, 1]")]
+    Ert,
+    /// The adaptive error bound.
+    #[error("epsilon must be a non-negative number")]
+    Epsilon,
+    /// The iso value.
+    #[error("the iso value must be finite")]
+    Iso,
+    /// Shading weights.
+    #[error("shading weights must be in 0..=100, the shininess in 0..=10000, the light finite")]
+    Shading,
+    /// The background.
+    #[error("background components must be in 0..=1")]
+    Background,
+    /// The crop box.
+    #[error("crop bounds must be finite")]
+    Crop,
+    /// The clip planes.
+    #[error("at most 6 clip planes, each with a finite point and a finite, non-zero normal")]
+    Planes,
+}
+
+impl Settings {
+    /// The opacity at which rays stop: the ERT threshold with early termination, else never.
+    pub fn termination(&self) -> f32 {
+        if matches!(self.accel, Accel::LeapErt | Accel::Adaptive) {
+            self.ert
+        } else {
+            f32::INFINITY
+        }
+    }
+
+    /// True when rays leap with the distance map (the reference never does).
+    pub fn leaps(&self) -> bool {
+        self.accel != Accel::None && !self.reference
+    }
+
+    /// True when rays take the adaptive step codes (the reference never does).
+    pub fn adaptive(&self) -> bool {
+        self.accel == Accel::Adaptive && !self.reference
+    }
+
+    /// The distance between the samples actually taken: the step, or the reference's finer one.
+    pub fn sample_step(&self) -> f64 {
+        if self.reference {
+            self.step / REFERENCE_REFINEMENT
+        } else {
+            self.step
+        }
+    }
+
+    /// Checks every setting's range, for a volume whose smallest voxel spacing is `min_spacing`
+    /// (the step is bounded in voxels). The one check behind the CLI, sessions and the viewer.
+    pub fn validate(&self, min_spacing: f64) -> Result<(), SettingsError> {
+        let steps = self.step / min_spacing;
+        if !(self.step > 0.0 && steps.is_finite() && steps <= MAX_STEP_VOXELS) {
+            return Err(SettingsError::Step);
+        }
+        if !(self.ert > 0.0 && self.ert <= 1.0) {
+            return Err(SettingsError::Ert);
+        }
+        if !(self.epsilon.is_finite() && self.epsilon >= 0.0) {
+            return Err(SettingsError::Epsilon);
+        }
+        if let Mode::Iso(v) = self.mode
+            && !v.is_finite()
+        {
+            return Err(SettingsError::Iso);
+        }
+        if let Some(sh) = &self.shading {
+            let weights = [sh.ambient, sh.diffuse, sh.specular];
+            let weights_ok = weights
+                .iter()
+                .all(|x| x.is_finite() && (0.0..=100.0).contains(x));
+            let shininess_ok = sh.shininess.is_finite() && (0.0..=10000.0).contains(&sh.shininess);
+            let light_ok = sh.light.is_none_or(|l| l.iter().all(|x| x.is_finite()));
+            if !(weights_ok && shininess_ok && light_ok) {
+                return Err(SettingsError::Shading);
+            }
+        }
+        if !self
+            .background
+            .iter()
+            .all(|c| c.is_finite() && (0.0..=1.0).contains(c))
+        {
+            return Err(SettingsError::Background);
+        }
+        if self
+            .crop
+            .is_some_and(|(a, b)| !a.iter().chain(&b).all(|x| x.is_finite()))
+        {
+            return Err(SettingsError::Crop);
+        }
+        let plane_ok = |p: &ClipPlane| {
+            p.point.iter().chain(&p.normal).all(|x| x.is_finite())
+                && p.normal.iter().any(|&x| x != 0.0)
+        };
+        if self.planes.len() > MAX_CLIP_PLANES || !self.planes.iter().all(plane_ok) {
+            return Err(SettingsError::Planes);
+        }
+        Ok(())
+    }
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            mode: Mode::Composite,
+            accel: Accel::LeapErt,
+            integrator: Integrator::default(),
+            epsilon: DEFAULT_EPSILON,
+            encoder: Encoder::default(),
+            step: 1.0,
+            ert: DEFAULT_ERT,
+            shading: Some(Shading::default()),
+            background: [0.0; 3],
+            crop: None,
+            planes: Vec::new(),
+            jitter: None,
+            reference: false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_name_round_trips_and_unknown_names_list_the_choices() {
+        for (a, n) in Accel::ALL.iter().zip(Accel::NAMES) {
+            assert_eq!(a.name(), *n);
+            assert_eq!(n.parse::<Accel>().unwrap(), *a);
+        }
+        for (e, n) in Encoder::ALL.iter().zip(Encoder::NAMES) {
+            assert_eq!(n.parse::<Encoder>().unwrap(), *e);
+        }
+        for (i, n) in Integrator::ALL.iter().zip(Integrator::NAMES) {
+            assert_eq!(n.parse::<Integrator>().unwrap(), *i);
+        }
+        for n in Mode::NAMES {
+            let iso = (*n == "iso").then_some(5.0);
+            assert_eq!(Mode::from_name(n, iso).unwrap().name(), *n);
+        }
+        let e = "fast".parse::<Accel>().unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "accel 'fast' is not one of none, leap, leap+ert, adaptive"
+        );
+        assert_eq!(
+            Mode::from_name("iso", None),
+            Err(ModeError::IsoWithoutValue)
+        );
+        assert_eq!(
+            Mode::from_name("mip", Some(1.0)),
+            Err(ModeError::ValueWithoutIso)
+        );
+    }
+
+    #[test]
+    fn validate_refuses_each_setting_out_of_range() {
+        let ok = Settings::default();
+        assert_eq!(ok.validate(1.0), Ok(()));
+        let bad = |f: &dyn Fn(&mut Settings)| {
+            let mut s = Settings::default();
+            f(&mut s);
+            s.validate(0.5).unwrap_err()
+        };
+        assert_eq!(bad(&|s| s.step = 0.0), SettingsError::Step);
+        assert_eq!(bad(&|s| s.step = 33.0), SettingsError::Step); // 66 voxels of 0.5
+        assert_eq!(bad(&|s| s.step = f64::NAN), SettingsError::Step);
+        assert_eq!(bad(&|s| s.ert = 0.0), SettingsError::Ert);
+        assert_eq!(bad(&|s| s.ert = f32::NAN), SettingsError::Ert);
+        assert_eq!(bad(&|s| s.epsilon = -1.0), SettingsError::Epsilon);
+        assert_eq!(
+            bad(&|s| s.mode = Mode::Iso(f64::INFINITY)),
+            SettingsError::Iso
+        );
+        assert_eq!(
+            bad(&|s| s.shading.as_mut().unwrap().shininess = -1.0),
+            SettingsError::Shading
+        );
+        assert_eq!(bad(&|s| s.background = [2.0; 3]), SettingsError::Background);
+        assert_eq!(
+            bad(&|s| s.crop = Some(([0.0; 3], [f64::NAN; 3]))),
+            SettingsError::Crop
+        );
+        let plane = ClipPlane {
+            point: [0.0; 3],
+            normal: [0.0; 3],
+        };
+        assert_eq!(bad(&|s| s.planes = vec![plane]), SettingsError::Planes);
+    }
+}
