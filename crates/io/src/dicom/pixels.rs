@@ -79,19 +79,57 @@ fn convert<T: Sample>(bytes: &[u8], n: usize, l: SampleLayout) -> Vec<T> {
     }
 }
 
+/// The byte order of samples.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum ByteOrder {
+    Little,
+    Big,
+}
+
+/// Where the BitsStored bits of a sample sit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum StoredBits {
+    /// Ending at HighBit, as in native pixel data: shifted down before they are masked.
+    EndAtHighBit,
+    /// At the bottom of the sample, as the decoders deliver them: masked only.
+    AtBottom,
+}
+
+/// How the samples handed to [`to_voxels`] are packed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Packing {
+    order: ByteOrder,
+    bits: StoredBits,
+}
+
+impl Packing {
+    /// What the decoders in dicom-rs produce: little-endian samples, stored bits at the bottom.
+    const DECODED: Packing = Packing {
+        order: ByteOrder::Little,
+        bits: StoredBits::AtBottom,
+    };
+
+    /// Native (uncompressed) pixel data as the file stores it, in the file's byte order.
+    fn native(order: ByteOrder) -> Packing {
+        Packing {
+            order,
+            bits: StoredBits::EndAtHighBit,
+        }
+    }
+}
+
 /// Stored values of `n` samples as the native type of BitsAllocated and PixelRepresentation
 /// (1-bit data becomes 0/1 bytes).
-pub(super) fn to_voxels(bytes: &[u8], n: usize, img: &Image, big: bool, shift: bool) -> VoxelData {
+fn to_voxels(bytes: &[u8], n: usize, img: &Image, packing: Packing) -> VoxelData {
     if img.bits_allocated == 1 {
         return VoxelData::U8((0..n).map(|i| (bytes[i / 8] >> (i % 8)) & 1).collect());
     }
     let l = SampleLayout {
         width: (img.bits_allocated / 8) as usize,
-        big,
-        shift: if shift {
-            (img.high_bit + 1 - img.bits_stored) as u32
-        } else {
-            0
+        big: packing.order == ByteOrder::Big,
+        shift: match packing.bits {
+            StoredBits::EndAtHighBit => (img.high_bit + 1 - img.bits_stored) as u32,
+            StoredBits::AtBottom => 0,
         },
         bits: img.bits_stored as u32,
         signed: img.signed,
@@ -376,8 +414,12 @@ pub(super) fn read_pixels(info: &FileInfo, img: &Image) -> Result<VoxelData> {
                 ),
             ));
         }
-        let big = scan.syntax.encoding == Encoding::ExplicitBe;
-        return Ok(to_voxels(data, n, img, big, true));
+        let order = if scan.syntax.encoding == Encoding::ExplicitBe {
+            ByteOrder::Big
+        } else {
+            ByteOrder::Little
+        };
+        return Ok(to_voxels(data, n, img, Packing::native(order)));
     }
     let syntax = scan.syntax;
     check_codestreams(path, syntax, img, scan.dataset(&bytes), &px.fragments)?;
@@ -429,8 +471,7 @@ pub(super) fn read_pixels(info: &FileInfo, img: &Image) -> Result<VoxelData> {
             ),
         ));
     }
-    // Decoders give little-endian samples with the stored bits at the bottom.
-    Ok(to_voxels(&data, n, img, false, false))
+    Ok(to_voxels(&data, n, img, Packing::DECODED))
 }
 
 #[cfg(test)]

@@ -14,7 +14,7 @@ use dicom_dictionary_std::{StandardDataDictionary, tags};
 
 use super::attributes::element;
 use super::syntax::{Encoding, Syntax, syntax};
-use super::walk::{Mode, UNDEFINED, Walker, long_vr};
+use super::walk::{ElementCoding, UNDEFINED, Walker, long_vr};
 use crate::error::{Error, ErrorKind, Result};
 
 /// The pixel data element as located by the scan (ranges index the data set bytes).
@@ -106,12 +106,12 @@ const NON_IMAGE_MODALITIES: &[&str] = &[
     "RTPLAN", "RTSTRUCT", "RTRECORD", "SR", "KO", "PR", "DOC", "REG", "PLAN",
 ];
 
-/// Checks the first elements of `b` as a data set in `mode` starting with group 0x0008: known
+/// Checks the first elements of `b` as a data set in `coding` starting with group 0x0008: known
 /// tags (implicit) or valid VRs (explicit), ascending order, sane lengths.
-fn plausible_dataset(b: &[u8], mode: Mode, need: usize) -> bool {
+fn plausible_dataset(b: &[u8], coding: ElementCoding, need: usize) -> bool {
     let u16_at = |p: usize| {
         let x = [b[p], b[p + 1]];
-        if mode.big {
+        if coding.big {
             u16::from_be_bytes(x)
         } else {
             u16::from_le_bytes(x)
@@ -119,7 +119,7 @@ fn plausible_dataset(b: &[u8], mode: Mode, need: usize) -> bool {
     };
     let u32_at = |p: usize| {
         let x = [b[p], b[p + 1], b[p + 2], b[p + 3]];
-        if mode.big {
+        if coding.big {
             u32::from_be_bytes(x)
         } else {
             u32::from_le_bytes(x)
@@ -137,7 +137,7 @@ fn plausible_dataset(b: &[u8], mode: Mode, need: usize) -> bool {
             return false;
         }
         let dict = StandardDataDictionary.by_tag(tag);
-        let (len, value_at, sq) = if mode.explicit {
+        let (len, value_at, sq) = if coding.explicit {
             let Some(vr) = VR::from_binary([b[p + 4], b[p + 5]]) else {
                 return false;
             };
@@ -187,12 +187,12 @@ pub(super) fn headless_syntax(b: &[u8]) -> Option<(&'static str, usize)> {
         }
         let rest = &b[skip.min(b.len())..];
         let need = if skip == 0 { 2 } else { 3 };
-        for (mode, uid) in [
-            (Mode::LE, "1.2.840.10008.1.2.1"),
-            (Mode::BE, "1.2.840.10008.1.2.2"),
-            (Mode::IMPLICIT, "1.2.840.10008.1.2"),
+        for (coding, uid) in [
+            (ElementCoding::LE, "1.2.840.10008.1.2.1"),
+            (ElementCoding::BE, "1.2.840.10008.1.2.2"),
+            (ElementCoding::IMPLICIT, "1.2.840.10008.1.2"),
         ] {
-            if plausible_dataset(rest, mode, need) {
+            if plausible_dataset(rest, coding, need) {
                 return Some((uid, skip));
             }
         }
@@ -261,8 +261,15 @@ pub(super) fn scan(path: &Path, bytes: &[u8]) -> Result<Scan> {
             buf: data,
             inflated: true,
         }
-        .dataset(0, data.len(), syntax.mode(), 0, false, Some(&mut seen)),
-        None => w.dataset(start, bytes.len(), syntax.mode(), 0, false, Some(&mut seen)),
+        .dataset(0, data.len(), syntax.coding(), 0, false, Some(&mut seen)),
+        None => w.dataset(
+            start,
+            bytes.len(),
+            syntax.coding(),
+            0,
+            false,
+            Some(&mut seen),
+        ),
     };
     if let Err(e) = walked {
         // Say what the file is when that explains more than the damage does.

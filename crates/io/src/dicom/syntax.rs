@@ -2,7 +2,7 @@
 //! explicit VR, byte order, deflated, encapsulated pixel data) and, for the ones vge cannot decode,
 //! why not, so that an unsupported file is refused with a message naming its syntax.
 
-use super::walk::Mode;
+use super::walk::ElementCoding;
 
 /// How the data set is encoded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -29,11 +29,11 @@ impl Syntax {
         format!("{} ({})", self.name, self.uid)
     }
 
-    pub(super) fn mode(&self) -> Mode {
+    pub(super) fn coding(&self) -> ElementCoding {
         match self.encoding {
-            Encoding::Implicit => Mode::IMPLICIT,
-            Encoding::ExplicitBe => Mode::BE,
-            _ => Mode::LE,
+            Encoding::Implicit => ElementCoding::IMPLICIT,
+            Encoding::ExplicitBe => ElementCoding::BE,
+            _ => ElementCoding::LE,
         }
     }
 

@@ -19,23 +19,27 @@ use crate::error::{Error, ErrorKind, Result};
 /// Deepest sequence nesting the walk follows (real files stay below 10).
 const MAX_DEPTH: u32 = 32;
 
-/// How elements are encoded.
+/// How data elements are coded: explicit or implicit VR, and the byte order of tags, lengths and
+/// values. (A transfer syntax's [`Encoding`](super::syntax::Encoding) says more: whether the data
+/// set is deflated or the pixel data encapsulated; this is all the walk needs.)
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(super) struct Mode {
+pub(super) struct ElementCoding {
+    /// Each element header carries its VR (else the dictionary gives it).
     pub(super) explicit: bool,
+    /// Big endian (else little endian).
     pub(super) big: bool,
 }
 
-impl Mode {
-    pub(super) const LE: Mode = Mode {
+impl ElementCoding {
+    pub(super) const LE: ElementCoding = ElementCoding {
         explicit: true,
         big: false,
     };
-    pub(super) const BE: Mode = Mode {
+    pub(super) const BE: ElementCoding = ElementCoding {
         explicit: true,
         big: true,
     };
-    pub(super) const IMPLICIT: Mode = Mode {
+    pub(super) const IMPLICIT: ElementCoding = ElementCoding {
         explicit: false,
         big: false,
     };
@@ -136,24 +140,24 @@ impl Walker<'_> {
         }
     }
 
-    fn tag(&self, p: usize, mode: Mode) -> Tag {
-        Tag(self.u16(p, mode.big), self.u16(p + 2, mode.big))
+    fn tag(&self, p: usize, coding: ElementCoding) -> Tag {
+        Tag(self.u16(p, coding.big), self.u16(p + 2, coding.big))
     }
 
-    fn head(&self, p: usize, end: usize, mode: Mode) -> Result<Head> {
+    fn head(&self, p: usize, end: usize, coding: ElementCoding) -> Result<Head> {
         if end - p < 8 {
             return Err(self.overrun(p, end, "an element header starts here".into()));
         }
-        let tag = self.tag(p, mode);
+        let tag = self.tag(p, coding);
         if tag.0 == 0xFFFE {
             return Ok(Head {
                 tag,
                 vr: None,
-                len: self.u32(p + 4, mode.big),
+                len: self.u32(p + 4, coding.big),
                 value_at: p + 8,
             });
         }
-        if !mode.explicit {
+        if !coding.explicit {
             let vr = match StandardDataDictionary.by_tag(tag).map(|e| e.vr()) {
                 Some(VirtualVr::Exact(vr)) => Some(vr),
                 _ => None,
@@ -161,7 +165,7 @@ impl Walker<'_> {
             return Ok(Head {
                 tag,
                 vr,
-                len: self.u32(p + 4, mode.big),
+                len: self.u32(p + 4, coding.big),
                 value_at: p + 8,
             });
         }
@@ -189,14 +193,14 @@ impl Walker<'_> {
             Ok(Head {
                 tag,
                 vr: Some(vr),
-                len: self.u32(p + 8, mode.big),
+                len: self.u32(p + 8, coding.big),
                 value_at: p + 12,
             })
         } else {
             Ok(Head {
                 tag,
                 vr: Some(vr),
-                len: self.u16(p + 6, mode.big) as u32,
+                len: self.u16(p + 6, coding.big) as u32,
                 value_at: p + 8,
             })
         }
@@ -225,7 +229,7 @@ impl Walker<'_> {
         &self,
         mut p: usize,
         end: usize,
-        mode: Mode,
+        coding: ElementCoding,
         depth: u32,
         delimited: bool,
         mut seen: Option<&mut Seen>,
@@ -254,7 +258,7 @@ impl Walker<'_> {
             {
                 return Ok(end);
             }
-            let h = self.head(p, end, mode)?;
+            let h = self.head(p, end, coding)?;
             if h.tag.0 == 0xFFFE {
                 if delimited && h.tag == ITEM_END {
                     return Ok(h.value_at);
@@ -272,7 +276,7 @@ impl Walker<'_> {
             if h.len == UNDEFINED {
                 if h.tag == tags::PIXEL_DATA && top {
                     let mut fragments = Vec::new();
-                    p = self.fragments(h.value_at, end, mode, &mut fragments)?;
+                    p = self.fragments(h.value_at, end, coding, &mut fragments)?;
                     if let Some(s) = seen.as_deref_mut() {
                         s.pixel = Some(PixelElem {
                             native: None,
@@ -283,11 +287,12 @@ impl Walker<'_> {
                 }
                 match h.vr {
                     // An undefined-length UN holds an implicit VR little endian sequence.
-                    Some(VR::UN) if mode.explicit => {
-                        p = self.items(h.value_at, end, Mode::IMPLICIT, depth + 1, false)?
+                    Some(VR::UN) if coding.explicit => {
+                        p =
+                            self.items(h.value_at, end, ElementCoding::IMPLICIT, depth + 1, false)?
                     }
                     Some(VR::SQ) | Some(VR::UN) | None => {
-                        p = self.items(h.value_at, end, mode, depth + 1, false)?
+                        p = self.items(h.value_at, end, coding, depth + 1, false)?
                     }
                     Some(vr) => {
                         return Err(self.err(
@@ -304,7 +309,7 @@ impl Walker<'_> {
             }
             let vend = self.value_end(p, &h, end)?;
             if h.vr == Some(VR::SQ) {
-                self.items(h.value_at, vend, mode, depth + 1, true)?;
+                self.items(h.value_at, vend, coding, depth + 1, true)?;
             }
             if let Some(s) = seen.as_deref_mut() {
                 let value = &self.buf[h.value_at..vend];
@@ -331,7 +336,7 @@ impl Walker<'_> {
         &self,
         mut p: usize,
         end: usize,
-        mode: Mode,
+        coding: ElementCoding,
         depth: u32,
         defined: bool,
     ) -> Result<usize> {
@@ -350,11 +355,11 @@ impl Walker<'_> {
                     },
                 ));
             }
-            let tag = self.tag(p, mode);
-            let len = self.u32(p + 4, mode.big);
+            let tag = self.tag(p, coding);
+            let len = self.u32(p + 4, coding.big);
             match tag {
                 ITEM if len == UNDEFINED => {
-                    p = self.dataset(p + 8, end, mode, depth, true, None)?;
+                    p = self.dataset(p + 8, end, coding, depth, true, None)?;
                 }
                 ITEM => {
                     let h = Head {
@@ -364,7 +369,7 @@ impl Walker<'_> {
                         value_at: p + 8,
                     };
                     let vend = self.value_end(p, &h, end)?;
-                    self.dataset(p + 8, vend, mode, depth, false, None)?;
+                    self.dataset(p + 8, vend, coding, depth, false, None)?;
                     p = vend;
                 }
                 SEQUENCE_END if !defined => return Ok(p + 8),
@@ -388,7 +393,7 @@ impl Walker<'_> {
         &self,
         mut p: usize,
         end: usize,
-        mode: Mode,
+        coding: ElementCoding,
         out: &mut Vec<Range<usize>>,
     ) -> Result<usize> {
         let mut first = true;
@@ -400,8 +405,8 @@ impl Walker<'_> {
                     "the encapsulated Pixel Data has no sequence delimiter".into(),
                 ));
             }
-            let tag = self.tag(p, mode);
-            let len = self.u32(p + 4, mode.big);
+            let tag = self.tag(p, coding);
+            let len = self.u32(p + 4, coding.big);
             match tag {
                 ITEM if len != UNDEFINED => {
                     let h = Head {
@@ -438,7 +443,7 @@ impl Walker<'_> {
     pub(super) fn meta(&self, mut p: usize) -> Result<(String, usize)> {
         let mut ts = None;
         while self.buf.len() - p >= 8 && self.u16(p, false) == 0x0002 {
-            let h = self.head(p, self.buf.len(), Mode::LE)?;
+            let h = self.head(p, self.buf.len(), ElementCoding::LE)?;
             if h.len == UNDEFINED {
                 return Err(self.err(
                     ErrorKind::Format,
