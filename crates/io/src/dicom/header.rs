@@ -77,6 +77,11 @@ pub(super) struct FileInfo {
 }
 
 impl FileInfo {
+    /// The file holds pixel data (readable or not).
+    pub(super) fn has_pixels(&self) -> bool {
+        self.image.is_some() || self.unsupported.is_some()
+    }
+
     /// Why this file is not an image, for errors.
     pub(super) fn not_image_message(&self) -> String {
         let what = not_an_image(&Seen {
@@ -183,6 +188,9 @@ pub(super) fn read_header(path: &Path, opts: &LoadOptions) -> Result<FileInfo> {
     Ok(info)
 }
 
+/// The image part of a file: sample format, frame count, pixel data size, spacing, units, then
+/// position, orientation and rescale per frame (functional groups of enhanced objects, else the
+/// top level).
 fn image_info(
     path: &Path,
     obj: &Obj,
@@ -191,6 +199,28 @@ fn image_info(
     info: &FileInfo,
     opts: &LoadOptions,
 ) -> Result<Image> {
+    let photometric = monochrome(path, obj)?;
+    let mut img = sample_format(path, obj, photometric)?;
+    let frames = number_of_frames(path, obj)?;
+    check_dims(
+        path,
+        element(tags::ROWS),
+        [img.cols as u64, img.rows as u64, frames],
+        opts.max_voxels,
+    )?;
+    let frames = frames as usize;
+    // The pixel data must be able to hold what the header declares before anything is sized by it.
+    check_pixel_data_size(path, scan, px, &img, frames)?;
+    read_spacing(path, obj, &mut img)?;
+    let is_dose = info.modality.as_deref() == Some("RTDOSE");
+    read_units(obj, is_dose, &mut img);
+    let dose = read_dose_grid(path, obj, is_dose, frames)?;
+    read_frames(path, obj, frames, &dose, &mut img)?;
+    Ok(img)
+}
+
+/// The photometric interpretation of a scalar image; colour is unsupported.
+fn monochrome(path: &Path, obj: &Obj) -> Result<String> {
     let samples = int(
         path,
         top(obj, tags::SAMPLES_PER_PIXEL),
@@ -210,6 +240,12 @@ fn image_info(
             ),
         ));
     }
+    Ok(photometric)
+}
+
+/// Rows, columns and how samples are stored (BitsAllocated, BitsStored, HighBit,
+/// PixelRepresentation), checked against each other; the geometry is left empty.
+fn sample_format(path: &Path, obj: &Obj, photometric: String) -> Result<Image> {
     let rows = required(path, obj, tags::ROWS, 1, 65535)? as usize;
     let cols = required(path, obj, tags::COLUMNS, 1, 65535)? as usize;
     let bits_allocated = required(path, obj, tags::BITS_ALLOCATED, 1, 64)? as u16;
@@ -260,31 +296,7 @@ fn image_info(
             ));
         }
     };
-    let frames = match int(
-        path,
-        top(obj, tags::NUMBER_OF_FRAMES),
-        tags::NUMBER_OF_FRAMES,
-    )? {
-        None => 1,
-        Some(n) if n >= 1 => n as u64,
-        Some(n) => {
-            return Err(attr_err(
-                path,
-                Where::Top,
-                tags::NUMBER_OF_FRAMES,
-                format!("{n} frames: there must be at least one"),
-            ));
-        }
-    };
-    check_dims(
-        path,
-        element(tags::ROWS),
-        [cols as u64, rows as u64, frames],
-        opts.max_voxels,
-    )?;
-    let frames = frames as usize;
-
-    let mut img = Image {
+    Ok(Image {
         rows,
         cols,
         bits_allocated,
@@ -301,10 +313,38 @@ fn image_info(
         rescale_type: None,
         dose_units: None,
         modality_lut: obj.get(tags::MODALITY_LUT_SEQUENCE).is_some(),
-    };
+    })
+}
 
-    // The pixel data must be able to hold what the header declares before anything is sized by it.
-    let need = total_bytes(&img, frames);
+/// NumberOfFrames (1 if absent).
+fn number_of_frames(path: &Path, obj: &Obj) -> Result<u64> {
+    match int(
+        path,
+        top(obj, tags::NUMBER_OF_FRAMES),
+        tags::NUMBER_OF_FRAMES,
+    )? {
+        None => Ok(1),
+        Some(n) if n >= 1 => Ok(n as u64),
+        Some(n) => Err(attr_err(
+            path,
+            Where::Top,
+            tags::NUMBER_OF_FRAMES,
+            format!("{n} frames: there must be at least one"),
+        )),
+    }
+}
+
+/// Checks that the pixel data can hold `frames` frames: native data byte for byte, compressed
+/// data within a plausible compression ratio, and encapsulated exactly when the syntax says so.
+fn check_pixel_data_size(
+    path: &Path,
+    scan: &Scan,
+    px: &PixelElem,
+    img: &Image,
+    frames: usize,
+) -> Result<()> {
+    let (rows, cols, bits_allocated) = (img.rows, img.cols, img.bits_allocated);
+    let need = total_bytes(img, frames);
     match (&px.native, scan.syntax.encoding) {
         (
             Some(range),
@@ -380,8 +420,12 @@ fn image_info(
             ));
         }
     }
+    Ok(())
+}
 
-    // Geometry and rescale, per frame (functional groups of enhanced objects, else top level).
+/// PixelSpacing (or ImagerPixelSpacing), which must be positive, SliceThickness and
+/// SpacingBetweenSlices (of the first frame for enhanced objects).
+fn read_spacing(path: &Path, obj: &Obj, img: &mut Image) -> Result<()> {
     let pm = tags::PIXEL_MEASURES_SEQUENCE;
     img.pixel_spacing = float_n::<2>(
         path,
@@ -422,12 +466,27 @@ fn image_info(
         )?
         .map(f64::abs),
     );
+    Ok(())
+}
+
+/// RescaleType (unless "US", unspecified) and, for RT dose, DoseUnits.
+fn read_units(obj: &Obj, is_dose: bool, img: &mut Image) {
     img.rescale_type = text(obj, tags::RESCALE_TYPE).filter(|t| t != "US");
-    let is_dose = info.modality.as_deref() == Some("RTDOSE");
     if is_dose {
         img.dose_units = text(obj, tags::DOSE_UNITS);
     }
-    let dose_scaling = if is_dose {
+}
+
+/// What an RT dose object says about its frames instead of the usual attributes.
+struct DoseGrid {
+    /// DoseGridScaling: the rescale slope when there is no RescaleSlope.
+    scaling: Option<f64>,
+    /// GridFrameOffsetVector: each frame's offset along the normal, if there is one per frame.
+    offsets: Option<Vec<f64>>,
+}
+
+fn read_dose_grid(path: &Path, obj: &Obj, is_dose: bool, frames: usize) -> Result<DoseGrid> {
+    let scaling = if is_dose {
         float(
             path,
             top(obj, tags::DOSE_GRID_SCALING),
@@ -436,7 +495,7 @@ fn image_info(
     } else {
         None
     };
-    let grid = if is_dose && frames > 1 {
+    let offsets = if is_dose && frames > 1 {
         floats(
             path,
             top(obj, tags::GRID_FRAME_OFFSET_VECTOR),
@@ -446,35 +505,34 @@ fn image_info(
     } else {
         None
     };
+    Ok(DoseGrid { scaling, offsets })
+}
 
-    let pp = tags::PLANE_POSITION_SEQUENCE;
-    let po = tags::PLANE_ORIENTATION_SEQUENCE;
-    let pv = tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE;
-    let ipp_tag = tags::IMAGE_POSITION_PATIENT;
+/// Position, orientation and rescale of every frame; the first frame's position is also the
+/// file's own (`img.ipp`).
+fn read_frames(
+    path: &Path,
+    obj: &Obj,
+    frames: usize,
+    dose: &DoseGrid,
+    img: &mut Image,
+) -> Result<()> {
     for f in 0..frames {
-        let found_pos = find(obj, f, pp, ipp_tag);
+        let found_pos = find(
+            obj,
+            f,
+            tags::PLANE_POSITION_SEQUENCE,
+            tags::IMAGE_POSITION_PATIENT,
+        );
         let per_frame_pos = matches!(found_pos, Some((_, Where::PerFrame(..))));
-        let pos = float_n::<3>(path, found_pos, ipp_tag)?;
+        let pos = float_n::<3>(path, found_pos, tags::IMAGE_POSITION_PATIENT)?;
         if f == 0 {
             img.ipp = pos;
         }
-        let found_iop = find(obj, f, po, tags::IMAGE_ORIENTATION_PATIENT);
-        let w = found_iop.map_or(Where::Top, |x| x.1);
-        let iop = float_n::<6>(path, found_iop, tags::IMAGE_ORIENTATION_PATIENT)?
-            .map(|v| {
-                normalise_iop(v).ok_or_else(|| {
-                    attr_err(
-                        path,
-                        w,
-                        tags::IMAGE_ORIENTATION_PATIENT,
-                        format!("{v:?} is not two orthogonal unit vectors"),
-                    )
-                })
-            })
-            .transpose()?;
+        let iop = frame_orientation(path, obj, f)?;
         let pos = if per_frame_pos || frames == 1 {
             pos
-        } else if let (Some(g), Some(p0), Some(o)) = (&grid, img.ipp, iop) {
+        } else if let (Some(g), Some(p0), Some(o)) = (&dose.offsets, img.ipp, iop) {
             // RT dose: frame offsets along the normal from the first frame.
             let n = normal(&o);
             let d = g[f] - g[0];
@@ -483,34 +541,69 @@ fn image_info(
             // A multi-frame file with one position for all frames: frame positions unknown.
             None
         };
-        let slope_at = find(obj, f, pv, tags::RESCALE_SLOPE);
-        let slope = float(path, slope_at, tags::RESCALE_SLOPE)?;
-        let intercept = float(
-            path,
-            find(obj, f, pv, tags::RESCALE_INTERCEPT),
-            tags::RESCALE_INTERCEPT,
-        )?;
-        let rescale = match (slope.or(dose_scaling), intercept) {
-            (None, None) => None,
-            (s, i) => {
-                let r = Rescale {
-                    slope: s.unwrap_or(1.0),
-                    intercept: i.unwrap_or(0.0),
-                };
-                if r.slope == 0.0 {
-                    return Err(attr_err(
-                        path,
-                        slope_at.map_or(Where::Top, |x| x.1),
-                        tags::RESCALE_SLOPE,
-                        "is 0, which would map every value to the intercept",
-                    ));
-                }
-                Some(r)
-            }
-        };
+        let rescale = frame_rescale(path, obj, f, dose.scaling)?;
         img.frames.push(Frame { pos, iop, rescale });
     }
-    Ok(img)
+    Ok(())
+}
+
+/// ImageOrientationPatient of frame `f`, normalised.
+fn frame_orientation(path: &Path, obj: &Obj, f: usize) -> Result<Option<[f64; 6]>> {
+    let found_iop = find(
+        obj,
+        f,
+        tags::PLANE_ORIENTATION_SEQUENCE,
+        tags::IMAGE_ORIENTATION_PATIENT,
+    );
+    let w = found_iop.map_or(Where::Top, |x| x.1);
+    float_n::<6>(path, found_iop, tags::IMAGE_ORIENTATION_PATIENT)?
+        .map(|v| {
+            normalise_iop(v).ok_or_else(|| {
+                attr_err(
+                    path,
+                    w,
+                    tags::IMAGE_ORIENTATION_PATIENT,
+                    format!("{v:?} is not two orthogonal unit vectors"),
+                )
+            })
+        })
+        .transpose()
+}
+
+/// RescaleSlope and RescaleIntercept of frame `f` (DoseGridScaling standing in for a missing
+/// slope); `None` if neither is given.
+fn frame_rescale(
+    path: &Path,
+    obj: &Obj,
+    f: usize,
+    dose_scaling: Option<f64>,
+) -> Result<Option<Rescale>> {
+    let pv = tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE;
+    let slope_at = find(obj, f, pv, tags::RESCALE_SLOPE);
+    let slope = float(path, slope_at, tags::RESCALE_SLOPE)?;
+    let intercept = float(
+        path,
+        find(obj, f, pv, tags::RESCALE_INTERCEPT),
+        tags::RESCALE_INTERCEPT,
+    )?;
+    match (slope.or(dose_scaling), intercept) {
+        (None, None) => Ok(None),
+        (s, i) => {
+            let r = Rescale {
+                slope: s.unwrap_or(1.0),
+                intercept: i.unwrap_or(0.0),
+            };
+            if r.slope == 0.0 {
+                return Err(attr_err(
+                    path,
+                    slope_at.map_or(Where::Top, |x| x.1),
+                    tags::RESCALE_SLOPE,
+                    "is 0, which would map every value to the intercept",
+                ));
+            }
+            Ok(Some(r))
+        }
+    }
 }
 
 /// Normalises the two direction cosines of ImageOrientationPatient; `None` if they are not

@@ -43,7 +43,7 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 
 use self::header::{FileInfo, read_header};
-use self::series::{build, series_label, set_path};
+use self::series::{build, set_path};
 use crate::error::{Error, ErrorKind, Result};
 use crate::{LoadOptions, Loaded, progress};
 
@@ -69,8 +69,21 @@ pub(crate) fn read_files(files: &[PathBuf], opts: &LoadOptions) -> Result<Loaded
         return Err(Error::file(ErrorKind::Format, "", "no DICOM files to read"));
     }
     let mut notes = Vec::new();
+    let mut infos = read_headers(files, opts)?;
+    skip_files_without_pixels(files, &infos, &mut notes)?;
+    let series = series::group(&infos);
+    let chosen = series::choose(&series, &infos, files, opts)?;
+    series::note_series(&series, chosen, &infos, opts, &mut notes);
+    let members = series[chosen].1.clone();
+    // The series read must be readable throughout.
+    if let Some(&i) = members.iter().find(|&&i| infos[i].unsupported.is_some()) {
+        return Err(infos[i].unsupported.take().expect("checked above"));
+    }
+    build(files, &infos, &members, opts, notes)
+}
 
-    // Pass 1: headers, in parallel, errors reported for the first failing file in order.
+/// Pass 1: the headers of all files, in parallel; the first failing file in order is the error.
+fn read_headers(files: &[PathBuf], opts: &LoadOptions) -> Result<Vec<FileInfo>> {
     let pb = progress::bar(
         files.len() as u64,
         "DICOM headers",
@@ -85,10 +98,17 @@ pub(crate) fn read_files(files: &[PathBuf], opts: &LoadOptions) -> Result<Loaded
         })
         .collect();
     pb.finish_and_clear();
-    let mut infos = results.into_iter().collect::<Result<Vec<FileInfo>>>()?;
+    results.into_iter().collect()
+}
 
-    let has_pixels = |i: &FileInfo| i.image.is_some() || i.unsupported.is_some();
-    let others: Vec<&FileInfo> = infos.iter().filter(|i| !has_pixels(i)).collect();
+/// Files without pixel data (DICOMDIR, RT plans, reports) are skipped with a note; if no file
+/// holds an image, that is the error.
+fn skip_files_without_pixels(
+    files: &[PathBuf],
+    infos: &[FileInfo],
+    notes: &mut Vec<String>,
+) -> Result<()> {
+    let others: Vec<&FileInfo> = infos.iter().filter(|i| !i.has_pixels()).collect();
     if others.len() == infos.len() {
         if infos.len() == 1 {
             return Err(Error::file(
@@ -117,90 +137,7 @@ pub(crate) fn read_files(files: &[PathBuf], opts: &LoadOptions) -> Result<Loaded
             if others.len() > 5 { ", ..." } else { "" }
         ));
     }
-
-    // Series: grouped by UID, in order of first appearance.
-    let mut series: Vec<(String, Vec<usize>)> = Vec::new();
-    for (i, info) in infos.iter().enumerate() {
-        if !has_pixels(info) {
-            continue;
-        }
-        let uid = info.series_uid.clone().unwrap_or_default();
-        match series.iter_mut().find(|(u, _)| *u == uid) {
-            Some((_, v)) => v.push(i),
-            None => series.push((uid, vec![i])),
-        }
-    }
-    // Readable series first, then the most slices (an unreadable file counts as one).
-    let rank = |members: &[usize]| -> (bool, usize) {
-        let readable = members.iter().all(|&i| infos[i].unsupported.is_none());
-        let slices = members
-            .iter()
-            .map(|&i| infos[i].image.as_ref().map_or(1, |im| im.frames.len()))
-            .sum();
-        (readable, slices)
-    };
-    let listing = || {
-        series
-            .iter()
-            .map(|(u, m)| series_label(u, m, &infos))
-            .collect::<Vec<_>>()
-            .join("; ")
-    };
-    let chosen = match &opts.series {
-        Some(want) => match series.iter().position(|(u, _)| u == want.trim()) {
-            Some(i) => i,
-            None => {
-                return Err(Error::file(
-                    ErrorKind::Header,
-                    set_path(files),
-                    format!(
-                        "no series with SeriesInstanceUID '{want}'; the files hold {} series: {}",
-                        series.len(),
-                        listing()
-                    ),
-                ));
-            }
-        },
-        None => {
-            let mut best = 0;
-            for (i, (_, m)) in series.iter().enumerate() {
-                if rank(m) > rank(&series[best].1) {
-                    best = i;
-                }
-            }
-            best
-        }
-    };
-    if series.len() > 1 {
-        notes.push(format!(
-            "the files hold {} series: {}; read {}{}",
-            series.len(),
-            listing(),
-            if series[chosen].0.is_empty() {
-                "(no SeriesInstanceUID)"
-            } else {
-                &series[chosen].0
-            },
-            if opts.series.is_some() {
-                " as asked"
-            } else {
-                ", the largest readable one (choose another with --series UID)"
-            }
-        ));
-        for (k, (uid, m)) in series.iter().enumerate() {
-            if let Some(e) = m.iter().find_map(|&i| infos[i].unsupported.as_ref())
-                && k != chosen
-            {
-                notes.push(format!("series {uid} cannot be read: {e}"));
-            }
-        }
-    }
-    let members = series[chosen].1.clone();
-    // The series read must be readable throughout.
-    if let Some(&i) = members.iter().find(|&&i| infos[i].unsupported.is_some()) {
-        return Err(infos[i].unsupported.take().expect("checked above"));
-    }
-    build(files, &infos, &members, opts, notes)
+    Ok(())
 }
 
 #[cfg(test)]

@@ -1,7 +1,8 @@
-//! The series: checking that its slices stack (one size, sample type, orientation and pixel
-//! spacing), ordering them, decoding the files used (pass 2, in parallel), copying their frames
-//! into one volume, and the modality rescale (one for all slices, else each slice its own into
-//! f32), with the notes and warnings the user should read.
+//! The series: grouping files by SeriesInstanceUID and choosing one, then building its volume:
+//! checking that its slices stack (one size and sample type), placing them (see
+//! [`geometry`](super::geometry)), decoding the files used (pass 2, in parallel), copying their
+//! frames into one volume, the modality rescale (one for all slices, else each slice its own into
+//! f32), and the notes and warnings the user should read.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -13,25 +14,85 @@ use rayon::prelude::*;
 use vge_volume::{Geometry, Rescale, Volume, Voxel, VoxelData, with_voxels};
 
 use super::attributes::element;
-use super::geometry::{
-    dot, duplicate, irregular_warning, normal, slice_spacing, sort_by_projection,
-};
-use super::header::FileInfo;
+use super::geometry::{common_orientation, direction, normal, pixel_spacing, place_slices};
+use super::header::{FileInfo, Frame, Image};
 use super::pixels::read_pixels;
 use super::{PROGRESS_FILES, short};
 use crate::error::{Error, ErrorKind, Location, Result};
 use crate::payload::check_dims;
 use crate::{Format, LoadOptions, Loaded, progress, volume_error};
 
-/// Tolerance on orientation cosines and pixel spacing when comparing slices.
-const GEOMETRY_TOLERANCE: f64 = 1e-4;
+/// A series: its SeriesInstanceUID (empty if none) and the indices of its files.
+pub(super) type Series = (String, Vec<usize>);
 
 /// One z slice: a frame of a file.
 #[derive(Clone, Copy, Debug)]
-struct SliceRef {
+pub(super) struct SliceRef {
     /// Index into the file infos.
-    file: usize,
-    frame: usize,
+    pub(super) file: usize,
+    pub(super) frame: usize,
+}
+
+/// The files of the chosen series and all their frames, for the steps of [`build`].
+pub(super) struct Stack<'a> {
+    pub(super) infos: &'a [FileInfo],
+    /// Indices into `infos` of the series' files.
+    pub(super) members: &'a [usize],
+    /// Every frame of every member, in member order.
+    pub(super) slices: Vec<SliceRef>,
+}
+
+impl<'a> Stack<'a> {
+    fn new(infos: &'a [FileInfo], members: &'a [usize]) -> Stack<'a> {
+        let image = |i: usize| infos[i].image.as_ref().expect("series members are images");
+        let slices = members
+            .iter()
+            .flat_map(|&file| {
+                (0..image(file).frames.len()).map(move |frame| SliceRef { file, frame })
+            })
+            .collect();
+        Stack {
+            infos,
+            members,
+            slices,
+        }
+    }
+
+    /// The image of file `i`.
+    pub(super) fn image(&self, i: usize) -> &'a Image {
+        self.infos[i]
+            .image
+            .as_ref()
+            .expect("series members are images")
+    }
+
+    /// The frame a slice is.
+    pub(super) fn frame(&self, s: &SliceRef) -> &'a Frame {
+        &self.image(s.file).frames[s.frame]
+    }
+
+    /// The first file of the series: the reference the others are compared with.
+    pub(super) fn first(&self) -> &'a FileInfo {
+        &self.infos[self.members[0]]
+    }
+
+    /// The first file's image.
+    pub(super) fn reference(&self) -> &'a Image {
+        self.image(self.members[0])
+    }
+
+    /// "IM0005", or "frame 3 of MF.dcm" for a frame of a multi-frame file.
+    pub(super) fn label(&self, s: &SliceRef) -> String {
+        if self.image(s.file).frames.len() > 1 {
+            format!(
+                "frame {} of {}",
+                s.frame + 1,
+                short(&self.infos[s.file].path)
+            )
+        } else {
+            short(&self.infos[s.file].path)
+        }
+    }
 }
 
 /// The path to name in errors about the set of files.
@@ -68,6 +129,110 @@ pub(super) fn series_label(uid: &str, members: &[usize], infos: &[FileInfo]) -> 
     s
 }
 
+/// The files with pixel data grouped by SeriesInstanceUID, in order of first appearance.
+pub(super) fn group(infos: &[FileInfo]) -> Vec<Series> {
+    let mut series: Vec<Series> = Vec::new();
+    for (i, info) in infos.iter().enumerate() {
+        if !info.has_pixels() {
+            continue;
+        }
+        let uid = info.series_uid.clone().unwrap_or_default();
+        match series.iter_mut().find(|(u, _)| *u == uid) {
+            Some((_, v)) => v.push(i),
+            None => series.push((uid, vec![i])),
+        }
+    }
+    series
+}
+
+/// All series for messages: `1.2.3 (113 files, CT, "HEAD"); 1.2.4 (...)`.
+fn listing(series: &[Series], infos: &[FileInfo]) -> String {
+    series
+        .iter()
+        .map(|(u, m)| series_label(u, m, infos))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// The series to read: the one asked for with `--series`, else the largest readable one.
+pub(super) fn choose(
+    series: &[Series],
+    infos: &[FileInfo],
+    files: &[PathBuf],
+    opts: &LoadOptions,
+) -> Result<usize> {
+    // Readable series first, then the most slices (an unreadable file counts as one).
+    let rank = |members: &[usize]| -> (bool, usize) {
+        let readable = members.iter().all(|&i| infos[i].unsupported.is_none());
+        let slices = members
+            .iter()
+            .map(|&i| infos[i].image.as_ref().map_or(1, |im| im.frames.len()))
+            .sum();
+        (readable, slices)
+    };
+    match &opts.series {
+        Some(want) => series
+            .iter()
+            .position(|(u, _)| u == want.trim())
+            .ok_or_else(|| {
+                Error::file(
+                    ErrorKind::Header,
+                    set_path(files),
+                    format!(
+                        "no series with SeriesInstanceUID '{want}'; the files hold {} series: {}",
+                        series.len(),
+                        listing(series, infos)
+                    ),
+                )
+            }),
+        None => {
+            let mut best = 0;
+            for (i, (_, m)) in series.iter().enumerate() {
+                if rank(m) > rank(&series[best].1) {
+                    best = i;
+                }
+            }
+            Ok(best)
+        }
+    }
+}
+
+/// Notes when the files hold several series: which ones, which was read and why, and why the
+/// others that cannot be read cannot.
+pub(super) fn note_series(
+    series: &[Series],
+    chosen: usize,
+    infos: &[FileInfo],
+    opts: &LoadOptions,
+    notes: &mut Vec<String>,
+) {
+    if series.len() <= 1 {
+        return;
+    }
+    notes.push(format!(
+        "the files hold {} series: {}; read {}{}",
+        series.len(),
+        listing(series, infos),
+        if series[chosen].0.is_empty() {
+            "(no SeriesInstanceUID)"
+        } else {
+            &series[chosen].0
+        },
+        if opts.series.is_some() {
+            " as asked"
+        } else {
+            ", the largest readable one (choose another with --series UID)"
+        }
+    ));
+    for (k, (uid, m)) in series.iter().enumerate() {
+        if let Some(e) = m.iter().find_map(|&i| infos[i].unsupported.as_ref())
+            && k != chosen
+        {
+            notes.push(format!("series {uid} cannot be read: {e}"));
+        }
+    }
+}
+
 /// Checks the series, orders its slices, decodes them and builds the volume.
 pub(super) fn build(
     files: &[PathBuf],
@@ -76,13 +241,47 @@ pub(super) fn build(
     opts: &LoadOptions,
     mut notes: Vec<String>,
 ) -> Result<Loaded> {
-    let img = |i: usize| infos[i].image.as_ref().expect("series members are images");
-    let first = &infos[members[0]];
-    let r = img(members[0]);
+    let stack = Stack::new(infos, members);
+    let r = stack.reference();
+    check_same_format(&stack)?;
+    let mut warnings = Vec::new();
+    let iop = common_orientation(&stack)?;
+    let ps = pixel_spacing(&stack, &mut warnings)?;
+    let n_dir = iop.map(|o| normal(&o));
+    let placed = place_slices(&stack, n_dir, ps, &mut notes, &mut warnings)?;
+    let direction = direction(iop, n_dir, &mut notes);
+    let sorted: Vec<SliceRef> = placed.order.iter().map(|&k| stack.slices[k]).collect();
 
-    // Same image size and sample type everywhere.
-    for &i in &members[1..] {
-        let m = img(i);
+    let set = set_path(files);
+    let dims = [r.cols as u64, r.rows as u64, sorted.len() as u64];
+    let total = check_dims(&set, Location::File, dims, opts.max_voxels)?;
+    let used = files_used(&sorted);
+    let parts = decode(&stack, &used, opts)?;
+    let frame_len = r.rows * r.cols;
+    let data = assemble(&parts, &sorted, frame_len, total);
+    let geometry = Geometry {
+        dims: [r.cols, r.rows, sorted.len()],
+        spacing: [ps[1], ps[0], placed.dz],
+        origin: placed.origin,
+        direction,
+    };
+    let volume = Volume::new(geometry, data).map_err(|e| volume_error(&set, Location::File, e))?;
+    let mut volume = rescale(volume, &stack, &sorted, &set, frame_len, &mut warnings)?;
+    describe(&mut volume, &stack, &sorted, warnings, &mut notes);
+    note_files_read(&stack, &sorted, &used, &mut notes);
+    Ok(Loaded {
+        volume,
+        format: Format::Dicom,
+        files: used.iter().map(|&i| infos[i].path.clone()).collect(),
+        notes,
+    })
+}
+
+/// Same image size and sample type everywhere: slices that differ cannot be stacked.
+fn check_same_format(stack: &Stack<'_>) -> Result<()> {
+    let r = stack.reference();
+    for &i in &stack.members[1..] {
+        let m = stack.image(i);
         let checks: [(Tag, i64, i64); 4] = [
             (tags::ROWS, m.rows as i64, r.rows as i64),
             (tags::COLUMNS, m.cols as i64, r.cols as i64),
@@ -97,206 +296,37 @@ pub(super) fn build(
             if got != want {
                 return Err(Error::new(
                     ErrorKind::Header,
-                    &infos[i].path,
+                    &stack.infos[i].path,
                     element(tag),
                     format!(
                         "is {got} here but {want} in {} of the same series; slices of different \
                          size or type cannot be stacked",
-                        short(&first.path)
+                        short(&stack.first().path)
                     ),
                 ));
             }
         }
     }
+    Ok(())
+}
 
-    let slices: Vec<SliceRef> = members
-        .iter()
-        .flat_map(|&file| (0..img(file).frames.len()).map(move |frame| SliceRef { file, frame }))
-        .collect();
-    let frame_of = |s: &SliceRef| &img(s.file).frames[s.frame];
-    let mut warnings = Vec::new();
-
-    // Orientation: one for all slices.
-    let iop = slices.iter().find_map(|s| frame_of(s).iop);
-    if let Some(o) = iop {
-        for s in &slices {
-            if let Some(x) = frame_of(s).iop
-                && x.iter()
-                    .zip(o.iter())
-                    .any(|(a, b)| (a - b).abs() > GEOMETRY_TOLERANCE)
-            {
-                return Err(Error::new(
-                    ErrorKind::Header,
-                    &infos[s.file].path,
-                    element(tags::IMAGE_ORIENTATION_PATIENT),
-                    format!(
-                        "{x:?} differs from {o:?} elsewhere in the series (frame {}); slices of \
-                         different orientation cannot be stacked",
-                        s.frame + 1
-                    ),
-                ));
-            }
-        }
-    }
-
-    // Pixel spacing: one for all files.
-    let spacing_of = |i: usize| img(i).pixel_spacing.or(img(i).imager_spacing);
-    let ps = spacing_of(members[0]);
-    for &i in members {
-        if let (Some(a), Some(b)) = (spacing_of(i), ps)
-            && ((a[0] - b[0]).abs() > GEOMETRY_TOLERANCE * b[0]
-                || (a[1] - b[1]).abs() > GEOMETRY_TOLERANCE * b[1])
-        {
-            return Err(Error::new(
-                ErrorKind::Header,
-                &infos[i].path,
-                element(tags::PIXEL_SPACING),
-                format!(
-                    "{}\\{} differs from {}\\{} in {}",
-                    a[0],
-                    a[1],
-                    b[0],
-                    b[1],
-                    short(&first.path)
-                ),
-            ));
-        }
-    }
-    let ps = match (r.pixel_spacing, r.imager_spacing) {
-        (Some(p), _) => p,
-        (None, Some(p)) => {
-            warnings.push(format!(
-                "no PixelSpacing: ImagerPixelSpacing {}\\{} mm used (measured at the detector, not \
-                 corrected for magnification)",
-                p[0], p[1]
-            ));
-            p
-        }
-        (None, None) => {
-            warnings.push("no PixelSpacing: 1 x 1 mm pixels assumed".to_string());
-            [1.0, 1.0]
-        }
-    };
-
-    // Order along the normal.
-    let n_dir = iop.map(|o| normal(&o));
-    let positions: Option<Vec<[f64; 3]>> = slices.iter().map(|s| frame_of(s).pos).collect();
-    let slice_label = |s: &SliceRef| {
-        if img(s.file).frames.len() > 1 {
-            format!("frame {} of {}", s.frame + 1, short(&infos[s.file].path))
-        } else {
-            short(&infos[s.file].path)
-        }
-    };
-    let (order, dz, origin) = match (&positions, n_dir) {
-        (Some(pos), Some(nv)) if slices.len() > 1 => {
-            let (order, sorted) = sort_by_projection(pos, nv);
-            if let Some((a, b)) = duplicate(&sorted) {
-                let (sa, sb) = (&slices[order[a]], &slices[order[b]]);
-                return Err(Error::new(
-                    ErrorKind::Header,
-                    &infos[sb.file].path,
-                    element(tags::IMAGE_POSITION_PATIENT),
-                    format!(
-                        "{} is at the same position along the slice normal ({:.3} mm) as {}; \
-                         duplicate slices (or a series of several phases or echoes) cannot be stacked",
-                        slice_label(sb),
-                        sorted[b],
-                        slice_label(sa)
-                    ),
-                ));
-            }
-            let sp = slice_spacing(&sorted);
-            if !sp.irregular.is_empty() {
-                warnings.push(irregular_warning(&sorted, &sp));
-            }
-            // In-plane drift of the positions (gantry tilt): the box would be sheared.
-            let (p0, p1) = (pos[order[0]], pos[order[order.len() - 1]]);
-            let d = [p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]];
-            let along = dot(d, nv);
-            let drift = [
-                d[0] - along * nv[0],
-                d[1] - along * nv[1],
-                d[2] - along * nv[2],
-            ];
-            let drift = dot(drift, drift).sqrt();
-            if drift > 0.5 * ps[0].min(ps[1]) {
-                warnings.push(format!(
-                    "the slice positions shift by {drift:.2} mm within the slice plane across the \
-                     stack (gantry tilt or a sheared acquisition); the volume is built as an \
-                     unsheared box, so it is distorted by that much"
-                ));
-            }
-            let origin = pos[order[0]];
-            (order, sp.median, origin)
-        }
-        _ => {
-            let mut order: Vec<usize> = (0..slices.len()).collect();
-            if slices.len() > 1 {
-                // Files by InstanceNumber (then name), frames in file order.
-                order.sort_by_key(|&k| {
-                    let s = &slices[k];
-                    (infos[s.file].instance.unwrap_or(i64::MAX), s.file, s.frame)
-                });
-                notes.push(if positions.is_none() {
-                    if members.len() > 1 {
-                        "some slices have no ImagePositionPatient: slices ordered by InstanceNumber"
-                            .to_string()
-                    } else {
-                        "the frames have no positions of their own: frames taken in file order"
-                            .to_string()
-                    }
-                } else {
-                    "no ImageOrientationPatient: slices ordered by InstanceNumber".to_string()
-                });
-            }
-            let dz = r.between.or(r.thickness);
-            let dz = match dz {
-                Some(d) => d,
-                None if slices.len() > 1 => {
-                    warnings.push(
-                        "no slice positions, SpacingBetweenSlices or SliceThickness: 1 mm slice \
-                         spacing assumed"
-                            .to_string(),
-                    );
-                    1.0
-                }
-                None => 1.0,
-            };
-            let s0 = &slices[order[0]];
-            let origin = frame_of(s0).pos.or(img(s0.file).ipp).unwrap_or([0.0; 3]);
-            (order, dz, origin)
-        }
-    };
-    let dz = if slices.len() == 1 {
-        r.thickness.or(r.between).unwrap_or(1.0)
-    } else {
-        dz
-    };
-    let direction = match (iop, n_dir) {
-        (Some(o), Some(nv)) => [
-            [o[0], o[3], nv[0]],
-            [o[1], o[4], nv[1]],
-            [o[2], o[5], nv[2]],
-        ],
-        _ => {
-            notes.push("no ImageOrientationPatient: axis-aligned orientation assumed".to_string());
-            vge_volume::IDENTITY
-        }
-    };
-    let sorted: Vec<SliceRef> = order.iter().map(|&k| slices[k]).collect();
-
-    let set = set_path(files);
-    let dims = [r.cols as u64, r.rows as u64, sorted.len() as u64];
-    let total = check_dims(&set, Location::File, dims, opts.max_voxels)?;
-
-    // Pass 2: pixels of the files used, in parallel.
+/// The files the sorted slices come from, each once, in slice order.
+fn files_used(sorted: &[SliceRef]) -> Vec<usize> {
     let mut used: Vec<usize> = Vec::new();
-    for s in &sorted {
+    for s in sorted {
         if !used.contains(&s.file) {
             used.push(s.file);
         }
     }
+    used
+}
+
+/// Pass 2: the stored values of the files used, in parallel; the first error in file order wins.
+fn decode(
+    stack: &Stack<'_>,
+    used: &[usize],
+    opts: &LoadOptions,
+) -> Result<BTreeMap<usize, VoxelData>> {
     let pb = progress::bar(
         used.len() as u64,
         "DICOM slices",
@@ -305,7 +335,7 @@ pub(super) fn build(
     let decoded: Vec<Result<VoxelData>> = used
         .par_iter()
         .map(|&i| {
-            let r = read_pixels(&infos[i], img(i));
+            let r = read_pixels(&stack.infos[i], stack.image(i));
             pb.inc(1);
             r
         })
@@ -315,48 +345,63 @@ pub(super) fn build(
     for (&i, d) in used.iter().zip(decoded) {
         parts.insert(i, d?);
     }
-    let frame_len = r.rows * r.cols;
-    let data = assemble(&parts, &sorted, frame_len, total);
+    Ok(parts)
+}
 
-    let geometry = Geometry {
-        dims: [r.cols, r.rows, sorted.len()],
-        spacing: [ps[1], ps[0], dz],
-        origin,
-        direction,
-    };
-    let mut volume =
-        Volume::new(geometry, data).map_err(|e| volume_error(&set, Location::File, e))?;
-
-    // Rescale: one for all slices, else each slice its own into f32.
+/// The modality rescale: one for all slices, else each slice its own into f32 (with a warning).
+fn rescale(
+    mut volume: Volume,
+    stack: &Stack<'_>,
+    sorted: &[SliceRef],
+    set: &Path,
+    frame_len: usize,
+    warnings: &mut Vec<String>,
+) -> Result<Volume> {
     let rescales: Vec<Rescale> = sorted
         .iter()
-        .map(|s| frame_of(s).rescale.unwrap_or(Rescale::IDENTITY))
+        .map(|s| stack.frame(s).rescale.unwrap_or(Rescale::IDENTITY))
         .collect();
-    let any_rescale = sorted.iter().any(|s| frame_of(s).rescale.is_some());
     if rescales.iter().all(|x| *x == rescales[0]) {
         if !rescales[0].is_identity() {
             volume = volume.rescaled(rescales[0]).map_err(|e| {
-                volume_error(&infos[sorted[0].file].path, element(tags::RESCALE_SLOPE), e)
+                volume_error(
+                    &stack.infos[sorted[0].file].path,
+                    element(tags::RESCALE_SLOPE),
+                    e,
+                )
             })?;
         }
-    } else {
-        let (lo, hi) = rescales
-            .iter()
-            .fold((rescales[0], rescales[0]), |(lo, hi), x| {
-                (
-                    if x.slope < lo.slope { *x } else { lo },
-                    if x.slope > hi.slope { *x } else { hi },
-                )
-            });
-        let data = per_slice_rescale(volume.data(), frame_len, &rescales);
-        let geometry = volume.geometry().clone();
-        volume = Volume::new(geometry, data).map_err(|e| volume_error(&set, Location::File, e))?;
-        warnings.push(format!(
-            "the slices have different RescaleSlope/RescaleIntercept (e.g. {} / {} and {} / {}); \
-             each slice was rescaled by its own values into f32",
-            lo.slope, lo.intercept, hi.slope, hi.intercept
-        ));
+        return Ok(volume);
     }
+    let (lo, hi) = rescales
+        .iter()
+        .fold((rescales[0], rescales[0]), |(lo, hi), x| {
+            (
+                if x.slope < lo.slope { *x } else { lo },
+                if x.slope > hi.slope { *x } else { hi },
+            )
+        });
+    let data = per_slice_rescale(volume.data(), frame_len, &rescales);
+    let geometry = volume.geometry().clone();
+    let volume = Volume::new(geometry, data).map_err(|e| volume_error(set, Location::File, e))?;
+    warnings.push(format!(
+        "the slices have different RescaleSlope/RescaleIntercept (e.g. {} / {} and {} / {}); \
+         each slice was rescaled by its own values into f32",
+        lo.slope, lo.intercept, hi.slope, hi.intercept
+    ));
+    Ok(volume)
+}
+
+/// The volume's units, modality and warnings, and the notes on how values are to be read.
+fn describe(
+    volume: &mut Volume,
+    stack: &Stack<'_>,
+    sorted: &[SliceRef],
+    mut warnings: Vec<String>,
+    notes: &mut Vec<String>,
+) {
+    let r = stack.reference();
+    let any_rescale = sorted.iter().any(|s| stack.frame(s).rescale.is_some());
     if r.modality_lut && !any_rescale {
         warnings.push(
             "a Modality LUT Sequence (0028,3000) is present but not applied: values are stored values"
@@ -369,7 +414,7 @@ pub(super) fn build(
                 .to_string(),
         );
     }
-    let modality = first.modality.clone();
+    let modality = stack.first().modality.clone();
     volume.meta.units = if let Some(t) = &r.rescale_type {
         Some(t.clone())
     } else if modality.as_deref() == Some("CT") {
@@ -381,7 +426,17 @@ pub(super) fn build(
     };
     volume.meta.modality = modality;
     volume.meta.warnings.extend(warnings);
+}
 
+/// Notes on the files read: how files without meta information were read, and a summary of the
+/// slices, files, series and transfer syntaxes.
+fn note_files_read(
+    stack: &Stack<'_>,
+    sorted: &[SliceRef],
+    used: &[usize],
+    notes: &mut Vec<String>,
+) {
+    let infos = stack.infos;
     let headless: Vec<&String> = used
         .iter()
         .filter_map(|&i| infos[i].headless_note.as_ref())
@@ -394,24 +449,23 @@ pub(super) fn build(
         });
     }
     let mut names: Vec<&str> = Vec::new();
-    for &i in &used {
+    for &i in used {
         if !names.contains(&infos[i].syntax.name) {
             names.push(infos[i].syntax.name);
         }
     }
+    let first = stack.first();
     notes.push(format!(
         "{} slice(s) from {} DICOM file(s) of series {}; transfer syntax {}",
         sorted.len(),
         used.len(),
-        series_label(first.series_uid.as_deref().unwrap_or(""), members, infos),
+        series_label(
+            first.series_uid.as_deref().unwrap_or(""),
+            stack.members,
+            infos
+        ),
         names.join(", ")
     ));
-    Ok(Loaded {
-        volume,
-        format: Format::Dicom,
-        files: used.iter().map(|&i| infos[i].path.clone()).collect(),
-        notes,
-    })
 }
 
 /// Copies the frames of the decoded files into one volume in slice order.
