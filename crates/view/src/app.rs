@@ -6,11 +6,11 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use eframe::egui::{self, Color32, Key, Pos2, Rect, TextureOptions, Vec2};
-use vge_render::{Camera, Image, Renderer};
+use vge_render::{Accel, Camera, Image, Mode, Renderer};
 use vge_transfer::{PRESETS, VolumeStats};
 use vge_volume::{Histogram, Volume};
 
-use crate::session::{ACCELS, MODES, Session, ShadeState, VolumeSource};
+use crate::session::{Session, ShadeState, VolumeSource};
 use crate::tfedit::{self, EditState};
 use crate::worker::{Done, Request, Worker};
 use crate::{Headless, Options, Outcome};
@@ -438,10 +438,10 @@ impl App {
         egui::ComboBox::from_label("blend mode")
             .selected_text(r.mode.clone())
             .show_ui(ui, |ui| {
-                for m in MODES {
-                    if ui.selectable_label(r.mode == m, m).clicked() {
+                for m in Mode::NAMES {
+                    if ui.selectable_label(r.mode == *m, *m).clicked() {
                         r.mode = m.to_string();
-                        if m == "iso" && r.iso.is_none() {
+                        if r.needs_iso() && r.iso.is_none() {
                             let (lo, hi) = self.vol.stats.range;
                             r.iso = Some((lo + hi) / 2.0);
                         }
@@ -449,7 +449,7 @@ impl App {
                     }
                 }
             });
-        if r.mode == "iso" {
+        if r.needs_iso() {
             let (lo, hi) = self.vol.stats.range;
             let mut v = r.iso.unwrap_or((lo + hi) / 2.0);
             if ui
@@ -492,16 +492,16 @@ impl App {
             .add(egui::Slider::new(&mut r.ert, 0.5..=1.0).text("termination"))
             .changed();
         egui::ComboBox::from_label("acceleration")
-            .selected_text(r.accel.clone())
+            .selected_text(r.accel.name())
             .show_ui(ui, |ui| {
-                for a in ACCELS {
-                    if ui.selectable_label(r.accel == a, a).clicked() {
-                        r.accel = a.to_string();
+                for a in Accel::ALL {
+                    if ui.selectable_label(r.accel == *a, a.name()).clicked() {
+                        r.accel = *a;
                         changed = true;
                     }
                 }
             });
-        if r.accel == "adaptive" {
+        if r.accel == Accel::Adaptive {
             changed |= ui
                 .add(
                     egui::Slider::new(&mut r.epsilon, 0.0..=0.2)

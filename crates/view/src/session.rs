@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use vge_io::{LoadOptions, RawParams};
-use vge_render::{Accel, Mode, Orbit, Settings, Shading};
+use vge_render::{Accel, Mode, ModeError, Orbit, Settings, Shading};
 use vge_transfer::TransferFunction;
 
 /// The version this build writes and reads.
@@ -143,13 +143,16 @@ impl Default for ShadeState {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RenderState {
-    /// composite, mip, minip, average or iso.
+    /// The blend mode's name, one of [`Mode::NAMES`]. A name, not a [`Mode`]: the isovalue is
+    /// kept apart in [`Self::iso`], so that it survives a visit to another mode.
+    #[serde(deserialize_with = "names::mode")]
     pub mode: String,
-    /// The isovalue of `iso`.
+    /// The isovalue of `iso` (kept, and ignored, in the other modes).
     #[serde(default)]
     pub iso: Option<f64>,
-    /// none, leap, leap+ert or adaptive.
-    pub accel: String,
+    /// The accelerations, by name.
+    #[serde(with = "names")]
+    pub accel: Accel,
     pub epsilon: f32,
     /// Sample distance in units of the smallest voxel spacing.
     pub step: f64,
@@ -167,15 +170,16 @@ pub struct RenderState {
 
 impl Default for RenderState {
     fn default() -> Self {
+        let s = Settings::default();
         RenderState {
-            mode: "composite".into(),
+            mode: s.mode.name().into(),
             iso: None,
-            accel: "leap+ert".into(),
-            epsilon: vge_render::DEFAULT_EPSILON,
+            accel: s.accel,
+            epsilon: s.epsilon,
             step: 1.0,
-            ert: vge_render::DEFAULT_ERT,
+            ert: s.ert,
             shading: Some(ShadeState::default()),
-            background: [0.0; 3],
+            background: s.background,
             crop: None,
             width: 512,
             height: 512,
@@ -183,72 +187,33 @@ impl Default for RenderState {
     }
 }
 
-/// The names [`RenderState::mode`] takes.
-pub const MODES: [&str; 5] = ["composite", "mip", "minip", "average", "iso"];
-/// The names [`RenderState::accel`] takes.
-pub const ACCELS: [&str; 4] = ["none", "leap", "leap+ert", "adaptive"];
+/// The largest width and height a session takes.
+pub const MAX_SIZE: usize = 16384;
 
 impl RenderState {
-    /// The renderer's settings for a volume whose smallest spacing is `min_spacing`.
+    /// The blend mode: the name with the isovalue if the name is `iso`.
+    pub fn mode(&self) -> Result<Mode, ModeError> {
+        let iso = self.iso.filter(|_| self.needs_iso());
+        Mode::from_name(&self.mode, iso)
+    }
+
+    /// True when the mode is `iso`, the one that takes a value.
+    pub fn needs_iso(&self) -> bool {
+        Mode::from_name(&self.mode, None) == Err(ModeError::IsoWithoutValue)
+    }
+
+    /// The renderer's settings for a volume whose smallest spacing is `min_spacing`, checked by
+    /// [`Settings::validate`] (and the size, which is the session's own).
     pub fn settings(&self, min_spacing: f64) -> Result<Settings, String> {
-        let mode = match self.mode.as_str() {
-            "composite" => Mode::Composite,
-            "mip" => Mode::Mip,
-            "minip" => Mode::Minip,
-            "average" => Mode::Average,
-            "iso" => Mode::Iso(self.iso.ok_or("mode iso needs an iso value")?),
-            m => return Err(format!("mode '{m}' is not one of {}", MODES.join(", "))),
-        };
-        let accel = match self.accel.as_str() {
-            "none" => Accel::None,
-            "leap" => Accel::Leap,
-            "leap+ert" => Accel::LeapErt,
-            "adaptive" => Accel::Adaptive,
-            a => return Err(format!("accel '{a}' is not one of {}", ACCELS.join(", "))),
-        };
-        if !(self.step.is_finite() && self.step > 0.0 && self.step <= 64.0) {
-            return Err("step must be in (0, 64]".into());
+        let mode = self.mode().map_err(|e| e.to_string())?;
+        if !(1..=MAX_SIZE).contains(&self.width) || !(1..=MAX_SIZE).contains(&self.height) {
+            return Err(format!("width and height must be 1..={MAX_SIZE}"));
         }
-        if !(self.epsilon.is_finite() && self.epsilon >= 0.0) {
-            return Err("epsilon must be a non-negative number".into());
-        }
-        if !(self.ert > 0.0 && self.ert <= 1.0) {
-            return Err("ert must be in (0, 1]".into());
-        }
-        if !(1..=16384).contains(&self.width) || !(1..=16384).contains(&self.height) {
-            return Err("width and height must be 1..=16384".into());
-        }
-        if let Some(sh) = &self.shading {
-            let w = [sh.ambient, sh.diffuse, sh.specular];
-            let weights_ok = w.iter().all(|x| x.is_finite() && (0.0..=100.0).contains(x));
-            let shininess_ok = sh.shininess.is_finite() && (0.0..=10000.0).contains(&sh.shininess);
-            if !(weights_ok && shininess_ok) {
-                return Err(
-                    "shading weights must be in 0..=100 and the shininess in 0..=10000".into(),
-                );
-            }
-        }
-        if !self
-            .background
-            .iter()
-            .all(|c| c.is_finite() && (0.0..=1.0).contains(c))
-        {
-            return Err("background components must be in 0..=1".into());
-        }
-        if self.iso.is_some_and(|v| !v.is_finite())
-            || self
-                .crop
-                .is_some_and(|(a, b)| !a.iter().chain(&b).all(|x| x.is_finite()))
-        {
-            return Err("iso and crop must be finite".into());
-        }
-        Ok(Settings {
+        let mut settings = Settings {
             mode,
-            accel,
-            integrator: Default::default(),
+            accel: self.accel,
             epsilon: self.epsilon,
-            encoder: Default::default(),
-            step: self.step * min_spacing,
+            step: self.step,
             ert: self.ert,
             shading: self.shading.map(|s| Shading {
                 ambient: s.ambient,
@@ -259,10 +224,44 @@ impl RenderState {
             }),
             background: self.background,
             crop: self.crop,
-            planes: Vec::new(),
-            jitter: None,
-            reference: false,
-        })
+            ..Settings::default()
+        };
+        // The session's step is already in voxels: checked as such, exactly, then made world
+        // units (dividing the scaled step again could round 64 voxels past the bound).
+        settings.validate(1.0).map_err(|e| e.to_string())?;
+        settings.step *= min_spacing;
+        Ok(settings)
+    }
+}
+
+/// Settings (de)serialised by their names in vge-render's tables.
+mod names {
+    use std::fmt::Display;
+    use std::str::FromStr;
+
+    use serde::de::Error;
+    use serde::{Deserialize, Deserializer, Serializer};
+    use vge_render::{Mode, ModeError};
+
+    pub fn serialize<T: Display, S: Serializer>(value: &T, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(value)
+    }
+
+    pub fn deserialize<'de, T, D>(d: D) -> Result<T, D::Error>
+    where
+        T: FromStr<Err: Display>,
+        D: Deserializer<'de>,
+    {
+        String::deserialize(d)?.parse().map_err(D::Error::custom)
+    }
+
+    /// A mode's name, refused here (with its place in the file) when it is not in the table.
+    pub fn mode<'de, D: Deserializer<'de>>(d: D) -> Result<String, D::Error> {
+        let name = String::deserialize(d)?;
+        match Mode::from_name(&name, None) {
+            Err(ModeError::Unknown(e)) => Err(D::Error::custom(e)),
+            _ => Ok(name),
+        }
     }
 }
 
@@ -440,5 +439,106 @@ mod tests {
 
     fn s_json() -> String {
         session().to_json()
+    }
+
+    #[test]
+    fn names_are_refused_where_they_stand_in_the_file() {
+        let e = Session::from_json(&s_json().replace("\"leap+ert\"", "\"fast\""), "t.json")
+            .unwrap_err();
+        assert!(
+            e.contains("accel 'fast' is not one of") && e.contains("line"),
+            "{e}"
+        );
+        let e = Session::from_json(&s_json().replace("\"mip\"", "\"glow\""), "t.json").unwrap_err();
+        assert!(
+            e.contains("mode 'glow' is not one of") && e.contains("line"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn the_settings_are_checked_by_the_library_and_the_size_by_the_session() {
+        let r = RenderState::default();
+        let s = r.settings(0.3).unwrap();
+        assert_eq!(
+            (s.mode, s.accel, s.step),
+            (Mode::Composite, Accel::LeapErt, 0.3)
+        );
+        // The step is bounded in voxels, exactly, whatever the spacing.
+        let r = RenderState {
+            step: 64.0,
+            ..RenderState::default()
+        };
+        assert!(r.settings(0.3).is_ok());
+        for (bad, needle) in [
+            (
+                RenderState {
+                    step: 64.5,
+                    ..r.clone()
+                },
+                "step",
+            ),
+            (
+                RenderState {
+                    ert: 0.0,
+                    ..r.clone()
+                },
+                "ert",
+            ),
+            (
+                RenderState {
+                    epsilon: -1.0,
+                    ..r.clone()
+                },
+                "epsilon",
+            ),
+            (
+                RenderState {
+                    background: [2.0; 3],
+                    ..r.clone()
+                },
+                "background",
+            ),
+            (
+                RenderState {
+                    width: 0,
+                    ..r.clone()
+                },
+                "width",
+            ),
+            (
+                RenderState {
+                    height: MAX_SIZE + 1,
+                    ..r.clone()
+                },
+                "height",
+            ),
+            (
+                RenderState {
+                    mode: "iso".into(),
+                    ..r.clone()
+                },
+                "iso value",
+            ),
+            (
+                RenderState {
+                    mode: "iso".into(),
+                    iso: Some(f64::NAN),
+                    ..r.clone()
+                },
+                "iso",
+            ),
+        ] {
+            let e = bad.settings(1.0).unwrap_err();
+            assert!(e.contains(needle), "{e}");
+        }
+        // An isovalue left from mode iso does not bother the others.
+        let mip = RenderState {
+            mode: "mip".into(),
+            iso: Some(3.0),
+            ..RenderState::default()
+        };
+        assert_eq!(mip.settings(1.0).unwrap().mode, Mode::Mip);
+        assert!(!mip.needs_iso());
     }
 }
