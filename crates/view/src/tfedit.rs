@@ -66,13 +66,66 @@ pub fn editor(
     hist: &Histogram,
     state: &mut EditState,
 ) -> bool {
-    let mut changed = false;
     let (lo, hi) = (hist.min, hist.max.max(hist.min + 1e-9));
     let width = ui.available_width().max(120.0);
     let (resp, painter) = ui.allocate_painter(Vec2::new(width, 150.0), Sense::click_and_drag());
-    let rect = resp.rect;
-    painter.rect_filled(rect, 2.0, Color32::from_gray(24));
-    // The histogram, log-scaled.
+    let plot = Plot {
+        rect: resp.rect,
+        lo,
+        hi,
+    };
+    painter.rect_filled(plot.rect, 2.0, Color32::from_gray(24));
+    draw_histogram(&painter, plot.rect, hist);
+    let mut changed = edit_points(&resp, &plot, &mut tf.opacity, state);
+    draw_opacity(&painter, &plot, tf);
+    resp.on_hover_text("drag: move · double-click: add · right-click: delete");
+    colour_bar(ui, width, tf, lo, hi);
+    changed |= colour_stops(ui, tf, lo, hi);
+    if changed {
+        tf.color.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    }
+    changed
+}
+
+/// The opacity plot: values `lo..hi` across `rect`, opacity up it on the square-root scale.
+struct Plot {
+    rect: Rect,
+    lo: f64,
+    hi: f64,
+}
+
+impl Plot {
+    /// Where value `v` at opacity `a` is drawn.
+    fn screen(&self, v: f64, a: f64) -> Pos2 {
+        let r = self.rect;
+        Pos2::new(
+            r.left() + ((v - self.lo) / (self.hi - self.lo)) as f32 * r.width(),
+            r.bottom() - opacity_to_frac(a) as f32 * r.height(),
+        )
+    }
+
+    /// The value and opacity under a screen position.
+    fn value_at(&self, p: Pos2) -> (f64, f64) {
+        let r = self.rect;
+        (
+            self.lo + ((p.x - r.left()) / r.width()) as f64 * (self.hi - self.lo),
+            frac_to_opacity(((r.bottom() - p.y) / r.height()) as f64),
+        )
+    }
+
+    /// The point within 10 points of `pos`, the nearest.
+    fn nearest(&self, pos: Pos2, pts: &[[f64; 2]]) -> Option<usize> {
+        pts.iter()
+            .enumerate()
+            .map(|(i, p)| (i, self.screen(p[0], p[1]).distance(pos)))
+            .filter(|(_, d)| *d < 10.0)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(i, _)| i)
+    }
+}
+
+/// The histogram, log-scaled, as bars across `rect`.
+fn draw_histogram(painter: &egui::Painter, rect: Rect, hist: &Histogram) {
     let max = hist.counts.iter().copied().max().unwrap_or(1).max(1) as f64;
     let n = hist.counts.len().max(1);
     let bw = rect.width() / n as f32;
@@ -91,38 +144,27 @@ pub fn editor(
             Color32::from_gray(70),
         );
     }
-    let to_screen = |v: f64, a: f64| {
-        Pos2::new(
-            rect.left() + ((v - lo) / (hi - lo)) as f32 * rect.width(),
-            rect.bottom() - opacity_to_frac(a) as f32 * rect.height(),
-        )
-    };
-    let from_screen = |p: Pos2| {
-        (
-            lo + ((p.x - rect.left()) / rect.width()) as f64 * (hi - lo),
-            frac_to_opacity(((rect.bottom() - p.y) / rect.height()) as f64),
-        )
-    };
-    // Interaction.
-    let nearest = |pos: Pos2, pts: &[[f64; 2]]| {
-        pts.iter()
-            .enumerate()
-            .map(|(i, p)| (i, to_screen(p[0], p[1]).distance(pos)))
-            .filter(|(_, d)| *d < 10.0)
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-            .map(|(i, _)| i)
-    };
+}
+
+/// Drag, add and delete opacity points; true if they changed.
+fn edit_points(
+    resp: &egui::Response,
+    plot: &Plot,
+    pts: &mut Vec<[f64; 2]>,
+    state: &mut EditState,
+) -> bool {
+    let mut changed = false;
     if resp.drag_started()
         && let Some(pos) = resp.interact_pointer_pos()
     {
-        state.dragging = nearest(pos, &tf.opacity);
+        state.dragging = plot.nearest(pos, pts);
     }
     if resp.dragged()
         && let (Some(i), Some(pos)) = (state.dragging, resp.interact_pointer_pos())
-        && i < tf.opacity.len()
+        && i < pts.len()
     {
-        let (v, a) = from_screen(pos);
-        move_point(&mut tf.opacity, i, v, a);
+        let (v, a) = plot.value_at(pos);
+        move_point(pts, i, v, a);
         changed = true;
     }
     if resp.drag_stopped() {
@@ -130,20 +172,24 @@ pub fn editor(
     }
     if resp.double_clicked()
         && let Some(pos) = resp.interact_pointer_pos()
-        && nearest(pos, &tf.opacity).is_none()
+        && plot.nearest(pos, pts).is_none()
     {
-        let (v, a) = from_screen(pos);
-        insert_point(&mut tf.opacity, v, a);
+        let (v, a) = plot.value_at(pos);
+        insert_point(pts, v, a);
         changed = true;
     }
     if resp.secondary_clicked()
         && let Some(pos) = resp.interact_pointer_pos()
-        && let Some(i) = nearest(pos, &tf.opacity)
+        && let Some(i) = plot.nearest(pos, pts)
     {
-        changed |= delete_point(&mut tf.opacity, i);
+        changed |= delete_point(pts, i);
     }
-    // The opacity curve, coloured by the TF.
-    let pts: Vec<Pos2> = tf.opacity.iter().map(|p| to_screen(p[0], p[1])).collect();
+    changed
+}
+
+/// The opacity curve, its points coloured by the TF.
+fn draw_opacity(painter: &egui::Painter, plot: &Plot, tf: &TransferFunction) {
+    let pts: Vec<Pos2> = tf.opacity.iter().map(|p| plot.screen(p[0], p[1])).collect();
     painter.add(Shape::line(pts.clone(), Stroke::new(1.5, Color32::WHITE)));
     for (p, o) in pts.iter().zip(&tf.opacity) {
         painter.circle(
@@ -153,8 +199,10 @@ pub fn editor(
             Stroke::new(1.0, Color32::WHITE),
         );
     }
-    resp.on_hover_text("drag: move · double-click: add · right-click: delete");
-    // The colour bar.
+}
+
+/// The TF's colour over `lo..hi`, in 64 steps.
+fn colour_bar(ui: &mut egui::Ui, width: f32, tf: &TransferFunction, lo: f64, hi: f64) {
     let (bar, bp) = ui.allocate_painter(Vec2::new(width, 14.0), Sense::hover());
     let steps = 64;
     for i in 0..steps {
@@ -172,7 +220,12 @@ pub fn editor(
             to_color(tf.color_at(v)),
         );
     }
-    // Colour stops.
+}
+
+/// One row per colour stop (colour, value, delete), and a button to add one; true if they
+/// changed.
+fn colour_stops(ui: &mut egui::Ui, tf: &mut TransferFunction, lo: f64, hi: f64) -> bool {
+    let mut changed = false;
     let mut delete = None;
     for (i, c) in tf.color.iter_mut().enumerate() {
         ui.horizontal(|ui| {
@@ -209,9 +262,6 @@ pub fn editor(
         let i = tf.color.partition_point(|p| p[0] < v);
         tf.color.insert(i, [v, c[0], c[1], c[2]]);
         changed = true;
-    }
-    if changed {
-        tf.color.sort_by(|a, b| a[0].total_cmp(&b[0]));
     }
     changed
 }
