@@ -1,4 +1,7 @@
-//! The window: the latest frame in the middle, the controls on the side, the mouse and keys.
+//! The window: the latest frame in the middle, the controls on the side ([`panel`]), the mouse
+//! and keys.
+
+mod panel;
 
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{Receiver, channel};
@@ -6,20 +9,22 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use eframe::egui::{self, Color32, Key, Pos2, Rect, TextureOptions, Vec2};
-use vge_render::{Accel, Camera, Image, Mode, Renderer};
-use vge_transfer::{PRESETS, VolumeStats};
+use vge_render::{Camera, Image, Renderer};
+use vge_transfer::VolumeStats;
 use vge_volume::{Histogram, Volume};
 
-use crate::session::{Session, ShadeState, VolumeSource};
-use crate::tfedit::{self, EditState};
+use crate::script::{Next, Script};
+use crate::session::{CameraState, Session, VolumeSource};
+use crate::tfedit::EditState;
 use crate::worker::{Done, Request, Worker};
-use crate::{Headless, Options, Outcome};
-
-/// The last frame's ms, samples per pixel, safe mode and map-build times.
-type LastFrame = (f64, f64, bool, Option<(f64, f64)>);
+use crate::{Options, Outcome};
 
 /// How long after the last input the view still counts as moving (LOD frames).
 const SETTLE: Duration = Duration::from_millis(250);
+
+/// The smallest frame edge: a tiny panel still gets a (tiny) frame, so that a scripted run
+/// always advances.
+const MIN_EDGE: usize = 8;
 
 /// A loaded volume with its renderer.
 pub(crate) struct Loaded {
@@ -87,14 +92,50 @@ impl Rate {
     }
 }
 
-struct HeadlessRun {
-    spec: Headless,
-    /// The last frame received (a watchdog ends a run that stalls).
-    progress: Instant,
-    done_frames: usize,
-    start: Option<Instant>,
-    finished_at: Option<Instant>,
-    waiting_screenshot: bool,
+/// Which frame: the state's generation, the size, and whether at full quality. What was posted
+/// to the worker and what is shown are both keyed so.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct FrameKey {
+    generation: u64,
+    width: usize,
+    height: usize,
+    full_quality: bool,
+}
+
+impl FrameKey {
+    fn of(d: &Done) -> FrameKey {
+        FrameKey {
+            generation: d.generation,
+            width: d.image.width,
+            height: d.image.height,
+            full_quality: d.full,
+        }
+    }
+}
+
+/// What the last frame cost, for the overlay.
+#[derive(Clone, Copy, Debug)]
+struct FrameStats {
+    ms: f64,
+    samples_per_pixel: f64,
+    /// Rendered in the safe mode (maps building).
+    safe: bool,
+    /// The last map build: distance map and step codes, ms.
+    maps_ms: Option<(f64, f64)>,
+}
+
+/// The line under the session buttons: what the last action did.
+#[derive(Clone, Debug, PartialEq)]
+enum Status {
+    Info(String),
+    Error(String),
+}
+
+/// A screenshot on its way: the next full-quality frame of this generation is written to `path`.
+#[derive(Clone, Debug)]
+struct PendingShot {
+    generation: u64,
+    path: PathBuf,
 }
 
 pub(crate) struct App {
@@ -102,11 +143,13 @@ pub(crate) struct App {
     vol: Loaded,
     volume_id: u64,
     worker: Worker,
+    /// Increases with every change of what a frame shows.
     generation: u64,
-    /// What was last posted: generation, size, full.
-    posted: Option<(u64, usize, usize, bool)>,
+    /// The frame last posted to the worker.
+    posted: Option<FrameKey>,
     texture: Option<egui::TextureHandle>,
-    shown: Option<(u64, bool, usize, usize)>,
+    /// The frame in `texture`.
+    shown: Option<FrameKey>,
     last_input: Option<Instant>,
     lod: bool,
     target_fps: f32,
@@ -114,17 +157,15 @@ pub(crate) struct App {
     image_scale: f32,
     fixed_size: Option<(usize, usize)>,
     rate: Rate,
-    /// The last frame's ms, samples per pixel, safe mode and map times.
-    last: Option<LastFrame>,
+    last: Option<FrameStats>,
     edit: EditState,
     preset: String,
     load_path: String,
     session_path: String,
-    message: Option<(String, bool)>,
+    status: Option<Status>,
     loading: Option<Receiver<Result<Loaded, String>>>,
-    screenshot: Option<(u64, PathBuf)>,
-    headless: Option<HeadlessRun>,
-    outcome: Arc<Mutex<Outcome>>,
+    screenshot: Option<PendingShot>,
+    script: Option<Script>,
 }
 
 impl App {
@@ -157,98 +198,105 @@ impl App {
             rate: Rate::default(),
             last: None,
             edit: EditState::default(),
-            message: None,
+            status: None,
             loading: None,
             screenshot: None,
-            headless: o.headless.map(|spec| HeadlessRun {
-                spec,
-                progress: Instant::now(),
-                done_frames: 0,
-                start: None,
-                finished_at: None,
-                waiting_screenshot: false,
-            }),
-            outcome,
+            script: o.headless.map(|spec| Script::new(spec, outcome)),
         }
     }
 
+    /// What a frame shows changed.
     fn changed(&mut self) {
         self.generation += 1;
     }
 
+    /// The user changed the view: frames count as moving for a while (level of detail).
     fn moved(&mut self) {
         self.changed();
         self.last_input = Some(Instant::now());
     }
 
     fn interacting(&self) -> bool {
-        self.headless
-            .as_ref()
-            .is_some_and(|h| h.spec.orbit && h.done_frames < h.spec.frames)
+        self.script.as_ref().is_some_and(Script::orbiting)
             || self.last_input.is_some_and(|t| t.elapsed() < SETTLE)
     }
 
-    fn request(&self, w: usize, h: usize, full: bool) -> Result<Request, String> {
+    /// The state as a session, with the loaded volume's source.
+    fn session(&self) -> Session {
+        let mut s = self.s.clone();
+        s.volume = self.vol.source.clone();
+        s
+    }
+
+    /// The size of the last full-quality frame, or the session's.
+    fn full_size_hint(&self) -> (usize, usize) {
+        match self.shown {
+            Some(k) if k.full_quality => (k.width, k.height),
+            _ => (self.s.render.width, self.s.render.height),
+        }
+    }
+
+    /// Shoots the next full-quality frame of the current state.
+    fn take_screenshot(&mut self, path: PathBuf) {
+        self.screenshot = Some(PendingShot {
+            generation: self.generation,
+            path,
+        });
+    }
+
+    fn request(&self, key: FrameKey) -> Result<Request, String> {
         let settings = self.s.render.settings(self.vol.volume.min_spacing())?;
         let camera = Camera::orbit(self.vol.volume.geometry(), &self.s.camera.orbit());
         Ok(Request {
-            generation: self.generation,
+            generation: key.generation,
             renderer: self.vol.renderer.clone(),
             volume_id: self.volume_id,
             tf: self.s.tf.clone(),
             settings,
             camera,
-            width: w.max(1),
-            height: h.max(1),
-            full,
+            width: key.width.max(1),
+            height: key.height.max(1),
+            full: key.full_quality,
         })
     }
 
-    /// Posts a frame for the current state if it is not already on its way.
-    fn post(&mut self, w: usize, h: usize, full: bool) {
-        let key = (self.generation, w, h, full);
+    /// Posts a frame of the current state if it is not already on its way.
+    fn post(&mut self, width: usize, height: usize, full_quality: bool) {
+        let key = FrameKey {
+            generation: self.generation,
+            width,
+            height,
+            full_quality,
+        };
         if self.posted == Some(key) {
             return;
         }
-        match self.request(w, h, full) {
+        match self.request(key) {
             Ok(r) => {
                 self.worker.post(r);
                 self.posted = Some(key);
             }
-            Err(e) => self.message = Some((e, true)),
+            Err(e) => self.status = Some(Status::Error(e)),
         }
     }
 
+    /// A frame arrived: steer the level of detail, write a screenshot waiting for it, show it,
+    /// and take the script's next step.
     fn receive(&mut self, ctx: &egui::Context, d: Done) {
         self.rate.tick();
-        self.last = Some((d.ms, d.samples_per_pixel, d.safe, d.maps_ms));
+        self.last = Some(FrameStats {
+            ms: d.ms,
+            samples_per_pixel: d.samples_per_pixel,
+            safe: d.safe,
+            maps_ms: d.maps_ms,
+        });
         // Level of detail: steer the scale towards the target frame time.
         if !d.full && self.interacting() && self.lod {
             let target = 1000.0 / self.target_fps.max(1.0) as f64;
             let f = (target / d.ms.max(0.1)).sqrt().clamp(0.7, 1.3) as f32;
             self.lod_scale = (self.lod_scale * f).clamp(0.15, 1.0);
         }
-        if let Some((g, path)) = &self.screenshot
-            && d.full
-            && d.generation == *g
-        {
-            let r = write_screenshot(&d.image, path);
-            self.message = Some(match r {
-                Ok(()) => (format!("wrote {}", path.display()), false),
-                Err(e) => (e, true),
-            });
-            let path = path.clone();
-            self.screenshot = None;
-            if let Some(h) = &mut self.headless
-                && h.waiting_screenshot
-            {
-                let mut o = self.outcome.lock().expect("outcome");
-                o.screenshot = Some(path);
-                o.error = self.message.as_ref().filter(|m| m.1).map(|m| m.0.clone());
-                drop(o);
-                self.finish_headless(ctx, Some((d.image.width, d.image.height)));
-            }
-        }
+        self.write_pending_screenshot(ctx, &d);
         let img = egui::ColorImage::from_rgb([d.image.width, d.image.height], &d.image.to_rgb8());
         match &mut self.texture {
             Some(t) => t.set(img, TextureOptions::LINEAR),
@@ -256,82 +304,82 @@ impl App {
                 self.texture = Some(ctx.load_texture("frame", img, TextureOptions::LINEAR));
             }
         }
-        self.shown = Some((d.generation, d.full, d.image.width, d.image.height));
-        // The scripted orbit: one step per delivered frame of the current state.
-        if let Some(h) = &mut self.headless
-            && d.generation == self.generation
-            && !d.safe
-            && h.done_frames < h.spec.frames
-        {
-            if h.start.is_none() {
-                h.start = Some(Instant::now());
-            } else {
-                h.done_frames += 1;
-            }
-            if h.done_frames == h.spec.frames {
-                h.finished_at = Some(Instant::now());
-                let secs = h
-                    .finished_at
-                    .zip(h.start)
-                    .map(|(b, a)| b.duration_since(a).as_secs_f64())
-                    .unwrap_or(0.0);
-                let mut o = self.outcome.lock().expect("outcome");
-                o.frames = h.done_frames;
-                o.fps = h.done_frames as f64 / secs.max(1e-9);
-                o.last_ms = d.ms;
-                o.lod_scale = if self.lod && h.spec.orbit {
-                    self.lod_scale
-                } else {
-                    1.0
-                };
-                drop(o);
-                match h.spec.screenshot.clone() {
-                    Some(p) => {
-                        h.waiting_screenshot = true;
-                        self.screenshot = Some((self.generation, p));
-                    }
-                    None => self.finish_headless(ctx, None),
-                }
-            } else {
-                // The next frame: turned a step, or the same view drawn again.
-                if h.spec.orbit {
-                    self.s.camera.azimuth += 360.0 / h.spec.frames as f64;
-                }
-                self.generation += 1;
-            }
+        self.shown = Some(FrameKey::of(&d));
+        // The script steps once per delivered frame of the current state.
+        if d.generation == self.generation && !d.safe {
+            self.script_step(ctx, d.ms);
         }
     }
 
-    /// Ends a scripted run: records the session, takes the window's picture if asked, closes.
-    fn finish_headless(&mut self, ctx: &egui::Context, full: Option<(usize, usize)>) {
-        let mut s = self.s.clone();
-        s.volume = self.vol.source.clone();
-        if let Some((w, h)) = full {
+    /// Writes the screenshot waiting for this frame, if it is the one.
+    fn write_pending_screenshot(&mut self, ctx: &egui::Context, d: &Done) {
+        let Some(shot) = self
+            .screenshot
+            .take_if(|s| d.full && d.generation == s.generation)
+        else {
+            return;
+        };
+        let written = write_screenshot(&d.image, &shot.path);
+        let error = written.as_ref().err().cloned();
+        self.status = Some(match written {
+            Ok(()) => Status::Info(format!("wrote {}", shot.path.display())),
+            Err(e) => Status::Error(e),
+        });
+        if let Some(script) = &mut self.script
+            && script.screenshot_written(&shot.path, error.as_deref())
+        {
+            self.finish_script(ctx, Some((d.image.width, d.image.height)));
+        }
+    }
+
+    /// The scripted run's next step after a frame of the current state that took `ms`.
+    fn script_step(&mut self, ctx: &egui::Context, ms: f64) {
+        let lod_scale = self.lod.then_some(self.lod_scale);
+        let Some(next) = self.script.as_mut().map(|s| s.frame(ms, lod_scale)) else {
+            return;
+        };
+        match next {
+            Next::Nothing => {}
+            Next::Turn(degrees) => {
+                self.s.camera.azimuth += degrees;
+                self.changed();
+            }
+            Next::Again => self.changed(),
+            Next::Screenshot(path) => self.take_screenshot(path),
+            Next::Finish => self.finish_script(ctx, None),
+        }
+    }
+
+    /// Ends the scripted run with the state as it is, its size `size` (the screenshot's) if given.
+    fn finish_script(&self, ctx: &egui::Context, size: Option<(usize, usize)>) {
+        let mut s = self.session();
+        if let Some((w, h)) = size {
             (s.render.width, s.render.height) = (w, h);
         }
-        self.outcome.lock().expect("outcome").session = Some(s);
-        let shot = self
-            .headless
-            .as_ref()
-            .and_then(|h| h.spec.window_shot.clone());
-        match shot {
-            Some(p) => {
-                let (c, out) = (ctx.clone(), self.outcome.clone());
-                ctx.request_screenshot(move |img| {
-                    let mut im = Image::new(img.width(), img.height(), [0.0; 3]);
-                    for (d, px) in im.rgb.iter_mut().zip(&img.pixels) {
-                        *d = [px.r(), px.g(), px.b()].map(|v| v as f32 / 255.0);
-                    }
-                    if let Err(e) = write_screenshot(&im, &p) {
-                        out.lock().expect("outcome").error = Some(e);
-                    }
-                    c.send_viewport_cmd(egui::ViewportCommand::Close);
-                    c.request_repaint();
-                });
-                ctx.request_repaint();
-            }
-            None => ctx.send_viewport_cmd(egui::ViewportCommand::Close),
+        if let Some(script) = &self.script {
+            script.finish(ctx, s);
         }
+    }
+
+    /// A volume finished loading (or failed: the previous one stays).
+    fn opened(&mut self, loaded: Result<Loaded, String>) {
+        let l = match loaded {
+            Ok(l) => l,
+            Err(e) => {
+                self.status = Some(Status::Error(e));
+                return;
+            }
+        };
+        self.status = Some(Status::Info(format!("opened {}", l.source.path.display())));
+        self.load_path = l.source.path.display().to_string();
+        if self.s.volume != l.source {
+            self.s.tf = vge_transfer::auto(&l.stats);
+            self.s.render.crop = None;
+        }
+        self.s.volume = l.source.clone();
+        self.vol = l;
+        self.volume_id += 1;
+        self.changed();
     }
 
     fn keys(&mut self, ctx: &egui::Context) {
@@ -355,7 +403,7 @@ impl App {
         for k in pressed {
             let c = &mut self.s.camera;
             // Azimuth 0 looks along +y (the eye at -y); 90 puts the eye at +x.
-            let view = |az: f64, el: f64, c: &mut crate::session::CameraState| {
+            let view = |az: f64, el: f64, c: &mut CameraState| {
                 c.azimuth = az;
                 c.elevation = el;
                 c.pan = [0.0, 0.0];
@@ -364,7 +412,7 @@ impl App {
                 Key::X => view(if shift { -90.0 } else { 90.0 }, 0.0, c),
                 Key::Y => view(if shift { 0.0 } else { 180.0 }, 0.0, c),
                 Key::Z => view(0.0, if shift { -89.9 } else { 89.9 }, c),
-                Key::R => *c = crate::session::CameraState::default(),
+                Key::R => *c = CameraState::default(),
                 Key::P => {
                     c.perspective = match c.perspective {
                         Some(_) => None,
@@ -372,8 +420,7 @@ impl App {
                     }
                 }
                 Key::S => {
-                    let p = next_free("vge-view", "png");
-                    self.screenshot = Some((self.generation, p));
+                    self.take_screenshot(next_free("vge-view", "png"));
                     continue;
                 }
                 _ => continue,
@@ -382,241 +429,28 @@ impl App {
         }
     }
 
-    fn side_panel(&mut self, ui: &mut egui::Ui) {
-        let mut changed = false;
-        ui.heading("vge");
-        ui.label(format!(
-            "{} · {}x{}x{}",
-            self.vol
-                .source
-                .path
-                .file_name()
-                .map(|f| f.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-            self.vol.volume.dims()[0],
-            self.vol.volume.dims()[1],
-            self.vol.volume.dims()[2]
-        ));
-        ui.horizontal(|ui| {
-            ui.text_edit_singleline(&mut self.load_path);
-            if ui.button("Open").clicked() && self.loading.is_none() {
-                let source = VolumeSource {
-                    path: PathBuf::from(self.load_path.trim()),
-                    raw: None,
-                    series: None,
-                    max_voxels: self.vol.source.max_voxels,
-                };
-                self.loading = Some(load_async(source));
-                self.message = Some(("loading…".into(), false));
-            }
-        });
-        ui.separator();
-        egui::ComboBox::from_label("preset")
-            .selected_text(if self.preset.is_empty() {
-                "choose…"
-            } else {
-                &self.preset
-            })
-            .show_ui(ui, |ui| {
-                for p in PRESETS {
-                    if ui.selectable_label(self.preset == *p, *p).clicked() {
-                        match vge_transfer::preset(p, &self.vol.stats) {
-                            Ok(tf) => {
-                                self.s.tf = tf;
-                                self.preset = p.to_string();
-                                changed = true;
-                            }
-                            Err(e) => self.message = Some((e.to_string(), true)),
-                        }
-                    }
-                }
-            });
-        ui.label("opacity (√ scale) over the log histogram");
-        changed |= tfedit::editor(ui, &mut self.s.tf, &self.vol.hist, &mut self.edit);
-        ui.separator();
-        let r = &mut self.s.render;
-        egui::ComboBox::from_label("blend mode")
-            .selected_text(r.mode.clone())
-            .show_ui(ui, |ui| {
-                for m in Mode::NAMES {
-                    if ui.selectable_label(r.mode == *m, *m).clicked() {
-                        r.mode = m.to_string();
-                        if r.needs_iso() && r.iso.is_none() {
-                            let (lo, hi) = self.vol.stats.range;
-                            r.iso = Some((lo + hi) / 2.0);
-                        }
-                        changed = true;
-                    }
-                }
-            });
-        if r.needs_iso() {
-            let (lo, hi) = self.vol.stats.range;
-            let mut v = r.iso.unwrap_or((lo + hi) / 2.0);
-            if ui
-                .add(egui::Slider::new(&mut v, lo..=hi).text("isovalue"))
-                .changed()
-            {
-                r.iso = Some(v);
-                changed = true;
-            }
-        }
-        let mut shade = r.shading.is_some();
-        if ui.checkbox(&mut shade, "Phong shading").changed() {
-            r.shading = shade.then(ShadeState::default);
-            changed = true;
-        }
-        if let Some(sh) = &mut r.shading {
-            changed |= ui
-                .add(egui::Slider::new(&mut sh.ambient, 0.0..=1.0).text("ambient"))
-                .changed();
-            changed |= ui
-                .add(egui::Slider::new(&mut sh.diffuse, 0.0..=1.0).text("diffuse"))
-                .changed();
-            changed |= ui
-                .add(egui::Slider::new(&mut sh.specular, 0.0..=1.0).text("specular"))
-                .changed();
-            changed |= ui
-                .add(egui::Slider::new(&mut sh.shininess, 1.0..=128.0).text("shininess"))
-                .changed();
-        }
-        ui.separator();
-        ui.label("quality");
-        changed |= ui
-            .add(
-                egui::Slider::new(&mut r.step, 0.25..=4.0)
-                    .logarithmic(true)
-                    .text("step (voxels)"),
-            )
-            .changed();
-        changed |= ui
-            .add(egui::Slider::new(&mut r.ert, 0.5..=1.0).text("termination"))
-            .changed();
-        egui::ComboBox::from_label("acceleration")
-            .selected_text(r.accel.name())
-            .show_ui(ui, |ui| {
-                for a in Accel::ALL {
-                    if ui.selectable_label(r.accel == *a, a.name()).clicked() {
-                        r.accel = *a;
-                        changed = true;
-                    }
-                }
-            });
-        if r.accel == Accel::Adaptive {
-            changed |= ui
-                .add(
-                    egui::Slider::new(&mut r.epsilon, 0.0..=0.2)
-                        .text("ε")
-                        .logarithmic(true)
-                        .smallest_positive(0.001),
-                )
-                .changed();
-        }
-        changed |= ui
-            .add(egui::Slider::new(&mut self.image_scale, 0.25..=1.0).text("image scale"))
-            .changed();
-        ui.horizontal(|ui| {
-            ui.checkbox(&mut self.lod, "level of detail");
-            ui.add(egui::Slider::new(&mut self.target_fps, 5.0..=60.0).text("fps"));
-        });
-        ui.separator();
-        let r = &mut self.s.render;
-        let mut crop = r.crop.is_some();
-        let dims = self.vol.volume.dims();
-        if ui.checkbox(&mut crop, "crop box").changed() {
-            r.crop = crop.then(|| {
-                (
-                    [0.0; 3],
-                    [0, 1, 2].map(|i| dims[i].saturating_sub(1) as f64),
-                )
-            });
-            changed = true;
-        }
-        if let Some((a, b)) = &mut r.crop {
-            for (i, name) in ["x", "y", "z"].iter().enumerate() {
-                let max = dims[i].saturating_sub(1) as f64;
-                ui.horizontal(|ui| {
-                    changed |= ui
-                        .add(egui::Slider::new(&mut a[i], 0.0..=max).text(format!("{name} from")))
-                        .changed();
-                });
-                ui.horizontal(|ui| {
-                    changed |= ui
-                        .add(egui::Slider::new(&mut b[i], 0.0..=max).text(format!("{name} to")))
-                        .changed();
-                });
-                if a[i] > b[i] {
-                    std::mem::swap(&mut a[i], &mut b[i]);
-                }
-            }
-        }
-        ui.separator();
-        ui.horizontal(|ui| {
-            ui.text_edit_singleline(&mut self.session_path);
-        });
-        ui.horizontal(|ui| {
-            if ui.button("Save session").clicked() {
-                let mut s = self.s.clone();
-                s.volume = self.vol.source.clone();
-                let (w, h) = self.full_size_hint();
-                (s.render.width, s.render.height) = (w, h);
-                let p = PathBuf::from(self.session_path.trim());
-                self.message = Some(match s.write(&p) {
-                    Ok(()) => (format!("saved {}", p.display()), false),
-                    Err(e) => (e, true),
-                });
-            }
-            if ui.button("Load session").clicked() {
-                match Session::read(Path::new(self.session_path.trim())) {
-                    Ok(s) => {
-                        if s.volume != self.vol.source {
-                            self.loading = Some(load_async(s.volume.clone()));
-                        }
-                        self.s = s;
-                        changed = true;
-                        self.message = Some(("session loaded".into(), false));
-                    }
-                    Err(e) => self.message = Some((e, true)),
-                }
-            }
-            if ui.button("Screenshot").clicked() {
-                self.screenshot = Some((self.generation, next_free("vge-view", "png")));
-            }
-        });
-        if let Some((m, err)) = &self.message {
-            ui.colored_label(
-                if *err {
-                    Color32::from_rgb(255, 110, 90)
-                } else {
-                    Color32::LIGHT_GREEN
-                },
-                m,
-            );
-        }
-        ui.separator();
-        ui.small("left-drag orbit · wheel / right-drag zoom · middle-drag pan");
-        ui.small("X Y Z (shift: opposite) axis views · R reset · P projection · S screenshot");
-        if changed {
-            self.preset_changed_camera_none();
-        }
-    }
-
-    fn preset_changed_camera_none(&mut self) {
-        self.changed();
-        self.last_input = Some(Instant::now());
-    }
-
-    /// The size of the last full-quality frame, or the session's.
-    fn full_size_hint(&self) -> (usize, usize) {
-        match self.shown {
-            Some((_, true, w, h)) => (w, h),
-            _ => (self.s.render.width, self.s.render.height),
-        }
-    }
-
     fn central(&mut self, ui: &mut egui::Ui) {
         let rect = ui.available_rect_before_wrap();
         let resp = ui.allocate_rect(rect, egui::Sense::click_and_drag());
-        // Mouse.
+        if self.mouse(ui, &resp, rect) {
+            self.moved();
+        }
+        let (fw, fh) = self.frame_size(rect, ui.ctx().pixels_per_point());
+        self.post_for_now(fw, fh);
+        let painter = ui.painter_at(rect);
+        painter.rect_filled(rect, 0.0, Color32::BLACK);
+        self.paint_frame(&painter, rect);
+        painter.text(
+            rect.left_top() + Vec2::new(8.0, 8.0),
+            egui::Align2::LEFT_TOP,
+            self.overlay().join("\n"),
+            egui::FontId::monospace(12.0),
+            Color32::from_rgb(230, 230, 120),
+        );
+    }
+
+    /// Orbit, zoom and pan by the mouse; true if the camera moved.
+    fn mouse(&mut self, ui: &egui::Ui, resp: &egui::Response, rect: Rect) -> bool {
         let d = resp.drag_delta();
         let c = &mut self.s.camera;
         let mut moved = false;
@@ -643,86 +477,89 @@ impl App {
                 moved = true;
             }
         }
-        if moved {
-            self.moved();
-        }
-        // The render size: the panel in physical pixels (or the fixed size).
-        let ppp = ui.ctx().pixels_per_point();
+        moved
+    }
+
+    /// The full-quality render size: the panel in physical pixels (or the fixed size).
+    fn frame_size(&self, rect: Rect, pixels_per_point: f32) -> (usize, usize) {
         let (fw, fh) = match self.fixed_size {
             Some(s) => s,
-            None => (
-                (rect.width() * ppp * self.image_scale).round().max(0.0) as usize,
-                (rect.height() * ppp * self.image_scale).round().max(0.0) as usize,
-            ),
+            None => {
+                let scale = pixels_per_point * self.image_scale;
+                (
+                    (rect.width() * scale).round().max(0.0) as usize,
+                    (rect.height() * scale).round().max(0.0) as usize,
+                )
+            }
         };
-        // A tiny panel still gets a (tiny) frame, so that a scripted run always advances.
-        let (fw, fh) = (fw.max(8), fh.max(8));
-        {
-            if let Some((g, _)) = &self.screenshot {
-                let g = *g;
-                if g == self.generation {
-                    self.post(fw, fh, true);
-                } else {
-                    // The state moved on since the key press: shoot what is shown now.
-                    let p = self.screenshot.take().map(|s| s.1);
-                    self.screenshot = p.map(|p| (self.generation, p));
-                }
-            } else if self.interacting() && self.lod {
-                let s = self.lod_scale;
-                self.post(
-                    ((fw as f32 * s) as usize).max(8),
-                    ((fh as f32 * s) as usize).max(8),
-                    false,
-                );
+        (fw.max(MIN_EDGE), fh.max(MIN_EDGE))
+    }
+
+    /// Posts the frame the state wants now: a screenshot's at full quality, a smaller one while
+    /// the view moves, else one at full size.
+    fn post_for_now(&mut self, fw: usize, fh: usize) {
+        if let Some(shot) = &mut self.screenshot {
+            if shot.generation == self.generation {
+                self.post(fw, fh, true);
             } else {
-                self.post(fw, fh, false);
+                // The state moved on since the key press: shoot what is shown now.
+                shot.generation = self.generation;
             }
-        }
-        // The image, fitted into the panel with its aspect.
-        let painter = ui.painter_at(rect);
-        painter.rect_filled(rect, 0.0, Color32::BLACK);
-        if let (Some(t), Some((_, _, w, h))) = (&self.texture, self.shown) {
-            let aspect = w as f32 / h.max(1) as f32;
-            let size = if rect.width() / rect.height().max(1.0) > aspect {
-                Vec2::new(rect.height() * aspect, rect.height())
-            } else {
-                Vec2::new(rect.width(), rect.width() / aspect)
-            };
-            let r = Rect::from_center_size(rect.center(), size);
-            painter.image(
-                t.id(),
-                r,
-                Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)),
-                Color32::WHITE,
+        } else if self.interacting() && self.lod {
+            let s = self.lod_scale;
+            self.post(
+                ((fw as f32 * s) as usize).max(MIN_EDGE),
+                ((fh as f32 * s) as usize).max(MIN_EDGE),
+                false,
             );
+        } else {
+            self.post(fw, fh, false);
         }
-        // The stats overlay.
-        let mut lines = vec![format!("{:.1} fps", self.rate.fps())];
-        if let Some((ms, spp, safe, maps)) = self.last {
-            lines.push(format!("{ms:.1} ms/frame · {spp:.1} samples/pixel"));
-            if let Some((w, h)) = self.shown.map(|s| (s.2, s.3)) {
-                lines.push(format!(
-                    "{w}x{h}{}",
-                    if self.shown.is_some_and(|s| s.1) {
-                        " full"
-                    } else if safe {
-                        " · safe mode (maps building)"
-                    } else {
-                        ""
-                    }
-                ));
-            }
-            if let Some((dist, enc)) = maps {
-                lines.push(format!("maps {dist:.0} ms · step codes {enc:.0} ms"));
-            }
-        }
-        painter.text(
-            rect.left_top() + Vec2::new(8.0, 8.0),
-            egui::Align2::LEFT_TOP,
-            lines.join("\n"),
-            egui::FontId::monospace(12.0),
-            Color32::from_rgb(230, 230, 120),
+    }
+
+    /// The frame, fitted into the panel with its aspect.
+    fn paint_frame(&self, painter: &egui::Painter, rect: Rect) {
+        let (Some(t), Some(k)) = (&self.texture, self.shown) else {
+            return;
+        };
+        let aspect = k.width as f32 / k.height.max(1) as f32;
+        let size = if rect.width() / rect.height().max(1.0) > aspect {
+            Vec2::new(rect.height() * aspect, rect.height())
+        } else {
+            Vec2::new(rect.width(), rect.width() / aspect)
+        };
+        painter.image(
+            t.id(),
+            Rect::from_center_size(rect.center(), size),
+            Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)),
+            Color32::WHITE,
         );
+    }
+
+    /// The stats overlay's lines.
+    fn overlay(&self) -> Vec<String> {
+        let mut lines = vec![format!("{:.1} fps", self.rate.fps())];
+        let Some(last) = self.last else {
+            return lines;
+        };
+        lines.push(format!(
+            "{:.1} ms/frame · {:.1} samples/pixel",
+            last.ms, last.samples_per_pixel
+        ));
+        if let Some(k) = self.shown {
+            let note = if k.full_quality {
+                " full"
+            } else if last.safe {
+                " · safe mode (maps building)"
+            } else {
+                ""
+            };
+            lines.push(format!("{}x{}{note}", k.width, k.height));
+        }
+        if let Some((dist, enc)) = last.maps_ms {
+            lines.push(format!("maps {dist:.0} ms · step codes {enc:.0} ms"));
+        }
+        lines
     }
 }
 
@@ -733,36 +570,16 @@ impl eframe::App for App {
             && let Ok(r) = rx.try_recv()
         {
             self.loading = None;
-            match r {
-                Ok(l) => {
-                    self.message = Some((format!("opened {}", l.source.path.display()), false));
-                    self.load_path = l.source.path.display().to_string();
-                    if self.s.volume != l.source {
-                        self.s.tf = vge_transfer::auto(&l.stats);
-                        self.s.render.crop = None;
-                    }
-                    self.s.volume = l.source.clone();
-                    self.vol = l;
-                    self.volume_id += 1;
-                    self.changed();
-                }
-                // The previous volume stays.
-                Err(e) => self.message = Some((e, true)),
-            }
+            self.opened(r);
         }
         while let Some(d) = self.worker.take() {
-            if let Some(h) = &mut self.headless {
-                h.progress = Instant::now();
+            if let Some(script) = &mut self.script {
+                script.alive();
             }
             self.receive(&ctx, d);
         }
-        if let Some(h) = &self.headless {
-            if h.progress.elapsed() > Duration::from_secs(120) {
-                self.outcome.lock().expect("outcome").error =
-                    Some("the scripted run stalled: no frame for 120 s".into());
-                ctx.send_viewport_cmd(egui::ViewportCommand::Close);
-            }
-            ctx.request_repaint_after(Duration::from_secs(1));
+        if let Some(script) = &self.script {
+            script.watch(&ctx);
         }
         self.keys(&ctx);
         egui::Panel::right("controls")

@@ -8,10 +8,12 @@
 //! - A transfer-function edit rebuilds the acceleration maps on a helper thread; meanwhile frames
 //!   use a safe mode (no leaping), never stale maps.
 //! - The whole state is a [`Session`], saved and loaded as JSON; `vge render --session` renders it.
-//! - Headless runs (`--frames N --orbit --screenshot`) drive a scripted orbit, for tests and demos.
+//! - Headless runs (`--frames N --orbit --screenshot`) drive a scripted orbit, for tests and demos
+//!   ([`Headless`]).
 #![forbid(unsafe_code)]
 
 mod app;
+mod script;
 pub mod session;
 pub mod tfedit;
 pub mod worker;
@@ -19,21 +21,9 @@ pub mod worker;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
+pub use script::Headless;
 pub use session::Session;
 use vge_volume::Volume;
-
-/// A scripted run.
-#[derive(Clone, Debug)]
-pub struct Headless {
-    /// Frames to draw (after the first).
-    pub frames: usize,
-    /// Turn the camera 360/N degrees per frame.
-    pub orbit: bool,
-    /// Where to write the last frame, at full quality.
-    pub screenshot: Option<PathBuf>,
-    /// Where to write a picture of the whole window at the end.
-    pub window_shot: Option<PathBuf>,
-}
 
 /// How to open the window.
 pub struct Options {

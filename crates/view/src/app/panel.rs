@@ -1,0 +1,282 @@
+//! The side panel, one function per section, top to bottom: the volume, the transfer function,
+//! the blend mode and shading, quality, the crop box, the session, the help lines. Each section
+//! says whether it changed what the frame shows.
+
+use std::path::{Path, PathBuf};
+
+use eframe::egui::{self, Color32};
+use vge_render::{Accel, Mode};
+use vge_transfer::PRESETS;
+
+use super::{App, Status, load_async, next_free};
+use crate::session::{Session, ShadeState, VolumeSource};
+use crate::tfedit;
+
+impl App {
+    pub(super) fn side_panel(&mut self, ui: &mut egui::Ui) {
+        self.volume_section(ui);
+        ui.separator();
+        let mut changed = self.transfer_section(ui);
+        ui.separator();
+        changed |= self.blend_section(ui);
+        ui.separator();
+        changed |= self.quality_section(ui);
+        ui.separator();
+        changed |= self.crop_section(ui);
+        ui.separator();
+        changed |= self.session_section(ui);
+        ui.separator();
+        help(ui);
+        if changed {
+            self.moved();
+        }
+    }
+
+    /// The volume's name and size, and a path to open another.
+    fn volume_section(&mut self, ui: &mut egui::Ui) {
+        ui.heading("vge");
+        let dims = self.vol.volume.dims();
+        let name = self
+            .vol
+            .source
+            .path
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        ui.label(format!("{name} · {}x{}x{}", dims[0], dims[1], dims[2]));
+        ui.horizontal(|ui| {
+            ui.text_edit_singleline(&mut self.load_path);
+            if ui.button("Open").clicked() && self.loading.is_none() {
+                let source = VolumeSource {
+                    path: PathBuf::from(self.load_path.trim()),
+                    raw: None,
+                    series: None,
+                    max_voxels: self.vol.source.max_voxels,
+                };
+                self.loading = Some(load_async(source));
+                self.status = Some(Status::Info("loading…".into()));
+            }
+        });
+    }
+
+    /// A preset, and the opacity editor over the histogram.
+    fn transfer_section(&mut self, ui: &mut egui::Ui) -> bool {
+        let mut changed = false;
+        egui::ComboBox::from_label("preset")
+            .selected_text(if self.preset.is_empty() {
+                "choose…"
+            } else {
+                &self.preset
+            })
+            .show_ui(ui, |ui| {
+                for p in PRESETS {
+                    if ui.selectable_label(self.preset == *p, *p).clicked() {
+                        match vge_transfer::preset(p, &self.vol.stats) {
+                            Ok(tf) => {
+                                self.s.tf = tf;
+                                self.preset = p.to_string();
+                                changed = true;
+                            }
+                            Err(e) => self.status = Some(Status::Error(e.to_string())),
+                        }
+                    }
+                }
+            });
+        ui.label("opacity (√ scale) over the log histogram");
+        changed | tfedit::editor(ui, &mut self.s.tf, &self.vol.hist, &mut self.edit)
+    }
+
+    /// The blend mode (with the isovalue of `iso`) and Phong shading.
+    fn blend_section(&mut self, ui: &mut egui::Ui) -> bool {
+        let mut changed = false;
+        let r = &mut self.s.render;
+        let (lo, hi) = self.vol.stats.range;
+        egui::ComboBox::from_label("blend mode")
+            .selected_text(r.mode.clone())
+            .show_ui(ui, |ui| {
+                for m in Mode::NAMES {
+                    if ui.selectable_label(r.mode == *m, *m).clicked() {
+                        r.mode = m.to_string();
+                        if r.needs_iso() && r.iso.is_none() {
+                            r.iso = Some((lo + hi) / 2.0);
+                        }
+                        changed = true;
+                    }
+                }
+            });
+        if r.needs_iso() {
+            let mut v = r.iso.unwrap_or((lo + hi) / 2.0);
+            if ui
+                .add(egui::Slider::new(&mut v, lo..=hi).text("isovalue"))
+                .changed()
+            {
+                r.iso = Some(v);
+                changed = true;
+            }
+        }
+        let mut shade = r.shading.is_some();
+        if ui.checkbox(&mut shade, "Phong shading").changed() {
+            r.shading = shade.then(ShadeState::default);
+            changed = true;
+        }
+        if let Some(sh) = &mut r.shading {
+            for (weight, name) in [
+                (&mut sh.ambient, "ambient"),
+                (&mut sh.diffuse, "diffuse"),
+                (&mut sh.specular, "specular"),
+            ] {
+                changed |= ui
+                    .add(egui::Slider::new(weight, 0.0..=1.0).text(name))
+                    .changed();
+            }
+            changed |= ui
+                .add(egui::Slider::new(&mut sh.shininess, 1.0..=128.0).text("shininess"))
+                .changed();
+        }
+        changed
+    }
+
+    /// Step, termination, accelerations (with ε of adaptive sampling), image scale and level of
+    /// detail.
+    fn quality_section(&mut self, ui: &mut egui::Ui) -> bool {
+        let mut changed = false;
+        let r = &mut self.s.render;
+        ui.label("quality");
+        changed |= ui
+            .add(
+                egui::Slider::new(&mut r.step, 0.25..=4.0)
+                    .logarithmic(true)
+                    .text("step (voxels)"),
+            )
+            .changed();
+        changed |= ui
+            .add(egui::Slider::new(&mut r.ert, 0.5..=1.0).text("termination"))
+            .changed();
+        egui::ComboBox::from_label("acceleration")
+            .selected_text(r.accel.name())
+            .show_ui(ui, |ui| {
+                for a in Accel::ALL {
+                    if ui.selectable_label(r.accel == *a, a.name()).clicked() {
+                        r.accel = *a;
+                        changed = true;
+                    }
+                }
+            });
+        if r.accel == Accel::Adaptive {
+            changed |= ui
+                .add(
+                    egui::Slider::new(&mut r.epsilon, 0.0..=0.2)
+                        .text("ε")
+                        .logarithmic(true)
+                        .smallest_positive(0.001),
+                )
+                .changed();
+        }
+        changed |= ui
+            .add(egui::Slider::new(&mut self.image_scale, 0.25..=1.0).text("image scale"))
+            .changed();
+        ui.horizontal(|ui| {
+            ui.checkbox(&mut self.lod, "level of detail");
+            ui.add(egui::Slider::new(&mut self.target_fps, 5.0..=60.0).text("fps"));
+        });
+        changed
+    }
+
+    /// The crop box: on or off, and its bounds per axis in voxels.
+    fn crop_section(&mut self, ui: &mut egui::Ui) -> bool {
+        let mut changed = false;
+        let r = &mut self.s.render;
+        let mut crop = r.crop.is_some();
+        let dims = self.vol.volume.dims();
+        if ui.checkbox(&mut crop, "crop box").changed() {
+            r.crop = crop.then(|| {
+                (
+                    [0.0; 3],
+                    [0, 1, 2].map(|i| dims[i].saturating_sub(1) as f64),
+                )
+            });
+            changed = true;
+        }
+        if let Some((a, b)) = &mut r.crop {
+            for (i, name) in ["x", "y", "z"].iter().enumerate() {
+                let max = dims[i].saturating_sub(1) as f64;
+                ui.horizontal(|ui| {
+                    changed |= ui
+                        .add(egui::Slider::new(&mut a[i], 0.0..=max).text(format!("{name} from")))
+                        .changed();
+                });
+                ui.horizontal(|ui| {
+                    changed |= ui
+                        .add(egui::Slider::new(&mut b[i], 0.0..=max).text(format!("{name} to")))
+                        .changed();
+                });
+                if a[i] > b[i] {
+                    std::mem::swap(&mut a[i], &mut b[i]);
+                }
+            }
+        }
+        changed
+    }
+
+    /// The session file: save, load, a screenshot, and the status line.
+    fn session_section(&mut self, ui: &mut egui::Ui) -> bool {
+        let mut changed = false;
+        ui.horizontal(|ui| {
+            ui.text_edit_singleline(&mut self.session_path);
+        });
+        ui.horizontal(|ui| {
+            if ui.button("Save session").clicked() {
+                self.save_session();
+            }
+            if ui.button("Load session").clicked() {
+                changed = self.load_session();
+            }
+            if ui.button("Screenshot").clicked() {
+                self.take_screenshot(next_free("vge-view", "png"));
+            }
+        });
+        if let Some(status) = &self.status {
+            let (color, text) = match status {
+                Status::Info(m) => (Color32::LIGHT_GREEN, m),
+                Status::Error(m) => (Color32::from_rgb(255, 110, 90), m),
+            };
+            ui.colored_label(color, text);
+        }
+        changed
+    }
+
+    /// Saves the state, its size that of the last full-quality frame.
+    fn save_session(&mut self) {
+        let mut s = self.session();
+        (s.render.width, s.render.height) = self.full_size_hint();
+        let p = PathBuf::from(self.session_path.trim());
+        self.status = Some(match s.write(&p) {
+            Ok(()) => Status::Info(format!("saved {}", p.display())),
+            Err(e) => Status::Error(e),
+        });
+    }
+
+    /// Loads a session (its volume on a helper thread if it is another); true if it loaded.
+    fn load_session(&mut self) -> bool {
+        match Session::read(Path::new(self.session_path.trim())) {
+            Ok(s) => {
+                if s.volume != self.vol.source {
+                    self.loading = Some(load_async(s.volume.clone()));
+                }
+                self.s = s;
+                self.status = Some(Status::Info("session loaded".into()));
+                true
+            }
+            Err(e) => {
+                self.status = Some(Status::Error(e));
+                false
+            }
+        }
+    }
+}
+
+/// The mouse and the keys.
+fn help(ui: &mut egui::Ui) {
+    ui.small("left-drag orbit · wheel / right-drag zoom · middle-drag pan");
+    ui.small("X Y Z (shift: opposite) axis views · R reset · P projection · S screenshot");
+}
