@@ -86,30 +86,39 @@ fn bool_value(path: &Path, line: usize, key: &str, v: &str) -> Result<bool> {
     }
 }
 
-/// Reads a `.mha` or `.mhd` file.
-pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
-    // ElementDataFile is the last field; a LIST is followed by file names to the end of the file.
-    let mut list = false;
-    let (lines, header_end) = header::read_lines(path, |l| match l.split_once('=') {
-        Some((k, v)) if k.trim() == "ElementDataFile" => {
-            let v = v.trim();
-            list = v.split_whitespace().next() == Some("LIST");
-            !list
-        }
-        _ => false,
-    })?;
-    let mut ndims = None;
-    let mut dim_size: Option<(Vec<u64>, usize)> = None;
-    let mut dtype = None;
-    let mut spacing: Option<(Vec<f64>, usize)> = None;
-    let mut elem_size: Option<(Vec<f64>, usize)> = None;
-    let mut origin: Option<(Vec<f64>, usize)> = None;
-    let mut matrix: Option<(Vec<f64>, usize)> = None;
-    let mut big = false;
-    let mut binary = true;
-    let mut compressed = false;
-    let mut header_size = Skip::None;
-    let mut data: Option<(String, usize, usize)> = None;
+/// The header fields vge uses, with the line each came from.
+struct Fields {
+    ndims: Option<(usize, usize)>,
+    dim_size: Option<(Vec<u64>, usize)>,
+    dtype: Option<DType>,
+    spacing: Option<(Vec<f64>, usize)>,
+    elem_size: Option<(Vec<f64>, usize)>,
+    origin: Option<(Vec<f64>, usize)>,
+    matrix: Option<(Vec<f64>, usize)>,
+    big: bool,
+    binary: bool,
+    compressed: bool,
+    header_size: Skip,
+    /// `ElementDataFile`: its value, its line and the index of that line in the header.
+    data: Option<(String, usize, usize)>,
+}
+
+/// Parses the `Key = Value` lines up to `ElementDataFile` (which must be the last field).
+fn parse_fields(path: &Path, lines: &[Line]) -> Result<Fields> {
+    let mut f = Fields {
+        ndims: None,
+        dim_size: None,
+        dtype: None,
+        spacing: None,
+        elem_size: None,
+        origin: None,
+        matrix: None,
+        big: false,
+        binary: true,
+        compressed: false,
+        header_size: Skip::None,
+        data: None,
+    };
     for (idx, Line { number: n, text }) in lines.iter().enumerate() {
         let n = *n;
         if text.trim().is_empty() {
@@ -126,82 +135,103 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
             ));
         };
         let (k, v) = (k.trim(), v.trim());
-        match k {
-            "ObjectType" if !v.eq_ignore_ascii_case("Image") => {
+        if k == "ElementDataFile" {
+            f.data = Some((v.to_string(), n, idx));
+            break;
+        }
+        parse_field(&mut f, path, n, k, v)?;
+    }
+    Ok(f)
+}
+
+/// Takes one `Key = Value` field at header line `n` into `f`.
+fn parse_field(f: &mut Fields, path: &Path, n: usize, k: &str, v: &str) -> Result<()> {
+    match k {
+        "ObjectType" if !v.eq_ignore_ascii_case("Image") => {
+            return Err(Error::new(
+                ErrorKind::Unsupported,
+                path,
+                Location::Line(n),
+                format!("ObjectType {v} is not an image"),
+            ));
+        }
+        "NDims" => {
+            let d: usize = v
+                .parse()
+                .ok()
+                .filter(|d| (1..=4).contains(d))
+                .ok_or_else(|| Error::header(path, n, format!("NDims = '{v}' must be 1 to 4")))?;
+            f.ndims = Some((d, n));
+        }
+        "DimSize" => f.dim_size = Some((header::numbers(path, n, k, v)?, n)),
+        "ElementType" => match parse_type(v) {
+            Some(Ok(t)) => f.dtype = Some(t),
+            Some(Err(what)) => {
                 return Err(Error::new(
                     ErrorKind::Unsupported,
                     path,
                     Location::Line(n),
-                    format!("ObjectType {v} is not an image"),
+                    format!("ElementType {v} ({what}) is not supported"),
                 ));
             }
-            "NDims" => {
-                let d: usize = v
-                    .parse()
-                    .ok()
-                    .filter(|d| (1..=4).contains(d))
-                    .ok_or_else(|| {
-                        Error::header(path, n, format!("NDims = '{v}' must be 1 to 4"))
-                    })?;
-                ndims = Some((d, n));
-            }
-            "DimSize" => dim_size = Some((header::numbers(path, n, k, v)?, n)),
-            "ElementType" => match parse_type(v) {
-                Some(Ok(t)) => dtype = Some(t),
-                Some(Err(what)) => {
-                    return Err(Error::new(
-                        ErrorKind::Unsupported,
+            None => return Err(Error::header(path, n, format!("unknown ElementType '{v}'"))),
+        },
+        "ElementNumberOfChannels" if v != "1" => {
+            return Err(Error::new(
+                ErrorKind::Unsupported,
+                path,
+                Location::Line(n),
+                format!("ElementNumberOfChannels = {v}: only scalar images are supported"),
+            ));
+        }
+        "ElementSpacing" => f.spacing = Some((header::numbers(path, n, k, v)?, n)),
+        "ElementSize" => f.elem_size = Some((header::numbers(path, n, k, v)?, n)),
+        "Offset" | "Position" | "Origin" => f.origin = Some((header::numbers(path, n, k, v)?, n)),
+        "TransformMatrix" | "Rotation" | "Orientation" => {
+            f.matrix = Some((header::numbers(path, n, k, v)?, n))
+        }
+        "ElementByteOrderMSB" | "BinaryDataByteOrderMSB" => f.big = bool_value(path, n, k, v)?,
+        "BinaryData" => f.binary = bool_value(path, n, k, v)?,
+        "CompressedData" => f.compressed = bool_value(path, n, k, v)?,
+        "HeaderSize" => {
+            f.header_size = match v.parse::<i64>() {
+                Ok(-1) => Skip::FromEnd,
+                Ok(b) if b >= 0 => Skip::Bytes(b as u64),
+                _ => {
+                    return Err(Error::header(
                         path,
-                        Location::Line(n),
-                        format!("ElementType {v} ({what}) is not supported"),
+                        n,
+                        format!("HeaderSize = '{v}' must be -1 or a count"),
                     ));
                 }
-                None => return Err(Error::header(path, n, format!("unknown ElementType '{v}'"))),
-            },
-            "ElementNumberOfChannels" if v != "1" => {
-                return Err(Error::new(
-                    ErrorKind::Unsupported,
-                    path,
-                    Location::Line(n),
-                    format!("ElementNumberOfChannels = {v}: only scalar images are supported"),
-                ));
             }
-            "ElementSpacing" => spacing = Some((header::numbers(path, n, k, v)?, n)),
-            "ElementSize" => elem_size = Some((header::numbers(path, n, k, v)?, n)),
-            "Offset" | "Position" | "Origin" => origin = Some((header::numbers(path, n, k, v)?, n)),
-            "TransformMatrix" | "Rotation" | "Orientation" => {
-                matrix = Some((header::numbers(path, n, k, v)?, n))
-            }
-            "ElementByteOrderMSB" | "BinaryDataByteOrderMSB" => big = bool_value(path, n, k, v)?,
-            "BinaryData" => binary = bool_value(path, n, k, v)?,
-            "CompressedData" => compressed = bool_value(path, n, k, v)?,
-            "HeaderSize" => {
-                header_size = match v.parse::<i64>() {
-                    Ok(-1) => Skip::FromEnd,
-                    Ok(b) if b >= 0 => Skip::Bytes(b as u64),
-                    _ => {
-                        return Err(Error::header(
-                            path,
-                            n,
-                            format!("HeaderSize = '{v}' must be -1 or a count"),
-                        ));
-                    }
-                }
-            }
-            "ElementDataFile" => {
-                data = Some((v.to_string(), n, idx));
-                break;
-            }
-            _ => {}
         }
+        _ => {}
     }
+    Ok(())
+}
+
+/// Reads a `.mha` or `.mhd` file.
+pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
+    // ElementDataFile is the last field; a LIST is followed by file names to the end of the file.
+    let mut list = false;
+    let (lines, header_end) = header::read_lines(path, |l| match l.split_once('=') {
+        Some((k, v)) if k.trim() == "ElementDataFile" => {
+            let v = v.trim();
+            list = v.split_whitespace().next() == Some("LIST");
+            !list
+        }
+        _ => false,
+    })?;
+    let f = parse_fields(path, &lines)?;
     let last = lines.len().max(1);
     let missing =
         |what: &str| Error::header(path, last, format!("required field '{what}' is missing"));
-    let (ndims, nd_line) = ndims.ok_or_else(|| missing("NDims"))?;
-    let (sizes, size_line) = dim_size.ok_or_else(|| missing("DimSize"))?;
-    let dtype = dtype.ok_or_else(|| missing("ElementType"))?;
-    let (data_value, data_line, data_idx) = data.ok_or_else(|| missing("ElementDataFile"))?;
+    let (ndims, nd_line) = f.ndims.ok_or_else(|| missing("NDims"))?;
+    let (sizes, size_line) = f.dim_size.clone().ok_or_else(|| missing("DimSize"))?;
+    let dtype = f.dtype.ok_or_else(|| missing("ElementType"))?;
+    let (data_value, data_line, data_idx) =
+        f.data.clone().ok_or_else(|| missing("ElementDataFile"))?;
     if sizes.len() != ndims {
         return Err(Error::header(
             path,
@@ -223,7 +253,46 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     let mut dims = [1u64; 3];
     dims[..ndims.min(3)].copy_from_slice(&sizes[..ndims.min(3)]);
     let count = check_dims(path, Location::Line(size_line), dims, opts.max_voxels)?;
+    let geometry = geometry(path, &f, ndims, dims, last)?;
 
+    let codec = match (f.binary, f.compressed) {
+        (false, _) => Codec::Ascii,
+        (true, true) => Codec::Zlib,
+        (true, false) => Codec::Raw,
+    };
+    let rest = &lines[data_idx + 1..];
+    let (files, start) = data_files(path, &data_value, data_line, rest, header_end)?;
+    let per_file = header::per_file(path, data_line, count, files.len())?;
+    let layout = Layout {
+        start,
+        line_skip: 0,
+        skip: if start > 0 { Skip::None } else { f.header_size },
+        codec,
+    };
+    let voxels = read_data(&files, &layout, per_file, dtype, f.big, opts)?;
+    let volume =
+        Volume::new(geometry, voxels).map_err(|e| volume_error(path, Location::Line(last), e))?;
+    let mut notes = Vec::new();
+    if files.len() > 1 {
+        notes.push(format!("data read from {} files", files.len()));
+    }
+    Ok(Loaded {
+        volume,
+        format: Format::MetaImage,
+        files,
+        notes,
+    })
+}
+
+/// The geometry of a volume of `dims`: spacing (ElementSpacing, else ElementSize), origin and
+/// direction of the first three axes.
+fn geometry(
+    path: &Path,
+    f: &Fields,
+    ndims: usize,
+    dims: [u64; 3],
+    last: usize,
+) -> Result<Geometry> {
     let geo_vec =
         |v: &Option<(Vec<f64>, usize)>, what: &str, fill: f64| -> Result<Option<[f64; 3]>> {
             let Some((vals, line)) = v else {
@@ -240,13 +309,14 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
             out[..ndims.min(3)].copy_from_slice(&vals[..ndims.min(3)]);
             Ok(Some(out))
         };
-    let sp = geo_vec(&spacing, "ElementSpacing", 1.0)?
-        .or(geo_vec(&elem_size, "ElementSize", 1.0)?)
+    let sp = geo_vec(&f.spacing, "ElementSpacing", 1.0)?
+        .or(geo_vec(&f.elem_size, "ElementSize", 1.0)?)
         .unwrap_or([1.0; 3]);
     if let Some(bad) = sp.iter().find(|s| !(s.is_finite() && **s > 0.0)) {
-        let line = spacing
+        let line = f
+            .spacing
             .as_ref()
-            .or(elem_size.as_ref())
+            .or(f.elem_size.as_ref())
             .map_or(last, |(_, l)| *l);
         return Err(Error::header(
             path,
@@ -254,9 +324,9 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
             format!("spacing {bad} must be positive and finite"),
         ));
     }
-    let org = geo_vec(&origin, "Offset", 0.0)?.unwrap_or([0.0; 3]);
+    let org = geo_vec(&f.origin, "Offset", 0.0)?.unwrap_or([0.0; 3]);
     let mut direction = IDENTITY;
-    if let Some((m, line)) = &matrix {
+    if let Some((m, line)) = &f.matrix {
         let n = ndims.min(3);
         if m.len() != ndims * ndims {
             return Err(Error::header(
@@ -276,17 +346,29 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
             }
         }
     }
+    Ok(Geometry {
+        dims: dims.map(|d| d as usize),
+        spacing: sp,
+        origin: org,
+        direction,
+    })
+}
 
-    let codec = match (binary, compressed) {
-        (false, _) => Codec::Ascii,
-        (true, true) => Codec::Zlib,
-        (true, false) => Codec::Raw,
-    };
+/// The files `ElementDataFile` names (`LOCAL`: this one, data after the header at
+/// `header_end`; `LIST`: the names on the `rest` of the lines; a `%d` pattern with min, max and
+/// step; else one file name), and where their data starts.
+fn data_files(
+    path: &Path,
+    data_value: &str,
+    data_line: usize,
+    rest: &[Line],
+    header_end: u64,
+) -> Result<(Vec<PathBuf>, u64)> {
     let parts: Vec<&str> = data_value.split_whitespace().collect();
-    let (files, start): (Vec<PathBuf>, u64) = match parts.as_slice() {
+    Ok(match parts.as_slice() {
         ["LOCAL"] => (vec![path.to_path_buf()], header_end),
         ["LIST", ..] => {
-            let v: Vec<PathBuf> = lines[data_idx + 1..]
+            let v: Vec<PathBuf> = rest
                 .iter()
                 .map(|l| l.text.trim())
                 .filter(|t| !t.is_empty())
@@ -334,9 +416,19 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
             }
             (v, 0)
         }
-        _ => (vec![header::relative_to(path, &data_value)], 0),
-    };
-    let per_file = header::per_file(path, data_line, count, files.len())?;
+        _ => (vec![header::relative_to(path, data_value)], 0),
+    })
+}
+
+/// Reads `per_file` voxels from each of `files` in order (zlib data may turn out to be gzip).
+fn read_data(
+    files: &[PathBuf],
+    layout: &Layout,
+    per_file: usize,
+    dtype: DType,
+    big: bool,
+    opts: &LoadOptions,
+) -> Result<VoxelData> {
     let pb = progress::bar(
         files.len() as u64,
         "files",
@@ -344,17 +436,12 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     );
     let mut bytes = Vec::new();
     let mut ascii: Vec<f64> = Vec::new();
-    for f in &files {
-        let mut layout = Layout {
-            start,
-            line_skip: 0,
-            skip: if start > 0 { Skip::None } else { header_size },
-            codec,
-        };
-        if codec == Codec::Zlib && is_gzip(f, start)? {
+    for f in files {
+        let mut layout = *layout;
+        if layout.codec == Codec::Zlib && is_gzip(f, layout.start)? {
             layout.codec = Codec::Gzip;
         }
-        if codec == Codec::Ascii {
+        if layout.codec == Codec::Ascii {
             if let VoxelData::F64(v) = read_ascii(f, &layout, per_file, DType::F64)? {
                 ascii.extend(v);
             }
@@ -364,28 +451,10 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         pb.inc(1);
     }
     pb.finish_and_clear();
-    let voxels = if codec == Codec::Ascii {
+    Ok(if layout.codec == Codec::Ascii {
         VoxelData::F64(ascii).map_to(dtype, |v| v)
     } else {
         VoxelData::from_bytes(dtype, &bytes, big)
-    };
-    let geometry = Geometry {
-        dims: dims.map(|d| d as usize),
-        spacing: sp,
-        origin: org,
-        direction,
-    };
-    let volume =
-        Volume::new(geometry, voxels).map_err(|e| volume_error(path, Location::Line(last), e))?;
-    let mut notes = Vec::new();
-    if files.len() > 1 {
-        notes.push(format!("data read from {} files", files.len()));
-    }
-    Ok(Loaded {
-        volume,
-        format: Format::MetaImage,
-        files,
-        notes,
     })
 }
 

@@ -239,151 +239,7 @@ fn parse_fields(path: &Path, lines: &[Line]) -> Result<Fields> {
             ));
         };
         let value = value.trim();
-        match key.trim() {
-            "dimension" => {
-                let d: usize = value.parse().map_err(|_| {
-                    Error::header(path, n, format!("dimension '{value}' is not a number"))
-                })?;
-                if !(1..=16).contains(&d) {
-                    return Err(Error::header(
-                        path,
-                        n,
-                        format!("dimension {d} is out of range"),
-                    ));
-                }
-                f.dimension = Some((d, n));
-            }
-            "type" => match parse_type(value) {
-                Some(Ok(t)) => f.dtype = Some((t, n)),
-                Some(Err(what)) => {
-                    return Err(Error::new(
-                        ErrorKind::Unsupported,
-                        path,
-                        Location::Line(n),
-                        format!("type '{value}' ({what}) is not supported"),
-                    ));
-                }
-                None => return Err(Error::header(path, n, format!("unknown type '{value}'"))),
-            },
-            "encoding" => {
-                let c = match value {
-                    "raw" => Codec::Raw,
-                    "gz" | "gzip" => Codec::Gzip,
-                    "bz2" | "bzip2" => Codec::Bzip2,
-                    "txt" | "text" | "ascii" => Codec::Ascii,
-                    "hex" | "zrl" => {
-                        return Err(Error::new(
-                            ErrorKind::Unsupported,
-                            path,
-                            Location::Line(n),
-                            format!("encoding '{value}' is not supported"),
-                        ));
-                    }
-                    _ => {
-                        return Err(Error::header(
-                            path,
-                            n,
-                            format!("unknown encoding '{value}'"),
-                        ));
-                    }
-                };
-                f.encoding = Some((c, n));
-            }
-            "sizes" => f.sizes = Some((header::numbers(path, n, "sizes", value)?, n)),
-            "endian" => {
-                f.big_endian = Some(match value {
-                    "little" => false,
-                    "big" => true,
-                    _ => {
-                        return Err(Error::header(
-                            path,
-                            n,
-                            format!("endian '{value}' is not little or big"),
-                        ));
-                    }
-                })
-            }
-            "spacings" => {
-                let v: Vec<f64> = value
-                    .split_whitespace()
-                    .map(|s| {
-                        if s.eq_ignore_ascii_case("nan") {
-                            Ok(f64::NAN)
-                        } else {
-                            s.parse::<f64>().map_err(|_| {
-                                Error::header(path, n, format!("spacings: '{s}' is not a number"))
-                            })
-                        }
-                    })
-                    .collect::<Result<_>>()?;
-                f.spacings = Some((v, n));
-            }
-            "space directions" => f.directions = Some((parse_directions(path, n, value)?, n)),
-            "space origin" => f.origin = Some((parse_vector(path, n, "space origin", value)?, n)),
-            "space" => {
-                f.space_flip = match value.to_ascii_lowercase().as_str() {
-                    "left-posterior-superior"
-                    | "lps"
-                    | "3d-right-handed"
-                    | "3d-left-handed"
-                    | "scanner-xyz"
-                    | "3d-right-handed-time"
-                    | "3d-left-handed-time"
-                    | "left-posterior-superior-time" => [1.0, 1.0, 1.0],
-                    "right-anterior-superior" | "ras" | "right-anterior-superior-time" => {
-                        [-1.0, -1.0, 1.0]
-                    }
-                    "left-anterior-superior" | "las" | "left-anterior-superior-time" => {
-                        [1.0, -1.0, 1.0]
-                    }
-                    _ => {
-                        return Err(Error::new(
-                            ErrorKind::Unsupported,
-                            path,
-                            Location::Line(n),
-                            format!("space '{value}' is not a 3D space vge knows"),
-                        ));
-                    }
-                }
-            }
-            "space dimension" if value != "3" => {
-                return Err(Error::new(
-                    ErrorKind::Unsupported,
-                    path,
-                    Location::Line(n),
-                    format!("space dimension {value} (only 3 is supported)"),
-                ));
-            }
-            "data file" | "datafile" => {
-                f.data = Some(parse_data_file(path, n, value, &lines[idx + 1..])?)
-            }
-            "byte skip" | "byteskip" => {
-                f.byte_skip = match value.parse::<i64>() {
-                    Ok(-1) => Skip::FromEnd,
-                    Ok(b) if b >= 0 => Skip::Bytes(b as u64),
-                    _ => {
-                        return Err(Error::header(
-                            path,
-                            n,
-                            format!("byte skip '{value}' must be -1 or a count"),
-                        ));
-                    }
-                }
-            }
-            "line skip" | "lineskip" => {
-                f.line_skip = value
-                    .parse::<usize>()
-                    .ok()
-                    .filter(|&v| v < 1_000_000)
-                    .ok_or_else(|| {
-                        Error::header(path, n, format!("line skip '{value}' is not a count"))
-                    })?
-            }
-            "sample units" | "sampleunits" => {
-                f.sample_units = Some(value.trim_matches('"').to_string())
-            }
-            _ => {} // content, kinds, centers, units, min, max, labels, ...: nothing to do
-        }
+        parse_field(&mut f, path, n, key.trim(), value, &lines[idx + 1..])?;
         let is_data = matches!(key.trim(), "data file" | "datafile");
         if is_data && value.split_whitespace().next() == Some("LIST") {
             break; // the rest of the header is the file list
@@ -392,15 +248,176 @@ fn parse_fields(path: &Path, lines: &[Line]) -> Result<Fields> {
     Ok(f)
 }
 
-/// Reads a NRRD file (attached or detached header).
-pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
-    let (lines, header_end) = header::read_lines(path, |l| l.is_empty())?;
-    match lines.first() {
-        Some(l) if l.text.starts_with("NRRD000") => {}
-        _ => return Err(Error::header(path, 1, "missing the NRRD000x magic line")),
+/// Takes one `key: value` field at header line `n` into `f` (`rest`: the lines after it).
+fn parse_field(
+    f: &mut Fields,
+    path: &Path,
+    n: usize,
+    key: &str,
+    value: &str,
+    rest: &[Line],
+) -> Result<()> {
+    match key {
+        "dimension" => {
+            let d: usize = value.parse().map_err(|_| {
+                Error::header(path, n, format!("dimension '{value}' is not a number"))
+            })?;
+            if !(1..=16).contains(&d) {
+                return Err(Error::header(
+                    path,
+                    n,
+                    format!("dimension {d} is out of range"),
+                ));
+            }
+            f.dimension = Some((d, n));
+        }
+        "type" => match parse_type(value) {
+            Some(Ok(t)) => f.dtype = Some((t, n)),
+            Some(Err(what)) => {
+                return Err(Error::new(
+                    ErrorKind::Unsupported,
+                    path,
+                    Location::Line(n),
+                    format!("type '{value}' ({what}) is not supported"),
+                ));
+            }
+            None => return Err(Error::header(path, n, format!("unknown type '{value}'"))),
+        },
+        "encoding" => f.encoding = Some((parse_encoding(path, n, value)?, n)),
+        "sizes" => f.sizes = Some((header::numbers(path, n, "sizes", value)?, n)),
+        "endian" => {
+            f.big_endian = Some(match value {
+                "little" => false,
+                "big" => true,
+                _ => {
+                    return Err(Error::header(
+                        path,
+                        n,
+                        format!("endian '{value}' is not little or big"),
+                    ));
+                }
+            })
+        }
+        "spacings" => f.spacings = Some((parse_spacings(path, n, value)?, n)),
+        "space directions" => f.directions = Some((parse_directions(path, n, value)?, n)),
+        "space origin" => f.origin = Some((parse_vector(path, n, "space origin", value)?, n)),
+        "space" => f.space_flip = parse_space(path, n, value)?,
+        "space dimension" if value != "3" => {
+            return Err(Error::new(
+                ErrorKind::Unsupported,
+                path,
+                Location::Line(n),
+                format!("space dimension {value} (only 3 is supported)"),
+            ));
+        }
+        "data file" | "datafile" => f.data = Some(parse_data_file(path, n, value, rest)?),
+        "byte skip" | "byteskip" => {
+            f.byte_skip = match value.parse::<i64>() {
+                Ok(-1) => Skip::FromEnd,
+                Ok(b) if b >= 0 => Skip::Bytes(b as u64),
+                _ => {
+                    return Err(Error::header(
+                        path,
+                        n,
+                        format!("byte skip '{value}' must be -1 or a count"),
+                    ));
+                }
+            }
+        }
+        "line skip" | "lineskip" => {
+            f.line_skip = value
+                .parse::<usize>()
+                .ok()
+                .filter(|&v| v < 1_000_000)
+                .ok_or_else(|| {
+                    Error::header(path, n, format!("line skip '{value}' is not a count"))
+                })?
+        }
+        "sample units" | "sampleunits" => {
+            f.sample_units = Some(value.trim_matches('"').to_string())
+        }
+        _ => {} // content, kinds, centers, units, min, max, labels, ...: nothing to do
     }
-    let f = parse_fields(path, &lines)?;
-    let last = lines.len();
+    Ok(())
+}
+
+fn parse_encoding(path: &Path, n: usize, value: &str) -> Result<Codec> {
+    Ok(match value {
+        "raw" => Codec::Raw,
+        "gz" | "gzip" => Codec::Gzip,
+        "bz2" | "bzip2" => Codec::Bzip2,
+        "txt" | "text" | "ascii" => Codec::Ascii,
+        "hex" | "zrl" => {
+            return Err(Error::new(
+                ErrorKind::Unsupported,
+                path,
+                Location::Line(n),
+                format!("encoding '{value}' is not supported"),
+            ));
+        }
+        _ => {
+            return Err(Error::header(
+                path,
+                n,
+                format!("unknown encoding '{value}'"),
+            ));
+        }
+    })
+}
+
+/// `spacings`, where `nan` marks an axis without one.
+fn parse_spacings(path: &Path, n: usize, value: &str) -> Result<Vec<f64>> {
+    value
+        .split_whitespace()
+        .map(|s| {
+            if s.eq_ignore_ascii_case("nan") {
+                Ok(f64::NAN)
+            } else {
+                s.parse::<f64>()
+                    .map_err(|_| Error::header(path, n, format!("spacings: '{s}' is not a number")))
+            }
+        })
+        .collect()
+}
+
+/// The sign flips that take `space` to vge's LPS world.
+fn parse_space(path: &Path, n: usize, value: &str) -> Result<[f64; 3]> {
+    Ok(match value.to_ascii_lowercase().as_str() {
+        "left-posterior-superior"
+        | "lps"
+        | "3d-right-handed"
+        | "3d-left-handed"
+        | "scanner-xyz"
+        | "3d-right-handed-time"
+        | "3d-left-handed-time"
+        | "left-posterior-superior-time" => [1.0, 1.0, 1.0],
+        "right-anterior-superior" | "ras" | "right-anterior-superior-time" => [-1.0, -1.0, 1.0],
+        "left-anterior-superior" | "las" | "left-anterior-superior-time" => [1.0, -1.0, 1.0],
+        _ => {
+            return Err(Error::new(
+                ErrorKind::Unsupported,
+                path,
+                Location::Line(n),
+                format!("space '{value}' is not a 3D space vge knows"),
+            ));
+        }
+    })
+}
+
+/// The axes vge keeps and the volume they describe, from the required fields.
+struct Shape {
+    dimension: usize,
+    dtype: DType,
+    codec: Codec,
+    /// The (at most three) axes kept: those longer than 1 of a higher-dimensional NRRD.
+    kept: Vec<usize>,
+    dims: [u64; 3],
+    count: usize,
+}
+
+/// Reads the required fields (`last`: the last header line, named when one is missing) and
+/// checks the sizes against the dimension and the `--max-voxels` guard.
+fn shape(path: &Path, f: &Fields, last: usize, opts: &LoadOptions) -> Result<Shape> {
     let missing =
         |what: &str| Error::header(path, last, format!("required field '{what}' is missing"));
     let (dimension, dim_line) = f.dimension.ok_or_else(|| missing("dimension"))?;
@@ -438,11 +455,27 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         dims[i] = sizes[a];
     }
     let count = check_dims(path, Location::Line(sizes_line), dims, opts.max_voxels)?;
+    Ok(Shape {
+        dimension,
+        dtype,
+        codec,
+        kept,
+        dims,
+        count,
+    })
+}
 
-    // Geometry: space directions win over spacings (the spec forbids both).
+/// Spacing and direction of the kept axes: space directions win over spacings (the spec forbids
+/// both).
+fn axes(
+    path: &Path,
+    f: &Fields,
+    shape: &Shape,
+    notes: &mut Vec<String>,
+) -> Result<([f64; 3], [[f64; 3]; 3])> {
+    let (dimension, kept) = (shape.dimension, &shape.kept);
     let mut spacing = [1.0f64; 3];
     let mut direction = IDENTITY;
-    let mut notes = Vec::new();
     if let Some((dirs, line)) = &f.directions {
         if dirs.len() != dimension {
             return Err(Error::header(
@@ -507,6 +540,21 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
             spacing[i] = s;
         }
     }
+    Ok((spacing, direction))
+}
+
+/// Reads a NRRD file (attached or detached header).
+pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
+    let (lines, header_end) = header::read_lines(path, |l| l.is_empty())?;
+    match lines.first() {
+        Some(l) if l.text.starts_with("NRRD000") => {}
+        _ => return Err(Error::header(path, 1, "missing the NRRD000x magic line")),
+    }
+    let f = parse_fields(path, &lines)?;
+    let last = lines.len();
+    let shape = shape(path, &f, last, opts)?;
+    let mut notes = Vec::new();
+    let (spacing, direction) = axes(path, &f, &shape, &mut notes)?;
     let origin = f.origin.map_or([0.0; 3], |(o, _)| {
         [
             o[0] * f.space_flip[0],
@@ -514,11 +562,10 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
             o[2] * f.space_flip[2],
         ]
     });
-
     let big_endian = match f.big_endian {
         Some(b) => b,
         None => {
-            if dtype.size() > 1 && codec != Codec::Ascii {
+            if shape.dtype.size() > 1 && shape.codec != Codec::Ascii {
                 notes.push("no 'endian' field; little-endian was assumed".into());
             }
             false
@@ -529,40 +576,16 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         None => (vec![path.to_path_buf()], header_end),
         Some((v, _)) => (v, 0),
     };
-    let per_file = header::per_file(path, data_line, count, files.len())?;
+    let per_file = header::per_file(path, data_line, shape.count, files.len())?;
     let layout = Layout {
         start,
         line_skip: f.line_skip,
         skip: f.byte_skip,
-        codec,
+        codec: shape.codec,
     };
-    let pb = progress::bar(
-        files.len() as u64,
-        "files",
-        opts.progress && files.len() > 200,
-    );
-    let data = if codec == Codec::Ascii {
-        let mut all: Option<VoxelData> = None;
-        for file in &files {
-            let part = read_ascii(file, &layout, per_file, dtype)?;
-            all = Some(match all {
-                None => part,
-                Some(prev) => concat(prev, part),
-            });
-            pb.inc(1);
-        }
-        all.expect("at least one data file")
-    } else {
-        let mut bytes = Vec::with_capacity(count * dtype.size());
-        for file in &files {
-            bytes.extend_from_slice(&read_bytes(file, &layout, per_file * dtype.size())?);
-            pb.inc(1);
-        }
-        VoxelData::from_bytes(dtype, &bytes, big_endian)
-    };
-    pb.finish_and_clear();
+    let data = read_data(&files, &layout, per_file, &shape, big_endian, opts)?;
     let geometry = Geometry {
-        dims: dims.map(|d| d as usize),
+        dims: shape.dims.map(|d| d as usize),
         spacing,
         origin,
         direction,
@@ -579,6 +602,44 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         files,
         notes,
     })
+}
+
+/// Reads `per_file` voxels from each of `files` (the header itself for attached data), in order.
+fn read_data(
+    files: &[PathBuf],
+    layout: &Layout,
+    per_file: usize,
+    shape: &Shape,
+    big_endian: bool,
+    opts: &LoadOptions,
+) -> Result<VoxelData> {
+    let dtype = shape.dtype;
+    let pb = progress::bar(
+        files.len() as u64,
+        "files",
+        opts.progress && files.len() > 200,
+    );
+    let data = if shape.codec == Codec::Ascii {
+        let mut all: Option<VoxelData> = None;
+        for file in files {
+            let part = read_ascii(file, layout, per_file, dtype)?;
+            all = Some(match all {
+                None => part,
+                Some(prev) => concat(prev, part),
+            });
+            pb.inc(1);
+        }
+        all.expect("at least one data file")
+    } else {
+        let mut bytes = Vec::with_capacity(shape.count * dtype.size());
+        for file in files {
+            bytes.extend_from_slice(&read_bytes(file, layout, per_file * dtype.size())?);
+            pb.inc(1);
+        }
+        VoxelData::from_bytes(dtype, &bytes, big_endian)
+    };
+    pb.finish_and_clear();
+    Ok(data)
 }
 
 fn concat(a: VoxelData, b: VoxelData) -> VoxelData {
