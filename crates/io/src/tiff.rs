@@ -127,50 +127,53 @@ fn describe(
         return Ok(None);
     }
     let (width, height) = dec.dimensions().map_err(err)?;
-    let color = dec.colortype().map_err(err)?;
-    let bits = match color {
-        ColorType::Gray(b) => b,
-        ColorType::Palette(b) => {
-            return Err(unsupported(
-                path,
-                loc,
-                what,
-                format!("{b}-bit palette colour"),
-            ));
-        }
-        ColorType::GrayA(b) => {
-            return Err(unsupported(
-                path,
-                loc,
-                what,
-                format!("{b}-bit grey with alpha"),
-            ));
-        }
-        ColorType::Multiband {
-            bit_depth,
-            num_samples,
-        } => {
-            return Err(unsupported(
-                path,
-                loc,
-                what,
-                format!("{num_samples} samples of {bit_depth} bits per pixel"),
-            ));
-        }
-        other => {
-            return Err(unsupported(
-                path,
-                loc,
-                what,
-                format!("colour image ({other:?})"),
-            ));
-        }
-    };
+    let bits = grey_bits(path, &loc, what, dec.colortype().map_err(err)?)?;
     let format = dec
         .find_tag_unsigned::<u16>(Tag::SampleFormat)
         .map_err(err)?
         .unwrap_or(1);
-    let dtype = match (format, bits) {
+    let dtype = sample_type(path, &loc, what, format, bits)?;
+    let compression = dec
+        .find_tag_unsigned::<u16>(Tag::Compression)
+        .map_err(err)?
+        .unwrap_or(1);
+    let (stored, unit) = stored_bytes(path, dec, ifd, file_len, what)?;
+    // The size guard comes before any claim about the file is believed.
+    check_dims(
+        path,
+        loc.clone(),
+        [width as u64, height as u64, 1],
+        max_voxels,
+    )?;
+    let page = Page {
+        index,
+        ifd,
+        width,
+        height,
+        dtype,
+    };
+    check_stored_size(path, &page, compression, stored, unit, what)?;
+    Ok(Some(page))
+}
+
+/// Bits per sample of a grey page; any other colour type is unsupported.
+fn grey_bits(path: &Path, loc: &Location, what: &str, color: ColorType) -> Result<u8> {
+    let why = match color {
+        ColorType::Gray(b) => return Ok(b),
+        ColorType::Palette(b) => format!("{b}-bit palette colour"),
+        ColorType::GrayA(b) => format!("{b}-bit grey with alpha"),
+        ColorType::Multiband {
+            bit_depth,
+            num_samples,
+        } => format!("{num_samples} samples of {bit_depth} bits per pixel"),
+        other => format!("colour image ({other:?})"),
+    };
+    Err(unsupported(path, loc.clone(), what, why))
+}
+
+/// The voxel type of SampleFormat `format` with `bits` bits per sample.
+fn sample_type(path: &Path, loc: &Location, what: &str, format: u16, bits: u8) -> Result<DType> {
+    Ok(match (format, bits) {
         (1, 8) => DType::U8,
         (1, 16) => DType::U16,
         (1, 32) => DType::U32,
@@ -189,17 +192,25 @@ fn describe(
             return Err(Error::new(
                 ErrorKind::Unsupported,
                 path,
-                loc,
+                loc.clone(),
                 format!(
                     "{what}: {bits}-bit {f} samples (SampleFormat {format}) are not supported; vge reads 8/16/32-bit integers and 32/64-bit floats"
                 ),
             ));
         }
-    };
-    let compression = dec
-        .find_tag_unsigned::<u16>(Tag::Compression)
-        .map_err(err)?
-        .unwrap_or(1);
+    })
+}
+
+/// The bytes the page's strips (or tiles) hold, each checked to lie inside the file, and which
+/// of the two the page uses.
+fn stored_bytes(
+    path: &Path,
+    dec: &mut Dec,
+    ifd: u64,
+    file_len: u64,
+    what: &str,
+) -> Result<(u64, &'static str)> {
+    let err = |e| tiff_error(path, Location::Byte(ifd), what, e);
     let (offsets_tag, counts_tag, unit) = if dec.find_tag(Tag::TileOffsets).map_err(err)?.is_some()
     {
         (Tag::TileOffsets, Tag::TileByteCounts, "tile")
@@ -218,7 +229,7 @@ fn describe(
         return Err(Error::new(
             ErrorKind::Format,
             path,
-            loc,
+            Location::Byte(ifd),
             format!(
                 "{what}: {} {unit} offsets but {} {unit} byte counts",
                 offsets.len(),
@@ -240,13 +251,21 @@ fn describe(
         }
         stored = stored.saturating_add(c);
     }
-    // The size guard comes before any claim about the file is believed.
-    check_dims(
-        path,
-        loc.clone(),
-        [width as u64, height as u64, 1],
-        max_voxels,
-    )?;
+    Ok((stored, unit))
+}
+
+/// Refuses a compression vge cannot read, and a page whose `stored` bytes cannot hold its
+/// pixels (uncompressed) or cannot expand to them (compressed).
+fn check_stored_size(
+    path: &Path,
+    page: &Page,
+    compression: u16,
+    stored: u64,
+    unit: &str,
+    what: &str,
+) -> Result<()> {
+    let (width, height, dtype) = (page.width, page.height, page.dtype);
+    let loc = Location::Byte(page.ifd);
     let needed = width as u64 * height as u64 * dtype.size() as u64;
     let Some(r) = expansion(compression) else {
         return Err(Error::new(
@@ -278,13 +297,7 @@ fn describe(
             },
         ));
     }
-    Ok(Some(Page {
-        index,
-        ifd,
-        width,
-        height,
-        dtype,
-    }))
+    Ok(())
 }
 
 /// Appends a decoded page to the volume's voxels; false if the types differ.

@@ -158,8 +158,95 @@ fn dtype_of(path: &Path, line: usize, name: &str) -> Result<DType> {
     })
 }
 
-fn parse_header<R: BufRead>(path: &Path, r: R) -> Result<Header> {
-    let mut lines = Lines { r, pos: 0, line: 0 };
+/// What the header has declared so far, before its SCALARS line.
+#[derive(Default)]
+struct Declared {
+    dataset: bool,
+    dims: Option<([u64; 3], usize)>,
+    spacing: Option<[f64; 3]>,
+    aspect_ratio: bool,
+    origin: Option<[f64; 3]>,
+    point_data: Option<(u64, usize)>,
+}
+
+impl Declared {
+    /// Takes one DATASET, DIMENSIONS, SPACING/ASPECT_RATIO, ORIGIN or POINT_DATA line (`keyword`
+    /// lowercased, `word` as written); false for any other keyword.
+    fn take(
+        &mut self,
+        path: &Path,
+        n: usize,
+        keyword: &str,
+        word: &str,
+        args: &[&str],
+    ) -> Result<bool> {
+        match keyword {
+            "dataset" => {
+                let kind = args.first().copied().unwrap_or("");
+                if !kind.eq_ignore_ascii_case("structured_points") {
+                    return Err(Error::new(
+                        ErrorKind::Unsupported,
+                        path,
+                        Location::Line(n),
+                        format!(
+                            "DATASET {} is not supported; vge reads STRUCTURED_POINTS volumes",
+                            crate::payload::truncate(kind, 40)
+                        ),
+                    ));
+                }
+                if self.dataset {
+                    return Err(Error::header(path, n, "a second DATASET line"));
+                }
+                self.dataset = true;
+            }
+            "dimensions" => {
+                let v: Vec<i64> = numbers(path, n, "DIMENSIONS", args, 3)?;
+                if v.iter().any(|&d| d < 1) {
+                    return Err(Error::header(
+                        path,
+                        n,
+                        format!(
+                            "DIMENSIONS {} {} {}: sizes must be at least 1",
+                            v[0], v[1], v[2]
+                        ),
+                    ));
+                }
+                self.dims = Some(([v[0] as u64, v[1] as u64, v[2] as u64], n));
+            }
+            "spacing" | "aspect_ratio" => {
+                let v: Vec<f64> = numbers(path, n, word, args, 3)?;
+                if v.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+                    return Err(Error::header(
+                        path,
+                        n,
+                        format!(
+                            "{} {} {} {}: spacing must be positive and finite",
+                            word, v[0], v[1], v[2]
+                        ),
+                    ));
+                }
+                self.aspect_ratio = keyword == "aspect_ratio";
+                self.spacing = Some([v[0], v[1], v[2]]);
+            }
+            "origin" => {
+                let v: Vec<f64> = numbers(path, n, "ORIGIN", args, 3)?;
+                if v.iter().any(|o| !o.is_finite()) {
+                    return Err(Error::header(path, n, "ORIGIN must be finite"));
+                }
+                self.origin = Some([v[0], v[1], v[2]]);
+            }
+            "point_data" => {
+                let v: Vec<u64> = numbers(path, n, "POINT_DATA", args, 1)?;
+                self.point_data = Some((v[0], n));
+            }
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+}
+
+/// The first three lines: the magic with the version, the title, BINARY or ASCII.
+fn read_preamble<R: BufRead>(path: &Path, lines: &mut Lines<R>) -> Result<(String, String, bool)> {
     const MAGIC: &str = "# vtk DataFile Version";
     let not_vtk = || {
         Error::new(
@@ -210,12 +297,13 @@ fn parse_header<R: BufRead>(path: &Path, r: R) -> Result<Header> {
             ));
         }
     };
-    let mut dataset = false;
-    let mut dims: Option<([u64; 3], usize)> = None;
-    let mut spacing = None;
-    let mut aspect_ratio = false;
-    let mut origin = None;
-    let mut point_data: Option<(u64, usize)> = None;
+    Ok((version, title, binary))
+}
+
+fn parse_header<R: BufRead>(path: &Path, r: R) -> Result<Header> {
+    let mut lines = Lines { r, pos: 0, line: 0 };
+    let (version, title, binary) = read_preamble(path, &mut lines)?;
+    let mut declared = Declared::default();
     loop {
         let Some((n, line)) = lines.next_nonblank(path)? else {
             return Err(Error::new(
@@ -228,7 +316,7 @@ fn parse_header<R: BufRead>(path: &Path, r: R) -> Result<Header> {
         let toks: Vec<&str> = line.split_ascii_whitespace().collect();
         let keyword = toks[0].to_ascii_lowercase();
         let args = &toks[1..];
-        if !dataset && keyword != "dataset" {
+        if !declared.dataset && keyword != "dataset" {
             return Err(Error::header(
                 path,
                 n,
@@ -238,187 +326,147 @@ fn parse_header<R: BufRead>(path: &Path, r: R) -> Result<Header> {
                 ),
             ));
         }
-        match keyword.as_str() {
-            "dataset" => {
-                let kind = args.first().copied().unwrap_or("");
-                if !kind.eq_ignore_ascii_case("structured_points") {
-                    return Err(Error::new(
-                        ErrorKind::Unsupported,
-                        path,
-                        Location::Line(n),
-                        format!(
-                            "DATASET {} is not supported; vge reads STRUCTURED_POINTS volumes",
-                            crate::payload::truncate(kind, 40)
-                        ),
-                    ));
-                }
-                if dataset {
-                    return Err(Error::header(path, n, "a second DATASET line"));
-                }
-                dataset = true;
-            }
-            "dimensions" => {
-                let v: Vec<i64> = numbers(path, n, "DIMENSIONS", args, 3)?;
-                if v.iter().any(|&d| d < 1) {
-                    return Err(Error::header(
-                        path,
-                        n,
-                        format!(
-                            "DIMENSIONS {} {} {}: sizes must be at least 1",
-                            v[0], v[1], v[2]
-                        ),
-                    ));
-                }
-                dims = Some(([v[0] as u64, v[1] as u64, v[2] as u64], n));
-            }
-            "spacing" | "aspect_ratio" => {
-                let v: Vec<f64> = numbers(path, n, toks[0], args, 3)?;
-                if v.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-                    return Err(Error::header(
-                        path,
-                        n,
-                        format!(
-                            "{} {} {} {}: spacing must be positive and finite",
-                            toks[0], v[0], v[1], v[2]
-                        ),
-                    ));
-                }
-                aspect_ratio = keyword == "aspect_ratio";
-                spacing = Some([v[0], v[1], v[2]]);
-            }
-            "origin" => {
-                let v: Vec<f64> = numbers(path, n, "ORIGIN", args, 3)?;
-                if v.iter().any(|o| !o.is_finite()) {
-                    return Err(Error::header(path, n, "ORIGIN must be finite"));
-                }
-                origin = Some([v[0], v[1], v[2]]);
-            }
-            "point_data" => {
-                let v: Vec<u64> = numbers(path, n, "POINT_DATA", args, 1)?;
-                point_data = Some((v[0], n));
-            }
-            "scalars" => {
-                let Some((p, pn)) = point_data else {
-                    return Err(Error::header(path, n, "SCALARS before POINT_DATA"));
-                };
-                let Some((d, dn)) = dims else {
-                    return Err(Error::header(path, n, "SCALARS before DIMENSIONS"));
-                };
-                if !(2..=3).contains(&args.len()) {
-                    return Err(Error::header(
-                        path,
-                        n,
-                        "SCALARS needs a name, a type and optionally the number of components",
-                    ));
-                }
-                let dtype = dtype_of(path, n, args[1])?;
-                if let Some(c) = args.get(2)
-                    && c.parse::<u64>().ok() != Some(1)
-                {
-                    return Err(Error::new(
-                        ErrorKind::Unsupported,
-                        path,
-                        Location::Line(n),
-                        format!(
-                            "SCALARS with {} components; vge reads one scalar per point",
-                            crate::payload::truncate(c, 20)
-                        ),
-                    ));
-                }
-                // The declared sizes are checked before anything else is believed.
-                let count = check_dims(path, Location::Line(dn), d, u64::MAX)?;
-                if p != count as u64 {
-                    return Err(Error::header(
-                        path,
-                        pn,
-                        format!(
-                            "POINT_DATA {p} does not match DIMENSIONS {} x {} x {} = {count}",
-                            d[0], d[1], d[2]
-                        ),
-                    ));
-                }
-                let mut data_start = lines.pos;
-                let mut lookup_table = None;
-                // An optional LOOKUP_TABLE line; in binary files the data follows the newline.
-                let before = (lines.pos, lines.line);
-                let next = if binary {
-                    lines.next(path).ok().flatten()
-                } else {
-                    lines.next_nonblank(path).ok().flatten().map(|(_, l)| l)
-                };
-                match next {
-                    Some(l)
-                        if l.trim_start()
-                            .get(..12)
-                            .is_some_and(|k| k.eq_ignore_ascii_case("lookup_table")) =>
-                    {
-                        lookup_table = Some(l.trim_start()[12..].trim().to_string());
-                        data_start = lines.pos;
-                    }
-                    _ => (lines.pos, lines.line) = before,
-                }
-                return Ok(Header {
-                    version,
-                    title,
-                    binary,
-                    dims: d,
-                    dims_line: dn,
-                    spacing,
-                    aspect_ratio,
-                    origin,
-                    scalars_name: args[0].to_string(),
-                    dtype,
-                    type_name: args[1].to_ascii_lowercase(),
-                    data_start,
-                    lookup_table,
-                });
-            }
-            "cell_data" => {
-                return Err(Error::new(
-                    ErrorKind::Unsupported,
-                    path,
-                    Location::Line(n),
-                    "CELL_DATA before the point SCALARS; vge reads point scalars of structured points",
-                ));
-            }
-            "color_scalars"
-            | "vectors"
-            | "normals"
-            | "tensors"
-            | "texture_coordinates"
-            | "field"
-            | "lookup_table"
-            | "global_ids"
-            | "pedigree_ids" => {
-                return Err(Error::new(
-                    ErrorKind::Unsupported,
-                    path,
-                    Location::Line(n),
-                    format!(
-                        "{} before SCALARS is not supported; vge reads one SCALARS array per file",
-                        toks[0]
-                    ),
-                ));
-            }
-            "metadata" => {
-                return Err(Error::new(
-                    ErrorKind::Unsupported,
-                    path,
-                    Location::Line(n),
-                    "METADATA blocks before SCALARS are not supported",
-                ));
-            }
-            _ => {
-                return Err(Error::header(
-                    path,
-                    n,
-                    format!(
-                        "unexpected '{}' in a STRUCTURED_POINTS header",
-                        crate::payload::truncate(toks[0], 40)
-                    ),
-                ));
-            }
+        if keyword == "scalars" {
+            let (dims, dims_line, dtype) = scalars(path, n, args, &declared)?;
+            let (data_start, lookup_table) = lookup_table(path, &mut lines, binary);
+            return Ok(Header {
+                version,
+                title,
+                binary,
+                dims,
+                dims_line,
+                spacing: declared.spacing,
+                aspect_ratio: declared.aspect_ratio,
+                origin: declared.origin,
+                scalars_name: args[0].to_string(),
+                dtype,
+                type_name: args[1].to_ascii_lowercase(),
+                data_start,
+                lookup_table,
+            });
         }
+        if !declared.take(path, n, &keyword, toks[0], args)? {
+            return Err(not_before_scalars(path, n, &keyword, toks[0]));
+        }
+    }
+}
+
+/// Checks a SCALARS line against what came before it: the dimensions, their line, the type.
+fn scalars(
+    path: &Path,
+    n: usize,
+    args: &[&str],
+    declared: &Declared,
+) -> Result<([u64; 3], usize, DType)> {
+    let Some((p, pn)) = declared.point_data else {
+        return Err(Error::header(path, n, "SCALARS before POINT_DATA"));
+    };
+    let Some((d, dn)) = declared.dims else {
+        return Err(Error::header(path, n, "SCALARS before DIMENSIONS"));
+    };
+    if !(2..=3).contains(&args.len()) {
+        return Err(Error::header(
+            path,
+            n,
+            "SCALARS needs a name, a type and optionally the number of components",
+        ));
+    }
+    let dtype = dtype_of(path, n, args[1])?;
+    if let Some(c) = args.get(2)
+        && c.parse::<u64>().ok() != Some(1)
+    {
+        return Err(Error::new(
+            ErrorKind::Unsupported,
+            path,
+            Location::Line(n),
+            format!(
+                "SCALARS with {} components; vge reads one scalar per point",
+                crate::payload::truncate(c, 20)
+            ),
+        ));
+    }
+    // The declared sizes are checked before anything else is believed.
+    let count = check_dims(path, Location::Line(dn), d, u64::MAX)?;
+    if p != count as u64 {
+        return Err(Error::header(
+            path,
+            pn,
+            format!(
+                "POINT_DATA {p} does not match DIMENSIONS {} x {} x {} = {count}",
+                d[0], d[1], d[2]
+            ),
+        ));
+    }
+    Ok((d, dn, dtype))
+}
+
+/// The optional LOOKUP_TABLE line after SCALARS: where the data starts and the table's name. In
+/// binary files the data follows the newline.
+fn lookup_table<R: BufRead>(
+    path: &Path,
+    lines: &mut Lines<R>,
+    binary: bool,
+) -> (u64, Option<String>) {
+    let mut data_start = lines.pos;
+    let mut lookup_table = None;
+    let before = (lines.pos, lines.line);
+    let next = if binary {
+        lines.next(path).ok().flatten()
+    } else {
+        lines.next_nonblank(path).ok().flatten().map(|(_, l)| l)
+    };
+    match next {
+        Some(l)
+            if l.trim_start()
+                .get(..12)
+                .is_some_and(|k| k.eq_ignore_ascii_case("lookup_table")) =>
+        {
+            lookup_table = Some(l.trim_start()[12..].trim().to_string());
+            data_start = lines.pos;
+        }
+        _ => (lines.pos, lines.line) = before,
+    }
+    (data_start, lookup_table)
+}
+
+/// The error for a keyword that may not come before the point SCALARS (`keyword` lowercased,
+/// `word` as written).
+fn not_before_scalars(path: &Path, n: usize, keyword: &str, word: &str) -> Error {
+    match keyword {
+        "cell_data" => Error::new(
+            ErrorKind::Unsupported,
+            path,
+            Location::Line(n),
+            "CELL_DATA before the point SCALARS; vge reads point scalars of structured points",
+        ),
+        "color_scalars"
+        | "vectors"
+        | "normals"
+        | "tensors"
+        | "texture_coordinates"
+        | "field"
+        | "lookup_table"
+        | "global_ids"
+        | "pedigree_ids" => Error::new(
+            ErrorKind::Unsupported,
+            path,
+            Location::Line(n),
+            format!("{word} before SCALARS is not supported; vge reads one SCALARS array per file"),
+        ),
+        "metadata" => Error::new(
+            ErrorKind::Unsupported,
+            path,
+            Location::Line(n),
+            "METADATA blocks before SCALARS are not supported",
+        ),
+        _ => Error::header(
+            path,
+            n,
+            format!(
+                "unexpected '{}' in a STRUCTURED_POINTS header",
+                crate::payload::truncate(word, 40)
+            ),
+        ),
     }
 }
 

@@ -16,6 +16,10 @@ struct Expect {
     range: (f64, f64),
 }
 
+#[expect(
+    clippy::too_many_lines,
+    reason = "one table of the shared datasets, an entry each; split up it would no longer read as a table"
+)]
 fn table() -> Vec<Expect> {
     let e = |path, format, dims, spacing, dtype, range| Expect {
         path,
