@@ -9,7 +9,7 @@
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Instant;
 
-use vge_render::{Accel, Camera, Image, Prepared, Renderer, Settings};
+use vge_render::{Accel, Camera, Image, Mode, Prepared, Renderer, Settings};
 use vge_transfer::TransferFunction;
 
 /// One frame to render.
@@ -50,7 +50,7 @@ pub struct Done {
 struct MapKey {
     volume: u64,
     tf: TransferFunction,
-    mode: String,
+    mode: Mode,
     accel: Accel,
     epsilon: u32,
     step: u64,
@@ -61,7 +61,7 @@ impl MapKey {
         MapKey {
             volume: r.volume_id,
             tf: r.tf.clone(),
-            mode: format!("{:?}", r.settings.mode),
+            mode: r.settings.mode,
             accel: r.settings.accel,
             epsilon: r.settings.epsilon.to_bits(),
             step: r.settings.step.to_bits(),
