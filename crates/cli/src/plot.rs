@@ -195,29 +195,91 @@ fn label(v: f64) -> String {
     }
 }
 
+/// The plot area on the image and the data range it shows.
+struct Axes {
+    left: i64,
+    top: i64,
+    /// Width of the plot area, pixels.
+    pw: i64,
+    /// Height of the plot area, pixels.
+    ph: i64,
+    x0: f64,
+    x1: f64,
+    y0: f64,
+    y1: f64,
+}
+
+impl Axes {
+    /// The pixel of data point (x, y) (x already on the axis's scale).
+    fn map(&self, x: f64, y: f64) -> (f64, f64) {
+        (
+            self.left as f64 + (x - self.x0) / (self.x1 - self.x0) * self.pw as f64,
+            (self.top + self.ph) as f64 - (y - self.y0) / (self.y1 - self.y0) * self.ph as f64,
+        )
+    }
+}
+
+const BLACK: [f32; 3] = [0.0; 3];
+const GREY: [f32; 3] = [0.85; 3];
+
 impl Plot {
     /// Draws the plot on a `w` x `h` white image.
     pub fn draw(&self, w: usize, h: usize) -> Image {
         let mut c = Canvas {
             img: Image::new(w, h, [1.0; 3]),
         };
-        let black = [0.0; 3];
-        let grey = [0.85; 3];
         let (left, right, top, bottom) = (90i64, 30i64, 50i64, 70i64);
         let (pw, ph) = (w as i64 - left - right, h as i64 - top - bottom);
-        let fx = |x: f64| if self.log_x { x.max(1e-300).log2() } else { x };
-        let pts: Vec<(f64, f64)> = self
-            .series
-            .iter()
-            .flat_map(|s| s.points.iter().map(|&(x, y)| (fx(x), y)))
-            .collect();
+        let (x0, x1, y0, y1) = self.range();
+        let axes = Axes {
+            left,
+            top,
+            pw,
+            ph,
+            x0,
+            x1,
+            y0,
+            y1,
+        };
+        self.draw_grid(&mut c, &axes);
+        self.draw_series(&mut c, &axes);
+        self.draw_legend(&mut c, &axes);
+        c.text(left, 14, 2, &self.title, BLACK);
+        c.text(
+            left + pw / 2 - text_width(&self.x_label, 2) / 2,
+            h as i64 - 30,
+            2,
+            &self.x_label,
+            BLACK,
+        );
+        c.text_up(
+            14,
+            top + ph / 2 + text_width(&self.y_label, 2) / 2,
+            2,
+            &self.y_label,
+            BLACK,
+        );
+        c.img
+    }
+
+    /// x on the axis's scale (log2 for a logarithmic axis).
+    fn fx(&self, x: f64) -> f64 {
+        if self.log_x { x.max(1e-300).log2() } else { x }
+    }
+
+    /// The data range shown, x0..x1 and y0..y1: the points' range with room around them (bars
+    /// half a group either side, lines 5 % right, 8 % above), y from 0 at least.
+    fn range(&self) -> (f64, f64, f64, f64) {
         let (mut x0, mut x1, mut y0, mut y1) =
             (f64::INFINITY, f64::NEG_INFINITY, 0.0f64, f64::NEG_INFINITY);
-        for &(x, y) in &pts {
-            x0 = x0.min(x);
-            x1 = x1.max(x);
-            y0 = y0.min(y);
-            y1 = y1.max(y);
+        for s in &self.series {
+            for &(x, y) in &s.points {
+                let x = self.fx(x);
+                x0 = x0.min(x);
+                x1 = x1.max(x);
+                y0 = y0.min(y);
+                y1 = y1.max(y);
+            }
         }
         if !x0.is_finite() {
             (x0, x1, y1) = (0.0, 1.0, 1.0);
@@ -235,62 +297,73 @@ impl Plot {
             }
         }
         y1 += (y1 - y0).max(1e-9) * 0.08;
-        let map = |x: f64, y: f64| {
-            (
-                left as f64 + (x - x0) / (x1 - x0) * pw as f64,
-                (top + ph) as f64 - (y - y0) / (y1 - y0) * ph as f64,
-            )
-        };
-        let x_ticks: Vec<(f64, String)> = if !self.x_names.is_empty() {
+        (x0, x1, y0, y1)
+    }
+
+    /// The x ticks: the named ones, powers of two on a log axis, else round numbers.
+    fn x_ticks(&self, a: &Axes) -> Vec<(f64, String)> {
+        if !self.x_names.is_empty() {
             self.x_names
                 .iter()
-                .map(|(x, l)| (fx(*x), l.clone()))
+                .map(|(x, l)| (self.fx(*x), l.clone()))
                 .collect()
         } else if self.log_x {
-            (x0.ceil() as i64..=x1.floor() as i64)
+            (a.x0.ceil() as i64..=a.x1.floor() as i64)
                 .map(|k| (k as f64, label(2f64.powi(k as i32))))
                 .collect()
         } else {
-            ticks(x0, x1).into_iter().map(|t| (t, label(t))).collect()
-        };
-        for (t, l) in x_ticks {
-            let (px, _) = map(t, y0);
-            c.line((px, top as f64), (px, (top + ph) as f64), grey, 1);
+            ticks(a.x0, a.x1)
+                .into_iter()
+                .map(|t| (t, label(t)))
+                .collect()
+        }
+    }
+
+    /// Grid lines and labels at the ticks, then the two axes.
+    fn draw_grid(&self, c: &mut Canvas, a: &Axes) {
+        let (left, top, pw, ph) = (a.left, a.top, a.pw, a.ph);
+        for (t, l) in self.x_ticks(a) {
+            let (px, _) = a.map(t, a.y0);
+            c.line((px, top as f64), (px, (top + ph) as f64), GREY, 1);
             c.text(
                 px as i64 - text_width(&l, 2) / 2,
                 top + ph + 10,
                 2,
                 &l,
-                black,
+                BLACK,
             );
         }
-        for t in ticks(y0, y1) {
-            let (_, py) = map(x0, t);
-            c.line((left as f64, py), ((left + pw) as f64, py), grey, 1);
+        for t in ticks(a.y0, a.y1) {
+            let (_, py) = a.map(a.x0, t);
+            c.line((left as f64, py), ((left + pw) as f64, py), GREY, 1);
             let l = label(t);
-            c.text(left - 10 - text_width(&l, 2), py as i64 - 7, 2, &l, black);
+            c.text(left - 10 - text_width(&l, 2), py as i64 - 7, 2, &l, BLACK);
         }
         c.line(
             (left as f64, top as f64),
             (left as f64, (top + ph) as f64),
-            black,
+            BLACK,
             2,
         );
         c.line(
             (left as f64, (top + ph) as f64),
             ((left + pw) as f64, (top + ph) as f64),
-            black,
+            BLACK,
             2,
         );
+    }
+
+    /// Each series: bars side by side in their group, or a line with square markers.
+    fn draw_series(&self, c: &mut Canvas, a: &Axes) {
         let n = self.series.len().max(1) as f64;
         for (si, s) in self.series.iter().enumerate() {
             if self.bars {
                 // Groups are one x unit apart; the bars share 80% of it.
                 let bw = 0.8 / n;
                 for &(x, y) in &s.points {
-                    let xl = fx(x) - 0.4 + si as f64 * bw;
-                    let (ax, ay) = map(xl, y);
-                    let (bx, by) = map(xl + bw, y0);
+                    let xl = self.fx(x) - 0.4 + si as f64 * bw;
+                    let (ax, ay) = a.map(xl, y);
+                    let (bx, by) = a.map(xl + bw, a.y0);
                     c.rect(
                         ax as i64 + 1,
                         ay as i64,
@@ -303,18 +376,21 @@ impl Plot {
             }
             for win in s.points.windows(2) {
                 c.line(
-                    map(fx(win[0].0), win[0].1),
-                    map(fx(win[1].0), win[1].1),
+                    a.map(self.fx(win[0].0), win[0].1),
+                    a.map(self.fx(win[1].0), win[1].1),
                     s.color,
                     2,
                 );
             }
             for &(x, y) in &s.points {
-                let (px, py) = map(fx(x), y);
+                let (px, py) = a.map(self.fx(x), y);
                 c.rect(px as i64 - 3, py as i64 - 3, 7, 7, s.color);
             }
         }
-        // Legend, bottom right inside the plot.
+    }
+
+    /// The legend, bottom right inside the plot.
+    fn draw_legend(&self, c: &mut Canvas, a: &Axes) {
         let lw = self
             .series
             .iter()
@@ -323,7 +399,7 @@ impl Plot {
             .unwrap_or(0)
             + 40;
         let lh = self.series.len() as i64 * 22;
-        let (lx, mut ly) = (left + pw - lw - 10, top + ph - lh - 10);
+        let (lx, mut ly) = (a.left + a.pw - lw - 10, a.top + a.ph - lh - 10);
         c.rect(
             lx - 6,
             ly - 6,
@@ -333,24 +409,8 @@ impl Plot {
         );
         for s in &self.series {
             c.rect(lx, ly + 4, 24, 6, s.color);
-            c.text(lx + 32, ly, 2, &s.name, black);
+            c.text(lx + 32, ly, 2, &s.name, BLACK);
             ly += 22;
         }
-        c.text(left, 14, 2, &self.title, black);
-        c.text(
-            left + pw / 2 - text_width(&self.x_label, 2) / 2,
-            h as i64 - 30,
-            2,
-            &self.x_label,
-            black,
-        );
-        c.text_up(
-            14,
-            top + ph / 2 + text_width(&self.y_label, 2) / 2,
-            2,
-            &self.y_label,
-            black,
-        );
-        c.img
     }
 }
