@@ -170,22 +170,138 @@ fn fmt(v: f64, d: usize) -> String {
     }
 }
 
-/// Runs `vge bench paper`.
-pub fn run(a: Args) -> Result<()> {
+/// Where the paper's transfer functions are (`docs/paper/tf`): from the working directory, else
+/// from the source tree.
+fn tf_dir() -> PathBuf {
     let tf_dir = PathBuf::from("docs/paper");
-    let tf_dir = if tf_dir.join("tf").is_dir() {
+    if tf_dir.join("tf").is_dir() {
         tf_dir
     } else {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/paper")
+    }
+}
+
+/// How much to measure, the same for every volume.
+struct Plan {
+    /// Image size of the timed frames.
+    size: usize,
+    /// Frames per timing.
+    frames: usize,
+    /// The error bound of the adaptive codes.
+    eps: f32,
+    /// Voxels sampled for the exhaustive encoder on large volumes.
+    exhaustive_sample: usize,
+    /// The CI run (a shorter ε sweep).
+    quick: bool,
+}
+
+/// One volume's renderer and the leap+ERT settings every experiment starts from.
+struct Subject<'a> {
+    case: &'a Case,
+    r: Renderer,
+    /// leap+ERT at a step of one voxel of the smallest spacing: the paper's baseline.
+    base: Settings,
+    voxels: usize,
+}
+
+/// The adaptive settings with encoder `e` and bound `epsilon` over `base`.
+fn adaptive(base: &Settings, e: Encoder, epsilon: f32) -> Settings {
+    Settings {
+        accel: Accel::Adaptive,
+        encoder: e,
+        epsilon,
+        ..base.clone()
+    }
+}
+
+/// A timed baseline and its reference image, kept for the ε sweep.
+struct Measured<'a> {
+    bench: Bench<'a>,
+    baseline: Run,
+    reference: Image,
+}
+
+/// Runs `vge bench paper`.
+pub fn run(a: Args) -> Result<()> {
+    let cases = cases(a.quick, &tf_dir())?;
+    let plan = Plan {
+        size: a.size.unwrap_or(if a.quick { 64 } else { 256 }),
+        frames: a.frames.unwrap_or(if a.quick { 2 } else { 6 }),
+        eps: vge_render::DEFAULT_EPSILON,
+        exhaustive_sample: a.exhaustive_sample,
+        quick: a.quick,
     };
-    let cases = cases(a.quick, &tf_dir)?;
-    let size = a.size.unwrap_or(if a.quick { 64 } else { 256 });
-    let frames = a.frames.unwrap_or(if a.quick { 2 } else { 6 });
-    if size == 0 || frames == 0 {
+    if plan.size == 0 || plan.frames == 0 {
         bail!("--size and --frames must be positive");
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let total_steps = cases.iter().map(|c| 1 + c.tfs.len() * 2).sum::<usize>() as u64 + 1;
+    let pb = progress(total_steps);
+    let t_start = std::time::Instant::now();
+    let mut table1 = Vec::new();
+    let mut table2 = Vec::new();
+    let mut sweep: Option<Value> = None;
+    for case in &cases {
+        let vol = &case.volume;
+        let r = Renderer::new(vol);
+        let voxels = r.voxel_dims().iter().product::<usize>();
+        let base = Settings {
+            step: vol.min_spacing(),
+            ..Settings::default()
+        };
+        let subject = Subject {
+            case,
+            r,
+            base,
+            voxels,
+        };
+        pb.set_message(format!("{}: encoders", case.name));
+        let (row, full_exhaustive) = subject.table1_row(&plan)?;
+        table1.push(row);
+        pb.inc(1);
+        for (class, tf) in &case.tfs {
+            for (proj, fov) in [("parallel", None), ("perspective", Some(40.0))] {
+                pb.set_message(format!("{} {class} {proj}", case.name));
+                let (row, m) = subject.table2_row(&plan, (class, tf), (proj, fov), full_exhaustive);
+                table2.push(row);
+                // The speed/error sweep on the first volume's semi-transparent perspective scene.
+                if sweep.is_none() && *class == "semi" && proj == "perspective" {
+                    pb.set_message(format!("{}: sweep", case.name));
+                    sweep = Some(sweep_eps(
+                        &m.bench,
+                        &subject.r,
+                        tf,
+                        &subject.base,
+                        &m.baseline,
+                        &m.reference,
+                        plan.quick,
+                    ));
+                }
+                pb.inc(1);
+            }
+        }
+    }
+    pb.finish_and_clear();
+    let elapsed = t_start.elapsed().as_secs_f64();
+    let report = json!({
+        "machine": format!("{} threads", rayon::current_num_threads()),
+        "size": plan.size,
+        "frames": plan.frames,
+        "epsilon": plan.eps.to_string().parse::<f64>().unwrap_or(0.0),
+        "seconds": elapsed,
+        "table1": table1,
+        "table2": table2,
+        "sweep": sweep,
+    });
+    write_report(&a.out, &report)?;
+    eprintln!(
+        "wrote {}/tables.md, paper.json and speed-error.png in {elapsed:.0} s",
+        a.out.display()
+    );
+    Ok(())
+}
+
+fn progress(total_steps: u64) -> indicatif::ProgressBar {
     let pb = indicatif::ProgressBar::with_draw_target(
         Some(total_steps),
         indicatif::ProgressDrawTarget::stderr(),
@@ -194,55 +310,52 @@ pub fn run(a: Args) -> Result<()> {
         indicatif::ProgressStyle::with_template("{msg:>28} [{bar:30}] {pos}/{len} {elapsed}")
             .expect("template"),
     );
-    let t_start = std::time::Instant::now();
-    let eps = vge_render::DEFAULT_EPSILON;
-    let mut table1 = Vec::new();
-    let mut table2 = Vec::new();
-    let mut sweep: Option<Value> = None;
-    for case in &cases {
-        let vol = &case.volume;
-        let r = Renderer::new(vol);
-        let voxels = r.voxel_dims().iter().product::<usize>();
-        let min_spacing = vol.min_spacing();
-        let base = Settings {
-            step: min_spacing,
-            ..Settings::default()
-        };
-        // Table 1 on the semi-transparent TF (the harder case for the encoder).
-        pb.set_message(format!("{}: encoders", case.name));
-        let (_, semi) = case
+    pb
+}
+
+/// paper.json, tables.md and (with a sweep) speed-error.png in `out`.
+fn write_report(out: &Path, report: &Value) -> Result<()> {
+    std::fs::write(
+        out.join("paper.json"),
+        serde_json::to_string_pretty(report)?,
+    )?;
+    std::fs::write(out.join("tables.md"), tables_md(report))?;
+    if let Some(sw) = &report["sweep"].as_object() {
+        plot(sw, &out.join("speed-error.png"))?;
+    }
+    Ok(())
+}
+
+impl Subject<'_> {
+    /// Table 1 on the semi-transparent TF (the harder case for the encoder): the heuristic
+    /// encoder, in parallel and in raster order on one thread, against the exhaustive one (every
+    /// voxel of a small volume, else a sample, timed with prefix sums and paper-literally), and
+    /// how often their codes agree outside empty space. Also says whether every voxel was
+    /// encoded exhaustively (Table 2 then renders with those codes too).
+    fn table1_row(&self, plan: &Plan) -> Result<(Value, bool)> {
+        let (r, eps, voxels) = (&self.r, plan.eps, self.voxels);
+        let (_, semi) = self
+            .case
             .tfs
             .iter()
             .find(|(c, _)| *c == "semi")
             .expect("a semi TF");
-        let adaptive = |e: Encoder, epsilon: f32| Settings {
-            accel: Accel::Adaptive,
-            encoder: e,
-            epsilon,
-            ..base.clone()
-        };
-        let (heur, heur_ms) = r.encode_for(semi, &adaptive(Encoder::Heuristic, eps));
+        let (heur, heur_ms) = r.encode_for(semi, &adaptive(&self.base, Encoder::Heuristic, eps));
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-        let seq_ms = pool.install(|| {
-            r.encode_for(semi, &adaptive(Encoder::HeuristicSequential, eps))
-                .1
-        });
+        let sequential = adaptive(&self.base, Encoder::HeuristicSequential, eps);
+        let seq_ms = pool.install(|| r.encode_for(semi, &sequential).1);
         let full_exhaustive = voxels <= 300_000;
         let list: Vec<usize> = if full_exhaustive {
             (0..voxels).collect()
         } else {
-            sample_voxels(a.exhaustive_sample, voxels)
+            sample_voxels(plan.exhaustive_sample, voxels)
         };
-        let (ex, ex_ms) =
-            r.encode_exhaustive_sample(semi, &adaptive(Encoder::Exhaustive, eps), &list, false);
-        let (_, lit_ms) = r.encode_exhaustive_sample(
-            semi,
-            &adaptive(Encoder::Exhaustive, eps),
-            &list[..list.len().min(200)],
-            true,
-        );
-        let lit_per_voxel = lit_ms / list.len().min(200) as f64;
-        let empty = r.empty_space_voxels(semi, &adaptive(Encoder::Heuristic, eps));
+        let exhaustive = adaptive(&self.base, Encoder::Exhaustive, eps);
+        let (ex, ex_ms) = r.encode_exhaustive_sample(semi, &exhaustive, &list, false);
+        let few = &list[..list.len().min(200)];
+        let (_, lit_ms) = r.encode_exhaustive_sample(semi, &exhaustive, few, true);
+        let lit_per_voxel = lit_ms / few.len() as f64;
+        let empty = r.empty_space_voxels(semi, &adaptive(&self.base, Encoder::Heuristic, eps));
         let capped = |c: u8| c.min(vge_accel::HEURISTIC_START);
         let used: Vec<(usize, u8)> = list
             .iter()
@@ -254,8 +367,8 @@ pub fn run(a: Args) -> Result<()> {
             / used.len().max(1) as f64;
         let larger = used.iter().filter(|(i, e)| heur[*i] > capped(*e)).count() as f64
             / used.len().max(1) as f64;
-        table1.push(json!({
-            "volume": case.name,
+        let row = json!({
+            "volume": self.case.name,
             "dims": r.voxel_dims(),
             "voxels": voxels,
             "heuristic_ms": heur_ms,
@@ -267,103 +380,92 @@ pub fn run(a: Args) -> Result<()> {
             "agreement": agree,
             "heuristic_larger": larger,
             "compared_voxels": used.len(),
-        }));
-        let full_ex_codes = full_exhaustive.then_some(ex);
-        pb.inc(1);
-        for (class, tf) in &case.tfs {
-            for (proj, fov) in [("parallel", None), ("perspective", Some(40.0))] {
-                pb.set_message(format!("{} {class} {proj}", case.name));
-                let cams: Vec<Camera> = (0..frames)
-                    .map(|i| {
-                        Camera::orbit(
-                            vol.geometry(),
-                            &Orbit {
-                                azimuth: 30.0 + 360.0 * i as f64 / frames as f64,
-                                elevation: 20.0,
-                                zoom: 1.4,
-                                perspective: fov,
-                                ..Orbit::default()
-                            },
-                        )
-                    })
-                    .collect();
-                let bench = Bench { r: &r, cams, size };
-                let reference = {
-                    let s = Settings {
-                        reference: true,
-                        ..base.clone()
-                    };
-                    r.render(&r.prepare(tf, &s), &bench.cams[0], size, size, &s)
-                        .image
-                };
-                let baseline = bench.run(&r.prepare(tf, &base), &base);
-                let s_h = adaptive(Encoder::Heuristic, eps);
-                let t0 = std::time::Instant::now();
-                let p_h = r.prepare(tf, &s_h);
-                let prep_h_ms = t0.elapsed().as_secs_f64() * 1e3;
-                let adapt = bench.run(&p_h, &s_h);
-                let exh = full_ex_codes.as_ref().map(|_| {
-                    let s_e = adaptive(Encoder::Exhaustive, eps);
-                    let codes = r.encode_for(tf, &s_e).0;
-                    bench.run(&r.prepare_with(tf, &s_e, Some(codes)), &s_e)
-                });
-                let row = json!({
-                    "volume": case.name,
-                    "tf": class,
-                    "projection": proj,
-                    "baseline_ms": baseline.ms,
-                    "adaptive_ms": adapt.ms,
-                    "speedup": baseline.ms / adapt.ms,
-                    "baseline_samples_pct": 100.0 * baseline.samples / voxels as f64,
-                    "adaptive_samples_pct": 100.0 * adapt.samples / voxels as f64,
-                    "baseline_visits_pct": 100.0 * baseline.visits / voxels as f64,
-                    "adaptive_visits_pct": 100.0 * adapt.visits / voxels as f64,
-                    "erel_adaptive_vs_baseline": erel(&adapt.image, &baseline.image),
-                    "erel_adaptive_vs_reference": erel(&adapt.image, &reference),
-                    "erel_baseline_vs_reference": erel(&baseline.image, &reference),
-                    "exhaustive_ms": exh.as_ref().map(|e| e.ms),
-                    "speedup_exhaustive": exh.as_ref().map(|e| baseline.ms / e.ms),
-                    "erel_exhaustive_vs_baseline": exh.as_ref().map(|e| erel(&e.image, &baseline.image)),
-                    "erel_exhaustive_vs_reference": exh.as_ref().map(|e| erel(&e.image, &reference)),
-                    "adaptive_prepare_ms": prep_h_ms,
-                });
-                table2.push(row);
-                // The speed/error sweep on the first volume's semi-transparent perspective scene.
-                if sweep.is_none() && *class == "semi" && proj == "perspective" {
-                    pb.set_message(format!("{}: sweep", case.name));
-                    sweep = Some(sweep_eps(
-                        &bench, &r, tf, &base, &baseline, &reference, a.quick,
-                    ));
-                }
-                pb.inc(1);
-            }
-        }
+        });
+        Ok((row, full_exhaustive))
     }
-    pb.finish_and_clear();
-    let elapsed = t_start.elapsed().as_secs_f64();
-    let report = json!({
-        "machine": format!("{} threads", rayon::current_num_threads()),
-        "size": size,
-        "frames": frames,
-        "epsilon": eps.to_string().parse::<f64>().unwrap_or(0.0),
-        "seconds": elapsed,
-        "table1": table1,
-        "table2": table2,
-        "sweep": sweep,
-    });
-    std::fs::write(
-        a.out.join("paper.json"),
-        serde_json::to_string_pretty(&report)?,
-    )?;
-    std::fs::write(a.out.join("tables.md"), tables_md(&report))?;
-    if let Some(sw) = &report["sweep"].as_object() {
-        plot(sw, &a.out.join("speed-error.png"))?;
+
+    /// The turntable of the timed frames, with a `fov` perspective or parallel.
+    fn turntable(&self, frames: usize, fov: Option<f64>) -> Vec<Camera> {
+        (0..frames)
+            .map(|i| {
+                Camera::orbit(
+                    self.case.volume.geometry(),
+                    &Orbit {
+                        azimuth: 30.0 + 360.0 * i as f64 / frames as f64,
+                        elevation: 20.0,
+                        zoom: 1.4,
+                        perspective: fov,
+                        ..Orbit::default()
+                    },
+                )
+            })
+            .collect()
     }
-    eprintln!(
-        "wrote {}/tables.md, paper.json and speed-error.png in {elapsed:.0} s",
-        a.out.display()
-    );
-    Ok(())
+
+    /// Table 2 for one TF class and projection: leap+ERT against adaptive sampling with the
+    /// heuristic codes (and the exhaustive ones when `exhaustive`), the median time of a
+    /// turntable, samples and visits as a share of the voxels, and the image error against
+    /// leap+ERT and against the reference.
+    fn table2_row(
+        &self,
+        plan: &Plan,
+        (class, tf): (&str, &TransferFunction),
+        (proj, fov): (&str, Option<f64>),
+        exhaustive: bool,
+    ) -> (Value, Measured<'_>) {
+        let (r, base, size) = (&self.r, &self.base, plan.size);
+        let bench = Bench {
+            r,
+            cams: self.turntable(plan.frames, fov),
+            size,
+        };
+        let reference = {
+            let s = Settings {
+                reference: true,
+                ..base.clone()
+            };
+            r.render(&r.prepare(tf, &s), &bench.cams[0], size, size, &s)
+                .image
+        };
+        let baseline = bench.run(&r.prepare(tf, base), base);
+        let s_h = adaptive(base, Encoder::Heuristic, plan.eps);
+        let t0 = std::time::Instant::now();
+        let p_h = r.prepare(tf, &s_h);
+        let prep_h_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let adapt = bench.run(&p_h, &s_h);
+        let exh = exhaustive.then(|| {
+            let s_e = adaptive(base, Encoder::Exhaustive, plan.eps);
+            let codes = r.encode_for(tf, &s_e).0;
+            bench.run(&r.prepare_with(tf, &s_e, Some(codes)), &s_e)
+        });
+        let voxels = self.voxels as f64;
+        let row = json!({
+            "volume": self.case.name,
+            "tf": class,
+            "projection": proj,
+            "baseline_ms": baseline.ms,
+            "adaptive_ms": adapt.ms,
+            "speedup": baseline.ms / adapt.ms,
+            "baseline_samples_pct": 100.0 * baseline.samples / voxels,
+            "adaptive_samples_pct": 100.0 * adapt.samples / voxels,
+            "baseline_visits_pct": 100.0 * baseline.visits / voxels,
+            "adaptive_visits_pct": 100.0 * adapt.visits / voxels,
+            "erel_adaptive_vs_baseline": erel(&adapt.image, &baseline.image),
+            "erel_adaptive_vs_reference": erel(&adapt.image, &reference),
+            "erel_baseline_vs_reference": erel(&baseline.image, &reference),
+            "exhaustive_ms": exh.as_ref().map(|e| e.ms),
+            "speedup_exhaustive": exh.as_ref().map(|e| baseline.ms / e.ms),
+            "erel_exhaustive_vs_baseline": exh.as_ref().map(|e| erel(&e.image, &baseline.image)),
+            "erel_exhaustive_vs_reference": exh.as_ref().map(|e| erel(&e.image, &reference)),
+            "adaptive_prepare_ms": prep_h_ms,
+        });
+        let measured = Measured {
+            bench,
+            baseline,
+            reference,
+        };
+        (row, measured)
+    }
 }
 
 /// Speed against error: adaptive over ε, the uniform step with the same sample count, and
