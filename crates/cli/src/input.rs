@@ -11,6 +11,14 @@ use vge_volume::DType;
 const ENGINE_NHDR: &[u8] = include_bytes!("../../../data/engine/engine.nhdr");
 const ENGINE_RAW_GZ: &[u8] = include_bytes!("../../../data/engine/engine.raw.gz");
 
+/// `--raw-endian`: the byte order of headerless data.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Endian {
+    // No `///` on the values: clap would list them in `--help` instead of `[possible values]`.
+    Little,
+    Big,
+}
+
 /// How to read the input volume.
 #[derive(Args, Clone, Debug, Default)]
 pub struct LoadArgs {
@@ -21,8 +29,8 @@ pub struct LoadArgs {
     #[arg(long, value_name = "TYPE", value_parser = parse_dtype, help_heading = "Raw data")]
     pub raw_type: Option<DType>,
     /// Headerless data: byte order.
-    #[arg(long, value_name = "little|big", value_parser = ["little", "big"], help_heading = "Raw data")]
-    pub raw_endian: Option<String>,
+    #[arg(long, value_name = "little|big", value_enum, help_heading = "Raw data")]
+    pub raw_endian: Option<Endian>,
     /// Headerless data: spacing (default 1,1,1).
     #[arg(long, value_name = "SX,SY,SZ", value_parser = parse_spacing, help_heading = "Raw data")]
     pub raw_spacing: Option<[f64; 3]>,
@@ -89,9 +97,8 @@ impl LoadArgs {
                 None
             }
             (Some(dims), Some(dtype), endian) => {
-                let big_endian = match endian.as_deref() {
-                    Some("big") => true,
-                    Some(_) => false,
+                let big_endian = match endian {
+                    Some(e) => *e == Endian::Big,
                     None if dtype.size() == 1 => false,
                     None => bail!("--raw-endian little|big is required for {dtype} raw data"),
                 };

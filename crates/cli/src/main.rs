@@ -2,8 +2,11 @@
 //! bench, sim, view) volumes.
 #![forbid(unsafe_code)]
 
+mod args;
 mod cmd;
 mod input;
+mod job;
+mod output;
 mod plot;
 mod scene;
 mod stepcache;

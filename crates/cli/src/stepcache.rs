@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use vge_accel::cache::{self, CacheMiss, fnv1a};
-use vge_render::{Encoder, Renderer, Settings};
+use vge_render::{Renderer, Settings};
 use vge_transfer::TransferFunction;
 use vge_volume::Volume;
 
@@ -36,15 +36,13 @@ pub fn key(vol: &Volume, tf: &TransferFunction, s: &Settings) -> u64 {
         vol.dtype()
     );
     meta += &tf.to_json().to_string();
-    let enc = match s.encoder {
-        Encoder::Heuristic => "heuristic",
-        Encoder::HeuristicSequential => "sequential",
-        Encoder::Exhaustive => "exhaustive",
-    };
+    // The encoder's name from vge_render's table: the same names this key always spelled, so
+    // existing cache files stay valid (see the test below).
     meta += &format!(
-        "|{:08x}|{:016x}|{enc}",
+        "|{:08x}|{:016x}|{}",
         s.epsilon.to_bits(),
-        s.step.to_bits()
+        s.step.to_bits(),
+        s.encoder.name()
     );
     h ^= fnv1a(meta.as_bytes(), h);
     h
@@ -115,4 +113,22 @@ pub fn codes(
             path,
         },
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use vge_render::Encoder;
+
+    #[test]
+    fn cache_keys_spell_the_encoders_as_they_always_did() {
+        // The names in keys written before the name tables existed.
+        let before = [
+            (Encoder::Heuristic, "heuristic"),
+            (Encoder::HeuristicSequential, "sequential"),
+            (Encoder::Exhaustive, "exhaustive"),
+        ];
+        for (e, name) in before {
+            assert_eq!(e.name(), name);
+        }
+    }
 }

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use serde_json::json;
 
-use crate::cmd::render::ViewArgs;
+use crate::args::SceneArgs;
 use crate::input::LoadArgs;
 
 /// Arguments of `vge bench`.
@@ -40,7 +40,7 @@ pub struct FrameArgs {
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]
-    pub view: ViewArgs,
+    pub view: SceneArgs,
     #[command(flatten)]
     pub load: LoadArgs,
 }

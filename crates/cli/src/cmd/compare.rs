@@ -6,7 +6,7 @@ use anyhow::Result;
 use serde_json::json;
 use vge_render::Image;
 
-use crate::cmd::render::check_output;
+use crate::output::check_output;
 
 /// Arguments of `vge compare`.
 #[derive(clap::Args)]
@@ -26,7 +26,7 @@ pub struct Args {
     pub diff_scale: Option<f64>,
     /// The background both images were rendered over: pixels equal to it in both are not object
     /// pixels. black, white or R,G,B.
-    #[arg(long, default_value = "black", value_parser = crate::cmd::render::parse_background)]
+    #[arg(long, default_value = "black", value_parser = crate::args::parse_background)]
     pub background: [f32; 3],
 }
 

@@ -5,9 +5,10 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use serde_json::json;
 use vge_render::{Accel, Encoder, Renderer, Settings};
+use vge_transfer::TransferFunction;
 use vge_volume::{Geometry, Volume, VoxelData};
 
-use crate::cmd::render::TfArgs;
+use crate::args::{TfArgs, flag_error, names};
 use crate::input::{self, LoadArgs};
 
 /// Arguments of `vge encode`.
@@ -20,8 +21,8 @@ pub struct Args {
     /// heuristic: the paper's fast encoder (start 9, neighbours + 1, 14 directions), parallel by
     /// slices; sequential: the same in raster order on one thread (the paper's timing); exhaustive:
     /// 98 directions searched down from half the volume size (use --sample on large volumes).
-    #[arg(long, default_value = "heuristic", value_parser = ["heuristic", "sequential", "exhaustive"])]
-    pub method: String,
+    #[arg(long, default_value_t = Encoder::Heuristic, value_parser = names::<Encoder>())]
+    pub method: Encoder,
     /// The error bound ε (optical-depth units).
     #[arg(long, default_value_t = vge_render::DEFAULT_EPSILON, allow_negative_numbers = true)]
     pub epsilon: f32,
@@ -75,40 +76,11 @@ pub fn histogram(codes: &[u8]) -> Vec<u64> {
 
 /// Runs `vge encode`.
 pub fn run(a: Args) -> Result<()> {
-    if !(a.epsilon.is_finite() && a.epsilon >= 0.0) {
-        bail!("--epsilon must be a non-negative number");
-    }
-    if !(a.step.is_finite() && a.step > 0.0 && a.step <= 64.0) {
-        bail!("--step must be in (0, 64]");
-    }
-    if (a.sample.is_some() || a.literal) && a.method != "exhaustive" {
-        bail!("--sample and --literal apply to --method exhaustive");
-    }
-    if let Some(o) = &a.out
-        && o.exists()
-        && !a.force
-    {
-        bail!(
-            "{}: exists already; vge does not overwrite files without --force",
-            o.display()
-        );
-    }
+    let mut settings = check(&a)?;
     let loaded = input::load(a.path.as_deref(), &a.load)?;
     let vol = &loaded.volume;
     let (tf, tf_name) = a.transfer.resolve(vol)?;
-    let min_spacing = vol.min_spacing();
-    let encoder = match a.method.as_str() {
-        "sequential" => Encoder::HeuristicSequential,
-        "exhaustive" => Encoder::Exhaustive,
-        _ => Encoder::Heuristic,
-    };
-    let settings = Settings {
-        accel: Accel::Adaptive,
-        epsilon: a.epsilon,
-        encoder,
-        step: a.step * min_spacing,
-        ..Settings::default()
-    };
+    settings.step *= vol.min_spacing();
     let spinner =
         indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stderr());
     spinner.set_message(format!("encoding ({})", a.method));
@@ -117,47 +89,14 @@ pub fn run(a: Args) -> Result<()> {
     let dims = r.voxel_dims();
     let total = dims.iter().product::<usize>();
     let mut out = json!({
-        "method": a.method,
+        "method": a.method.name(),
         "epsilon": a.epsilon,
         "voxels": total,
         "tf": tf_name,
         "threads": rayon::current_num_threads(),
     });
     let codes = match a.sample {
-        Some(n) => {
-            let list = sample_voxels(n, total);
-            let (ex, ms) = r.encode_exhaustive_sample(&tf, &settings, &list, a.literal);
-            let heur = r
-                .encode_for(
-                    &tf,
-                    &Settings {
-                        encoder: Encoder::Heuristic,
-                        ..settings.clone()
-                    },
-                )
-                .0;
-            // Compare where the renderer reads codes (not in empty space), the exhaustive code
-            // capped at the heuristic's largest (9).
-            let empty = r.empty_space_voxels(&tf, &settings);
-            let used: Vec<(usize, u8)> = list
-                .iter()
-                .zip(&ex)
-                .filter(|(i, _)| !empty[**i])
-                .map(|(i, e)| (*i, *e))
-                .collect();
-            let capped = |c: u8| c.min(vge_accel::HEURISTIC_START);
-            let agree = used.iter().filter(|(i, e)| capped(*e) == heur[*i]).count();
-            let larger = used.iter().filter(|(i, e)| heur[*i] > capped(*e)).count();
-            let n_used = used.len().max(1) as f64;
-            out["sampled_voxels"] = json!(list.len());
-            out["compared_voxels"] = json!(used.len());
-            out["sample_ms"] = json!(ms);
-            out["encode_ms"] = json!(ms * total as f64 / list.len() as f64);
-            out["extrapolated"] = json!(true);
-            out["agreement_with_heuristic"] = json!(agree as f64 / n_used);
-            out["heuristic_larger"] = json!(larger as f64 / n_used);
-            ex
-        }
+        Some(n) => encode_sample(&r, &tf, &settings, n, a.literal, &mut out),
         None => {
             let (c, ms) = r.encode_for(&tf, &settings);
             out["encode_ms"] = json!(ms);
@@ -177,12 +116,11 @@ pub fn run(a: Args) -> Result<()> {
     let mean = codes.iter().map(|&c| c as f64).sum::<f64>() / codes.len().max(1) as f64;
     out["mean_code"] = json!(mean);
     if let Some(o) = &a.out {
-        if a.sample.is_some() {
-            bail!("--out needs every voxel's code; drop --sample");
-        }
-        let g = vol.geometry();
-        let geom = Geometry { dims, ..g.clone() };
-        let v = Volume::new(geom, VoxelData::U8(codes.clone()))?;
+        let geom = Geometry {
+            dims,
+            ..vol.geometry().clone()
+        };
+        let v = Volume::new(geom, VoxelData::U8(codes))?;
         let written = vge_io::save(&v, o, a.force)?;
         out["out"] = json!(
             written
@@ -194,31 +132,106 @@ pub fn run(a: Args) -> Result<()> {
     if a.json {
         println!("{out}");
     } else {
-        let ms = out["encode_ms"].as_f64().unwrap_or(0.0);
-        let how = if a.sample.is_some() {
-            " (extrapolated from the sample)"
-        } else {
-            ""
-        };
-        println!(
-            "{} encoding of {total} voxels, epsilon {}: {:.0} ms{how}; mean code {mean:.2}",
-            a.method, a.epsilon, ms
-        );
-        let shown: Vec<String> = h
-            .iter()
-            .enumerate()
-            .filter(|(_, n)| **n > 0)
-            .map(|(c, n)| format!("{c}:{n}"))
-            .collect();
-        println!("codes  {}", shown.join("  "));
-        if let Some(x) = out.get("agreement_with_heuristic") {
-            println!(
-                "agreement with the heuristic on {} voxels outside empty space (codes capped at 9): {:.1} %, heuristic larger on {:.1} %",
-                out["compared_voxels"],
-                x.as_f64().unwrap_or(0.0) * 100.0,
-                out["heuristic_larger"].as_f64().unwrap_or(0.0) * 100.0
-            );
-        }
+        print_report(&a, &out, total, mean, &h);
     }
     Ok(())
+}
+
+/// Checks the options before any loading, and returns the encoder's settings with the step in
+/// voxels of the smallest spacing (the unit `validate` then measures it in is 1).
+fn check(a: &Args) -> Result<Settings> {
+    let settings = Settings {
+        accel: Accel::Adaptive,
+        epsilon: a.epsilon,
+        encoder: a.method,
+        step: a.step,
+        ..Settings::default()
+    };
+    settings.validate(1.0).map_err(flag_error)?;
+    if (a.sample.is_some() || a.literal) && a.method != Encoder::Exhaustive {
+        bail!("--sample and --literal apply to --method exhaustive");
+    }
+    if a.out.is_some() && a.sample.is_some() {
+        bail!("--out needs every voxel's code; drop --sample");
+    }
+    if let Some(o) = &a.out
+        && o.exists()
+        && !a.force
+    {
+        bail!(
+            "{}: exists already; vge does not overwrite files without --force",
+            o.display()
+        );
+    }
+    Ok(settings)
+}
+
+/// The exhaustive codes of `n` sampled voxels, their time extrapolated to the volume, and how
+/// they compare with the heuristic's (in `out`).
+fn encode_sample(
+    r: &Renderer,
+    tf: &TransferFunction,
+    settings: &Settings,
+    n: usize,
+    literal: bool,
+    out: &mut serde_json::Value,
+) -> Vec<u8> {
+    let total = r.voxel_dims().iter().product::<usize>();
+    let list = sample_voxels(n, total);
+    let (ex, ms) = r.encode_exhaustive_sample(tf, settings, &list, literal);
+    let heuristic = Settings {
+        encoder: Encoder::Heuristic,
+        ..settings.clone()
+    };
+    let heur = r.encode_for(tf, &heuristic).0;
+    // Compare where the renderer reads codes (not in empty space), the exhaustive code
+    // capped at the heuristic's largest (9).
+    let empty = r.empty_space_voxels(tf, settings);
+    let used: Vec<(usize, u8)> = list
+        .iter()
+        .zip(&ex)
+        .filter(|(i, _)| !empty[**i])
+        .map(|(i, e)| (*i, *e))
+        .collect();
+    let capped = |c: u8| c.min(vge_accel::HEURISTIC_START);
+    let agree = used.iter().filter(|(i, e)| capped(*e) == heur[*i]).count();
+    let larger = used.iter().filter(|(i, e)| heur[*i] > capped(*e)).count();
+    let n_used = used.len().max(1) as f64;
+    out["sampled_voxels"] = json!(list.len());
+    out["compared_voxels"] = json!(used.len());
+    out["sample_ms"] = json!(ms);
+    out["encode_ms"] = json!(ms * total as f64 / list.len() as f64);
+    out["extrapolated"] = json!(true);
+    out["agreement_with_heuristic"] = json!(agree as f64 / n_used);
+    out["heuristic_larger"] = json!(larger as f64 / n_used);
+    ex
+}
+
+/// The human-readable report: time, mean code, the histogram, the agreement of a sample.
+fn print_report(a: &Args, out: &serde_json::Value, total: usize, mean: f64, h: &[u64]) {
+    let ms = out["encode_ms"].as_f64().unwrap_or(0.0);
+    let how = if a.sample.is_some() {
+        " (extrapolated from the sample)"
+    } else {
+        ""
+    };
+    println!(
+        "{} encoding of {total} voxels, epsilon {}: {:.0} ms{how}; mean code {mean:.2}",
+        a.method, a.epsilon, ms
+    );
+    let shown: Vec<String> = h
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| **n > 0)
+        .map(|(c, n)| format!("{c}:{n}"))
+        .collect();
+    println!("codes  {}", shown.join("  "));
+    if let Some(x) = out.get("agreement_with_heuristic") {
+        println!(
+            "agreement with the heuristic on {} voxels outside empty space (codes capped at 9): {:.1} %, heuristic larger on {:.1} %",
+            out["compared_voxels"],
+            x.as_f64().unwrap_or(0.0) * 100.0,
+            out["heuristic_larger"].as_f64().unwrap_or(0.0) * 100.0
+        );
+    }
 }

@@ -7,8 +7,9 @@ use serde_json::json;
 use vge_view::session::{CameraState, RenderState, VolumeSource};
 use vge_view::{Headless, Options, Session};
 
-use crate::cmd::render::{TfArgs, parse_size, read_session};
+use crate::args::{Switch, TfArgs, parse_size};
 use crate::input::{self, LoadArgs};
+use crate::job::read_session;
 
 /// Arguments of `vge view`.
 #[derive(clap::Args)]
@@ -27,8 +28,8 @@ pub struct Args {
     #[arg(long, value_name = "WxH", default_value = "1280x800", value_parser = parse_size)]
     pub window: (usize, usize),
     /// Level of detail while the view moves: smaller frames to hold --target-fps.
-    #[arg(long, default_value = "on", value_parser = ["on", "off"])]
-    pub lod: String,
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    pub lod: Switch,
     /// The frame rate level of detail aims for.
     #[arg(long, default_value_t = 30.0)]
     pub target_fps: f32,
@@ -85,14 +86,14 @@ pub fn run(a: Args) -> Result<()> {
         bail!("--target-fps must be in (0, 240]");
     }
     for p in a.screenshot.iter().chain(&a.window_shot) {
-        crate::cmd::render::check_output(p)?;
+        crate::output::check_output(p)?;
     }
     let (session, volume) = initial(&a)?;
     let o = Options {
         session,
         window: [a.window.0 as f32, a.window.1 as f32],
         size: a.size,
-        lod: a.lod == "on",
+        lod: a.lod.on(),
         target_fps: a.target_fps,
         headless: a.frames.map(|frames| Headless {
             frames,
@@ -117,7 +118,7 @@ pub fn run(a: Args) -> Result<()> {
                 "{}",
                 json!({
                     "frames": out.frames, "fps": out.fps, "last_ms": out.last_ms,
-                    "lod": a.lod == "on", "lod_scale": out.lod_scale,
+                    "lod": a.lod.on(), "lod_scale": out.lod_scale,
                     "screenshot": out.screenshot,
                 })
             );
@@ -128,7 +129,7 @@ pub fn run(a: Args) -> Result<()> {
                 out.fps,
                 out.last_ms,
                 a.lod,
-                if a.lod == "on" {
+                if a.lod.on() {
                     format!(", scale {:.2}", out.lod_scale)
                 } else {
                     String::new()

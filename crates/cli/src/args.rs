@@ -1,0 +1,385 @@
+//! The argument groups several subcommands flatten (the transfer function; the scene, camera and
+//! settings of a frame), the value parsers behind them, and the one place that turns a
+//! [`SettingsError`] into the flag a user typed.
+
+use std::fmt;
+use std::path::PathBuf;
+use std::str::FromStr;
+
+use anyhow::Result;
+use clap::builder::{PossibleValuesParser, TypedValueParser};
+use vge_render::{
+    Accel, AxisView, ClipPlane, Encoder, Integrator, MAX_CLIP_PLANES, MAX_STEP_VOXELS,
+    MemoryLayout, Mode, ModeError, SettingsError,
+};
+use vge_transfer::TransferFunction;
+
+/// A library enum with a name table (`NAMES[i]` parses to `ALL[i]`).
+pub trait Named: FromStr + Clone + Send + Sync + 'static {
+    /// The names, as the library spells them.
+    const NAMES: &'static [&'static str];
+}
+
+macro_rules! named {
+    ($($ty:ty),+) => {
+        $(impl Named for $ty {
+            const NAMES: &'static [&'static str] = <$ty>::NAMES;
+        })+
+    };
+}
+named!(Accel, Encoder, Integrator, MemoryLayout);
+
+/// A clap parser for a library enum: its names are the possible values (so `--help` and the
+/// errors list them), and the field gets the enum itself.
+pub fn names<T: Named>() -> impl TypedValueParser<Value = T> {
+    PossibleValuesParser::new(T::NAMES.iter().copied()).map(|s| match s.parse::<T>() {
+        Ok(v) => v,
+        Err(_) => unreachable!("'{s}' is in the name table it was checked against"),
+    })
+}
+
+/// `on` or `off`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Switch {
+    // No `///` on the values: clap would turn them into a list in `--help`.
+    On,
+    Off,
+}
+
+impl Switch {
+    /// True for `on`.
+    pub fn on(self) -> bool {
+        self == Switch::On
+    }
+}
+
+impl fmt::Display for Switch {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(if self.on() { "on" } else { "off" })
+    }
+}
+
+/// The camera's projection, as `--projection` names it.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProjectionKind {
+    Perspective,
+    Parallel,
+}
+
+/// The transfer function a user picks, shared by every command that classifies a volume.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct TfArgs {
+    /// A named transfer function: ct-bone, ct-soft-tissue, ct-muscle, ct-lung, mr-default (in the
+    /// volume's units: HU for CT), or opaque, semi, transparent (placed from the histogram).
+    #[arg(
+        long,
+        value_name = "NAME",
+        conflicts_with = "tf",
+        help_heading = "Transfer function"
+    )]
+    pub preset: Option<String>,
+    /// A transfer function file: {"opacity": [[v, a], ...], "color": [[v, r, g, b], ...],
+    /// "unit_distance": 1.0, "gradient_opacity": [[g, f], ...]}, a peers' scene file, or
+    /// ParaView's colour-map JSON. Default: chosen from the histogram.
+    #[arg(long, value_name = "FILE", help_heading = "Transfer function")]
+    pub tf: Option<PathBuf>,
+}
+
+impl TfArgs {
+    /// True if either option was given.
+    pub fn given(&self) -> bool {
+        self.preset.is_some() || self.tf.is_some()
+    }
+
+    /// The transfer function for `vol` and its name ([`crate::job::resolve_tf`]).
+    pub fn resolve(&self, vol: &vge_volume::Volume) -> Result<(TransferFunction, String)> {
+        crate::job::resolve_tf(self.preset.as_deref(), self.tf.as_deref(), vol)
+    }
+}
+
+/// What a frame shows and how: the transfer function, the camera, the render settings and an
+/// optional peers' scene; shared by `render`, `bench frame` and `sim`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct SceneArgs {
+    #[command(flatten)]
+    pub transfer: TfArgs,
+
+    /// Image size: N (square) or WxH.
+    #[arg(long, value_name = "N|WxH", default_value = "512", value_parser = parse_size, help_heading = "Camera")]
+    pub size: (usize, usize),
+    /// Degrees around the vertical (z) axis; 0 looks along +y.
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        allow_negative_numbers = true,
+        help_heading = "Camera"
+    )]
+    pub azimuth: f64,
+    /// Degrees above the horizontal plane.
+    #[arg(
+        long,
+        default_value_t = 15.0,
+        allow_negative_numbers = true,
+        help_heading = "Camera"
+    )]
+    pub elevation: f64,
+    /// Magnification (1 fits the volume's bounding sphere; the default 1.5 fills the image).
+    #[arg(long, default_value_t = 1.5, help_heading = "Camera")]
+    pub zoom: f64,
+    /// Shift in the image plane, in image heights: X,Y.
+    #[arg(long, value_name = "X,Y", value_parser = parse_pair, allow_negative_numbers = true, help_heading = "Camera")]
+    pub pan: Option<[f64; 2]>,
+    /// Put the camera on an axis looking at the centre: +x, -x, +y, -y, +z, -z.
+    #[arg(long, value_name = "AXIS", value_parser = parse_view, allow_hyphen_values = true, help_heading = "Camera")]
+    pub view: Option<AxisView>,
+    /// Projection.
+    #[arg(
+        long,
+        value_name = "perspective|parallel",
+        value_enum,
+        default_value_t = ProjectionKind::Perspective,
+        help_heading = "Camera"
+    )]
+    pub projection: ProjectionKind,
+    /// Vertical field of view in degrees (perspective).
+    #[arg(long, default_value_t = 30.0, help_heading = "Camera")]
+    pub fov: f64,
+
+    /// Blend mode.
+    #[arg(long, default_value = "composite", value_parser = PossibleValuesParser::new(Mode::NAMES.iter().copied()), help_heading = "Rendering")]
+    pub mode: String,
+    /// The isovalue for --mode iso (volume units).
+    #[arg(long, allow_negative_numbers = true, help_heading = "Rendering")]
+    pub iso: Option<f64>,
+    /// Acceleration: none, leap (space leaping), leap+ert (and early ray termination), adaptive
+    /// (and the paper's adaptive sampling by per-voxel step codes).
+    #[arg(long, default_value_t = Accel::LeapErt, value_parser = names::<Accel>(), help_heading = "Rendering")]
+    pub accel: Accel,
+    /// Adaptive sampling: the error bound ε of the step codes, in optical-depth units.
+    #[arg(long, default_value_t = vge_render::DEFAULT_EPSILON, allow_negative_numbers = true, help_heading = "Rendering")]
+    pub epsilon: f32,
+    /// Adaptive sampling: heuristic (the paper's fast encoder, slice-parallel), sequential (the same
+    /// in raster order), exhaustive (98 directions from half the volume size; small volumes only).
+    #[arg(long, default_value_t = Encoder::Heuristic, value_parser = names::<Encoder>(), help_heading = "Rendering")]
+    pub encoder: Encoder,
+    /// How segments between samples are integrated: rectangle (one opacity-corrected sample per
+    /// step: the paper's and VTK's method, the default) or preintegrated (exact through the TF for
+    /// a value varying linearly between samples; see docs/benchmarks.md for when it pays).
+    #[arg(long, default_value_t = Integrator::Rectangle, value_parser = names::<Integrator>(), help_heading = "Rendering")]
+    pub integrator: Integrator,
+    /// Early termination threshold (accumulated opacity).
+    #[arg(long, default_value_t = vge_render::DEFAULT_ERT, help_heading = "Rendering")]
+    pub ert: f32,
+    /// Sample distance in units of the smallest voxel spacing.
+    #[arg(long, default_value_t = 1.0, help_heading = "Rendering")]
+    pub step: f64,
+    /// The ground-truth render: step / 16, f64, exact transfer function, no leaping or termination.
+    #[arg(long, help_heading = "Rendering")]
+    pub reference: bool,
+    /// Seeded per-pixel jitter of the sample positions against wood-grain artefacts.
+    #[arg(long, value_name = "SEED", help_heading = "Rendering")]
+    pub jitter: Option<u64>,
+    /// Phong shading on or off.
+    #[arg(long, value_enum, default_value_t = Switch::On, help_heading = "Shading")]
+    pub shading: Switch,
+    /// Ambient weight (default 0.15).
+    #[arg(long, value_name = "W", help_heading = "Shading")]
+    pub ambient: Option<f32>,
+    /// Diffuse weight (default 0.75).
+    #[arg(long, value_name = "W", help_heading = "Shading")]
+    pub diffuse: Option<f32>,
+    /// Specular weight (default 0.25).
+    #[arg(long, value_name = "W", help_heading = "Shading")]
+    pub specular: Option<f32>,
+    /// Specular exponent (default 16).
+    #[arg(long, value_name = "W", help_heading = "Shading")]
+    pub shininess: Option<f32>,
+    /// Direction towards the light, world X,Y,Z (default: a headlight).
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_negative_numbers = true, help_heading = "Shading")]
+    pub light: Option<[f64; 3]>,
+    /// Background: black, white or R,G,B (0..255).
+    #[arg(long, default_value = "black", value_parser = parse_background, help_heading = "Output")]
+    pub background: [f32; 3],
+    /// Keep only voxels in this index box: X0,Y0,Z0,X1,Y1,Z1.
+    #[arg(long, value_name = "X0,Y0,Z0,X1,Y1,Z1", value_parser = parse_box, help_heading = "Clipping")]
+    pub crop: Option<([f64; 3], [f64; 3])>,
+    /// Keep the world half-space in front of a plane: PX,PY,PZ,NX,NY,NZ (point, normal). Up to 6.
+    #[arg(long, value_name = "PX,PY,PZ,NX,NY,NZ", value_parser = parse_plane, allow_negative_numbers = true, help_heading = "Clipping")]
+    pub clip: Vec<ClipPlane>,
+    /// Adaptive sampling: do not read or write the step-map cache (see `vge encode`).
+    #[arg(long, help_heading = "Rendering")]
+    pub no_cache: bool,
+    /// Memory layout of the sample grid (for measurements): bricked or linear.
+    #[arg(long, default_value_t = MemoryLayout::Bricked, value_parser = names::<MemoryLayout>(), help_heading = "Rendering")]
+    pub layout: MemoryLayout,
+    /// Replay a peers' scene file (its TF, shading, step, image size and camera path).
+    #[arg(long, value_name = "FILE", help_heading = "Scene")]
+    pub scene: Option<PathBuf>,
+}
+
+/// The message of a setting out of range, naming the flag that set it.
+pub fn flag_error(e: SettingsError) -> anyhow::Error {
+    let msg = match e {
+        SettingsError::Step => format!("--step must be in (0, {MAX_STEP_VOXELS}]"),
+        SettingsError::Ert => "--ert must be in (0, 1]".into(),
+        SettingsError::Epsilon => "--epsilon must be a non-negative number".into(),
+        SettingsError::Iso => "--iso must be a finite number".into(),
+        SettingsError::Shading => "--ambient, --diffuse and --specular must be in 0..=100, \
+                                   --shininess in 0..=10000"
+            .into(),
+        SettingsError::Background => "--background components must be 0..255".into(),
+        SettingsError::Crop => "--crop bounds must be finite".into(),
+        // The parser refuses non-finite and zero normals, so only the count is left.
+        SettingsError::Planes => format!("at most {MAX_CLIP_PLANES} --clip planes"),
+    };
+    anyhow::Error::msg(msg)
+}
+
+/// The message of a `--mode` and `--iso` that do not fit together.
+pub fn mode_error(e: ModeError) -> anyhow::Error {
+    match e {
+        ModeError::IsoWithoutValue => anyhow::anyhow!("--mode iso needs --iso VALUE"),
+        ModeError::ValueWithoutIso => anyhow::anyhow!("--iso only applies to --mode iso"),
+        ModeError::Unknown(u) => anyhow::anyhow!("--mode: {u}"),
+    }
+}
+
+/// `N` (square) or `WxH`, each from 1 to 16384.
+pub fn parse_size(s: &str) -> Result<(usize, usize), String> {
+    let p = |x: &str| {
+        x.parse::<usize>()
+            .ok()
+            .filter(|&v| (1..=16384).contains(&v))
+            .ok_or_else(|| format!("'{x}' is not a size from 1 to 16384"))
+    };
+    match s.split_once('x') {
+        Some((w, h)) => Ok((p(w)?, p(h)?)),
+        None => {
+            let n = p(s)?;
+            Ok((n, n))
+        }
+    }
+}
+
+fn floats(s: &str, n: usize) -> Result<Vec<f64>, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| {
+            x.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("'{x}' is not a number"))
+        })
+        .collect::<Result<_, _>>()?;
+    if v.len() != n || v.iter().any(|x| !x.is_finite()) {
+        return Err(format!("expected {n} comma-separated finite numbers"));
+    }
+    Ok(v)
+}
+
+fn parse_pair(s: &str) -> Result<[f64; 2], String> {
+    let v = floats(s, 2)?;
+    Ok([v[0], v[1]])
+}
+
+fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
+    let v = floats(s, 3)?;
+    if v.iter().all(|x| *x == 0.0) {
+        return Err("the direction must not be zero".into());
+    }
+    Ok([v[0], v[1], v[2]])
+}
+
+fn parse_box(s: &str) -> Result<([f64; 3], [f64; 3]), String> {
+    let v = floats(s, 6)?;
+    Ok(([v[0], v[1], v[2]], [v[3], v[4], v[5]]))
+}
+
+fn parse_plane(s: &str) -> Result<ClipPlane, String> {
+    let v = floats(s, 6)?;
+    if v[3..].iter().all(|x| *x == 0.0) {
+        return Err("the plane normal must not be zero".into());
+    }
+    Ok(ClipPlane {
+        point: [v[0], v[1], v[2]],
+        normal: [v[3], v[4], v[5]],
+    })
+}
+
+fn parse_view(s: &str) -> Result<AxisView, String> {
+    Ok(match s {
+        "+x" | "x" => AxisView::PosX,
+        "-x" => AxisView::NegX,
+        "+y" | "y" => AxisView::PosY,
+        "-y" => AxisView::NegY,
+        "+z" | "z" => AxisView::PosZ,
+        "-z" => AxisView::NegZ,
+        _ => return Err(format!("'{s}' is not one of +x, -x, +y, -y, +z, -z")),
+    })
+}
+
+/// `black`, `white` or `R,G,B` (0..255), as linear 0..1.
+pub fn parse_background(s: &str) -> Result<[f32; 3], String> {
+    match s {
+        "black" => Ok([0.0; 3]),
+        "white" => Ok([1.0; 3]),
+        _ => {
+            let v = floats(s, 3).map_err(|_| format!("'{s}' is not black, white or R,G,B"))?;
+            if v.iter().any(|c| !(0.0..=255.0).contains(c)) {
+                return Err("colour components must be 0..255".into());
+            }
+            Ok([
+                v[0] as f32 / 255.0,
+                v[1] as f32 / 255.0,
+                v[2] as f32 / 255.0,
+            ])
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        scene: SceneArgs,
+    }
+
+    #[test]
+    fn enum_options_parse_into_the_library_enums_with_its_defaults() {
+        let d = Cli::try_parse_from(["vge"]).unwrap().scene;
+        let s = vge_render::Settings::default();
+        assert_eq!(
+            (d.accel, d.encoder, d.integrator, d.layout),
+            (s.accel, s.encoder, s.integrator, MemoryLayout::default())
+        );
+        assert_eq!(
+            (d.shading, d.projection),
+            (Switch::On, ProjectionKind::Perspective)
+        );
+        for (a, n) in Accel::ALL.iter().zip(Accel::NAMES) {
+            let c = Cli::try_parse_from(["vge", "--accel", n]).unwrap();
+            assert_eq!(c.scene.accel, *a);
+        }
+        assert!(Cli::try_parse_from(["vge", "--accel", "warp"]).is_err());
+        assert!(Cli::try_parse_from(["vge", "--shading", "maybe"]).is_err());
+    }
+
+    #[test]
+    fn settings_errors_name_the_flags() {
+        assert_eq!(
+            flag_error(SettingsError::Step).to_string(),
+            "--step must be in (0, 64]"
+        );
+        assert_eq!(
+            flag_error(SettingsError::Planes).to_string(),
+            "at most 6 --clip planes"
+        );
+        assert_eq!(
+            mode_error(ModeError::IsoWithoutValue).to_string(),
+            "--mode iso needs --iso VALUE"
+        );
+    }
+}

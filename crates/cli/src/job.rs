@@ -1,0 +1,233 @@
+//! A job: a loaded volume with its renderer, transfer function, settings, image size and cameras,
+//! built from the command line ([`SceneArgs::job`]) or from a `vge view` session
+//! ([`Job::from_session`]); and the TF-dependent state it renders with ([`Job::prepare`]).
+
+use std::path::Path;
+
+use anyhow::{Context, Result, anyhow, bail};
+use vge_io::Loaded;
+use vge_render::{Camera, Mode, Orbit, Prepared, Renderer, Settings, Shading};
+use vge_transfer::{TransferFunction, VolumeStats};
+use vge_volume::Geometry;
+
+use crate::args::{ProjectionKind, SceneArgs, flag_error, mode_error};
+use crate::input::{self, LoadArgs};
+use crate::scene::Scene;
+
+/// A volume with everything needed to render frames of it.
+pub struct Job {
+    /// The loaded volume.
+    pub loaded: Loaded,
+    /// Its renderer.
+    pub renderer: Renderer,
+    /// The transfer function in use.
+    pub tf: TransferFunction,
+    /// Where the TF came from, for reports.
+    pub tf_name: String,
+    /// Frame settings.
+    pub settings: Settings,
+    /// Image size.
+    pub width: usize,
+    /// Image size.
+    pub height: usize,
+    /// Cameras: one per frame (one for a still, N for a turntable or a scene).
+    pub cameras: Vec<Camera>,
+}
+
+/// The transfer function a user asked for: a preset, a file, or the automatic choice; and its
+/// name for reports.
+pub fn resolve_tf(
+    preset: Option<&str>,
+    file: Option<&Path>,
+    vol: &vge_volume::Volume,
+) -> Result<(TransferFunction, String)> {
+    let stats = VolumeStats::of(vol);
+    Ok(match (preset, file) {
+        (Some(p), _) => (vge_transfer::preset(p, &stats)?, p.to_string()),
+        (None, Some(f)) => {
+            let text =
+                std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
+            (
+                TransferFunction::from_json(&text, &f.display().to_string())?,
+                f.display().to_string(),
+            )
+        }
+        (None, None) => {
+            let name = if stats.units.as_deref() == Some("HU") {
+                "ct-bone (auto)"
+            } else {
+                "semi (auto)"
+            };
+            (vge_transfer::auto(&stats), name.to_string())
+        }
+    })
+}
+
+impl SceneArgs {
+    /// Loads the volume (or the scene's) and resolves TF, settings and cameras; `frames` > 1 asks
+    /// for a turntable of that many frames around the vertical axis.
+    pub fn job(&self, path: Option<&Path>, load: &LoadArgs, frames: usize) -> Result<Job> {
+        let scene = match &self.scene {
+            Some(p) => Some(Scene::read(p)?),
+            None => None,
+        };
+        let loaded = match (&scene, path) {
+            (Some(s), None) => s.load_volume(load.max_voxels)?,
+            (_, p) => input::load(p, load)?,
+        };
+        let vol = &loaded.volume;
+        let (tf, tf_name) = match &scene {
+            Some(s) if !self.transfer.given() => (s.tf.clone(), format!("scene {}", s.name)),
+            _ => self.transfer.resolve(vol)?,
+        };
+        let mut settings = self.settings(vol.min_spacing())?;
+        let (width, height, cameras) = match &scene {
+            Some(s) => {
+                self.apply_scene(&mut settings, s);
+                (s.width, s.height, s.cameras.clone())
+            }
+            None => (
+                self.size.0,
+                self.size.1,
+                self.turntable(vol.geometry(), frames),
+            ),
+        };
+        if self.view.is_some() && frames > 1 {
+            bail!("--view and --turntable do not combine (a turntable orbits)");
+        }
+        let renderer = Renderer::with_layout(vol, self.layout);
+        Ok(Job {
+            loaded,
+            renderer,
+            tf,
+            tf_name,
+            settings,
+            width,
+            height,
+            cameras,
+        })
+    }
+
+    /// The frame settings the options describe, checked, for a volume whose smallest voxel
+    /// spacing is `min_spacing` (the unit of `--step`).
+    fn settings(&self, min_spacing: f64) -> Result<Settings> {
+        let settings = Settings {
+            mode: Mode::from_name(&self.mode, self.iso).map_err(mode_error)?,
+            accel: self.accel,
+            epsilon: self.epsilon,
+            encoder: self.encoder,
+            integrator: self.integrator,
+            step: self.step * min_spacing,
+            ert: self.ert,
+            shading: self
+                .shading
+                .on()
+                .then(|| self.shading_over(Shading::default())),
+            background: self.background,
+            crop: self.crop,
+            planes: self.clip.clone(),
+            jitter: self.jitter,
+            reference: self.reference,
+        };
+        settings.validate(min_spacing).map_err(flag_error)?;
+        Ok(settings)
+    }
+
+    /// `base` with the shading options given on the command line in place of its values.
+    fn shading_over(&self, base: Shading) -> Shading {
+        Shading {
+            ambient: self.ambient.unwrap_or(base.ambient),
+            diffuse: self.diffuse.unwrap_or(base.diffuse),
+            specular: self.specular.unwrap_or(base.specular),
+            shininess: self.shininess.unwrap_or(base.shininess),
+            light: self.light.or(base.light),
+        }
+    }
+
+    /// The scene fixes what it describes (step, shading, background); `--step` scales its step,
+    /// explicit shading options still override its values, `--shading off` turns them off. The
+    /// scene's own values were checked when it was read.
+    fn apply_scene(&self, settings: &mut Settings, s: &Scene) {
+        settings.step = s.step * self.step;
+        settings.shading = if self.shading.on() {
+            s.shading.map(|sh| self.shading_over(sh))
+        } else {
+            None
+        };
+        settings.background = s.background;
+    }
+
+    /// One camera per frame: around the vertical axis from `--azimuth`, or on `--view`'s axis.
+    fn turntable(&self, g: &Geometry, frames: usize) -> Vec<Camera> {
+        let orbit = |az: f64| Orbit {
+            azimuth: az,
+            elevation: self.elevation,
+            zoom: self.zoom,
+            pan: self.pan.unwrap_or([0.0, 0.0]),
+            perspective: (self.projection == ProjectionKind::Perspective).then_some(self.fov),
+        };
+        (0..frames.max(1))
+            .map(|i| {
+                let az = self.azimuth + 360.0 * i as f64 / frames.max(1) as f64;
+                match self.view {
+                    Some(v) => Camera::axis(g, v, &orbit(0.0)),
+                    None => Camera::orbit(g, &orbit(az)),
+                }
+            })
+            .collect()
+    }
+}
+
+/// A `vge view` session and its volume, loaded.
+pub fn read_session(path: &Path) -> Result<(vge_view::Session, Loaded)> {
+    let s = vge_view::Session::read(path).map_err(anyhow::Error::msg)?;
+    let o = s.volume.options().map_err(anyhow::Error::msg)?;
+    let loaded = vge_io::load(&s.volume.path, &o)
+        .with_context(|| format!("{}: loading its volume", path.display()))?;
+    Ok((s, loaded))
+}
+
+impl Job {
+    /// The job a `vge view` session describes.
+    pub fn from_session(path: &Path) -> Result<Job> {
+        let (s, loaded) = read_session(path)?;
+        let vol = &loaded.volume;
+        let min_spacing = vol.min_spacing();
+        let settings = s
+            .render
+            .settings(min_spacing)
+            .map_err(|e| anyhow!("{}: render: {e}", path.display()))?;
+        let cameras = vec![Camera::orbit(vol.geometry(), &s.camera.orbit())];
+        let renderer = Renderer::new(vol);
+        Ok(Job {
+            renderer,
+            tf: s.tf,
+            tf_name: format!("session {}", path.display()),
+            settings,
+            width: s.render.width,
+            height: s.render.height,
+            cameras,
+            loaded,
+        })
+    }
+
+    /// The TF-dependent state, with adaptive step maps through the cache.
+    pub fn prepare(&self, no_cache: bool) -> (Prepared, Option<crate::stepcache::Report>) {
+        if self.settings.adaptive() {
+            let (codes, report) = crate::stepcache::codes(
+                &self.renderer,
+                &self.loaded.volume,
+                &self.tf,
+                &self.settings,
+                !no_cache,
+            );
+            let mut p = self
+                .renderer
+                .prepare_with(&self.tf, &self.settings, Some(codes));
+            p.encode_ms = report.encode_ms;
+            (p, Some(report))
+        } else {
+            (self.renderer.prepare(&self.tf, &self.settings), None)
+        }
+    }
+}
