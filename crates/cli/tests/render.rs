@@ -36,6 +36,63 @@ fn render_writes_a_png_and_reports_the_counts() {
 }
 
 #[test]
+fn a_default_render_ends_with_a_one_line_summary() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("e.png");
+    let r = vge(&[
+        "render".as_ref(),
+        "--size".as_ref(),
+        "48".as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert_eq!(
+        r.stdout, "",
+        "the summary goes to stderr, stdout stays for --stats and --json"
+    );
+    // wrote E.png (48x48, 1 frame): 4.2 ms, 20.3 k samples, TF semi (auto)
+    let line = r.stderr.lines().last().unwrap_or_default();
+    let head = format!("wrote {} (48x48, 1 frame): ", out.display());
+    let rest = line.strip_prefix(&head).unwrap_or_else(|| panic!("{line}"));
+    let (ms, rest) = rest.split_once(" ms, ").unwrap_or_else(|| panic!("{line}"));
+    assert!(ms.parse::<f64>().unwrap() >= 0.0, "{line}");
+    let (samples, tf) = rest
+        .split_once(" samples, TF ")
+        .unwrap_or_else(|| panic!("{line}"));
+    let (n, unit) = samples.split_once(' ').unwrap_or((samples, ""));
+    assert!(
+        n.parse::<f64>().unwrap() > 0.0 && ["", "k", "M"].contains(&unit),
+        "{line}"
+    );
+    // The embedded engine has no units, so the automatic TF is the histogram's semi-transparent one.
+    assert_eq!(tf, "semi (auto)", "{line}");
+    // The counts agree with --json's.
+    let j = json(&vge(&[
+        "render".as_ref(),
+        "--size".as_ref(),
+        "48".as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--json".as_ref(),
+    ]));
+    let k = j["samples"].as_f64().unwrap();
+    let shown = n.parse::<f64>().unwrap()
+        * if unit == "k" {
+            1e3
+        } else if unit == "M" {
+            1e6
+        } else {
+            1.0
+        };
+    assert!(
+        (shown - k).abs() <= 0.05 * k.max(1.0),
+        "{line} against {k} samples"
+    );
+    assert_eq!(j["tf"], "semi (auto)");
+}
+
+#[test]
 fn compare_reports_the_metrics_and_writes_a_heatmap() {
     let d = tempfile::tempdir().unwrap();
     let a = d.path().join("a.pfm");

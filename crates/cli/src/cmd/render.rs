@@ -110,21 +110,21 @@ pub fn run(a: Args) -> Result<()> {
     }
     if a.json {
         println!("{j}");
-    } else {
+    } else if a.stats {
         eprintln!("{}", wrote(&a.out, &job, done.frames));
-        if a.stats {
-            let s = &frame.stats;
-            println!(
-                "ms {:.1}  rays {}  samples {}  visits {}  leaps {}  samples/voxel {:.3}  tf {}",
-                s.ms,
-                s.rays,
-                s.counts.samples,
-                s.counts.visits,
-                s.counts.leaps,
-                s.samples_per_voxel(),
-                job.tf_name
-            );
-        }
+        let s = &frame.stats;
+        println!(
+            "ms {:.1}  rays {}  samples {}  visits {}  leaps {}  samples/voxel {:.3}  tf {}",
+            s.ms,
+            s.rays,
+            s.counts.samples,
+            s.counts.visits,
+            s.counts.leaps,
+            s.samples_per_voxel(),
+            job.tf_name
+        );
+    } else {
+        eprintln!("{}", summary(&a.out, &job, &done));
     }
     Ok(())
 }
@@ -150,6 +150,10 @@ struct Rendered {
     last: Frame,
     /// How many frames.
     frames: usize,
+    /// Milliseconds of rendering, all frames.
+    ms: f64,
+    /// Samples taken, all frames.
+    samples: u64,
 }
 
 /// Renders one frame per camera and writes them: a still to `out`; a turntable's frames to
@@ -157,6 +161,7 @@ struct Rendered {
 fn render_frames(out: &Path, job: &Job, prep: &Prepared, cameras: &[Camera]) -> Result<Rendered> {
     let mut images = Vec::new();
     let mut last = None;
+    let (mut ms, mut samples) = (0.0, 0);
     for (i, cam) in cameras.iter().enumerate() {
         let frame = job
             .renderer
@@ -166,6 +171,8 @@ fn render_frames(out: &Path, job: &Job, prep: &Prepared, cameras: &[Camera]) -> 
             check_output(&p)?;
             frame.image.write_png(&p)?;
         }
+        ms += frame.stats.ms;
+        samples += frame.stats.counts.samples;
         images.push(frame.image.clone());
         last = Some(frame);
     }
@@ -178,6 +185,8 @@ fn render_frames(out: &Path, job: &Job, prep: &Prepared, cameras: &[Camera]) -> 
     Ok(Rendered {
         last,
         frames: images.len(),
+        ms,
+        samples,
     })
 }
 
@@ -190,6 +199,41 @@ fn wrote(out: &Path, job: &Job, frames: usize) -> String {
         job.height,
         if frames > 1 { "s" } else { "" }
     )
+}
+
+/// The line a default run ends with: what was written, the time and samples (a turntable's per
+/// frame, the mean), and the transfer function, e.g.
+/// `wrote vge.png (512x512, 1 frame): 38 ms, 1.2 M samples, TF semi (auto)`.
+fn summary(out: &Path, job: &Job, r: &Rendered) -> String {
+    let n = r.frames.max(1);
+    let per = if n > 1 { " a frame" } else { "" };
+    format!(
+        "{}: {} ms, {} samples{per}, TF {}",
+        wrote(out, job, r.frames),
+        millis(r.ms / n as f64),
+        count(r.samples as f64 / n as f64),
+        job.tf_name
+    )
+}
+
+/// Milliseconds to two or three significant figures: `38`, `4.2`.
+fn millis(ms: f64) -> String {
+    if ms >= 10.0 {
+        format!("{ms:.0}")
+    } else {
+        format!("{ms:.1}")
+    }
+}
+
+/// A count to a tenth of its unit: `1.2 M`, `20.3 k`, `512`.
+fn count(n: f64) -> String {
+    if n >= 1e6 {
+        format!("{:.1} M", n / 1e6)
+    } else if n >= 1e3 {
+        format!("{:.1} k", n / 1e3)
+    } else {
+        format!("{n:.0}")
+    }
 }
 
 /// `out.png` -> `out_007.png`.
@@ -206,7 +250,12 @@ mod tests {
     use super::*;
 
     #[test]
-    fn turntable_frames_are_numbered() {
+    fn summaries_round_to_what_a_reader_takes_in() {
+        assert_eq!(millis(38.4), "38");
+        assert_eq!(millis(4.24), "4.2");
+        assert_eq!(count(1_234_567.0), "1.2 M");
+        assert_eq!(count(20_345.0), "20.3 k");
+        assert_eq!(count(512.0), "512");
         assert_eq!(numbered(Path::new("d/t.png"), 7), Path::new("d/t_007.png"));
     }
 }
