@@ -35,13 +35,27 @@ pub enum ErrorKind {
     Exists,
 }
 
+/// The file (a header, or the folder of a series) through which another file was read, and what
+/// in it named that file: a NRRD `data file`, a MetaImage `ElementDataFile`, ...
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct Referrer {
+    path: PathBuf,
+    field: String,
+}
+
 /// An error reading or writing a volume file.
+///
+/// An error about a file that the file the user named refers to (a detached header's data file,
+/// a member of a DICOM series folder) also names that referrer, first, so the message reads
+/// `x.nhdr: data file x.raw.gz: byte 0: ...`; see [`Error::via`].
 #[derive(Debug)]
 pub struct Error {
     path: PathBuf,
     location: Location,
     kind: ErrorKind,
     message: String,
+    /// Boxed: rare, and an `Error` must stay small enough to return by value.
+    referrer: Option<Box<Referrer>>,
     source: Option<Box<dyn std::error::Error + Send + Sync>>,
 }
 
@@ -58,6 +72,7 @@ impl Error {
             location,
             kind,
             message: message.into(),
+            referrer: None,
             source: None,
         }
     }
@@ -91,6 +106,20 @@ impl Error {
         Error::new(kind, path, Location::File, message)
     }
 
+    /// Says the file was read because `field` of `header` named it (`header` may also be the folder
+    /// of a series, `field` what the file is in it). Nothing changes if the error is about `header`
+    /// itself or already names a referrer (the nearest one is the one worth reading).
+    pub fn via(mut self, header: impl AsRef<Path>, field: impl Into<String>) -> Error {
+        let header = header.as_ref();
+        if self.referrer.is_none() && self.path != header {
+            self.referrer = Some(Box::new(Referrer {
+                path: header.to_path_buf(),
+                field: field.into(),
+            }));
+        }
+        self
+    }
+
     /// Attaches the underlying error.
     pub fn with_source(mut self, source: impl std::error::Error + Send + Sync + 'static) -> Error {
         self.source = Some(Box::new(source));
@@ -100,6 +129,13 @@ impl Error {
     /// The file concerned.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// The header (or series folder) that named [`path`](Error::path), and the field that named it.
+    pub fn referrer(&self) -> Option<(&Path, &str)> {
+        self.referrer
+            .as_ref()
+            .map(|r| (r.path.as_path(), r.field.as_str()))
     }
 
     /// The place in the file.
@@ -112,7 +148,7 @@ impl Error {
         self.kind
     }
 
-    /// The message without the path and location.
+    /// The message without the paths and location.
     pub fn message(&self) -> &str {
         &self.message
     }
@@ -120,6 +156,9 @@ impl Error {
 
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if let Some(r) = &self.referrer {
+            write!(f, "{}: {} ", r.path.display(), r.field)?;
+        }
         write!(f, "{}", self.path.display())?;
         match &self.location {
             Location::File => {}
@@ -153,5 +192,24 @@ mod tests {
         let e = Error::at_byte(ErrorKind::Truncated, "x.raw", 100, "ends early");
         assert_eq!(e.to_string(), "x.raw: byte 100: ends early");
         assert_eq!(e.kind(), ErrorKind::Truncated);
+    }
+
+    #[test]
+    fn via_names_the_header_first_and_once() {
+        let e = Error::at_byte(ErrorKind::Truncated, "d/x.raw.gz", 0, "ends early")
+            .via("d/x.nhdr", "data file");
+        assert_eq!(
+            e.to_string(),
+            "d/x.nhdr: data file d/x.raw.gz: byte 0: ends early"
+        );
+        assert_eq!(e.path(), Path::new("d/x.raw.gz"));
+        assert_eq!(e.referrer(), Some((Path::new("d/x.nhdr"), "data file")));
+        assert_eq!(e.kind(), ErrorKind::Truncated);
+        // The nearest referrer stays; an error about the header itself is left as it is.
+        let e = e.via("d", "series file");
+        assert_eq!(e.referrer(), Some((Path::new("d/x.nhdr"), "data file")));
+        let e = Error::header("a.mha", 3, "bad").via("a.mha", "ElementDataFile");
+        assert_eq!(e.to_string(), "a.mha: line 3: bad");
+        assert_eq!(e.referrer(), None);
     }
 }

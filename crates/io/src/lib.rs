@@ -7,9 +7,11 @@
 //! structured points, TIFF (multi-page or a folder of slices), and headerless raw data (a file or a
 //! folder of numbered slices) described by [`RawParams`]. [`save`] writes NRRD and MetaImage.
 //!
-//! Every error ([`Error`]) names the file and the header line or byte offset, and no reader allocates
-//! more than the file can justify: declared sizes are checked against the file and against
-//! [`LoadOptions::max_voxels`] first.
+//! Every error ([`Error`]) names the file and the header line or byte offset (and, for a file read
+//! through another, such as a detached header's data file or a file of a DICOM series folder, that
+//! one and the field that named it: [`Error::via`]), and no reader allocates more than the file can
+//! justify: declared sizes are checked against the file and against [`LoadOptions::max_voxels`]
+//! first.
 //!
 //! ```no_run
 //! let loaded = vge_io::load("engine.nhdr".as_ref(), &vge_io::LoadOptions::default())?;

@@ -269,7 +269,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         skip: if start > 0 { Skip::None } else { f.header_size },
         codec,
     };
-    let voxels = read_data(&files, &layout, per_file, dtype, f.big, opts)?;
+    let voxels = read_data(path, &files, &layout, per_file, dtype, f.big, opts)?;
     let volume =
         Volume::new(geometry, voxels).map_err(|e| volume_error(path, Location::Line(last), e))?;
     let mut notes = Vec::new();
@@ -420,8 +420,10 @@ fn data_files(
     })
 }
 
-/// Reads `per_file` voxels from each of `files` in order (zlib data may turn out to be gzip).
+/// Reads `per_file` voxels from each of `files` in order (zlib data may turn out to be gzip); an
+/// error about a data file also names the header `path`.
 fn read_data(
+    path: &Path,
     files: &[PathBuf],
     layout: &Layout,
     per_file: usize,
@@ -437,17 +439,21 @@ fn read_data(
     let mut bytes = Vec::new();
     let mut ascii: Vec<f64> = Vec::new();
     for f in files {
-        let mut layout = *layout;
-        if layout.codec == Codec::Zlib && is_gzip(f, layout.start)? {
-            layout.codec = Codec::Gzip;
-        }
-        if layout.codec == Codec::Ascii {
-            if let VoxelData::F64(v) = read_ascii(f, &layout, per_file, DType::F64)? {
-                ascii.extend(v);
+        let mut read_one = || -> Result<()> {
+            let mut layout = *layout;
+            if layout.codec == Codec::Zlib && is_gzip(f, layout.start)? {
+                layout.codec = Codec::Gzip;
             }
-        } else {
-            bytes.extend_from_slice(&read_bytes(f, &layout, per_file * dtype.size())?);
-        }
+            if layout.codec == Codec::Ascii {
+                if let VoxelData::F64(v) = read_ascii(f, &layout, per_file, DType::F64)? {
+                    ascii.extend(v);
+                }
+            } else {
+                bytes.extend_from_slice(&read_bytes(f, &layout, per_file * dtype.size())?);
+            }
+            Ok(())
+        };
+        read_one().map_err(|e| e.via(path, "ElementDataFile"))?;
         pb.inc(1);
     }
     pb.finish_and_clear();

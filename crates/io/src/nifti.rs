@@ -583,7 +583,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     )?;
     let (data_path, data_gz) = if h.pair {
         let img = image_file(path)?;
-        let g = is_gzip(&img)?;
+        let g = is_gzip(&img).map_err(|e| e.via(path, "image file"))?;
         (img, g)
     } else {
         (path.to_path_buf(), gz)
@@ -597,7 +597,9 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     } else {
         Layout::raw(p.vox_offset)
     };
-    let bytes = read_bytes(&data_path, &layout, count * p.dtype.size())?;
+    // An error about the .img of a pair names the .hdr too (via is a no-op for a single file).
+    let bytes = read_bytes(&data_path, &layout, count * p.dtype.size())
+        .map_err(|e| e.via(path, "image file"))?;
     let data = VoxelData::from_bytes(p.dtype, &bytes, h.big_endian);
     drop(bytes);
     let geometry = Geometry::new(p.dims.map(|d| d as usize), p.spacing);

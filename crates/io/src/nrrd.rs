@@ -583,7 +583,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         skip: f.byte_skip,
         codec: shape.codec,
     };
-    let data = read_data(&files, &layout, per_file, &shape, big_endian, opts)?;
+    let data = read_data(path, &files, &layout, per_file, &shape, big_endian, opts)?;
     let geometry = Geometry {
         dims: shape.dims.map(|d| d as usize),
         spacing,
@@ -604,8 +604,10 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     })
 }
 
-/// Reads `per_file` voxels from each of `files` (the header itself for attached data), in order.
+/// Reads `per_file` voxels from each of `files` (the header itself for attached data), in order;
+/// an error about a data file also names the header `path`.
 fn read_data(
+    path: &Path,
     files: &[PathBuf],
     layout: &Layout,
     per_file: usize,
@@ -622,7 +624,8 @@ fn read_data(
     let data = if shape.codec == Codec::Ascii {
         let mut all: Option<VoxelData> = None;
         for file in files {
-            let part = read_ascii(file, layout, per_file, dtype)?;
+            let part =
+                read_ascii(file, layout, per_file, dtype).map_err(|e| e.via(path, "data file"))?;
             all = Some(match all {
                 None => part,
                 Some(prev) => concat(prev, part),
@@ -633,7 +636,9 @@ fn read_data(
     } else {
         let mut bytes = Vec::with_capacity(shape.count * dtype.size());
         for file in files {
-            bytes.extend_from_slice(&read_bytes(file, layout, per_file * dtype.size())?);
+            let part = read_bytes(file, layout, per_file * dtype.size())
+                .map_err(|e| e.via(path, "data file"))?;
+            bytes.extend_from_slice(&part);
             pb.inc(1);
         }
         VoxelData::from_bytes(dtype, &bytes, big_endian)

@@ -445,6 +445,67 @@ fn duplicate_positions_and_mixed_sizes_are_errors_naming_the_file() {
 }
 
 #[test]
+fn an_error_in_a_file_of_the_series_read_names_the_folder_and_the_series() {
+    let Some(root) = common::datasets() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let copied = copy_cthead(&root, dir.path(), 4);
+    let uid = load(dir.path())
+        .unwrap()
+        .notes
+        .iter()
+        .find_map(|n| {
+            let rest = n.split_once("of series ")?.1;
+            Some(rest.split_once(' ')?.0.to_string())
+        })
+        .expect("the summary note names the series");
+    // Columns 256 -> 128 in one slice: it no longer stacks with the others.
+    let mut bytes = fs::read(&copied[2]).unwrap();
+    let cols = [0x28, 0x00, 0x11, 0x00, b'U', b'S', 2, 0, 0x00, 0x01];
+    let at = bytes
+        .windows(cols.len())
+        .position(|w| w == cols)
+        .expect("Columns element");
+    bytes[at + 8..at + 10].copy_from_slice(&128u16.to_le_bytes());
+    fs::write(&copied[2], &bytes).unwrap();
+    let e = load(dir.path()).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Header, "{e}");
+    assert_eq!(e.path(), copied[2]);
+    let field = format!("series {uid}, file");
+    assert_eq!(e.referrer(), Some((dir.path(), field.as_str())), "{e}");
+    let lead = format!(
+        "{}: {field} {}: ",
+        dir.path().display(),
+        copied[2].display()
+    );
+    assert!(e.to_string().starts_with(&lead), "{e}");
+
+    // So does the error of an unreadable series asked for; read on its own, the file is named once.
+    let dir = tempfile::tempdir().unwrap();
+    copy_cthead(&root, dir.path(), 2);
+    let name = "MR_small_jpeg_ls_lossless.dcm";
+    let mr_file = dir.path().join(name);
+    fs::copy(single(&root, name), &mr_file).unwrap();
+    let mr = "1.3.6.1.4.1.5962.1.3.4.1.20040826185059.5457";
+    let opts = vge_io::LoadOptions {
+        series: Some(mr.into()),
+        ..common::opts()
+    };
+    let e = vge_io::load(dir.path(), &opts).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Unsupported, "{e}");
+    let field = format!("series {mr}, file");
+    assert_eq!(e.referrer(), Some((dir.path(), field.as_str())), "{e}");
+    let e = load(&mr_file).unwrap_err();
+    assert_eq!(e.referrer(), None, "{e}");
+    assert!(
+        e.to_string()
+            .starts_with(&format!("{}: ", mr_file.display())),
+        "{e}"
+    );
+}
+
+#[test]
 fn the_voxel_guard_applies_before_decoding() {
     let Some(root) = common::datasets() else {
         return;

@@ -382,6 +382,31 @@ fn header_image_pair() {
 }
 
 #[test]
+fn an_error_in_the_image_file_of_a_pair_names_the_header() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = Hdr::new([4, 3, 2], 2, 8);
+    h.magic = b"ni1\0";
+    h.vox_offset = 0.0;
+    let hdr = write(dir.path(), "pair.hdr", &h.bytes()[..348]);
+    let img = write(dir.path(), "pair.img", &[0u8; 10]);
+    let e = expect_err(&hdr, &common::opts(), ErrorKind::Truncated);
+    assert_eq!(e.path(), img, "{e}");
+    assert_eq!(e.referrer(), Some((hdr.as_path(), "image file")), "{e}");
+    let lead = format!("{}: image file {}: byte 0: ", hdr.display(), img.display());
+    assert!(e.to_string().starts_with(&lead), "{e}");
+    // A single file is named once.
+    let mut h = Hdr::new([4, 3, 2], 2, 8);
+    h.vox_offset = 352.0;
+    let nii = write(
+        dir.path(),
+        "short.nii",
+        &[h.bytes(), vec![0u8; 10]].concat(),
+    );
+    let e = expect_err(&nii, &common::opts(), ErrorKind::Truncated);
+    assert_eq!(e.referrer(), None, "{e}");
+}
+
+#[test]
 fn bad_headers_fail_cleanly() {
     let dir = tempfile::tempdir().unwrap();
     let opts = common::opts();

@@ -74,12 +74,17 @@ pub(crate) fn read_files(files: &[PathBuf], opts: &LoadOptions) -> Result<Loaded
     let series = series::group(&infos);
     let chosen = series::choose(&series, &infos, files, opts)?;
     series::note_series(&series, chosen, &infos, opts, &mut notes);
-    let members = series[chosen].1.clone();
+    let (uid, members) = series[chosen].clone();
+    // An error about one file of the series read also names the folder and the series.
+    let set = set_path(files);
+    let in_series = |e: Error| e.via(&set, format!("series {}, file", series::uid_label(&uid)));
     // The series read must be readable throughout.
     if let Some(&i) = members.iter().find(|&&i| infos[i].unsupported.is_some()) {
-        return Err(infos[i].unsupported.take().expect("checked above"));
+        return Err(in_series(
+            infos[i].unsupported.take().expect("checked above"),
+        ));
     }
-    build(files, &infos, &members, opts, notes)
+    build(files, &infos, &members, opts, notes).map_err(in_series)
 }
 
 /// Pass 1: the headers of all files, in parallel; the first failing file in order is the error.

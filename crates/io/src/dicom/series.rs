@@ -106,16 +106,21 @@ pub(super) fn set_path(files: &[PathBuf]) -> PathBuf {
     }
 }
 
+/// A SeriesInstanceUID for messages (files without one form a series of their own).
+pub(super) fn uid_label(uid: &str) -> &str {
+    if uid.is_empty() {
+        "(no SeriesInstanceUID)"
+    } else {
+        uid
+    }
+}
+
 /// Series summary for notes: `1.2.3 (113 files, CT, "HEAD")`.
 pub(super) fn series_label(uid: &str, members: &[usize], infos: &[FileInfo]) -> String {
     let first = &infos[members[0]];
     let mut s = format!(
         "{} ({} file{}",
-        if uid.is_empty() {
-            "(no SeriesInstanceUID)"
-        } else {
-            uid
-        },
+        uid_label(uid),
         members.len(),
         if members.len() == 1 { "" } else { "s" }
     );
@@ -213,11 +218,7 @@ pub(super) fn note_series(
         "the files hold {} series: {}; read {}{}",
         series.len(),
         listing(series, infos),
-        if series[chosen].0.is_empty() {
-            "(no SeriesInstanceUID)"
-        } else {
-            &series[chosen].0
-        },
+        uid_label(&series[chosen].0),
         if opts.series.is_some() {
             " as asked"
         } else {
