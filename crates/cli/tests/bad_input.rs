@@ -244,3 +244,36 @@ fn slice_folder_with_wrong_count_or_short_slice() {
     write(d.path(), "s.2", &[2u8; 5]);
     assert_fails(&args("3"), &["s.2", "holds only 5"]);
 }
+
+#[test]
+fn an_error_in_a_data_file_names_the_header_too() {
+    let d = tempfile::tempdir().unwrap();
+    // NRRD: the gzip data file is cut in half.
+    let gz = engine_gz();
+    let data = write(d.path(), "trunc.raw.gz", &gz[..gz.len() / 2]);
+    let h = write(
+        d.path(),
+        "trunc.nhdr",
+        ENGINE_NHDR
+            .replace("./engine.raw.gz", "trunc.raw.gz")
+            .as_bytes(),
+    );
+    let lead = format!(
+        "error: {}: data file {}: byte 0: ",
+        h.display(),
+        data.display()
+    );
+    assert_fails(&info(&h), &[&lead, "truncated"]);
+    // MetaImage: ElementDataFile does not exist.
+    let h = write(
+        d.path(),
+        "missing.mhd",
+        b"ObjectType = Image\nNDims = 3\nDimSize = 2 2 2\nElementType = MET_UCHAR\nElementDataFile = nothere.raw\n",
+    );
+    let lead = format!(
+        "error: {}: ElementDataFile {}: ",
+        h.display(),
+        d.path().join("nothere.raw").display()
+    );
+    assert_fails(&info(&h), &[&lead]);
+}
