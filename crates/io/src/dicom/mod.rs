@@ -28,6 +28,12 @@
 //!   is an error only when its series is the one read; other such series are named in a note.
 //! - Colour images give [`ErrorKind::Unsupported`]; so do JPEG-LS, 12-bit lossy JPEG and other
 //!   codecs without a pure-Rust decoder, with a message naming the transfer syntax and its UID.
+//!
+//! Where things are: `syntax` (transfer syntaxes), `walk` (the structural walk over elements),
+//! `scan` (one file before parsing: magic, meta, headless detection, inflation), `attributes`
+//! (dicom-rs parsing and attribute lookup), `header` (pass 1 per file), `pixels` (pass 2 per
+//! file), `geometry` (placing the slices), `series` (grouping, choosing, building the volume);
+//! this file drives them.
 
 mod attributes;
 mod geometry;
