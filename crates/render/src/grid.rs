@@ -93,6 +93,11 @@ pub trait Layout: Send + Sync + 'static {
     fn voxel_of(&self, index: usize) -> [usize; 3];
     /// The word base of cell `c` (as [`Layout::base`]) and the cell's index in the layout's cell
     /// order (for per-cell maps such as the distance map, stored in the same bricks).
+    ///
+    /// The walk reads per-cell maps unchecked on this contract: for every cell `c` of the grid
+    /// (`c[a] < cells[a]`), the index is below [`Layout::cell_count`]. The trait is the crate's
+    /// own (not exported), implemented only by [`Linear`] and [`Bricked`], and a test checks the
+    /// contract for both.
     fn base_and_cell(&self, c: [u32; 3]) -> (usize, usize);
     /// Number of cells in the layout's cell order (padding included).
     fn cell_count(&self) -> usize;
@@ -283,12 +288,6 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
     /// Voxels along x, y, z.
     pub fn dims(&self) -> [usize; 3] {
         self.dims
-    }
-
-    /// The largest cell index along each axis (cells - 1).
-    #[inline(always)]
-    pub fn max_cell(&self) -> [usize; 3] {
-        self.max_cell
     }
 
     /// Cells along x, y, z.

@@ -3,7 +3,8 @@
 //! A [`Renderer`] holds a volume's sample grid (value and gradient per voxel, bricked) and per-cell
 //! value ranges; [`Renderer::prepare`] tabulates a transfer function and builds the distance map;
 //! [`Renderer::render`] casts one ray per pixel from a [`Camera`] in 8x8 tiles over threads, each
-//! ray walked by [`walk`] (enter, leap, sample, classify, shade, composite, terminate, exit).
+//! ray walked by the crate's one ray walk (enter, leap, sample, classify, shade, composite,
+//! terminate, exit), which the VGE simulator replays through [`Renderer::trace`].
 //! [`compare`] measures one image against another.
 //!
 //! ```
@@ -29,29 +30,34 @@
 //! ```
 #![deny(missing_docs)]
 
+mod blend;
 mod camera;
+mod classify;
+mod composite;
 mod grid;
 mod image;
 mod metrics;
-mod render;
+mod prepare;
+mod renderer;
 mod settings;
 mod shade;
 mod simd;
+mod stepmap;
+mod tile;
+mod trace;
 mod walk;
 
 pub use camera::{AxisView, Camera, Orbit, Projection, RayGen, bounds};
-pub use grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
+pub use composite::{composite_segment, over_background};
 pub use image::{Image, ImageError, may_replace, to_u8, write_apng, write_file};
 pub use metrics::{Metrics, SizeMismatch, compare, heatmap, ssim};
-pub use render::{
-    Frame, FrameTrace, NO_VISIT, Prepared, RayRecord, Renderer, Stats, Trace, Visit,
-    composite_segment, over_background, stepmap_tables,
-};
+pub use prepare::Prepared;
+pub use renderer::{Frame, Renderer, Stats};
 pub use settings::{
     Accel, DEFAULT_EPSILON, DEFAULT_ERT, Encoder, Integrator, MAX_CLIP_PLANES, MAX_STEP_VOXELS,
     MemoryLayout, Mode, ModeError, REFERENCE_REFINEMENT, Settings, SettingsError, UnknownName,
 };
-pub use shade::{ShadeFrame, ShadeRay, Shading};
-pub use walk::{
-    BLOCK, ClipPlane, Counts, IndexRay, LeapMap, RaySpace, Visitor, Walker, check_map, walk,
-};
+pub use shade::Shading;
+pub use stepmap::stepmap_tables;
+pub use trace::{FrameTrace, NO_VISIT, RayRecord, Trace, Visit};
+pub use walk::{ClipPlane, Counts};

@@ -147,7 +147,8 @@ impl ShadeFrame {
         let w = ((mag - self.flat) * (1.0 / self.flat)).min(1.0);
         let ndl = (g[0] * r.l[0] + g[1] * r.l[1] + g[2] * r.l[2]).abs() * inv;
         let ndh = ((g[0] * r.h[0] + g[1] * r.h[1] + g[2] * r.h[2]).abs() * inv).min(1.0);
-        // SAFETY: ndh is in 0..=1 (NaN cannot occur: mag > flat > 0), so the index is in range.
+        // SAFETY: ndh is in 0..=1: abs() is >= 0 and min(1.0) maps NaN (a non-finite gradient or
+        // magnitude) to 1; so the index is in 0..SPEC_BINS, the length of `spec`.
         let spec = unsafe {
             let i = (ndh * (SPEC_BINS - 1) as f32).to_int_unchecked::<i32>() as usize;
             *self.spec.get_unchecked(i)

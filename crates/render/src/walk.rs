@@ -253,7 +253,7 @@ fn ceil_u32(x: f32) -> u32 {
 /// small enough to stay in the first-level cache and is read first; the cell map only near
 /// visible blocks.
 #[derive(Clone, Copy, Debug)]
-pub struct LeapMap<'a> {
+pub(crate) struct LeapMap<'a> {
     /// Chessboard distance per cell, in the grid's cell order.
     pub cells: &'a [u8],
     /// Chessboard distance per block, in blocks.
@@ -268,9 +268,77 @@ pub struct LeapMap<'a> {
 /// Cells per block edge of the coarse distance map.
 pub const BLOCK: usize = 8;
 
+/// A map that does not fit the grid it is walked with.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{what} has {got} entries, the grid needs {want}")]
+pub(crate) struct MapMismatch {
+    what: &'static str,
+    got: String,
+    want: String,
+}
+
+/// What a walk reads: the sample grid and, when leaping, its maps. The maps are checked against
+/// the grid once, here, so that [`Walker::step`] may read them without bounds checks; the fields
+/// are private so that nothing unchecked reaches the walk.
+pub(crate) struct Medium<'a, W: Word, L: Layout> {
+    grid: &'a SampleGrid<W, L>,
+    leap: Option<LeapMap<'a>>,
+}
+
+impl<W: Word, L: Layout> Clone for Medium<'_, W, L> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<W: Word, L: Layout> Copy for Medium<'_, W, L> {}
+
+impl<'a, W: Word, L: Layout> Medium<'a, W, L> {
+    /// `grid` with the leap maps `leap`, or an error naming the map whose length does not fit:
+    /// the cell map and the step codes need one entry per cell of the grid's layout
+    /// ([`Layout::cell_count`]), the block map `cells.div_ceil(BLOCK)` blocks.
+    pub fn new(grid: &'a SampleGrid<W, L>, leap: Option<LeapMap<'a>>) -> Result<Self, MapMismatch> {
+        if let Some(m) = leap {
+            let cells = grid.layout().cell_count();
+            let mismatch = |what, got: usize, want: usize| MapMismatch {
+                what,
+                got: got.to_string(),
+                want: want.to_string(),
+            };
+            if m.cells.len() != cells {
+                return Err(mismatch("the cell distance map", m.cells.len(), cells));
+            }
+            if let Some(c) = m.codes
+                && c.len() != cells
+            {
+                return Err(mismatch("the step-code map", c.len(), cells));
+            }
+            let want = grid.cells().map(|n| n.div_ceil(BLOCK));
+            if m.block_dims != want {
+                return Err(MapMismatch {
+                    what: "the block map",
+                    got: format!("{:?} blocks", m.block_dims),
+                    want: format!("{want:?}"),
+                });
+            }
+            let blocks = want.iter().product::<usize>();
+            if m.blocks.len() != blocks {
+                return Err(mismatch("the block map", m.blocks.len(), blocks));
+            }
+        }
+        Ok(Medium { grid, leap })
+    }
+
+    /// The grid.
+    #[inline(always)]
+    pub fn grid(&self) -> &'a SampleGrid<W, L> {
+        self.grid
+    }
+}
+
 /// A ray's progress through the walk: its next lattice point and what it did so far.
 #[derive(Clone, Copy, Debug, Default)]
-pub struct Walker {
+pub(crate) struct Walker {
     /// The next lattice point.
     pub k: u32,
     /// True once the ray left the volume or the visitor terminated it.
@@ -290,13 +358,11 @@ impl Walker {
     }
 
     /// One visit: at lattice point `k`, locate the cell and read its distance value; leap, or
-    /// read the cube and hand the sample to `visitor`. `dist` is the distance map in the grid's
-    /// cell order (see [`SampleGrid::cell_order`]).
+    /// read the cube and hand the sample to `visitor`.
     #[inline(always)]
     pub fn step<W: Word, L: Layout, V: Visitor>(
         &mut self,
-        grid: &SampleGrid<W, L>,
-        dist: Option<LeapMap>,
+        medium: Medium<'_, W, L>,
         ray: &IndexRay,
         visitor: &mut V,
     ) {
@@ -306,21 +372,25 @@ impl Walker {
             self.done = true;
             return;
         }
+        let grid = medium.grid;
+        // c is within the grid's cells: locate clamps every coordinate to 0..=max_cell (NaN
+        // included), and the layout maps such a cell to `cell < cell_count()` (Layout's contract).
         let (c, f) = grid.locate(ray.point(k));
         let (base, cell) = grid.layout().base_and_cell(c);
         self.counts.visits += 1;
-        if let Some(map) = dist {
+        if let Some(map) = medium.leap {
             let bd = map.block_dims;
             let b = (c[0] as usize / BLOCK)
                 + bd[0] * ((c[1] as usize / BLOCK) + bd[1] * (c[2] as usize / BLOCK));
-            // SAFETY: c is within the grid's cells (locate clamps); check_map verified that the
-            // block map covers them and that the cell map has one entry per cell of the layout.
+            // SAFETY: c[a] < cells[a] and bd[a] = cells[a].div_ceil(BLOCK) (checked by
+            // Medium::new), so c[a] / BLOCK < bd[a] and b < bd[0]·bd[1]·bd[2] = blocks.len().
             let nb = unsafe { *map.blocks.get_unchecked(b) };
             // Every cell within BLOCK·(nb-1) of this one is empty (a block within nb-1 blocks
             // is empty); otherwise the cell's own distance decides.
             let reach = if nb >= 2 {
                 (BLOCK as f32) * (nb - 1) as f32
             } else {
+                // SAFETY: cell < cell_count() (above) = cells.len() (checked by Medium::new).
                 (unsafe { *map.cells.get_unchecked(cell) } as f32) - 1.0
             };
             if reach >= 1.0 {
@@ -354,8 +424,8 @@ impl Walker {
         let s = grid.sample_base(base, f);
         // Adaptive sampling: the cell's step code says how far the next sample may be; the last
         // segment is clamped to the last lattice point.
-        let m = match dist.and_then(|d| d.codes) {
-            // SAFETY: as for the distance map (check_map verified the length).
+        let m = match medium.leap.and_then(|d| d.codes) {
+            // SAFETY: cell < cell_count() = codes.len() (checked by Medium::new).
             Some(c) => (unsafe { *c.get_unchecked(cell) } as u32).max(1),
             None => 1,
         };
@@ -371,41 +441,6 @@ impl Walker {
             self.done = true;
         }
     }
-}
-
-/// Checks that a distance map fits the grid's cell order (the walk reads it unchecked).
-pub fn check_map<W: Word, L: Layout>(grid: &SampleGrid<W, L>, dist: Option<LeapMap>) {
-    if let Some(m) = dist {
-        assert_eq!(
-            m.cells.len(),
-            grid.layout().cell_count(),
-            "distance map and grid disagree"
-        );
-        let want = grid.cells().map(|n| n.div_ceil(BLOCK));
-        assert_eq!(m.block_dims, want, "block map and grid disagree");
-        assert_eq!(
-            m.blocks.len(),
-            want.iter().product::<usize>(),
-            "block map size"
-        );
-    }
-}
-
-/// Walks `ray` through `grid` to its end, leaping with `dist` when given, feeding `visitor`.
-#[inline(always)]
-pub fn walk<W: Word, L: Layout, V: Visitor>(
-    grid: &SampleGrid<W, L>,
-    dist: Option<LeapMap>,
-    ray: &IndexRay,
-    visitor: &mut V,
-    counts: &mut Counts,
-) {
-    check_map(grid, dist);
-    let mut w = Walker::new(ray);
-    while !w.done {
-        w.step(grid, dist, ray, visitor);
-    }
-    *counts += w.counts;
 }
 
 #[cfg(test)]
@@ -437,5 +472,88 @@ mod tests {
             c.ray([5.0, 5.0, -10.0], [0.0, 0.0, 1.0], 1.0, 0.0).k_first,
             20
         );
+    }
+}
+
+#[cfg(test)]
+mod medium_tests {
+    use super::*;
+    use crate::grid::{AnyGrid, Bricked, Linear};
+    use vge_volume::{Volume, VoxelData};
+
+    fn volume(dims: [usize; 3]) -> Volume {
+        let n = dims.iter().product();
+        Volume::new(Geometry::new(dims, [1.0; 3]), VoxelData::U8(vec![7; n])).unwrap()
+    }
+
+    fn maps_fit<L: Layout>(dims: [usize; 3]) {
+        let (AnyGrid::I8(g), _) = AnyGrid::<L>::new(&volume(dims)) else {
+            panic!("u8 data makes an i8 grid")
+        };
+        let cells = vec![0u8; g.layout().cell_count()];
+        let bd = g.cells().map(|n| n.div_ceil(BLOCK));
+        let blocks = vec![0u8; bd.iter().product()];
+        let map = |cells, blocks, codes| LeapMap {
+            cells,
+            blocks,
+            block_dims: bd,
+            codes,
+        };
+        assert!(Medium::new(&g, None).is_ok());
+        assert!(Medium::new(&g, Some(map(&cells, &blocks, Some(&cells)))).is_ok());
+        // One entry short, in each map: refused with the map's name.
+        let short = &cells[..cells.len() - 1];
+        let e = Medium::new(&g, Some(map(short, &blocks, None)))
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("cell distance map"), "{e}");
+        let e = Medium::new(&g, Some(map(&cells, &blocks, Some(short))))
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("step-code map"), "{e}");
+        let e = Medium::new(&g, Some(map(&cells, &blocks[1..], None)))
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("block map"), "{e}");
+        let mut m = map(&cells, &blocks, None);
+        m.block_dims[0] += 1;
+        assert!(Medium::new(&g, Some(m)).is_err());
+    }
+
+    #[test]
+    fn maps_that_do_not_fit_the_grid_are_refused() {
+        for dims in [[2, 2, 2], [9, 17, 3], [1, 30, 5], [33, 1, 1]] {
+            maps_fit::<Bricked>(dims);
+            maps_fit::<Linear>(dims);
+        }
+    }
+
+    /// The walk's unchecked reads rest on this: every cell the walk can locate maps to an index
+    /// below the layout's cell count.
+    fn cells_in_range<L: Layout>(dims: [usize; 3]) {
+        let (AnyGrid::I8(g), _) = AnyGrid::<L>::new(&volume(dims)) else {
+            panic!("u8 data makes an i8 grid")
+        };
+        let n = g.layout().cell_count();
+        let far = [-1e30, -1.0, 0.0, 0.5, 1e9, f32::NAN, f32::INFINITY];
+        let [mx, my, mz] = g.cells().map(|n| (n - 1) as f32);
+        let xs = far.iter().copied().chain([mx, mx + 0.99]);
+        for x in xs {
+            for y in far.iter().copied().chain([my, my + 0.5]) {
+                for z in far.iter().copied().chain([mz, mz + 0.5]) {
+                    let (c, _) = g.locate([x, y, z]);
+                    let (_, cell) = g.layout().base_and_cell(c);
+                    assert!(cell < n, "{dims:?} {x} {y} {z}: cell {cell} of {n}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_located_cell_is_inside_the_layout() {
+        for dims in [[2, 2, 2], [9, 17, 3], [1, 30, 5], [33, 1, 1], [64, 64, 9]] {
+            cells_in_range::<Bricked>(dims);
+            cells_in_range::<Linear>(dims);
+        }
     }
 }

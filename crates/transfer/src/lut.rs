@@ -17,8 +17,9 @@ pub struct Domain {
     pub scale: f32,
     /// Number of bins.
     pub bins: usize,
-    /// `bins - 1` as f32, the clamp of a bin index.
-    pub top: f32,
+    /// `bins - 1` as f32, the clamp of a bin index. Private: [`Domain::bin`] converts unchecked
+    /// below it, so only [`Domain::new`] may set it (to at most `MAX_BINS - 1`).
+    top: f32,
     /// Physical value = stored * slope + offset.
     pub slope: f64,
     /// See `slope`.
@@ -56,7 +57,8 @@ impl Domain {
     pub fn bin(&self, s: f32) -> usize {
         // max/min map NaN to 0 and clamp, so the conversion is always in range.
         let x = ((s - self.lo) * self.scale + 0.5).max(0.0).min(self.top);
-        // SAFETY: x is finite and in 0..=bins-1.
+        // SAFETY: max/min make x finite and in 0..=top, and top <= MAX_BINS - 1 (set only by
+        // `Domain::new`), which fits u32.
         unsafe { x.to_int_unchecked::<u32>() as usize }
     }
 
@@ -192,7 +194,7 @@ impl Lut {
     pub fn integral_at(&self, s: f32) -> [f32; 4] {
         let d = &self.domain;
         let x = ((s - d.lo) * d.scale).max(0.0).min(d.top);
-        // SAFETY: x is finite and in 0..=bins-1.
+        // SAFETY: as in `Domain::bin`: x is finite and in 0..=top <= MAX_BINS - 1.
         let i = unsafe { x.to_int_unchecked::<u32>() } as usize;
         let j = (i + 1).min(d.bins - 1);
         let f = x - i as f32;

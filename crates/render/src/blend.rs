@@ -1,0 +1,106 @@
+//! The blend modes that do not composite: the projections (maximum, minimum and mean value
+//! along the ray) and the iso-surface (the first crossing of a value).
+
+use crate::grid::{Layout, SampleGrid, Word};
+use crate::settings::Mode;
+use crate::walk::{IndexRay, Visitor};
+
+/// Maximum, minimum and mean of the values along a ray.
+pub(crate) struct Projection {
+    max: f32,
+    min: f32,
+    sum: f64,
+    n: u64,
+}
+
+impl Projection {
+    /// Nothing seen yet.
+    pub fn new() -> Projection {
+        Projection {
+            max: f32::NEG_INFINITY,
+            min: f32::INFINITY,
+            sum: 0.0,
+            n: 0,
+        }
+    }
+
+    /// The projected value of `mode` (MIP, MinIP or average), or `None` if the ray saw nothing.
+    pub fn value(&self, mode: Mode) -> Option<f32> {
+        if self.n == 0 {
+            return None;
+        }
+        Some(match mode {
+            Mode::Mip => self.max,
+            Mode::Minip => self.min,
+            _ => (self.sum / self.n as f64) as f32,
+        })
+    }
+}
+
+impl Visitor for Projection {
+    #[inline(always)]
+    fn sample(&mut self, _k: u32, _t: f32, s: [f32; 4]) -> bool {
+        let v = s[0];
+        self.max = self.max.max(v);
+        self.min = self.min.min(v);
+        self.sum += v as f64;
+        self.n += 1;
+        true
+    }
+}
+
+/// The first crossing of the iso value, refined linearly between the two samples around it.
+pub(crate) struct Iso<'a, W: Word, L: Layout> {
+    grid: &'a SampleGrid<W, L>,
+    origin: [f32; 3],
+    dir: [f32; 3],
+    iso: f32,
+    prev: Option<(f32, f32)>,
+    /// The sample (value, gradient) at the crossing.
+    pub hit: Option<[f32; 4]>,
+}
+
+impl<'a, W: Word, L: Layout> Iso<'a, W, L> {
+    /// A search along `ray` for stored value `iso`.
+    pub fn new(grid: &'a SampleGrid<W, L>, ray: &IndexRay, iso: f32) -> Self {
+        Iso {
+            grid,
+            origin: ray.origin,
+            dir: ray.dir,
+            iso,
+            prev: None,
+            hit: None,
+        }
+    }
+}
+
+impl<W: Word, L: Layout> Visitor for Iso<'_, W, L> {
+    // A crossing is detected between consecutive samples, so a leap must land one point early
+    // to keep the sample before the first one it reaches.
+    const SEGMENTS: bool = true;
+
+    fn sample(&mut self, _k: u32, t: f32, s: [f32; 4]) -> bool {
+        let v = s[0];
+        if let Some((pt, pv)) = self.prev
+            && (pv - self.iso) * (v - self.iso) <= 0.0
+            && pv != v
+        {
+            let f = ((self.iso - pv) / (v - pv)).clamp(0.0, 1.0);
+            let th = pt + f * (t - pt);
+            let p = [0, 1, 2].map(|a| self.origin[a] + th * self.dir[a]);
+            self.hit = Some(self.grid.sample(p));
+            return false;
+        }
+        if v == self.iso {
+            self.hit = Some(s);
+            return false;
+        }
+        self.prev = Some((t, v));
+        true
+    }
+    fn leap(&mut self, _from: u32, _to: u32) -> bool {
+        // The leapt cells do not contain the iso value, so no crossing lies inside a leap.
+        self.prev = None;
+        true
+    }
+}

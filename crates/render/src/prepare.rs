@@ -1,0 +1,138 @@
+//! What a transfer function prepares for a frame ([`Prepared`]): the tables for the step and for
+//! unit distance, the emptiness mask and the distance maps (cells in the grid's order, blocks),
+//! and under adaptive sampling the step codes. Rebuilt when the TF, the mode, the step or the
+//! accelerations change; [`Renderer::is_prepared_for`] tells when.
+
+use std::time::Instant;
+
+use vge_accel::{Algorithm, DistanceMap};
+use vge_transfer::{Lut, TransferFunction};
+
+use crate::renderer::Renderer;
+use crate::settings::{Accel, Mode, Settings};
+use crate::walk::{BLOCK, LeapMap};
+
+/// The transfer-function-dependent state: tables and the distance map.
+pub struct Prepared {
+    /// The table for the frame's step.
+    pub lut: Lut,
+    /// The table at unit distance (projection modes).
+    pub(crate) unit_lut: Lut,
+    /// The distance map, when leaping.
+    pub dist: Option<DistanceMap>,
+    /// The same in the grid's cell order (read by the walk).
+    cells: Option<Vec<u8>>,
+    /// The distance map of blocks of `BLOCK`³ cells.
+    blocks: Option<DistanceMap>,
+    /// Adaptive sampling: the step code per voxel (x fastest).
+    pub codes: Option<Vec<u8>>,
+    /// Adaptive sampling: per cell, the smallest corner code, in the grid's cell order.
+    cell_codes: Option<Vec<u8>>,
+    /// Milliseconds to encode the step map.
+    pub encode_ms: f64,
+    /// Milliseconds to build the emptiness mask.
+    pub mask_ms: f64,
+    /// Milliseconds to build the distance map.
+    pub distance_ms: f64,
+    pub(crate) tf: TransferFunction,
+    mode: Mode,
+    step: f64,
+}
+
+impl Prepared {
+    /// The maps the walk leaps with under settings `s`, or `None` when it does not leap.
+    pub(crate) fn leap_map(&self, s: &Settings) -> Option<LeapMap<'_>> {
+        if !s.leaps() {
+            return None;
+        }
+        match (&self.cells, &self.blocks) {
+            (Some(c), Some(b)) => Some(LeapMap {
+                cells: c,
+                blocks: &b.d,
+                block_dims: b.dims,
+                codes: if s.accel == Accel::Adaptive {
+                    self.cell_codes.as_deref()
+                } else {
+                    None
+                },
+            }),
+            _ => None,
+        }
+    }
+}
+
+impl Renderer {
+    /// Tabulates `tf` for the settings' step and builds the distance map when leaping (and the
+    /// step map for adaptive sampling).
+    pub fn prepare(&self, tf: &TransferFunction, s: &Settings) -> Prepared {
+        self.prepare_with(tf, s, None)
+    }
+
+    /// Like [`Renderer::prepare`], with the step codes given (e.g. from a cache) instead of
+    /// encoded; they must have one code per voxel of [`Renderer::voxel_dims`].
+    pub fn prepare_with(
+        &self,
+        tf: &TransferFunction,
+        s: &Settings,
+        codes: Option<Vec<u8>>,
+    ) -> Prepared {
+        let lut = Lut::new(tf, self.domain, s.step);
+        let unit_lut = Lut::new(tf, self.domain, tf.unit_distance);
+        let leap = s.leaps();
+        let t0 = Instant::now();
+        let mask = match s.mode {
+            _ if !leap => None,
+            Mode::Composite => Some(self.ranges.visible_mask(&lut)),
+            Mode::Iso(v) => Some(
+                self.ranges
+                    .iso_mask(self.domain.bin((v - self.domain.offset) as f32)),
+            ),
+            // Projections look at every value; emptiness under the TF does not bound them.
+            Mode::Mip | Mode::Minip | Mode::Average => None,
+        };
+        let mask_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let t1 = Instant::now();
+        let blocks = mask
+            .as_ref()
+            .map(|m| DistanceMap::coarse(m, self.ranges.dims, BLOCK, Algorithm::Separable));
+        let dist = mask.map(|m| DistanceMap::build(&m, self.ranges.dims, Algorithm::Separable));
+        let cells = dist.as_ref().map(|d| self.cell_order(&d.d));
+        let distance_ms = t1.elapsed().as_secs_f64() * 1e3;
+        let t2 = Instant::now();
+        let given = codes.filter(|c| c.len() == self.voxel_dims().iter().product::<usize>());
+        let (codes, cell_codes) = match (&dist, s.adaptive()) {
+            (Some(d), true) => {
+                let codes =
+                    given.unwrap_or_else(|| self.encode(&lut, &d.d, s.epsilon, s.encoder, s.step));
+                let cc = vge_accel::cell_codes(&codes, self.voxel_dims(), self.ranges.dims);
+                (Some(codes), Some(self.cell_order(&cc)))
+            }
+            _ => (None, None),
+        };
+        let encode_ms = t2.elapsed().as_secs_f64() * 1e3;
+        Prepared {
+            lut,
+            unit_lut,
+            dist,
+            cells,
+            blocks,
+            codes,
+            cell_codes,
+            encode_ms,
+            mask_ms,
+            distance_ms,
+            tf: tf.clone(),
+            mode: s.mode,
+            step: s.step,
+        }
+    }
+
+    /// True if `p` was prepared for this transfer function and these settings.
+    pub fn is_prepared_for(&self, p: &Prepared, tf: &TransferFunction, s: &Settings) -> bool {
+        let leap = s.leaps();
+        p.tf == *tf
+            && p.mode == s.mode
+            && p.step == s.step
+            && (p.dist.is_some() == leap || !matches!(s.mode, Mode::Composite | Mode::Iso(_)))
+    }
+}

@@ -1,0 +1,267 @@
+//! The renderer: a volume's sample grid and per-cell value ranges ([`Renderer`]), and the frame:
+//! one ray per pixel in 8x8 tiles (the paper's ray bundles) over threads, gathered in order so
+//! any thread count gives the same bytes. Tiles are scheduled in `tile.rs`; what the
+//! transfer function prepares is in `prepare.rs`; the step-map glue in `stepmap.rs`.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+use vge_accel::CellRanges;
+use vge_transfer::Domain;
+use vge_volume::{Geometry, Volume};
+
+use crate::camera::Camera;
+use crate::grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
+use crate::image::Image;
+use crate::prepare::Prepared;
+use crate::settings::{MemoryLayout, Settings};
+use crate::shade::ShadeFrame;
+use crate::tile::{BUNDLE, Ctx, Tile};
+use crate::trace::{FrameTrace, Trace};
+use crate::walk::{Counts, Medium, RaySpace};
+
+/// The sample grid in one of its layouts and storage types.
+pub(crate) enum Grids {
+    Bricked(AnyGrid<Bricked>),
+    Linear(AnyGrid<Linear>),
+}
+
+/// Runs `$body` with `$g` bound to the concrete `SampleGrid` of `$grids` (six monomorphized arms:
+/// two layouts by three storage types), so hot code never dispatches per sample.
+macro_rules! with_grid {
+    ($grids:expr, $g:ident => $body:expr) => {
+        match $grids {
+            $crate::renderer::Grids::Bricked($crate::grid::AnyGrid::I8($g)) => $body,
+            $crate::renderer::Grids::Bricked($crate::grid::AnyGrid::I16($g)) => $body,
+            $crate::renderer::Grids::Bricked($crate::grid::AnyGrid::F32($g)) => $body,
+            $crate::renderer::Grids::Linear($crate::grid::AnyGrid::I8($g)) => $body,
+            $crate::renderer::Grids::Linear($crate::grid::AnyGrid::I16($g)) => $body,
+            $crate::renderer::Grids::Linear($crate::grid::AnyGrid::F32($g)) => $body,
+        }
+    };
+}
+pub(crate) use with_grid;
+
+/// What a frame cost.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Stats {
+    /// Wall-clock milliseconds of the ray casting.
+    pub ms: f64,
+    /// Rays cast (one per pixel).
+    pub rays: u64,
+    /// Rays that entered the volume.
+    pub rays_hit: u64,
+    /// Work counts summed over rays.
+    pub counts: Counts,
+    /// Voxels in the volume.
+    pub voxels: u64,
+}
+
+impl Stats {
+    /// Samples per voxel of the volume (the paper's "% of voxels" / 100).
+    pub fn samples_per_voxel(&self) -> f64 {
+        self.counts.samples as f64 / self.voxels.max(1) as f64
+    }
+    /// Visits (samples and leaps) per voxel.
+    pub fn visits_per_voxel(&self) -> f64 {
+        self.counts.visits as f64 / self.voxels.max(1) as f64
+    }
+}
+
+/// A volume ready to render.
+pub struct Renderer {
+    pub(crate) grid: Grids,
+    pub(crate) domain: Domain,
+    pub(crate) geometry: Geometry,
+    range: (f64, f64),
+    pub(crate) ranges: CellRanges,
+    voxels: u64,
+}
+
+/// A rendered frame.
+pub struct Frame {
+    /// The image.
+    pub image: Image,
+    /// Its cost.
+    pub stats: Stats,
+}
+
+impl Renderer {
+    /// Builds the sample grid (values and gradients) and the per-cell value ranges.
+    pub fn new(volume: &Volume) -> Renderer {
+        Self::with_layout(volume, MemoryLayout::default())
+    }
+
+    /// Like [`Renderer::new`] with a chosen memory layout.
+    pub fn with_layout(volume: &Volume, layout: MemoryLayout) -> Renderer {
+        let (grid, domain, bins) = match layout {
+            MemoryLayout::Bricked => {
+                let (g, d) = AnyGrid::<Bricked>::new(volume);
+                let b = g.voxel_bins(&d);
+                (Grids::Bricked(g), d, b)
+            }
+            MemoryLayout::Linear => {
+                let (g, d) = AnyGrid::<Linear>::new(volume);
+                let b = g.voxel_bins(&d);
+                (Grids::Linear(g), d, b)
+            }
+        };
+        let ranges = CellRanges::from_voxel_bins(&bins, volume.dims());
+        Renderer {
+            grid,
+            domain,
+            geometry: volume.geometry().clone(),
+            range: volume.range(),
+            ranges,
+            voxels: volume.voxel_count() as u64,
+        }
+    }
+
+    /// Voxels along x, y, z of the sample grid, the step map's dims (thin axes are stored twice).
+    pub fn voxel_dims(&self) -> [usize; 3] {
+        with_grid!(&self.grid, g => g.dims())
+    }
+
+    /// A per-cell map (x fastest) in the grid's cell order.
+    pub(crate) fn cell_order(&self, map: &[u8]) -> Vec<u8> {
+        with_grid!(&self.grid, g => g.cell_order(map, 0))
+    }
+
+    /// The table domain (sample value to bin).
+    pub fn domain(&self) -> &Domain {
+        &self.domain
+    }
+
+    /// The volume's geometry.
+    pub fn geometry(&self) -> &Geometry {
+        &self.geometry
+    }
+
+    /// Renders one frame. Panics if `prep` was prepared by a renderer of another volume.
+    pub fn render(
+        &self,
+        prep: &Prepared,
+        camera: &Camera,
+        width: usize,
+        height: usize,
+        s: &Settings,
+    ) -> Frame {
+        self.frame::<false>(prep, camera, width, height, s, &mut Trace::default())
+    }
+
+    /// A frame, timed, with its statistics; `REC` records the walk into `trace`.
+    fn frame<const REC: bool>(
+        &self,
+        prep: &Prepared,
+        camera: &Camera,
+        width: usize,
+        height: usize,
+        s: &Settings,
+        trace: &mut Trace,
+    ) -> Frame {
+        let t0 = Instant::now();
+        let (image, counts, hit) = self.dispatch::<REC>(prep, camera, width, height, s, trace);
+        let stats = Stats {
+            ms: t0.elapsed().as_secs_f64() * 1e3,
+            rays: (width * height) as u64,
+            rays_hit: hit,
+            counts,
+            voxels: self.voxels,
+        };
+        Frame { image, stats }
+    }
+
+    /// Renders one frame and records every ray's walk (for the VGE simulator): the same image and
+    /// counts as [`Renderer::render`].
+    pub fn trace(
+        &self,
+        prep: &Prepared,
+        camera: &Camera,
+        width: usize,
+        height: usize,
+        s: &Settings,
+    ) -> FrameTrace {
+        let mut trace = Trace::default();
+        let frame = self.frame::<true>(prep, camera, width, height, s, &mut trace);
+        FrameTrace {
+            frame,
+            trace,
+            bundle: BUNDLE,
+            ert: s.termination(),
+            background: s.background,
+            dims: self.voxel_dims(),
+        }
+    }
+
+    fn dispatch<const REC: bool>(
+        &self,
+        prep: &Prepared,
+        camera: &Camera,
+        width: usize,
+        height: usize,
+        s: &Settings,
+        trace: &mut Trace,
+    ) -> (Image, Counts, u64) {
+        let (w, h) = (width, height);
+        with_grid!(&self.grid, g => self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, trace))
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn render_grid<W: Word, L: Layout, const REC: bool>(
+        &self,
+        grid: &SampleGrid<W, L>,
+        prep: &Prepared,
+        camera: &Camera,
+        width: usize,
+        height: usize,
+        s: &Settings,
+        trace: &mut Trace,
+    ) -> (Image, Counts, u64) {
+        let rays = camera.rays(width, height);
+        let mut space = RaySpace::new(&self.geometry);
+        if let Some((lo, hi)) = s.crop {
+            for a in 0..3 {
+                space.lo[a] = space.lo[a].max(lo[a].min(hi[a]));
+                space.hi[a] = space.hi[a].min(hi[a].max(lo[a]));
+            }
+        }
+        space.planes = s.planes.clone();
+        let shade = ShadeFrame::new(s.shading.unwrap_or_default(), &self.geometry, self.range);
+        let plain = Medium::new(grid, None).expect("a grid without maps always fits");
+        let leaping = Medium::new(grid, prep.leap_map(s))
+            .unwrap_or_else(|e| panic!("the prepared maps are for another grid: {e}"));
+        let ctx = Ctx {
+            leaping,
+            plain,
+            prep,
+            rays,
+            space,
+            shade,
+            s,
+            domain: self.domain,
+        };
+        const T: usize = BUNDLE;
+        let (tx, ty) = (width.div_ceil(T), height.div_ceil(T));
+        let tiles: Vec<Tile> = (0..tx * ty)
+            .into_par_iter()
+            .map(|i| ctx.tile::<REC>((i % tx) * T, (i / tx) * T, width, height))
+            .collect();
+        let mut image = Image::new(width, height, s.background);
+        let mut counts = Counts::default();
+        let mut hit = 0;
+        for (i, tile) in tiles.into_iter().enumerate() {
+            let (x0, y0) = ((i % tx) * T, (i / tx) * T);
+            let w = T.min(width - x0);
+            for (j, p) in tile.px.into_iter().enumerate() {
+                image.rgb[(y0 + j / w) * width + x0 + j % w] = p;
+            }
+            counts += tile.counts;
+            hit += tile.hit;
+            // Traces stay in bundle order: tile by tile, the tile's rays row by row.
+            if REC {
+                trace.append(tile.trace);
+            }
+        }
+        (image, counts, hit)
+    }
+}

@@ -1,0 +1,306 @@
+//! Scheduling the rays of a frame: 8x8 tiles (the VGE's ray bundles), each a bundle of rays that
+//! walk together, front to back, in depth bands; the per-pixel jitter; the AVX2 build of the tile
+//! loop; the choice of visitor for the blend mode; and, for the simulator, the record of each
+//! visit. What a sample *does* is the visitors' business (`composite.rs`, `blend.rs`).
+
+use vge_transfer::Domain;
+
+use crate::blend::{Iso, Projection};
+use crate::camera::RayGen;
+use crate::classify::Classifier;
+use crate::composite::{Accum, Adaptive, Composite, PreIntegrated, Reference};
+use crate::grid::{Layout, Word};
+use crate::prepare::Prepared;
+use crate::settings::{Accel, Integrator, Mode, Settings};
+use crate::shade::ShadeFrame;
+use crate::trace::{NO_VISIT, RayRecord, Trace, Visit};
+use crate::walk::{Counts, IndexRay, Medium, RaySpace, Visitor, Walker};
+
+/// The edge of the ray bundles (tiles) that walk together: 8x8, the VGE's.
+pub(crate) const BUNDLE: usize = 8;
+
+/// Lattice steps a ray may run ahead of the slowest one in its bundle.
+const BAND: u32 = 4;
+
+/// Everything a tile needs.
+pub(crate) struct Ctx<'a, W: Word, L: Layout> {
+    /// The grid with the frame's leap maps (when leaping).
+    pub leaping: Medium<'a, W, L>,
+    /// The grid without leap maps (projections and the reference see every lattice point).
+    pub plain: Medium<'a, W, L>,
+    pub prep: &'a Prepared,
+    pub rays: RayGen,
+    pub space: RaySpace,
+    pub shade: ShadeFrame,
+    pub s: &'a Settings,
+    pub domain: Domain,
+}
+
+/// A rendered tile: its pixels row by row, what its walks cost, and (when recording) their trace.
+#[derive(Default)]
+pub(crate) struct Tile {
+    pub px: Vec<[f32; 3]>,
+    pub counts: Counts,
+    pub hit: u64,
+    pub trace: Trace,
+}
+
+/// A deterministic per-pixel value in 0..1 (splitmix64).
+fn jitter(seed: u64, x: usize, y: usize) -> f64 {
+    let mut z = seed ^ ((x as u64) << 32 | y as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// True when this CPU has AVX2 and FMA (checked once): the tile loop is then compiled a second
+/// time for them. No FMA contraction happens (Rust never fuses on its own), so both versions
+/// compute the same IEEE operations and give identical images.
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+        *AVX2.get_or_init(|| is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma"))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+impl<W: Word, L: Layout> Ctx<'_, W, L> {
+    /// The tile whose top-left pixel is `(x0, y0)` of a `width` x `height` frame; `REC` records
+    /// the walks.
+    pub fn tile<const REC: bool>(&self, x0: usize, y0: usize, width: usize, height: usize) -> Tile {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2() {
+            // SAFETY: the CPU supports the features the function is compiled for (checked above).
+            return unsafe { self.tile_avx2::<REC>(x0, y0, width, height) };
+        }
+        self.tile_impl::<REC>(x0, y0, width, height)
+    }
+
+    /// # Safety
+    /// The CPU must support AVX2, FMA, BMI1, BMI2, LZCNT and POPCNT.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+    unsafe fn tile_avx2<const REC: bool>(
+        &self,
+        x0: usize,
+        y0: usize,
+        width: usize,
+        height: usize,
+    ) -> Tile {
+        self.tile_impl::<REC>(x0, y0, width, height)
+    }
+
+    #[inline(always)]
+    fn tile_impl<const REC: bool>(
+        &self,
+        x0: usize,
+        y0: usize,
+        width: usize,
+        height: usize,
+    ) -> Tile {
+        let (x1, y1) = ((x0 + BUNDLE).min(width), (y0 + BUNDLE).min(height));
+        let step = self.s.sample_step();
+        let mut tile = Tile::default();
+        let mut rays = Vec::with_capacity((x1 - x0) * (y1 - y0));
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let (o, d) = self.rays.ray(x, y);
+                let offset = self
+                    .s
+                    .jitter
+                    .map_or(0.0, |seed| jitter(seed, x, y) * self.s.step);
+                let ray = self.space.ray(o, d, step, offset);
+                tile.hit += !ray.is_empty() as u64;
+                rays.push((ray, d));
+            }
+        }
+        tile.px.reserve(rays.len());
+        if REC {
+            tile.trace.rays = vec![RayRecord::default(); rays.len()];
+        }
+        self.pixels::<REC>(&rays, &mut tile);
+        tile
+    }
+
+    /// Walks the rays of a bundle together, front to back: in each round every ray advances to
+    /// a few lattice steps beyond the slowest one, so the bundle works through the volume slab by
+    /// slab and the slab's bricks stay in the first-level cache (the software form of the VGE's
+    /// depth-sorted ray queue). `make` builds each ray's visitor, `finish` turns it into a pixel.
+    #[inline(always)]
+    fn bundle<V: Visitor, const REC: bool>(
+        &self,
+        rays: &[(IndexRay, [f64; 3])],
+        medium: Medium<'_, W, L>,
+        make: impl Fn(&IndexRay, [f64; 3]) -> V,
+        finish: impl Fn(&V, [f64; 3]) -> [f32; 3],
+        tile: &mut Tile,
+    ) {
+        let mut lanes: Vec<(Walker, V)> = rays
+            .iter()
+            .map(|(r, d)| (Walker::new(r), make(r, *d)))
+            .collect();
+        loop {
+            let slowest = lanes
+                .iter()
+                .filter(|(w, _)| !w.done)
+                .map(|(w, _)| w.k)
+                .min();
+            let Some(slowest) = slowest else { break };
+            let front = slowest.saturating_add(BAND);
+            for (i, ((w, v), (r, _))) in lanes.iter_mut().zip(rays).enumerate() {
+                while !w.done && w.k < front {
+                    if REC {
+                        recorded_step(medium, r, w, v, i, &mut tile.trace);
+                    } else {
+                        w.step(medium, r, v);
+                    }
+                }
+            }
+        }
+        for ((w, v), (_, d)) in lanes.iter().zip(rays) {
+            tile.counts += w.counts;
+            tile.px.push(finish(v, *d));
+        }
+    }
+
+    /// The bundle's pixels through the visitor of the frame's blend mode and integrator.
+    #[inline(always)]
+    fn pixels<const REC: bool>(&self, rays: &[(IndexRay, [f64; 3])], tile: &mut Tile) {
+        let bg = self.s.background;
+        let ert = self.s.termination();
+        let cls = |r: &IndexRay, d: [f64; 3]| Classifier {
+            lut: &self.prep.lut,
+            shade: &self.shade,
+            ray: self.shade.ray(d),
+            shading: self.s.shading.is_some(),
+            gradient_opacity: self.prep.lut.has_gradient_opacity(),
+            step: r.step,
+        };
+        let (s, walk) = (self.s, self.leaping);
+        match s.mode {
+            Mode::Composite if s.reference => self.bundle::<_, REC>(
+                rays,
+                self.plain,
+                |r, d| Reference {
+                    tf: &self.prep.tf,
+                    shade: &self.shade,
+                    ray: self.shade.ray(d),
+                    shading: s.shading.is_some(),
+                    offset: self.domain.offset,
+                    step: r.step as f64,
+                    c: [0.0; 3],
+                    a: 0.0,
+                },
+                |v, _| v.pixel(bg),
+                tile,
+            ),
+            Mode::Composite
+                if s.accel == Accel::Adaptive && s.integrator == Integrator::Rectangle =>
+            {
+                let make = |r: &IndexRay, d| Adaptive {
+                    cls: cls(r, d),
+                    prev: None,
+                    acc: Accum::<REC>::new(ert),
+                    done: false,
+                };
+                self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.pixel(bg), tile)
+            }
+            Mode::Composite if s.integrator == Integrator::PreIntegrated => {
+                let make = |r: &IndexRay, d| PreIntegrated {
+                    cls: cls(r, d),
+                    prev: None,
+                    acc: Accum::<REC>::new(ert),
+                };
+                self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.pixel(bg), tile)
+            }
+            Mode::Composite => {
+                let make = |r: &IndexRay, d| Composite {
+                    cls: cls(r, d),
+                    acc: Accum::<REC>::new(ert),
+                };
+                self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.pixel(bg), tile)
+            }
+            Mode::Mip | Mode::Minip | Mode::Average => self.bundle::<_, REC>(
+                rays,
+                self.plain,
+                |_, _| Projection::new(),
+                |v, _| self.projected(v),
+                tile,
+            ),
+            Mode::Iso(iso) => {
+                let iso = (iso - self.domain.offset) as f32;
+                let make = |r: &IndexRay, _| Iso::new(walk.grid(), r, iso);
+                self.bundle::<_, REC>(rays, walk, make, |v, d| self.iso_pixel(v, d), tile)
+            }
+        }
+    }
+
+    /// A projection's pixel: the projected value through the unit-distance table.
+    fn projected(&self, v: &Projection) -> [f32; 3] {
+        let bg = self.s.background;
+        let Some(value) = v.value(self.s.mode) else {
+            return bg;
+        };
+        let e = self.prep.unit_lut.lookup(value);
+        [0, 1, 2].map(|i| e[i] * e[3] + (1.0 - e[3]) * bg[i])
+    }
+
+    /// An iso-surface pixel: the crossing's colour, lit for view direction `d`.
+    fn iso_pixel(&self, v: &Iso<'_, W, L>, d: [f64; 3]) -> [f32; 3] {
+        let Some(s) = v.hit else {
+            return self.s.background;
+        };
+        let e = self.prep.unit_lut.lookup(s[0]);
+        let g = [s[1], s[2], s[3]];
+        let (diff, spec) = if self.s.shading.is_some() {
+            self.shade
+                .light(&self.shade.ray(d), g, self.shade.magnitude(g))
+        } else {
+            (1.0, 0.0)
+        };
+        [0, 1, 2].map(|i| (e[i] * diff + spec).min(1.0))
+    }
+}
+
+/// One walk step of ray `i`, recorded for the simulator: which cube (or distance value) was read,
+/// whether it was a sample, and what it composited. A step that reaches the end of the ray also
+/// takes the closing step, so that what the end composites belongs to this visit.
+#[inline(always)]
+fn recorded_step<W: Word, L: Layout, V: Visitor>(
+    medium: Medium<'_, W, L>,
+    r: &IndexRay,
+    w: &mut Walker,
+    v: &mut V,
+    i: usize,
+    trace: &mut Trace,
+) {
+    let k = w.k;
+    let (c, _) = medium.grid().locate(r.point(k));
+    let before = w.counts;
+    let seg = trace.segments.len();
+    w.step(medium, r, v);
+    if !w.done && w.k > r.k_last {
+        w.step(medium, r, v);
+    }
+    v.drain_segments(&mut trace.segments);
+    if w.counts.visits == before.visits {
+        return;
+    }
+    trace.push(
+        i,
+        Visit {
+            cell: c.map(|x| x as u16),
+            sample: w.counts.samples > before.samples,
+            segments: (trace.segments.len() - seg) as u8,
+            t: r.t(k),
+            seg: seg as u32,
+            next: NO_VISIT,
+        },
+    );
+    trace.rays[i].terminated |= w.counts.terminated > before.terminated;
+}
