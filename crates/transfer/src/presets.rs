@@ -98,12 +98,10 @@ fn quantile_above(h: &Histogram, from: f64, q: f64) -> f64 {
     h.max
 }
 
-/// The preset called `name` for a volume with `stats`.
-pub fn preset(name: &str, stats: &VolumeStats) -> Result<TransferFunction, Error> {
-    let (lo, hi) = stats.range;
-    let span = (hi - lo).max(1e-9);
+/// The presets in Hounsfield units: fixed tables, the same for every CT.
+fn hounsfield(name: &str) -> Option<TransferFunction> {
     let bone = [0.95, 0.9, 0.8];
-    Ok(match name {
+    Some(match name {
         // Hounsfield units: air -1000, fat -100, water 0, soft tissue 20..80, bone 300..2000.
         "ct-bone" => tf(
             &[
@@ -168,6 +166,18 @@ pub fn preset(name: &str, stats: &VolumeStats) -> Result<TransferFunction, Error
                 [-450.0, 1.0, 0.85, 0.8],
             ],
         ),
+        _ => return None,
+    })
+}
+
+/// The preset called `name` for a volume with `stats`.
+pub fn preset(name: &str, stats: &VolumeStats) -> Result<TransferFunction, Error> {
+    if let Some(tf) = hounsfield(name) {
+        return Ok(tf);
+    }
+    let (lo, hi) = stats.range;
+    let span = (hi - lo).max(1e-9);
+    Ok(match name {
         "mr-default" => {
             let bg = otsu(&stats.histogram);
             tf(
