@@ -350,11 +350,13 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
         let o = self.layout.corners();
         let w = &self.words;
         assert!(
-            base + o[7] < w.len(),
+            base.checked_add(o[7]).is_some_and(|last| last < w.len()),
             "cube at word {base} outside the grid"
         );
         // The cube: corners 2i and 2i+1 are x neighbours, adjacent in both layouts.
-        // SAFETY: the largest index read is base + o[7] = base + o[6] + 1, checked above.
+        // SAFETY: both layouts' offsets increase with o[2i+1] = o[2i] + 1, so the pairs read
+        // words base + o[2i] ..= base + o[2i] + 1, the largest base + o[7] < len (checked above,
+        // without overflow).
         let pair =
             |k: usize| W::unpack_pair(unsafe { &*(w.as_ptr().add(base + o[k]) as *const [W; 2]) });
         let (fx, fy, fz) = (F4::splat(f[0]), F4::splat(f[1]), F4::splat(f[2]));

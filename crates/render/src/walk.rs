@@ -535,6 +535,11 @@ mod medium_tests {
             panic!("u8 data makes an i8 grid")
         };
         let n = g.layout().cell_count();
+        // The cube read (grid.rs, sample_base) rests on this: x neighbours adjacent, the
+        // offsets increasing, the last one the largest.
+        let o = g.layout().corners();
+        assert!((0..4).all(|i| o[2 * i + 1] == o[2 * i] + 1), "{o:?}");
+        assert!(o.windows(2).all(|p| p[0] < p[1]), "{o:?}");
         let far = [-1e30, -1.0, 0.0, 0.5, 1e9, f32::NAN, f32::INFINITY];
         let [mx, my, mz] = g.cells().map(|n| (n - 1) as f32);
         let xs = far.iter().copied().chain([mx, mx + 0.99]);
