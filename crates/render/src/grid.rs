@@ -93,6 +93,11 @@ pub trait Layout: Send + Sync + 'static {
     fn voxel_of(&self, index: usize) -> [usize; 3];
     /// The word base of cell `c` (as [`Layout::base`]) and the cell's index in the layout's cell
     /// order (for per-cell maps such as the distance map, stored in the same bricks).
+    ///
+    /// The walk reads per-cell maps unchecked on this contract: for every cell `c` of the grid
+    /// (`c[a] < cells[a]`), the index is below [`Layout::cell_count`]. The trait is the crate's
+    /// own (not exported), implemented only by [`Linear`] and [`Bricked`], and a test checks the
+    /// contract for both.
     fn base_and_cell(&self, c: [u32; 3]) -> (usize, usize);
     /// Number of cells in the layout's cell order (padding included).
     fn cell_count(&self) -> usize;
@@ -285,12 +290,6 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
         self.dims
     }
 
-    /// The largest cell index along each axis (cells - 1).
-    #[inline(always)]
-    pub fn max_cell(&self) -> [usize; 3] {
-        self.max_cell
-    }
-
     /// Cells along x, y, z.
     pub fn cells(&self) -> [usize; 3] {
         self.max_cell.map(|m| m + 1)
@@ -351,11 +350,13 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
         let o = self.layout.corners();
         let w = &self.words;
         assert!(
-            base + o[7] < w.len(),
+            base.checked_add(o[7]).is_some_and(|last| last < w.len()),
             "cube at word {base} outside the grid"
         );
         // The cube: corners 2i and 2i+1 are x neighbours, adjacent in both layouts.
-        // SAFETY: the largest index read is base + o[7] = base + o[6] + 1, checked above.
+        // SAFETY: both layouts' offsets increase with o[2i+1] = o[2i] + 1, so the pairs read
+        // words base + o[2i] ..= base + o[2i] + 1, the largest base + o[7] < len (checked above,
+        // without overflow).
         let pair =
             |k: usize| W::unpack_pair(unsafe { &*(w.as_ptr().add(base + o[k]) as *const [W; 2]) });
         let (fx, fy, fz) = (F4::splat(f[0]), F4::splat(f[1]), F4::splat(f[2]));
