@@ -4,6 +4,8 @@
 //! share of the voxels per TF class, and a speed/error plot sweeping ε with the equal-cost uniform
 //! step and pre-integration on the same axes.
 
+mod report;
+
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
@@ -15,9 +17,9 @@ use vge_render::{
 use vge_transfer::TransferFunction;
 use vge_volume::{DType, Volume};
 
+use self::report::write_report;
 use crate::cmd::bench::median;
 use crate::cmd::encode::sample_voxels;
-use crate::plot::{Plot, Series};
 
 /// Arguments of `vge bench paper`.
 #[derive(clap::Args)]
@@ -162,14 +164,6 @@ fn erel(a: &Image, b: &Image) -> f64 {
     compare(a, b, [0.0; 3]).map(|m| m.e_rel).unwrap_or(f64::NAN)
 }
 
-fn fmt(v: f64, d: usize) -> String {
-    if v.is_finite() {
-        format!("{v:.d$}")
-    } else {
-        "n/a".into()
-    }
-}
-
 /// Where the paper's transfer functions are (`docs/paper/tf`): from the working directory, else
 /// from the source tree.
 fn tf_dir() -> PathBuf {
@@ -311,19 +305,6 @@ fn progress(total_steps: u64) -> indicatif::ProgressBar {
             .expect("template"),
     );
     pb
-}
-
-/// paper.json, tables.md and (with a sweep) speed-error.png in `out`.
-fn write_report(out: &Path, report: &Value) -> Result<()> {
-    std::fs::write(
-        out.join("paper.json"),
-        serde_json::to_string_pretty(report)?,
-    )?;
-    std::fs::write(out.join("tables.md"), tables_md(report))?;
-    if let Some(sw) = &report["sweep"].as_object() {
-        plot(sw, &out.join("speed-error.png"))?;
-    }
-    Ok(())
 }
 
 impl Subject<'_> {
@@ -550,150 +531,4 @@ fn sweep_eps(
     out.insert("preintegrated_adaptive".into(), json!(pre_a));
     out.insert("preintegrated_uniform".into(), json!(pre_u));
     Value::Object(out)
-}
-
-fn plot(sw: &serde_json::Map<String, Value>, path: &Path) -> Result<()> {
-    let base_ms = sw["baseline"]["ms"].as_f64().unwrap_or(1.0);
-    let series = |key: &str, name: &str, color: [f32; 3]| Series {
-        name: name.into(),
-        color,
-        points: sw[key]
-            .as_array()
-            .map(|v| {
-                v.iter()
-                    .map(|p| {
-                        (
-                            p["erel_ref"].as_f64().unwrap_or(0.0),
-                            base_ms / p["ms"].as_f64().unwrap_or(1.0),
-                        )
-                    })
-                    .collect()
-            })
-            .unwrap_or_default(),
-    };
-    let p = Plot {
-        title: "SPEED-UP OVER LEAP+ERT AGAINST IMAGE ERROR (EPSILON SWEEP)".into(),
-        x_label: "E_REL AGAINST THE REFERENCE (%)".into(),
-        y_label: "SPEED-UP".into(),
-        series: vec![
-            series("adaptive", "ADAPTIVE (TRAPEZOID)", [0.85, 0.2, 0.1]),
-            series(
-                "uniform_equal_cost",
-                "UNIFORM, EQUAL SAMPLES",
-                [0.1, 0.35, 0.85],
-            ),
-            series(
-                "preintegrated_adaptive",
-                "PRE-INTEGRATED, ADAPTIVE",
-                [0.2, 0.65, 0.2],
-            ),
-            series(
-                "preintegrated_uniform",
-                "PRE-INTEGRATED, UNIFORM",
-                [0.6, 0.3, 0.7],
-            ),
-        ],
-        ..Plot::default()
-    };
-    p.draw(900, 600).write_png(path)?;
-    Ok(())
-}
-
-fn tables_md(r: &Value) -> String {
-    let mut s = String::new();
-    s += &format!(
-        "Measured by `vge bench paper` ({} frames of {}x{} per timing, median; ε = {}; {}; {:.0} s in all).\n\n",
-        r["frames"],
-        r["size"],
-        r["size"],
-        r["epsilon"],
-        r["machine"].as_str().unwrap_or(""),
-        r["seconds"].as_f64().unwrap_or(0.0)
-    );
-    s += "### Table 1: encoding time (semi-transparent TF)\n\n";
-    s += "| volume | voxels | heuristic, 2 threads (ms) | heuristic, raster order, 1 thread (ms) | exhaustive, prefix sums (ms) | exhaustive, paper-literal (ms) | codes equal (outside empty space) | heuristic larger |\n|---|---|---|---|---|---|---|---|\n";
-    for t in r["table1"].as_array().into_iter().flatten() {
-        let ext = if t["exhaustive_extrapolated"].as_bool() == Some(true) {
-            format!(
-                " (extrapolated from {} voxels)",
-                t["exhaustive_sampled_voxels"]
-            )
-        } else {
-            String::new()
-        };
-        s += &format!(
-            "| {} | {} | {} | {} | {}{ext} | {} (extrapolated from 200 voxels) | {} % | {} % |\n",
-            t["volume"].as_str().unwrap_or(""),
-            t["voxels"],
-            fmt(t["heuristic_ms"].as_f64().unwrap_or(f64::NAN), 0),
-            fmt(t["heuristic_sequential_ms"].as_f64().unwrap_or(f64::NAN), 0),
-            fmt(t["exhaustive_ms"].as_f64().unwrap_or(f64::NAN), 0),
-            fmt(t["exhaustive_literal_ms"].as_f64().unwrap_or(f64::NAN), 0),
-            fmt(100.0 * t["agreement"].as_f64().unwrap_or(f64::NAN), 1),
-            fmt(
-                100.0 * t["heuristic_larger"].as_f64().unwrap_or(f64::NAN),
-                1
-            ),
-        );
-    }
-    s += "\n### Table 2: adaptive sampling (heuristic codes) against leap+ERT\n\n";
-    s += "| volume | TF | projection | leap+ERT (ms) | adaptive (ms) | speed-up | E_rel vs leap+ERT | E_rel vs reference (leap+ERT's own) | samples, % of voxels (leap+ERT / adaptive) | exhaustive codes: speed-up, E_rel vs leap+ERT, vs reference |\n|---|---|---|---|---|---|---|---|---|---|\n";
-    for t in r["table2"].as_array().into_iter().flatten() {
-        let f = |k: &str, d: usize| fmt(t[k].as_f64().unwrap_or(f64::NAN), d);
-        let ex = if t["exhaustive_ms"].is_null() {
-            "not encoded (too large; see Table 1)".to_string()
-        } else {
-            format!(
-                "{}x, {} %, {} %",
-                f("speedup_exhaustive", 2),
-                f("erel_exhaustive_vs_baseline", 2),
-                f("erel_exhaustive_vs_reference", 2)
-            )
-        };
-        s += &format!(
-            "| {} | {} | {} | {} | {} | {}x | {} % | {} % ({} %) | {} / {} | {ex} |\n",
-            t["volume"].as_str().unwrap_or(""),
-            t["tf"].as_str().unwrap_or(""),
-            t["projection"].as_str().unwrap_or(""),
-            f("baseline_ms", 1),
-            f("adaptive_ms", 1),
-            f("speedup", 2),
-            f("erel_adaptive_vs_baseline", 2),
-            f("erel_adaptive_vs_reference", 2),
-            f("erel_baseline_vs_reference", 2),
-            f("baseline_samples_pct", 1),
-            f("adaptive_samples_pct", 1),
-        );
-    }
-    if let Some(sw) = r["sweep"].as_object() {
-        s += "\n### The ε sweep (first volume, semi-transparent TF, 40° perspective): speed-up over leap+ERT and E_rel against the reference\n\n";
-        s += "| ε / step | adaptive | uniform, equal samples | pre-integrated, adaptive steps | pre-integrated, uniform steps |\n|---|---|---|---|---|\n";
-        let base_ms = sw["baseline"]["ms"].as_f64().unwrap_or(1.0);
-        let n = sw["adaptive"].as_array().map_or(0, |v| v.len());
-        let cell = |k: &str, i: usize| {
-            let p = &sw[k][i];
-            format!(
-                "{}x, {} %",
-                fmt(base_ms / p["ms"].as_f64().unwrap_or(f64::NAN), 2),
-                fmt(p["erel_ref"].as_f64().unwrap_or(f64::NAN), 2)
-            )
-        };
-        for i in 0..n {
-            s += &format!(
-                "| ε {} / step {} | {} | {} | {} | {} |\n",
-                sw["adaptive"][i]["epsilon"],
-                fmt(
-                    sw["uniform_equal_cost"][i]["step"]
-                        .as_f64()
-                        .unwrap_or(f64::NAN),
-                    2
-                ),
-                cell("adaptive", i),
-                cell("uniform_equal_cost", i),
-                cell("preintegrated_adaptive", i),
-                cell("preintegrated_uniform", i),
-            );
-        }
-    }
-    s
 }
