@@ -28,6 +28,7 @@ macro_rules! named {
     };
 }
 named!(Accel, Encoder, Integrator, MemoryLayout);
+named!(vge_sim::Refill, vge_sim::Sort, vge_sim::MemLayout);
 
 /// A clap parser for a library enum: its names are the possible values (so `--help` and the
 /// errors list them), and the field gets the enum itself.

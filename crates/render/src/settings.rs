@@ -4,7 +4,6 @@
 //! step-map cache) and their one range check, [`Settings::validate`].
 
 use std::fmt;
-use std::str::FromStr;
 
 use crate::shade::Shading;
 use crate::walk::ClipPlane;
@@ -88,9 +87,12 @@ pub struct UnknownName {
     pub choices: &'static [&'static str],
 }
 
-/// One name table per enum: `NAMES[i]` is the name of `ALL[i]`, and `FromStr` and `Display` use
-/// exactly these, so every place that spells an option agrees.
-macro_rules! names {
+/// Gives an enum one name table: `NAMES[i]` is the name of `ALL[i]`, and `FromStr` (error
+/// [`UnknownName`]) and `Display` use exactly these, so every place that spells an option (the
+/// CLI, sessions, the simulator's TOML, the step-map cache) agrees. Used for the renderer's
+/// settings here and for the simulator's parameters in vge-sim.
+#[macro_export]
+macro_rules! name_table {
     ($ty:ident, $what:literal, [$($variant:ident => $name:literal),+ $(,)?]) => {
         impl $ty {
             /// Every value, in the order of [`Self::NAMES`].
@@ -106,32 +108,36 @@ macro_rules! names {
             }
         }
 
-        impl FromStr for $ty {
-            type Err = UnknownName;
-            fn from_str(s: &str) -> Result<Self, UnknownName> {
+        impl ::std::str::FromStr for $ty {
+            type Err = $crate::UnknownName;
+            fn from_str(s: &str) -> ::std::result::Result<Self, $crate::UnknownName> {
                 match s {
                     $($name => Ok($ty::$variant),)+
-                    _ => Err(UnknownName { what: $what, given: s.to_string(), choices: Self::NAMES }),
+                    _ => Err($crate::UnknownName {
+                        what: $what,
+                        given: s.to_string(),
+                        choices: Self::NAMES,
+                    }),
                 }
             }
         }
 
-        impl fmt::Display for $ty {
-            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        impl ::std::fmt::Display for $ty {
+            fn fmt(&self, f: &mut ::std::fmt::Formatter<'_>) -> ::std::fmt::Result {
                 f.write_str(self.name())
             }
         }
     };
 }
 
-names!(Accel, "accel", [None => "none", Leap => "leap", LeapErt => "leap+ert", Adaptive => "adaptive"]);
-names!(Encoder, "encoder", [
+crate::name_table!(Accel, "accel", [None => "none", Leap => "leap", LeapErt => "leap+ert", Adaptive => "adaptive"]);
+crate::name_table!(Encoder, "encoder", [
     Heuristic => "heuristic",
     HeuristicSequential => "sequential",
     Exhaustive => "exhaustive",
 ]);
-names!(Integrator, "integrator", [Rectangle => "rectangle", PreIntegrated => "preintegrated"]);
-names!(MemoryLayout, "layout", [Bricked => "bricked", Linear => "linear"]);
+crate::name_table!(Integrator, "integrator", [Rectangle => "rectangle", PreIntegrated => "preintegrated"]);
+crate::name_table!(MemoryLayout, "layout", [Bricked => "bricked", Linear => "linear"]);
 
 impl Mode {
     /// The names of the modes, as the CLI and sessions spell them; `iso` takes a value besides.

@@ -35,6 +35,10 @@ pub enum MemLayout {
     Linear,
 }
 
+vge_render::name_table!(Refill, "refill", [Strict => "strict", Watermark => "watermark"]);
+vge_render::name_table!(Sort, "sort", [Depth => "depth", Fifo => "fifo"]);
+vge_render::name_table!(MemLayout, "mem_layout", [Bricked => "bricked", Linear => "linear"]);
+
 /// Every parameter of the model. Defaults: ALGORITHMS.md §4.2-4.3 (SDRAM-era timings at
 /// 100 MHz; the paper gives only the 10 ns clock, the 8x8 bundles and depth sorting).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
@@ -190,5 +194,21 @@ mod tests {
         assert!(Config::from_toml("queue = 0\n", "t").is_err());
         assert!(Config::from_toml("clock_mhz = 0.0\n", "t").is_err());
         assert!(Config::from_toml("mem_hit = 5\nmem_miss = 4\n", "t").is_err());
+    }
+
+    #[test]
+    fn the_toml_names_are_the_name_tables() {
+        for (r, n) in Refill::ALL.iter().zip(Refill::NAMES) {
+            let c = Config::from_toml(&format!("refill = \"{n}\"\n"), "t").unwrap();
+            assert_eq!((c.refill, n.parse::<Refill>().unwrap()), (*r, *r));
+        }
+        for (o, n) in Sort::ALL.iter().zip(Sort::NAMES) {
+            let c = Config::from_toml(&format!("sort = \"{n}\"\n"), "t").unwrap();
+            assert_eq!((c.sort, n.parse::<Sort>().unwrap()), (*o, *o));
+        }
+        for (l, n) in MemLayout::ALL.iter().zip(MemLayout::NAMES) {
+            let c = Config::from_toml(&format!("layout = \"{n}\"\n"), "t").unwrap();
+            assert_eq!((c.layout, n.parse::<MemLayout>().unwrap()), (*l, *l));
+        }
     }
 }

@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
+use crate::args::names;
 use anyhow::{Context, Result};
-use clap::builder::{EnumValueParser, TypedValueParser};
 use vge_sim::{Config, MemLayout, Refill, Sort};
 
 /// Every pipeline parameter (defaults: docs/vge-sim.md).
@@ -21,14 +21,14 @@ pub struct HwArgs {
     pub bundle: Option<usize>,
     /// When rays enter: strict (the next bundles once the queue is empty) or watermark (as soon
     /// as fewer than --watermark rays are queued) [default: strict].
-    #[arg(long, value_parser = EnumValueParser::<RefillName>::new().map(Refill::from), help_heading = "Pipeline")]
+    #[arg(long, value_parser = names::<Refill>(), help_heading = "Pipeline")]
     pub refill: Option<Refill>,
     /// Occupancy below which watermark refill lets rays in [default: 32].
     #[arg(long, help_heading = "Pipeline")]
     pub watermark: Option<usize>,
     /// Issue order: depth (nearest the viewer first, the paper's re-sorting) or fifo
     /// [default: depth].
-    #[arg(long, value_parser = EnumValueParser::<SortName>::new().map(Sort::from), help_heading = "Pipeline")]
+    #[arg(long, value_parser = names::<Sort>(), help_heading = "Pipeline")]
     pub sort: Option<Sort>,
     /// Ready rays the address stage may try, nearest first, when the first one's memory banks
     /// are busy opening a row [default: 1: strictly in order, the head ray blocks].
@@ -51,7 +51,7 @@ pub struct HwArgs {
     #[arg(long, help_heading = "Pipeline")]
     pub row_brick: Option<usize>,
     /// Row layout: bricked or linear [default: bricked].
-    #[arg(long, value_parser = EnumValueParser::<MemLayoutName>::new().map(MemLayout::from), help_heading = "Pipeline")]
+    #[arg(long, value_parser = names::<MemLayout>(), help_heading = "Pipeline")]
     pub mem_layout: Option<MemLayout>,
     /// Cycles to update a ray's position and test its bounds [default: 2].
     #[arg(long, help_heading = "Pipeline")]
@@ -71,54 +71,6 @@ pub struct HwArgs {
     /// Compositing [default: 2].
     #[arg(long, help_heading = "Pipeline")]
     pub composite: Option<u32>,
-}
-
-// The command-line names of vge_sim's enums, the names its TOML files use (vge_sim has no name
-// tables like vge_render's): clap parses these, the fields hold the library's enums. No `///` on
-// the values: clap would list them in `--help` instead of `[possible values: ...]`.
-#[derive(clap::ValueEnum, Clone, Copy)]
-enum RefillName {
-    Strict,
-    Watermark,
-}
-
-impl From<RefillName> for Refill {
-    fn from(n: RefillName) -> Refill {
-        match n {
-            RefillName::Strict => Refill::Strict,
-            RefillName::Watermark => Refill::Watermark,
-        }
-    }
-}
-
-#[derive(clap::ValueEnum, Clone, Copy)]
-enum SortName {
-    Depth,
-    Fifo,
-}
-
-impl From<SortName> for Sort {
-    fn from(n: SortName) -> Sort {
-        match n {
-            SortName::Depth => Sort::Depth,
-            SortName::Fifo => Sort::Fifo,
-        }
-    }
-}
-
-#[derive(clap::ValueEnum, Clone, Copy)]
-enum MemLayoutName {
-    Bricked,
-    Linear,
-}
-
-impl From<MemLayoutName> for MemLayout {
-    fn from(n: MemLayoutName) -> MemLayout {
-        match n {
-            MemLayoutName::Bricked => MemLayout::Bricked,
-            MemLayoutName::Linear => MemLayout::Linear,
-        }
-    }
 }
 
 impl HwArgs {
