@@ -123,7 +123,7 @@ fn frame(a: FrameArgs) -> Result<()> {
         "width": job.width,
         "height": job.height,
         "tf": job.tf_name,
-        "accel": format!("{:?}", job.settings.accel),
+        "accel": job.settings.accel.name(),
         "scene": a.view.scene.as_ref().map(|p| p.display().to_string()),
     });
     if a.json {

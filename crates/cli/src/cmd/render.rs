@@ -64,7 +64,7 @@ pub fn stats_json(job: &Job, frame: &Frame, prep_ms: (f64, f64, f64)) -> serde_j
         "height": frame.image.height,
         "tf": job.tf_name,
         "step": job.settings.step,
-        "accel": format!("{:?}", job.settings.accel),
+        "accel": job.settings.accel.name(),
         "reference": job.settings.reference,
         "mask_ms": prep_ms.0,
         "distance_ms": prep_ms.1,
