@@ -10,7 +10,7 @@ use anyhow::Result;
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use vge_render::{
     Accel, AxisView, ClipPlane, Encoder, Integrator, MAX_CLIP_PLANES, MAX_STEP_VOXELS,
-    MemoryLayout, Mode, ModeError, SettingsError,
+    MemoryLayout, Mode, ModeError, SettingsError, Simd,
 };
 use vge_transfer::TransferFunction;
 
@@ -27,7 +27,7 @@ macro_rules! named {
         })+
     };
 }
-named!(Accel, Encoder, Integrator, MemoryLayout);
+named!(Accel, Encoder, Integrator, MemoryLayout, Simd);
 named!(vge_sim::Refill, vge_sim::Sort, vge_sim::MemLayout);
 
 /// A clap parser for a library enum: its names are the possible values (so `--help` and the
@@ -213,6 +213,10 @@ pub struct SceneArgs {
     /// Memory layout of the sample grid (for measurements): bricked or linear.
     #[arg(long, default_value_t = MemoryLayout::Bricked, value_parser = names::<MemoryLayout>(), help_heading = "Rendering")]
     pub layout: MemoryLayout,
+    /// Instructions that walk the rays: auto (AVX-512 packets of 16 rays where they apply), avx512
+    /// (refused on a CPU without it) or scalar (one ray at a time). The image is the same.
+    #[arg(long, default_value_t = Simd::Auto, value_parser = names::<Simd>(), help_heading = "Rendering")]
+    pub simd: Simd,
     /// Replay a peers' scene file (its TF, shading, step, image size and camera path).
     #[arg(long, value_name = "FILE", help_heading = "Scene")]
     pub scene: Option<PathBuf>,
@@ -232,6 +236,9 @@ pub fn flag_error(e: SettingsError) -> anyhow::Error {
         SettingsError::Crop => "--crop bounds must be finite".into(),
         // The parser refuses non-finite and zero normals, so only the count is left.
         SettingsError::Planes => format!("at most {MAX_CLIP_PLANES} --clip planes"),
+        SettingsError::Simd => {
+            "--simd avx512: this CPU has no AVX-512F (use auto or scalar)".into()
+        }
     };
     anyhow::Error::msg(msg)
 }

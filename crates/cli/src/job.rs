@@ -128,6 +128,7 @@ impl SceneArgs {
             planes: self.clip.clone(),
             jitter: self.jitter,
             reference: self.reference,
+            simd: self.simd,
         };
         settings.validate(min_spacing).map_err(flag_error)?;
         Ok(settings)

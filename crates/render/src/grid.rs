@@ -24,9 +24,12 @@ pub trait Word: Copy + Default + Send + Sync + 'static {
     }
     /// Packs a sample value and gradient (already in sample units), saturating.
     fn pack(v: f32, g: [f32; 3]) -> Self;
+    /// Bytes per lane of the word (1, 2 or 4: i8, i16 or f32 lanes), for the packet walk.
+    const LANE_BYTES: usize;
 }
 
 impl Word for [i8; 4] {
+    const LANE_BYTES: usize = 1;
     #[inline(always)]
     fn unpack(self) -> F4 {
         F4::new([
@@ -48,6 +51,7 @@ impl Word for [i8; 4] {
 }
 
 impl Word for [i16; 4] {
+    const LANE_BYTES: usize = 2;
     #[inline(always)]
     fn unpack(self) -> F4 {
         F4::new([
@@ -69,6 +73,7 @@ impl Word for [i16; 4] {
 }
 
 impl Word for [f32; 4] {
+    const LANE_BYTES: usize = 4;
     #[inline(always)]
     fn unpack(self) -> F4 {
         F4::new(self)
@@ -103,6 +108,10 @@ pub trait Layout: Send + Sync + 'static {
     fn cell_count(&self) -> usize;
     /// The cell of index `i` in the layout's cell order, `None` for padding.
     fn cell_of(&self, i: usize) -> Option<[usize; 3]>;
+    /// Bricks along x, y, z when the layout is [`Bricked`] (the packet walk's index arithmetic).
+    fn bricks(&self) -> Option<[usize; 3]> {
+        None
+    }
     /// A per-cell map (x fastest over `cells`) in the layout's cell order, padding set to `fill`.
     fn order_cells(&self, map: &[u8], cells: [usize; 3], fill: u8) -> Vec<u8> {
         let [cx, cy, _] = cells;
@@ -169,9 +178,9 @@ impl Layout for Linear {
 
 /// Cells per brick edge.
 pub const BRICK: usize = 8;
-const APRON: usize = BRICK + 1;
-const BRICK_WORDS: usize = APRON * APRON * APRON;
-const BRICK_CELLS: usize = BRICK * BRICK * BRICK;
+pub(crate) const APRON: usize = BRICK + 1;
+pub(crate) const BRICK_WORDS: usize = APRON * APRON * APRON;
+pub(crate) const BRICK_CELLS: usize = BRICK * BRICK * BRICK;
 
 /// Bricks of 8³ cells, each storing its 9³ voxels (the shared faces are duplicated), bricks in
 /// x-fastest order. A cube never straddles two bricks.
@@ -183,6 +192,9 @@ pub struct Bricked {
 }
 
 impl Layout for Bricked {
+    fn bricks(&self) -> Option<[usize; 3]> {
+        Some(self.bricks)
+    }
     fn new(dims: [usize; 3]) -> Self {
         let cells = dims.map(|n| n.saturating_sub(1).max(1));
         let (sy, sz) = (APRON, APRON * APRON);
@@ -288,6 +300,16 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
     /// Voxels along x, y, z.
     pub fn dims(&self) -> [usize; 3] {
         self.dims
+    }
+
+    /// The words, in the layout's order.
+    pub(crate) fn words(&self) -> &[W] {
+        &self.words
+    }
+
+    /// The largest cell index along each axis, as f32 (the clamp of [`Self::locate`]).
+    pub(crate) fn max_cell_f(&self) -> [f32; 3] {
+        self.max_cell_f
     }
 
     /// Cells along x, y, z.

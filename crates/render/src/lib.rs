@@ -37,6 +37,7 @@ mod composite;
 mod grid;
 mod image;
 mod metrics;
+mod packet;
 mod prepare;
 mod renderer;
 mod settings;
@@ -55,7 +56,8 @@ pub use prepare::Prepared;
 pub use renderer::{Frame, Renderer, Stats};
 pub use settings::{
     Accel, DEFAULT_EPSILON, DEFAULT_ERT, Encoder, Integrator, MAX_CLIP_PLANES, MAX_STEP_VOXELS,
-    MemoryLayout, Mode, ModeError, REFERENCE_REFINEMENT, Settings, SettingsError, UnknownName,
+    MemoryLayout, Mode, ModeError, REFERENCE_REFINEMENT, Settings, SettingsError, Simd,
+    UnknownName,
 };
 pub use shade::Shading;
 pub use stepmap::stepmap_tables;

@@ -13,6 +13,7 @@ use vge_volume::{Geometry, Volume};
 use crate::camera::Camera;
 use crate::grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
 use crate::image::Image;
+use crate::packet::PacketFrame;
 use crate::prepare::Prepared;
 use crate::settings::{MemoryLayout, Settings};
 use crate::shade::ShadeFrame;
@@ -55,6 +56,8 @@ pub struct Stats {
     pub counts: Counts,
     /// Voxels in the volume.
     pub voxels: u64,
+    /// Rays walked as SIMD packets (the rest took the scalar walk).
+    pub packet_rays: u64,
 }
 
 impl Stats {
@@ -160,11 +163,13 @@ impl Renderer {
         trace: &mut Trace,
     ) -> Frame {
         let t0 = Instant::now();
-        let (image, counts, hit) = self.dispatch::<REC>(prep, camera, width, height, s, trace);
+        let (image, counts, hit, packet_rays) =
+            self.dispatch::<REC>(prep, camera, width, height, s, trace);
         let stats = Stats {
             ms: t0.elapsed().as_secs_f64() * 1e3,
             rays: (width * height) as u64,
             rays_hit: hit,
+            packet_rays,
             counts,
             voxels: self.voxels,
         };
@@ -201,7 +206,7 @@ impl Renderer {
         height: usize,
         s: &Settings,
         trace: &mut Trace,
-    ) -> (Image, Counts, u64) {
+    ) -> (Image, Counts, u64, u64) {
         let (w, h) = (width, height);
         with_grid!(&self.grid, g => self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, trace))
     }
@@ -216,7 +221,7 @@ impl Renderer {
         height: usize,
         s: &Settings,
         trace: &mut Trace,
-    ) -> (Image, Counts, u64) {
+    ) -> (Image, Counts, u64, u64) {
         let rays = camera.rays(width, height);
         let mut space = RaySpace::new(&self.geometry);
         if let Some((lo, hi)) = s.crop {
@@ -230,13 +235,15 @@ impl Renderer {
         let plain = Medium::new(grid, None).expect("a grid without maps always fits");
         let leaping = Medium::new(grid, prep.leap_map(s))
             .unwrap_or_else(|e| panic!("the prepared maps are for another grid: {e}"));
+        let packets = PacketFrame::new(&leaping, prep, &shade, s);
         let ctx = Ctx {
             leaping,
             plain,
             prep,
             rays,
             space,
-            shade,
+            shade: &shade,
+            packets,
             s,
             domain: self.domain,
         };
@@ -249,6 +256,7 @@ impl Renderer {
         let mut image = Image::new(width, height, s.background);
         let mut counts = Counts::default();
         let mut hit = 0;
+        let mut packet_rays = 0;
         for (i, tile) in tiles.into_iter().enumerate() {
             let (x0, y0) = ((i % tx) * T, (i / tx) * T);
             let w = T.min(width - x0);
@@ -257,11 +265,12 @@ impl Renderer {
             }
             counts += tile.counts;
             hit += tile.hit;
+            packet_rays += tile.packet_rays;
             // Traces stay in bundle order: tile by tile, the tile's rays row by row.
             if REC {
                 trace.append(tile.trace);
             }
         }
-        (image, counts, hit)
+        (image, counts, hit, packet_rays)
     }
 }

@@ -75,6 +75,18 @@ pub enum MemoryLayout {
     Linear,
 }
 
+/// Which instructions walk the rays of a bundle.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Simd {
+    /// The fastest this CPU has (AVX-512 packets where they apply, else the scalar walk).
+    #[default]
+    Auto,
+    /// 16-ray AVX-512 packets where they apply (refused on a CPU without AVX-512F).
+    Avx512,
+    /// One ray at a time: the reference walk.
+    Scalar,
+}
+
 /// A name that is not in an enum's table.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[error("{what} '{given}' is not one of {}", .choices.join(", "))]
@@ -137,6 +149,7 @@ crate::name_table!(Encoder, "encoder", [
     Exhaustive => "exhaustive",
 ]);
 crate::name_table!(Integrator, "integrator", [Rectangle => "rectangle", PreIntegrated => "preintegrated"]);
+crate::name_table!(Simd, "simd", [Auto => "auto", Avx512 => "avx512", Scalar => "scalar"]);
 crate::name_table!(MemoryLayout, "layout", [Bricked => "bricked", Linear => "linear"]);
 
 impl Mode {
@@ -233,6 +246,8 @@ pub struct Settings {
     /// The ground truth: step / 16, f64 accumulation, exact transfer function, no leaping, no
     /// termination.
     pub reference: bool,
+    /// Which instructions walk the rays (the same bytes whichever).
+    pub simd: Simd,
 }
 
 /// The default early-termination threshold (see docs/benchmarks.md for its measured error).
@@ -277,6 +292,9 @@ pub enum SettingsError {
     /// The clip planes.
     #[error("at most 6 clip planes, each with a finite point and a finite, non-zero normal")]
     Planes,
+    /// SIMD instructions this CPU lacks.
+    #[error("this CPU has no AVX-512F: choose simd auto or scalar")]
+    Simd,
 }
 
 impl Settings {
@@ -297,6 +315,16 @@ impl Settings {
     /// True when rays take the adaptive step codes (the reference never does).
     pub fn adaptive(&self) -> bool {
         self.accel == Accel::Adaptive && !self.reference
+    }
+
+    /// True when these settings may walk rays as packets (composite, rectangle rule, not the
+    /// reference, not adaptive, packets not refused); the grid and the CPU decide the rest.
+    pub fn packets_allowed(&self) -> bool {
+        self.simd != Simd::Scalar
+            && self.mode == Mode::Composite
+            && self.integrator == Integrator::Rectangle
+            && !self.reference
+            && self.accel != Accel::Adaptive
     }
 
     /// The distance between the samples actually taken: the step, or the reference's finer one.
@@ -357,6 +385,9 @@ impl Settings {
         if self.planes.len() > MAX_CLIP_PLANES || !self.planes.iter().all(plane_ok) {
             return Err(SettingsError::Planes);
         }
+        if self.simd == Simd::Avx512 && !crate::packet::has_avx512() {
+            return Err(SettingsError::Simd);
+        }
         Ok(())
     }
 }
@@ -377,6 +408,7 @@ impl Default for Settings {
             planes: Vec::new(),
             jitter: None,
             reference: false,
+            simd: Simd::Auto,
         }
     }
 }

@@ -34,7 +34,7 @@ impl Default for Shading {
 }
 
 /// Entries of the specular power table over cos in 0..1.
-const SPEC_BINS: usize = 1024;
+pub(crate) const SPEC_BINS: usize = 1024;
 
 /// Per-frame shading state: the gradient-to-world transform and the power table.
 ///
@@ -47,22 +47,23 @@ pub struct ShadeFrame {
     /// Row-major `M`.
     to_world: [[f32; 3]; 3],
     /// `MᵀM`: diagonal, then the (0,1), (0,2), (1,2) entries.
-    gram: [f32; 6],
+    pub(crate) gram: [f32; 6],
     /// True when the off-diagonal Gram entries vanish.
-    diagonal: bool,
+    pub(crate) diagonal: bool,
     pub(crate) p: Shading,
-    spec: Vec<f32>,
+    /// The specular power over cos in 0..1, `SPEC_BINS` entries.
+    pub(crate) spec: Vec<f32>,
     /// Gradient magnitudes (value units per world unit) below this are "flat".
-    flat: f32,
+    pub(crate) flat: f32,
 }
 
 /// Per-ray shading state: light and half vectors folded with the gradient transform.
 #[derive(Clone, Copy, Debug)]
 pub struct ShadeRay {
     /// `Mᵀ l`.
-    l: [f32; 3],
+    pub(crate) l: [f32; 3],
     /// `Mᵀ h`.
-    h: [f32; 3],
+    pub(crate) h: [f32; 3],
     /// World-space unit vectors, for the f64 reference.
     lw: [f64; 3],
     hw: [f64; 3],

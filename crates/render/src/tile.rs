@@ -10,6 +10,7 @@ use crate::camera::RayGen;
 use crate::classify::Classifier;
 use crate::composite::{Accum, Adaptive, Composite, PreIntegrated, Reference};
 use crate::grid::{Layout, Word};
+use crate::packet::PacketFrame;
 use crate::prepare::Prepared;
 use crate::settings::{Accel, Integrator, Mode, Settings};
 use crate::shade::ShadeFrame;
@@ -31,7 +32,9 @@ pub(crate) struct Ctx<'a, W: Word, L: Layout> {
     pub prep: &'a Prepared,
     pub rays: RayGen,
     pub space: RaySpace,
-    pub shade: ShadeFrame,
+    pub shade: &'a ShadeFrame,
+    /// The packet walk's frame, when the settings, grid and CPU take it.
+    pub packets: Option<PacketFrame<'a>>,
     pub s: &'a Settings,
     pub domain: Domain,
 }
@@ -42,6 +45,8 @@ pub(crate) struct Tile {
     pub px: Vec<[f32; 3]>,
     pub counts: Counts,
     pub hit: u64,
+    /// Rays walked as packets.
+    pub packet_rays: u64,
     pub trace: Trace,
 }
 
@@ -175,7 +180,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         let ert = self.s.termination();
         let cls = |r: &IndexRay, d: [f64; 3]| Classifier {
             lut: &self.prep.lut,
-            shade: &self.shade,
+            shade: self.shade,
             ray: self.shade.ray(d),
             shading: self.s.shading.is_some(),
             gradient_opacity: self.prep.lut.has_gradient_opacity(),
@@ -188,7 +193,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 self.plain,
                 |r, d| Reference {
                     tf: &self.prep.tf,
-                    shade: &self.shade,
+                    shade: self.shade,
                     ray: self.shade.ray(d),
                     shading: s.shading.is_some(),
                     offset: self.domain.offset,
@@ -219,6 +224,9 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.pixel(bg), tile)
             }
             Mode::Composite => {
+                if !REC && let Some(p) = &self.packets {
+                    return p.bundle(rays, tile);
+                }
                 let make = |r: &IndexRay, d| Composite {
                     cls: cls(r, d),
                     acc: Accum::<REC>::new(ert),

@@ -334,6 +334,11 @@ impl<'a, W: Word, L: Layout> Medium<'a, W, L> {
     pub fn grid(&self) -> &'a SampleGrid<W, L> {
         self.grid
     }
+
+    /// The leap maps, checked against the grid.
+    pub fn leap(&self) -> Option<LeapMap<'a>> {
+        self.leap
+    }
 }
 
 /// A ray's progress through the walk: its next lattice point and what it did so far.

@@ -1,0 +1,86 @@
+//! The packet walk is the scalar walk, 16 rays at a time: on every shared dataset and preset,
+//! leaping on and off, termination on and off, shaded and not, perspective and parallel, the
+//! packet render equals the scalar one bit for bit, counts included.
+
+mod common;
+
+use vge_render::{Accel, Camera, Orbit, Renderer, Settings, Simd};
+use vge_transfer::{PRESETS, VolumeStats, preset};
+
+fn bits(rgb: &[[f32; 3]]) -> Vec<u32> {
+    rgb.iter().flatten().map(|v| v.to_bits()).collect()
+}
+
+#[test]
+fn packets_equal_the_scalar_walk_bit_for_bit() {
+    if !is_x86_feature_detected!("avx512f") {
+        eprintln!("skipping: this CPU has no AVX-512F");
+        return;
+    }
+    let mut vols = vec![("engine".to_string(), common::engine())];
+    vols.extend(common::shared_volumes());
+    let mut checked = 0;
+    for (name, vol) in vols {
+        let stats = VolumeStats::of(&vol);
+        let r = Renderer::new(&vol);
+        let cams = [
+            Camera::orbit(
+                vol.geometry(),
+                &Orbit {
+                    azimuth: 30.0,
+                    elevation: 20.0,
+                    zoom: 1.4,
+                    ..Orbit::default()
+                },
+            ),
+            Camera::orbit(
+                vol.geometry(),
+                &Orbit {
+                    azimuth: 200.0,
+                    elevation: -35.0,
+                    perspective: None,
+                    ..Orbit::default()
+                },
+            ),
+        ];
+        for p in PRESETS {
+            let tf = preset(p, &stats).unwrap();
+            for accel in [Accel::None, Accel::Leap, Accel::LeapErt] {
+                for shaded in [true, false] {
+                    let scalar = Settings {
+                        accel,
+                        simd: Simd::Scalar,
+                        shading: if shaded {
+                            Settings::default().shading
+                        } else {
+                            None
+                        },
+                        jitter: (!shaded).then_some(7),
+                        ..Settings::default()
+                    };
+                    let packets = Settings {
+                        simd: Simd::Avx512,
+                        ..scalar.clone()
+                    };
+                    let prep = r.prepare(&tf, &scalar);
+                    for cam in &cams {
+                        let a = r.render(&prep, cam, 37, 29, &scalar);
+                        let b = r.render(&prep, cam, 37, 29, &packets);
+                        assert!(
+                            bits(&a.image.rgb) == bits(&b.image.rgb),
+                            "{name}, {p}, {accel:?}, shaded {shaded}: the packet image differs"
+                        );
+                        assert_eq!(
+                            a.stats.counts, b.stats.counts,
+                            "{name}, {p}, {accel:?}, shaded {shaded}: counts differ"
+                        );
+                        assert_eq!(a.stats.packet_rays, 0);
+                        assert_eq!(b.stats.packet_rays, 37 * 29, "{name}: packets not taken");
+                        checked += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert!(checked >= 2 * 3 * 2 * PRESETS.len());
+}
