@@ -36,6 +36,45 @@ fn render_writes_a_png_and_reports_the_counts() {
 }
 
 #[test]
+fn every_simd_path_writes_the_same_bytes() {
+    let d = tempfile::tempdir().unwrap();
+    let render = |simd: &str| {
+        let out = d.path().join(format!("{simd}.png"));
+        let r = vge(&[
+            "render".as_ref(),
+            "--size".as_ref(),
+            "61x47".as_ref(),
+            "--simd".as_ref(),
+            simd.as_ref(),
+            "--out".as_ref(),
+            out.as_os_str(),
+            "--json".as_ref(),
+        ]);
+        (r, out)
+    };
+    let (scalar, scalar_png) = render("scalar");
+    assert_eq!(json(&scalar)["packet_rays"], 0);
+    let (auto, auto_png) = render("auto");
+    let auto = json(&auto);
+    let (avx512, avx512_png) = render("avx512");
+    if is_x86_feature_detected!("avx512f") {
+        assert_eq!(auto["packet_rays"], 61 * 47, "{auto}");
+        assert_eq!(json(&avx512)["packet_rays"], 61 * 47);
+        assert_eq!(
+            std::fs::read(&avx512_png).unwrap(),
+            std::fs::read(&scalar_png).unwrap()
+        );
+    } else {
+        assert_ne!(avx512.code, 0);
+        assert!(avx512.stderr.contains("AVX-512"), "{}", avx512.stderr);
+    }
+    assert_eq!(
+        std::fs::read(&auto_png).unwrap(),
+        std::fs::read(&scalar_png).unwrap()
+    );
+}
+
+#[test]
 fn a_default_render_ends_with_a_one_line_summary() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("e.png");

@@ -65,6 +65,8 @@ pub fn stats_json(job: &Job, frame: &Frame, prep_ms: (f64, f64, f64)) -> serde_j
         "tf": job.tf_name,
         "step": job.settings.step,
         "accel": job.settings.accel.name(),
+        "simd": job.settings.simd.name(),
+        "packet_rays": s.packet_rays,
         "reference": job.settings.reference,
         "mask_ms": prep_ms.0,
         "distance_ms": prep_ms.1,
