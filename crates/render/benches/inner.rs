@@ -1,12 +1,13 @@
 //! The inner loop against the CPU's limit. `minimal` is the simplest trilinear-sample-and-
 //! composite loop there is (value only, u8 voxels in file order, one table lookup, front-to-back
-//! compositing, no leaping, no shading); `walk_*` is vge's ray walk with its visitors on the same
-//! rays. Each iteration renders one 64x64-ray bundle group of parallel rays through the engine.
+//! compositing, no leaping, no shading); `walk_*` is vge's scalar ray walk with its visitors on
+//! the same rays, `walk_*_packets` the AVX-512 packet walk (where the CPU has it; the same
+//! pixels). Each iteration renders one 64x64-ray bundle group of parallel rays through the engine.
 //!
 //! cargo bench -p vge-render --bench inner
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use vge_render::{Accel, AxisView, Camera, Orbit, Renderer, Settings, Shading};
+use vge_render::{Accel, AxisView, Camera, Orbit, Renderer, Settings, Shading, Simd};
 use vge_transfer::{Domain, Lut, TransferFunction};
 use vge_volume::{Volume, VoxelData};
 
@@ -100,15 +101,24 @@ fn bench(cr: &mut Criterion) {
             Accel::LeapErt,
         ),
     ] {
-        let s = Settings {
-            shading,
-            accel,
-            ..Settings::default()
-        };
-        let prep = r.prepare(&tf, &s);
-        let f = r.render(&prep, &cam, 64, 64, &s);
-        g.throughput(Throughput::Elements(f.stats.counts.samples));
-        g.bench_function(name, |b| b.iter(|| r.render(&prep, &cam, 64, 64, &s)));
+        // The scalar walk, and the packet walk where this CPU has it (the same pixels).
+        for (suffix, simd) in [("", Simd::Scalar), ("_packets", Simd::Auto)] {
+            let s = Settings {
+                shading,
+                accel,
+                simd,
+                ..Settings::default()
+            };
+            let prep = r.prepare(&tf, &s);
+            let f = r.render(&prep, &cam, 64, 64, &s);
+            if simd == Simd::Auto && f.stats.packet_rays == 0 {
+                continue; // no packet path on this CPU
+            }
+            g.throughput(Throughput::Elements(f.stats.counts.samples));
+            g.bench_function(format!("{name}{suffix}"), |b| {
+                b.iter(|| r.render(&prep, &cam, 64, 64, &s))
+            });
+        }
     }
     g.finish();
 }
