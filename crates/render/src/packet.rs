@@ -47,9 +47,11 @@ pub(crate) struct PacketFrame<'a> {
     lane_bytes: usize,
     bricks: [usize; 3],
     max_cell: [f32; 3],
-    /// The cell distance map (bricked cell order), padded to a multiple of 4 bytes.
-    cells: Option<Vec<u8>>,
-    /// The block distance map, one u32 per block (= brick).
+    /// The cell distance map (bricked cell order), borrowed: its length, a whole number of bricks
+    /// of 512 cells, is a multiple of 4, so it is read as aligned dwords.
+    cells: Option<&'a [u8]>,
+    /// The block distance map, one u32 per block (= brick): its length need not be a multiple
+    /// of 4, so it is widened (one entry per 512 cells, a small copy per frame).
     blocks: Option<Vec<u32>>,
     rgba: &'a [[f32; 4]],
     lo: f32,
@@ -90,11 +92,12 @@ impl<'a> PacketFrame<'a> {
         // padding, so its memory is `bytes` initialised bytes, borrowed for as long as `grid`.
         let words = unsafe { std::slice::from_raw_parts(words.as_ptr().cast::<u8>(), bytes) };
         let (cells, blocks) = match leap {
-            Some(m) => {
-                let mut c = m.cells.to_vec();
-                c.resize(m.cells.len().next_multiple_of(4), 0);
-                (Some(c), Some(m.blocks.iter().map(|&b| b as u32).collect()))
-            }
+            // Always true for the bricked layout (BRICK_CELLS = 512 cells per brick).
+            Some(m) if m.cells.len() % 4 == 0 => (
+                Some(m.cells),
+                Some(m.blocks.iter().map(|&b| b as u32).collect()),
+            ),
+            Some(_) => return None,
             None => (None, None),
         };
         let d = prep.lut.domain;
@@ -454,7 +457,7 @@ mod avx512 {
         leap_scale: __m512,
         mut leaps: __m512i,
     ) -> (__m512i, __m512i, __mmask16) {
-        let (Some(cells), Some(blocks)) = (&f.cells, &f.blocks) else {
+        let (Some(cells), Some(blocks)) = (f.cells, &f.blocks) else {
             return (k, leaps, live);
         };
         let (zero, one, ones_i) = (
@@ -486,12 +489,12 @@ mod avx512 {
                 ),
             ),
         );
-        // The cell's byte, read as the aligned dword holding it: the map is padded to a
-        // multiple of 4, so the dword is inside it.
+        // The cell's byte, read as the aligned dword holding it: the map's length is a multiple
+        // of 4, so the dword is inside it.
         let near = live & !far;
         let dword = _mm512_srli_epi32::<2>(cell);
-        // SAFETY: cell < cell_count (Layout's contract, checked by Medium) <= the
-        // padded map's length, so dword * 4 + 3 is inside `cells`.
+        // SAFETY: cell < cell_count (Layout's contract) = the map's length (checked by Medium),
+        // a multiple of 4 (PacketFrame::new), so dword * 4 + 3 is inside `cells`.
         let raw = unsafe {
             _mm512_mask_i32gather_epi32::<4>(
                 _mm512_setzero_si512(),
