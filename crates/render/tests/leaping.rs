@@ -25,26 +25,7 @@ fn leaping_is_lossless_on_every_dataset_and_preset() {
     for (name, vol) in common::shared_volumes() {
         let stats = VolumeStats::of(&vol);
         let r = Renderer::new(&vol);
-        let cams = [
-            Camera::orbit(
-                vol.geometry(),
-                &Orbit {
-                    azimuth: 30.0,
-                    elevation: 20.0,
-                    zoom: 1.4,
-                    ..Orbit::default()
-                },
-            ),
-            Camera::orbit(
-                vol.geometry(),
-                &Orbit {
-                    azimuth: 200.0,
-                    elevation: -35.0,
-                    perspective: None,
-                    ..Orbit::default()
-                },
-            ),
-        ];
+        let cams = common::two_views(vol.geometry());
         let mid = 0.5 * (vol.range().0 + vol.range().1);
         let mut checked = 0;
         for p in PRESETS {

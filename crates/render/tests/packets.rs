@@ -4,7 +4,7 @@
 
 mod common;
 
-use vge_render::{Accel, Camera, Orbit, Renderer, Settings, Simd};
+use vge_render::{Accel, Renderer, Settings, Simd};
 use vge_transfer::{PRESETS, VolumeStats, preset};
 
 fn bits(rgb: &[[f32; 3]]) -> Vec<u32> {
@@ -23,26 +23,7 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
     for (name, vol) in vols {
         let stats = VolumeStats::of(&vol);
         let r = Renderer::new(&vol);
-        let cams = [
-            Camera::orbit(
-                vol.geometry(),
-                &Orbit {
-                    azimuth: 30.0,
-                    elevation: 20.0,
-                    zoom: 1.4,
-                    ..Orbit::default()
-                },
-            ),
-            Camera::orbit(
-                vol.geometry(),
-                &Orbit {
-                    azimuth: 200.0,
-                    elevation: -35.0,
-                    perspective: None,
-                    ..Orbit::default()
-                },
-            ),
-        ];
+        let cams = common::two_views(vol.geometry());
         for p in PRESETS {
             let tf = preset(p, &stats).unwrap();
             for accel in [Accel::None, Accel::Leap, Accel::LeapErt] {

@@ -4,7 +4,8 @@
 use std::path::PathBuf;
 
 use vge_io::{LoadOptions, RawParams};
-use vge_volume::{DType, Volume};
+use vge_render::{Camera, Orbit};
+use vge_volume::{DType, Geometry, Volume};
 
 /// The embedded engine (in the repository).
 pub fn engine() -> Volume {
@@ -73,4 +74,29 @@ pub fn shared_volumes() -> Vec<(String, Volume)> {
             )
         })
         .collect()
+}
+
+/// Two views of a volume that the invariant tests render: oblique and zoomed in perspective, and
+/// from below in parallel projection.
+pub fn two_views(g: &Geometry) -> [Camera; 2] {
+    [
+        Camera::orbit(
+            g,
+            &Orbit {
+                azimuth: 30.0,
+                elevation: 20.0,
+                zoom: 1.4,
+                ..Orbit::default()
+            },
+        ),
+        Camera::orbit(
+            g,
+            &Orbit {
+                azimuth: 200.0,
+                elevation: -35.0,
+                perspective: None,
+                ..Orbit::default()
+            },
+        ),
+    ]
 }
