@@ -111,7 +111,7 @@ fn bench(cr: &mut Criterion) {
             };
             let prep = r.prepare(&tf, &s);
             let f = r.render(&prep, &cam, 64, 64, &s);
-            if simd == Simd::Auto && f.stats.packet_rays == 0 {
+            if simd == Simd::Auto && f.stats.packets.rays == 0 {
                 continue; // no packet path on this CPU
             }
             g.throughput(Throughput::Elements(f.stats.counts.samples));

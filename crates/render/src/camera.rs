@@ -75,18 +75,23 @@ impl Default for Orbit {
     }
 }
 
+#[inline(always)]
 pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
+#[inline(always)]
 pub(crate) fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
+#[inline(always)]
 pub(crate) fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
     [a[0] * s, a[1] * s, a[2] * s]
 }
+#[inline(always)]
 pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
+#[inline(always)]
 pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
@@ -94,6 +99,7 @@ pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
         a[0] * b[1] - a[1] * b[0],
     ]
 }
+#[inline(always)]
 pub(crate) fn normalize(a: [f64; 3]) -> [f64; 3] {
     let l = dot(a, a).sqrt();
     if l > 0.0 { scale(a, 1.0 / l) } else { a }
@@ -220,7 +226,7 @@ pub struct RayGen {
 impl RayGen {
     /// Origin and unit direction of the ray through the centre of pixel `(x, y)` (row 0 at the
     /// top).
-    #[inline]
+    #[inline(always)]
     pub fn ray(&self, x: usize, y: usize) -> ([f64; 3], [f64; 3]) {
         let sx = (2.0 * (x as f64 + 0.5) / self.width as f64 - 1.0) * self.aspect;
         let sy = 1.0 - 2.0 * (y as f64 + 0.5) / self.height as f64;

@@ -52,6 +52,7 @@ pub use camera::{AxisView, Camera, Orbit, Projection, RayGen, bounds};
 pub use composite::{composite_segment, over_background};
 pub use image::{Image, ImageError, may_replace, to_u8, write_apng, write_file};
 pub use metrics::{Metrics, SizeMismatch, compare, heatmap, ssim};
+pub use packet::PacketWork;
 pub use prepare::Prepared;
 pub use renderer::{Frame, Renderer, Stats};
 pub use settings::{

@@ -16,11 +16,14 @@ use crate::grid::{APRON, BRICK, BRICK_CELLS, BRICK_WORDS, Layout, Word};
 use crate::prepare::Prepared;
 use crate::settings::Settings;
 use crate::shade::{SPEC_BINS, ShadeFrame};
-use crate::tile::Tile;
+use crate::tile::{BUNDLE, Tile};
 use crate::walk::{IndexRay, Medium};
 
 /// Rays per packet.
 pub(crate) const LANES: usize = 16;
+
+/// Rays per bundle: the packets of a bundle are in flight together.
+const BUNDLE_RAYS: usize = BUNDLE * BUNDLE;
 
 /// Index-space points this far inside a leap's radius are the last skipped (walk.rs's margin).
 const LEAP_MARGIN: f32 = 1e-3;
@@ -35,6 +38,27 @@ pub(crate) fn has_avx512() -> bool {
     #[cfg(not(target_arch = "x86_64"))]
     {
         false
+    }
+}
+
+/// What the packet walk did in a frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PacketWork {
+    /// Rays walked as packets (the rest took the scalar walk).
+    pub rays: u64,
+    /// Packet sample steps: each samples every live lane of its packet once, so the packets'
+    /// samples over `steps` is the mean number of live lanes per step.
+    pub steps: u64,
+    /// Packet locate steps: each finds the cell of every lane still looking for its next
+    /// sample, and leaps or steps over it when it is empty.
+    pub locates: u64,
+}
+
+impl std::ops::AddAssign for PacketWork {
+    fn add_assign(&mut self, o: PacketWork) {
+        self.rays += o.rays;
+        self.steps += o.steps;
+        self.locates += o.locates;
     }
 }
 
@@ -119,24 +143,24 @@ impl<'a> PacketFrame<'a> {
         })
     }
 
-    /// The bundle's rays, 16 at a time, into `tile` (pixels in ray order, counts).
+    /// The bundle's rays, as packets of 16 in flight together, into `tile` (pixels in ray
+    /// order, counts).
     pub fn bundle(&self, rays: &[(IndexRay, [f64; 3])], tile: &mut Tile) {
-        tile.packet_rays += rays.len() as u64;
-        for chunk in rays.chunks(LANES) {
-            let mut px = [[0f32; 3]; LANES];
-            let mut counts = [[0u32; 4]; LANES];
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: a PacketFrame exists only when the CPU has AVX-512F (`new` checked it).
-            unsafe {
-                avx512::packet(self, chunk, &mut px, &mut counts);
-            }
-            for (p, c) in px.iter().zip(&counts).take(chunk.len()) {
-                tile.px.push(*p);
-                tile.counts.visits += c[0] as u64;
-                tile.counts.samples += c[1] as u64;
-                tile.counts.leaps += c[2] as u64;
-                tile.counts.terminated += c[3] as u64;
-            }
+        tile.packets.rays += rays.len() as u64;
+        let rays = &rays[..rays.len().min(BUNDLE_RAYS)];
+        let mut px = [[0f32; 3]; BUNDLE_RAYS];
+        let mut counts = [[0u32; 4]; BUNDLE_RAYS];
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: a PacketFrame exists only when the CPU has AVX-512F (`new` checked it).
+        unsafe {
+            avx512::packets(self, rays, &mut px, &mut counts, &mut tile.packets);
+        }
+        tile.px.extend_from_slice(&px[..rays.len()]);
+        for c in &counts[..rays.len()] {
+            tile.counts.visits += c[0] as u64;
+            tile.counts.samples += c[1] as u64;
+            tile.counts.leaps += c[2] as u64;
+            tile.counts.terminated += c[3] as u64;
         }
     }
 }
@@ -251,129 +275,222 @@ mod avx512 {
         }
     }
 
-    /// One packet of up to 16 rays walked to their ends.
+    /// A packet in flight: its rays' lanes, where each is, and what each has composited.
+    struct Packet {
+        r: Lanes,
+        k: __m512i,
+        live: __mmask16,
+        /// Lanes whose next sample is located: its cube's first word and fractions are held.
+        ready: __mmask16,
+        word: __m512i,
+        fr: [__m512; 3],
+        rgb: [__m512; 3],
+        acc: __m512,
+        /// Visits, samples, leaps and terminations per lane.
+        counts: [__m512i; 4],
+        steps: u32,
+        locates: u32,
+    }
+
+    impl Packet {
+        #[target_feature(enable = "avx512f")]
+        fn new(f: &PacketFrame<'_>, rays: &[(IndexRay, [f64; 3])]) -> Packet {
+            let r = lanes(f, rays);
+            Packet {
+                k: r.k_first,
+                live: r.live,
+                r,
+                ready: 0,
+                word: _mm512_setzero_si512(),
+                fr: [_mm512_setzero_ps(); 3],
+                rgb: [_mm512_setzero_ps(); 3],
+                acc: _mm512_setzero_ps(),
+                counts: [_mm512_setzero_si512(); 4],
+                steps: 0,
+                locates: 0,
+            }
+        }
+
+        /// One round: the lanes still looking for their next sample locate it (leap, step
+        /// over an empty cell, or stop at a cell to sample; rays past their end die), then
+        /// the lanes that have one sample, shade and composite it (and may terminate).
+        #[inline]
+        #[target_feature(enable = "avx512f")]
+        fn round(&mut self, f: &PacketFrame<'_>, maxc: &[__m512; 3]) {
+            let ones_i = _mm512_set1_epi32(1);
+            let r = &self.r;
+            let looking = self.live & !self.ready;
+            if looking != 0 {
+                let inside = _mm512_mask_cmple_epu32_mask(looking, self.k, r.k_last);
+                self.live &= !(looking & !inside);
+                if inside != 0 {
+                    self.locates += 1;
+                    let (w, f3, b, l3) = locate(f, &r.o, &r.d, r.offset, r.step, self.k, maxc);
+                    let c = &mut self.counts;
+                    c[0] = _mm512_mask_add_epi32(c[0], inside, c[0], ones_i);
+                    let mut here = inside;
+                    if f.cells.is_some() {
+                        (self.k, c[2], here) =
+                            leap_or_skip(f, b, l3, self.k, inside, r.leap_scale, c[2]);
+                    }
+                    self.word = _mm512_mask_mov_epi32(self.word, here, w);
+                    for ax in 0..3 {
+                        self.fr[ax] = _mm512_mask_mov_ps(self.fr[ax], here, f3[ax]);
+                    }
+                    self.ready |= here;
+                }
+            }
+            if self.ready != 0 {
+                self.sample(f);
+            }
+        }
+
+        /// The ready lanes' samples: cube, table, shading, compositing, termination.
+        #[inline]
+        #[target_feature(enable = "avx512f")]
+        fn sample(&mut self, f: &PacketFrame<'_>) {
+            let (one, ones_i) = (_mm512_set1_ps(1.0), _mm512_set1_epi32(1));
+            let sample = self.ready;
+            self.ready = 0;
+            self.steps += 1;
+            let c = &mut self.counts;
+            c[1] = _mm512_mask_add_epi32(c[1], sample, c[1], ones_i);
+            let s = sample_cube(f, self.word, self.fr, sample);
+            let (alpha, mut rgb, visible) = classify(f, s[0], sample);
+            if f.shading && visible != 0 {
+                rgb = shade(f, [s[1], s[2], s[3]], rgb, visible, self.r.l, self.r.h);
+            }
+            // composite_segment.
+            let acc = self.acc;
+            let wgt = _mm512_mul_ps(_mm512_sub_ps(one, acc), alpha);
+            for (c, x) in self.rgb.iter_mut().zip(rgb) {
+                *c = _mm512_mask_add_ps(*c, visible, *c, _mm512_mul_ps(wgt, x));
+            }
+            let acc = _mm512_mask_add_ps(acc, visible, acc, wgt);
+            let stop = visible & !_mm512_cmp_ps_mask::<_CMP_LT_OQ>(acc, _mm512_set1_ps(f.ert));
+            self.acc = acc;
+            if stop != 0 {
+                let rest = _mm512_sub_ps(one, acc);
+                for (c, x) in self.rgb.iter_mut().zip(rgb) {
+                    *c = _mm512_mask_add_ps(*c, stop, *c, _mm512_mul_ps(rest, x));
+                }
+                self.acc = _mm512_mask_mov_ps(acc, stop, one);
+                c[3] = _mm512_mask_add_epi32(c[3], stop, c[3], ones_i);
+                self.live &= !stop;
+            }
+            self.k = _mm512_mask_add_epi32(self.k, sample & !stop, self.k, ones_i);
+        }
+
+        /// The pixels over the background (`over_background`) and the counts, lane by lane.
+        #[target_feature(enable = "avx512f")]
+        fn finish(
+            &self,
+            f: &PacketFrame<'_>,
+            n: usize,
+            px: &mut [[f32; 3]],
+            counts: &mut [[u32; 4]],
+            work: &mut PacketWork,
+        ) {
+            let rest = _mm512_sub_ps(_mm512_set1_ps(1.0), self.acc);
+            let out = [0, 1, 2].map(|i| {
+                let bg = _mm512_set1_ps(f.background[i]);
+                store(_mm512_add_ps(self.rgb[i], _mm512_mul_ps(rest, bg)))
+            });
+            let cs = self.counts.map(|v| store_u(v));
+            for i in 0..n {
+                px[i] = [out[0][i], out[1][i], out[2][i]];
+                counts[i] = [cs[0][i], cs[1][i], cs[2][i], cs[3][i]];
+            }
+            work.steps += self.steps as u64;
+            work.locates += self.locates as u64;
+        }
+    }
+
+    /// A bundle's rays, up to `IN_FLIGHT` packets of 16 walked together to their ends: a
+    /// packet's rounds are chains of dependent gathers, and the other packets' rounds fill the
+    /// time they wait.
     ///
     /// # Safety
     /// The CPU must support AVX-512F.
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn packet(
+    pub(super) unsafe fn packets(
         f: &PacketFrame<'_>,
         rays: &[(IndexRay, [f64; 3])],
-        px: &mut [[f32; 3]; LANES],
-        counts: &mut [[u32; 4]; LANES],
+        px: &mut [[f32; 3]],
+        counts: &mut [[u32; 4]],
+        work: &mut PacketWork,
     ) {
-        let n = rays.len().min(LANES);
-        let Lanes {
-            o,
-            d,
-            step,
-            offset,
-            leap_scale,
-            l,
-            h,
-            k_first: kf,
-            k_last: kl,
-            live: live_bits,
-        } = lanes(f, rays);
-        let mut k = kf;
-        let k_last = kl;
-        let mut live: __mmask16 = live_bits;
-        let zero = _mm512_setzero_ps();
-        let one = _mm512_set1_ps(1.0);
-        let ones_i = _mm512_set1_epi32(1);
-        let (mut cr, mut cg, mut cb, mut acc) = (zero, zero, zero, zero);
-        let (mut visits, mut samples, mut leaps, mut terminated) = (
-            _mm512_setzero_si512(),
-            _mm512_setzero_si512(),
-            _mm512_setzero_si512(),
-            _mm512_setzero_si512(),
-        );
         let maxc = f.max_cell.map(|x| _mm512_set1_ps(x));
-        let bx = _mm512_set1_epi32(f.bricks[0] as i32);
-        let by = _mm512_set1_epi32(f.bricks[1] as i32);
-        let brick_words = _mm512_set1_epi32(BRICK_WORDS as i32);
-        let apron = _mm512_set1_epi32(APRON as i32);
-        let seven = _mm512_set1_epi32(BRICK as i32 - 1);
-        let ert = _mm512_set1_ps(f.ert);
-        while live != 0 {
-            // The end of the ray.
-            live &= _mm512_cmple_epu32_mask(k, k_last);
-            if live == 0 {
+        let mut ps = [const { None }; BUNDLE_RAYS / LANES];
+        for (p, c) in ps.iter_mut().zip(rays.chunks(LANES)) {
+            *p = Some(Packet::new(f, c));
+        }
+        let ps = &mut ps[..rays.len().div_ceil(LANES)];
+        loop {
+            let mut any = false;
+            for p in ps.iter_mut().flatten() {
+                if p.live != 0 {
+                    p.round(f, &maxc);
+                    any = true;
+                }
+            }
+            if !any {
                 break;
             }
-            // The lattice point (IndexRay::point) and its cell (SampleGrid::locate).
-            let t = _mm512_add_ps(offset, _mm512_mul_ps(_mm512_cvtepi32_ps(k), step));
-            let p = [0, 1, 2].map(|a| _mm512_add_ps(o[a], _mm512_mul_ps(t, d[a])));
-            let mut c = [_mm512_setzero_si512(); 3];
-            let mut fr = [zero; 3];
-            for ax in 0..3 {
-                let x = _mm512_min_ps(_mm512_max_ps(p[ax], zero), maxc[ax]);
-                c[ax] = _mm512_cvttps_epi32(x);
-                let d = _mm512_sub_ps(p[ax], _mm512_cvtepi32_ps(c[ax]));
-                fr[ax] = _mm512_min_ps(_mm512_max_ps(d, zero), one);
-            }
-            // Bricked::base_and_cell.
-            let b3 = c.map(|x| _mm512_srli_epi32::<3>(x));
-            let l3 = c.map(|x| _mm512_and_si512(x, seven));
-            let b = _mm512_add_epi32(
-                b3[0],
-                _mm512_mullo_epi32(bx, _mm512_add_epi32(b3[1], _mm512_mullo_epi32(by, b3[2]))),
-            );
-            let word = _mm512_add_epi32(
-                _mm512_mullo_epi32(b, brick_words),
-                _mm512_add_epi32(
-                    l3[0],
-                    _mm512_mullo_epi32(
-                        apron,
-                        _mm512_add_epi32(l3[1], _mm512_mullo_epi32(apron, l3[2])),
-                    ),
+        }
+        for (i, p) in ps.iter().flatten().enumerate() {
+            let n = (rays.len() - i * LANES).min(LANES);
+            let at = i * LANES;
+            p.finish(f, n, &mut px[at..at + n], &mut counts[at..at + n], work);
+        }
+    }
+
+    /// Each lane's lattice point `k` (`IndexRay::point`), its cell and fraction
+    /// (`SampleGrid::locate`), and `Bricked::base_and_cell`: the cube's first word, the brick
+    /// and the cell within the brick.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn locate(
+        f: &PacketFrame<'_>,
+        o: &[__m512; 3],
+        d: &[__m512; 3],
+        offset: __m512,
+        step: __m512,
+        k: __m512i,
+        maxc: &[__m512; 3],
+    ) -> (__m512i, [__m512; 3], __m512i, [__m512i; 3]) {
+        let (zero, one) = (_mm512_setzero_ps(), _mm512_set1_ps(1.0));
+        let t = _mm512_add_ps(offset, _mm512_mul_ps(_mm512_cvtepi32_ps(k), step));
+        let mut c = [_mm512_setzero_si512(); 3];
+        let mut fr = [zero; 3];
+        for ax in 0..3 {
+            let p = _mm512_add_ps(o[ax], _mm512_mul_ps(t, d[ax]));
+            let x = _mm512_min_ps(_mm512_max_ps(p, zero), maxc[ax]);
+            c[ax] = _mm512_cvttps_epi32(x);
+            let d = _mm512_sub_ps(p, _mm512_cvtepi32_ps(c[ax]));
+            fr[ax] = _mm512_min_ps(_mm512_max_ps(d, zero), one);
+        }
+        let seven = _mm512_set1_epi32(BRICK as i32 - 1);
+        let b3 = c.map(|x| _mm512_srli_epi32::<3>(x));
+        let l3 = c.map(|x| _mm512_and_si512(x, seven));
+        let bx = _mm512_set1_epi32(f.bricks[0] as i32);
+        let by = _mm512_set1_epi32(f.bricks[1] as i32);
+        let b = _mm512_add_epi32(
+            b3[0],
+            _mm512_mullo_epi32(bx, _mm512_add_epi32(b3[1], _mm512_mullo_epi32(by, b3[2]))),
+        );
+        let apron = _mm512_set1_epi32(APRON as i32);
+        let word = _mm512_add_epi32(
+            _mm512_mullo_epi32(b, _mm512_set1_epi32(BRICK_WORDS as i32)),
+            _mm512_add_epi32(
+                l3[0],
+                _mm512_mullo_epi32(
+                    apron,
+                    _mm512_add_epi32(l3[1], _mm512_mullo_epi32(apron, l3[2])),
                 ),
-            );
-            visits = _mm512_mask_add_epi32(visits, live, visits, ones_i);
-            let mut sample = live;
-            if f.cells.is_some() {
-                (k, leaps, sample) = leap_or_skip(f, b, l3, k, live, leap_scale, leaps);
-            }
-            if sample == 0 {
-                continue;
-            }
-            samples = _mm512_mask_add_epi32(samples, sample, samples, ones_i);
-            let s = sample_cube(f, word, fr, sample);
-            let (alpha, mut rgb, visible) = classify(f, s[0], sample);
-            if f.shading && visible != 0 {
-                rgb = shade(f, [s[1], s[2], s[3]], rgb, visible, l, h);
-            }
-            // composite_segment.
-            let wgt = _mm512_mul_ps(_mm512_sub_ps(one, acc), alpha);
-            cr = _mm512_mask_add_ps(cr, visible, cr, _mm512_mul_ps(wgt, rgb[0]));
-            cg = _mm512_mask_add_ps(cg, visible, cg, _mm512_mul_ps(wgt, rgb[1]));
-            cb = _mm512_mask_add_ps(cb, visible, cb, _mm512_mul_ps(wgt, rgb[2]));
-            acc = _mm512_mask_add_ps(acc, visible, acc, wgt);
-            let stop = visible & !_mm512_cmp_ps_mask::<_CMP_LT_OQ>(acc, ert);
-            if stop != 0 {
-                let rest = _mm512_sub_ps(one, acc);
-                cr = _mm512_mask_add_ps(cr, stop, cr, _mm512_mul_ps(rest, rgb[0]));
-                cg = _mm512_mask_add_ps(cg, stop, cg, _mm512_mul_ps(rest, rgb[1]));
-                cb = _mm512_mask_add_ps(cb, stop, cb, _mm512_mul_ps(rest, rgb[2]));
-                acc = _mm512_mask_mov_ps(acc, stop, one);
-                terminated = _mm512_mask_add_epi32(terminated, stop, terminated, ones_i);
-                live &= !stop;
-            }
-            k = _mm512_mask_add_epi32(k, sample & !stop, k, ones_i);
-        }
-        // over_background.
-        let bg = f.background;
-        let rest = _mm512_sub_ps(one, acc);
-        let out = [cr, cg, cb]
-            .iter()
-            .zip(bg)
-            .map(|(c, b)| store(_mm512_add_ps(*c, _mm512_mul_ps(rest, _mm512_set1_ps(b)))))
-            .collect::<Vec<_>>();
-        let cs = [visits, samples, leaps, terminated].map(|v| store_u(v));
-        for i in 0..n {
-            px[i] = [out[0][i], out[1][i], out[2][i]];
-            counts[i] = [cs[0][i], cs[1][i], cs[2][i], cs[3][i]];
-        }
+            ),
+        );
+        (word, fr, b, l3)
     }
 
     /// The trilinear value and gradient (`SampleGrid::sample_base`) of each sampling lane's
@@ -397,13 +514,15 @@ mod avx512 {
         );
         let cube = fetch_cube(f, word, &corners, sample);
         // Trilinear, lane by lane as SampleGrid::sample_base.
-        cube.map(|q| {
+        let mut out = [_mm512_setzero_ps(); 4];
+        for (o, q) in out.iter_mut().zip(&cube) {
             let x00 = lerp(q[0], q[1], fr[0]);
             let x10 = lerp(q[2], q[3], fr[0]);
             let x01 = lerp(q[4], q[5], fr[0]);
             let x11 = lerp(q[6], q[7], fr[0]);
-            lerp(lerp(x00, x10, fr[1]), lerp(x01, x11, fr[1]), fr[2])
-        })
+            *o = lerp(lerp(x00, x10, fr[1]), lerp(x01, x11, fr[1]), fr[2]);
+        }
+        out
     }
 
     /// The table's colour and unit-step opacity at value `v` (`Domain::bin`, the lookup), and

@@ -13,7 +13,7 @@ use vge_volume::{Geometry, Volume};
 use crate::camera::Camera;
 use crate::grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
 use crate::image::Image;
-use crate::packet::PacketFrame;
+use crate::packet::{PacketFrame, PacketWork};
 use crate::prepare::Prepared;
 use crate::settings::{MemoryLayout, Settings};
 use crate::shade::ShadeFrame;
@@ -56,8 +56,8 @@ pub struct Stats {
     pub counts: Counts,
     /// Voxels in the volume.
     pub voxels: u64,
-    /// Rays walked as SIMD packets (the rest took the scalar walk).
-    pub packet_rays: u64,
+    /// What the SIMD packet walk did (rays not walked as packets took the scalar walk).
+    pub packets: PacketWork,
 }
 
 impl Stats {
@@ -163,13 +163,13 @@ impl Renderer {
         trace: &mut Trace,
     ) -> Frame {
         let t0 = Instant::now();
-        let (image, counts, hit, packet_rays) =
+        let (image, counts, hit, packets) =
             self.dispatch::<REC>(prep, camera, width, height, s, trace);
         let stats = Stats {
             ms: t0.elapsed().as_secs_f64() * 1e3,
             rays: (width * height) as u64,
             rays_hit: hit,
-            packet_rays,
+            packets,
             counts,
             voxels: self.voxels,
         };
@@ -206,7 +206,7 @@ impl Renderer {
         height: usize,
         s: &Settings,
         trace: &mut Trace,
-    ) -> (Image, Counts, u64, u64) {
+    ) -> (Image, Counts, u64, PacketWork) {
         let (w, h) = (width, height);
         with_grid!(&self.grid, g => self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, trace))
     }
@@ -221,7 +221,7 @@ impl Renderer {
         height: usize,
         s: &Settings,
         trace: &mut Trace,
-    ) -> (Image, Counts, u64, u64) {
+    ) -> (Image, Counts, u64, PacketWork) {
         let rays = camera.rays(width, height);
         let mut space = RaySpace::new(&self.geometry);
         if let Some((lo, hi)) = s.crop {
@@ -256,7 +256,7 @@ impl Renderer {
         let mut image = Image::new(width, height, s.background);
         let mut counts = Counts::default();
         let mut hit = 0;
-        let mut packet_rays = 0;
+        let mut packets = PacketWork::default();
         for (i, tile) in tiles.into_iter().enumerate() {
             let (x0, y0) = ((i % tx) * T, (i / tx) * T);
             let w = T.min(width - x0);
@@ -265,12 +265,12 @@ impl Renderer {
             }
             counts += tile.counts;
             hit += tile.hit;
-            packet_rays += tile.packet_rays;
+            packets += tile.packets;
             // Traces stay in bundle order: tile by tile, the tile's rays row by row.
             if REC {
                 trace.append(tile.trace);
             }
         }
-        (image, counts, hit, packet_rays)
+        (image, counts, hit, packets)
     }
 }

@@ -104,7 +104,7 @@ impl ShadeFrame {
     }
 
     /// The per-ray vectors for a ray with unit world direction `dir`.
-    #[inline]
+    #[inline(always)]
     pub fn ray(&self, dir: [f64; 3]) -> ShadeRay {
         let v = scale(dir, -1.0);
         let l = match self.p.light {

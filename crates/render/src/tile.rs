@@ -10,7 +10,7 @@ use crate::camera::RayGen;
 use crate::classify::Classifier;
 use crate::composite::{Accum, Adaptive, Composite, PreIntegrated, Reference};
 use crate::grid::{Layout, Word};
-use crate::packet::PacketFrame;
+use crate::packet::{PacketFrame, PacketWork};
 use crate::prepare::Prepared;
 use crate::settings::{Accel, Integrator, Mode, Settings};
 use crate::shade::ShadeFrame;
@@ -45,8 +45,8 @@ pub(crate) struct Tile {
     pub px: Vec<[f32; 3]>,
     pub counts: Counts,
     pub hit: u64,
-    /// Rays walked as packets.
-    pub packet_rays: u64,
+    /// What the packet walk did.
+    pub packets: PacketWork,
     pub trace: Trace,
 }
 

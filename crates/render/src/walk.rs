@@ -112,19 +112,21 @@ impl RaySpace {
     }
 
     /// World point to index space.
+    #[inline(always)]
     pub fn to_index(&self, p: [f64; 3]) -> [f64; 3] {
         let d = sub(p, self.origin);
         self.inv.map(|r| dot(r, d))
     }
 
     /// World direction to index space.
+    #[inline(always)]
     pub fn dir_to_index(&self, d: [f64; 3]) -> [f64; 3] {
         self.inv.map(|r| dot(r, d))
     }
 
     /// The index ray of world ray `(o, d)` (d a unit vector) with samples `step` apart, the first
     /// lattice point at `offset + k * step`, clipped to the kept box and half-spaces.
-    #[inline]
+    #[inline(always)]
     pub fn ray(&self, o: [f64; 3], d: [f64; 3], step: f64, offset: f64) -> IndexRay {
         let oi = self.to_index(o);
         let di = self.dir_to_index(d);

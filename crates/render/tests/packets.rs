@@ -55,8 +55,8 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
                             a.stats.counts, b.stats.counts,
                             "{name}, {p}, {accel:?}, shaded {shaded}: counts differ"
                         );
-                        assert_eq!(a.stats.packet_rays, 0);
-                        assert_eq!(b.stats.packet_rays, 37 * 29, "{name}: packets not taken");
+                        assert_eq!(a.stats.packets.rays, 0);
+                        assert_eq!(b.stats.packets.rays, 37 * 29, "{name}: packets not taken");
                         checked += 1;
                     }
                 }

@@ -151,7 +151,7 @@ mod tests {
                     rays_hit: n as u64,
                     counts: Counts::default(),
                     voxels: 1000,
-                    packet_rays: 0,
+                    packets: Default::default(),
                 },
             },
             trace: t,

@@ -86,6 +86,7 @@ fn frame(a: FrameArgs) -> Result<()> {
     let mut ms = Vec::with_capacity(a.frames);
     let mut samples = 0u64;
     let mut visits = 0u64;
+    let mut packets = vge_render::PacketWork::default();
     for i in 0..a.frames {
         let f = job.renderer.render(
             &prep,
@@ -97,6 +98,7 @@ fn frame(a: FrameArgs) -> Result<()> {
         ms.push(f.stats.ms);
         samples += f.stats.counts.samples;
         visits += f.stats.counts.visits;
+        packets += f.stats.packets;
         pb.inc(1);
     }
     pb.finish_and_clear();
@@ -115,6 +117,10 @@ fn frame(a: FrameArgs) -> Result<()> {
         "visits_per_s": visits as f64 / total_s,
         "samples_per_frame": samples as f64 / a.frames as f64,
         "visits_per_frame": visits as f64 / a.frames as f64,
+        "packet_rays_per_frame": packets.rays as f64 / a.frames as f64,
+        // Mean live lanes per packet sample step, and lanes looking per locate step.
+        "lanes_per_step": (packets.steps > 0).then(|| samples as f64 / packets.steps as f64),
+        "lanes_per_locate": (packets.locates > 0).then(|| visits as f64 / packets.locates as f64),
         "prepare_ms": prepare_ms,
         "distance_ms": prep.distance_ms,
         "encode_ms": prep.encode_ms,
