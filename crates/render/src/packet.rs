@@ -334,8 +334,8 @@ mod avx512 {
                             leap_or_skip(f, b, l3, self.k, inside, r.leap_scale, c[2]);
                     }
                     self.word = _mm512_mask_mov_epi32(self.word, here, w);
-                    for ax in 0..3 {
-                        self.fr[ax] = _mm512_mask_mov_ps(self.fr[ax], here, f3[ax]);
+                    for (x, y) in self.fr.iter_mut().zip(f3) {
+                        *x = _mm512_mask_mov_ps(*x, here, y);
                     }
                     self.ready |= here;
                 }
