@@ -29,7 +29,7 @@ pub struct DistanceMap {
 pub enum Algorithm {
     /// Forward and backward raster sweeps over the 26-neighbourhood (sequential).
     TwoPass,
-    /// Three separable 1D passes (x, y, z), each parallel over lines.
+    /// Three separable 1D passes (x, z, y), each parallel over lines.
     Separable,
 }
 
@@ -64,18 +64,23 @@ impl DistanceMap {
         algorithm: Algorithm,
     ) -> DistanceMap {
         let bd = dims.map(|n| n.div_ceil(block));
+        // One slab of blocks (block z) per task: its cells are z slices bz*block.. of the mask.
         let mut coarse = vec![false; bd[0] * bd[1] * bd[2]];
-        for z in 0..dims[2] {
-            for y in 0..dims[1] {
-                let row = &mask[dims[0] * (y + dims[1] * z)..][..dims[0]];
-                let base = bd[0] * (y / block + bd[1] * (z / block));
-                for (x, &m) in row.iter().enumerate() {
-                    if m {
-                        coarse[base + x / block] = true;
+        let slice = dims[0] * dims[1];
+        coarse
+            .par_chunks_mut(bd[0] * bd[1])
+            .enumerate()
+            .for_each(|(bz, slab)| {
+                let z1 = ((bz + 1) * block).min(dims[2]);
+                for z in bz * block..z1 {
+                    for (y, row) in mask[slice * z..][..slice].chunks_exact(dims[0]).enumerate() {
+                        let out = &mut slab[bd[0] * (y / block)..][..bd[0]];
+                        for (o, cells) in out.iter_mut().zip(row.chunks(block)) {
+                            *o |= cells.iter().any(|&m| m);
+                        }
                     }
                 }
-            }
-        }
+            });
         DistanceMap::build(&coarse, bd, algorithm)
     }
 
@@ -152,13 +157,19 @@ fn two_pass(mask: &[bool], [nx, ny, nz]: [usize; 3]) -> Vec<u8> {
     d
 }
 
-/// "Infinite" distance for the separable passes (larger than any real one, small enough to add).
-const INF: i32 = 1 << 20;
-
 /// Meijster's second phase for the L∞ metric on one line: `out[x] = min_i max(|x - i|, g[i])`.
 /// `s` and `t` are scratch buffers of the line's length.
 fn envelope_line(g: &[i32], out: &mut [i32], s: &mut [usize], t: &mut [i32]) {
     let m = g.len();
+    // A line of clamped distances only (no site nearer than the clamp) stays as it is; so does a
+    // line of zeros and ones (no site can beat its own cell's value).
+    let (lo, hi) = g
+        .iter()
+        .fold((i32::MAX, 0), |(l, h), &v| (l.min(v), h.max(v)));
+    if lo >= MAX_DISTANCE as i32 || hi <= 1 {
+        out.copy_from_slice(g);
+        return;
+    }
     let f = |x: i32, i: usize| (x - i as i32).abs().max(g[i]);
     let sep = |i: usize, u: usize| -> i32 {
         let (i32i, i32u) = (i as i32, u as i32);
@@ -195,72 +206,72 @@ fn envelope_line(g: &[i32], out: &mut [i32], s: &mut [usize], t: &mut [i32]) {
     }
 }
 
+/// The separable transform. Every pass stores its result clamped to [`MAX_DISTANCE`], one byte
+/// per cell: `max(a, min(b, C))` is `min(max(a, b), max(a, C))`, so each later pass computes
+/// `min(true distance, something >= C)`, and the final clamp to C gives the exact clamped
+/// distance. One byte instead of four per cell is a quarter of the memory to touch.
 fn separable(mask: &[bool], [nx, ny, nz]: [usize; 3]) -> Vec<u8> {
+    const C: i32 = MAX_DISTANCE as i32;
+    let clamp = |v: i32| v.min(C) as u8;
     // Pass 1, along x: distance to the nearest visible cell in the row.
-    let mut g: Vec<i32> = vec![INF; mask.len()];
+    let mut g = vec![MAX_DISTANCE; mask.len()];
     g.par_chunks_mut(nx)
         .zip(mask.par_chunks(nx))
         .for_each(|(row, m)| {
-            let mut last = None;
-            for x in 0..nx {
-                if m[x] {
-                    last = Some(x);
-                }
-                if let Some(l) = last {
-                    row[x] = (x - l) as i32;
-                }
+            let mut d = MAX_DISTANCE;
+            for (r, &v) in row.iter_mut().zip(m) {
+                d = if v { 0 } else { d.saturating_add(1) };
+                *r = d;
             }
-            let mut next = None;
-            for x in (0..nx).rev() {
-                if m[x] {
-                    next = Some(x);
-                }
-                if let Some(n) = next {
-                    row[x] = row[x].min((n - x) as i32);
-                }
+            let mut d = MAX_DISTANCE;
+            for (r, &v) in row.iter_mut().zip(m).rev() {
+                d = if v { 0 } else { d.saturating_add(1) };
+                *r = (*r).min(d);
             }
         });
-    // Passes 2 and 3, along y within each z slice, then along z within each y row of slabs.
+    // Pass 2, along z. Per y, the rows (y, 0..nz) are read (contiguous), transposed into one
+    // column per x, enveloped, and written to `h`, laid out y-major ([y][z][x]) so that each y
+    // is one contiguous chunk.
+    let slab = nx * nz;
+    let mut h = vec![0u8; mask.len()];
+    h.par_chunks_mut(slab).enumerate().for_each(|(y, hy)| {
+        let mut cols = vec![0i32; nx * nz];
+        for z in 0..nz {
+            let row = &g[nx * (y + ny * z)..][..nx];
+            for (x, &v) in row.iter().enumerate() {
+                cols[nz * x + z] = v as i32;
+            }
+        }
+        let mut out = vec![0i32; nz];
+        let (mut s, mut t) = (vec![0usize; nz], vec![0i32; nz]);
+        for (x, col) in cols.chunks_exact(nz).enumerate() {
+            envelope_line(col, &mut out, &mut s, &mut t);
+            for (z, &o) in out.iter().enumerate() {
+                hy[x + nx * z] = clamp(o);
+            }
+        }
+    });
+    // Pass 3, along y. Per z, the rows (0..ny, z) of `h` are read (contiguous), transposed into
+    // one column per x, enveloped, and written back into `g`'s slice z (x fastest again).
     let slice = nx * ny;
-    g.par_chunks_mut(slice).for_each(|sl| {
-        let (mut col, mut out) = (vec![0i32; ny], vec![0i32; ny]);
+    g.par_chunks_mut(slice).enumerate().for_each(|(z, gz)| {
+        let mut cols = vec![0i32; nx * ny];
+        for y in 0..ny {
+            let row = &h[slab * y + nx * z..][..nx];
+            for (x, &v) in row.iter().enumerate() {
+                cols[ny * x + y] = v as i32;
+            }
+        }
+        let mut out = vec![0i32; ny];
         let (mut s, mut t) = (vec![0usize; ny], vec![0i32; ny]);
-        for x in 0..nx {
-            for y in 0..ny {
-                col[y] = sl[x + nx * y];
-            }
-            envelope_line(&col, &mut out, &mut s, &mut t);
-            for y in 0..ny {
-                sl[x + nx * y] = out[y];
+        for (x, col) in cols.chunks_exact(ny).enumerate() {
+            envelope_line(col, &mut out, &mut s, &mut t);
+            for (y, &o) in out.iter().enumerate() {
+                gz[x + nx * y] = clamp(o);
             }
         }
     });
-    // Along z: work on columns gathered per (x, y); split the columns over threads by y.
-    let cols: Vec<Vec<u8>> = (0..ny)
-        .into_par_iter()
-        .map(|y| {
-            let (mut col, mut out) = (vec![0i32; nz], vec![0i32; nz]);
-            let (mut s, mut t) = (vec![0usize; nz], vec![0i32; nz]);
-            let mut res = vec![0u8; nx * nz];
-            for x in 0..nx {
-                for z in 0..nz {
-                    col[z] = g[x + nx * (y + ny * z)];
-                }
-                envelope_line(&col, &mut out, &mut s, &mut t);
-                for z in 0..nz {
-                    res[x + nx * z] = out[z].min(MAX_DISTANCE as i32) as u8;
-                }
-            }
-            res
-        })
-        .collect();
-    let mut d = vec![0u8; mask.len()];
-    d.par_chunks_mut(slice).enumerate().for_each(|(z, sl)| {
-        for (y, col) in cols.iter().enumerate() {
-            sl[nx * y..nx * (y + 1)].copy_from_slice(&col[nx * z..nx * (z + 1)]);
-        }
-    });
-    d
+    g
 }
 
 #[cfg(test)]
@@ -335,6 +346,21 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Distances past the clamp along every axis: the passes store clamped bytes, and the
+    /// result must still be the exact clamped distance.
+    #[test]
+    fn clamped_passes_stay_exact_past_the_clamp() {
+        let dims = [300, 270, 4];
+        let mut mask = vec![false; dims[0] * dims[1] * dims[2]];
+        for (x, y, z) in [(0, 0, 0), (10, 260, 3), (40, 130, 2)] {
+            mask[x + dims[0] * (y + dims[1] * z)] = true;
+        }
+        let want = brute(&mask, dims);
+        assert!(want.contains(&255) && want.iter().any(|&d| d > 200 && d < 255));
+        assert_eq!(separable(&mask, dims), want);
+        assert_eq!(two_pass(&mask, dims), want);
     }
 
     #[test]

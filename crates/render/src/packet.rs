@@ -726,7 +726,10 @@ mod avx512 {
         rgb.map(|c| _mm512_min_ps(_mm512_add_ps(_mm512_mul_ps(c, dif), spc), one))
     }
 
-    /// The 8 corners' value and gradient lanes (value, g0, g1, g2), each as 16 f32.
+    /// The 8 corners' value and gradient lanes (value, g0, g1, g2), each as 16 f32. The words
+    /// are read as qwords, 8 lanes per gather: an 8-bit word's x neighbour is the next dword,
+    /// so one qword holds both x corners; a 16-bit word is one qword. Half the loads of dword
+    /// gathers; two permutes sort the halves back into lanes.
     #[inline]
     #[target_feature(enable = "avx512f")]
     fn fetch_cube(
@@ -737,45 +740,67 @@ mod avx512 {
     ) -> [[__m512; 8]; 4] {
         let mut out = [[_mm512_setzero_ps(); 8]; 4];
         let base = f.words.as_ptr();
-        for (j, &o) in corners.iter().enumerate() {
-            let idx = _mm512_add_epi32(word, _mm512_set1_epi32(o));
-            if f.lane_bytes == 1 {
-                // SAFETY: idx + 0 <= word + corners[7] < word_count (asserted by the caller on
-                // these lanes), and each word is one dword of `words`.
-                let w = unsafe {
-                    _mm512_mask_i32gather_epi32::<4>(_mm512_setzero_si512(), mask, idx, base.cast())
-                };
-                // Sign-extend each byte (SSE2 path: the same values as i8 -> i32 -> f32).
-                out[0][j] = _mm512_cvtepi32_ps(_mm512_srai_epi32::<24>(_mm512_slli_epi32::<24>(w)));
-                out[1][j] = _mm512_cvtepi32_ps(_mm512_srai_epi32::<24>(_mm512_slli_epi32::<16>(w)));
-                out[2][j] = _mm512_cvtepi32_ps(_mm512_srai_epi32::<24>(_mm512_slli_epi32::<8>(w)));
-                out[3][j] = _mm512_cvtepi32_ps(_mm512_srai_epi32::<24>(w));
-            } else {
-                let lo_idx = _mm512_slli_epi32::<1>(idx);
-                let hi_idx = _mm512_add_epi32(lo_idx, _mm512_set1_epi32(1));
-                // SAFETY: as above; each word is two dwords of `words` (2 * idx and 2 * idx + 1).
+        let (m_lo, m_hi) = (mask as __mmask8, (mask >> 8) as __mmask8);
+        let even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+        let odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+        // The qwords at `idx` (in units of SCALE bytes) of lanes 0-7 and 8-15, split into
+        // their low and high dwords, 16 lanes each.
+        macro_rules! qwords {
+            ($idx:expr, $scale:literal) => {{
+                let idx = $idx;
+                let z = _mm512_setzero_si512();
+                // SAFETY: the caller asserted word + corners[7] < word_count on the masked
+                // lanes; the qword read here ends at or before the end of the word
+                // `word + corners[j] + 1` (8-bit words) or `word + corners[j]` (16-bit), so
+                // inside `words`.
                 let (lo, hi) = unsafe {
                     (
-                        _mm512_mask_i32gather_epi32::<4>(
-                            _mm512_setzero_si512(),
-                            mask,
-                            lo_idx,
+                        _mm512_mask_i32gather_epi64::<$scale>(
+                            z,
+                            m_lo,
+                            _mm512_castsi512_si256(idx),
                             base.cast(),
                         ),
-                        _mm512_mask_i32gather_epi32::<4>(
-                            _mm512_setzero_si512(),
-                            mask,
-                            hi_idx,
+                        _mm512_mask_i32gather_epi64::<$scale>(
+                            z,
+                            m_hi,
+                            _mm512_extracti64x4_epi64::<1>(idx),
                             base.cast(),
                         ),
                     )
                 };
-                out[0][j] =
-                    _mm512_cvtepi32_ps(_mm512_srai_epi32::<16>(_mm512_slli_epi32::<16>(lo)));
-                out[1][j] = _mm512_cvtepi32_ps(_mm512_srai_epi32::<16>(lo));
-                out[2][j] =
-                    _mm512_cvtepi32_ps(_mm512_srai_epi32::<16>(_mm512_slli_epi32::<16>(hi)));
-                out[3][j] = _mm512_cvtepi32_ps(_mm512_srai_epi32::<16>(hi));
+                (
+                    _mm512_permutex2var_epi32(lo, even, hi),
+                    _mm512_permutex2var_epi32(lo, odd, hi),
+                )
+            }};
+        }
+        // Sign-extend each byte or half of a dword (the same values as i8/i16 -> i32 -> f32).
+        let b0 =
+            |w: __m512i| _mm512_cvtepi32_ps(_mm512_srai_epi32::<24>(_mm512_slli_epi32::<24>(w)));
+        let b1 =
+            |w: __m512i| _mm512_cvtepi32_ps(_mm512_srai_epi32::<24>(_mm512_slli_epi32::<16>(w)));
+        let b2 =
+            |w: __m512i| _mm512_cvtepi32_ps(_mm512_srai_epi32::<24>(_mm512_slli_epi32::<8>(w)));
+        let b3 = |w: __m512i| _mm512_cvtepi32_ps(_mm512_srai_epi32::<24>(w));
+        let h0 =
+            |w: __m512i| _mm512_cvtepi32_ps(_mm512_srai_epi32::<16>(_mm512_slli_epi32::<16>(w)));
+        let h1 = |w: __m512i| _mm512_cvtepi32_ps(_mm512_srai_epi32::<16>(w));
+        if f.lane_bytes == 1 {
+            for j in 0..4 {
+                let (a, b) = qwords!(_mm512_add_epi32(word, _mm512_set1_epi32(corners[2 * j])), 4);
+                for (ch, ex) in [b0, b1, b2, b3].iter().enumerate() {
+                    out[ch][2 * j] = ex(a);
+                    out[ch][2 * j + 1] = ex(b);
+                }
+            }
+        } else {
+            for (j, &o) in corners.iter().enumerate() {
+                let (lo, hi) = qwords!(_mm512_add_epi32(word, _mm512_set1_epi32(o)), 8);
+                out[0][j] = h0(lo);
+                out[1][j] = h1(lo);
+                out[2][j] = h0(hi);
+                out[3][j] = h1(hi);
             }
         }
         out
