@@ -206,13 +206,32 @@ fn envelope_line(g: &[i32], out: &mut [i32], s: &mut [usize], t: &mut [i32]) {
     }
 }
 
+/// One pass of the separable transform across `n` rows of `nx` cells: `row(j)` is row j (read
+/// whole, contiguous; a column read cell by cell would touch a new page at every j), the rows
+/// are transposed into one column per x, each column enveloped, and the result written to `dst`
+/// as `dst[x + nx * j]`, clamped to [`MAX_DISTANCE`].
+fn envelope_across_rows<'a>(nx: usize, n: usize, row: impl Fn(usize) -> &'a [u8], dst: &mut [u8]) {
+    let mut cols = vec![0i32; nx * n];
+    for j in 0..n {
+        for (x, &v) in row(j).iter().enumerate() {
+            cols[n * x + j] = v as i32;
+        }
+    }
+    let mut out = vec![0i32; n];
+    let (mut s, mut t) = (vec![0usize; n], vec![0i32; n]);
+    for (x, col) in cols.chunks_exact(n).enumerate() {
+        envelope_line(col, &mut out, &mut s, &mut t);
+        for (j, &o) in out.iter().enumerate() {
+            dst[x + nx * j] = o.min(MAX_DISTANCE as i32) as u8;
+        }
+    }
+}
+
 /// The separable transform. Every pass stores its result clamped to [`MAX_DISTANCE`], one byte
 /// per cell: `max(a, min(b, C))` is `min(max(a, b), max(a, C))`, so each later pass computes
 /// `min(true distance, something >= C)`, and the final clamp to C gives the exact clamped
 /// distance. One byte instead of four per cell is a quarter of the memory to touch.
 fn separable(mask: &[bool], [nx, ny, nz]: [usize; 3]) -> Vec<u8> {
-    const C: i32 = MAX_DISTANCE as i32;
-    let clamp = |v: i32| v.min(C) as u8;
     // Pass 1, along x: distance to the nearest visible cell in the row.
     let mut g = vec![MAX_DISTANCE; mask.len()];
     g.par_chunks_mut(nx)
@@ -229,47 +248,16 @@ fn separable(mask: &[bool], [nx, ny, nz]: [usize; 3]) -> Vec<u8> {
                 *r = (*r).min(d);
             }
         });
-    // Pass 2, along z. Per y, the rows (y, 0..nz) are read (contiguous), transposed into one
-    // column per x, enveloped, and written to `h`, laid out y-major ([y][z][x]) so that each y
-    // is one contiguous chunk.
+    // Pass 2, along z: per y, the rows (y, 0..nz) into `h`, laid out y-major ([y][z][x]) so
+    // that each y is one contiguous chunk.
     let slab = nx * nz;
     let mut h = vec![0u8; mask.len()];
     h.par_chunks_mut(slab).enumerate().for_each(|(y, hy)| {
-        let mut cols = vec![0i32; nx * nz];
-        for z in 0..nz {
-            let row = &g[nx * (y + ny * z)..][..nx];
-            for (x, &v) in row.iter().enumerate() {
-                cols[nz * x + z] = v as i32;
-            }
-        }
-        let mut out = vec![0i32; nz];
-        let (mut s, mut t) = (vec![0usize; nz], vec![0i32; nz]);
-        for (x, col) in cols.chunks_exact(nz).enumerate() {
-            envelope_line(col, &mut out, &mut s, &mut t);
-            for (z, &o) in out.iter().enumerate() {
-                hy[x + nx * z] = clamp(o);
-            }
-        }
+        envelope_across_rows(nx, nz, |z| &g[nx * (y + ny * z)..][..nx], hy);
     });
-    // Pass 3, along y. Per z, the rows (0..ny, z) of `h` are read (contiguous), transposed into
-    // one column per x, enveloped, and written back into `g`'s slice z (x fastest again).
-    let slice = nx * ny;
-    g.par_chunks_mut(slice).enumerate().for_each(|(z, gz)| {
-        let mut cols = vec![0i32; nx * ny];
-        for y in 0..ny {
-            let row = &h[slab * y + nx * z..][..nx];
-            for (x, &v) in row.iter().enumerate() {
-                cols[ny * x + y] = v as i32;
-            }
-        }
-        let mut out = vec![0i32; ny];
-        let (mut s, mut t) = (vec![0usize; ny], vec![0i32; ny]);
-        for (x, col) in cols.chunks_exact(ny).enumerate() {
-            envelope_line(col, &mut out, &mut s, &mut t);
-            for (y, &o) in out.iter().enumerate() {
-                gz[x + nx * y] = clamp(o);
-            }
-        }
+    // Pass 3, along y: per z, the rows (0..ny, z) of `h` back into `g`'s slice z (x fastest).
+    g.par_chunks_mut(nx * ny).enumerate().for_each(|(z, gz)| {
+        envelope_across_rows(nx, ny, |y| &h[slab * y + nx * z..][..nx], gz);
     });
     g
 }

@@ -17,16 +17,13 @@ use crate::prepare::Prepared;
 use crate::settings::Settings;
 use crate::shade::{SPEC_BINS, ShadeFrame};
 use crate::tile::{BUNDLE, Tile};
-use crate::walk::{IndexRay, Medium};
+use crate::walk::{IndexRay, LEAP_MARGIN, Medium};
 
 /// Rays per packet.
 pub(crate) const LANES: usize = 16;
 
 /// Rays per bundle: the packets of a bundle are in flight together.
 const BUNDLE_RAYS: usize = BUNDLE * BUNDLE;
-
-/// Index-space points this far inside a leap's radius are the last skipped (walk.rs's margin).
-const LEAP_MARGIN: f32 = 1e-3;
 
 /// True when this CPU runs the AVX-512 packet walk (checked once).
 pub(crate) fn has_avx512() -> bool {
@@ -143,24 +140,25 @@ impl<'a> PacketFrame<'a> {
         })
     }
 
-    /// The bundle's rays, as packets of 16 in flight together, into `tile` (pixels in ray
-    /// order, counts).
+    /// The bundle's rays, as packets of 16 in flight together (up to a bundle's worth at a
+    /// time), into `tile` (pixels in ray order, counts).
     pub fn bundle(&self, rays: &[(IndexRay, [f64; 3])], tile: &mut Tile) {
         tile.packets.rays += rays.len() as u64;
-        let rays = &rays[..rays.len().min(BUNDLE_RAYS)];
-        let mut px = [[0f32; 3]; BUNDLE_RAYS];
-        let mut counts = [[0u32; 4]; BUNDLE_RAYS];
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: a PacketFrame exists only when the CPU has AVX-512F (`new` checked it).
-        unsafe {
-            avx512::packets(self, rays, &mut px, &mut counts, &mut tile.packets);
-        }
-        tile.px.extend_from_slice(&px[..rays.len()]);
-        for c in &counts[..rays.len()] {
-            tile.counts.visits += c[0] as u64;
-            tile.counts.samples += c[1] as u64;
-            tile.counts.leaps += c[2] as u64;
-            tile.counts.terminated += c[3] as u64;
+        for group in rays.chunks(BUNDLE_RAYS) {
+            let mut px = [[0f32; 3]; BUNDLE_RAYS];
+            let mut counts = [[0u32; 4]; BUNDLE_RAYS];
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: a PacketFrame exists only when the CPU has AVX-512F (`new` checked it).
+            unsafe {
+                avx512::packets(self, group, &mut px, &mut counts, &mut tile.packets);
+            }
+            tile.px.extend_from_slice(&px[..group.len()]);
+            for c in &counts[..group.len()] {
+                tile.counts.visits += c[0] as u64;
+                tile.counts.samples += c[1] as u64;
+                tile.counts.leaps += c[2] as u64;
+                tile.counts.terminated += c[3] as u64;
+            }
         }
     }
 }
@@ -406,7 +404,7 @@ mod avx512 {
         }
     }
 
-    /// A bundle's rays, up to `IN_FLIGHT` packets of 16 walked together to their ends: a
+    /// A bundle's rays (at most `BUNDLE_RAYS`), its packets of 16 walked together to their ends: a
     /// packet's rounds are chains of dependent gathers, and the other packets' rounds fill the
     /// time they wait.
     ///

@@ -237,7 +237,7 @@ impl std::ops::AddAssign for Counts {
 
 /// Index-space points this far inside a leap's proven-empty radius are the last skipped; the
 /// margin absorbs float rounding in the positions, so leaping can never skip a visible cell.
-const LEAP_MARGIN: f32 = 1e-3;
+pub(crate) const LEAP_MARGIN: f32 = 1e-3;
 
 /// `ceil` for non-negative x without a libm call (x86-64's baseline has no rounding instruction).
 // max/min rather than clamp: they map NaN to the bound instead of propagating it.
