@@ -213,8 +213,9 @@ pub struct SceneArgs {
     /// Memory layout of the sample grid (for measurements): bricked or linear.
     #[arg(long, default_value_t = MemoryLayout::Bricked, value_parser = names::<MemoryLayout>(), help_heading = "Rendering")]
     pub layout: MemoryLayout,
-    /// Instructions that walk the rays: auto (AVX-512 packets of 16 rays where they apply), avx512
-    /// (refused on a CPU without it) or scalar (one ray at a time). The image is the same.
+    /// Instructions that walk the rays: auto (AVX-512 packets of 16 rays where they apply, else
+    /// AVX2 packets of 8), avx512 or avx2 (refused on a CPU without it) or scalar (one ray at a
+    /// time). The image is the same.
     #[arg(long, default_value_t = Simd::Auto, value_parser = names::<Simd>(), help_heading = "Rendering")]
     pub simd: Simd,
     /// Replay a peers' scene file (its TF, shading, step, image size and camera path).
@@ -236,8 +237,8 @@ pub fn flag_error(e: SettingsError) -> anyhow::Error {
         SettingsError::Crop => "--crop bounds must be finite".into(),
         // The parser refuses non-finite and zero normals, so only the count is left.
         SettingsError::Planes => format!("at most {MAX_CLIP_PLANES} --clip planes"),
-        SettingsError::Simd => {
-            "--simd avx512: this CPU has no AVX-512F (use auto or scalar)".into()
+        SettingsError::Simd(missing) => {
+            format!("--simd: this CPU has no {missing} (use auto or scalar)")
         }
     };
     anyhow::Error::msg(msg)

@@ -56,17 +56,24 @@ fn every_simd_path_writes_the_same_bytes() {
     assert_eq!(json(&scalar)["packet_rays"], 0);
     let (auto, auto_png) = render("auto");
     let auto = json(&auto);
-    let (avx512, avx512_png) = render("avx512");
-    if is_x86_feature_detected!("avx512f") {
+    for (simd, feature, name) in [
+        ("avx512", is_x86_feature_detected!("avx512f"), "AVX-512"),
+        ("avx2", is_x86_feature_detected!("avx2"), "AVX2"),
+    ] {
+        let (forced, png) = render(simd);
+        if feature {
+            assert_eq!(json(&forced)["packet_rays"], 61 * 47, "{simd}");
+            assert_eq!(
+                std::fs::read(&png).unwrap(),
+                std::fs::read(&scalar_png).unwrap()
+            );
+        } else {
+            assert_ne!(forced.code, 0);
+            assert!(forced.stderr.contains(name), "{}", forced.stderr);
+        }
+    }
+    if is_x86_feature_detected!("avx512f") || is_x86_feature_detected!("avx2") {
         assert_eq!(auto["packet_rays"], 61 * 47, "{auto}");
-        assert_eq!(json(&avx512)["packet_rays"], 61 * 47);
-        assert_eq!(
-            std::fs::read(&avx512_png).unwrap(),
-            std::fs::read(&scalar_png).unwrap()
-        );
-    } else {
-        assert_ne!(avx512.code, 0);
-        assert!(avx512.stderr.contains("AVX-512"), "{}", avx512.stderr);
     }
     assert_eq!(
         std::fs::read(&auto_png).unwrap(),

@@ -1,8 +1,9 @@
 //! The inner loop against the CPU's limit. `minimal` is the simplest trilinear-sample-and-
 //! composite loop there is (value only, u8 voxels in file order, one table lookup, front-to-back
 //! compositing, no leaping, no shading); `walk_*` is vge's scalar ray walk with its visitors on
-//! the same rays, `walk_*_packets` the AVX-512 packet walk (where the CPU has it; the same
-//! pixels). Each iteration renders one 64x64-ray bundle group of parallel rays through the engine.
+//! the same rays, `walk_*_avx512` and `walk_*_avx2` the packet walks (where the CPU has them;
+//! the same pixels). Each iteration renders one 64x64-ray bundle group of parallel rays through
+//! the engine.
 //!
 //! cargo bench -p vge-render --bench inner
 
@@ -101,19 +102,24 @@ fn bench(cr: &mut Criterion) {
             Accel::LeapErt,
         ),
     ] {
-        // The scalar walk, and the packet walk where this CPU has it (the same pixels).
-        for (suffix, simd) in [("", Simd::Scalar), ("_packets", Simd::Auto)] {
+        // The scalar walk, and each packet walk this CPU has (the same pixels).
+        let paths = [
+            ("", Simd::Scalar),
+            ("_avx512", Simd::Avx512),
+            ("_avx2", Simd::Avx2),
+        ];
+        for (suffix, simd) in paths {
             let s = Settings {
                 shading,
                 accel,
                 simd,
                 ..Settings::default()
             };
+            if s.validate(1.0).is_err() {
+                continue; // this CPU lacks the path
+            }
             let prep = r.prepare(&tf, &s);
             let f = r.render(&prep, &cam, 64, 64, &s);
-            if simd == Simd::Auto && f.stats.packets.rays == 0 {
-                continue; // no packet path on this CPU
-            }
             g.throughput(Throughput::Elements(f.stats.counts.samples));
             g.bench_function(format!("{name}{suffix}"), |b| {
                 b.iter(|| r.render(&prep, &cam, 64, 64, &s))

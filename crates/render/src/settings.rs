@@ -78,11 +78,14 @@ pub enum MemoryLayout {
 /// Which instructions walk the rays of a bundle.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Simd {
-    /// The fastest this CPU has (AVX-512 packets where they apply, else the scalar walk).
+    /// The fastest this CPU has (AVX-512 packets where they apply, else AVX2 packets, else
+    /// the scalar walk).
     #[default]
     Auto,
     /// 16-ray AVX-512 packets where they apply (refused on a CPU without AVX-512F).
     Avx512,
+    /// 8-ray AVX2 packets where they apply (refused on a CPU without AVX2).
+    Avx2,
     /// One ray at a time: the reference walk.
     Scalar,
 }
@@ -149,7 +152,7 @@ crate::name_table!(Encoder, "encoder", [
     Exhaustive => "exhaustive",
 ]);
 crate::name_table!(Integrator, "integrator", [Rectangle => "rectangle", PreIntegrated => "preintegrated"]);
-crate::name_table!(Simd, "simd", [Auto => "auto", Avx512 => "avx512", Scalar => "scalar"]);
+crate::name_table!(Simd, "simd", [Auto => "auto", Avx512 => "avx512", Avx2 => "avx2", Scalar => "scalar"]);
 crate::name_table!(MemoryLayout, "layout", [Bricked => "bricked", Linear => "linear"]);
 
 impl Mode {
@@ -293,8 +296,8 @@ pub enum SettingsError {
     #[error("at most 6 clip planes, each with a finite point and a finite, non-zero normal")]
     Planes,
     /// SIMD instructions this CPU lacks.
-    #[error("this CPU has no AVX-512F: choose simd auto or scalar")]
-    Simd,
+    #[error("this CPU has no {0}: choose simd auto or scalar")]
+    Simd(&'static str),
 }
 
 impl Settings {
@@ -385,8 +388,8 @@ impl Settings {
         if self.planes.len() > MAX_CLIP_PLANES || !self.planes.iter().all(plane_ok) {
             return Err(SettingsError::Planes);
         }
-        if self.simd == Simd::Avx512 && !crate::packet::has_avx512() {
-            return Err(SettingsError::Simd);
+        if let Some(missing) = crate::packet::missing(self.simd) {
+            return Err(SettingsError::Simd(missing));
         }
         Ok(())
     }

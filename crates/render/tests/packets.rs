@@ -1,6 +1,7 @@
-//! The packet walk is the scalar walk, 16 rays at a time: on every shared dataset and preset,
-//! leaping on and off, termination on and off, shaded and not, perspective and parallel, the
-//! packet render equals the scalar one bit for bit, counts included.
+//! The packet walk is the scalar walk, 16 (AVX-512) or 8 (AVX2) rays at a time: on every shared
+//! dataset and preset, leaping on and off, termination on and off, shaded and not, perspective
+//! and parallel, each packet path this CPU has renders the scalar image bit for bit, counts
+//! included.
 
 mod common;
 
@@ -13,8 +14,15 @@ fn bits(rgb: &[[f32; 3]]) -> Vec<u32> {
 
 #[test]
 fn packets_equal_the_scalar_walk_bit_for_bit() {
-    if !is_x86_feature_detected!("avx512f") {
-        eprintln!("skipping: this CPU has no AVX-512F");
+    let mut paths = Vec::new();
+    if is_x86_feature_detected!("avx512f") {
+        paths.push(Simd::Avx512);
+    }
+    if is_x86_feature_detected!("avx2") {
+        paths.push(Simd::Avx2);
+    }
+    if paths.is_empty() {
+        eprintln!("skipping: this CPU has neither AVX-512F nor AVX2");
         return;
     }
     let mut vols = vec![("engine".to_string(), common::engine())];
@@ -39,24 +47,24 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
                         jitter: (!shaded).then_some(7),
                         ..Settings::default()
                     };
-                    let packets = Settings {
-                        simd: Simd::Avx512,
-                        ..scalar.clone()
-                    };
                     let prep = r.prepare(&tf, &scalar);
                     for cam in &cams {
                         let a = r.render(&prep, cam, 37, 29, &scalar);
-                        let b = r.render(&prep, cam, 37, 29, &packets);
-                        assert!(
-                            bits(&a.image.rgb) == bits(&b.image.rgb),
-                            "{name}, {p}, {accel:?}, shaded {shaded}: the packet image differs"
-                        );
-                        assert_eq!(
-                            a.stats.counts, b.stats.counts,
-                            "{name}, {p}, {accel:?}, shaded {shaded}: counts differ"
-                        );
                         assert_eq!(a.stats.packets.rays, 0);
-                        assert_eq!(b.stats.packets.rays, 37 * 29, "{name}: packets not taken");
+                        for &simd in &paths {
+                            let packets = Settings {
+                                simd,
+                                ..scalar.clone()
+                            };
+                            let b = r.render(&prep, cam, 37, 29, &packets);
+                            let what = format!("{name}, {p}, {accel:?}, shaded {shaded}, {simd:?}");
+                            assert!(
+                                bits(&a.image.rgb) == bits(&b.image.rgb),
+                                "{what}: the packet image differs"
+                            );
+                            assert_eq!(a.stats.counts, b.stats.counts, "{what}: counts differ");
+                            assert_eq!(b.stats.packets.rays, 37 * 29, "{what}: packets not taken");
+                        }
                         checked += 1;
                     }
                 }

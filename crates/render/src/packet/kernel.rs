@@ -1,0 +1,570 @@
+//! The packet walk itself, written once over [`Isa`]: each lane is one ray doing what
+//! `Walker::step` and the rectangle-rule `Classifier` do, operation for operation in the same
+//! IEEE order. The entry points at the end compile it for AVX-512F and for AVX2.
+
+use super::isa::Isa;
+use super::{BUNDLE_RAYS, PacketFrame, PacketWork};
+use crate::grid::{APRON, BRICK, BRICK_CELLS, BRICK_WORDS};
+use crate::shade::SPEC_BINS;
+use crate::walk::{IndexRay, LEAP_MARGIN};
+
+/// The most packets a bundle has: 64 rays in packets of 8 (AVX2).
+const MAX_PACKETS: usize = BUNDLE_RAYS / 8;
+
+/// `a + (b - a) * t`, as `F4::lerp`.
+#[inline(always)]
+fn lerp<S: Isa>(x: S, a: S::F, b: S::F, t: S::F) -> S::F {
+    x.add(a, x.mul(x.sub(b, a), t))
+}
+
+/// A packet's rays, one per lane.
+struct Lanes<S: Isa> {
+    o: [S::F; 3],
+    d: [S::F; 3],
+    step: S::F,
+    offset: S::F,
+    leap_scale: S::F,
+    l: [S::F; 3],
+    h: [S::F; 3],
+    k_first: S::I,
+    k_last: S::I,
+    live: S::M,
+}
+
+/// The rays as lanes: origin, direction, step, offset, leap scale and the shading vectors l and
+/// h (from `ShadeFrame::ray`, the scalar code), first and last lattice points, and the rays that
+/// enter the volume.
+#[inline(always)]
+fn lanes<S: Isa>(x: S, f: &PacketFrame<'_>, rays: &[(IndexRay, [f64; 3])]) -> Lanes<S> {
+    let n = rays.len().min(S::LANES);
+    let mut a = [[0f32; 16]; 15];
+    let mut kf = [0u32; 16];
+    let mut kl = [0u32; 16];
+    let mut live_bits = 0u32;
+    for (i, (r, d)) in rays.iter().take(n).enumerate() {
+        let sr = f.shade.ray(*d);
+        let (l, h) = (sr.l, sr.h);
+        let v = [
+            r.origin[0],
+            r.origin[1],
+            r.origin[2],
+            r.dir[0],
+            r.dir[1],
+            r.dir[2],
+            r.step,
+            r.offset,
+            r.leap_scale,
+            l[0],
+            l[1],
+            l[2],
+            h[0],
+            h[1],
+            h[2],
+        ];
+        for (j, v) in v.into_iter().enumerate() {
+            a[j][i] = v;
+        }
+        kf[i] = r.k_first;
+        kl[i] = r.k_last;
+        if !r.is_empty() {
+            live_bits |= 1 << i;
+        }
+    }
+    let mut v = [x.splat(0.0); 15];
+    for (v, a) in v.iter_mut().zip(&a) {
+        *v = x.load(a);
+    }
+    Lanes {
+        o: [v[0], v[1], v[2]],
+        d: [v[3], v[4], v[5]],
+        step: v[6],
+        offset: v[7],
+        leap_scale: v[8],
+        l: [v[9], v[10], v[11]],
+        h: [v[12], v[13], v[14]],
+        k_first: x.load_i(&kf),
+        k_last: x.load_i(&kl),
+        live: x.mask(live_bits),
+    }
+}
+
+/// A packet in flight: its rays' lanes, where each is, and what each has composited.
+struct Packet<S: Isa> {
+    r: Lanes<S>,
+    k: S::I,
+    live: S::M,
+    /// Lanes whose next sample is located: its cube's first word and fractions are held.
+    ready: S::M,
+    word: S::I,
+    fr: [S::F; 3],
+    rgb: [S::F; 3],
+    acc: S::F,
+    /// Visits, samples, leaps and terminations per lane.
+    counts: [S::I; 4],
+    steps: u32,
+    locates: u32,
+}
+
+impl<S: Isa> Packet<S> {
+    #[inline(always)]
+    fn new(x: S, f: &PacketFrame<'_>, rays: &[(IndexRay, [f64; 3])]) -> Packet<S> {
+        let r = lanes(x, f, rays);
+        let (z, zi) = (x.splat(0.0), x.splat_i(0));
+        Packet {
+            k: r.k_first,
+            live: r.live,
+            r,
+            ready: x.mask(0),
+            word: zi,
+            fr: [z; 3],
+            rgb: [z; 3],
+            acc: z,
+            counts: [zi; 4],
+            steps: 0,
+            locates: 0,
+        }
+    }
+
+    #[inline(always)]
+    fn is_live(&self, x: S) -> bool {
+        x.bits(self.live) != 0
+    }
+
+    /// One round: the lanes still looking for their next sample locate it (leap, step over an
+    /// empty cell, or stop at a cell to sample; rays past their end die), then the lanes that
+    /// have one sample, shade and composite it (and may terminate).
+    #[inline(always)]
+    fn round(&mut self, x: S, f: &PacketFrame<'_>, maxc: &[S::F; 3]) {
+        let ones = x.splat_i(1);
+        let r = &self.r;
+        let looking = x.andnot(self.live, self.ready);
+        if x.bits(looking) != 0 {
+            let inside = x.and(looking, x.le_u(self.k, r.k_last));
+            self.live = x.andnot(self.live, x.andnot(looking, inside));
+            if x.bits(inside) != 0 {
+                self.locates += 1;
+                let (w, f3, b, l3) = locate(x, f, r, self.k, maxc);
+                let c = &mut self.counts;
+                c[0] = x.add_on_i(inside, c[0], ones);
+                let mut here = inside;
+                if f.cells.is_some() {
+                    (self.k, c[2], here) =
+                        leap_or_skip(x, f, b, l3, self.k, inside, r.leap_scale, c[2]);
+                }
+                self.word = x.blend_i(here, self.word, w);
+                for (v, n) in self.fr.iter_mut().zip(f3) {
+                    *v = x.blend(here, *v, n);
+                }
+                self.ready = x.or(self.ready, here);
+            }
+        }
+        if x.bits(self.ready) != 0 {
+            self.sample(x, f);
+        }
+    }
+
+    /// The ready lanes' samples: cube, table, shading, compositing, termination.
+    #[inline(always)]
+    fn sample(&mut self, x: S, f: &PacketFrame<'_>) {
+        let (one, ones) = (x.splat(1.0), x.splat_i(1));
+        let sample = self.ready;
+        self.ready = x.mask(0);
+        self.steps += 1;
+        let c = &mut self.counts;
+        c[1] = x.add_on_i(sample, c[1], ones);
+        let s = sample_cube(x, f, self.word, self.fr, sample);
+        let (alpha, mut rgb, visible) = classify(x, f, s[0], sample);
+        if f.shading && x.bits(visible) != 0 {
+            rgb = shade(x, f, [s[1], s[2], s[3]], rgb, visible, self.r.l, self.r.h);
+        }
+        // composite_segment.
+        let acc = self.acc;
+        let wgt = x.mul(x.sub(one, acc), alpha);
+        for (c, v) in self.rgb.iter_mut().zip(rgb) {
+            *c = x.add_on(visible, *c, x.mul(wgt, v));
+        }
+        let acc = x.add_on(visible, acc, wgt);
+        let stop = x.andnot(visible, x.lt(acc, x.splat(f.ert)));
+        self.acc = acc;
+        if x.bits(stop) != 0 {
+            let rest = x.sub(one, acc);
+            for (c, v) in self.rgb.iter_mut().zip(rgb) {
+                *c = x.add_on(stop, *c, x.mul(rest, v));
+            }
+            self.acc = x.blend(stop, acc, one);
+            c[3] = x.add_on_i(stop, c[3], ones);
+            self.live = x.andnot(self.live, stop);
+        }
+        self.k = x.add_on_i(x.andnot(sample, stop), self.k, ones);
+    }
+
+    /// The pixels over the background (`over_background`) and the counts, lane by lane.
+    #[inline(always)]
+    fn finish(
+        &self,
+        x: S,
+        f: &PacketFrame<'_>,
+        px: &mut [[f32; 3]],
+        counts: &mut [[u32; 4]],
+        work: &mut PacketWork,
+    ) {
+        let rest = x.sub(x.splat(1.0), self.acc);
+        let mut out = [[0f32; 16]; 3];
+        for (o, (c, bg)) in out.iter_mut().zip(self.rgb.iter().zip(f.background)) {
+            *o = x.store(x.add(*c, x.mul(rest, x.splat(bg))));
+        }
+        let mut cs = [[0u32; 16]; 4];
+        for (o, v) in cs.iter_mut().zip(self.counts) {
+            *o = x.store_i(v);
+        }
+        for (i, (p, c)) in px.iter_mut().zip(counts.iter_mut()).enumerate() {
+            *p = [out[0][i], out[1][i], out[2][i]];
+            *c = [cs[0][i], cs[1][i], cs[2][i], cs[3][i]];
+        }
+        work.steps += self.steps as u64;
+        work.locates += self.locates as u64;
+    }
+}
+
+/// A bundle's rays (at most `BUNDLE_RAYS`), its packets walked together to their ends: a
+/// packet's rounds are chains of dependent gathers, and the other packets' rounds fill the time
+/// they wait.
+#[inline(always)]
+fn packets<S: Isa>(
+    x: S,
+    f: &PacketFrame<'_>,
+    rays: &[(IndexRay, [f64; 3])],
+    px: &mut [[f32; 3]],
+    counts: &mut [[u32; 4]],
+    work: &mut PacketWork,
+) {
+    let m = f.max_cell;
+    let maxc = [x.splat(m[0]), x.splat(m[1]), x.splat(m[2])];
+    let mut ps: [Option<Packet<S>>; MAX_PACKETS] = [const { None }; MAX_PACKETS];
+    for (p, c) in ps.iter_mut().zip(rays.chunks(S::LANES)) {
+        *p = Some(Packet::new(x, f, c));
+    }
+    loop {
+        let mut any = false;
+        for p in ps.iter_mut().flatten() {
+            if p.is_live(x) {
+                p.round(x, f, &maxc);
+                any = true;
+            }
+        }
+        if !any {
+            break;
+        }
+    }
+    for (i, p) in ps.iter().flatten().enumerate() {
+        let at = i * S::LANES;
+        let n = (rays.len() - at).min(S::LANES);
+        p.finish(x, f, &mut px[at..at + n], &mut counts[at..at + n], work);
+    }
+}
+
+/// Each lane's lattice point `k` (`IndexRay::point`), its cell and fraction
+/// (`SampleGrid::locate`), and `Bricked::base_and_cell`: the cube's first word, the brick and
+/// the cell within the brick.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn locate<S: Isa>(
+    x: S,
+    f: &PacketFrame<'_>,
+    r: &Lanes<S>,
+    k: S::I,
+    maxc: &[S::F; 3],
+) -> (S::I, [S::F; 3], S::I, [S::I; 3]) {
+    let (zero, one) = (x.splat(0.0), x.splat(1.0));
+    let t = x.add(r.offset, x.mul(x.to_f(k), r.step));
+    let mut c = [x.splat_i(0); 3];
+    let mut fr = [zero; 3];
+    for ax in 0..3 {
+        let p = x.add(r.o[ax], x.mul(t, r.d[ax]));
+        let v = x.min(x.max(p, zero), maxc[ax]);
+        c[ax] = x.trunc_i(v);
+        let d = x.sub(p, x.to_f(c[ax]));
+        fr[ax] = x.min(x.max(d, zero), one);
+    }
+    let seven = x.splat_i(BRICK as i32 - 1);
+    let b3 = [x.shr::<3>(c[0]), x.shr::<3>(c[1]), x.shr::<3>(c[2])];
+    let l3 = [
+        x.and_i(c[0], seven),
+        x.and_i(c[1], seven),
+        x.and_i(c[2], seven),
+    ];
+    let bx = x.splat_i(f.bricks[0] as i32);
+    let by = x.splat_i(f.bricks[1] as i32);
+    let b = x.add_i(b3[0], x.mul_i(bx, x.add_i(b3[1], x.mul_i(by, b3[2]))));
+    let apron = x.splat_i(APRON as i32);
+    let word = x.add_i(
+        x.mul_i(b, x.splat_i(BRICK_WORDS as i32)),
+        x.add_i(l3[0], x.mul_i(apron, x.add_i(l3[1], x.mul_i(apron, l3[2])))),
+    );
+    (word, fr, b, l3)
+}
+
+/// The trilinear value and gradient (`SampleGrid::sample_base`) of each sampling lane's cube at
+/// fraction `fr`.
+#[inline(always)]
+fn sample_cube<S: Isa>(
+    x: S,
+    f: &PacketFrame<'_>,
+    word: S::I,
+    fr: [S::F; 3],
+    sample: S::M,
+) -> [S::F; 4] {
+    // The cube's corner offsets (Bricked: x, y, z neighbours at 1, APRON, APRON²).
+    let (sy, sz) = (APRON as i32, (APRON * APRON) as i32);
+    let corners = [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1];
+    let word_count = (f.words.len() / (4 * f.lane_bytes)) as i32;
+    let last = x.add_i(word, x.splat_i(corners[7]));
+    assert!(
+        x.bits(x.and(sample, x.ge_i(last, x.splat_i(word_count)))) == 0,
+        "cube outside the grid"
+    );
+    let cube = fetch_cube(x, f, word, &corners, sample);
+    // Trilinear, lane by lane as SampleGrid::sample_base.
+    let mut out = [x.splat(0.0); 4];
+    for (o, q) in out.iter_mut().zip(&cube) {
+        let x00 = lerp(x, q[0], q[1], fr[0]);
+        let x10 = lerp(x, q[2], q[3], fr[0]);
+        let x01 = lerp(x, q[4], q[5], fr[0]);
+        let x11 = lerp(x, q[6], q[7], fr[0]);
+        *o = lerp(x, lerp(x, x00, x10, fr[1]), lerp(x, x01, x11, fr[1]), fr[2]);
+    }
+    out
+}
+
+/// The 8 corners' value and gradient lanes (value, g0, g1, g2). The words are read as qwords:
+/// an 8-bit word's x neighbour is the next dword, so one qword holds both x corners; a 16-bit
+/// word is one qword. Half the loads of dword gathers.
+#[inline(always)]
+fn fetch_cube<S: Isa>(
+    x: S,
+    f: &PacketFrame<'_>,
+    word: S::I,
+    corners: &[i32; 8],
+    mask: S::M,
+) -> [[S::F; 8]; 4] {
+    let mut out = [[x.splat(0.0); 8]; 4];
+    let base = f.words.as_ptr();
+    // Sign-extend each byte or half of a dword (the same values as i8/i16 -> i32 -> f32).
+    if f.lane_bytes == 1 {
+        for j in 0..4 {
+            let idx = x.add_i(word, x.splat_i(corners[2 * j]));
+            // SAFETY: the caller asserted word + corners[7] < word_count on the masked lanes;
+            // the qword at 4 * idx ends with the word idx + 1 <= word + corners[7], inside
+            // `words`.
+            let (a, b) = unsafe { x.gather_q::<4>(base, idx, mask) };
+            for (k, w) in [(2 * j, a), (2 * j + 1, b)] {
+                out[0][k] = x.to_f(x.sar::<24>(x.shl::<24>(w)));
+                out[1][k] = x.to_f(x.sar::<24>(x.shl::<16>(w)));
+                out[2][k] = x.to_f(x.sar::<24>(x.shl::<8>(w)));
+                out[3][k] = x.to_f(x.sar::<24>(w));
+            }
+        }
+    } else {
+        for (j, &o) in corners.iter().enumerate() {
+            let idx = x.add_i(word, x.splat_i(o));
+            // SAFETY: as above; the qword at 8 * idx is the word idx, inside `words`.
+            let (lo, hi) = unsafe { x.gather_q::<8>(base, idx, mask) };
+            out[0][j] = x.to_f(x.sar::<16>(x.shl::<16>(lo)));
+            out[1][j] = x.to_f(x.sar::<16>(lo));
+            out[2][j] = x.to_f(x.sar::<16>(x.shl::<16>(hi)));
+            out[3][j] = x.to_f(x.sar::<16>(hi));
+        }
+    }
+    out
+}
+
+/// The table's colour and unit-step opacity at value `v` (`Domain::bin`, the lookup), and the
+/// lanes whose sample is visible.
+#[inline(always)]
+fn classify<S: Isa>(x: S, f: &PacketFrame<'_>, v: S::F, sample: S::M) -> (S::F, [S::F; 3], S::M) {
+    let zero = x.splat(0.0);
+    let v = x.add(
+        x.mul(x.sub(v, x.splat(f.lo)), x.splat(f.scale)),
+        x.splat(0.5),
+    );
+    let bin = x.trunc_u(x.min(x.max(v, zero), x.splat(f.top)));
+    let quad = x.shl::<2>(bin);
+    let rgba = f.rgba.as_ptr().cast::<f32>();
+    let mut e = [x.splat(0.0); 4];
+    for (j, e) in e.iter_mut().enumerate() {
+        // SAFETY: bin <= top = bins - 1 < rgba.len(), so quad + 3 < 4 * rgba.len().
+        *e = unsafe { x.gather_f(rgba, x.add_i(quad, x.splat_i(j as i32)), sample) };
+    }
+    let visible = x.and(sample, x.gt(e[3], zero));
+    (e[3], [e[0], e[1], e[2]], visible)
+}
+
+/// The walk's leap (walk.rs, `Walker::step`): the block distance, near visible blocks the cell's;
+/// leap to the lattice point past the proven-empty radius, or step over an empty cell without
+/// reading its cube. Returns the lattice points, the leap counts and the lanes that sample here.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn leap_or_skip<S: Isa>(
+    x: S,
+    f: &PacketFrame<'_>,
+    b: S::I,
+    l3: [S::I; 3],
+    mut k: S::I,
+    live: S::M,
+    leap_scale: S::F,
+    mut leaps: S::I,
+) -> (S::I, S::I, S::M) {
+    let (Some(cells), Some(blocks)) = (f.cells, &f.blocks) else {
+        return (k, leaps, live);
+    };
+    let (zero, one, ones) = (x.splat(0.0), x.splat(1.0), x.splat_i(1));
+    let brick = x.splat_i(BRICK as i32);
+    // SAFETY: every lane's cell is within the grid's cells (locate clamps), so its brick index
+    // b is below bricks.product() = blocks.len() (PacketFrame::new copied the block map of a
+    // Medium that checked it).
+    let nb = unsafe { x.gather_i(blocks.as_ptr().cast(), b, live) };
+    let far = x.andnot(x.mask(u32::MAX), x.lt_u(nb, x.splat_i(2)));
+    let cell = x.add_i(
+        x.mul_i(b, x.splat_i(BRICK_CELLS as i32)),
+        x.add_i(l3[0], x.mul_i(brick, x.add_i(l3[1], x.mul_i(brick, l3[2])))),
+    );
+    // The cell's byte, read as the aligned dword holding it: the map's length is a multiple of
+    // 4, so the dword is inside it.
+    let near = x.andnot(live, far);
+    let dword = x.shr::<2>(cell);
+    // SAFETY: cell < cell_count (Layout's contract) = the map's length (checked by Medium), a
+    // multiple of 4 (PacketFrame::new), so dword * 4 + 3 is inside `cells`.
+    let raw = unsafe { x.gather_i(cells.as_ptr(), dword, near) };
+    let shift = x.shl::<3>(x.and_i(cell, x.splat_i(3)));
+    let cd = x.and_i(x.shr_by(raw, shift), x.splat_i(0xFF));
+    let reach_block = x.mul(x.splat(BRICK as f32), x.to_f_u(x.add_i(nb, x.splat_i(-1))));
+    let reach_cell = x.sub(x.to_f_u(cd), one);
+    let reach = x.blend(far, reach_cell, reach_block);
+    // Leap: m = ceil((reach - margin) * leap_scale).max(1) lattice steps.
+    let leapable = x.and(live, x.ge(reach, one));
+    let v = x.mul(x.sub(reach, x.splat(LEAP_MARGIN)), leap_scale);
+    let v = x.min(x.max(v, zero), x.splat(4.0e9));
+    let tr = x.trunc_u(v);
+    let up = x.lt(x.to_f_u(tr), v);
+    let m = x.max_u(x.add_on_i(up, tr, ones), ones);
+    // k.saturating_add(m)
+    let sum = x.add_i(k, m);
+    let wrapped = x.lt_u(sum, k);
+    let to = x.blend_i(wrapped, sum, x.splat_i(-1));
+    let leap = x.andnot(leapable, x.le_u(to, k));
+    leaps = x.add_on_i(leap, leaps, ones);
+    k = x.blend_i(leap, k, to);
+    let rest = x.andnot(live, leap);
+    // An empty cell next to a visible one: no cube read, one step.
+    let skip = x.and(rest, x.eq(reach, zero));
+    leaps = x.add_on_i(skip, leaps, ones);
+    k = x.add_on_i(skip, k, ones);
+    (k, leaps, x.andnot(rest, skip))
+}
+
+/// `q * a * b`.
+#[inline(always)]
+fn sq<S: Isa>(x: S, q: S::F, a: S::F, b: S::F) -> S::F {
+    x.mul(x.mul(q, a), b)
+}
+
+/// `g · v`, as the scalar dot product.
+#[inline(always)]
+fn dot<S: Isa>(x: S, g: [S::F; 3], v: [S::F; 3]) -> S::F {
+    x.add(
+        x.add(x.mul(g[0], v[0]), x.mul(g[1], v[1])),
+        x.mul(g[2], v[2]),
+    )
+}
+
+/// `ShadeFrame::light` on gradient `gv`, applied to `rgb` as `Classifier::surface` does.
+#[inline(always)]
+fn shade<S: Isa>(
+    x: S,
+    f: &PacketFrame<'_>,
+    gv: [S::F; 3],
+    rgb: [S::F; 3],
+    visible: S::M,
+    l: [S::F; 3],
+    h: [S::F; 3],
+) -> [S::F; 3] {
+    let sh = f.shade;
+    let (zero, one) = (x.splat(0.0), x.splat(1.0));
+    let mut g = [x.splat(0.0); 6];
+    for (g, &q) in g.iter_mut().zip(&sh.gram) {
+        *g = x.splat(q);
+    }
+    let flat = x.splat(sh.flat);
+    let inv_flat = x.splat(1.0 / sh.flat);
+    let ambient = x.splat(sh.p.ambient);
+    let diffuse = x.splat(sh.p.diffuse);
+    let specular = x.splat(sh.p.specular);
+    let flat_diffuse = x.splat(sh.p.ambient + sh.p.diffuse);
+    let spec_top = x.splat((SPEC_BINS - 1) as f32);
+    // ShadeFrame::magnitude.
+    let mut m2 = x.add(
+        x.add(sq(x, g[0], gv[0], gv[0]), sq(x, g[1], gv[1], gv[1])),
+        sq(x, g[2], gv[2], gv[2]),
+    );
+    if !sh.diagonal {
+        let off = x.add(
+            x.add(sq(x, g[3], gv[0], gv[1]), sq(x, g[4], gv[0], gv[2])),
+            sq(x, g[5], gv[1], gv[2]),
+        );
+        m2 = x.add(m2, x.mul(x.splat(2.0), off));
+    }
+    let mag = x.sqrt(x.max(m2, zero));
+    // ShadeFrame::light.
+    let lit = x.andnot(visible, x.le(mag, flat));
+    let inv = x.div(one, mag);
+    let w = x.min(x.mul(x.sub(mag, flat), inv_flat), one);
+    let ndl = x.mul(x.abs(dot(x, gv, l)), inv);
+    let ndh = x.min(x.mul(x.abs(dot(x, gv, h)), inv), one);
+    let si = x.trunc_i(x.mul(ndh, spec_top));
+    // SAFETY: on lit lanes ndh is in 0..=1 (abs, min), so si is in 0..SPEC_BINS, the specular
+    // table's length.
+    let sp = unsafe { x.gather_f(sh.spec.as_ptr(), si, lit) };
+    let lit_diffuse = x.add(ambient, x.mul(diffuse, x.add(x.mul(w, ndl), x.sub(one, w))));
+    let lit_spec = x.mul(x.mul(w, specular), sp);
+    let dif = x.blend(lit, flat_diffuse, lit_diffuse);
+    let spc = x.blend(lit, zero, lit_spec);
+    let mut out = rgb;
+    for c in out.iter_mut() {
+        *c = x.min(x.add(x.mul(*c, dif), spc), one);
+    }
+    out
+}
+
+/// The packet walk for AVX-512F.
+///
+/// # Safety
+/// Only with an `Avx512` from [`Isa::detect`] (the CPU has AVX-512F).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+pub(super) unsafe fn packets_avx512(
+    x: super::isa::Avx512,
+    f: &PacketFrame<'_>,
+    rays: &[(IndexRay, [f64; 3])],
+    px: &mut [[f32; 3]],
+    counts: &mut [[u32; 4]],
+    work: &mut PacketWork,
+) {
+    packets(x, f, rays, px, counts, work)
+}
+
+/// The packet walk for AVX2.
+///
+/// # Safety
+/// Only with an `Avx2` from [`Isa::detect`] (the CPU has AVX2).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn packets_avx2(
+    x: super::isa::Avx2,
+    f: &PacketFrame<'_>,
+    rays: &[(IndexRay, [f64; 3])],
+    px: &mut [[f32; 3]],
+    counts: &mut [[u32; 4]],
+    work: &mut PacketWork,
+) {
+    packets(x, f, rays, px, counts, work)
+}

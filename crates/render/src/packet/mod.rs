@@ -1,0 +1,199 @@
+//! The packet walk: the rays of a bundle 16 per AVX-512 instruction or 8 per AVX2 one
+//! (`isa.rs`; the walk itself, written once, in `kernel.rs`). Each lane is one ray doing
+//! exactly what the scalar walk (`walk.rs`) and the rectangle-rule visitor (`composite.rs`,
+//! `classify.rs`) do, operation for operation in the same IEEE order (no FMA, no
+//! reassociation), so a packet's pixels and counts equal the scalar ones bit for bit; a mask
+//! holds the live lanes. Per step: clamp and locate the cell, read the block and cell distance
+//! maps (leap, or skip an empty cell), gather the 2x2x2 cube's value+gradient words, trilinear
+//! weights, the table (gathered), Blinn-Phong with the specular table, front-to-back
+//! compositing and termination.
+//!
+//! What it covers: composite mode with the rectangle rule, no gradient opacity, the bricked
+//! layout, 8- and 16-bit words, with or without leaping and termination, every camera, crop,
+//! clip plane and jitter (those only shape each ray's lattice, built by the scalar code).
+//! Everything else takes the scalar walk, which stays the reference and the simulator's source.
+
+use crate::grid::{Layout, Word};
+use crate::prepare::Prepared;
+use crate::settings::{Settings, Simd};
+use crate::shade::ShadeFrame;
+use crate::tile::{BUNDLE, Tile};
+use crate::walk::{IndexRay, Medium};
+
+/// Rays per bundle: the packets of a bundle are in flight together.
+const BUNDLE_RAYS: usize = BUNDLE * BUNDLE;
+
+mod isa;
+mod kernel;
+
+#[cfg(target_arch = "x86_64")]
+use isa::{Avx2, Avx512, Isa};
+
+/// The instruction set a frame's packets run on.
+#[derive(Clone, Copy)]
+enum Path {
+    #[cfg(target_arch = "x86_64")]
+    Avx512(Avx512),
+    #[cfg(target_arch = "x86_64")]
+    Avx2(Avx2),
+}
+
+/// The instruction set `simd` asks for, when this CPU has it (`Auto`: the widest it has).
+fn path(simd: Simd) -> Option<Path> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let wide = || Avx512::detect().map(Path::Avx512);
+        let narrow = || Avx2::detect().map(Path::Avx2);
+        match simd {
+            Simd::Auto => wide().or_else(narrow),
+            Simd::Avx512 => wide(),
+            Simd::Avx2 => narrow(),
+            Simd::Scalar => None,
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = simd;
+        None
+    }
+}
+
+/// The CPU feature a forced `simd` needs and this CPU lacks.
+pub(crate) fn missing(simd: Simd) -> Option<&'static str> {
+    match simd {
+        Simd::Avx512 if path(simd).is_none() => Some("AVX-512F"),
+        Simd::Avx2 if path(simd).is_none() => Some("AVX2"),
+        _ => None,
+    }
+}
+
+/// What the packet walk did in a frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PacketWork {
+    /// Rays walked as packets (the rest took the scalar walk).
+    pub rays: u64,
+    /// Packet sample steps: each samples every live lane of its packet once, so the packets'
+    /// samples over `steps` is the mean number of live lanes per step.
+    pub steps: u64,
+    /// Packet locate steps: each finds the cell of every lane still looking for its next
+    /// sample, and leaps or steps over it when it is empty.
+    pub locates: u64,
+}
+
+impl std::ops::AddAssign for PacketWork {
+    fn add_assign(&mut self, o: PacketWork) {
+        self.rays += o.rays;
+        self.steps += o.steps;
+        self.locates += o.locates;
+    }
+}
+
+/// Everything a packet reads, checked once per frame: the grid's words and bricks, the leap
+/// maps widened for gathers, the table and the shading frame.
+pub(crate) struct PacketFrame<'a> {
+    path: Path,
+    /// The words as bytes (their lanes are 1 or 2 bytes).
+    words: &'a [u8],
+    /// 1 (i8 lanes) or 2 (i16 lanes).
+    lane_bytes: usize,
+    bricks: [usize; 3],
+    max_cell: [f32; 3],
+    /// The cell distance map (bricked cell order), borrowed: its length, a whole number of bricks
+    /// of 512 cells, is a multiple of 4, so it is read as aligned dwords.
+    cells: Option<&'a [u8]>,
+    /// The block distance map, one u32 per block (= brick): its length need not be a multiple
+    /// of 4, so it is widened (one entry per 512 cells, a small copy per frame).
+    blocks: Option<Vec<u32>>,
+    rgba: &'a [[f32; 4]],
+    lo: f32,
+    scale: f32,
+    top: f32,
+    shade: &'a ShadeFrame,
+    shading: bool,
+    ert: f32,
+    background: [f32; 3],
+}
+
+impl<'a> PacketFrame<'a> {
+    /// The frame's packet state, or `None` when these settings, this grid or this CPU take the
+    /// scalar walk.
+    pub fn new<W: Word, L: Layout>(
+        medium: &Medium<'a, W, L>,
+        prep: &'a Prepared,
+        shade: &'a ShadeFrame,
+        s: &Settings,
+    ) -> Option<PacketFrame<'a>> {
+        let (grid, leap) = (medium.grid(), medium.leap());
+        let bricks = grid.layout().bricks()?;
+        let path = path(s.simd)?;
+        let usable = s.packets_allowed()
+            && (W::LANE_BYTES == 1 || W::LANE_BYTES == 2)
+            && !prep.lut.has_gradient_opacity()
+            && leap.is_none_or(|m| m.codes.is_none());
+        if !usable {
+            return None;
+        }
+        let words = grid.words();
+        let bytes = std::mem::size_of_val(words);
+        // Gathers take i32 offsets: the whole grid must be addressable by them.
+        if bytes >= i32::MAX as usize || bricks.iter().product::<usize>() >= (1 << 22) {
+            return None;
+        }
+        // SAFETY: W is an array of 4 i8 or i16 (LANE_BYTES 1 or 2): plain integers without
+        // padding, so its memory is `bytes` initialised bytes, borrowed for as long as `grid`.
+        let words = unsafe { std::slice::from_raw_parts(words.as_ptr().cast::<u8>(), bytes) };
+        let (cells, blocks) = match leap {
+            // Always true for the bricked layout (BRICK_CELLS = 512 cells per brick).
+            Some(m) if m.cells.len() % 4 == 0 => (
+                Some(m.cells),
+                Some(m.blocks.iter().map(|&b| b as u32).collect()),
+            ),
+            Some(_) => return None,
+            None => (None, None),
+        };
+        let d = prep.lut.domain;
+        Some(PacketFrame {
+            path,
+            words,
+            lane_bytes: W::LANE_BYTES,
+            bricks,
+            max_cell: grid.max_cell_f(),
+            cells,
+            blocks,
+            rgba: &prep.lut.rgba,
+            lo: d.lo,
+            scale: d.scale,
+            top: (d.bins - 1) as f32,
+            shade,
+            shading: s.shading.is_some(),
+            ert: s.termination(),
+            background: s.background,
+        })
+    }
+
+    /// The bundle's rays, as packets in flight together (up to a bundle's worth at a
+    /// time), into `tile` (pixels in ray order, counts).
+    pub fn bundle(&self, rays: &[(IndexRay, [f64; 3])], tile: &mut Tile) {
+        tile.packets.rays += rays.len() as u64;
+        for group in rays.chunks(BUNDLE_RAYS) {
+            let mut px = [[0f32; 3]; BUNDLE_RAYS];
+            let mut counts = [[0u32; 4]; BUNDLE_RAYS];
+            let (p, c, w) = (&mut px[..], &mut counts[..], &mut tile.packets);
+            match self.path {
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: the path holds the `Avx512` that `detect` made: the CPU has AVX-512F.
+                Path::Avx512(x) => unsafe { kernel::packets_avx512(x, self, group, p, c, w) },
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: the path holds the `Avx2` that `detect` made: the CPU has AVX2.
+                Path::Avx2(x) => unsafe { kernel::packets_avx2(x, self, group, p, c, w) },
+            }
+            tile.px.extend_from_slice(&px[..group.len()]);
+            for c in &counts[..group.len()] {
+                tile.counts.visits += c[0] as u64;
+                tile.counts.samples += c[1] as u64;
+                tile.counts.leaps += c[2] as u64;
+                tile.counts.terminated += c[3] as u64;
+            }
+        }
+    }
+}
