@@ -24,6 +24,17 @@ impl Projection {
         }
     }
 
+    /// What a ray saw, from its maximum, minimum, f64 sum and count of values (the packet
+    /// walk's lanes).
+    pub fn of(max: f32, min: f32, sum: f64, n: u32) -> Projection {
+        Projection {
+            max,
+            min,
+            sum,
+            n: n as u64,
+        }
+    }
+
     /// The projected value of `mode` (MIP, MinIP or average), or `None` if the ray saw nothing.
     pub fn value(&self, mode: Mode) -> Option<f32> {
         if self.n == 0 {

@@ -320,14 +320,15 @@ impl Settings {
         self.accel == Accel::Adaptive && !self.reference
     }
 
-    /// True when these settings may walk rays as packets (composite, rectangle rule, not the
-    /// reference, not adaptive, packets not refused); the grid and the CPU decide the rest.
+    /// True when these settings may walk rays as packets (composite with the rectangle rule,
+    /// not the reference, not adaptive; or a projection; packets not refused); the grid and the
+    /// CPU decide the rest.
     pub fn packets_allowed(&self) -> bool {
-        self.simd != Simd::Scalar
-            && self.mode == Mode::Composite
+        let composite = self.mode == Mode::Composite
             && self.integrator == Integrator::Rectangle
             && !self.reference
-            && self.accel != Accel::Adaptive
+            && self.accel != Accel::Adaptive;
+        self.simd != Simd::Scalar && (composite || self.mode.is_projection())
     }
 
     /// The distance between the samples actually taken: the step, or the reference's finer one.

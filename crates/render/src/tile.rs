@@ -8,9 +8,9 @@ use vge_transfer::Domain;
 use crate::blend::{Iso, Projection};
 use crate::camera::RayGen;
 use crate::classify::Classifier;
-use crate::composite::{Accum, Adaptive, Composite, PreIntegrated, Reference};
+use crate::composite::{Accum, Adaptive, Composite, PreIntegrated, Reference, over_background};
 use crate::grid::{Layout, Word};
-use crate::packet::{PacketFrame, PacketWork};
+use crate::packet::{Lane, PacketFrame, PacketWork};
 use crate::prepare::Prepared;
 use crate::settings::{Accel, Integrator, Mode, Settings};
 use crate::shade::ShadeFrame;
@@ -225,7 +225,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
             }
             Mode::Composite => {
                 if !REC && let Some(p) = &self.packets {
-                    return p.bundle(rays, tile);
+                    return p.bundle(rays, tile, |l| over_background(l.c, l.a, bg));
                 }
                 let make = |r: &IndexRay, d| Composite {
                     cls: cls(r, d),
@@ -233,13 +233,19 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 };
                 self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.pixel(bg), tile)
             }
-            Mode::Mip | Mode::Minip | Mode::Average => self.bundle::<_, REC>(
-                rays,
-                self.plain,
-                |_, _| Projection::new(),
-                |v, _| self.projected(v),
-                tile,
-            ),
+            Mode::Mip | Mode::Minip | Mode::Average => {
+                if !REC && let Some(p) = &self.packets {
+                    let lane = |l: &Lane| Projection::of(l.c[0], l.c[1], l.sum, l.counts[1]);
+                    return p.bundle(rays, tile, |l| self.projected(&lane(l)));
+                }
+                self.bundle::<_, REC>(
+                    rays,
+                    self.plain,
+                    |_, _| Projection::new(),
+                    |v, _| self.projected(v),
+                    tile,
+                )
+            }
             Mode::Iso(iso) => {
                 let iso = (iso - self.domain.offset) as f32;
                 let make = |r: &IndexRay, _| Iso::new(walk.grid(), r, iso);

@@ -5,7 +5,7 @@
 
 mod common;
 
-use vge_render::{Accel, Renderer, Settings, Simd};
+use vge_render::{Accel, Mode, Renderer, Settings, Simd};
 use vge_transfer::{PRESETS, VolumeStats, preset};
 
 fn bits(rgb: &[[f32; 3]]) -> Vec<u32> {
@@ -72,4 +72,62 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
         }
     }
     assert!(checked >= 2 * 3 * 2 * PRESETS.len());
+}
+
+/// The projections through packets: the same pixels and counts as the scalar walk, on every
+/// dataset and preset, both views (with jitter on the second pass).
+#[test]
+fn projection_packets_equal_the_scalar_walk_bit_for_bit() {
+    let mut paths = Vec::new();
+    if is_x86_feature_detected!("avx512f") {
+        paths.push(Simd::Avx512);
+    }
+    if is_x86_feature_detected!("avx2") {
+        paths.push(Simd::Avx2);
+    }
+    if paths.is_empty() {
+        eprintln!("skipping: this CPU has neither AVX-512F nor AVX2");
+        return;
+    }
+    let mut vols = vec![("engine".to_string(), common::engine())];
+    vols.extend(common::shared_volumes());
+    let mut checked = 0;
+    for (name, vol) in vols {
+        let stats = VolumeStats::of(&vol);
+        let r = Renderer::new(&vol);
+        let cams = common::two_views(vol.geometry());
+        for p in PRESETS {
+            let tf = preset(p, &stats).unwrap();
+            for mode in [Mode::Mip, Mode::Minip, Mode::Average] {
+                for jitter in [None, Some(5)] {
+                    let scalar = Settings {
+                        mode,
+                        jitter,
+                        simd: Simd::Scalar,
+                        ..Settings::default()
+                    };
+                    let prep = r.prepare(&tf, &scalar);
+                    for cam in &cams {
+                        let a = r.render(&prep, cam, 37, 29, &scalar);
+                        for &simd in &paths {
+                            let packets = Settings {
+                                simd,
+                                ..scalar.clone()
+                            };
+                            let b = r.render(&prep, cam, 37, 29, &packets);
+                            let what = format!("{name}, {p}, {mode:?}, {jitter:?}, {simd:?}");
+                            assert!(
+                                bits(&a.image.rgb) == bits(&b.image.rgb),
+                                "{what}: the packet image differs"
+                            );
+                            assert_eq!(a.stats.counts, b.stats.counts, "{what}: counts differ");
+                            assert_eq!(b.stats.packets.rays, 37 * 29, "{what}: packets not taken");
+                        }
+                        checked += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert!(checked >= 3 * 2 * 2 * PRESETS.len());
 }

@@ -21,6 +21,8 @@ pub(crate) trait Isa: Copy {
     type I: Copy;
     /// A lane mask.
     type M: Copy;
+    /// `LANES / 2` f64: two of them hold the lanes of one `F` in f64.
+    type D: Copy;
 
     /// The instruction set, when this CPU has it.
     fn detect() -> Option<Self>;
@@ -83,6 +85,14 @@ pub(crate) trait Isa: Copy {
     fn add_on_i(self, m: Self::M, a: Self::I, b: Self::I) -> Self::I;
     fn blend_i(self, m: Self::M, a: Self::I, b: Self::I) -> Self::I;
 
+    /// Zero f64 lanes.
+    fn zero_d(self) -> Self::D;
+    /// `acc + v as f64` on the lanes of `m` (lanes `0..LANES/2` in `acc[0]`, the rest in
+    /// `acc[1]`), `acc` elsewhere.
+    fn add_wide(self, m: Self::M, acc: [Self::D; 2], v: Self::F) -> [Self::D; 2];
+    /// The f64 lanes into the first `LANES` values of an array.
+    fn store_d(self, d: [Self::D; 2]) -> [f64; 16];
+
     /// The first `LANES` values of `a`.
     fn load(self, a: &[f32; 16]) -> Self::F;
     fn load_i(self, a: &[u32; 16]) -> Self::I;
@@ -133,6 +143,7 @@ impl Isa for Avx512 {
     type F = __m512;
     type I = __m512i;
     type M = __mmask16;
+    type D = __m512d;
 
     fn detect() -> Option<Self> {
         static HAS: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
@@ -365,6 +376,38 @@ impl Isa for Avx512 {
         unsafe { _mm512_mask_blend_epi32(m, a, b) }
     }
     #[inline(always)]
+    fn zero_d(self) -> __m512d {
+        // SAFETY: the CPU has the features: a value of this type exists only when `detect`
+        // found them.
+        unsafe { _mm512_setzero_pd() }
+    }
+    #[inline(always)]
+    fn add_wide(self, m: __mmask16, acc: [__m512d; 2], v: __m512) -> [__m512d; 2] {
+        // SAFETY: the CPU has the features: a value of this type exists only when `detect`
+        // found them.
+        unsafe {
+            let lo = _mm512_cvtps_pd(_mm512_castps512_ps256(v));
+            let hi = _mm512_cvtps_pd(_mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(
+                _mm512_castps_pd(v),
+            )));
+            [
+                _mm512_mask_add_pd(acc[0], m as __mmask8, acc[0], lo),
+                _mm512_mask_add_pd(acc[1], (m >> 8) as __mmask8, acc[1], hi),
+            ]
+        }
+    }
+    #[inline(always)]
+    fn store_d(self, d: [__m512d; 2]) -> [f64; 16] {
+        let mut a = [0f64; 16];
+        // SAFETY: the CPU has the features (`detect`); the array holds 16 f64, the two stores
+        // write 8 each, unaligned.
+        unsafe {
+            _mm512_storeu_pd(a.as_mut_ptr(), d[0]);
+            _mm512_storeu_pd(a.as_mut_ptr().add(8), d[1]);
+        }
+        a
+    }
+    #[inline(always)]
     fn load(self, a: &[f32; 16]) -> __m512 {
         // SAFETY: the CPU has the features (`detect`); the array holds 16 values, the load
         // reads the first LANES, unaligned.
@@ -460,6 +503,7 @@ impl Isa for Avx2 {
     type F = __m256;
     type I = __m256i;
     type M = __m256i;
+    type D = __m256d;
 
     fn detect() -> Option<Self> {
         static HAS: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
@@ -725,6 +769,38 @@ impl Isa for Avx2 {
         // SAFETY: the CPU has the features: a value of this type exists only when `detect`
         // found them.
         unsafe { _mm256_blendv_epi8(a, b, m) }
+    }
+    #[inline(always)]
+    fn zero_d(self) -> __m256d {
+        // SAFETY: the CPU has the features: a value of this type exists only when `detect`
+        // found them.
+        unsafe { _mm256_setzero_pd() }
+    }
+    #[inline(always)]
+    fn add_wide(self, m: __m256i, acc: [__m256d; 2], v: __m256) -> [__m256d; 2] {
+        // SAFETY: the CPU has the features: a value of this type exists only when `detect`
+        // found them.
+        unsafe {
+            let lo = _mm256_cvtps_pd(_mm256_castps256_ps128(v));
+            let hi = _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(v));
+            let m0 = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm256_castsi256_si128(m)));
+            let m1 = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm256_extracti128_si256::<1>(m)));
+            [
+                _mm256_blendv_pd(acc[0], _mm256_add_pd(acc[0], lo), m0),
+                _mm256_blendv_pd(acc[1], _mm256_add_pd(acc[1], hi), m1),
+            ]
+        }
+    }
+    #[inline(always)]
+    fn store_d(self, d: [__m256d; 2]) -> [f64; 16] {
+        let mut a = [0f64; 16];
+        // SAFETY: the CPU has the features (`detect`); the array holds 16 f64, the two stores
+        // write 4 each, unaligned.
+        unsafe {
+            _mm256_storeu_pd(a.as_mut_ptr(), d[0]);
+            _mm256_storeu_pd(a.as_mut_ptr().add(4), d[1]);
+        }
+        a
     }
     #[inline(always)]
     fn load(self, a: &[f32; 16]) -> __m256 {

@@ -11,6 +11,17 @@ use crate::walk::{IndexRay, LEAP_MARGIN};
 /// The most packets a bundle has: 64 rays in packets of 8 (AVX2).
 const MAX_PACKETS: usize = BUNDLE_RAYS / 8;
 
+/// What a lane's ray ended with: the composited colour and opacity (composite), or the maximum
+/// and minimum in `c[0]`, `c[1]` and the f64 sum of the values (projections); and its visits,
+/// samples, leaps and terminations.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Lane {
+    pub c: [f32; 3],
+    pub a: f32,
+    pub sum: f64,
+    pub counts: [u32; 4],
+}
+
 /// `a + (b - a) * t`, as `F4::lerp`.
 #[inline(always)]
 fn lerp<S: Isa>(x: S, a: S::F, b: S::F, t: S::F) -> S::F {
@@ -99,6 +110,9 @@ struct Packet<S: Isa> {
     fr: [S::F; 3],
     rgb: [S::F; 3],
     acc: S::F,
+    /// Projections: the sum of the values in f64 (the maximum and minimum are in `rgb[0]` and
+    /// `rgb[1]`).
+    sum: [S::D; 2],
     /// Visits, samples, leaps and terminations per lane.
     counts: [S::I; 4],
     steps: u32,
@@ -110,6 +124,11 @@ impl<S: Isa> Packet<S> {
     fn new(x: S, f: &PacketFrame<'_>, rays: &[(IndexRay, [f64; 3])]) -> Packet<S> {
         let r = lanes(x, f, rays);
         let (z, zi) = (x.splat(0.0), x.splat_i(0));
+        let rgb = if f.project {
+            [x.splat(f32::NEG_INFINITY), x.splat(f32::INFINITY), z]
+        } else {
+            [z; 3]
+        };
         Packet {
             k: r.k_first,
             live: r.live,
@@ -117,8 +136,9 @@ impl<S: Isa> Packet<S> {
             ready: x.mask(0),
             word: zi,
             fr: [z; 3],
-            rgb: [z; 3],
+            rgb,
             acc: z,
+            sum: [x.zero_d(); 2],
             counts: [zi; 4],
             steps: 0,
             locates: 0,
@@ -159,7 +179,11 @@ impl<S: Isa> Packet<S> {
             }
         }
         if x.bits(self.ready) != 0 {
-            self.sample(x, f);
+            if f.project {
+                self.project(x, f);
+            } else {
+                self.sample(x, f);
+            }
         }
     }
 
@@ -198,28 +222,43 @@ impl<S: Isa> Packet<S> {
         self.k = x.add_on_i(x.andnot(sample, stop), self.k, ones);
     }
 
-    /// The pixels over the background (`over_background`) and the counts, lane by lane.
+    /// A projection's samples (`Projection::sample`): the value only; maximum, minimum and f64
+    /// sum. Projections never terminate.
     #[inline(always)]
-    fn finish(
-        &self,
-        x: S,
-        f: &PacketFrame<'_>,
-        px: &mut [[f32; 3]],
-        counts: &mut [[u32; 4]],
-        work: &mut PacketWork,
-    ) {
-        let rest = x.sub(x.splat(1.0), self.acc);
-        let mut out = [[0f32; 16]; 3];
-        for (o, (c, bg)) in out.iter_mut().zip(self.rgb.iter().zip(f.background)) {
-            *o = x.store(x.add(*c, x.mul(rest, x.splat(bg))));
-        }
+    fn project(&mut self, x: S, f: &PacketFrame<'_>) {
+        let ones = x.splat_i(1);
+        let sample = self.ready;
+        self.ready = x.mask(0);
+        self.steps += 1;
+        self.counts[1] = x.add_on_i(sample, self.counts[1], ones);
+        let v = sample_value(x, f, self.word, self.fr, sample);
+        self.rgb[0] = x.blend(sample, self.rgb[0], x.max(self.rgb[0], v));
+        self.rgb[1] = x.blend(sample, self.rgb[1], x.min(self.rgb[1], v));
+        self.sum = x.add_wide(sample, self.sum, v);
+        self.k = x.add_on_i(sample, self.k, ones);
+    }
+
+    /// What each lane ended with.
+    #[inline(always)]
+    fn finish(&self, x: S, out: &mut [Lane], work: &mut PacketWork) {
+        let c = [
+            x.store(self.rgb[0]),
+            x.store(self.rgb[1]),
+            x.store(self.rgb[2]),
+        ];
+        let a = x.store(self.acc);
+        let sum = x.store_d(self.sum);
         let mut cs = [[0u32; 16]; 4];
         for (o, v) in cs.iter_mut().zip(self.counts) {
             *o = x.store_i(v);
         }
-        for (i, (p, c)) in px.iter_mut().zip(counts.iter_mut()).enumerate() {
-            *p = [out[0][i], out[1][i], out[2][i]];
-            *c = [cs[0][i], cs[1][i], cs[2][i], cs[3][i]];
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = Lane {
+                c: [c[0][i], c[1][i], c[2][i]],
+                a: a[i],
+                sum: sum[i],
+                counts: [cs[0][i], cs[1][i], cs[2][i], cs[3][i]],
+            };
         }
         work.steps += self.steps as u64;
         work.locates += self.locates as u64;
@@ -234,8 +273,7 @@ fn packets<S: Isa>(
     x: S,
     f: &PacketFrame<'_>,
     rays: &[(IndexRay, [f64; 3])],
-    px: &mut [[f32; 3]],
-    counts: &mut [[u32; 4]],
+    out: &mut [Lane],
     work: &mut PacketWork,
 ) {
     let m = f.max_cell;
@@ -259,7 +297,7 @@ fn packets<S: Isa>(
     for (i, p) in ps.iter().flatten().enumerate() {
         let at = i * S::LANES;
         let n = (rays.len() - at).min(S::LANES);
-        p.finish(x, f, &mut px[at..at + n], &mut counts[at..at + n], work);
+        p.finish(x, &mut out[at..at + n], work);
     }
 }
 
@@ -304,6 +342,22 @@ fn locate<S: Isa>(
     (word, fr, b, l3)
 }
 
+/// The cube's corner offsets from its first word (Bricked: x, y, z neighbours at 1, APRON,
+/// APRON²), after checking that every sampling lane's cube lies inside the grid's words: the
+/// gathers rest on it.
+#[inline(always)]
+fn cube_corners<S: Isa>(x: S, f: &PacketFrame<'_>, word: S::I, sample: S::M) -> [i32; 8] {
+    let (sy, sz) = (APRON as i32, (APRON * APRON) as i32);
+    let corners = [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1];
+    let word_count = (f.words.len() / (4 * f.lane_bytes)) as i32;
+    let last = x.add_i(word, x.splat_i(corners[7]));
+    assert!(
+        x.bits(x.and(sample, x.ge_i(last, x.splat_i(word_count)))) == 0,
+        "cube outside the grid"
+    );
+    corners
+}
+
 /// The trilinear value and gradient (`SampleGrid::sample_base`) of each sampling lane's cube at
 /// fraction `fr`.
 #[inline(always)]
@@ -314,15 +368,7 @@ fn sample_cube<S: Isa>(
     fr: [S::F; 3],
     sample: S::M,
 ) -> [S::F; 4] {
-    // The cube's corner offsets (Bricked: x, y, z neighbours at 1, APRON, APRON²).
-    let (sy, sz) = (APRON as i32, (APRON * APRON) as i32);
-    let corners = [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1];
-    let word_count = (f.words.len() / (4 * f.lane_bytes)) as i32;
-    let last = x.add_i(word, x.splat_i(corners[7]));
-    assert!(
-        x.bits(x.and(sample, x.ge_i(last, x.splat_i(word_count)))) == 0,
-        "cube outside the grid"
-    );
+    let corners = cube_corners(x, f, word, sample);
     let cube = fetch_cube(x, f, word, &corners, sample);
     // Trilinear, lane by lane as SampleGrid::sample_base.
     let mut out = [x.splat(0.0); 4];
@@ -334,6 +380,38 @@ fn sample_cube<S: Isa>(
         *o = lerp(x, lerp(x, x00, x10, fr[1]), lerp(x, x01, x11, fr[1]), fr[2]);
     }
     out
+}
+
+/// The trilinear value alone (lane 0 of `SampleGrid::sample_base`) at fraction `fr`.
+#[inline(always)]
+fn sample_value<S: Isa>(
+    x: S,
+    f: &PacketFrame<'_>,
+    word: S::I,
+    fr: [S::F; 3],
+    sample: S::M,
+) -> S::F {
+    let corners = cube_corners(x, f, word, sample);
+    let base = f.words.as_ptr();
+    let mut q = [x.splat(0.0); 8];
+    for (q, &o) in q.iter_mut().zip(&corners) {
+        let idx = x.add_i(word, x.splat_i(o));
+        *q = if f.lane_bytes == 1 {
+            // SAFETY: idx <= word + corners[7] < word_count on the masked lanes
+            // (`cube_corners`), and each word is one dword of `words`.
+            let w = unsafe { x.gather_i(base, idx, sample) };
+            x.to_f(x.sar::<24>(x.shl::<24>(w)))
+        } else {
+            // SAFETY: as above; a 16-bit word is two dwords, its value in the first (2 * idx).
+            let w = unsafe { x.gather_i(base, x.shl::<1>(idx), sample) };
+            x.to_f(x.sar::<16>(x.shl::<16>(w)))
+        };
+    }
+    let x00 = lerp(x, q[0], q[1], fr[0]);
+    let x10 = lerp(x, q[2], q[3], fr[0]);
+    let x01 = lerp(x, q[4], q[5], fr[0]);
+    let x11 = lerp(x, q[6], q[7], fr[0]);
+    lerp(x, lerp(x, x00, x10, fr[1]), lerp(x, x01, x11, fr[1]), fr[2])
 }
 
 /// The 8 corners' value and gradient lanes (value, g0, g1, g2). The words are read as qwords:
@@ -353,7 +431,7 @@ fn fetch_cube<S: Isa>(
     if f.lane_bytes == 1 {
         for j in 0..4 {
             let idx = x.add_i(word, x.splat_i(corners[2 * j]));
-            // SAFETY: the caller asserted word + corners[7] < word_count on the masked lanes;
+            // SAFETY: `cube_corners` asserted word + corners[7] < word_count on the masked lanes;
             // the qword at 4 * idx ends with the word idx + 1 <= word + corners[7], inside
             // `words`.
             let (a, b) = unsafe { x.gather_q::<4>(base, idx, mask) };
@@ -545,11 +623,10 @@ pub(super) unsafe fn packets_avx512(
     x: super::isa::Avx512,
     f: &PacketFrame<'_>,
     rays: &[(IndexRay, [f64; 3])],
-    px: &mut [[f32; 3]],
-    counts: &mut [[u32; 4]],
+    out: &mut [Lane],
     work: &mut PacketWork,
 ) {
-    packets(x, f, rays, px, counts, work)
+    packets(x, f, rays, out, work)
 }
 
 /// The packet walk for AVX2.
@@ -562,9 +639,8 @@ pub(super) unsafe fn packets_avx2(
     x: super::isa::Avx2,
     f: &PacketFrame<'_>,
     rays: &[(IndexRay, [f64; 3])],
-    px: &mut [[f32; 3]],
-    counts: &mut [[u32; 4]],
+    out: &mut [Lane],
     work: &mut PacketWork,
 ) {
-    packets(x, f, rays, px, counts, work)
+    packets(x, f, rays, out, work)
 }

@@ -6,12 +6,14 @@
 //! holds the live lanes. Per step: clamp and locate the cell, read the block and cell distance
 //! maps (leap, or skip an empty cell), gather the 2x2x2 cube's value+gradient words, trilinear
 //! weights, the table (gathered), Blinn-Phong with the specular table, front-to-back
-//! compositing and termination.
+//! compositing and termination. The projections (MIP, MinIP, average) sample the value alone
+//! at every lattice point, as `Projection` does.
 //!
-//! What it covers: composite mode with the rectangle rule, no gradient opacity, the bricked
-//! layout, 8- and 16-bit words, with or without leaping and termination, every camera, crop,
-//! clip plane and jitter (those only shape each ray's lattice, built by the scalar code).
-//! Everything else takes the scalar walk, which stays the reference and the simulator's source.
+//! What it covers: composite mode with the rectangle rule and no gradient opacity, and the
+//! projections; the bricked layout, 8- and 16-bit words, with or without leaping and
+//! termination, every camera, crop, clip plane and jitter (those only shape each ray's lattice,
+//! built by the scalar code). Everything else takes the scalar walk, which stays the reference
+//! and the simulator's source.
 
 use crate::grid::{Layout, Word};
 use crate::prepare::Prepared;
@@ -25,6 +27,8 @@ const BUNDLE_RAYS: usize = BUNDLE * BUNDLE;
 
 mod isa;
 mod kernel;
+
+pub(crate) use kernel::Lane;
 
 #[cfg(target_arch = "x86_64")]
 use isa::{Avx2, Avx512, Isa};
@@ -111,7 +115,8 @@ pub(crate) struct PacketFrame<'a> {
     shade: &'a ShadeFrame,
     shading: bool,
     ert: f32,
-    background: [f32; 3],
+    /// A projection (MIP, MinIP, average): value-only samples, no leaping, no termination.
+    project: bool,
 }
 
 impl<'a> PacketFrame<'a> {
@@ -126,9 +131,12 @@ impl<'a> PacketFrame<'a> {
         let (grid, leap) = (medium.grid(), medium.leap());
         let bricks = grid.layout().bricks()?;
         let path = path(s.simd)?;
+        let project = s.mode.is_projection();
+        // Projections see every lattice point (the tile walks them without maps).
+        let leap = if project { None } else { leap };
         let usable = s.packets_allowed()
             && (W::LANE_BYTES == 1 || W::LANE_BYTES == 2)
-            && !prep.lut.has_gradient_opacity()
+            && (project || !prep.lut.has_gradient_opacity())
             && leap.is_none_or(|m| m.codes.is_none());
         if !usable {
             return None;
@@ -167,28 +175,33 @@ impl<'a> PacketFrame<'a> {
             shade,
             shading: s.shading.is_some(),
             ert: s.termination(),
-            background: s.background,
+            project,
         })
     }
 
-    /// The bundle's rays, as packets in flight together (up to a bundle's worth at a
-    /// time), into `tile` (pixels in ray order, counts).
-    pub fn bundle(&self, rays: &[(IndexRay, [f64; 3])], tile: &mut Tile) {
+    /// The bundle's rays, as packets in flight together (up to a bundle's worth at a time),
+    /// into `tile`: each ray's pixel is `pixel` of what its lane ended with, in ray order.
+    pub fn bundle(
+        &self,
+        rays: &[(IndexRay, [f64; 3])],
+        tile: &mut Tile,
+        pixel: impl Fn(&Lane) -> [f32; 3],
+    ) {
         tile.packets.rays += rays.len() as u64;
         for group in rays.chunks(BUNDLE_RAYS) {
-            let mut px = [[0f32; 3]; BUNDLE_RAYS];
-            let mut counts = [[0u32; 4]; BUNDLE_RAYS];
-            let (p, c, w) = (&mut px[..], &mut counts[..], &mut tile.packets);
+            let mut out = [Lane::default(); BUNDLE_RAYS];
+            let (o, w) = (&mut out[..group.len()], &mut tile.packets);
             match self.path {
                 #[cfg(target_arch = "x86_64")]
                 // SAFETY: the path holds the `Avx512` that `detect` made: the CPU has AVX-512F.
-                Path::Avx512(x) => unsafe { kernel::packets_avx512(x, self, group, p, c, w) },
+                Path::Avx512(x) => unsafe { kernel::packets_avx512(x, self, group, o, w) },
                 #[cfg(target_arch = "x86_64")]
                 // SAFETY: the path holds the `Avx2` that `detect` made: the CPU has AVX2.
-                Path::Avx2(x) => unsafe { kernel::packets_avx2(x, self, group, p, c, w) },
+                Path::Avx2(x) => unsafe { kernel::packets_avx2(x, self, group, o, w) },
             }
-            tile.px.extend_from_slice(&px[..group.len()]);
-            for c in &counts[..group.len()] {
+            for l in &out[..group.len()] {
+                tile.px.push(pixel(l));
+                let c = l.counts;
                 tile.counts.visits += c[0] as u64;
                 tile.counts.samples += c[1] as u64;
                 tile.counts.leaps += c[2] as u64;
