@@ -32,9 +32,22 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
         let stats = VolumeStats::of(&vol);
         let r = Renderer::new(&vol);
         let cams = common::two_views(vol.geometry());
-        for p in PRESETS {
+        let (lo, hi) = vol.range();
+        // Each preset, and with leap+ERT also with gradient opacity (edges over a tenth of the
+        // value range per world unit fully opaque, flat regions clear).
+        let tfs = PRESETS.iter().flat_map(|&p| {
             let tf = preset(p, &stats).unwrap();
-            for accel in [Accel::None, Accel::Leap, Accel::LeapErt] {
+            let mut g = tf.clone();
+            g.gradient_opacity = Some(vec![[0.0, 0.0], [(hi - lo) / 10.0, 1.0]]);
+            [(p, tf, false), (p, g, true)]
+        });
+        for (p, tf, gradient) in tfs {
+            let accels = if gradient {
+                &[Accel::LeapErt][..]
+            } else {
+                &[Accel::None, Accel::Leap, Accel::LeapErt][..]
+            };
+            for &accel in accels {
                 for shaded in [true, false] {
                     let scalar = Settings {
                         accel,
@@ -57,7 +70,10 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
                                 ..scalar.clone()
                             };
                             let b = r.render(&prep, cam, 37, 29, &packets);
-                            let what = format!("{name}, {p}, {accel:?}, shaded {shaded}, {simd:?}");
+                            let what = format!(
+                                "{name}, {p}, gradient opacity {gradient}, {accel:?}, \
+                                 shaded {shaded}, {simd:?}"
+                            );
                             assert!(
                                 bits(&a.image.rgb) == bits(&b.image.rgb),
                                 "{what}: the packet image differs"

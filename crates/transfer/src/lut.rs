@@ -214,6 +214,12 @@ impl Lut {
         !self.grad.is_empty()
     }
 
+    /// The gradient-magnitude factors and the scale from magnitude to entry
+    /// ([`Lut::gradient_factor`] reads entry `(g * scale + 0.5) as usize`, at most the last).
+    pub fn gradient_table(&self) -> (&[f32], f32) {
+        (&self.grad, self.grad_scale)
+    }
+
     /// The gradient-magnitude factor for magnitude `g` (value units per world unit).
     #[inline]
     pub fn gradient_factor(&self, g: f32) -> f32 {

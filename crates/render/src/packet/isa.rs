@@ -7,6 +7,9 @@
 //! A value of an `Isa` type is proof that the CPU has its features: it is made only by
 //! [`Isa::detect`]. The methods are `#[inline(always)]` and are only called from functions
 //! compiled with those features (`kernel.rs`'s entry points), where the intrinsics inline.
+//!
+//! The file is long (about 900 lines): two tables of one-line methods, one per instruction set,
+//! each with its SAFETY note; split, the two halves of a pair would only be further apart.
 
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::*;
@@ -60,6 +63,8 @@ pub(crate) trait Isa: Copy {
     fn to_f(self, a: Self::I) -> Self::F;
     /// u32 to f32, correctly rounded.
     fn to_f_u(self, a: Self::I) -> Self::F;
+    /// The lanes' bits as f32.
+    fn bits_f(self, a: Self::I) -> Self::F;
     /// f32 to i32, truncating (the lanes are in i32's range).
     fn trunc_i(self, a: Self::F) -> Self::I;
     /// f32 to u32, truncating (the lanes are in 0..=4e9).
@@ -278,6 +283,12 @@ impl Isa for Avx512 {
         // SAFETY: the CPU has the features: a value of this type exists only when `detect`
         // found them.
         unsafe { _mm512_cvtepu32_ps(a) }
+    }
+    #[inline(always)]
+    fn bits_f(self, a: __m512i) -> __m512 {
+        // SAFETY: the CPU has the features: a value of this type exists only when `detect`
+        // found them.
+        unsafe { _mm512_castsi512_ps(a) }
     }
     #[inline(always)]
     fn trunc_i(self, a: __m512) -> __m512i {
@@ -661,6 +672,12 @@ impl Isa for Avx2 {
                 _mm256_cvtepi32_ps(lo),
             )
         }
+    }
+    #[inline(always)]
+    fn bits_f(self, a: __m256i) -> __m256 {
+        // SAFETY: the CPU has the features: a value of this type exists only when `detect`
+        // found them.
+        unsafe { _mm256_castsi256_ps(a) }
     }
     #[inline(always)]
     fn trunc_i(self, a: __m256) -> __m256i {

@@ -197,9 +197,16 @@ impl<S: Isa> Packet<S> {
         let c = &mut self.counts;
         c[1] = x.add_on_i(sample, c[1], ones);
         let s = sample_cube(x, f, self.word, self.fr, sample);
-        let (alpha, mut rgb, visible) = classify(x, f, s[0], sample);
-        if f.shading && x.bits(visible) != 0 {
-            rgb = shade(x, f, [s[1], s[2], s[3]], rgb, visible, self.r.l, self.r.h);
+        let (mut alpha, mut rgb, visible, bin) = classify(x, f, s[0], sample);
+        let gv = [s[1], s[2], s[3]];
+        if (f.shading || f.gradient.is_some()) && x.bits(visible) != 0 {
+            let mag = magnitude(x, f, gv);
+            if let Some(g) = &f.gradient {
+                alpha = gradient_opacity(x, g, mag, bin, self.r.step, alpha, visible);
+            }
+            if f.shading {
+                rgb = shade(x, f, gv, mag, rgb, visible, self.r.l, self.r.h);
+            }
         }
         // composite_segment.
         let acc = self.acc;
@@ -456,10 +463,15 @@ fn fetch_cube<S: Isa>(
     out
 }
 
-/// The table's colour and unit-step opacity at value `v` (`Domain::bin`, the lookup), and the
-/// lanes whose sample is visible.
+/// The table's colour and unit-step opacity at value `v` (`Domain::bin`, the lookup), the
+/// lanes whose sample is visible, and the bins.
 #[inline(always)]
-fn classify<S: Isa>(x: S, f: &PacketFrame<'_>, v: S::F, sample: S::M) -> (S::F, [S::F; 3], S::M) {
+fn classify<S: Isa>(
+    x: S,
+    f: &PacketFrame<'_>,
+    v: S::F,
+    sample: S::M,
+) -> (S::F, [S::F; 3], S::M, S::I) {
     let zero = x.splat(0.0);
     let v = x.add(
         x.mul(x.sub(v, x.splat(f.lo)), x.splat(f.scale)),
@@ -474,7 +486,7 @@ fn classify<S: Isa>(x: S, f: &PacketFrame<'_>, v: S::F, sample: S::M) -> (S::F, 
         *e = unsafe { x.gather_f(rgba, x.add_i(quad, x.splat_i(j as i32)), sample) };
     }
     let visible = x.and(sample, x.gt(e[3], zero));
-    (e[3], [e[0], e[1], e[2]], visible)
+    (e[3], [e[0], e[1], e[2]], visible, bin)
 }
 
 /// The walk's leap (walk.rs, `Walker::step`): the block distance, near visible blocks the cell's;
@@ -555,31 +567,42 @@ fn dot<S: Isa>(x: S, g: [S::F; 3], v: [S::F; 3]) -> S::F {
     )
 }
 
-/// `ShadeFrame::light` on gradient `gv`, applied to `rgb` as `Classifier::surface` does.
+/// Gradient opacity on the visible lanes (`Classifier::classify`): the bin's extinction scaled
+/// by the factor of the gradient magnitude `mag` (`Lut::gradient_factor`), over the ray's step.
 #[inline(always)]
-fn shade<S: Isa>(
+fn gradient_opacity<S: Isa>(
     x: S,
-    f: &PacketFrame<'_>,
-    gv: [S::F; 3],
-    rgb: [S::F; 3],
+    g: &super::GradientOpacity<'_>,
+    mag: S::F,
+    bin: S::I,
+    step: S::F,
+    alpha: S::F,
     visible: S::M,
-    l: [S::F; 3],
-    h: [S::F; 3],
-) -> [S::F; 3] {
+) -> S::F {
+    // (mag * scale + 0.5) as usize, at most the last entry: mag >= 0 (a square root of a
+    // non-negative value), so the clamp before truncating is the clamp after it.
+    let i = x.add(x.mul(mag, x.splat(g.scale)), x.splat(0.5));
+    let i = x.trunc_u(x.min(i, x.splat((g.factors.len() - 1) as f32)));
+    // SAFETY: i <= factors.len() - 1 (the clamp above), and bin < sigma.len() (classify's
+    // bins are below the table's length, which sigma shares).
+    let (factor, sigma) = unsafe {
+        (
+            x.gather_f(g.factors.as_ptr(), i, visible),
+            x.gather_f(g.sigma.as_ptr(), bin, visible),
+        )
+    };
+    let a = x.sub(x.splat(1.0), exp_neg(x, x.mul(x.mul(sigma, factor), step)));
+    x.blend(visible, alpha, a)
+}
+
+/// `ShadeFrame::magnitude`: the world-space magnitude of gradient `gv`.
+#[inline(always)]
+fn magnitude<S: Isa>(x: S, f: &PacketFrame<'_>, gv: [S::F; 3]) -> S::F {
     let sh = f.shade;
-    let (zero, one) = (x.splat(0.0), x.splat(1.0));
     let mut g = [x.splat(0.0); 6];
     for (g, &q) in g.iter_mut().zip(&sh.gram) {
         *g = x.splat(q);
     }
-    let flat = x.splat(sh.flat);
-    let inv_flat = x.splat(1.0 / sh.flat);
-    let ambient = x.splat(sh.p.ambient);
-    let diffuse = x.splat(sh.p.diffuse);
-    let specular = x.splat(sh.p.specular);
-    let flat_diffuse = x.splat(sh.p.ambient + sh.p.diffuse);
-    let spec_top = x.splat((SPEC_BINS - 1) as f32);
-    // ShadeFrame::magnitude.
     let mut m2 = x.add(
         x.add(sq(x, g[0], gv[0], gv[0]), sq(x, g[1], gv[1], gv[1])),
         sq(x, g[2], gv[2], gv[2]),
@@ -591,7 +614,54 @@ fn shade<S: Isa>(
         );
         m2 = x.add(m2, x.mul(x.splat(2.0), off));
     }
-    let mag = x.sqrt(x.max(m2, zero));
+    x.sqrt(x.max(m2, x.splat(0.0)))
+}
+
+/// `exp_neg` (classify.rs), lane by lane: `exp(-x)` from an integer power of two built in the
+/// exponent bits and the same polynomial, in the same order.
+#[inline(always)]
+fn exp_neg<S: Isa>(x: S, v: S::F) -> S::F {
+    let z = x.mul(
+        x.min(x.max(v, x.splat(0.0)), x.splat(87.0)),
+        x.splat(std::f32::consts::LOG2_E),
+    );
+    let c = x.trunc_i(x.add(z, x.splat(0.5)));
+    let fr = x.sub(x.to_f(c), z);
+    let l = x.mul(x.splat(std::f32::consts::LN_2), fr);
+    let k = |c: f32| x.splat(c);
+    let inner = x.add(k(1.0 / 720.0), x.div(l, k(5040.0)));
+    let p = x.add(k(1.0 / 120.0), x.mul(l, inner));
+    let p = x.add(k(1.0 / 24.0), x.mul(l, p));
+    let p = x.add(k(1.0 / 6.0), x.mul(l, p));
+    let p = x.add(k(0.5), x.mul(l, p));
+    let p = x.add(k(1.0), x.mul(l, p));
+    let p = x.add(k(1.0), x.mul(l, p));
+    let pow = x.bits_f(x.shl::<23>(x.add_i(x.splat_i(127), x.mul_i(c, x.splat_i(-1)))));
+    x.mul(pow, p)
+}
+
+/// `ShadeFrame::light` on gradient `gv`, applied to `rgb` as `Classifier::surface` does.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn shade<S: Isa>(
+    x: S,
+    f: &PacketFrame<'_>,
+    gv: [S::F; 3],
+    mag: S::F,
+    rgb: [S::F; 3],
+    visible: S::M,
+    l: [S::F; 3],
+    h: [S::F; 3],
+) -> [S::F; 3] {
+    let sh = f.shade;
+    let (zero, one) = (x.splat(0.0), x.splat(1.0));
+    let flat = x.splat(sh.flat);
+    let inv_flat = x.splat(1.0 / sh.flat);
+    let ambient = x.splat(sh.p.ambient);
+    let diffuse = x.splat(sh.p.diffuse);
+    let specular = x.splat(sh.p.specular);
+    let flat_diffuse = x.splat(sh.p.ambient + sh.p.diffuse);
+    let spec_top = x.splat((SPEC_BINS - 1) as f32);
     // ShadeFrame::light.
     let lit = x.andnot(visible, x.le(mag, flat));
     let inv = x.div(one, mag);

@@ -9,7 +9,7 @@
 //! compositing and termination. The projections (MIP, MinIP, average) sample the value alone
 //! at every lattice point, as `Projection` does.
 //!
-//! What it covers: composite mode with the rectangle rule and no gradient opacity, and the
+//! What it covers: composite mode with the rectangle rule (gradient opacity included), and the
 //! projections; the bricked layout, 8- and 16-bit words, with or without leaping and
 //! termination, every camera, crop, clip plane and jitter (those only shape each ray's lattice,
 //! built by the scalar code). Everything else takes the scalar walk, which stays the reference
@@ -92,6 +92,13 @@ impl std::ops::AddAssign for PacketWork {
     }
 }
 
+/// Gradient opacity's tables: per bin the extinction, per gradient magnitude the factor.
+pub(crate) struct GradientOpacity<'a> {
+    sigma: &'a [f32],
+    factors: &'a [f32],
+    scale: f32,
+}
+
 /// Everything a packet reads, checked once per frame: the grid's words and bricks, the leap
 /// maps widened for gathers, the table and the shading frame.
 pub(crate) struct PacketFrame<'a> {
@@ -114,6 +121,8 @@ pub(crate) struct PacketFrame<'a> {
     top: f32,
     shade: &'a ShadeFrame,
     shading: bool,
+    /// The table's gradient opacity, when it has one.
+    gradient: Option<GradientOpacity<'a>>,
     ert: f32,
     /// A projection (MIP, MinIP, average): value-only samples, no leaping, no termination.
     project: bool,
@@ -136,7 +145,6 @@ impl<'a> PacketFrame<'a> {
         let leap = if project { None } else { leap };
         let usable = s.packets_allowed()
             && (W::LANE_BYTES == 1 || W::LANE_BYTES == 2)
-            && (project || !prep.lut.has_gradient_opacity())
             && leap.is_none_or(|m| m.codes.is_none());
         if !usable {
             return None;
@@ -174,6 +182,14 @@ impl<'a> PacketFrame<'a> {
             top: (d.bins - 1) as f32,
             shade,
             shading: s.shading.is_some(),
+            gradient: (!project && prep.lut.has_gradient_opacity()).then(|| {
+                let (factors, scale) = prep.lut.gradient_table();
+                GradientOpacity {
+                    sigma: &prep.lut.sigma,
+                    factors,
+                    scale,
+                }
+            }),
             ert: s.termination(),
             project,
         })
