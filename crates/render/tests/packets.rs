@@ -12,8 +12,8 @@ fn bits(rgb: &[[f32; 3]]) -> Vec<u32> {
     rgb.iter().flatten().map(|v| v.to_bits()).collect()
 }
 
-#[test]
-fn packets_equal_the_scalar_walk_bit_for_bit() {
+/// The packet paths this CPU has.
+fn packet_paths() -> Vec<Simd> {
     let mut paths = Vec::new();
     if is_x86_feature_detected!("avx512f") {
         paths.push(Simd::Avx512);
@@ -21,6 +21,12 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
     if is_x86_feature_detected!("avx2") {
         paths.push(Simd::Avx2);
     }
+    paths
+}
+
+#[test]
+fn packets_equal_the_scalar_walk_bit_for_bit() {
+    let paths = packet_paths();
     if paths.is_empty() {
         eprintln!("skipping: this CPU has neither AVX-512F nor AVX2");
         return;
@@ -94,13 +100,7 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
 /// dataset and preset, both views (with jitter on the second pass).
 #[test]
 fn projection_packets_equal_the_scalar_walk_bit_for_bit() {
-    let mut paths = Vec::new();
-    if is_x86_feature_detected!("avx512f") {
-        paths.push(Simd::Avx512);
-    }
-    if is_x86_feature_detected!("avx2") {
-        paths.push(Simd::Avx2);
-    }
+    let paths = packet_paths();
     if paths.is_empty() {
         eprintln!("skipping: this CPU has neither AVX-512F nor AVX2");
         return;

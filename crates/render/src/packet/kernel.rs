@@ -187,15 +187,23 @@ impl<S: Isa> Packet<S> {
         }
     }
 
+    /// The lanes ready to sample, counted as a sample round and one sample each; none is ready
+    /// after.
+    #[inline(always)]
+    fn take_ready(&mut self, x: S) -> S::M {
+        let sample = self.ready;
+        self.ready = x.mask(0);
+        self.steps += 1;
+        self.counts[1] = x.add_on_i(sample, self.counts[1], x.splat_i(1));
+        sample
+    }
+
     /// The ready lanes' samples: cube, table, shading, compositing, termination.
     #[inline(always)]
     fn sample(&mut self, x: S, f: &PacketFrame<'_>) {
         let (one, ones) = (x.splat(1.0), x.splat_i(1));
-        let sample = self.ready;
-        self.ready = x.mask(0);
-        self.steps += 1;
+        let sample = self.take_ready(x);
         let c = &mut self.counts;
-        c[1] = x.add_on_i(sample, c[1], ones);
         let s = sample_cube(x, f, self.word, self.fr, sample);
         let (mut alpha, mut rgb, visible, bin) = classify(x, f, s[0], sample);
         let gv = [s[1], s[2], s[3]];
@@ -234,10 +242,7 @@ impl<S: Isa> Packet<S> {
     #[inline(always)]
     fn project(&mut self, x: S, f: &PacketFrame<'_>) {
         let ones = x.splat_i(1);
-        let sample = self.ready;
-        self.ready = x.mask(0);
-        self.steps += 1;
-        self.counts[1] = x.add_on_i(sample, self.counts[1], ones);
+        let sample = self.take_ready(x);
         let v = sample_value(x, f, self.word, self.fr, sample);
         self.rgb[0] = x.blend(sample, self.rgb[0], x.max(self.rgb[0], v));
         self.rgb[1] = x.blend(sample, self.rgb[1], x.min(self.rgb[1], v));
