@@ -102,7 +102,9 @@ pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 #[inline(always)]
 pub(crate) fn normalize(a: [f64; 3]) -> [f64; 3] {
     let l = dot(a, a).sqrt();
-    if l > 0.0 { scale(a, 1.0 / l) } else { a }
+    // Both sides computed, one kept: loops over rays vectorize.
+    let b = scale(a, 1.0 / l);
+    if l > 0.0 { b } else { a }
 }
 
 /// The world-space centre and bounding radius of a grid's voxel centres.
@@ -228,8 +230,15 @@ impl RayGen {
     /// top).
     #[inline(always)]
     pub fn ray(&self, x: usize, y: usize) -> ([f64; 3], [f64; 3]) {
-        let sx = (2.0 * (x as f64 + 0.5) / self.width as f64 - 1.0) * self.aspect;
-        let sy = 1.0 - 2.0 * (y as f64 + 0.5) / self.height as f64;
+        self.ray_at(x as f64, y as f64)
+    }
+
+    /// [`RayGen::ray`] of the pixel in column `x`, row `y` (whole numbers), given as floats so
+    /// that a loop over many rays vectorizes.
+    #[inline(always)]
+    pub(crate) fn ray_at(&self, x: f64, y: f64) -> ([f64; 3], [f64; 3]) {
+        let sx = (2.0 * (x + 0.5) / self.width as f64 - 1.0) * self.aspect;
+        let sy = 1.0 - 2.0 * (y + 0.5) / self.height as f64;
         if self.parallel {
             let o = add(
                 self.eye,

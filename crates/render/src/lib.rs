@@ -39,6 +39,7 @@ mod image;
 mod metrics;
 mod packet;
 mod prepare;
+mod rays;
 mod renderer;
 mod settings;
 mod shade;

@@ -106,16 +106,32 @@ impl ShadeFrame {
     /// The per-ray vectors for a ray with unit world direction `dir`.
     #[inline(always)]
     pub fn ray(&self, dir: [f64; 3]) -> ShadeRay {
+        self.ray_lit(self.light_dir(), dir)
+    }
+
+    /// The unit world light direction, `None` for a headlight.
+    #[inline(always)]
+    pub(crate) fn light_dir(&self) -> Option<[f64; 3]> {
+        self.p.light.map(normalize)
+    }
+
+    /// [`ShadeFrame::ray`] with the light direction given (`ShadeFrame::light_dir`, taken once for
+    /// many rays): written without branches so that a loop over rays vectorizes.
+    #[inline(always)]
+    pub(crate) fn ray_lit(&self, light: Option<[f64; 3]>, dir: [f64; 3]) -> ShadeRay {
         let v = scale(dir, -1.0);
-        let l = match self.p.light {
-            Some(l) => normalize(l),
+        let l = match light {
+            Some(l) => l,
             None => v,
         };
         let h = normalize([l[0] + v[0], l[1] + v[1], l[2] + v[2]]);
         let m = &self.to_world;
-        let fold = |x: [f64; 3]| {
-            [0, 1, 2].map(|c| (0..3).map(|r| m[r][c] as f64 * x[r]).sum::<f64>() as f32)
+        // Mᵀ x, summed left to right in f64 (no closures or `array::map`: this runs per ray in
+        // loops that must vectorize).
+        let col = |c: usize, x: [f64; 3]| {
+            (m[0][c] as f64 * x[0] + m[1][c] as f64 * x[1] + m[2][c] as f64 * x[2]) as f32
         };
+        let fold = |x: [f64; 3]| [col(0, x), col(1, x), col(2, x)];
         ShadeRay {
             l: fold(l),
             h: fold(h),

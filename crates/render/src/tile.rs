@@ -12,6 +12,7 @@ use crate::composite::{Accum, Adaptive, Composite, PreIntegrated, Reference, ove
 use crate::grid::{Layout, Word};
 use crate::packet::{Lane, PacketFrame, PacketWork};
 use crate::prepare::Prepared;
+use crate::rays::BundleRays;
 use crate::settings::{Accel, Integrator, Mode, Settings};
 use crate::shade::ShadeFrame;
 use crate::trace::{NO_VISIT, RayRecord, Trace, Visit};
@@ -109,26 +110,26 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         height: usize,
     ) -> Tile {
         let (x1, y1) = ((x0 + BUNDLE).min(width), (y0 + BUNDLE).min(height));
-        let step = self.s.sample_step();
-        let mut tile = Tile::default();
-        let mut rays = Vec::with_capacity((x1 - x0) * (y1 - y0));
-        for y in y0..y1 {
-            for x in x0..x1 {
-                let (o, d) = self.rays.ray(x, y);
-                let offset = self
-                    .s
-                    .jitter
-                    .map_or(0.0, |seed| jitter(seed, x, y) * self.s.step);
-                let ray = self.space.ray(o, d, step, offset);
-                tile.hit += !ray.is_empty() as u64;
-                rays.push((ray, d));
-            }
-        }
-        tile.px.reserve(rays.len());
+        let s = self.s;
+        let offset = |x, y| s.jitter.map_or(0.0, |seed| jitter(seed, x, y) * s.step);
+        let b = BundleRays::new(
+            &self.rays,
+            &self.space,
+            self.shade,
+            (x0, x1),
+            (y0, y1),
+            s.sample_step(),
+            offset,
+        );
+        let mut tile = Tile {
+            hit: b.hits(),
+            px: Vec::with_capacity(b.n),
+            ..Tile::default()
+        };
         if REC {
-            tile.trace.rays = vec![RayRecord::default(); rays.len()];
+            tile.trace.rays = vec![RayRecord::default(); b.n];
         }
-        self.pixels::<REC>(&rays, &mut tile);
+        self.pixels::<REC>(&b, &mut tile);
         tile
     }
 
@@ -175,7 +176,17 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
 
     /// The bundle's pixels through the visitor of the frame's blend mode and integrator.
     #[inline(always)]
-    fn pixels<const REC: bool>(&self, rays: &[(IndexRay, [f64; 3])], tile: &mut Tile) {
+    fn pixels<const REC: bool>(&self, b: &BundleRays, tile: &mut Tile) {
+        if !REC && let Some(p) = &self.packets {
+            let bg = self.s.background;
+            if self.s.mode.is_projection() {
+                let lane = |l: &Lane| Projection::of(l.c[0], l.c[1], l.sum, l.counts[1]);
+                return p.bundle(b, tile, |l| self.projected(&lane(l)));
+            }
+            return p.bundle(b, tile, |l| over_background(l.c, l.a, bg));
+        }
+        let rays: Vec<(IndexRay, [f64; 3])> = (0..b.n).map(|i| b.ray(i)).collect();
+        let rays = &rays[..];
         let bg = self.s.background;
         let ert = self.s.termination();
         let cls = |r: &IndexRay, d: [f64; 3]| Classifier {
@@ -224,28 +235,19 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.pixel(bg), tile)
             }
             Mode::Composite => {
-                if !REC && let Some(p) = &self.packets {
-                    return p.bundle(rays, tile, |l| over_background(l.c, l.a, bg));
-                }
                 let make = |r: &IndexRay, d| Composite {
                     cls: cls(r, d),
                     acc: Accum::<REC>::new(ert),
                 };
                 self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.pixel(bg), tile)
             }
-            Mode::Mip | Mode::Minip | Mode::Average => {
-                if !REC && let Some(p) = &self.packets {
-                    let lane = |l: &Lane| Projection::of(l.c[0], l.c[1], l.sum, l.counts[1]);
-                    return p.bundle(rays, tile, |l| self.projected(&lane(l)));
-                }
-                self.bundle::<_, REC>(
-                    rays,
-                    self.plain,
-                    |_, _| Projection::new(),
-                    |v, _| self.projected(v),
-                    tile,
-                )
-            }
+            Mode::Mip | Mode::Minip | Mode::Average => self.bundle::<_, REC>(
+                rays,
+                self.plain,
+                |_, _| Projection::new(),
+                |v, _| self.projected(v),
+                tile,
+            ),
             Mode::Iso(iso) => {
                 let iso = (iso - self.domain.offset) as f32;
                 let make = |r: &IndexRay, _| Iso::new(walk.grid(), r, iso);

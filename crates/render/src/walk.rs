@@ -127,56 +127,99 @@ impl RaySpace {
     /// The index ray of world ray `(o, d)` (d a unit vector) with samples `step` apart, the first
     /// lattice point at `offset + k * step`, clipped to the kept box and half-spaces.
     #[inline(always)]
+    #[cfg(test)]
     pub fn ray(&self, o: [f64; 3], d: [f64; 3], step: f64, offset: f64) -> IndexRay {
         let oi = self.to_index(o);
         let di = self.dir_to_index(d);
+        let (mut t0, mut t1) = self.box_span(oi, di);
+        for p in &self.planes {
+            (t0, t1) = plane_span(p, o, d, t0, t1);
+        }
+        lattice(oi, di, t0, t1, step, offset)
+    }
+
+    /// The span `t0..t1` of index ray `(oi, di)` inside the kept box (empty when `t1 < t0`).
+    /// Written without branches (both sides computed, one kept) so that a loop over a bundle's
+    /// rays vectorizes; the values are those of the obvious branching code.
+    #[inline(always)]
+    pub(crate) fn box_span(&self, oi: [f64; 3], di: [f64; 3]) -> (f64, f64) {
         let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
         for a in 0..3 {
-            if di[a].abs() < 1e-12 {
-                if oi[a] < self.lo[a] || oi[a] > self.hi[a] {
-                    t1 = -1.0;
-                }
+            let (ta, tb) = ((self.lo[a] - oi[a]) / di[a], (self.hi[a] - oi[a]) / di[a]);
+            let parallel = di[a].abs() < 1e-12;
+            let outside = (oi[a] < self.lo[a]) | (oi[a] > self.hi[a]);
+            let (n0, n1) = (t0.max(ta.min(tb)), t1.min(ta.max(tb)));
+            // A ray parallel to the slab keeps its span when it lies within it, else is empty.
+            t1 = if parallel {
+                if outside { -1.0 } else { t1 }
             } else {
-                let (ta, tb) = ((self.lo[a] - oi[a]) / di[a], (self.hi[a] - oi[a]) / di[a]);
-                t0 = t0.max(ta.min(tb));
-                t1 = t1.min(ta.max(tb));
-            }
+                n1
+            };
+            t0 = if parallel { t0 } else { n0 };
         }
-        for p in &self.planes {
-            let den = dot(p.normal, d);
-            let num = dot(p.normal, sub(p.point, o));
-            if den.abs() < 1e-12 {
-                if num > 0.0 {
-                    t1 = -1.0; // parallel and outside
-                }
-            } else if den > 0.0 {
-                t0 = t0.max(num / den);
-            } else {
-                t1 = t1.min(num / den);
-            }
-        }
-        let linf = di.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-12);
-        let (k_first, k_last) = if t1 >= t0 {
-            let kf = ((t0 - offset) / step).ceil().max(0.0);
-            let kl = ((t1 - offset) / step).floor();
-            if kl >= kf && kl < u32::MAX as f64 {
-                (kf as u32, kl as u32)
-            } else {
-                (1, 0)
-            }
-        } else {
-            (1, 0)
-        };
-        IndexRay {
-            origin: oi.map(|x| x as f32),
-            dir: di.map(|x| x as f32),
-            step: step as f32,
-            offset: offset as f32,
-            k_first,
-            k_last,
-            inv_linf: (1.0 / linf) as f32,
-            leap_scale: (1.0 / linf / step) as f32,
-        }
+        (t0, t1)
+    }
+}
+
+/// Span `t0..t1` of world ray `(o, d)` cut by half-space `p`, without branches (see
+/// [`RaySpace::box_span`]).
+#[inline(always)]
+pub(crate) fn plane_span(p: &ClipPlane, o: [f64; 3], d: [f64; 3], t0: f64, t1: f64) -> (f64, f64) {
+    let den = dot(p.normal, d);
+    let num = dot(p.normal, sub(p.point, o));
+    let q = num / den;
+    let parallel = den.abs() < 1e-12;
+    // Parallel and outside: empty.
+    let t1p = if num > 0.0 { -1.0 } else { t1 };
+    let t0 = if !parallel & (den > 0.0) {
+        t0.max(q)
+    } else {
+        t0
+    };
+    let t1 = if parallel {
+        t1p
+    } else if den > 0.0 {
+        t1
+    } else {
+        t1.min(q)
+    };
+    (t0, t1)
+}
+
+/// The index ray `(oi, di)` with its lattice `offset + k * step` limited to the span `t0..t1`,
+/// without branches (see [`RaySpace::box_span`]).
+#[inline(always)]
+pub(crate) fn lattice(
+    oi: [f64; 3],
+    di: [f64; 3],
+    t0: f64,
+    t1: f64,
+    step: f64,
+    offset: f64,
+) -> IndexRay {
+    let linf = 0.0f64
+        .max(di[0].abs())
+        .max(di[1].abs())
+        .max(di[2].abs())
+        .max(1e-12);
+    let kf = ((t0 - offset) / step).ceil().max(0.0);
+    let kl = ((t1 - offset) / step).floor();
+    let inside = (t1 >= t0) & (kl >= kf) & (kl < u32::MAX as f64);
+    // Inside, 0 <= kf <= kl < 2^32: the conversions are exact.
+    let (k_first, k_last) = if inside {
+        (kf as u32, kl as u32)
+    } else {
+        (1, 0)
+    };
+    IndexRay {
+        origin: oi.map(|x| x as f32),
+        dir: di.map(|x| x as f32),
+        step: step as f32,
+        offset: offset as f32,
+        k_first,
+        k_last,
+        inv_linf: (1.0 / linf) as f32,
+        leap_scale: (1.0 / linf / step) as f32,
     }
 }
 

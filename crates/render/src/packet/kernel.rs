@@ -5,8 +5,9 @@
 use super::isa::Isa;
 use super::{BUNDLE_RAYS, PacketFrame, PacketWork};
 use crate::grid::{APRON, BRICK, BRICK_CELLS, BRICK_WORDS};
+use crate::rays::BundleRays;
 use crate::shade::SPEC_BINS;
-use crate::walk::{IndexRay, LEAP_MARGIN};
+use crate::walk::LEAP_MARGIN;
 
 /// The most packets a bundle has: 64 rays in packets of 8 (AVX2).
 const MAX_PACKETS: usize = BUNDLE_RAYS / 8;
@@ -42,60 +43,25 @@ struct Lanes<S: Isa> {
     live: S::M,
 }
 
-/// The rays as lanes: origin, direction, step, offset, leap scale and the shading vectors l and
-/// h (from `ShadeFrame::ray`, the scalar code), first and last lattice points, and the rays that
-/// enter the volume.
+/// Rays `at..at + LANES` of the bundle as lanes: origin, direction, step, offset, leap scale
+/// and the shading vectors l and h, first and last lattice points, and the rays that enter the
+/// volume (the bundle's entries past its last ray are empty).
 #[inline(always)]
-fn lanes<S: Isa>(x: S, f: &PacketFrame<'_>, rays: &[(IndexRay, [f64; 3])]) -> Lanes<S> {
-    let n = rays.len().min(S::LANES);
-    let mut a = [[0f32; 16]; 15];
-    let mut kf = [0u32; 16];
-    let mut kl = [0u32; 16];
-    let mut live_bits = 0u32;
-    for (i, (r, d)) in rays.iter().take(n).enumerate() {
-        let sr = f.shade.ray(*d);
-        let (l, h) = (sr.l, sr.h);
-        let v = [
-            r.origin[0],
-            r.origin[1],
-            r.origin[2],
-            r.dir[0],
-            r.dir[1],
-            r.dir[2],
-            r.step,
-            r.offset,
-            r.leap_scale,
-            l[0],
-            l[1],
-            l[2],
-            h[0],
-            h[1],
-            h[2],
-        ];
-        for (j, v) in v.into_iter().enumerate() {
-            a[j][i] = v;
-        }
-        kf[i] = r.k_first;
-        kl[i] = r.k_last;
-        if !r.is_empty() {
-            live_bits |= 1 << i;
-        }
-    }
-    let mut v = [x.splat(0.0); 15];
-    for (v, a) in v.iter_mut().zip(&a) {
-        *v = x.load(a);
-    }
+fn lanes<S: Isa>(x: S, rays: &BundleRays, at: usize) -> Lanes<S> {
+    let f = |a: &[f32]| x.load(a[at..at + 16].try_into().expect("16 entries"));
+    let u = |a: &[u32]| x.load_i(a[at..at + 16].try_into().expect("16 entries"));
+    let (k_first, k_last) = (u(&rays.k_first), u(&rays.k_last));
     Lanes {
-        o: [v[0], v[1], v[2]],
-        d: [v[3], v[4], v[5]],
-        step: v[6],
-        offset: v[7],
-        leap_scale: v[8],
-        l: [v[9], v[10], v[11]],
-        h: [v[12], v[13], v[14]],
-        k_first: x.load_i(&kf),
-        k_last: x.load_i(&kl),
-        live: x.mask(live_bits),
+        o: [f(&rays.o[0]), f(&rays.o[1]), f(&rays.o[2])],
+        d: [f(&rays.d[0]), f(&rays.d[1]), f(&rays.d[2])],
+        step: x.splat(rays.step),
+        offset: f(&rays.offset),
+        leap_scale: f(&rays.leap_scale),
+        l: [f(&rays.l[0]), f(&rays.l[1]), f(&rays.l[2])],
+        h: [f(&rays.h[0]), f(&rays.h[1]), f(&rays.h[2])],
+        k_first,
+        k_last,
+        live: x.le_u(k_first, k_last),
     }
 }
 
@@ -121,8 +87,8 @@ struct Packet<S: Isa> {
 
 impl<S: Isa> Packet<S> {
     #[inline(always)]
-    fn new(x: S, f: &PacketFrame<'_>, rays: &[(IndexRay, [f64; 3])]) -> Packet<S> {
-        let r = lanes(x, f, rays);
+    fn new(x: S, f: &PacketFrame<'_>, rays: &BundleRays, at: usize) -> Packet<S> {
+        let r = lanes(x, rays, at);
         let (z, zi) = (x.splat(0.0), x.splat_i(0));
         let rgb = if f.project {
             [x.splat(f32::NEG_INFINITY), x.splat(f32::INFINITY), z]
@@ -284,15 +250,15 @@ impl<S: Isa> Packet<S> {
 fn packets<S: Isa>(
     x: S,
     f: &PacketFrame<'_>,
-    rays: &[(IndexRay, [f64; 3])],
+    rays: &BundleRays,
     out: &mut [Lane],
     work: &mut PacketWork,
 ) {
     let m = f.max_cell;
     let maxc = [x.splat(m[0]), x.splat(m[1]), x.splat(m[2])];
     let mut ps: [Option<Packet<S>>; MAX_PACKETS] = [const { None }; MAX_PACKETS];
-    for (p, c) in ps.iter_mut().zip(rays.chunks(S::LANES)) {
-        *p = Some(Packet::new(x, f, c));
+    for (i, p) in ps.iter_mut().enumerate().take(rays.n.div_ceil(S::LANES)) {
+        *p = Some(Packet::new(x, f, rays, i * S::LANES));
     }
     loop {
         let mut any = false;
@@ -308,7 +274,7 @@ fn packets<S: Isa>(
     }
     for (i, p) in ps.iter().flatten().enumerate() {
         let at = i * S::LANES;
-        let n = (rays.len() - at).min(S::LANES);
+        let n = (rays.n - at).min(S::LANES);
         p.finish(x, &mut out[at..at + n], work);
     }
 }
@@ -697,7 +663,7 @@ fn shade<S: Isa>(
 pub(super) unsafe fn packets_avx512(
     x: super::isa::Avx512,
     f: &PacketFrame<'_>,
-    rays: &[(IndexRay, [f64; 3])],
+    rays: &BundleRays,
     out: &mut [Lane],
     work: &mut PacketWork,
 ) {
@@ -713,7 +679,7 @@ pub(super) unsafe fn packets_avx512(
 pub(super) unsafe fn packets_avx2(
     x: super::isa::Avx2,
     f: &PacketFrame<'_>,
-    rays: &[(IndexRay, [f64; 3])],
+    rays: &BundleRays,
     out: &mut [Lane],
     work: &mut PacketWork,
 ) {

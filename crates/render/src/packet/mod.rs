@@ -17,13 +17,14 @@
 
 use crate::grid::{Layout, Word};
 use crate::prepare::Prepared;
+use crate::rays::{BundleRays, MAX_RAYS};
 use crate::settings::{Settings, Simd};
 use crate::shade::ShadeFrame;
-use crate::tile::{BUNDLE, Tile};
-use crate::walk::{IndexRay, Medium};
+use crate::tile::Tile;
+use crate::walk::Medium;
 
 /// Rays per bundle: the packets of a bundle are in flight together.
-const BUNDLE_RAYS: usize = BUNDLE * BUNDLE;
+const BUNDLE_RAYS: usize = MAX_RAYS;
 
 mod isa;
 mod kernel;
@@ -195,27 +196,22 @@ impl<'a> PacketFrame<'a> {
         })
     }
 
-    /// The bundle's rays, as packets in flight together (up to a bundle's worth at a time),
-    /// into `tile`: each ray's pixel is `pixel` of what its lane ended with, in ray order.
-    pub fn bundle(
-        &self,
-        rays: &[(IndexRay, [f64; 3])],
-        tile: &mut Tile,
-        pixel: impl Fn(&Lane) -> [f32; 3],
-    ) {
-        tile.packets.rays += rays.len() as u64;
-        for group in rays.chunks(BUNDLE_RAYS) {
+    /// The bundle's rays, as packets in flight together, into `tile`: each ray's pixel is
+    /// `pixel` of what its lane ended with, in ray order.
+    pub fn bundle(&self, rays: &BundleRays, tile: &mut Tile, pixel: impl Fn(&Lane) -> [f32; 3]) {
+        tile.packets.rays += rays.n as u64;
+        {
             let mut out = [Lane::default(); BUNDLE_RAYS];
-            let (o, w) = (&mut out[..group.len()], &mut tile.packets);
+            let (o, w) = (&mut out[..rays.n], &mut tile.packets);
             match self.path {
                 #[cfg(target_arch = "x86_64")]
                 // SAFETY: the path holds the `Avx512` that `detect` made: the CPU has AVX-512F.
-                Path::Avx512(x) => unsafe { kernel::packets_avx512(x, self, group, o, w) },
+                Path::Avx512(x) => unsafe { kernel::packets_avx512(x, self, rays, o, w) },
                 #[cfg(target_arch = "x86_64")]
                 // SAFETY: the path holds the `Avx2` that `detect` made: the CPU has AVX2.
-                Path::Avx2(x) => unsafe { kernel::packets_avx2(x, self, group, o, w) },
+                Path::Avx2(x) => unsafe { kernel::packets_avx2(x, self, rays, o, w) },
             }
-            for l in &out[..group.len()] {
+            for l in &out[..rays.n] {
                 tile.px.push(pixel(l));
                 let c = l.counts;
                 tile.counts.visits += c[0] as u64;
