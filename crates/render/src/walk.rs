@@ -436,12 +436,14 @@ impl Walker {
             // Medium::new), so c[a] / BLOCK < bd[a] and b < bd[0]·bd[1]·bd[2] = blocks.len().
             let nb = unsafe { *map.blocks.get_unchecked(b) };
             // Every cell within BLOCK·(nb-1) of this one is empty (a block within nb-1 blocks
-            // is empty); otherwise the cell's own distance decides.
+            // is empty), and every cell within its own distance minus one: the larger bound
+            // holds (the cell's is exact but clamped to 255, the block's may be longer).
+            // SAFETY: cell < cell_count() (above) = cells.len() (checked by Medium::new).
+            let rc = (unsafe { *map.cells.get_unchecked(cell) } as f32) - 1.0;
             let reach = if nb >= 2 {
-                (BLOCK as f32) * (nb - 1) as f32
+                ((BLOCK as f32) * (nb - 1) as f32).max(rc)
             } else {
-                // SAFETY: cell < cell_count() (above) = cells.len() (checked by Medium::new).
-                (unsafe { *map.cells.get_unchecked(cell) } as f32) - 1.0
+                rc
             };
             if reach >= 1.0 {
                 // Enter, leap: every lattice point closer than reach/‖u‖∞ lies in an empty cell;

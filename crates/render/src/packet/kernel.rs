@@ -460,7 +460,8 @@ fn classify<S: Isa>(
     (e[3], [e[0], e[1], e[2]], visible, bin)
 }
 
-/// The walk's leap (walk.rs, `Walker::step`): the block distance, near visible blocks the cell's;
+/// The walk's leap (walk.rs, `Walker::step`): the larger of the block and the cell distance's
+/// reach (near visible blocks the cell's alone);
 /// leap to the lattice point past the proven-empty radius, or step over an empty cell without
 /// reading its cube. Returns the lattice points, the leap counts and the lanes that sample here.
 #[inline(always)]
@@ -490,17 +491,17 @@ fn leap_or_skip<S: Isa>(
         x.add_i(l3[0], x.mul_i(brick, x.add_i(l3[1], x.mul_i(brick, l3[2])))),
     );
     // The cell's byte, read as the aligned dword holding it: the map's length is a multiple of
-    // 4, so the dword is inside it.
-    let near = x.andnot(live, far);
+    // 4, so the dword is inside it. Read for every lane (not only near visible blocks): it does
+    // not wait for the block's, and it may reach further.
     let dword = x.shr::<2>(cell);
     // SAFETY: cell < cell_count (Layout's contract) = the map's length (checked by Medium), a
     // multiple of 4 (PacketFrame::new), so dword * 4 + 3 is inside `cells`.
-    let raw = unsafe { x.gather_i(cells.as_ptr(), dword, near) };
+    let raw = unsafe { x.gather_i(cells.as_ptr(), dword, live) };
     let shift = x.shl::<3>(x.and_i(cell, x.splat_i(3)));
     let cd = x.and_i(x.shr_by(raw, shift), x.splat_i(0xFF));
     let reach_block = x.mul(x.splat(BRICK as f32), x.to_f_u(x.add_i(nb, x.splat_i(-1))));
     let reach_cell = x.sub(x.to_f_u(cd), one);
-    let reach = x.blend(far, reach_cell, reach_block);
+    let reach = x.blend(far, reach_cell, x.max(reach_block, reach_cell));
     // Leap: m = ceil((reach - margin) * leap_scale).max(1) lattice steps.
     let leapable = x.and(live, x.ge(reach, one));
     let v = x.mul(x.sub(reach, x.splat(LEAP_MARGIN)), leap_scale);
