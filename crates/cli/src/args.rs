@@ -108,22 +108,13 @@ pub struct SceneArgs {
     /// Image size: N (square) or WxH.
     #[arg(long, value_name = "N|WxH", default_value = "512", value_parser = parse_size, help_heading = "Camera")]
     pub size: (usize, usize),
-    /// Degrees around the vertical (z) axis; 0 looks along +y.
-    #[arg(
-        long,
-        default_value_t = 0.0,
-        allow_negative_numbers = true,
-        help_heading = "Camera"
-    )]
-    pub azimuth: f64,
-    /// Degrees above the horizontal plane.
-    #[arg(
-        long,
-        default_value_t = 15.0,
-        allow_negative_numbers = true,
-        help_heading = "Camera"
-    )]
-    pub elevation: f64,
+    /// Degrees around the vertical (z) axis; 0 looks along +y [default: 0; a single slice is
+    /// seen face-on unless --azimuth or --elevation is given]
+    #[arg(long, allow_negative_numbers = true, help_heading = "Camera")]
+    pub azimuth: Option<f64>,
+    /// Degrees above the horizontal plane [default: 15]
+    #[arg(long, allow_negative_numbers = true, help_heading = "Camera")]
+    pub elevation: Option<f64>,
     /// Magnification (1 fits the volume's bounding sphere; the default 1.5 fills the image).
     #[arg(long, default_value_t = 1.5, help_heading = "Camera")]
     pub zoom: f64,

@@ -14,6 +14,9 @@ use crate::args::{ProjectionKind, SceneArgs, flag_error, mode_error};
 use crate::input::{self, LoadArgs};
 use crate::scene::Scene;
 
+/// `--elevation` when not given: degrees above the horizontal plane.
+const DEFAULT_ELEVATION: f64 = 15.0;
+
 /// A volume with everything needed to render frames of it.
 pub struct Job {
     /// The loaded volume.
@@ -158,21 +161,26 @@ impl SceneArgs {
         settings.background = s.background;
     }
 
-    /// One camera per frame: around the vertical axis from `--azimuth`, or on `--view`'s axis.
+    /// One camera per frame: around the vertical axis from `--azimuth`, or on `--view`'s axis;
+    /// a single slice face-on when no angle is given.
     fn turntable(&self, g: &Geometry, frames: usize) -> Vec<Camera> {
         let orbit = |az: f64| Orbit {
             azimuth: az,
-            elevation: self.elevation,
+            elevation: self.elevation.unwrap_or(DEFAULT_ELEVATION),
             zoom: self.zoom,
             pan: self.pan.unwrap_or([0.0, 0.0]),
             perspective: (self.projection == ProjectionKind::Perspective).then_some(self.fov),
         };
         (0..frames.max(1))
             .map(|i| {
-                let az = self.azimuth + 360.0 * i as f64 / frames.max(1) as f64;
+                let az = self.azimuth.unwrap_or(0.0) + 360.0 * i as f64 / frames.max(1) as f64;
+                let orbiting = frames > 1 || self.azimuth.is_some() || self.elevation.is_some();
                 match self.view {
                     Some(v) => Camera::axis(g, v, &orbit(0.0)),
-                    None => Camera::orbit(g, &orbit(az)),
+                    None => (!orbiting)
+                        .then(|| Camera::face_on(g, &orbit(0.0)))
+                        .flatten()
+                        .unwrap_or_else(|| Camera::orbit(g, &orbit(az))),
                 }
             })
             .collect()

@@ -109,7 +109,8 @@ pub(crate) fn normalize(a: [f64; 3]) -> [f64; 3] {
 
 /// The world-space centre and bounding radius of a grid's voxel centres.
 pub fn bounds(g: &Geometry) -> ([f64; 3], f64) {
-    let hi = g.dims.map(|n| n.saturating_sub(1) as f64);
+    // A one-voxel-thin axis is a slab one voxel thick (stored twice, see grid.rs).
+    let hi = g.dims.map(|n| (n.max(2) - 1) as f64);
     let centre = g.index_to_world([hi[0] / 2.0, hi[1] / 2.0, hi[2] / 2.0]);
     let corner = g.index_to_world(hi);
     let origin = g.index_to_world([0.0; 3]);
@@ -146,6 +147,30 @@ impl Camera {
             AxisView::NegZ => ([0.0, 0.0, -1.0], [0.0, -1.0, 0.0]),
         };
         Self::looking(centre, back, up, radius, o)
+    }
+
+    /// For a volume one voxel thin along exactly one axis (a single slice), a camera looking
+    /// at the slice face-on, along that axis's world direction: rows down the image for an axial
+    /// (z-thin) slice, world +z up otherwise, as `--view +z`/`+x`/`+y` would show it. `None` for
+    /// other volumes.
+    pub fn face_on(g: &Geometry, o: &Orbit) -> Option<Camera> {
+        let thin: Vec<usize> = (0..3).filter(|&a| g.dims[a] == 1).collect();
+        let [a] = thin[..] else { return None };
+        let axis = |c: usize| normalize([g.direction[0][c], g.direction[1][c], g.direction[2][c]]);
+        let back = axis(a);
+        let up = if a == 2 {
+            scale(axis(1), -1.0)
+        } else {
+            [0.0, 0.0, 1.0]
+        };
+        // An in-plane axis along world z (a sagittal or coronal slice turned on its side).
+        let up = if cross(back, up).iter().all(|x| x.abs() < 1e-9) {
+            scale(axis(if a == 1 { 2 } else { 1 }), -1.0)
+        } else {
+            up
+        };
+        let (centre, radius) = bounds(g);
+        Some(Self::looking(centre, back, up, radius, o))
     }
 
     fn looking(centre: [f64; 3], back: [f64; 3], up: [f64; 3], radius: f64, o: &Orbit) -> Camera {

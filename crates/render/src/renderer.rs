@@ -109,7 +109,8 @@ impl Renderer {
                 (Grids::Linear(g), d, b)
             }
         };
-        let ranges = CellRanges::from_voxel_bins(&bins, volume.dims());
+        // The bins are per stored voxel: a one-voxel-thin axis is stored twice.
+        let ranges = CellRanges::from_voxel_bins(&bins, with_grid!(&grid, g => g.dims()));
         Renderer {
             grid,
             domain,

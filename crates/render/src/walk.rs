@@ -106,7 +106,8 @@ impl RaySpace {
             inv: invert(m),
             origin: g.origin,
             lo: [0.0; 3],
-            hi: g.dims.map(|n| n.saturating_sub(1) as f64),
+            // A one-voxel-thin axis is stored twice (grid.rs): a slab one voxel thick.
+            hi: g.dims.map(|n| (n.max(2) - 1) as f64),
             planes: Vec::new(),
         }
     }
