@@ -39,6 +39,14 @@ pub fn names<T: Named>() -> impl TypedValueParser<Value = T> {
     })
 }
 
+/// How a projection's value becomes a colour.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Colormap {
+    // No `///` on the values: clap would turn them into a list in `--help`.
+    Gray,
+    Tf,
+}
+
 /// `on` or `off`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Switch {
@@ -119,7 +127,7 @@ pub struct SceneArgs {
     #[arg(long, default_value_t = 1.5, help_heading = "Camera")]
     pub zoom: f64,
     /// Shift in the image plane, in image heights: X,Y.
-    #[arg(long, value_name = "X,Y", value_parser = parse_pair, allow_negative_numbers = true, help_heading = "Camera")]
+    #[arg(long, value_name = "X,Y", value_parser = parse_pair, allow_hyphen_values = true, help_heading = "Camera")]
     pub pan: Option<[f64; 2]>,
     /// Put the camera on an axis looking at the centre: +x, -x, +y, -y, +z, -z.
     #[arg(long, value_name = "AXIS", value_parser = parse_view, allow_hyphen_values = true, help_heading = "Camera")]
@@ -143,6 +151,33 @@ pub struct SceneArgs {
     /// The isovalue for --mode iso (volume units).
     #[arg(long, allow_negative_numbers = true, help_heading = "Rendering")]
     pub iso: Option<f64>,
+    /// Projections (mip, minip, average): the window width, with --level: values from
+    /// LEVEL - W/2 (black) to LEVEL + W/2 (white) [default: the 0.5 and 99.5 percentiles of the
+    /// voxels that are not background]
+    #[arg(
+        long,
+        value_name = "W",
+        requires = "level",
+        allow_negative_numbers = true,
+        help_heading = "Projections"
+    )]
+    pub window: Option<f64>,
+    /// Projections: the window's centre (with --window).
+    #[arg(
+        long,
+        value_name = "L",
+        requires = "window",
+        allow_negative_numbers = true,
+        help_heading = "Projections"
+    )]
+    pub level: Option<f64>,
+    /// Projections: the values shown black and white, LO,HI (instead of --window and --level).
+    #[arg(long, value_name = "LO,HI", value_parser = parse_pair, conflicts_with_all = ["window", "level"], allow_hyphen_values = true, help_heading = "Projections")]
+    pub range: Option<[f64; 2]>,
+    /// Projections: gray (the value through the window) or tf (through the transfer function's
+    /// colour and opacity).
+    #[arg(long, value_enum, default_value_t = Colormap::Gray, help_heading = "Projections")]
+    pub colormap: Colormap,
     /// Acceleration: none, leap (space leaping), leap+ert (and early ray termination), adaptive
     /// (and the paper's adaptive sampling by per-voxel step codes).
     #[arg(long, default_value_t = Accel::LeapErt, value_parser = names::<Accel>(), help_heading = "Rendering")]
@@ -187,16 +222,16 @@ pub struct SceneArgs {
     #[arg(long, value_name = "W", help_heading = "Shading")]
     pub shininess: Option<f32>,
     /// Direction towards the light, world X,Y,Z (default: a headlight).
-    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_negative_numbers = true, help_heading = "Shading")]
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true, help_heading = "Shading")]
     pub light: Option<[f64; 3]>,
     /// Background: black, white or R,G,B (0..255).
     #[arg(long, default_value = "black", value_parser = parse_background, help_heading = "Output")]
     pub background: [f32; 3],
     /// Keep only voxels in this index box: X0,Y0,Z0,X1,Y1,Z1.
-    #[arg(long, value_name = "X0,Y0,Z0,X1,Y1,Z1", value_parser = parse_box, help_heading = "Clipping")]
+    #[arg(long, value_name = "X0,Y0,Z0,X1,Y1,Z1", value_parser = parse_box, allow_hyphen_values = true, help_heading = "Clipping")]
     pub crop: Option<([f64; 3], [f64; 3])>,
     /// Keep the world half-space in front of a plane: PX,PY,PZ,NX,NY,NZ (point, normal). Up to 6.
-    #[arg(long, value_name = "PX,PY,PZ,NX,NY,NZ", value_parser = parse_plane, allow_negative_numbers = true, help_heading = "Clipping")]
+    #[arg(long, value_name = "PX,PY,PZ,NX,NY,NZ", value_parser = parse_plane, allow_hyphen_values = true, help_heading = "Clipping")]
     pub clip: Vec<ClipPlane>,
     /// Adaptive sampling: do not read or write the step-map cache (see `vge encode`).
     #[arg(long, help_heading = "Rendering")]
@@ -230,6 +265,9 @@ pub fn flag_error(e: SettingsError) -> anyhow::Error {
         SettingsError::Planes => format!("at most {MAX_CLIP_PLANES} --clip planes"),
         SettingsError::Simd(missing) => {
             format!("--simd: this CPU has no {missing} (use auto or scalar)")
+        }
+        SettingsError::Window => {
+            "--window must be positive and --level, --range finite, LO below HI".into()
         }
     };
     anyhow::Error::msg(msg)

@@ -10,12 +10,15 @@ use vge_render::{Camera, Mode, Orbit, Prepared, Renderer, Settings, Shading};
 use vge_transfer::{TransferFunction, VolumeStats};
 use vge_volume::Geometry;
 
-use crate::args::{ProjectionKind, SceneArgs, flag_error, mode_error};
+use crate::args::{Colormap, ProjectionKind, SceneArgs, flag_error, mode_error};
 use crate::input::{self, LoadArgs};
 use crate::scene::Scene;
 
 /// `--elevation` when not given: degrees above the horizontal plane.
 const DEFAULT_ELEVATION: f64 = 15.0;
+
+/// Histogram bins for the automatic projection window (a thousandth of the range).
+const AUTO_WINDOW_BINS: usize = 1024;
 
 /// A volume with everything needed to render frames of it.
 pub struct Job {
@@ -84,6 +87,8 @@ impl SceneArgs {
             _ => self.transfer.resolve(vol)?,
         };
         let mut settings = self.settings(vol.min_spacing())?;
+        settings.window = self.window(settings.mode, vol)?;
+        settings.validate(vol.min_spacing()).map_err(flag_error)?;
         let (width, height, cameras) = match &scene {
             Some(s) => {
                 self.apply_scene(&mut settings, s);
@@ -132,9 +137,41 @@ impl SceneArgs {
             jitter: self.jitter,
             reference: self.reference,
             simd: self.simd,
+            window: None,
         };
         settings.validate(min_spacing).map_err(flag_error)?;
         Ok(settings)
+    }
+
+    /// The projection window the options ask for (`None` outside projections and with
+    /// `--colormap tf`), the automatic one from `vol`'s histogram when none is given.
+    fn window(&self, mode: Mode, vol: &vge_volume::Volume) -> Result<Option<[f64; 2]>> {
+        let given = match (self.window, self.level, self.range) {
+            (Some(w), Some(l), _) => Some([l - w / 2.0, l + w / 2.0]),
+            (_, _, r) => r,
+        };
+        if !mode.is_projection() {
+            if given.is_some() {
+                bail!("--window, --level and --range apply to --mode mip, minip and average");
+            }
+            return Ok(None);
+        }
+        if self.colormap == Colormap::Tf {
+            if given.is_some() {
+                bail!(
+                    "--colormap tf shows the transfer function: --window, --level and --range do not apply"
+                );
+            }
+            return Ok(None);
+        }
+        if let Some(w) = self.window
+            && (w.is_nan() || w <= 0.0)
+        {
+            return Err(flag_error(vge_render::SettingsError::Window));
+        }
+        Ok(Some(given.unwrap_or_else(|| {
+            vge_transfer::auto_window(&vol.histogram(AUTO_WINDOW_BINS), mode.window_tails())
+        })))
     }
 
     /// `base` with the shading options given on the command line in place of its values.
@@ -204,7 +241,7 @@ impl Job {
         let min_spacing = vol.min_spacing();
         let settings = s
             .render
-            .settings(min_spacing)
+            .settings_with_window(min_spacing, &vol.histogram(AUTO_WINDOW_BINS))
             .map_err(|e| anyhow!("{}: render: {e}", path.display()))?;
         let cameras = vec![Camera::orbit(vol.geometry(), &s.camera.orbit())];
         let renderer = Renderer::new(vol);

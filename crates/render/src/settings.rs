@@ -197,6 +197,19 @@ impl Mode {
     pub fn is_projection(self) -> bool {
         matches!(self, Mode::Mip | Mode::Minip | Mode::Average)
     }
+
+    /// The shares of the non-background voxels left below and above a projection's automatic
+    /// window (`vge_transfer::auto_window`): an average shows the 0.5-99.5 percentiles; a MIP
+    /// projects the brightest values, so its window reaches up to the top 0.05 %, and a MinIP
+    /// down to the bottom 0.05 %.
+    pub fn window_tails(self) -> [f64; 2] {
+        const TAIL: f64 = vge_transfer::WINDOW_TAIL;
+        match self {
+            Mode::Mip => [TAIL, 0.0005],
+            Mode::Minip => [0.0005, TAIL],
+            _ => [TAIL, TAIL],
+        }
+    }
 }
 
 /// A mode name and iso value that do not fit together.
@@ -251,6 +264,10 @@ pub struct Settings {
     pub reference: bool,
     /// Which instructions walk the rays (the same bytes whichever).
     pub simd: Simd,
+    /// Projections (MIP, MinIP, average): the values shown black and white, `[lo, hi]` in the
+    /// volume's units, the projected value mapped linearly to grey between them; `None` shows
+    /// the value through the transfer function's colour and opacity instead.
+    pub window: Option<[f64; 2]>,
 }
 
 /// The default early-termination threshold (see docs/benchmarks.md for its measured error).
@@ -298,6 +315,9 @@ pub enum SettingsError {
     /// SIMD instructions this CPU lacks.
     #[error("this CPU has no {0}: choose simd auto or scalar")]
     Simd(&'static str),
+    /// The projection window.
+    #[error("the window must be finite with its low value below its high one")]
+    Window,
 }
 
 impl Settings {
@@ -392,6 +412,12 @@ impl Settings {
         if let Some(missing) = crate::packet::missing(self.simd) {
             return Err(SettingsError::Simd(missing));
         }
+        if self
+            .window
+            .is_some_and(|[lo, hi]| !(lo.is_finite() && hi.is_finite() && lo < hi))
+        {
+            return Err(SettingsError::Window);
+        }
         Ok(())
     }
 }
@@ -413,6 +439,7 @@ impl Default for Settings {
             jitter: None,
             reference: false,
             simd: Simd::Auto,
+            window: None,
         }
     }
 }
@@ -485,5 +512,10 @@ mod tests {
             normal: [0.0; 3],
         };
         assert_eq!(bad(&|s| s.planes = vec![plane]), SettingsError::Planes);
+        assert_eq!(bad(&|s| s.window = Some([5.0, 5.0])), SettingsError::Window);
+        assert_eq!(
+            bad(&|s| s.window = Some([0.0, f64::INFINITY])),
+            SettingsError::Window
+        );
     }
 }

@@ -256,12 +256,18 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         }
     }
 
-    /// A projection's pixel: the projected value through the unit-distance table.
+    /// A projection's pixel: the projected value as grey through the window, or through the
+    /// unit-distance table without one.
     fn projected(&self, v: &Projection) -> [f32; 3] {
         let bg = self.s.background;
         let Some(value) = v.value(self.s.mode) else {
             return bg;
         };
+        if let Some([lo, hi]) = self.s.window {
+            // The grid holds value - offset (Domain).
+            let g = ((value as f64 + self.domain.offset - lo) / (hi - lo)).clamp(0.0, 1.0) as f32;
+            return [g; 3];
+        }
         let e = self.prep.unit_lut.lookup(value);
         [0, 1, 2].map(|i| e[i] * e[3] + (1.0 - e[3]) * bg[i])
     }

@@ -22,10 +22,12 @@
 mod lut;
 mod presets;
 mod tf;
+mod window;
 
 pub use lut::{Domain, Lut, MAX_BINS, correct_opacity};
 pub use presets::{PRESETS, VolumeStats, auto, otsu, preset};
 pub use tf::TransferFunction;
+pub use window::{WINDOW_TAIL, auto_window};
 
 /// Errors reading or choosing a transfer function.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -26,12 +26,17 @@ const SETTLE: Duration = Duration::from_millis(250);
 /// always advances.
 const MIN_EDGE: usize = 8;
 
+/// Histogram bins for the automatic projection window (as the CLI's).
+pub(crate) const AUTO_WINDOW_BINS: usize = 1024;
+
 /// A loaded volume with its renderer.
 pub(crate) struct Loaded {
     pub volume: Volume,
     pub renderer: Arc<Renderer>,
     pub hist: Histogram,
     pub stats: VolumeStats,
+    /// A fine histogram, for the automatic projection window.
+    pub fine: Histogram,
     pub source: VolumeSource,
 }
 
@@ -40,13 +45,20 @@ impl Loaded {
         let renderer = Arc::new(Renderer::new(&volume));
         let stats = VolumeStats::of(&volume);
         let hist = stats.histogram.clone();
+        let fine = volume.histogram(AUTO_WINDOW_BINS);
         Loaded {
             volume,
             renderer,
             hist,
             stats,
+            fine,
             source,
         }
+    }
+
+    /// The automatic window of projection `mode`.
+    pub(crate) fn auto_window(&self, mode: vge_render::Mode) -> [f64; 2] {
+        vge_transfer::auto_window(&self.fine, mode.window_tails())
     }
 }
 
@@ -245,7 +257,10 @@ impl App {
     }
 
     fn request(&self, key: FrameKey) -> Result<Request, String> {
-        let settings = self.s.render.settings(self.vol.volume.min_spacing())?;
+        let settings = self
+            .s
+            .render
+            .settings_with_window(self.vol.volume.min_spacing(), &self.vol.fine)?;
         let camera = Camera::orbit(self.vol.volume.geometry(), &self.s.camera.orbit());
         Ok(Request {
             generation: key.generation,

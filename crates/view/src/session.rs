@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use vge_io::{LoadOptions, RawParams};
 use vge_render::{Accel, Mode, ModeError, Orbit, Settings, Shading};
 use vge_transfer::TransferFunction;
+use vge_volume::Histogram;
 
 /// The version this build writes and reads.
 pub const SESSION_VERSION: u32 = 1;
@@ -163,6 +164,11 @@ pub struct RenderState {
     /// Index-space crop box.
     #[serde(default)]
     pub crop: Option<([f64; 3], [f64; 3])>,
+    /// Projections: the values shown black and white, `None` for the automatic window (the
+    /// volume's, see `Mode::window_tails`). Not written when automatic, so that older files
+    /// are written back unchanged.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<[f64; 2]>,
     /// The full-quality image size.
     pub width: usize,
     pub height: usize,
@@ -181,6 +187,7 @@ impl Default for RenderState {
             shading: Some(ShadeState::default()),
             background: s.background,
             crop: None,
+            window: None,
             width: 512,
             height: 512,
         }
@@ -195,6 +202,25 @@ impl RenderState {
     pub fn mode(&self) -> Result<Mode, ModeError> {
         let iso = self.iso.filter(|_| self.needs_iso());
         Mode::from_name(&self.mode, iso)
+    }
+
+    /// [`RenderState::settings`] with the automatic projection window of a volume with
+    /// histogram `hist` when the session gives none.
+    pub fn settings_with_window(
+        &self,
+        min_spacing: f64,
+        hist: &Histogram,
+    ) -> Result<Settings, String> {
+        let mut s = self.settings(min_spacing)?;
+        if s.mode.is_projection() && s.window.is_none() {
+            s.window = Some(vge_transfer::auto_window(hist, s.mode.window_tails()));
+        }
+        Ok(s)
+    }
+
+    /// True when the mode is a projection (MIP, MinIP, average), the ones with a window.
+    pub fn is_projection(&self) -> bool {
+        Mode::from_name(&self.mode, None).is_ok_and(|m| m.is_projection())
     }
 
     /// True when the mode is `iso`, the one that takes a value.
@@ -224,6 +250,7 @@ impl RenderState {
             }),
             background: self.background,
             crop: self.crop,
+            window: self.window.filter(|_| mode.is_projection()),
             ..Settings::default()
         };
         // The session's step is already in voxels: checked as such, exactly, then made world
@@ -540,5 +567,46 @@ mod tests {
         };
         assert_eq!(mip.settings(1.0).unwrap().mode, Mode::Mip);
         assert!(!mip.needs_iso());
+    }
+
+    #[test]
+    fn projections_take_the_session_window_or_the_automatic_one() {
+        // 0..100, 10 voxels per bin after a background bin.
+        let mut counts = vec![10u64; 100];
+        counts[0] = 1000;
+        let hist = Histogram {
+            min: 0.0,
+            max: 100.0,
+            counts,
+        };
+        let auto = vge_transfer::auto_window(&hist, Mode::Mip.window_tails());
+        let mut mip = RenderState {
+            mode: "mip".into(),
+            ..RenderState::default()
+        };
+        assert!(mip.is_projection());
+        assert_eq!(
+            mip.settings_with_window(1.0, &hist).unwrap().window,
+            Some(auto)
+        );
+        mip.window = Some([0.0, 50.0]);
+        assert_eq!(
+            mip.settings_with_window(1.0, &hist).unwrap().window,
+            Some([0.0, 50.0])
+        );
+        // Kept in the session, ignored outside projections.
+        let comp = RenderState {
+            mode: "composite".into(),
+            ..mip.clone()
+        };
+        assert_eq!(comp.settings_with_window(1.0, &hist).unwrap().window, None);
+        // Refused when empty.
+        mip.window = Some([5.0, 5.0]);
+        assert!(mip.settings(1.0).unwrap_err().contains("window"));
+        // Through a session file and back.
+        mip.window = Some([-3.5, 7.25]);
+        let text = serde_json::to_string(&mip).unwrap();
+        let back: RenderState = serde_json::from_str(&text).unwrap();
+        assert_eq!(back.window, Some([-3.5, 7.25]));
     }
 }

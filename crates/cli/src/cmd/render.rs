@@ -70,6 +70,7 @@ pub fn stats_json(job: &Job, frame: &Frame, prep_ms: (f64, f64, f64)) -> serde_j
         "packet_steps": s.packets.steps,
         "packet_locates": s.packets.locates,
         "reference": job.settings.reference,
+        "window": job.settings.window,
         "mask_ms": prep_ms.0,
         "distance_ms": prep_ms.1,
         "encode_ms": prep_ms.2,
@@ -211,13 +212,28 @@ fn wrote(out: &Path, job: &Job, frames: usize) -> String {
 fn summary(out: &Path, job: &Job, r: &Rendered) -> String {
     let n = r.frames.max(1);
     let per = if n > 1 { " a frame" } else { "" };
+    // A projection through a window shows no transfer function: say the window instead.
+    let shown = match job.settings.window {
+        Some([lo, hi]) => format!("window {} .. {}", round_value(lo), round_value(hi)),
+        None => format!("TF {}", job.tf_name),
+    };
     format!(
-        "{}: {} ms, {} samples{per}, TF {}",
+        "{}: {} ms, {} samples{per}, {shown}",
         wrote(out, job, r.frames),
         millis(r.ms / n as f64),
         count(r.samples as f64 / n as f64),
-        job.tf_name
     )
+}
+
+/// A value for people: four significant figures at most, without a trailing `.0`.
+fn round_value(v: f64) -> String {
+    let digits = (3 - v.abs().max(1e-9).log10().floor() as i32).clamp(0, 6) as usize;
+    let s = format!("{v:.digits$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
 }
 
 /// Milliseconds to two or three significant figures: `38`, `4.2`.

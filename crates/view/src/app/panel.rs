@@ -114,6 +114,27 @@ impl App {
                 changed = true;
             }
         }
+        if r.is_projection() {
+            // Window and level over the value range; "automatic" returns to the volume's own.
+            let auto = r.mode().map(|m| self.vol.auto_window(m));
+            let [a, b] = r.window.or(auto.ok()).unwrap_or([lo, hi]);
+            let (mut level, mut width) = ((a + b) / 2.0, b - a);
+            let span = (hi - lo).max(1e-9);
+            let l = ui.add(egui::Slider::new(&mut level, lo..=hi).text("level"));
+            let w = ui.add(
+                egui::Slider::new(&mut width, span * 1e-3..=span * 2.0)
+                    .logarithmic(true)
+                    .text("window"),
+            );
+            if l.changed() || w.changed() {
+                r.window = Some([level - width / 2.0, level + width / 2.0]);
+                changed = true;
+            }
+            if r.window.is_some() && ui.button("automatic window").clicked() {
+                r.window = None;
+                changed = true;
+            }
+        }
         let mut shade = r.shading.is_some();
         if ui.checkbox(&mut shade, "Phong shading").changed() {
             r.shading = shade.then(ShadeState::default);
