@@ -469,3 +469,30 @@ fn bench_paper_quick_writes_its_tables_and_plot() {
     let png = vge_render::Image::read(&d.path().join("speed-error.png")).unwrap();
     assert_eq!((png.width, png.height), (900, 600));
 }
+
+/// Comma lists whose first value is negative are values, not flags.
+#[test]
+fn comma_lists_take_negative_values() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("o.png");
+    let e = common::engine();
+    for extra in [
+        &["--pan", "-0.1,0.1"][..],
+        &["--light", "-1,-2,3"],
+        &["--clip", "-10,100,50,-1,0,0"],
+        &["--crop", "-5,0,0,200,200,100"],
+        &["--mode", "mip", "--range", "-20,200"],
+    ] {
+        let mut a = vec![
+            "render",
+            e.to_str().unwrap(),
+            "--size",
+            "32",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        let r = vge(&a);
+        assert_eq!(r.code, 0, "{extra:?}: {}", r.stderr);
+    }
+}
