@@ -10,7 +10,7 @@ use anyhow::Result;
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use vge_render::{
     Accel, AxisView, ClipPlane, Encoder, Integrator, MAX_CLIP_PLANES, MAX_STEP_VOXELS,
-    MemoryLayout, Mode, ModeError, SettingsError, Simd,
+    MemoryLayout, Mode, ModeError, SettingsError, Simd, Up,
 };
 use vge_transfer::TransferFunction;
 
@@ -129,9 +129,24 @@ pub struct SceneArgs {
     /// Shift in the image plane, in image heights: X,Y.
     #[arg(long, value_name = "X,Y", value_parser = parse_pair, allow_hyphen_values = true, help_heading = "Camera")]
     pub pan: Option<[f64; 2]>,
-    /// Put the camera on an axis looking at the centre: +x, -x, +y, -y, +z, -z.
-    #[arg(long, value_name = "AXIS", value_parser = parse_view, allow_hyphen_values = true, help_heading = "Camera")]
+    /// Put the camera on an axis looking at the centre: +x, -x, +y, -y, +z, -z; or, in the
+    /// patient's LPS frame (DICOM; x towards the left, y posterior, z superior), anterior,
+    /// posterior, left, right, superior, inferior (the eye on that side, as Slicer's A P L R S I)
+    #[arg(long, value_name = "AXIS|SIDE", value_parser = parse_view, allow_hyphen_values = true, help_heading = "Camera")]
     pub view: Option<AxisView>,
+    /// The world axis kept pointing up in the picture, and the one --azimuth turns about:
+    /// +x, -x, +y, -y, +z, -z [default: +z]
+    #[arg(long, value_name = "AXIS", value_parser = parse_up, allow_hyphen_values = true, help_heading = "Camera")]
+    pub up: Option<Up>,
+    /// Turn the picture counter-clockwise by this many degrees about the view direction.
+    #[arg(
+        long,
+        value_name = "DEG",
+        default_value_t = 0.0,
+        allow_negative_numbers = true,
+        help_heading = "Camera"
+    )]
+    pub roll: f64,
     /// Projection.
     #[arg(
         long,
@@ -343,15 +358,26 @@ fn parse_plane(s: &str) -> Result<ClipPlane, String> {
     })
 }
 
+fn parse_up(s: &str) -> Result<Up, String> {
+    s.parse()
+}
+
+/// An axis view by axis or, in LPS, by the patient's side the eye is on (any case, or its
+/// initial).
 fn parse_view(s: &str) -> Result<AxisView, String> {
-    Ok(match s {
-        "+x" | "x" => AxisView::PosX,
-        "-x" => AxisView::NegX,
-        "+y" | "y" => AxisView::PosY,
-        "-y" => AxisView::NegY,
-        "+z" | "z" => AxisView::PosZ,
-        "-z" => AxisView::NegZ,
-        _ => return Err(format!("'{s}' is not one of +x, -x, +y, -y, +z, -z")),
+    Ok(match s.to_ascii_lowercase().as_str() {
+        "+x" | "x" | "left" | "l" => AxisView::PosX,
+        "-x" | "right" | "r" => AxisView::NegX,
+        "+y" | "y" | "posterior" | "p" => AxisView::PosY,
+        "-y" | "anterior" | "a" => AxisView::NegY,
+        "+z" | "z" | "superior" | "s" => AxisView::PosZ,
+        "-z" | "inferior" | "i" => AxisView::NegZ,
+        _ => {
+            return Err(format!(
+                "'{s}' is not one of +x, -x, +y, -y, +z, -z, anterior, posterior, left, right, \
+                 superior, inferior"
+            ));
+        }
     })
 }
 

@@ -97,9 +97,12 @@ impl SceneArgs {
             None => (
                 self.size.0,
                 self.size.1,
-                self.turntable(vol.geometry(), frames),
+                self.turntable(vol.geometry(), frames)?,
             ),
         };
+        if scene.is_some() && (self.up.is_some() || self.roll != 0.0) {
+            bail!("--up and --roll do not apply to a --scene (its cameras are given)");
+        }
         if self.view.is_some() && frames > 1 {
             bail!("--view and --turntable do not combine (a turntable orbits)");
         }
@@ -114,6 +117,27 @@ impl SceneArgs {
             height,
             cameras,
         })
+    }
+
+    /// The camera options are numbers that make a picture: finite angles, a positive zoom, a
+    /// field of view the camera takes.
+    fn check_camera(&self) -> Result<()> {
+        for (flag, v) in [
+            ("--azimuth", self.azimuth),
+            ("--elevation", self.elevation),
+            ("--roll", Some(self.roll)),
+        ] {
+            if v.is_some_and(|v| !v.is_finite()) {
+                bail!("{flag} must be a finite number of degrees");
+            }
+        }
+        if !(self.zoom.is_finite() && self.zoom > 0.0) {
+            bail!("--zoom must be a positive number");
+        }
+        if !(1.0..=170.0).contains(&self.fov) {
+            bail!("--fov must be 1..=170 degrees");
+        }
+        Ok(())
     }
 
     /// The frame settings the options describe, checked, for a volume whose smallest voxel
@@ -200,7 +224,8 @@ impl SceneArgs {
 
     /// One camera per frame: around the vertical axis from `--azimuth`, or on `--view`'s axis;
     /// a single slice face-on when no angle is given.
-    fn turntable(&self, g: &Geometry, frames: usize) -> Vec<Camera> {
+    fn turntable(&self, g: &Geometry, frames: usize) -> Result<Vec<Camera>> {
+        self.check_camera()?;
         let orbit = |az: f64| Orbit {
             azimuth: az,
             elevation: self.elevation.unwrap_or(DEFAULT_ELEVATION),
@@ -212,13 +237,21 @@ impl SceneArgs {
             .map(|i| {
                 let az = self.azimuth.unwrap_or(0.0) + 360.0 * i as f64 / frames.max(1) as f64;
                 let orbiting = frames > 1 || self.azimuth.is_some() || self.elevation.is_some();
-                match self.view {
-                    Some(v) => Camera::axis(g, v, &orbit(0.0)),
+                let placed = match self.view {
+                    Some(v) => Some(Camera::axis(g, v, &orbit(0.0))),
                     None => (!orbiting)
                         .then(|| Camera::face_on(g, &orbit(0.0)))
-                        .flatten()
-                        .unwrap_or_else(|| Camera::orbit(g, &orbit(az))),
-                }
+                        .flatten(),
+                };
+                let camera = match (placed, self.up) {
+                    // An axis or face-on view with --up: that up, unless the view is along it.
+                    (Some(c), Some(up)) => c.with_up(up.vector()).ok_or_else(|| {
+                        anyhow!("--up {up} is along the view direction: no picture keeps it up")
+                    })?,
+                    (Some(c), None) => c,
+                    (None, up) => Camera::orbit_about(g, &orbit(az), up.unwrap_or_default()),
+                };
+                Ok(camera.rolled(self.roll))
             })
             .collect()
     }
@@ -243,7 +276,7 @@ impl Job {
             .render
             .settings_with_window(min_spacing, &vol.histogram(AUTO_WINDOW_BINS))
             .map_err(|e| anyhow!("{}: render: {e}", path.display()))?;
-        let cameras = vec![Camera::orbit(vol.geometry(), &s.camera.orbit())];
+        let cameras = vec![s.camera.camera(vol.geometry())];
         let renderer = Renderer::new(vol);
         Ok(Job {
             renderer,

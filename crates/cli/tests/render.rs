@@ -496,3 +496,80 @@ fn comma_lists_take_negative_values() {
         assert_eq!(r.code, 0, "{extra:?}: {}", r.stderr);
     }
 }
+
+/// `--view` by the patient's side is the axis view of LPS; `--up` along the view is refused;
+/// non-finite camera numbers are refused.
+#[test]
+fn named_views_are_the_lps_axis_views_and_bad_cameras_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let e = common::engine();
+    let e = e.to_str().unwrap();
+    let png = |name: &str, extra: &[&str]| {
+        let out = d.path().join(name);
+        let mut a = vec!["render", e, "--size", "40", "--out", out.to_str().unwrap()];
+        a.extend_from_slice(extra);
+        let r = vge(&a);
+        assert_eq!(r.code, 0, "{extra:?}: {}", r.stderr);
+        std::fs::read(&out).unwrap()
+    };
+    for (side, axis) in [
+        ("anterior", "-y"),
+        ("posterior", "+y"),
+        ("left", "+x"),
+        ("Right", "-x"),
+        ("S", "+z"),
+        ("inferior", "-z"),
+    ] {
+        assert_eq!(
+            png("a.png", &["--view", side]),
+            png("b.png", &["--view", axis]),
+            "{side}"
+        );
+    }
+    let out = d.path().join("x.png");
+    let bad = |extra: &[&str], needle: &str| {
+        let mut a = vec!["render", e, "--size", "40", "--out", out.to_str().unwrap()];
+        a.extend_from_slice(extra);
+        assert_fails(&vge(&a), &[needle]);
+    };
+    bad(&["--view", "+z", "--up", "-z"], "along the view direction");
+    bad(&["--azimuth", "nan"], "--azimuth must be a finite");
+    bad(&["--roll", "inf"], "--roll must be a finite");
+    bad(&["--zoom", "0"], "--zoom must be a positive");
+    bad(&["--fov", "180"], "--fov must be 1..=170");
+    assert!(!out.exists());
+}
+
+/// The bonsai stands upright with `--up +y`: its pot (the densest part) is in the lower half
+/// of the picture, and in the upper half with `--up -y`.
+#[test]
+fn the_bonsai_stands_upright_with_up_plus_y() {
+    let Some(ds) = datasets() else { return };
+    let v = ds.join("volvis-bonsai/bonsai.nhdr");
+    let d = tempfile::tempdir().unwrap();
+    let mut lower_share = Vec::new();
+    for up in ["+y", "-y"] {
+        let out = d.path().join(format!("b{up}.png"));
+        let r = vge(&[
+            "render",
+            v.to_str().unwrap(),
+            "--up",
+            up,
+            "--size",
+            "96",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(r.code, 0, "{}", r.stderr);
+        let img = vge_render::Image::read(&out).unwrap();
+        let weight = |rows: std::ops::Range<usize>| -> f64 {
+            rows.flat_map(|y| img.rgb[y * img.width..(y + 1) * img.width].iter())
+                .map(|p| (p[0] + p[1] + p[2]) as f64)
+                .sum()
+        };
+        let h = img.height;
+        lower_share.push(weight(h / 2..h) / weight(0..h));
+    }
+    assert!(lower_share[0] > 0.6, "+y: pot below, {lower_share:?}");
+    assert!(lower_share[1] < 0.4, "-y: pot above, {lower_share:?}");
+}

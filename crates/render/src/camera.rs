@@ -48,6 +48,83 @@ pub enum AxisView {
     NegZ,
 }
 
+/// A world axis as the camera's up: the axis an orbit turns about, and the one the picture
+/// keeps pointing up.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Up {
+    /// +x.
+    PosX,
+    /// -x.
+    NegX,
+    /// +y.
+    PosY,
+    /// -y.
+    NegY,
+    /// +z (the default).
+    #[default]
+    PosZ,
+    /// -z.
+    NegZ,
+}
+
+impl Up {
+    /// The names, as `--up` takes them.
+    pub const NAMES: [&'static str; 6] = ["+x", "-x", "+y", "-y", "+z", "-z"];
+
+    /// The axis from its name (`+x`, `x`, `-x`, ...).
+    pub fn from_name(s: &str) -> Option<Up> {
+        Some(match s {
+            "+x" | "x" => Up::PosX,
+            "-x" => Up::NegX,
+            "+y" | "y" => Up::PosY,
+            "-y" => Up::NegY,
+            "+z" | "z" => Up::PosZ,
+            "-z" => Up::NegZ,
+            _ => return None,
+        })
+    }
+
+    /// Its name.
+    pub fn name(self) -> &'static str {
+        Self::NAMES[self as usize]
+    }
+
+    /// The orbit's frame as signed world axes `(axis, sign)`: the side (where a positive azimuth
+    /// moves the eye), the look direction at azimuth 0, and up; side = look × up. For +z: +x,
+    /// +y, +z (azimuth 0 looks along +y).
+    fn frame(self) -> [(usize, f64); 3] {
+        match self {
+            Up::PosZ => [(0, 1.0), (1, 1.0), (2, 1.0)],
+            Up::NegZ => [(0, -1.0), (1, 1.0), (2, -1.0)],
+            Up::PosY => [(0, 1.0), (2, -1.0), (1, 1.0)],
+            Up::NegY => [(0, 1.0), (2, 1.0), (1, -1.0)],
+            Up::PosX => [(2, -1.0), (1, 1.0), (0, 1.0)],
+            Up::NegX => [(2, 1.0), (1, 1.0), (0, -1.0)],
+        }
+    }
+
+    /// The unit vector.
+    pub fn vector(self) -> [f64; 3] {
+        let (a, sign) = self.frame()[2];
+        let mut v = [0.0; 3];
+        v[a] = sign;
+        v
+    }
+}
+
+impl std::fmt::Display for Up {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Up {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Up, String> {
+        Up::from_name(s).ok_or_else(|| format!("'{s}' is not one of {}", Up::NAMES.join(", ")))
+    }
+}
+
 /// Where the camera is relative to the volume.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Orbit {
@@ -121,18 +198,58 @@ pub fn bounds(g: &Geometry) -> ([f64; 3], f64) {
 }
 
 impl Camera {
-    /// A camera orbiting the volume centre, far enough to frame its bounding sphere at zoom 1.
+    /// A camera orbiting the volume centre about world +z, far enough to frame its bounding
+    /// sphere at zoom 1.
     pub fn orbit(g: &Geometry, o: &Orbit) -> Camera {
+        Self::orbit_about(g, o, Up::PosZ)
+    }
+
+    /// A camera orbiting the volume centre about the world axis `up`, which the picture keeps
+    /// pointing up: the azimuth turns about it, the elevation tilts towards it. For +z,
+    /// azimuth 0 looks along +y and a positive azimuth moves the eye towards +x (`Up::frame`
+    /// gives the other axes' frames).
+    pub fn orbit_about(g: &Geometry, o: &Orbit, up: Up) -> Camera {
         let (centre, radius) = bounds(g);
         let (az, el) = (o.azimuth.to_radians(), o.elevation.to_radians());
-        // Azimuth 0 looks along +y; positive azimuth moves the eye towards +x.
-        let back = [az.sin() * el.cos(), -az.cos() * el.cos(), el.sin()];
-        let up = if el.cos().abs() < 1e-9 {
+        // In the orbit's frame (side, look, up) the +z formula; then to world axes by a signed
+        // permutation, exact (the +z frame is the identity).
+        let local_back = [az.sin() * el.cos(), -az.cos() * el.cos(), el.sin()];
+        let local_up = if el.cos().abs() < 1e-9 {
             [0.0, 1.0, 0.0]
         } else {
             [0.0, 0.0, 1.0]
         };
-        Self::looking(centre, back, up, radius, o)
+        let to_world = |l: [f64; 3]| {
+            let mut w = [0.0; 3];
+            for ((a, sign), v) in up.frame().into_iter().zip(l) {
+                w[a] = if sign > 0.0 { v } else { -v };
+            }
+            w
+        };
+        Self::looking(centre, to_world(local_back), to_world(local_up), radius, o)
+    }
+
+    /// This camera with `up` as its up direction, or `None` when `up` is along the view
+    /// direction (no picture can keep it up).
+    pub fn with_up(self, up: [f64; 3]) -> Option<Camera> {
+        let fwd = normalize(sub(self.target, self.eye));
+        let c = cross(fwd, normalize(up));
+        (dot(c, c) > 1e-12).then_some(Camera { up, ..self })
+    }
+
+    /// This camera rolled by `degrees` about its view direction: the picture turns
+    /// counter-clockwise by that angle (the world's up then points up and to the left).
+    pub fn rolled(self, degrees: f64) -> Camera {
+        if degrees == 0.0 {
+            return self;
+        }
+        let fwd = normalize(sub(self.target, self.eye));
+        let right = normalize(cross(fwd, self.up));
+        let up = cross(right, fwd);
+        let (s, c) = degrees.to_radians().sin_cos();
+        // Rodrigues about fwd, for up ⟂ fwd: up cos + (fwd × up) sin, and fwd × up = right.
+        let up = add(scale(up, c), scale(right, s));
+        Camera { up, ..self }
     }
 
     /// A camera on a world axis looking at the volume centre.
@@ -293,6 +410,71 @@ impl RayGen {
 
 #[cfg(test)]
 mod tests {
+
+    /// The picture's right and up of a camera.
+    fn image_axes(c: &Camera) -> ([f64; 3], [f64; 3]) {
+        let fwd = normalize(sub(c.target, c.eye));
+        let right = normalize(cross(fwd, c.up));
+        (right, cross(right, fwd))
+    }
+
+    #[test]
+    fn every_up_axis_stays_up_and_the_default_is_unchanged() {
+        let g = Geometry::new([30, 20, 10], [1.0, 1.5, 2.0]);
+        for (az, el) in [(0.0, 0.0), (37.0, 15.0), (-120.0, -40.0), (10.0, 90.0)] {
+            let o = Orbit {
+                azimuth: az,
+                elevation: el,
+                ..Orbit::default()
+            };
+            assert_eq!(Camera::orbit_about(&g, &o, Up::PosZ), Camera::orbit(&g, &o));
+            for name in Up::NAMES {
+                let up = Up::from_name(name).unwrap();
+                let c = Camera::orbit_about(&g, &o, up);
+                let (_, pic_up) = image_axes(&c);
+                let u = up.vector();
+                if el < 89.0 {
+                    assert!(dot(pic_up, u) > 0.5, "{name} at {az},{el}: {pic_up:?}");
+                }
+                // The elevation tilts the eye towards up.
+                let back = normalize(sub(c.eye, c.target));
+                assert!(
+                    (dot(back, u) - el.to_radians().sin()).abs() < 1e-9,
+                    "{name}"
+                );
+            }
+        }
+        // Azimuth 0 looks along the frame's look axis; +90 moves the eye to the side axis.
+        let c = Camera::orbit_about(&g, &Orbit::default(), Up::PosY);
+        let back = normalize(sub(c.eye, c.target));
+        assert!(
+            (back[2] - 1.0).abs() < 1e-12,
+            "+y: azimuth 0 looks along -z: {back:?}"
+        );
+    }
+
+    #[test]
+    fn a_positive_roll_turns_the_picture_counter_clockwise() {
+        let g = Geometry::new([30, 20, 10], [1.0; 3]);
+        let c = Camera::orbit(&g, &Orbit::default());
+        assert_eq!(c.rolled(0.0), c);
+        let (right, _) = image_axes(&c.rolled(90.0));
+        // World +z, up before, now points to the picture's left.
+        assert!(
+            (dot(right, [0.0, 0.0, 1.0]) + 1.0).abs() < 1e-9,
+            "{right:?}"
+        );
+        let (_, up) = image_axes(&c.rolled(180.0));
+        assert!((up[2] + 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn an_up_along_the_view_is_refused() {
+        let g = Geometry::new([30, 20, 10], [1.0; 3]);
+        let c = Camera::axis(&g, AxisView::PosZ, &Orbit::default());
+        assert!(c.with_up([0.0, 0.0, 1.0]).is_none());
+        assert_eq!(c.with_up([1.0, 0.0, 0.0]).unwrap().up, [1.0, 0.0, 0.0]);
+    }
     use super::*;
 
     #[test]

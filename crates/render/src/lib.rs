@@ -49,7 +49,7 @@ mod tile;
 mod trace;
 mod walk;
 
-pub use camera::{AxisView, Camera, Orbit, Projection, RayGen, bounds};
+pub use camera::{AxisView, Camera, Orbit, Projection, RayGen, Up, bounds};
 pub use composite::{composite_segment, over_background};
 pub use image::{Image, ImageError, may_replace, to_u8, write_apng, write_file};
 pub use metrics::{Metrics, SizeMismatch, compare, heatmap, ssim};

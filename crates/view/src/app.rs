@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use eframe::egui::{self, Color32, Key, Pos2, Rect, TextureOptions, Vec2};
-use vge_render::{Camera, Image, Renderer};
+use vge_render::{Image, Renderer};
 use vge_transfer::VolumeStats;
 use vge_volume::{Histogram, Volume};
 
@@ -261,7 +261,7 @@ impl App {
             .s
             .render
             .settings_with_window(self.vol.volume.min_spacing(), &self.vol.fine)?;
-        let camera = Camera::orbit(self.vol.volume.geometry(), &self.s.camera.orbit());
+        let camera = self.s.camera.camera(self.vol.volume.geometry());
         Ok(Request {
             generation: key.generation,
             renderer: self.vol.renderer.clone(),

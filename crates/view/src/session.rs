@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use vge_io::{LoadOptions, RawParams};
-use vge_render::{Accel, Mode, ModeError, Orbit, Settings, Shading};
+use vge_render::{Accel, Camera, Mode, ModeError, Orbit, Settings, Shading, Up};
 use vge_transfer::TransferFunction;
 use vge_volume::Histogram;
 
@@ -91,6 +91,25 @@ pub struct CameraState {
     pub pan: [f64; 2],
     /// Field of view in degrees, or `None` for parallel projection.
     pub perspective: Option<f64>,
+    /// The world axis the picture keeps up and the orbit turns about (`+z` when absent).
+    #[serde(
+        default,
+        skip_serializing_if = "is_default_up",
+        serialize_with = "names::serialize",
+        deserialize_with = "names::deserialize"
+    )]
+    pub up: Up,
+    /// Degrees the picture is turned counter-clockwise (0 when absent).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub roll: f64,
+}
+
+fn is_default_up(u: &Up) -> bool {
+    *u == Up::default()
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Default for CameraState {
@@ -101,11 +120,18 @@ impl Default for CameraState {
             zoom: 1.5,
             pan: [0.0, 0.0],
             perspective: Some(30.0),
+            up: Up::default(),
+            roll: 0.0,
         }
     }
 }
 
 impl CameraState {
+    /// The camera for a volume of geometry `g`: the orbit about `up`, rolled.
+    pub fn camera(&self, g: &vge_volume::Geometry) -> Camera {
+        Camera::orbit_about(g, &self.orbit(), self.up).rolled(self.roll)
+    }
+
     /// The renderer's orbit.
     pub fn orbit(&self) -> Orbit {
         Orbit {
@@ -603,7 +629,15 @@ mod tests {
         // Refused when empty.
         mip.window = Some([5.0, 5.0]);
         assert!(mip.settings(1.0).unwrap_err().contains("window"));
-        // Through a session file and back.
+        // Through a session file and back, with the camera's up and roll.
+        let cam = CameraState {
+            up: Up::NegX,
+            roll: 12.5,
+            ..CameraState::default()
+        };
+        let back: CameraState =
+            serde_json::from_str(&serde_json::to_string(&cam).unwrap()).unwrap();
+        assert_eq!(back, cam);
         mip.window = Some([-3.5, 7.25]);
         let text = serde_json::to_string(&mip).unwrap();
         let back: RenderState = serde_json::from_str(&text).unwrap();

@@ -21,6 +21,9 @@ pub struct Args {
     /// Open a saved session (volume, TF, camera, settings) instead.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["path", "preset", "tf"])]
     pub session: Option<PathBuf>,
+    /// The world axis kept up, which the orbit turns about: +x, -x, +y, -y, +z, -z [default: +z].
+    #[arg(long, value_name = "AXIS", value_parser = |s: &str| s.parse::<vge_render::Up>(), allow_hyphen_values = true, conflicts_with = "session")]
+    pub up: Option<vge_render::Up>,
     /// Render at this fixed size (N or WxH) instead of the window's.
     #[arg(long, value_name = "N|WxH", value_parser = parse_size)]
     pub size: Option<(usize, usize)>,
@@ -71,7 +74,10 @@ fn initial(a: &Args) -> Result<(Session, vge_volume::Volume)> {
     let s = Session {
         volume: VolumeSource::new(&path, &a.load.options()?),
         tf,
-        camera: CameraState::default(),
+        camera: CameraState {
+            up: a.up.unwrap_or_default(),
+            ..CameraState::default()
+        },
         render: RenderState::default(),
     };
     Ok((s, loaded.volume))

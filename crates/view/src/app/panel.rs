@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use eframe::egui::{self, Color32};
-use vge_render::{Accel, Mode};
+use vge_render::{Accel, Mode, Up};
 use vge_transfer::PRESETS;
 
 use super::{App, Status, load_async, next_free};
@@ -19,6 +19,8 @@ impl App {
         let mut changed = self.transfer_section(ui);
         ui.separator();
         changed |= self.blend_section(ui);
+        ui.separator();
+        changed |= self.camera_section(ui);
         ui.separator();
         changed |= self.quality_section(ui);
         ui.separator();
@@ -84,6 +86,27 @@ impl App {
             });
         ui.label("opacity (√ scale) over the log histogram");
         changed | tfedit::editor(ui, &mut self.s.tf, &self.vol.hist, &mut self.edit)
+    }
+
+    /// Which world axis is up (the orbit turns about it) and the roll.
+    fn camera_section(&mut self, ui: &mut egui::Ui) -> bool {
+        let mut changed = false;
+        let c = &mut self.s.camera;
+        egui::ComboBox::from_label("up")
+            .selected_text(c.up.name())
+            .show_ui(ui, |ui| {
+                for name in Up::NAMES {
+                    let up = Up::from_name(name).expect("a name of the table");
+                    if ui.selectable_label(c.up == up, name).clicked() {
+                        c.up = up;
+                        changed = true;
+                    }
+                }
+            });
+        changed |= ui
+            .add(egui::Slider::new(&mut c.roll, -180.0..=180.0).text("roll°"))
+            .changed();
+        changed
     }
 
     /// The blend mode (with the isovalue of `iso`) and Phong shading.
