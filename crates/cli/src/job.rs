@@ -86,6 +86,7 @@ impl SceneArgs {
             Some(s) if !self.transfer.given() => (s.tf.clone(), format!("scene {}", s.name)),
             _ => self.transfer.resolve(vol)?,
         };
+        self.check_against(vol)?;
         let mut settings = self.settings(vol.min_spacing())?;
         settings.window = self.window(settings.mode, vol)?;
         settings.validate(vol.min_spacing()).map_err(flag_error)?;
@@ -117,6 +118,42 @@ impl SceneArgs {
             height,
             cameras,
         })
+    }
+
+    /// The options that only make sense against the volume's values and size: a crop box with
+    /// its low corner below its high one that meets the voxels, an isovalue the values reach.
+    fn check_against(&self, vol: &vge_volume::Volume) -> Result<()> {
+        if let Some((lo, hi)) = self.crop {
+            let dims = vol.dims();
+            for a in 0..3 {
+                let axis = ["X", "Y", "Z"][a];
+                if lo[a] > hi[a] {
+                    bail!(
+                        "--crop: {axis}0 = {} is above {axis}1 = {} (the box is X0,Y0,Z0,X1,Y1,Z1)",
+                        lo[a],
+                        hi[a]
+                    );
+                }
+                let last = (dims[a].max(2) - 1) as f64;
+                if hi[a] < 0.0 || lo[a] > last {
+                    bail!(
+                        "--crop: {axis} {}..{} lies outside the volume's voxels 0..{} along {axis}",
+                        lo[a],
+                        hi[a],
+                        dims[a] - 1
+                    );
+                }
+            }
+        }
+        if let Some(iso) = self.iso {
+            let (lo, hi) = vol.range();
+            if iso.is_finite() && !(lo..=hi).contains(&iso) {
+                bail!(
+                    "--iso {iso} is outside the volume's values {lo} .. {hi}: no surface would be found"
+                );
+            }
+        }
+        Ok(())
     }
 
     /// The camera options are numbers that make a picture: finite angles, a positive zoom, a

@@ -573,3 +573,41 @@ fn the_bonsai_stands_upright_with_up_plus_y() {
     assert!(lower_share[0] > 0.6, "+y: pot below, {lower_share:?}");
     assert!(lower_share[1] < 0.4, "-y: pot above, {lower_share:?}");
 }
+
+/// Options that would give a silly result without a word are refused, naming the flag and the
+/// volume's extent: an inverted or outside crop box, an isovalue the values never reach, an
+/// output name whose extension is not what vge writes there.
+#[test]
+fn options_that_would_do_something_silly_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let e = common::engine();
+    let e = e.to_str().unwrap();
+    let png = d.path().join("o.png");
+    let png = png.to_str().unwrap();
+    let run = |extra: &[&str]| {
+        let mut a = vec!["render", e, "--size", "32"];
+        a.extend_from_slice(extra);
+        vge(&a)
+    };
+    assert_fails(
+        &run(&["--out", png, "--crop", "100,0,0,50,255,112"]),
+        &["--crop: X0 = 100 is above X1 = 50"],
+    );
+    assert_fails(
+        &run(&["--out", png, "--crop", "300,300,0,400,400,10"]),
+        &["outside the volume's voxels 0..255 along X"],
+    );
+    assert_fails(
+        &run(&["--out", png, "--mode", "iso", "--iso", "99999"]),
+        &["--iso 99999 is outside the volume's values 0 .. 255"],
+    );
+    let jpg = d.path().join("e.jpg");
+    assert_fails(&run(&["--out", jpg.to_str().unwrap()]), &["(.png)"]);
+    assert!(!jpg.exists());
+    let pfm = d.path().join("f.png");
+    assert_fails(
+        &run(&["--out", png, "--out-float", pfm.to_str().unwrap()]),
+        &["(.pfm)"],
+    );
+    assert!(!std::path::Path::new(png).exists());
+}

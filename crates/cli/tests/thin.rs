@@ -80,8 +80,12 @@ fn degenerate_shapes_pass_every_subcommand() {
                 out,
             ]);
         }
+        // An isovalue the volume's values reach (a one-voxel volume has a single value).
+        let bytes = std::fs::read(v).unwrap();
+        let iso = (*bytes.iter().min().unwrap() as u32 + *bytes.iter().max().unwrap() as u32) / 2;
+        let iso = iso.to_string();
         run(&[
-            "render", "--size", "48", "--mode", "iso", "--iso", "100", "--out", out,
+            "render", "--size", "48", "--mode", "iso", "--iso", &iso, "--out", out,
         ]);
         run(&[
             "render", "--size", "48", "--accel", "adaptive", "--out", out,

@@ -6,7 +6,7 @@ use anyhow::Result;
 use serde_json::json;
 use vge_render::Image;
 
-use crate::output::check_output;
+use crate::output::{Kind, check_output};
 
 /// Arguments of `vge compare`.
 #[derive(clap::Args)]
@@ -37,7 +37,7 @@ pub fn run(a: Args) -> Result<()> {
     let m = vge_render::compare(&ia, &ib, a.background)
         .map_err(|e| anyhow::anyhow!("{} against {}: {e}", a.a.display(), a.b.display()))?;
     if let Some(d) = &a.diff {
-        check_output(d)?;
+        check_output(d, Kind::Png)?;
         vge_render::heatmap(&ia, &ib, a.diff_scale)?.write_png(d)?;
     }
     let finite = |v: f64| if v.is_finite() { json!(v) } else { json!(null) };

@@ -9,7 +9,7 @@ use vge_render::{Camera, Frame, Prepared, write_apng};
 use crate::args::SceneArgs;
 use crate::input::LoadArgs;
 use crate::job::Job;
-use crate::output::check_output;
+use crate::output::{Kind, check_output};
 
 /// Arguments of `vge render`.
 #[derive(clap::Args)]
@@ -91,9 +91,9 @@ pub fn run(a: Args) -> Result<()> {
         None => a.view.job(a.path.as_deref(), &a.load, frames)?,
     };
     let cameras = cameras(&a, &job)?;
-    check_output(&a.out)?;
+    check_output(&a.out, Kind::Png)?;
     if let Some(f) = &a.out_float {
-        check_output(f)?;
+        check_output(f, Kind::Pfm)?;
     }
     let (prep, cache) = job.prepare(a.view.no_cache);
     let done = render_frames(&a.out, &job, &prep, &cameras)?;
@@ -173,7 +173,7 @@ fn render_frames(out: &Path, job: &Job, prep: &Prepared, cameras: &[Camera]) -> 
             .render(prep, cam, job.width, job.height, &job.settings);
         if cameras.len() > 1 {
             let p = numbered(out, i);
-            check_output(&p)?;
+            check_output(&p, Kind::Png)?;
             frame.image.write_png(&p)?;
         }
         ms += frame.stats.ms;

@@ -92,7 +92,7 @@ pub fn run(a: Args) -> Result<()> {
         bail!("--target-fps must be in (0, 240]");
     }
     for p in a.screenshot.iter().chain(&a.window_shot) {
-        crate::output::check_output(p)?;
+        crate::output::check_output(p, crate::output::Kind::Png)?;
     }
     let (session, volume) = initial(&a)?;
     let o = Options {

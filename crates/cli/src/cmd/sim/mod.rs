@@ -58,7 +58,7 @@ fn check_outputs(dir: &Path, names: &[&str]) -> Result<()> {
     for n in names {
         let p = dir.join(n);
         if n.ends_with(".png") {
-            crate::output::check_output(&p)?;
+            crate::output::check_output(&p, crate::output::Kind::Png)?;
         } else if p.exists() {
             let ours = std::fs::read_to_string(&p)
                 .ok()
