@@ -611,3 +611,46 @@ fn options_that_would_do_something_silly_are_refused() {
     );
     assert!(!std::path::Path::new(png).exists());
 }
+
+/// The iso crossing is refined on the trilinear field, so the surface does not depend on the
+/// sample lattice: on the head CT's skull (a bone edge jumps a thousand HU inside a voxel) step
+/// 1 and step 0.25 agree within E_rel 1 % (one linear interpolation gave 3.5 % and rings).
+#[test]
+fn iso_surfaces_agree_across_steps_without_rings() {
+    let Some(ds) = datasets() else { return };
+    let v = ds.join("cthead-dicom");
+    let d = tempfile::tempdir().unwrap();
+    let mut outs = Vec::new();
+    for step in ["1", "0.25"] {
+        let out = d.path().join(format!("iso_{step}.png"));
+        let r = vge(&[
+            "render",
+            v.to_str().unwrap(),
+            "--mode",
+            "iso",
+            "--iso",
+            "400",
+            "--view",
+            "+x",
+            "--size",
+            "256",
+            "--step",
+            step,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(r.code, 0, "{}", r.stderr);
+        outs.push(out);
+    }
+    let r = vge(&[
+        "compare",
+        outs[0].to_str().unwrap(),
+        outs[1].to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let m: serde_json::Value = serde_json::from_str(&r.stdout).unwrap();
+    // In percent.
+    let e = m["e_rel"].as_f64().unwrap();
+    assert!(e < 1.0, "E_rel {e} % between step 1 and 0.25");
+}

@@ -85,6 +85,54 @@ impl<'a, W: Word, L: Layout> Iso<'a, W, L> {
     }
 }
 
+/// Refinement steps of an iso crossing on the trilinear field.
+const ISO_REFINE_STEPS: usize = 8;
+
+impl<W: Word, L: Layout> Iso<'_, W, L> {
+    /// The crossing between samples `a` and `b` (t, value; the values on either side of the
+    /// isovalue), found on the trilinear field itself by the Illinois variant of regula falsi:
+    /// one linear interpolation between two samples puts the hit at a place that depends on
+    /// the sample lattice wherever the data is far from linear over a step (a bone edge jumps
+    /// a thousand HU inside a voxel), which draws rings. The sample (value and gradient) at the
+    /// refined point is returned.
+    fn refine(&self, a: (f32, f32), b: (f32, f32)) -> [f32; 4] {
+        let at = |t: f32| {
+            let p = [0, 1, 2].map(|i| self.origin[i] + t * self.dir[i]);
+            self.grid.sample(p)
+        };
+        let (mut ta, mut fa) = (a.0, a.1 - self.iso);
+        let (mut tb, mut fb) = (b.0, b.1 - self.iso);
+        let mut best = None;
+        let mut side = 0i8;
+        for _ in 0..ISO_REFINE_STEPS {
+            let f = (fa / (fa - fb)).clamp(0.0, 1.0);
+            let tm = ta + f * (tb - ta);
+            let s = at(tm);
+            let fm = s[0] - self.iso;
+            best = Some(s);
+            if fm == 0.0 || (tb - ta).abs() <= 1e-4 * (ta.abs() + tb.abs()).max(1.0) {
+                break;
+            }
+            // Keep the bracket; halve the stale end's value when the same end stays twice
+            // (Illinois), so the bracket closes from both sides.
+            if (fm < 0.0) == (fa < 0.0) {
+                (ta, fa) = (tm, fm);
+                if side == -1 {
+                    fb *= 0.5;
+                }
+                side = -1;
+            } else {
+                (tb, fb) = (tm, fm);
+                if side == 1 {
+                    fa *= 0.5;
+                }
+                side = 1;
+            }
+        }
+        best.unwrap_or_else(|| at(b.0))
+    }
+}
+
 impl<W: Word, L: Layout> Visitor for Iso<'_, W, L> {
     // A crossing is detected between consecutive samples, so a leap must land one point early
     // to keep the sample before the first one it reaches.
@@ -96,10 +144,7 @@ impl<W: Word, L: Layout> Visitor for Iso<'_, W, L> {
             && (pv - self.iso) * (v - self.iso) <= 0.0
             && pv != v
         {
-            let f = ((self.iso - pv) / (v - pv)).clamp(0.0, 1.0);
-            let th = pt + f * (t - pt);
-            let p = [0, 1, 2].map(|a| self.origin[a] + th * self.dir[a]);
-            self.hit = Some(self.grid.sample(p));
+            self.hit = Some(self.refine((pt, pv), (t, v)));
             return false;
         }
         if v == self.iso {
