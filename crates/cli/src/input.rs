@@ -42,6 +42,14 @@ pub struct LoadArgs {
         help_heading = "Raw data"
     )]
     pub raw_offset: u64,
+    /// Headerless data: value = stored * SLOPE + INTERCEPT (raw CT stored as HU + 1024:
+    /// 1,-1024).
+    #[arg(long, value_name = "SLOPE,INTERCEPT", value_parser = parse_rescale, allow_hyphen_values = true, help_heading = "Raw data")]
+    pub raw_rescale: Option<vge_volume::Rescale>,
+    /// Headerless data: the values' units (HU for Hounsfield units: the CT presets then apply
+    /// and the automatic transfer function is ct-bone).
+    #[arg(long, value_name = "UNITS", help_heading = "Raw data")]
+    pub units: Option<String>,
     /// DICOM: read this SeriesInstanceUID (default: the series with the most files).
     #[arg(long, value_name = "UID", help_heading = "Input")]
     pub series: Option<String>,
@@ -80,6 +88,22 @@ fn parse_spacing(s: &str) -> Result<[f64; 3], String> {
     Ok(d)
 }
 
+fn parse_rescale(s: &str) -> Result<vge_volume::Rescale, String> {
+    let v: Vec<&str> = s.split(',').map(str::trim).collect();
+    let p = |x: &str| x.parse::<f64>().ok().filter(|v| v.is_finite());
+    match v[..] {
+        [a, b] => match (p(a), p(b)) {
+            (Some(slope), Some(intercept)) if slope != 0.0 => {
+                Ok(vge_volume::Rescale { slope, intercept })
+            }
+            _ => {
+                Err("expected a finite non-zero SLOPE and a finite INTERCEPT, like 1,-1024".into())
+            }
+        },
+        _ => Err("expected SLOPE,INTERCEPT, like 1,-1024".into()),
+    }
+}
+
 fn parse_dtype(s: &str) -> Result<DType, String> {
     s.parse::<DType>().map_err(|e| e.to_string())
 }
@@ -89,9 +113,14 @@ impl LoadArgs {
     pub fn options(&self) -> Result<LoadOptions> {
         let raw = match (self.raw_dims, self.raw_type, &self.raw_endian) {
             (None, None, None) => {
-                if self.raw_spacing.is_some() || self.raw_offset != 0 {
+                if self.raw_spacing.is_some()
+                    || self.raw_offset != 0
+                    || self.raw_rescale.is_some()
+                    || self.units.is_some()
+                {
                     bail!(
-                        "--raw-spacing and --raw-offset need --raw-dims, --raw-type and --raw-endian"
+                        "--raw-spacing, --raw-offset, --raw-rescale and --units need --raw-dims, \
+                         --raw-type and --raw-endian (other formats carry their own)"
                     );
                 }
                 None
@@ -108,6 +137,8 @@ impl LoadArgs {
                     big_endian,
                     spacing: self.raw_spacing,
                     offset: self.raw_offset,
+                    rescale: self.raw_rescale,
+                    units: self.units.clone(),
                 })
             }
             _ => bail!(

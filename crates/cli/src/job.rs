@@ -49,7 +49,13 @@ pub fn resolve_tf(
 ) -> Result<(TransferFunction, String)> {
     let stats = VolumeStats::of(vol);
     Ok(match (preset, file) {
-        (Some(p), _) => (vge_transfer::preset(p, &stats)?, p.to_string()),
+        (Some(p), _) => {
+            let tf = vge_transfer::preset(p, &stats)?;
+            if let Some(w) = vge_transfer::preset_mismatch(p, &stats) {
+                eprintln!("warning: {w}");
+            }
+            (tf, p.to_string())
+        }
         (None, Some(f)) => {
             let text =
                 std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;

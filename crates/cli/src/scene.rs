@@ -198,6 +198,8 @@ impl Scene {
                 big_endian: source.contains("big-endian"),
                 spacing: Some(vec3(v, "spacing", &self.path)?),
                 offset: 0,
+                rescale: None,
+                units: None,
             });
         }
         let mut loaded = vge_io::load(found, &opts)?;

@@ -60,6 +60,11 @@ pub struct RawParams {
     pub spacing: Option<[f64; 3]>,
     /// Bytes to skip at the start of the file (of every slice file, for a folder).
     pub offset: u64,
+    /// `value = stored * slope + intercept`, applied after reading (raw CT stored as HU + 1024,
+    /// say), as DICOM's RescaleSlope and RescaleIntercept.
+    pub rescale: Option<vge_volume::Rescale>,
+    /// The values' units (`HU` for Hounsfield units: the CT presets then apply).
+    pub units: Option<String>,
 }
 
 /// Options for [`load`].

@@ -101,6 +101,8 @@ struct Fields {
     header_size: Skip,
     /// `ElementDataFile`: its value, its line and the index of that line in the header.
     data: Option<(String, usize, usize)>,
+    /// `SampleUnits` (vge's own key, as NRRD's `sample units`; other readers skip it).
+    units: Option<String>,
 }
 
 /// Parses the `Key = Value` lines up to `ElementDataFile` (which must be the last field).
@@ -118,6 +120,7 @@ fn parse_fields(path: &Path, lines: &[Line]) -> Result<Fields> {
         compressed: false,
         header_size: Skip::None,
         data: None,
+        units: None,
     };
     for (idx, Line { number: n, text }) in lines.iter().enumerate() {
         let n = *n;
@@ -193,6 +196,7 @@ fn parse_field(f: &mut Fields, path: &Path, n: usize, k: &str, v: &str) -> Resul
         "ElementByteOrderMSB" | "BinaryDataByteOrderMSB" => f.big = bool_value(path, n, k, v)?,
         "BinaryData" => f.binary = bool_value(path, n, k, v)?,
         "CompressedData" => f.compressed = bool_value(path, n, k, v)?,
+        "SampleUnits" if !v.is_empty() => f.units = Some(v.to_string()),
         "HeaderSize" => {
             f.header_size = match v.parse::<i64>() {
                 Ok(-1) => Skip::FromEnd,
@@ -270,8 +274,9 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         codec,
     };
     let voxels = read_data(path, &files, &layout, per_file, dtype, f.big, opts)?;
-    let volume =
+    let mut volume =
         Volume::new(geometry, voxels).map_err(|e| volume_error(path, Location::Line(last), e))?;
+    volume.meta.units = f.units.clone();
     let mut notes = Vec::new();
     if files.len() > 1 {
         notes.push(format!("data read from {} files", files.len()));

@@ -25,6 +25,20 @@ fn check_spacing(path: &Path, p: &RawParams) -> Result<()> {
     Ok(())
 }
 
+/// The volume with the parameters' rescale applied and units set.
+fn finish(path: &Path, volume: Volume, p: &RawParams) -> Result<Volume> {
+    let mut v = match p.rescale {
+        Some(r) => volume
+            .rescaled(r)
+            .map_err(|e| volume_error(path, Location::File, e))?,
+        None => volume,
+    };
+    if p.units.is_some() {
+        v.meta.units = p.units.clone();
+    }
+    Ok(v)
+}
+
 /// Reads one raw file: `offset` bytes skipped, then the voxels; extra trailing bytes are noted.
 pub(crate) fn read_file(path: &Path, p: &RawParams, opts: &LoadOptions) -> Result<Loaded> {
     check_spacing(path, p)?;
@@ -47,6 +61,7 @@ pub(crate) fn read_file(path: &Path, p: &RawParams, opts: &LoadOptions) -> Resul
         VoxelData::from_bytes(p.dtype, &data, p.big_endian),
     )
     .map_err(|e| volume_error(path, Location::File, e))?;
+    let volume = finish(path, volume, p)?;
     Ok(Loaded {
         volume,
         format: Format::Raw,
@@ -94,6 +109,7 @@ pub(crate) fn read_slices(
         VoxelData::from_bytes(p.dtype, &data, p.big_endian),
     )
     .map_err(|e| volume_error(dir, Location::File, e))?;
+    let volume = finish(dir, volume, p)?;
     Ok(Loaded {
         volume,
         format: Format::RawSlices,

@@ -245,6 +245,10 @@ fn mha_header(v: &Volume, data_file: &str, compressed: Option<usize>) -> String 
     );
     h += &format!("DimSize = {} {} {}\n", g.dims[0], g.dims[1], g.dims[2]);
     h += &format!("ElementType = {}\n", metaimage::type_name(v.dtype()));
+    // vge's own key (MetaImage has none for units): other readers skip it.
+    if let Some(u) = &v.meta.units {
+        h += &format!("SampleUnits = {u}\n");
+    }
     h += &format!("ElementDataFile = {data_file}\n");
     h
 }
@@ -268,7 +272,8 @@ mod tests {
     #[test]
     fn round_trips_every_format() {
         let d = tempfile::tempdir().unwrap();
-        let v = sample();
+        let mut v = sample();
+        v.meta.units = Some("HU".into());
         for name in ["a.nrrd", "b.nhdr", "c.mha", "d.mhd"] {
             let p = d.path().join(name);
             let files = save(&v, &p, false).unwrap();
@@ -276,6 +281,11 @@ mod tests {
             let back = crate::load(&p, &LoadOptions::default()).unwrap().volume;
             assert_eq!(back.data(), v.data(), "{name}");
             assert_eq!(back.geometry(), v.geometry(), "{name}");
+            assert_eq!(
+                back.meta.units.as_deref(),
+                Some("HU"),
+                "{name}: the units kept"
+            );
         }
     }
 

@@ -38,6 +38,8 @@ fn table() -> Vec<Expect> {
                 big_endian: true,
                 spacing: Some([1.0, 1.0, 2.0]),
                 offset: 0,
+                rescale: None,
+                units: None,
             }),
             ..e(
                 "cthead",
@@ -230,6 +232,8 @@ fn cthead_hist_matches_source_md() {
             big_endian: true,
             spacing: None,
             offset: 0,
+            rescale: None,
+            units: None,
         }),
         ..common::opts()
     };

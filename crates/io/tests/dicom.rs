@@ -69,6 +69,8 @@ fn cthead_dicom_is_the_raw_cthead_in_hounsfield_units() {
             big_endian: true,
             spacing: Some([1.0, 1.0, 2.0]),
             offset: 0,
+            rescale: None,
+            units: None,
         }),
         ..common::opts()
     };

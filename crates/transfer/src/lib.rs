@@ -25,7 +25,7 @@ mod tf;
 mod window;
 
 pub use lut::{Domain, Lut, MAX_BINS, correct_opacity};
-pub use presets::{PRESETS, VolumeStats, auto, otsu, preset};
+pub use presets::{PRESETS, VolumeStats, auto, otsu, preset, preset_mismatch};
 pub use tf::TransferFunction;
 pub use window::{WINDOW_TAIL, auto_window};
 

@@ -39,6 +39,34 @@ pub const PRESETS: &[&str] = &[
     "transparent",
 ];
 
+/// Why preset `name` may not fit data with these statistics, in one line naming the volume's
+/// units and range; `None` when it fits. The CT presets are in Hounsfield units; `mr-default`
+/// is not for CT.
+pub fn preset_mismatch(name: &str, stats: &VolumeStats) -> Option<String> {
+    let (lo, hi) = stats.range;
+    let units = stats.units.as_deref();
+    let what = match units {
+        Some(u) => format!("values in {u}, {lo} .. {hi}"),
+        None => format!("values without units, {lo} .. {hi}"),
+    };
+    if name.starts_with("ct-") && units != Some("HU") {
+        let hint = if lo >= 0.0 && hi > 1500.0 {
+            " (raw CT stored as HU + 1024? read it with --raw-rescale 1,-1024 --units HU)"
+        } else {
+            ""
+        };
+        return Some(format!(
+            "--preset {name} is in Hounsfield units, but this volume has {what}{hint}"
+        ));
+    }
+    if name == "mr-default" && units == Some("HU") {
+        return Some(format!(
+            "--preset mr-default is for MRI, but this volume is CT ({what}); try ct-bone or ct-soft-tissue"
+        ));
+    }
+    None
+}
+
 fn tf(opacity: &[[f64; 2]], color: &[[f64; 4]]) -> TransferFunction {
     TransferFunction {
         opacity: opacity.to_vec(),

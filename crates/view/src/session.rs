@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use vge_io::{LoadOptions, RawParams};
 use vge_render::{Accel, Camera, Mode, ModeError, Orbit, Settings, Shading, Up};
 use vge_transfer::TransferFunction;
-use vge_volume::Histogram;
+use vge_volume::{Histogram, Rescale};
 
 /// The version this build writes and reads.
 pub const SESSION_VERSION: u32 = 1;
@@ -41,6 +41,12 @@ pub struct RawSpec {
     pub spacing: Option<[f64; 3]>,
     #[serde(default)]
     pub offset: u64,
+    /// `[slope, intercept]`, as `--raw-rescale`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rescale: Option<[f64; 2]>,
+    /// As `--units`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub units: Option<String>,
 }
 
 impl VolumeSource {
@@ -54,6 +60,10 @@ impl VolumeSource {
                 big_endian: r.big_endian,
                 spacing: r.spacing,
                 offset: r.offset,
+                rescale: r
+                    .rescale
+                    .map(|[slope, intercept]| Rescale { slope, intercept }),
+                units: r.units.clone(),
             }),
         };
         Ok(LoadOptions {
@@ -74,6 +84,8 @@ impl VolumeSource {
                 big_endian: r.big_endian,
                 spacing: r.spacing,
                 offset: r.offset,
+                rescale: r.rescale.map(|r| [r.slope, r.intercept]),
+                units: r.units.clone(),
             }),
             series: o.series.clone(),
             max_voxels: o.max_voxels,
@@ -427,6 +439,8 @@ mod tests {
                     big_endian: true,
                     spacing: Some([1.0, 1.0, 2.0]),
                     offset: 0,
+                    rescale: Some([1.0, -1024.0]),
+                    units: Some("HU".into()),
                 }),
                 series: None,
                 max_voxels: 1000,

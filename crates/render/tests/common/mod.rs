@@ -46,6 +46,8 @@ pub fn shared_volumes() -> Vec<(String, Volume)> {
             big_endian: true,
             spacing: Some([1.0, 1.0, 2.0]),
             offset: 0,
+            rescale: None,
+            units: None,
         }),
         ..opts()
     };

@@ -95,6 +95,8 @@ fn cases(quick: bool, tf_dir: &Path) -> Result<Vec<Case>> {
         big_endian: true,
         spacing: Some([1.0, 1.0, 2.0]),
         offset: 0,
+        rescale: None,
+        units: None,
     };
     Ok(vec![
         Case {
