@@ -51,7 +51,7 @@ pub fn resolve_tf(
     Ok(match (preset, file) {
         (Some(p), _) => {
             let tf = vge_transfer::preset(p, &stats)?;
-            if let Some(w) = vge_transfer::preset_mismatch(p, &stats) {
+            if let Some(w) = vge_transfer::preset_mismatch(&p.to_ascii_lowercase(), &stats) {
                 eprintln!("warning: {w}");
             }
             (tf, p.to_string())

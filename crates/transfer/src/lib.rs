@@ -55,7 +55,7 @@ pub enum Error {
         msg: String,
     },
     /// No preset has this name.
-    #[error("unknown preset '{name}' (known: {known})")]
+    #[error("unknown preset '{name}' ({known})")]
     UnknownPreset {
         /// The name asked for.
         name: String,

@@ -39,6 +39,36 @@ pub const PRESETS: &[&str] = &[
     "transparent",
 ];
 
+/// The preset a mistyped name most likely meant: one that contains it (`bone` for `ct-bone`),
+/// else the closest by edit distance when within a third of the name's length.
+fn nearest_preset(name: &str) -> Option<&'static str> {
+    if name.len() >= 3
+        && let Some(p) = PRESETS.iter().find(|p| p.contains(name))
+    {
+        return Some(p);
+    }
+    let (d, p) = PRESETS.iter().map(|p| (edit_distance(name, p), *p)).min()?;
+    (d * 3 <= name.len().max(3)).then_some(p)
+}
+
+/// Levenshtein distance over bytes (the names are ASCII).
+fn edit_distance(a: &str, b: &str) -> usize {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, &ca) in a.iter().enumerate() {
+        let mut diag = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let next = (diag + (ca != cb) as usize)
+                .min(row[j] + 1)
+                .min(row[j + 1] + 1);
+            diag = row[j + 1];
+            row[j + 1] = next;
+        }
+    }
+    row[b.len()]
+}
+
 /// Why preset `name` may not fit data with these statistics, in one line naming the volume's
 /// units and range; `None` when it fits. The CT presets are in Hounsfield units; `mr-default`
 /// is not for CT.
@@ -200,6 +230,9 @@ fn hounsfield(name: &str) -> Option<TransferFunction> {
 
 /// The preset called `name` for a volume with `stats`.
 pub fn preset(name: &str, stats: &VolumeStats) -> Result<TransferFunction, Error> {
+    // Any case: `CT-Bone` is `ct-bone`.
+    let lower = name.to_ascii_lowercase();
+    let name = lower.as_str();
     if let Some(tf) = hounsfield(name) {
         return Ok(tf);
     }
@@ -259,9 +292,13 @@ pub fn preset(name: &str, stats: &VolumeStats) -> Result<TransferFunction, Error
             )
         }
         _ => {
+            let known = match nearest_preset(name) {
+                Some(n) => format!("did you mean {n}? known: {}", PRESETS.join(", ")),
+                None => format!("known: {}", PRESETS.join(", ")),
+            };
             return Err(Error::UnknownPreset {
                 name: name.to_string(),
-                known: PRESETS.join(", "),
+                known,
             });
         }
     })
@@ -281,6 +318,33 @@ pub fn auto(stats: &VolumeStats) -> TransferFunction {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn preset_names_take_any_case_and_typos_get_a_suggestion() {
+        let s = stats();
+        assert_eq!(
+            preset("CT-Bone", &s).unwrap(),
+            preset("ct-bone", &s).unwrap()
+        );
+        let msg = |n: &str| preset(n, &s).unwrap_err().to_string();
+        assert!(
+            msg("bone").contains("did you mean ct-bone?"),
+            "{}",
+            msg("bone")
+        );
+        assert!(
+            msg("semii").contains("did you mean semi?"),
+            "{}",
+            msg("semii")
+        );
+        assert!(msg("ct-lugn").contains("did you mean ct-lung?"));
+        assert!(
+            !msg("xyzzy-plugh").contains("did you mean"),
+            "{}",
+            msg("xyzzy-plugh")
+        );
+        assert!(msg("xyzzy-plugh").contains("known: ct-bone"));
+    }
 
     fn stats() -> VolumeStats {
         // A background peak at 0..20 and an object around 150.

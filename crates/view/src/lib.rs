@@ -60,8 +60,29 @@ pub struct Outcome {
     pub session: Option<Session>,
 }
 
+/// What to do without a display, for the messages that need it.
+const NO_DISPLAY_HINT: &str = "run it on a desktop, or under a virtual display: \
+    xvfb-run -a vge view ... (headless runs too: --frames N --screenshot out.png); \
+    vge render needs no display";
+
+/// Refuses, before any work, when no display can be reached: on Linux and the BSDs neither
+/// `DISPLAY` nor `WAYLAND_DISPLAY` nor `WAYLAND_SOCKET` is set.
+pub fn check_display() -> anyhow::Result<()> {
+    if cfg!(all(unix, not(target_os = "macos")))
+        && ["DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"]
+            .iter()
+            .all(|v| std::env::var_os(v).is_none_or(|x| x.is_empty()))
+    {
+        anyhow::bail!(
+            "no display found (DISPLAY and WAYLAND_DISPLAY are not set): {NO_DISPLAY_HINT}"
+        );
+    }
+    Ok(())
+}
+
 /// Opens the window on `volume` and runs until it is closed (or the scripted run ends).
 pub fn run(volume: Volume, o: Options) -> anyhow::Result<Outcome> {
+    check_display()?;
     let outcome = Arc::new(Mutex::new(Outcome::default()));
     let out = outcome.clone();
     let source = o.session.volume.clone();
@@ -78,7 +99,7 @@ pub fn run(volume: Volume, o: Options) -> anyhow::Result<Outcome> {
         native,
         Box::new(move |cc| Ok(Box::new(app::App::new(cc, loaded, o, out)))),
     )
-    .map_err(|e| anyhow::anyhow!("the window could not open: {e}"))?;
+    .map_err(|e| anyhow::anyhow!("the window could not open ({e}): {NO_DISPLAY_HINT}"))?;
     let o = outcome.lock().expect("outcome").clone();
     Ok(o)
 }

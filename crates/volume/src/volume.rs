@@ -253,13 +253,13 @@ impl Volume {
             let (tl, th) = dtype.exact_range();
             if lo < tl || hi > th {
                 return Err(Error::Rescale(format!(
-                    "values {lo}..{hi} do not fit in {dtype} ({tl}..{th}); use rescaling"
+                    "values {lo}..{hi} do not fit in {dtype} ({tl}..{th}); map them onto its range with a rescale (vge convert --rescale auto)"
                 )));
             }
             let src_float = self.dtype().is_float();
             if src_float && !dtype.is_float() && has_fraction(&self.data) {
                 return Err(Error::Rescale(format!(
-                    "{} values with fractions cannot be stored as {dtype} without loss; use rescaling",
+                    "{} values with fractions cannot be stored as {dtype} without loss; map them onto its range with a rescale (vge convert --rescale auto)",
                     self.dtype()
                 )));
             }

@@ -216,8 +216,11 @@ fn print_report(a: &Args, out: &serde_json::Value, total: usize, mean: f64, h: &
         ""
     };
     println!(
-        "{} encoding of {total} voxels, epsilon {}: {:.0} ms{how}; mean code {mean:.2}",
-        a.method, a.epsilon, ms
+        "{} encoding of {total} voxels under TF {}, epsilon {}: {:.0} ms{how}; mean code {mean:.2}",
+        a.method,
+        out["tf"].as_str().unwrap_or("?"),
+        a.epsilon,
+        ms
     );
     let shown: Vec<String> = h
         .iter()

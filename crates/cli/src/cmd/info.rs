@@ -63,7 +63,26 @@ fn human_bytes(b: usize) -> String {
 }
 
 fn fmt3(v: [f64; 3]) -> String {
-    format!("{} x {} x {}", v[0], v[1], v[2])
+    format!("{} x {} x {}", human(v[0]), human(v[1]), human(v[2]))
+}
+
+/// A number for people: 6 significant digits, without float noise (`1.4062499999999947` is
+/// `1.40625`, `7.5e-16` is `0`), no trailing zeros. `--json` keeps full precision.
+fn human(v: f64) -> String {
+    if !v.is_finite() {
+        return v.to_string();
+    }
+    if v.abs() < 1e-9 {
+        return "0".into();
+    }
+    let digits = (5 - v.abs().log10().floor() as i32).clamp(0, 12) as usize;
+    let s = format!("{v:.digits$}");
+    let s = if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    };
+    if s == "-0" { "0".into() } else { s }
 }
 
 /// Runs `vge info`.
@@ -128,16 +147,20 @@ fn print_text(l: &Loaded, path: &std::path::Path, bins: usize) {
         v.voxel_count()
     );
     println!("type       {}", v.dtype());
-    println!("spacing    {}", fmt3(g.spacing));
+    println!("spacing    {} mm", fmt3(g.spacing));
     println!(
-        "origin     ({}, {}, {})",
-        g.origin[0], g.origin[1], g.origin[2]
+        "origin     ({}, {}, {}) mm",
+        human(g.origin[0]),
+        human(g.origin[1]),
+        human(g.origin[2])
     );
     let cols: Vec<String> = (0..3)
         .map(|c| {
             format!(
                 "({}, {}, {})",
-                g.direction[0][c], g.direction[1][c], g.direction[2][c]
+                human(g.direction[0][c]),
+                human(g.direction[1][c]),
+                human(g.direction[2][c])
             )
         })
         .collect();
@@ -151,11 +174,13 @@ fn print_text(l: &Loaded, path: &std::path::Path, bins: usize) {
         .units
         .as_deref()
         .map_or(String::new(), |u| format!(" {u}"));
-    println!("range      {lo} .. {hi}{units}");
+    println!("range      {} .. {}{units}", human(lo), human(hi));
     if let Some(r) = v.meta.rescale {
+        let sign = if r.intercept < 0.0 { '-' } else { '+' };
         println!(
-            "rescale    stored * {} + {} (applied)",
-            r.slope, r.intercept
+            "rescale    stored * {} {sign} {} (applied)",
+            human(r.slope),
+            human(r.intercept.abs())
         );
     }
     if let Some(m) = &v.meta.modality {
@@ -185,5 +210,17 @@ mod tests {
         assert_eq!(s[0], ' ');
         assert_eq!(s[3], '█');
         assert!(s[2] > s[1]);
+    }
+
+    #[test]
+    fn numbers_for_people_lose_float_noise() {
+        assert_eq!(human(1.4062499999999947), "1.40625");
+        assert_eq!(human(7.5e-16), "0");
+        assert_eq!(human(6.1e-29), "0");
+        assert_eq!(human(-127.5), "-127.5");
+        assert_eq!(human(2.0), "2");
+        assert_eq!(human(0.000123456789), "0.000123457");
+        assert_eq!(human(123456.7), "123457");
+        assert_eq!(human(-1e-12), "0");
     }
 }

@@ -94,6 +94,7 @@ pub fn run(a: Args) -> Result<()> {
     for p in a.screenshot.iter().chain(&a.window_shot) {
         crate::output::check_output(p, crate::output::Kind::Png)?;
     }
+    vge_view::check_display()?;
     let (session, volume) = initial(&a)?;
     let o = Options {
         session,
