@@ -190,7 +190,7 @@ impl App {
         let ctx = cc.egui_ctx.clone();
         let worker = Worker::start(move || ctx.request_repaint());
         App {
-            preset: String::new(),
+            preset: o.preset.clone(),
             load_path: vol.source.path.display().to_string(),
             session_path: "vge-session.json".into(),
             s: o.session,

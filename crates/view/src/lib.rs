@@ -39,6 +39,9 @@ pub struct Options {
     pub target_fps: f32,
     /// A scripted run, or `None` for a user's session.
     pub headless: Option<Headless>,
+    /// The name of the preset the transfer function came from (`--preset`, or the automatic
+    /// one), shown in the preset box; empty when it came from elsewhere.
+    pub preset: String,
 }
 
 /// What a run measured.

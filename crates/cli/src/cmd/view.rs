@@ -58,18 +58,26 @@ pub struct Args {
     pub load: LoadArgs,
 }
 
-/// The session a command line describes, and its volume.
-fn initial(a: &Args) -> Result<(Session, vge_volume::Volume)> {
+/// The session a command line describes, its volume, and the preset its TF came from (empty
+/// for a session or a TF file).
+fn initial(a: &Args) -> Result<(Session, vge_volume::Volume, String)> {
     if let Some(p) = &a.session {
         let (s, loaded) = read_session(p)?;
-        return Ok((s, loaded.volume));
+        return Ok((s, loaded.volume, String::new()));
     }
     let path = match &a.path {
         Some(p) => p.clone(),
         None => input::default_volume_path()?,
     };
     let loaded = input::load(Some(&path), &a.load)?;
-    let (tf, _) = a.transfer.resolve(&loaded.volume)?;
+    let (tf, name) = a.transfer.resolve(&loaded.volume)?;
+    // The preset's own name (`semi (auto)` is the preset `semi`); a TF file is none.
+    let preset = name.split(' ').next().unwrap_or("").to_ascii_lowercase();
+    let preset = if vge_transfer::PRESETS.contains(&preset.as_str()) {
+        preset
+    } else {
+        String::new()
+    };
     let path = path.canonicalize().unwrap_or(path);
     let s = Session {
         volume: VolumeSource::new(&path, &a.load.options()?),
@@ -80,7 +88,7 @@ fn initial(a: &Args) -> Result<(Session, vge_volume::Volume)> {
         },
         render: RenderState::default(),
     };
-    Ok((s, loaded.volume))
+    Ok((s, loaded.volume, preset))
 }
 
 /// Runs `vge view`.
@@ -95,8 +103,9 @@ pub fn run(a: Args) -> Result<()> {
         crate::output::check_output(p, crate::output::Kind::Png)?;
     }
     vge_view::check_display()?;
-    let (session, volume) = initial(&a)?;
+    let (session, volume, preset) = initial(&a)?;
     let o = Options {
+        preset,
         session,
         window: [a.window.0 as f32, a.window.1 as f32],
         size: a.size,
