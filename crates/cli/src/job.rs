@@ -68,7 +68,7 @@ pub fn resolve_tf(
             let name = if stats.units.as_deref() == Some("HU") {
                 "ct-bone (auto)"
             } else {
-                "semi (auto)"
+                "soft (auto)"
             };
             (vge_transfer::auto(&stats), name.to_string())
         }

@@ -97,7 +97,7 @@ fn a_default_render_ends_with_a_one_line_summary() {
         r.stdout, "",
         "the summary goes to stderr, stdout stays for --stats and --json"
     );
-    // wrote E.png (48x48, 1 frame): 4.2 ms, 20.3 k samples, TF semi (auto)
+    // wrote E.png (48x48, 1 frame): 4.2 ms, 20.3 k samples, TF soft (auto)
     let line = r.stderr.lines().last().unwrap_or_default();
     let head = format!("wrote {} (48x48, 1 frame): ", out.display());
     let rest = line.strip_prefix(&head).unwrap_or_else(|| panic!("{line}"));
@@ -112,7 +112,7 @@ fn a_default_render_ends_with_a_one_line_summary() {
         "{line}"
     );
     // The embedded engine has no units, so the automatic TF is the histogram's semi-transparent one.
-    assert_eq!(tf, "semi (auto)", "{line}");
+    assert_eq!(tf, "soft (auto)", "{line}");
     // The counts agree with --json's.
     let j = json(&vge(&[
         "render".as_ref(),
@@ -135,7 +135,7 @@ fn a_default_render_ends_with_a_one_line_summary() {
         (shown - k).abs() <= 0.05 * k.max(1.0),
         "{line} against {k} samples"
     );
-    assert_eq!(j["tf"], "semi (auto)");
+    assert_eq!(j["tf"], "soft (auto)");
 }
 
 #[test]

@@ -36,6 +36,7 @@ pub const PRESETS: &[&str] = &[
     "mr-default",
     "opaque",
     "semi",
+    "soft",
     "transparent",
 ];
 
@@ -284,6 +285,23 @@ pub fn preset(name: &str, stats: &VolumeStats) -> Result<TransferFunction, Error
                 ],
             )
         }
+        "soft" => {
+            // Semi-opaque and warm: the object's middle values faint, its upper tenth nearly
+            // opaque, so that a first picture shows surfaces with depth (semi's fog is for
+            // looking inside).
+            let bg = otsu(&stats.histogram);
+            let mid = quantile_above(&stats.histogram, bg, 0.5).max(bg);
+            let top = quantile_above(&stats.histogram, bg, 0.9).max(mid);
+            tf(
+                &[[lo, 0.0], [bg, 0.0], [mid, 0.12], [top, 0.5], [hi, 0.8]],
+                &[
+                    [bg, 0.65, 0.5, 0.4],
+                    [mid, 0.9, 0.75, 0.6],
+                    [top, 1.0, 0.92, 0.82],
+                    [hi, 1.0, 1.0, 1.0],
+                ],
+            )
+        }
         "transparent" => {
             let bg = otsu(&stats.histogram);
             tf(
@@ -305,12 +323,13 @@ pub fn preset(name: &str, stats: &VolumeStats) -> Result<TransferFunction, Error
 }
 
 /// The transfer function used when none is given: `ct-bone` for CT in Hounsfield units,
-/// otherwise `semi` placed from the histogram.
+/// otherwise `soft` placed from the histogram (surfaces with depth: `semi` is a murky first
+/// picture of most scans).
 pub fn auto(stats: &VolumeStats) -> TransferFunction {
     let name = if stats.units.as_deref() == Some("HU") {
         "ct-bone"
     } else {
-        "semi"
+        "soft"
     };
     preset(name, stats).expect("built-in preset")
 }

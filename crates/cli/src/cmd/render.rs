@@ -208,7 +208,7 @@ fn wrote(out: &Path, job: &Job, frames: usize) -> String {
 
 /// The line a default run ends with: what was written, the time and samples (a turntable's per
 /// frame, the mean), and the transfer function, e.g.
-/// `wrote vge.png (512x512, 1 frame): 38 ms, 1.2 M samples, TF semi (auto)`.
+/// `wrote vge.png (512x512, 1 frame): 38 ms, 1.2 M samples, TF soft (auto)`.
 fn summary(out: &Path, job: &Job, r: &Rendered) -> String {
     let n = r.frames.max(1);
     let per = if n > 1 { " a frame" } else { "" };

@@ -71,7 +71,7 @@ fn initial(a: &Args) -> Result<(Session, vge_volume::Volume, String)> {
     };
     let loaded = input::load(Some(&path), &a.load)?;
     let (tf, name) = a.transfer.resolve(&loaded.volume)?;
-    // The preset's own name (`semi (auto)` is the preset `semi`); a TF file is none.
+    // The preset's own name (`soft (auto)` is the preset `semi`); a TF file is none.
     let preset = name.split(' ').next().unwrap_or("").to_ascii_lowercase();
     let preset = if vge_transfer::PRESETS.contains(&preset.as_str()) {
         preset
