@@ -335,8 +335,16 @@ impl Subject<'_> {
         };
         let exhaustive = adaptive(&self.base, Encoder::Exhaustive, eps);
         let (ex, ex_ms) = r.encode_exhaustive_sample(semi, &exhaustive, &list, false);
-        let few = &list[..list.len().min(200)];
-        let (_, lit_ms) = r.encode_exhaustive_sample(semi, &exhaustive, few, true);
+        // 200 voxels spread over the whole list, not its first 200: those lie in one corner of
+        // the volume (raster order), mostly empty space, which the literal encoder finishes
+        // fast, so its time would not compare with the others'.
+        let few: Vec<usize> = list
+            .iter()
+            .copied()
+            .step_by((list.len() / 200).max(1))
+            .take(200)
+            .collect();
+        let (_, lit_ms) = r.encode_exhaustive_sample(semi, &exhaustive, &few, true);
         let lit_per_voxel = lit_ms / few.len() as f64;
         let empty = r.empty_space_voxels(semi, &adaptive(&self.base, Encoder::Heuristic, eps));
         let capped = |c: u8| c.min(vge_accel::HEURISTIC_START);

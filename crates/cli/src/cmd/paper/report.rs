@@ -93,7 +93,7 @@ fn tables_md(r: &Value) -> String {
             String::new()
         };
         s += &format!(
-            "| {} | {} | {} | {} | {}{ext} | {} (extrapolated from 200 voxels) | {} % | {} % |\n",
+            "| {} | {} | {} | {} | {}{ext} | {} (extrapolated from 200 voxels spread over the volume) | {} % | {} % |\n",
             t["volume"].as_str().unwrap_or(""),
             t["voxels"],
             fmt(t["heuristic_ms"].as_f64().unwrap_or(f64::NAN), 0),
