@@ -147,3 +147,75 @@ fn bad_sessions_and_options_fail_cleanly() {
     );
     assert_eq!(std::fs::read(&notes).unwrap(), b"my notes");
 }
+
+/// A single slice opens face-on in the viewer, the same picture `vge render` shows by default.
+#[test]
+fn a_single_slice_opens_face_on_as_render_shows_it() {
+    if display().is_none() {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    for dims in ["48,40,1", "1,48,40", "48,1,40"] {
+        let n: usize = dims
+            .split(',')
+            .map(|x| x.parse::<usize>().unwrap())
+            .product();
+        let raw = d.path().join("slice.raw");
+        std::fs::write(
+            &raw,
+            (0..n).map(|i| (i * 7 % 251) as u8).collect::<Vec<u8>>(),
+        )
+        .unwrap();
+        let raw_s = raw.to_str().unwrap();
+        let sess = d.path().join("s.json");
+        let r = vge(&[
+            "view",
+            raw_s,
+            "--raw-dims",
+            dims,
+            "--raw-type",
+            "u8",
+            "--frames",
+            "2",
+            "--size",
+            "96",
+            "--save-session",
+            sess.to_str().unwrap(),
+        ]);
+        assert_eq!(r.code, 0, "{dims}: {}", r.stderr);
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&sess).unwrap()).unwrap();
+        let size = format!("{}x{}", s["render"]["width"], s["render"]["height"]);
+        let (a, b) = (d.path().join("a.png"), d.path().join("b.png"));
+        let r = vge(&[
+            "render",
+            "--session",
+            sess.to_str().unwrap(),
+            "--out",
+            a.to_str().unwrap(),
+        ]);
+        assert_eq!(r.code, 0, "{}", r.stderr);
+        let r = vge(&[
+            "render",
+            raw_s,
+            "--raw-dims",
+            dims,
+            "--raw-type",
+            "u8",
+            "--size",
+            &size,
+            "--out",
+            b.to_str().unwrap(),
+        ]);
+        assert_eq!(r.code, 0, "{}", r.stderr);
+        let (ia, ib) = (
+            vge_render::Image::read(&a).unwrap(),
+            vge_render::Image::read(&b).unwrap(),
+        );
+        let m = vge_render::compare(&ia, &ib, [0.0; 3]).unwrap();
+        assert!(
+            m.e_rel < 0.01,
+            "{dims}: the viewer's first view differs from render's: {m:?}"
+        );
+    }
+}

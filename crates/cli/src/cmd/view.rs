@@ -58,6 +58,25 @@ pub struct Args {
     pub load: LoadArgs,
 }
 
+/// The orbit that shows a volume one voxel thin along exactly one axis face-on, as
+/// `Camera::face_on` does for axis-aligned volumes (an axial slice from above with anterior up,
+/// the others with +z up); `None` for other volumes.
+fn face_on(dims: [usize; 3]) -> Option<CameraState> {
+    let thin: Vec<usize> = (0..3).filter(|&a| dims[a] == 1).collect();
+    let (up, azimuth) = match thin[..] {
+        [0] => (vge_render::Up::PosZ, 90.0),
+        [1] => (vge_render::Up::PosZ, 180.0),
+        [2] => (vge_render::Up::NegY, 180.0),
+        _ => return None,
+    };
+    Some(CameraState {
+        up,
+        azimuth,
+        elevation: 0.0,
+        ..CameraState::default()
+    })
+}
+
 /// The session a command line describes, its volume, and the preset its TF came from (empty
 /// for a session or a TF file).
 fn initial(a: &Args) -> Result<(Session, vge_volume::Volume, String)> {
@@ -82,9 +101,13 @@ fn initial(a: &Args) -> Result<(Session, vge_volume::Volume, String)> {
     let s = Session {
         volume: VolumeSource::new(&path, &a.load.options()?),
         tf,
-        camera: CameraState {
-            up: a.up.unwrap_or_default(),
-            ..CameraState::default()
+        camera: match (a.up, face_on(loaded.volume.dims())) {
+            // A single slice, face-on (as `vge render` shows it), unless an up is asked for.
+            (None, Some(c)) => c,
+            (up, _) => CameraState {
+                up: up.unwrap_or_default(),
+                ..CameraState::default()
+            },
         },
         render: RenderState::default(),
     };
