@@ -77,6 +77,8 @@ struct Fields {
     byte_skip: Skip,
     line_skip: usize,
     sample_units: Option<String>,
+    /// `kinds`: one per axis.
+    kinds: Option<(Vec<String>, usize)>,
 }
 
 fn parse_vector(path: &Path, line: usize, field: &str, s: &str) -> Result<[f64; 3]> {
@@ -336,7 +338,13 @@ fn parse_field(
         "sample units" | "sampleunits" => {
             f.sample_units = Some(value.trim_matches('"').to_string())
         }
-        _ => {} // content, kinds, centers, units, min, max, labels, ...: nothing to do
+        "kinds" => {
+            let k = value
+                .split_whitespace()
+                .map(|k| k.trim_matches('"').to_string());
+            f.kinds = Some((k.collect(), n))
+        }
+        _ => {} // content, centers, units, min, max, labels, ...: nothing to do
     }
     Ok(())
 }
@@ -433,6 +441,43 @@ fn shape(path: &Path, f: &Fields, last: usize, opts: &LoadOptions) -> Result<Sha
                 sizes.len()
             ),
         ));
+    }
+    // Every size is checked before axes of size 1 are dropped: a 0 anywhere is no volume.
+    if let Some(a) = sizes.iter().position(|&n| n == 0) {
+        return Err(Error::header(
+            path,
+            sizes_line,
+            format!("sizes {sizes:?}: axis {a} has size 0"),
+        ));
+    }
+    // A component axis (colour, vector, tensor, ...) is not a spatial one: vge reads scalars.
+    if let Some((kinds, kinds_line)) = &f.kinds {
+        if kinds.len() != dimension {
+            return Err(Error::header(
+                path,
+                *kinds_line,
+                format!(
+                    "kinds has {} values but dimension (line {dim_line}) is {dimension}",
+                    kinds.len()
+                ),
+            ));
+        }
+        const SPATIAL: [&str; 6] = ["domain", "space", "time", "???", "none", "scalar"];
+        if let Some((a, k)) = kinds
+            .iter()
+            .enumerate()
+            .find(|(a, k)| !SPATIAL.contains(&k.to_ascii_lowercase().as_str()) && sizes[*a] > 1)
+        {
+            return Err(Error::new(
+                ErrorKind::Unsupported,
+                path,
+                Location::Line(*kinds_line),
+                format!(
+                    "kinds: axis {a} is '{k}' ({} components per voxel): vge reads scalar volumes",
+                    sizes[a]
+                ),
+            ));
+        }
     }
     // Keep the (at most three) axes longer than 1; pad to three.
     let kept: Vec<usize> = if dimension <= 3 {
@@ -669,6 +714,53 @@ fn concat(a: VoxelData, b: VoxelData) -> VoxelData {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn a_zero_size_or_a_component_axis_is_refused() {
+        let d = tempfile::tempdir().unwrap();
+        let read = |name: &str, header: &str, bytes: usize| {
+            let p = d.path().join(name);
+            let mut b = header.as_bytes().to_vec();
+            b.extend(std::iter::repeat_n(7u8, bytes));
+            std::fs::write(&p, b).unwrap();
+            crate::load(&p, &LoadOptions::default())
+                .unwrap_err()
+                .to_string()
+        };
+        let e = read(
+            "z.nrrd",
+            "NRRD0004\ntype: uint8\ndimension: 4\nsizes: 4 4 4 0\nencoding: raw\n\n",
+            64,
+        );
+        assert!(
+            e.contains("axis 3 has size 0") && e.contains("line 4"),
+            "{e}"
+        );
+        let e = read(
+            "c.nrrd",
+            "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 3 4 4\nkinds: RGB-color domain domain\nencoding: raw\n\n",
+            48,
+        );
+        assert!(e.contains("axis 0 is 'RGB-color' (3 components"), "{e}");
+        let e = read(
+            "k.nrrd",
+            "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nkinds: domain domain\nencoding: raw\n\n",
+            64,
+        );
+        assert!(e.contains("kinds has 2 values"), "{e}");
+        // Spatial kinds are fine.
+        let p = d.path().join("ok.nrrd");
+        let mut b = b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nkinds: domain space domain\nencoding: raw\n\n".to_vec();
+        b.extend([1u8; 64]);
+        std::fs::write(&p, b).unwrap();
+        assert_eq!(
+            crate::load(&p, &LoadOptions::default())
+                .unwrap()
+                .volume
+                .dims(),
+            [4, 4, 4]
+        );
+    }
     use super::*;
 
     fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
