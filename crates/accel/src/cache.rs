@@ -36,7 +36,10 @@ pub fn cache_path(dir: &Path, key: u64) -> PathBuf {
 /// Reads the step map of `key` for a grid of `dims` voxels.
 pub fn load(dir: &Path, key: u64, dims: [usize; 3]) -> Result<Vec<u8>, CacheMiss> {
     let path = cache_path(dir, key);
-    let bytes = match fs::read(&path) {
+    // A cache file holds a header and one code per voxel: anything longer is not one (and a
+    // link to a device is refused, not read without end).
+    let limit = 4096 + dims.iter().product::<usize>() as u64;
+    let bytes = match vge_volume::read_regular(&path, limit) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(CacheMiss::Absent),
         Err(e) => return Err(CacheMiss::Invalid(format!("{}: {e}", path.display()))),

@@ -58,7 +58,7 @@ pub fn resolve_tf(
         }
         (None, Some(f)) => {
             let text =
-                std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
+                vge_volume::read_text(f).with_context(|| format!("reading {}", f.display()))?;
             (
                 TransferFunction::from_json(&text, &f.display().to_string())?,
                 f.display().to_string(),

@@ -58,7 +58,7 @@ impl Scene {
     /// Reads a scene file.
     pub fn read(path: &Path) -> Result<Scene> {
         let text =
-            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+            vge_volume::read_text(path).with_context(|| format!("reading {}", path.display()))?;
         let v: Value = serde_json::from_str(&text)
             .map_err(|e| anyhow!("{}: line {}: not valid JSON: {e}", path.display(), e.line()))?;
         let src = path.display().to_string();

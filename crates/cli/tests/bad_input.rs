@@ -277,3 +277,59 @@ fn an_error_in_a_data_file_names_the_header_too() {
     );
     assert_fails(&info(&h), &[&lead]);
 }
+
+/// Special files are refused at once, naming what they are, never opened: a FIFO as the volume,
+/// as a detached data file, as the image to compare, and at the output path; a link to a device.
+#[cfg(unix)]
+#[test]
+fn special_files_are_refused_without_blocking() {
+    let d = tempfile::tempdir().unwrap();
+    let fifo = |name: &str| {
+        let p = d.path().join(name);
+        let ok = std::process::Command::new("mkfifo").arg(&p).status();
+        ok.is_ok_and(|s| s.success()).then_some(p)
+    };
+    let Some(vol) = fifo("f.nrrd") else {
+        eprintln!("skipping: no mkfifo");
+        return;
+    };
+    let t = std::time::Instant::now();
+    assert_fails(
+        &vge(&["info", vol.to_str().unwrap()]),
+        &["f.nrrd", "a FIFO"],
+    );
+    // A header naming a FIFO as its data file.
+    let data = fifo("data.raw").unwrap();
+    let hdr = write(
+        d.path(),
+        "h.nhdr",
+        format!(
+            "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: {}\n",
+            data.file_name().unwrap().to_str().unwrap()
+        )
+        .as_bytes(),
+    );
+    assert_fails(
+        &vge(&["info", hdr.to_str().unwrap()]),
+        &["data.raw", "a FIFO"],
+    );
+    // The image to compare, and the output path.
+    let img = fifo("img.png").unwrap();
+    assert_fails(
+        &vge(&["compare", img.to_str().unwrap(), img.to_str().unwrap()]),
+        &["img.png", "a FIFO"],
+    );
+    let out = fifo("out.png").unwrap();
+    assert_fails(
+        &vge(&["render", "--size", "16", "--out", out.to_str().unwrap()]),
+        &["out.png"],
+    );
+    // A link to /dev/zero as a volume.
+    let link = d.path().join("zero.nrrd");
+    std::os::unix::fs::symlink("/dev/zero", &link).unwrap();
+    assert_fails(
+        &vge(&["info", link.to_str().unwrap()]),
+        &["zero.nrrd", "a device"],
+    );
+    assert!(t.elapsed().as_secs() < 30, "took {:?}", t.elapsed());
+}

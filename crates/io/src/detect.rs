@@ -60,7 +60,7 @@ fn load_as(f: Format, path: &Path, opts: &LoadOptions) -> Result<Loaded> {
 }
 
 pub(crate) fn read_head(path: &Path) -> Result<Vec<u8>> {
-    let f = fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let f = vge_volume::open_regular(path).map_err(|e| Error::io(path, e))?;
     let mut head = Vec::with_capacity(HEAD);
     f.take(HEAD as u64)
         .read_to_end(&mut head)

@@ -1,7 +1,6 @@
 //! Reading the text header lines of NRRD and MetaImage files, bounded so that random bytes or a
 //! huge binary file fail fast instead of being slurped.
 
-use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
@@ -25,7 +24,7 @@ pub(crate) fn read_lines(
     path: &Path,
     mut stop: impl FnMut(&str) -> bool,
 ) -> Result<(Vec<Line>, u64)> {
-    let f = File::open(path).map_err(|e| Error::io(path, e))?;
+    let f = vge_volume::open_regular(path).map_err(|e| Error::io(path, e))?;
     let mut r = BufReader::new(f);
     let mut lines = Vec::new();
     let mut offset = 0u64;

@@ -472,7 +472,7 @@ fn read_data(
 /// MetaIO inflates with automatic zlib/gzip detection; so do we.
 fn is_gzip(path: &Path, start: u64) -> Result<bool> {
     use std::io::{Read, Seek, SeekFrom};
-    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut f = vge_volume::open_regular(path).map_err(|e| Error::io(path, e))?;
     f.seek(SeekFrom::Start(start))
         .map_err(|e| Error::io(path, e))?;
     let mut magic = [0u8; 2];

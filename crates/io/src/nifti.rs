@@ -6,7 +6,6 @@
 //! NIfTI world coordinates are RAS; they are turned into vge's LPS by negating the x and y rows
 //! of the affine.
 
-use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
 
@@ -488,7 +487,7 @@ fn orientation(
 /// Reads the first `HDR` bytes of `path`, decompressing if it is gzip. Returns them and whether the
 /// file is gzip.
 fn read_header_bytes(path: &Path) -> Result<(Vec<u8>, bool)> {
-    let f = File::open(path).map_err(|e| Error::io(path, e))?;
+    let f = vge_volume::open_regular(path).map_err(|e| Error::io(path, e))?;
     let mut r = BufReader::new(f);
     let mut magic = Vec::with_capacity(2);
     (&mut r)
@@ -496,7 +495,7 @@ fn read_header_bytes(path: &Path) -> Result<(Vec<u8>, bool)> {
         .read_to_end(&mut magic)
         .map_err(|e| Error::io(path, e))?;
     let gz = magic == [0x1f, 0x8b];
-    let f = File::open(path).map_err(|e| Error::io(path, e))?;
+    let f = vge_volume::open_regular(path).map_err(|e| Error::io(path, e))?;
     let mut head = Vec::with_capacity(HDR);
     if gz {
         let dec = flate2::read::MultiGzDecoder::new(BufReader::new(f));
@@ -522,7 +521,7 @@ fn read_header_bytes(path: &Path) -> Result<(Vec<u8>, bool)> {
 }
 
 fn is_gzip(path: &Path) -> Result<bool> {
-    let f = File::open(path).map_err(|e| Error::io(path, e))?;
+    let f = vge_volume::open_regular(path).map_err(|e| Error::io(path, e))?;
     let mut magic = Vec::with_capacity(2);
     f.take(2)
         .read_to_end(&mut magic)

@@ -109,7 +109,7 @@ pub(crate) fn check_dims(
 }
 
 fn open(path: &Path) -> Result<(File, u64)> {
-    let f = File::open(path).map_err(|e| Error::io(path, e))?;
+    let f = vge_volume::open_regular(path).map_err(|e| Error::io(path, e))?;
     let len = f.metadata().map_err(|e| Error::io(path, e))?.len();
     Ok((f, len))
 }

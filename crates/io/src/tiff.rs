@@ -59,7 +59,7 @@ fn tiff_error(path: &Path, location: Location, what: &str, e: TiffError) -> Erro
 }
 
 fn open(path: &Path, opts: &LoadOptions) -> Result<(Dec, u64)> {
-    let f = File::open(path).map_err(|e| Error::io(path, e))?;
+    let f = vge_volume::open_regular(path).map_err(|e| Error::io(path, e))?;
     let len = f.metadata().map_err(|e| Error::io(path, e))?.len();
     let mut limits = Limits::default();
     // One page may be as large as the whole volume guard allows (the guard is checked first).

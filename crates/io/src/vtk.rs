@@ -5,7 +5,6 @@
 //! not VTK fails fast; the payload goes through [`payload::read_bytes`](crate::payload::read_bytes)
 //! or [`payload::read_ascii`](crate::payload::read_ascii), bounded by what the header declares.
 
-use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
@@ -472,7 +471,7 @@ fn not_before_scalars(path: &Path, n: usize, keyword: &str, word: &str) -> Error
 
 /// Reads a legacy VTK STRUCTURED_POINTS file.
 pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
-    let f = File::open(path).map_err(|e| Error::io(path, e))?;
+    let f = vge_volume::open_regular(path).map_err(|e| Error::io(path, e))?;
     let h = parse_header(path, BufReader::new(f))?;
     let count = check_dims(path, Location::Line(h.dims_line), h.dims, opts.max_voxels)?;
     let layout = Layout::raw(h.data_start);

@@ -4,7 +4,6 @@
 //! them directly and the PNG stores the result without a further gamma curve. The PFM holds the
 //! same values unquantised.
 
-use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
 
@@ -99,7 +98,7 @@ impl Image {
     /// (colour `PF` or grey `Pf`, either byte order).
     pub fn read(path: &Path) -> Result<Image, ImageError> {
         let mut head = [0u8; 8];
-        let mut f = File::open(path).map_err(io(path))?;
+        let mut f = vge_volume::open_regular(path).map_err(io(path))?;
         let n = f.read(&mut head).map_err(io(path))?;
         if n >= 2 && (&head[..2] == b"PF" || &head[..2] == b"Pf") {
             read_pfm(path)
@@ -174,7 +173,7 @@ pub fn write_apng(path: &Path, frames: &[Image], delay_ms: u16) -> Result<(), Im
 }
 
 fn read_png(path: &Path) -> Result<Image, ImageError> {
-    let f = File::open(path).map_err(io(path))?;
+    let f = vge_volume::open_regular(path).map_err(io(path))?;
     let mut dec = png::Decoder::new(BufReader::new(f));
     dec.set_transformations(png::Transformations::EXPAND);
     let mut r = dec.read_info().map_err(|e| format(path, e.to_string()))?;
@@ -230,7 +229,7 @@ fn read_png(path: &Path) -> Result<Image, ImageError> {
 }
 
 fn read_pfm(path: &Path) -> Result<Image, ImageError> {
-    let f = File::open(path).map_err(io(path))?;
+    let f = vge_volume::open_regular(path).map_err(io(path))?;
     let len = f.metadata().map_err(io(path))?.len();
     let mut r = BufReader::new(f);
     let mut header = Vec::new();

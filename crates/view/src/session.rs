@@ -403,14 +403,14 @@ impl Session {
 
     /// Reads a session file.
     pub fn read(path: &Path) -> Result<Session, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let text = vge_volume::read_text(path).map_err(|e| format!("{}: {e}", path.display()))?;
         Session::from_json(&text, &path.display().to_string())
     }
 
     /// Writes the session atomically; refuses to replace a file that is not a session.
     pub fn write(&self, path: &Path) -> Result<(), String> {
         if path.exists() {
-            let ours = std::fs::read_to_string(path)
+            let ours = vge_volume::read_text(path)
                 .ok()
                 .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
                 .is_some_and(|v| v.get("vge_session").is_some());

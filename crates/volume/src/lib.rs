@@ -19,10 +19,12 @@
 #![forbid(unsafe_code)]
 
 mod dtype;
+mod file;
 mod geometry;
 mod volume;
 
 pub use dtype::{DType, UnknownDType, Voxel, VoxelData};
+pub use file::{MAX_TEXT_BYTES, open_regular, read_regular, read_text};
 pub use geometry::{Geometry, IDENTITY};
 pub use volume::{Histogram, Metadata, Rescale, Volume};
 

@@ -96,9 +96,9 @@ impl FileInfo {
     }
 }
 
-/// The whole file.
+/// The whole file (a regular file of at most 4 GiB: DICOM's element lengths are 32-bit).
 pub(super) fn read_bytes(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|e| Error::io(path, e))
+    vge_volume::read_regular(path, u32::MAX as u64).map_err(|e| Error::io(path, e))
 }
 
 /// Bytes of one frame of pixel data.

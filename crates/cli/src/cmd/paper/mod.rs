@@ -58,7 +58,7 @@ fn datasets() -> PathBuf {
 
 fn tf_file(dir: &Path, name: &str) -> Result<TransferFunction> {
     let p = dir.join("tf").join(format!("{name}.json"));
-    let text = std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
+    let text = vge_volume::read_text(&p).with_context(|| format!("reading {}", p.display()))?;
     Ok(TransferFunction::from_json(
         &text,
         &p.display().to_string(),

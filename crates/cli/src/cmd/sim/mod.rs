@@ -60,7 +60,7 @@ fn check_outputs(dir: &Path, names: &[&str]) -> Result<()> {
         if n.ends_with(".png") {
             crate::output::check_output(&p, crate::output::Kind::Png)?;
         } else if p.exists() {
-            let ours = std::fs::read_to_string(&p)
+            let ours = vge_volume::read_text(&p)
                 .ok()
                 .and_then(|t| serde_json::from_str::<Value>(&t).ok())
                 .is_some_and(|v| v.get("cycles").is_some() || v.get("sweep").is_some());

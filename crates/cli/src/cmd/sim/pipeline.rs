@@ -124,7 +124,7 @@ pub fn config(path: Option<&Path>, hw: &HwArgs) -> Result<Config> {
     let base = match path {
         Some(p) => {
             let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+                vge_volume::read_text(p).with_context(|| format!("reading {}", p.display()))?;
             let c: Config = toml::from_str(&text)
                 .map_err(|e| anyhow::anyhow!("{}: {}", p.display(), e.to_string().trim_end()))?;
             c
