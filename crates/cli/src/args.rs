@@ -167,8 +167,9 @@ pub struct SceneArgs {
     #[arg(long, allow_negative_numbers = true, help_heading = "Rendering")]
     pub iso: Option<f64>,
     /// Projections (mip, minip, average): the window width, with --level: values from
-    /// LEVEL - W/2 (black) to LEVEL + W/2 (white) [default: the 0.5 and 99.5 percentiles of the
-    /// voxels that are not background]
+    /// LEVEL - W/2 (black) to LEVEL + W/2 (white) [default: from the histogram of the voxels that
+    /// are not background: the 0.5-99.5 percentiles, a MIP's up to the top 0.05 %, a MinIP's
+    /// down to the bottom 0.05 %]
     #[arg(
         long,
         value_name = "W",

@@ -17,9 +17,6 @@ use crate::scene::Scene;
 /// `--elevation` when not given: degrees above the horizontal plane.
 const DEFAULT_ELEVATION: f64 = 15.0;
 
-/// Histogram bins for the automatic projection window (a thousandth of the range).
-const AUTO_WINDOW_BINS: usize = 1024;
-
 /// A volume with everything needed to render frames of it.
 pub struct Job {
     /// The loaded volume.
@@ -39,6 +36,9 @@ pub struct Job {
     /// Cameras: one per frame (one for a still, N for a turntable or a scene).
     pub cameras: Vec<Camera>,
 }
+
+/// What follows the preset's name in the name of an automatic choice: `soft (auto)`.
+pub const AUTO_SUFFIX: &str = " (auto)";
 
 /// The transfer function a user asked for: a preset, a file, or the automatic choice; and its
 /// name for reports.
@@ -64,14 +64,10 @@ pub fn resolve_tf(
                 f.display().to_string(),
             )
         }
-        (None, None) => {
-            let name = if stats.units.as_deref() == Some("HU") {
-                "ct-bone (auto)"
-            } else {
-                "soft (auto)"
-            };
-            (vge_transfer::auto(&stats), name.to_string())
-        }
+        (None, None) => (
+            vge_transfer::auto(&stats),
+            format!("{}{AUTO_SUFFIX}", vge_transfer::auto_name(&stats)),
+        ),
     })
 }
 
@@ -237,7 +233,10 @@ impl SceneArgs {
             return Err(flag_error(vge_render::SettingsError::Window));
         }
         Ok(Some(given.unwrap_or_else(|| {
-            vge_transfer::auto_window(&vol.histogram(AUTO_WINDOW_BINS), mode.window_tails())
+            vge_transfer::auto_window(
+                &vol.histogram(vge_transfer::AUTO_WINDOW_BINS),
+                mode.window_tails(),
+            )
         })))
     }
 
@@ -276,10 +275,10 @@ impl SceneArgs {
             pan: self.pan.unwrap_or([0.0, 0.0]),
             perspective: (self.projection == ProjectionKind::Perspective).then_some(self.fov),
         };
+        let orbiting = frames > 1 || self.azimuth.is_some() || self.elevation.is_some();
         (0..frames.max(1))
             .map(|i| {
                 let az = self.azimuth.unwrap_or(0.0) + 360.0 * i as f64 / frames.max(1) as f64;
-                let orbiting = frames > 1 || self.azimuth.is_some() || self.elevation.is_some();
                 let placed = match self.view {
                     Some(v) => Some(Camera::axis(g, v, &orbit(0.0))),
                     None => (!orbiting)
@@ -317,7 +316,7 @@ impl Job {
         let min_spacing = vol.min_spacing();
         let settings = s
             .render
-            .settings_with_window(min_spacing, &vol.histogram(AUTO_WINDOW_BINS))
+            .settings_with_window(min_spacing, &vol.histogram(vge_transfer::AUTO_WINDOW_BINS))
             .map_err(|e| anyhow!("{}: render: {e}", path.display()))?;
         let cameras = vec![s.camera.camera(vol.geometry())];
         let renderer = Renderer::new(vol);

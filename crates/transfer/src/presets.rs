@@ -326,12 +326,16 @@ pub fn preset(name: &str, stats: &VolumeStats) -> Result<TransferFunction, Error
 /// otherwise `soft` placed from the histogram (surfaces with depth: `semi` is a murky first
 /// picture of most scans).
 pub fn auto(stats: &VolumeStats) -> TransferFunction {
-    let name = if stats.units.as_deref() == Some("HU") {
+    preset(auto_name(stats), stats).expect("built-in preset")
+}
+
+/// The name of the preset [`auto`] takes for data with these statistics.
+pub fn auto_name(stats: &VolumeStats) -> &'static str {
+    if stats.units.as_deref() == Some("HU") {
         "ct-bone"
     } else {
         "soft"
-    };
-    preset(name, stats).expect("built-in preset")
+    }
 }
 
 #[cfg(test)]

@@ -5,6 +5,10 @@
 
 use vge_volume::Histogram;
 
+/// Histogram bins the automatic window is chosen from (a thousandth of the value range): the
+/// CLI's and the viewer's.
+pub const AUTO_WINDOW_BINS: usize = 1024;
+
 /// The usual share of the foreground voxels left below the window's low end and above its high
 /// end.
 pub const WINDOW_TAIL: f64 = 0.005;

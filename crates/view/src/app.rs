@@ -26,9 +26,6 @@ const SETTLE: Duration = Duration::from_millis(250);
 /// always advances.
 const MIN_EDGE: usize = 8;
 
-/// Histogram bins for the automatic projection window (as the CLI's).
-pub(crate) const AUTO_WINDOW_BINS: usize = 1024;
-
 /// A loaded volume with its renderer.
 pub(crate) struct Loaded {
     pub volume: Volume,
@@ -45,7 +42,7 @@ impl Loaded {
         let renderer = Arc::new(Renderer::new(&volume));
         let stats = VolumeStats::of(&volume);
         let hist = stats.histogram.clone();
-        let fine = volume.histogram(AUTO_WINDOW_BINS);
+        let fine = volume.histogram(vge_transfer::AUTO_WINDOW_BINS);
         Loaded {
             volume,
             renderer,

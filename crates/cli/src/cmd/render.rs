@@ -7,6 +7,7 @@ use serde_json::json;
 use vge_render::{Camera, Frame, Prepared, write_apng};
 
 use crate::args::SceneArgs;
+use crate::cmd::info::significant;
 use crate::input::LoadArgs;
 use crate::job::Job;
 use crate::output::{Kind, check_output};
@@ -214,7 +215,7 @@ fn summary(out: &Path, job: &Job, r: &Rendered) -> String {
     let per = if n > 1 { " a frame" } else { "" };
     // A projection through a window shows no transfer function: say the window instead.
     let shown = match job.settings.window {
-        Some([lo, hi]) => format!("window {} .. {}", round_value(lo), round_value(hi)),
+        Some([lo, hi]) => format!("window {} .. {}", significant(lo, 4), significant(hi, 4)),
         None => format!("TF {}", job.tf_name),
     };
     format!(
@@ -223,17 +224,6 @@ fn summary(out: &Path, job: &Job, r: &Rendered) -> String {
         millis(r.ms / n as f64),
         count(r.samples as f64 / n as f64),
     )
-}
-
-/// A value for people: four significant figures at most, without a trailing `.0`.
-fn round_value(v: f64) -> String {
-    let digits = (3 - v.abs().max(1e-9).log10().floor() as i32).clamp(0, 6) as usize;
-    let s = format!("{v:.digits$}");
-    if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
-    }
 }
 
 /// Milliseconds to two or three significant figures: `38`, `4.2`.

@@ -90,12 +90,11 @@ fn initial(a: &Args) -> Result<(Session, vge_volume::Volume, String)> {
     };
     let loaded = input::load(Some(&path), &a.load)?;
     let (tf, name) = a.transfer.resolve(&loaded.volume)?;
-    // The preset's own name (`soft (auto)` is the preset `semi`); a TF file is none.
-    let preset = name.split(' ').next().unwrap_or("").to_ascii_lowercase();
-    let preset = if vge_transfer::PRESETS.contains(&preset.as_str()) {
-        preset
-    } else {
-        String::new()
+    // The preset in effect: the one asked for, or the automatic one; a TF file is none.
+    let preset = match (&a.transfer.preset, &a.transfer.tf) {
+        (Some(p), _) => p.to_ascii_lowercase(),
+        (None, Some(_)) => String::new(),
+        (None, None) => name.trim_end_matches(crate::job::AUTO_SUFFIX).to_string(),
     };
     let path = path.canonicalize().unwrap_or(path);
     let s = Session {
