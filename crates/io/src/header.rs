@@ -143,3 +143,51 @@ pub(crate) fn per_file(path: &Path, line: usize, count: usize, files: usize) -> 
     }
     Ok(count / files)
 }
+
+/// Checks the `min max step` of a numbered data-file pattern with
+/// [`numbered`](crate::payload::numbered), and that `pattern` holds a `%d` conversion; errors
+/// name `field` and header line `line` of `path`.
+pub(crate) fn numbered_pattern(
+    path: &Path,
+    line: usize,
+    field: &str,
+    pattern: &str,
+    [min, max, step]: [i64; 3],
+) -> Result<crate::payload::Numbered> {
+    let n = crate::payload::numbered(min, max, step)
+        .map_err(|m| Error::header(path, line, format!("{field}: {m}")))?;
+    // Whether a conversion is there does not depend on the index.
+    if crate::payload::format_index(pattern, min).is_none() {
+        return Err(no_conversion(path, line, field, pattern));
+    }
+    Ok(n)
+}
+
+fn no_conversion(path: &Path, line: usize, field: &str, pattern: &str) -> Error {
+    Error::header(
+        path,
+        line,
+        format!(
+            "{field}: '{}' has no %d conversion",
+            crate::payload::truncate(pattern, 60)
+        ),
+    )
+}
+
+/// The files a numbered pattern names, relative to the header `path` (errors at `line`, naming
+/// `field`). Check the count (`n.len()`) against the volume first: this allocates a name per file.
+pub(crate) fn pattern_files(
+    path: &Path,
+    line: usize,
+    field: &str,
+    pattern: &str,
+    n: crate::payload::Numbered,
+) -> Result<Vec<std::path::PathBuf>> {
+    n.indices()
+        .map(|i| {
+            crate::payload::format_index(pattern, i)
+                .map(|name| relative_to(path, &name))
+                .ok_or_else(|| no_conversion(path, line, field, pattern))
+        })
+        .collect()
+}

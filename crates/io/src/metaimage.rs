@@ -10,7 +10,7 @@ use vge_volume::{DType, Geometry, IDENTITY, Volume, VoxelData};
 
 use crate::error::{Error, ErrorKind, Location, Result};
 use crate::header::{self, Line};
-use crate::payload::{Codec, Layout, Skip, check_dims, format_index, read_ascii, read_bytes};
+use crate::payload::{Codec, Layout, Skip, check_dims, read_ascii, read_bytes};
 use crate::{Format, LoadOptions, Loaded, progress, volume_error};
 
 /// Keys that may open a MetaImage header.
@@ -265,13 +265,14 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         (true, false) => Codec::Raw,
     };
     let rest = &lines[data_idx + 1..];
-    let (files, start) = data_files(path, &data_value, data_line, rest, header_end)?;
+    let (files, start) = data_files(path, &data_value, data_line, rest, header_end, count)?;
     let per_file = header::per_file(path, data_line, count, files.len())?;
     let layout = Layout {
         start,
         line_skip: 0,
         skip: if start > 0 { Skip::None } else { f.header_size },
         codec,
+        field: "HeaderSize",
     };
     let voxels = read_data(path, &files, &layout, per_file, dtype, f.big, opts)?;
     let mut volume =
@@ -361,13 +362,15 @@ fn geometry(
 
 /// The files `ElementDataFile` names (`LOCAL`: this one, data after the header at
 /// `header_end`; `LIST`: the names on the `rest` of the lines; a `%d` pattern with min, max and
-/// step; else one file name), and where their data starts.
+/// step; else one file name), and where their data starts. `count`: the voxels, which bound the
+/// number of files of a pattern before their names are made.
 fn data_files(
     path: &Path,
     data_value: &str,
     data_line: usize,
     rest: &[Line],
     header_end: u64,
+    count: usize,
 ) -> Result<(Vec<PathBuf>, u64)> {
     let parts: Vec<&str> = data_value.split_whitespace().collect();
     Ok(match parts.as_slice() {
@@ -399,27 +402,27 @@ fn data_files(
                 })
             };
             let (min, max, step) = (num(min)?, num(max)?, num(step)?);
-            if step <= 0 || max < min || (max - min) / step > 1_000_000 {
+            // MetaIO counts up only.
+            if step <= 0 {
                 return Err(Error::header(
                     path,
                     data_line,
-                    format!("ElementDataFile: bad range {min} {max} {step}"),
+                    format!("ElementDataFile: step {step} must be positive"),
                 ));
             }
-            let mut v = Vec::new();
-            let mut i = min;
-            while i <= max {
-                let name = format_index(pattern, i).ok_or_else(|| {
-                    Error::header(
-                        path,
-                        data_line,
-                        format!("ElementDataFile: '{pattern}' has no %d conversion"),
-                    )
-                })?;
-                v.push(header::relative_to(path, &name));
-                i += step;
-            }
-            (v, 0)
+            let n = header::numbered_pattern(
+                path,
+                data_line,
+                "ElementDataFile",
+                pattern,
+                [min, max, step],
+            )?;
+            // No more files than the volume has voxels, checked before a name is made.
+            header::per_file(path, data_line, count, n.len())?;
+            (
+                header::pattern_files(path, data_line, "ElementDataFile", pattern, n)?,
+                0,
+            )
         }
         _ => (vec![header::relative_to(path, data_value)], 0),
     })
@@ -541,5 +544,77 @@ mod tests {
             read(&p, &LoadOptions::default()).unwrap_err().location(),
             &Location::Line(3)
         );
+    }
+
+    /// Numbered `ElementDataFile` patterns near the i64 limits: an error naming the field, never
+    /// an overflow or an endless loop.
+    #[test]
+    fn extreme_data_file_patterns() {
+        let d = tempfile::tempdir().unwrap();
+        let header = |range: &str| {
+            format!(
+                "NDims = 3\nDimSize = 2 2 2\nElementType = MET_UCHAR\n\
+                 ElementDataFile = s%d.raw {range}\n"
+            )
+        };
+        let p = d.path().join("x.mhd");
+        for range in [
+            "-9223372036854775808 9223372036854775807 1",
+            "9223372036854775807 -9223372036854775808 -1",
+            "9223372036854775807 -9223372036854775808 1",
+            "0 9223372036854775807 0",
+            "0 1000000 1",
+            "1 9 1",
+            "0 -1 9223372036854775807",
+        ] {
+            std::fs::write(&p, header(range)).unwrap();
+            let e = read(&p, &LoadOptions::default()).unwrap_err();
+            assert_eq!(e.location(), &Location::Line(4), "{range}: {e}");
+            assert!(
+                e.message().starts_with("ElementDataFile: ") || e.message().contains("data files"),
+                "{range}: {e}"
+            );
+            assert_eq!(e.path(), p);
+        }
+        // Two files, 0 and i64::MAX: both are named (the step past max used to overflow).
+        std::fs::write(d.path().join("s0.raw"), [1u8, 2, 3, 4]).unwrap();
+        std::fs::write(&p, header("0 9223372036854775807 9223372036854775807")).unwrap();
+        let e = read(&p, &LoadOptions::default()).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::Io, "{e}");
+        assert_eq!(e.path(), d.path().join("s9223372036854775807.raw"));
+        assert_eq!(e.referrer(), Some((p.as_path(), "ElementDataFile")));
+        // Up to i64::MAX included.
+        std::fs::write(d.path().join("s9223372036854775806.raw"), [5u8, 6, 7, 8]).unwrap();
+        std::fs::write(d.path().join("s9223372036854775807.raw"), [9u8, 10, 11, 12]).unwrap();
+        std::fs::write(&p, header("9223372036854775806 9223372036854775807 1")).unwrap();
+        let l = read(&p, &LoadOptions::default()).unwrap();
+        assert_eq!(
+            l.volume.data(),
+            &VoxelData::U8(vec![5, 6, 7, 8, 9, 10, 11, 12])
+        );
+    }
+
+    #[test]
+    fn extreme_header_size_names_the_field() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("x.mhd");
+        std::fs::write(d.path().join("x.raw"), [1u8; 8]).unwrap();
+        for (size, compressed) in [
+            ("9223372036854775807", false),
+            ("9223372036854775807", true),
+            ("9223372036854775808", false),
+            ("-9223372036854775808", false),
+        ] {
+            std::fs::write(
+                &p,
+                format!(
+                    "NDims = 1\nDimSize = 4\nElementType = MET_UCHAR\nCompressedData = {compressed}\n\
+                     HeaderSize = {size}\nElementDataFile = x.raw\n"
+                ),
+            )
+            .unwrap();
+            let e = read(&p, &LoadOptions::default()).unwrap_err();
+            assert!(e.message().contains("HeaderSize"), "{size}: {e}");
+        }
     }
 }

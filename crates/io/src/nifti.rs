@@ -234,7 +234,8 @@ fn plan(path: &Path, h: &Header) -> Result<Plan> {
     }
     let size = |i: usize| if i <= n { h.dim[i] as u64 } else { 1 };
     let dims = [size(1), size(2), size(3)];
-    let extra: u64 = (4..=n).map(size).product();
+    // At most 32767^4: it fits, but saturate rather than rely on that.
+    let extra: u64 = (4..=n).map(size).fold(1, u64::saturating_mul);
     if extra > 1 {
         let shape: Vec<String> = (4..=n)
             .map(|i| format!("dim[{i}] = {}", h.dim[i]))
@@ -591,10 +592,14 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         Layout {
             skip: Skip::Bytes(p.vox_offset),
             codec: Codec::Gzip,
+            field: "header field vox_offset",
             ..Layout::raw(0)
         }
     } else {
-        Layout::raw(p.vox_offset)
+        Layout {
+            field: "header field vox_offset",
+            ..Layout::raw(p.vox_offset)
+        }
     };
     // An error about the .img of a pair names the .hdr too (via is a no-op for a single file).
     let bytes = read_bytes(&data_path, &layout, count * p.dtype.size())

@@ -10,7 +10,7 @@ use vge_volume::{DType, Geometry, IDENTITY, Volume, VoxelData};
 
 use crate::error::{Error, ErrorKind, Location, Result};
 use crate::header::{self, Line};
-use crate::payload::{Codec, Layout, Skip, check_dims, format_index, read_ascii, read_bytes};
+use crate::payload::{Codec, Layout, Numbered, Skip, check_dims, read_ascii, read_bytes};
 use crate::{Format, LoadOptions, Loaded, progress, volume_error};
 
 /// Maps a NRRD type name to a voxel type.
@@ -59,7 +59,34 @@ pub(crate) fn type_name(t: DType) -> &'static str {
 }
 
 /// The data files named by `data file`, in order, each holding an equal share of the data.
-type DataFiles = Vec<PathBuf>;
+#[derive(Debug)]
+enum DataFiles {
+    /// Names given one by one: a single name, or a `LIST`.
+    Names(Vec<PathBuf>),
+    /// A `%d` pattern and its checked indices, expanded only once the sizes have bounded the
+    /// number of files.
+    Pattern(String, Numbered),
+}
+
+impl DataFiles {
+    /// How many files.
+    fn len(&self) -> usize {
+        match self {
+            DataFiles::Names(v) => v.len(),
+            DataFiles::Pattern(_, n) => n.len(),
+        }
+    }
+
+    /// The file paths (`line`: the `data file` line of the header `path`).
+    fn into_paths(self, path: &Path, line: usize) -> Result<Vec<PathBuf>> {
+        match self {
+            DataFiles::Names(v) => Ok(v),
+            DataFiles::Pattern(pattern, n) => {
+                header::pattern_files(path, line, "data file", &pattern, n)
+            }
+        }
+    }
+}
 
 /// The fields vge uses, with the line each came from.
 #[derive(Default)]
@@ -158,7 +185,7 @@ fn parse_data_file(
                     "data file: LIST is followed by no file names",
                 ));
             }
-            v
+            DataFiles::Names(v)
         }
         [pattern, min, max, step, ..] if pattern.contains('%') => {
             let num = |s: &str, what: &str| {
@@ -170,38 +197,12 @@ fn parse_data_file(
                     )
                 })
             };
-            let (min, max, step) = (num(min, "min")?, num(max, "max")?, num(step, "step")?);
-            if step == 0 || (max - min).signum() * step.signum() < 0 {
-                return Err(Error::header(
-                    path,
-                    line,
-                    format!("data file: step {step} never gets from {min} to {max}"),
-                ));
-            }
-            let count = (max - min) / step + 1;
-            if count > 1_000_000 {
-                return Err(Error::header(
-                    path,
-                    line,
-                    format!("data file: {count} files is absurd"),
-                ));
-            }
-            let mut v = Vec::with_capacity(count as usize);
-            let mut i = min;
-            while (step > 0 && i <= max) || (step < 0 && i >= max) {
-                let name = format_index(pattern, i).ok_or_else(|| {
-                    Error::header(
-                        path,
-                        line,
-                        format!("data file: '{pattern}' has no %d conversion"),
-                    )
-                })?;
-                v.push(header::relative_to(path, &name));
-                i += step;
-            }
-            v
+            let range = [num(min, "min")?, num(max, "max")?, num(step, "step")?];
+            // NRRD allows a negative step (counting down from min to max).
+            let n = header::numbered_pattern(path, line, "data file", pattern, range)?;
+            DataFiles::Pattern((*pattern).to_string(), n)
         }
-        [name] => vec![header::relative_to(path, name)],
+        [name] => DataFiles::Names(vec![header::relative_to(path, name)]),
         _ => {
             return Err(Error::header(
                 path,
@@ -618,15 +619,18 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     };
     let data_line = f.data.as_ref().map_or(last, |(_, l)| *l);
     let (files, start) = match f.data {
-        None => (vec![path.to_path_buf()], header_end),
+        None => (DataFiles::Names(vec![path.to_path_buf()]), header_end),
         Some((v, _)) => (v, 0),
     };
+    // Checked before a pattern is expanded: no more files than the volume has voxels.
     let per_file = header::per_file(path, data_line, shape.count, files.len())?;
+    let files = files.into_paths(path, data_line)?;
     let layout = Layout {
         start,
         line_skip: f.line_skip,
         skip: f.byte_skip,
         codec: shape.codec,
+        field: "byte skip",
     };
     let data = read_data(path, &files, &layout, per_file, &shape, big_endian, opts)?;
     let geometry = Geometry {
@@ -846,5 +850,90 @@ space directions: (2,0,0) (0,3,0) (0,0,4)\nspace origin: (10,20,30)\nendian: big
         let l = read(&p, &LoadOptions::default()).unwrap();
         assert_eq!(l.volume.dims(), [2, 2, 1]);
         assert_eq!(l.volume.spacing(), [1.0, 2.0, 1.0]);
+    }
+
+    /// Numbered `data file` patterns with min, max and step near the i64 limits: an error naming
+    /// the field, never an overflow or an endless loop.
+    #[test]
+    fn extreme_data_file_patterns() {
+        let d = tempfile::tempdir().unwrap();
+        let header = |range: &str| {
+            format!(
+                "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\
+                 data file: slice%d.raw {range}\n"
+            )
+        };
+        for range in [
+            "-9223372036854775808 9223372036854775807 1",
+            "9223372036854775807 -9223372036854775808 -1",
+            "-9223372036854775808 9223372036854775807 -1",
+            "0 9223372036854775807 0",
+            "0 1000000 1",
+            "0 9223372036854775808 1",
+        ] {
+            let p = write(d.path(), "x.nhdr", header(range).as_bytes());
+            let e = read(&p, &LoadOptions::default()).unwrap_err();
+            assert_eq!(e.location(), &Location::Line(6), "{range}: {e}");
+            assert!(e.message().starts_with("data file: "), "{range}: {e}");
+            assert_eq!(e.path(), p);
+        }
+        // Two files, 0 and i64::MAX: both are named (the step past max used to overflow).
+        write(d.path(), "slice0.raw", &[1, 2, 3, 4]);
+        let p = write(
+            d.path(),
+            "x.nhdr",
+            header("0 9223372036854775807 9223372036854775807").as_bytes(),
+        );
+        let e = read(&p, &LoadOptions::default()).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::Io, "{e}");
+        assert_eq!(e.path(), d.path().join("slice9223372036854775807.raw"));
+        assert_eq!(e.referrer(), Some((p.as_path(), "data file")));
+        // More files than voxels is refused before a name is made.
+        let p = write(d.path(), "x.nhdr", header("1 9 1").as_bytes());
+        let e = read(&p, &LoadOptions::default()).unwrap_err();
+        assert!(e.message().contains("over 9 data files"), "{e}");
+        // Counting down works, to i64::MIN included.
+        write(d.path(), "slice-9223372036854775807.raw", &[5, 6, 7, 8]);
+        write(d.path(), "slice-9223372036854775808.raw", &[9, 10, 11, 12]);
+        let p = write(
+            d.path(),
+            "x.nhdr",
+            header("-9223372036854775807 -9223372036854775808 -1").as_bytes(),
+        );
+        let l = read(&p, &LoadOptions::default()).unwrap();
+        assert_eq!(
+            l.volume.data(),
+            &VoxelData::U8(vec![5, 6, 7, 8, 9, 10, 11, 12])
+        );
+    }
+
+    #[test]
+    fn extreme_skips_name_the_field() {
+        let d = tempfile::tempdir().unwrap();
+        for (skip, enc) in [
+            ("9223372036854775807", "raw"),
+            ("9223372036854775807", "gzip"),
+            ("9223372036854775808", "raw"),
+            ("-9223372036854775808", "raw"),
+            ("-2", "raw"),
+        ] {
+            let mut b = format!(
+                "NRRD0004\ntype: uint8\ndimension: 1\nsizes: 4\nencoding: {enc}\nbyte skip: {skip}\n\n"
+            )
+            .into_bytes();
+            b.extend([1u8; 8]);
+            let p = write(d.path(), "s.nrrd", &b);
+            let e = read(&p, &LoadOptions::default()).unwrap_err();
+            assert!(e.message().contains("byte skip"), "{skip} {enc}: {e}");
+        }
+        for skip in ["18446744073709551615", "-1", "1000000"] {
+            let p = write(
+                d.path(),
+                "l.nrrd",
+                format!("NRRD0004\ntype: uint8\ndimension: 1\nsizes: 4\nencoding: raw\nline skip: {skip}\n\nab\n").as_bytes(),
+            );
+            let e = read(&p, &LoadOptions::default()).unwrap_err();
+            assert!(e.message().contains("line skip"), "{skip}: {e}");
+        }
     }
 }

@@ -53,6 +53,9 @@ pub(crate) struct Layout {
     pub skip: Skip,
     /// The encoding.
     pub codec: Codec,
+    /// The header field (or option) that sets `start` or `skip` (`byte skip`, `HeaderSize`,
+    /// `vox_offset`, `--raw-offset`), named when it points past the data; empty if none does.
+    pub field: &'static str,
 }
 
 impl Layout {
@@ -63,6 +66,16 @@ impl Layout {
             line_skip: 0,
             skip: Skip::Bytes(0),
             codec: Codec::Raw,
+            field: "",
+        }
+    }
+
+    /// ` (from X)` for messages, or nothing.
+    fn set_by(&self) -> String {
+        if self.field.is_empty() {
+            String::new()
+        } else {
+            format!(" (from {})", self.field)
         }
     }
 }
@@ -124,13 +137,19 @@ fn seek_to_data(
     let (f, len) = open(path)?;
     let mut r = BufReader::new(f);
     let mut pos = layout.start;
-    if pos > len {
-        return Err(Error::at_byte(
+    let past_end = |pos: u64| {
+        Error::at_byte(
             ErrorKind::Truncated,
             path,
             len,
-            format!("data should start at byte {pos} but the file has only {len} bytes"),
-        ));
+            format!(
+                "data should start at byte {pos}{} but the file has only {len} bytes",
+                layout.set_by()
+            ),
+        )
+    };
+    if pos > len {
+        return Err(past_end(pos));
     }
     r.seek(SeekFrom::Start(pos))
         .map_err(|e| Error::io(path, e))?;
@@ -161,12 +180,7 @@ fn seek_to_data(
             Skip::FromEnd => pos = len.saturating_sub(expected).max(pos),
         }
         if pos > len {
-            return Err(Error::at_byte(
-                ErrorKind::Truncated,
-                path,
-                len,
-                format!("data should start at byte {pos} but the file has only {len} bytes"),
-            ));
+            return Err(past_end(pos));
         }
         r.seek(SeekFrom::Start(pos))
             .map_err(|e| Error::io(path, e))?;
@@ -223,7 +237,12 @@ pub(crate) fn read_bytes(path: &Path, layout: &Layout, expected: usize) -> Resul
                     path,
                     pos,
                     format!(
-                        "the header declares {want} bytes of data but {left} compressed bytes cannot hold that much"
+                        "the header declares {want} bytes of data{} but {left} compressed bytes cannot hold that much",
+                        if skip > 0 {
+                            layout.set_by()
+                        } else {
+                            String::new()
+                        }
                     ),
                 ));
             }
@@ -345,6 +364,56 @@ pub(crate) fn truncate(s: &str, n: usize) -> String {
     }
 }
 
+/// The most data files a numbered pattern (NRRD `data file: name%d.raw min max step`, MetaImage
+/// `ElementDataFile = name%d.raw min max step`) may name.
+pub(crate) const MAX_DATA_FILES: u64 = 1_000_000;
+
+/// The indices of a numbered data-file pattern: `min`, `min + step`, ... up to and including `max`
+/// (down to it for a negative step), as [`numbered`] checked them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Numbered {
+    min: i64,
+    step: i64,
+    count: usize,
+}
+
+impl Numbered {
+    /// How many indices (files) there are: at least 1, at most [`MAX_DATA_FILES`].
+    pub fn len(self) -> usize {
+        self.count
+    }
+
+    /// The indices, in order. None overflows: every one lies between `min` and `max`.
+    pub fn indices(self) -> impl ExactSizeIterator<Item = i64> {
+        let (min, step) = (i128::from(self.min), i128::from(self.step));
+        (0..self.count).map(move |k| {
+            let i = min + step * k as i128;
+            i64::try_from(i).expect("an index between min and max fits in i64")
+        })
+    }
+}
+
+/// Checks the `min max step` of a numbered data-file pattern, whatever their values (the count is
+/// computed in `i128`, so nothing wraps): refuses a step of 0, a step that goes away from `max`,
+/// and more than [`MAX_DATA_FILES`] files. The message names no field: the caller adds its own.
+pub(crate) fn numbered(min: i64, max: i64, step: i64) -> std::result::Result<Numbered, String> {
+    let span = i128::from(max) - i128::from(min);
+    if step == 0 || (span != 0 && span.signum() != i128::from(step.signum())) {
+        return Err(format!("step {step} never gets from {min} to {max}"));
+    }
+    let count = span / i128::from(step) + 1;
+    if count > i128::from(MAX_DATA_FILES) {
+        return Err(format!(
+            "{min} to {max} in steps of {step} is {count} files, more than the limit of {MAX_DATA_FILES}"
+        ));
+    }
+    Ok(Numbered {
+        min,
+        step,
+        count: usize::try_from(count).expect("at most MAX_DATA_FILES"),
+    })
+}
+
 /// Formats one C-printf integer conversion (`%d`, `%03d`, `%i`, `%u`) in `pattern` with `i`.
 /// Returns `None` if the pattern holds no such conversion.
 pub(crate) fn format_index(pattern: &str, i: i64) -> Option<String> {
@@ -362,7 +431,8 @@ pub(crate) fn format_index(pattern: &str, i: i64) -> Option<String> {
     };
     let num = if zero {
         if i < 0 {
-            format!("-{:0w$}", -i, w = width.saturating_sub(1))
+            // `unsigned_abs`: `-i` overflows for i64::MIN.
+            format!("-{:0w$}", i.unsigned_abs(), w = width.saturating_sub(1))
         } else {
             format!("{i:0width$}")
         }
@@ -386,6 +456,63 @@ mod tests {
         assert!(format_index("bad%s", 1).is_none());
         // Found by fuzzing: an absurd field width is refused, not a panic.
         assert!(format_index("q.%0000000000007368716760379526712d", 1).is_none());
+    }
+
+    #[test]
+    fn printf_patterns_at_the_limits() {
+        assert_eq!(
+            format_index("s%05d", i64::MIN).unwrap(),
+            "s-9223372036854775808"
+        );
+        assert_eq!(format_index("s%05d", -7).unwrap(), "s-0007");
+        assert_eq!(
+            format_index("s%d", i64::MIN).unwrap(),
+            "s-9223372036854775808"
+        );
+        assert_eq!(
+            format_index("s%03d", i64::MAX).unwrap(),
+            "s9223372036854775807"
+        );
+    }
+
+    #[test]
+    fn numbered_ranges() {
+        let all =
+            |min, max, step| numbered(min, max, step).map(|n| n.indices().collect::<Vec<_>>());
+        assert_eq!(all(1, 3, 2).unwrap(), [1, 3]);
+        assert_eq!(all(1, 4, 2).unwrap(), [1, 3]);
+        assert_eq!(all(3, 1, -1).unwrap(), [3, 2, 1]);
+        assert_eq!(all(5, 5, 7).unwrap(), [5]);
+        assert_eq!(all(5, 5, -7).unwrap(), [5]);
+        assert_eq!(all(0, i64::MAX, i64::MAX).unwrap(), [0, i64::MAX]);
+        assert_eq!(
+            all(i64::MIN, i64::MAX, i64::MAX).unwrap(),
+            [i64::MIN, -1, i64::MAX - 1]
+        );
+        assert_eq!(all(i64::MAX, i64::MIN, i64::MIN).unwrap(), [i64::MAX, -1]);
+        assert_eq!(
+            all(i64::MAX - 1, i64::MAX, 1).unwrap(),
+            [i64::MAX - 1, i64::MAX]
+        );
+        assert_eq!(
+            all(i64::MIN + 1, i64::MIN, -1).unwrap(),
+            [i64::MIN + 1, i64::MIN]
+        );
+        assert_eq!(numbered(1, 1_000_000, 1).unwrap().len(), 1_000_000);
+        for (min, max, step) in [
+            (i64::MIN, i64::MAX, 1),
+            (i64::MAX, i64::MIN, -1),
+            (0, 1_000_000, 1),
+            (0, 1, 0),
+            (0, 0, 0),
+            (0, 1, -1),
+            (1, 0, 1),
+            (i64::MIN, i64::MAX, -1),
+            (i64::MAX, i64::MIN, i64::MAX),
+        ] {
+            let e = numbered(min, max, step).unwrap_err();
+            assert!(e.contains(&step.to_string()), "{min} {max} {step}: {e}");
+        }
     }
 
     #[test]

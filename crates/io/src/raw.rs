@@ -39,21 +39,47 @@ fn finish(path: &Path, volume: Volume, p: &RawParams) -> Result<Volume> {
     Ok(v)
 }
 
+/// Raw data after `--raw-offset`.
+fn layout(offset: u64) -> Layout {
+    Layout {
+        field: "--raw-offset",
+        ..Layout::raw(offset)
+    }
+}
+
+/// Where the voxels of a file end: `--raw-offset` plus their `bytes`, or an error naming the
+/// option if that is past any file (beyond `u64::MAX`).
+fn data_end(path: &Path, offset: u64, bytes: usize) -> Result<u64> {
+    u64::try_from(bytes)
+        .ok()
+        .and_then(|b| offset.checked_add(b))
+        .ok_or_else(|| {
+            Error::file(
+                ErrorKind::Header,
+                path,
+                format!(
+                    "--raw-offset {offset} plus the {bytes} bytes of voxels is past the largest possible file"
+                ),
+            )
+        })
+}
+
 /// Reads one raw file: `offset` bytes skipped, then the voxels; extra trailing bytes are noted.
 pub(crate) fn read_file(path: &Path, p: &RawParams, opts: &LoadOptions) -> Result<Loaded> {
     check_spacing(path, p)?;
     let n = check_dims(path, Location::File, p.dims, opts.max_voxels)?;
+    // check_dims bounds n by usize::MAX / 8: no voxel type makes this overflow.
     let bytes = n * p.dtype.size();
-    let data = read_bytes(path, &Layout::raw(p.offset), bytes)?;
+    let end = data_end(path, p.offset, bytes)?;
+    let data = read_bytes(path, &layout(p.offset), bytes)?;
     let len = std::fs::metadata(path)
         .map_err(|e| Error::io(path, e))?
         .len();
     let mut notes = Vec::new();
-    let extra = len.saturating_sub(p.offset + bytes as u64);
+    let extra = len.saturating_sub(end);
     if extra > 0 {
         notes.push(format!(
-            "{extra} bytes after the voxels were ignored (the file has {len}, the parameters describe {})",
-            p.offset + bytes as u64
+            "{extra} bytes after the voxels were ignored (the file has {len}, the parameters describe {end})"
         ));
     }
     let volume = Volume::new(
@@ -78,21 +104,25 @@ pub(crate) fn read_slices(
     opts: &LoadOptions,
 ) -> Result<Loaded> {
     check_spacing(dir, p)?;
-    if p.dims[2] != slices.len() as u64 {
+    if u64::try_from(slices.len()).ok() != Some(p.dims[2]) {
+        let span = match (slices.first(), slices.last()) {
+            (Some(a), Some(b)) => format!(" ({} .. {})", a.display(), b.display()),
+            _ => String::new(),
+        };
         return Err(Error::file(
             ErrorKind::Header,
             dir,
             format!(
-                "--raw-dims gives {} slices but the folder holds {} numbered files ({} .. {})",
+                "--raw-dims gives {} slices but the folder holds {} numbered files{span}",
                 p.dims[2],
                 slices.len(),
-                slices[0].display(),
-                slices[slices.len() - 1].display()
             ),
         ));
     }
     let n = check_dims(dir, Location::File, p.dims, opts.max_voxels)?;
-    let per_slice = (p.dims[0] * p.dims[1]) as usize * p.dtype.size();
+    // check_dims bounds the product of all three dims by usize::MAX / 8.
+    let per_slice = n / slices.len() * p.dtype.size();
+    data_end(dir, p.offset, per_slice)?;
     let mut data = Vec::with_capacity(n * p.dtype.size());
     let pb = progress::bar(
         slices.len() as u64,
@@ -100,7 +130,7 @@ pub(crate) fn read_slices(
         opts.progress && slices.len() > 200,
     );
     for s in slices {
-        data.extend_from_slice(&read_bytes(s, &Layout::raw(p.offset), per_slice)?);
+        data.extend_from_slice(&read_bytes(s, &layout(p.offset), per_slice)?);
         pb.inc(1);
     }
     pb.finish_and_clear();

@@ -266,7 +266,10 @@ fn check_stored_size(
 ) -> Result<()> {
     let (width, height, dtype) = (page.width, page.height, page.dtype);
     let loc = Location::Byte(page.ifd);
-    let needed = width as u64 * height as u64 * dtype.size() as u64;
+    // The caller's check_dims bounds width x height, but saturate rather than rely on that.
+    let needed = u64::from(width)
+        .saturating_mul(u64::from(height))
+        .saturating_mul(dtype.size() as u64);
     let Some(r) = expansion(compression) else {
         return Err(Error::new(
             ErrorKind::Unsupported,
