@@ -28,7 +28,7 @@ fn the_default_picture_of_every_dataset_shows_something_with_contrast() {
             out.to_str().unwrap(),
         ]);
         assert_eq!(r.code, 0, "{v}: {}", r.stderr);
-        let img = vge_render::Image::read(&out).unwrap();
+        let img = vge_render::Image::read(&out, vge_render::DEFAULT_MAX_PIXELS).unwrap();
         let lum: Vec<f64> = img
             .rgb
             .iter()

@@ -65,7 +65,7 @@ fn the_window_maps_the_projected_value_to_grey() {
         args.extend_from_slice(window);
         let j = json(&args);
         assert_eq!(j["window"], serde_json::json!([0.0, 200.0]));
-        let img = vge_render::Image::read(&pfm).unwrap();
+        let img = vge_render::Image::read(&pfm, vge_render::DEFAULT_MAX_PIXELS).unwrap();
         let c = img.rgb[img.width * (img.height / 2) + img.width / 2];
         assert_eq!(c, [0.5; 3], "the centre ray's maximum is 100");
         assert!(img.rgb.iter().all(|p| p[0] == p[1] && p[1] == p[2]), "grey");
@@ -92,7 +92,7 @@ fn projections_are_grey_through_the_automatic_window_by_default() {
             -1024.0 <= lo && lo < hi && hi <= 2248.0,
             "{mode}: {lo} {hi}"
         );
-        let img = vge_render::Image::read(&out).unwrap();
+        let img = vge_render::Image::read(&out, vge_render::DEFAULT_MAX_PIXELS).unwrap();
         let odd = img.rgb.iter().find(|p| !(p[0] == p[1] && p[1] == p[2]));
         assert!(odd.is_none(), "{mode}: grey, not {odd:?}");
         let values: std::collections::BTreeSet<u32> =
@@ -119,7 +119,7 @@ fn projections_are_grey_through_the_automatic_window_by_default() {
         "--json",
     ]);
     assert!(j["window"].is_null());
-    let img = vge_render::Image::read(&out).unwrap();
+    let img = vge_render::Image::read(&out, vge_render::DEFAULT_MAX_PIXELS).unwrap();
     assert!(img.rgb.iter().any(|p| p[0] != p[2]), "ct-bone's colours");
     let j = json(&["render", v, "--size", "32", "--out", out_s, "--json"]);
     assert!(j["window"].is_null(), "composite has no window");

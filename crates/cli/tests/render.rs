@@ -29,10 +29,15 @@ fn render_writes_a_png_and_reports_the_counts() {
     }
     assert_eq!(v["rays"], 64 * 64);
     assert!(v["visits"].as_u64().unwrap() >= v["samples"].as_u64().unwrap());
-    let img = vge_render::Image::read(&out).unwrap();
+    let img = vge_render::Image::read(&out, vge_render::DEFAULT_MAX_PIXELS).unwrap();
     assert_eq!((img.width, img.height), (64, 64));
     assert!(img.rgb.iter().any(|p| p[0] > 0.1), "the engine is visible");
-    assert_eq!(vge_render::Image::read(&pfm).unwrap().width, 64);
+    assert_eq!(
+        vge_render::Image::read(&pfm, vge_render::DEFAULT_MAX_PIXELS)
+            .unwrap()
+            .width,
+        64
+    );
 }
 
 #[test]
@@ -282,7 +287,7 @@ fn malformed_transfer_functions_and_bad_options_are_rejected() {
         out.as_os_str(),
     ]);
     assert_eq!(r.code, 0, "{}", r.stderr);
-    let img = vge_render::Image::read(&out).unwrap();
+    let img = vge_render::Image::read(&out, vge_render::DEFAULT_MAX_PIXELS).unwrap();
     assert_eq!((img.width, img.height), (40, 30));
     assert_fails(&vge(&["render", "--mode", "iso"]), &["--iso"]);
     assert_fails(&vge(&["render", "--step", "0"]), &["--step"]);
@@ -466,7 +471,11 @@ fn bench_paper_quick_writes_its_tables_and_plot() {
         serde_json::from_str(&std::fs::read_to_string(d.path().join("paper.json")).unwrap())
             .unwrap();
     assert_eq!(j["table2"].as_array().unwrap().len(), 4);
-    let png = vge_render::Image::read(&d.path().join("speed-error.png")).unwrap();
+    let png = vge_render::Image::read(
+        &d.path().join("speed-error.png"),
+        vge_render::DEFAULT_MAX_PIXELS,
+    )
+    .unwrap();
     assert_eq!((png.width, png.height), (900, 600));
 }
 
@@ -561,7 +570,7 @@ fn the_bonsai_stands_upright_with_up_plus_y() {
             out.to_str().unwrap(),
         ]);
         assert_eq!(r.code, 0, "{}", r.stderr);
-        let img = vge_render::Image::read(&out).unwrap();
+        let img = vge_render::Image::read(&out, vge_render::DEFAULT_MAX_PIXELS).unwrap();
         let weight = |rows: std::ops::Range<usize>| -> f64 {
             rows.flat_map(|y| img.rgb[y * img.width..(y + 1) * img.width].iter())
                 .map(|p| (p[0] + p[1] + p[2]) as f64)

@@ -61,8 +61,8 @@ fn sim_writes_the_renderers_image_its_report_and_sweep_plots() {
     ]);
     assert_eq!(r.code, 0, "{}", r.stderr);
     let (a, b) = (
-        vge_render::Image::read(&out.join("sim.png")).unwrap(),
-        vge_render::Image::read(&png).unwrap(),
+        vge_render::Image::read(&out.join("sim.png"), vge_render::DEFAULT_MAX_PIXELS).unwrap(),
+        vge_render::Image::read(&png, vge_render::DEFAULT_MAX_PIXELS).unwrap(),
     );
     assert_eq!(
         a.rgb, b.rgb,

@@ -164,7 +164,7 @@ fn a_single_slice_renders_face_on_as_its_two_voxel_slab() {
             out.to_str().unwrap(),
         ]);
         assert_eq!(r.code, 0, "{}", r.stderr);
-        let img = vge_render::Image::read(&out).unwrap();
+        let img = vge_render::Image::read(&out, vge_render::DEFAULT_MAX_PIXELS).unwrap();
         // Composite: one voxel of semi-transparent material is faint, but it shows.
         let (floor, share) = if mode == "composite" {
             (0.01, 50)
@@ -198,7 +198,7 @@ fn one_dicom_file_renders() {
             out.to_str().unwrap(),
         ]);
         assert_eq!(r.code, 0, "{mode}: {}", r.stderr);
-        let img = vge_render::Image::read(&out).unwrap();
+        let img = vge_render::Image::read(&out, vge_render::DEFAULT_MAX_PIXELS).unwrap();
         let lit = img.rgb.iter().filter(|p| p[0] > 0.05).count();
         assert!(lit > 200, "{mode}: only {lit} pixels show the slice");
     }

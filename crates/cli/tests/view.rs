@@ -49,12 +49,12 @@ fn the_headless_viewer_orbits_draws_and_its_session_renders_the_same_image() {
     assert_eq!(v["frames"], 8);
     assert!(v["fps"].as_f64().unwrap() > 0.5, "{v}");
     // The screenshot is the full-quality frame, and not blank.
-    let img = vge_render::Image::read(&shot).unwrap();
+    let img = vge_render::Image::read(&shot, vge_render::DEFAULT_MAX_PIXELS).unwrap();
     assert_eq!((img.width, img.height), (160, 120));
     let lit = img.rgb.iter().filter(|p| p[0] + p[1] + p[2] > 0.3).count();
     assert!(lit > img.rgb.len() / 20, "{lit} lit pixels");
     // The window's picture holds the panel and the frame.
-    let w = vge_render::Image::read(&win).unwrap();
+    let w = vge_render::Image::read(&win, vge_render::DEFAULT_MAX_PIXELS).unwrap();
     assert_eq!((w.width, w.height), (800, 600));
     assert!(w.rgb.iter().any(|p| p[0] > 0.5));
     // The session renders exactly what the viewer showed; the camera turned.
@@ -70,7 +70,9 @@ fn the_headless_viewer_orbits_draws_and_its_session_renders_the_same_image() {
     ]);
     assert_eq!(r.code, 0, "{}", r.stderr);
     assert_eq!(
-        vge_render::Image::read(&again).unwrap().rgb,
+        vge_render::Image::read(&again, vge_render::DEFAULT_MAX_PIXELS)
+            .unwrap()
+            .rgb,
         img.rgb,
         "vge render --session gives the viewer's pixels"
     );
@@ -209,8 +211,8 @@ fn a_single_slice_opens_face_on_as_render_shows_it() {
         ]);
         assert_eq!(r.code, 0, "{}", r.stderr);
         let (ia, ib) = (
-            vge_render::Image::read(&a).unwrap(),
-            vge_render::Image::read(&b).unwrap(),
+            vge_render::Image::read(&a, vge_render::DEFAULT_MAX_PIXELS).unwrap(),
+            vge_render::Image::read(&b, vge_render::DEFAULT_MAX_PIXELS).unwrap(),
         );
         let m = vge_render::compare(&ia, &ib, [0.0; 3]).unwrap();
         assert!(

@@ -95,17 +95,13 @@ impl Image {
     }
 
     /// Reads a PNG (8 or 16 bit, grey or RGB, with or without alpha; alpha is dropped) or a PFM
-    /// (colour `PF` or grey `Pf`, either byte order).
-    pub fn read(path: &Path) -> Result<Image, ImageError> {
-        let mut head = [0u8; 8];
-        let mut f = vge_volume::open_regular(path).map_err(io(path))?;
-        let n = f.read(&mut head).map_err(io(path))?;
-        if n >= 2 && (&head[..2] == b"PF" || &head[..2] == b"Pf") {
-            read_pfm(path)
-        } else if n == 8 && head == *b"\x89PNG\r\n\x1a\n" {
-            read_png(path)
-        } else {
-            Err(format(path, "not a PNG or PFM image"))
+    /// (colour `PF` or grey `Pf`, either byte order) of at most `max_pixels` pixels. The size is
+    /// checked from the header, before anything is allocated or decoded.
+    pub fn read(path: &Path, max_pixels: u64) -> Result<Image, ImageError> {
+        match sniff(path).map_err(io(path))? {
+            Some(Sniffed::Pfm) => read_pfm(path, max_pixels),
+            Some(Sniffed::Png) => read_png(path, max_pixels),
+            None => Err(format(path, "not a PNG or PFM image")),
         }
     }
 
@@ -118,10 +114,74 @@ impl Image {
     }
 }
 
-/// Whether vge may write an image at `path`: nothing is there, or an image it could have written
-/// (a PNG or PFM that decodes). Anything else is a user's file and is never replaced.
+/// The most pixels an image read by vge may have unless the caller says otherwise (8192 x 8192:
+/// about 0.8 GB as float RGB).
+pub const DEFAULT_MAX_PIXELS: u64 = 1 << 26;
+
+/// Bytes a rendered pixel holds until its frame is written: float RGB and the 8-bit copy.
+const BYTES_PER_PIXEL: u64 = 15;
+
+/// Checks that `frames` images of `width` x `height` pixels, held at once (a turntable keeps its
+/// frames for the animated PNG), fit in `max_pixels`; the message gives the memory they would
+/// take. Flags, scene files and sessions all pass through it before anything is allocated.
+pub fn check_pixel_budget(
+    width: usize,
+    height: usize,
+    frames: usize,
+    max_pixels: u64,
+) -> Result<(), String> {
+    let n = (width as u64)
+        .checked_mul(height as u64)
+        .and_then(|p| p.checked_mul(frames.max(1) as u64));
+    match n {
+        Some(n) if n <= max_pixels => Ok(()),
+        _ => {
+            let n = n.map_or("too many".to_string(), |n| n.to_string());
+            let gb =
+                width as f64 * height as f64 * frames.max(1) as f64 * BYTES_PER_PIXEL as f64 / 1e9;
+            Err(format!(
+                "{width}x{height} pixels x {} frame{} is {n} pixels (about {gb:.1} GB), more than the limit of {max_pixels} (raise it with --max-pixels)",
+                frames.max(1),
+                if frames > 1 { "s" } else { "" }
+            ))
+        }
+    }
+}
+
+/// The image kinds vge reads, told apart by their first bytes.
+enum Sniffed {
+    Png,
+    Pfm,
+}
+
+/// The kind of image `path` holds, from its first 8 bytes (never more); `None` if it is neither.
+fn sniff(path: &Path) -> std::io::Result<Option<Sniffed>> {
+    let mut f = vge_volume::open_regular(path)?;
+    let mut head = [0u8; 8];
+    let mut n = 0;
+    while n < head.len() {
+        match f.read(&mut head[n..])? {
+            0 => break,
+            k => n += k,
+        }
+    }
+    Ok(if n == 8 && head == *b"\x89PNG\r\n\x1a\n" {
+        Some(Sniffed::Png)
+    } else if n >= 3 && matches!(&head[..2], b"PF" | b"Pf") && head[2].is_ascii_whitespace() {
+        Some(Sniffed::Pfm)
+    } else {
+        None
+    })
+}
+
+/// Whether vge may write an image at `path`: nothing is there, or a regular file that starts
+/// like a PNG or PFM (an image vge could have written; its first bytes are read, nothing is
+/// decoded). Anything else (a user's file, a folder, a FIFO, a device) is never replaced.
 pub fn may_replace(path: &Path) -> bool {
-    !path.exists() || Image::read(path).is_ok()
+    match std::fs::symlink_metadata(path) {
+        Err(e) => e.kind() == std::io::ErrorKind::NotFound,
+        Ok(_) => matches!(sniff(path), Ok(Some(_))),
+    }
 }
 
 /// Writes `bytes` to `path` through a temporary file and a rename.
@@ -172,15 +232,40 @@ pub fn write_apng(path: &Path, frames: &[Image], delay_ms: u16) -> Result<(), Im
     write_file(path, &buf)
 }
 
-fn read_png(path: &Path) -> Result<Image, ImageError> {
+/// Refuses a `w` x `h` image of more than `max_pixels` pixels, naming the budget's flag.
+fn check_pixels(path: &Path, w: u64, h: u64, max_pixels: u64) -> Result<(), ImageError> {
+    if w == 0 || h == 0 {
+        return Err(format(
+            path,
+            format!("the image is {w}x{h}: it has no pixels"),
+        ));
+    }
+    match w.checked_mul(h) {
+        Some(n) if n <= max_pixels => Ok(()),
+        _ => Err(format(
+            path,
+            format!(
+                "the header says {w}x{h} pixels, more than the limit of {max_pixels} \
+                 (raise it with --max-pixels if the image is real)"
+            ),
+        )),
+    }
+}
+
+fn read_png(path: &Path, max_pixels: u64) -> Result<Image, ImageError> {
     let f = vge_volume::open_regular(path).map_err(io(path))?;
-    let mut dec = png::Decoder::new(BufReader::new(f));
+    // The decoder's own allocation limit, as a second guard behind the pixel check: 16-bit RGBA
+    // is 8 bytes a pixel.
+    let limits = png::Limits {
+        bytes: usize::try_from(max_pixels.saturating_mul(8).saturating_add(1 << 20))
+            .unwrap_or(usize::MAX),
+    };
+    let mut dec = png::Decoder::new_with_limits(BufReader::new(f), limits);
     dec.set_transformations(png::Transformations::EXPAND);
     let mut r = dec.read_info().map_err(|e| format(path, e.to_string()))?;
-    let (w, h) = (r.info().width as usize, r.info().height as usize);
-    if w.saturating_mul(h) > 1 << 28 {
-        return Err(format(path, format!("{w}x{h} is too large")));
-    }
+    let (w, h) = (r.info().width, r.info().height);
+    check_pixels(path, w.into(), h.into(), max_pixels)?;
+    let (w, h) = (w as usize, h as usize);
     let mut buf = vec![
         0;
         r.output_buffer_size()
@@ -228,7 +313,7 @@ fn read_png(path: &Path) -> Result<Image, ImageError> {
     })
 }
 
-fn read_pfm(path: &Path) -> Result<Image, ImageError> {
+fn read_pfm(path: &Path, max_pixels: u64) -> Result<Image, ImageError> {
     let f = vge_volume::open_regular(path).map_err(io(path))?;
     let len = f.metadata().map_err(io(path))?.len();
     let mut r = BufReader::new(f);
@@ -252,16 +337,25 @@ fn read_pfm(path: &Path) -> Result<Image, ImageError> {
         }
     }
     let ch = if tokens[0] == "PF" { 3 } else { 1 };
-    let w: usize = tokens[1]
-        .parse()
-        .map_err(|_| format(path, "bad PFM width"))?;
-    let h: usize = tokens[2]
-        .parse()
-        .map_err(|_| format(path, "bad PFM height"))?;
+    let dim = |t: &str, what: &str| {
+        t.parse::<u64>()
+            .map_err(|_| format(path, format!("PFM {what} '{t}' is not a whole number")))
+    };
+    let (w, h) = (dim(&tokens[1], "width")?, dim(&tokens[2], "height")?);
     let scale: f32 = tokens[3]
         .parse()
-        .map_err(|_| format(path, "bad PFM scale"))?;
-    let need = (w as u64) * (h as u64) * ch as u64 * 4;
+        .ok()
+        .filter(|s: &f32| s.is_finite() && *s != 0.0)
+        .ok_or_else(|| {
+            format(
+                path,
+                format!("PFM scale '{}' is not a non-zero number", tokens[3]),
+            )
+        })?;
+    check_pixels(path, w, h, max_pixels)?;
+    // Within the pixel budget, which fits in memory, so none of this overflows.
+    let need = w * h * ch as u64 * 4;
+    let (w, h) = (w as usize, h as usize);
     if need > len.saturating_sub(header.len() as u64) {
         return Err(format(
             path,
@@ -296,6 +390,16 @@ fn read_pfm(path: &Path) -> Result<Image, ImageError> {
             };
         }
     }
+    if let Some(i) = rgb.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
+        return Err(format(
+            path,
+            format!(
+                "pixel ({}, {}) (from the top left) is not a finite number",
+                i % w,
+                i / w
+            ),
+        ));
+    }
     Ok(Image {
         width: w,
         height: h,
@@ -321,16 +425,102 @@ mod tests {
         let im = sample();
         let pfm = d.join("a.pfm");
         im.write_pfm(&pfm).unwrap();
-        assert_eq!(Image::read(&pfm).unwrap(), im);
+        assert_eq!(Image::read(&pfm, DEFAULT_MAX_PIXELS).unwrap(), im);
         let png = d.join("a.png");
         im.write_png(&png).unwrap();
-        let back = Image::read(&png).unwrap();
+        let back = Image::read(&png, DEFAULT_MAX_PIXELS).unwrap();
         assert_eq!(back.to_rgb8(), im.to_rgb8());
         let apng = d.join("t.png");
         write_apng(&apng, &[im.clone(), im.clone()], 100).unwrap();
-        assert_eq!(Image::read(&apng).unwrap().to_rgb8(), im.to_rgb8());
+        assert_eq!(
+            Image::read(&apng, DEFAULT_MAX_PIXELS).unwrap().to_rgb8(),
+            im.to_rgb8()
+        );
         std::fs::write(d.join("x.pfm"), b"PF\n100 100\n-1.0\n").unwrap();
-        assert!(Image::read(&d.join("x.pfm")).is_err());
+        assert!(Image::read(&d.join("x.pfm"), DEFAULT_MAX_PIXELS).is_err());
+        let _ = std::fs::remove_dir_all(d);
+    }
+
+    #[test]
+    fn sizes_are_checked_against_the_budget_before_reading() {
+        let d = tempfile_dir().join("budget");
+        std::fs::create_dir_all(&d).unwrap();
+        let err = |name: &str, bytes: &[u8], max: u64| {
+            let p = d.join(name);
+            std::fs::write(&p, bytes).unwrap();
+            Image::read(&p, max).unwrap_err().to_string()
+        };
+        // 2^32 x 2^32 x 12 bytes wraps to 0 in 64 bits.
+        let e = err(
+            "wrap.pfm",
+            b"PF\n4294967296 4294967296\n-1.0\n",
+            DEFAULT_MAX_PIXELS,
+        );
+        assert!(
+            e.contains("4294967296x4294967296") && e.contains("--max-pixels"),
+            "{e}"
+        );
+        let e = err("neg.pfm", b"PF\n-3 2\n-1.0\n", DEFAULT_MAX_PIXELS);
+        assert!(e.contains("width '-3'"), "{e}");
+        let e = err("zero.pfm", b"Pf\n0 2\n-1.0\n", DEFAULT_MAX_PIXELS);
+        assert!(e.contains("no pixels"), "{e}");
+        let e = err("scale.pfm", b"Pf\n1 1\nnan\n\0\0\0\0", DEFAULT_MAX_PIXELS);
+        assert!(e.contains("scale 'nan'"), "{e}");
+        let mut inf = b"Pf\n2 1\n-1.0\n".to_vec();
+        inf.extend(1.0f32.to_le_bytes());
+        inf.extend(f32::INFINITY.to_le_bytes());
+        let e = err("inf.pfm", &inf, DEFAULT_MAX_PIXELS);
+        assert!(e.contains("pixel (1, 0)"), "{e}");
+        // A small PNG over a small budget: refused from its header.
+        let p = d.join("big.png");
+        Image::new(64, 64, [0.5; 3]).write_png(&p).unwrap();
+        let e = Image::read(&p, 64 * 63).unwrap_err().to_string();
+        assert!(e.contains("64x64") && e.contains("4032"), "{e}");
+        assert!(Image::read(&p, 64 * 64).is_ok());
+        let _ = std::fs::remove_dir_all(d);
+    }
+
+    #[test]
+    fn the_pixel_budget_counts_every_frame_held() {
+        assert_eq!(
+            check_pixel_budget(8192, 8192, 1, DEFAULT_MAX_PIXELS),
+            Ok(())
+        );
+        let e = check_pixel_budget(16384, 16384, 1, DEFAULT_MAX_PIXELS).unwrap_err();
+        assert!(
+            e.contains("268435456 pixels") && e.contains("4.0 GB"),
+            "{e}"
+        );
+        assert!(check_pixel_budget(512, 512, 257, 512 * 512 * 256).is_err());
+        assert!(check_pixel_budget(usize::MAX, usize::MAX, usize::MAX, u64::MAX).is_err());
+    }
+
+    #[test]
+    fn may_replace_sniffs_and_refuses_what_is_not_an_image() {
+        let d = tempfile_dir().join("sniff");
+        std::fs::create_dir_all(&d).unwrap();
+        assert!(may_replace(&d.join("absent.png")));
+        // A header that would not decode still starts like an image vge writes.
+        std::fs::write(d.join("huge.pfm"), b"PF\n4294967296 4294967296\n-1.0\n").unwrap();
+        assert!(may_replace(&d.join("huge.pfm")));
+        std::fs::write(d.join("notes.png"), b"my notes").unwrap();
+        assert!(!may_replace(&d.join("notes.png")));
+        std::fs::write(d.join("PFizer.pfm"), b"PFizer results").unwrap();
+        assert!(!may_replace(&d.join("PFizer.pfm")));
+        assert!(!may_replace(&d));
+        #[cfg(unix)]
+        {
+            let fifo = d.join("fifo.png");
+            let ok = std::process::Command::new("mkfifo")
+                .arg(&fifo)
+                .status()
+                .is_ok_and(|s| s.success());
+            if ok {
+                assert!(!may_replace(&fifo));
+            }
+            std::os::unix::fs::symlink(&d, d.join("dirlink.png")).unwrap();
+            assert!(!may_replace(&d.join("dirlink.png")));
+        }
         let _ = std::fs::remove_dir_all(d);
     }
 

@@ -49,9 +49,12 @@ mod tile;
 mod trace;
 mod walk;
 
-pub use camera::{AxisView, Camera, Orbit, Projection, RayGen, Up, bounds};
+pub use camera::{AxisView, Camera, CameraError, Orbit, Projection, RayGen, Up, bounds};
 pub use composite::{composite_segment, over_background};
-pub use image::{Image, ImageError, may_replace, to_u8, write_apng, write_file};
+pub use image::{
+    DEFAULT_MAX_PIXELS, Image, ImageError, check_pixel_budget, may_replace, to_u8, write_apng,
+    write_file,
+};
 pub use metrics::{Metrics, SizeMismatch, compare, heatmap, ssim};
 pub use packet::PacketWork;
 pub use prepare::Prepared;

@@ -60,7 +60,7 @@ fn every_blend_mode_matches_its_golden_image() {
             img.write_png(&path).unwrap();
             continue;
         }
-        let want = Image::read(&path)
+        let want = Image::read(&path, vge_render::DEFAULT_MAX_PIXELS)
             .unwrap_or_else(|e| panic!("{e} (run with VGE_BLESS=1 to create it)"));
         // Quantise ours the same way before comparing: the golden image is 8-bit.
         let ours = Image {

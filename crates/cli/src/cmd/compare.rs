@@ -28,12 +28,15 @@ pub struct Args {
     /// pixels. black, white or R,G,B.
     #[arg(long, default_value = "black", value_parser = crate::args::parse_background)]
     pub background: [f32; 3],
+    /// Refuse images with more pixels than this (checked from the header, before decoding).
+    #[arg(long, value_name = "N", default_value_t = vge_render::DEFAULT_MAX_PIXELS)]
+    pub max_pixels: u64,
 }
 
 /// Runs `vge compare`.
 pub fn run(a: Args) -> Result<()> {
-    let ia = Image::read(&a.a)?;
-    let ib = Image::read(&a.b)?;
+    let ia = Image::read(&a.a, a.max_pixels)?;
+    let ib = Image::read(&a.b, a.max_pixels)?;
     let m = vge_render::compare(&ia, &ib, a.background)
         .map_err(|e| anyhow::anyhow!("{} against {}: {e}", a.a.display(), a.b.display()))?;
     if let Some(d) = &a.diff {
