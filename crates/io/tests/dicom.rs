@@ -807,6 +807,40 @@ fn slices_with_different_rescales_are_each_rescaled_into_f32() {
     );
 }
 
+/// A RescaleSlope that takes the values past the largest number is refused naming the file and
+/// the element, for one rescale (any type) and for per-slice rescales (f32), never read as
+/// infinities.
+#[test]
+fn rescales_past_the_largest_number_are_refused() {
+    use dicom_core::VR;
+    use dicom_dictionary_std::tags;
+    use synth::*;
+    for slopes in [["1e308", "1e308"], ["1", "1e38"]] {
+        let dir = tempfile::tempdir().unwrap();
+        for (i, slope) in slopes.iter().enumerate() {
+            let extra = vec![
+                el(tags::IMAGE_POSITION_PATIENT, VR::DS, format!("0\\0\\{i}")),
+                el(tags::IMAGE_ORIENTATION_PATIENT, VR::DS, "1\\0\\0\\0\\1\\0"),
+                el(tags::RESCALE_SLOPE, VR::DS, *slope),
+                el(tags::RESCALE_INTERCEPT, VR::DS, "0"),
+            ];
+            let p = dir.path().join(format!("s{i}.dcm"));
+            write(
+                &p,
+                &format!("2.25.4.{i}"),
+                image(1, 2, &[5, 7], extra),
+                EXPLICIT_LE,
+            );
+        }
+        let e = load(dir.path()).unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains(".dcm") && msg.contains("(0028,1053)") && msg.contains("past the largest"),
+            "{slopes:?}: {msg}"
+        );
+    }
+}
+
 #[test]
 fn stored_bits_are_masked_and_signed_values_sign_extended() {
     use dicom_core::{PrimitiveValue, VR};

@@ -408,17 +408,24 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
 }
 
 /// Per voxel, the sample value and central-difference gradient (one-sided at the border), in
-/// sample units, x fastest.
+/// sample units, x fastest. Values are read clamped to the volume's finite `range` (NaN as its
+/// low end), so NaN and infinities never reach a sample.
 fn gradients<T: Voxel>(
     v: &[T],
     dims: [usize; 3],
     shift: f32,
-    x: usize,
-    y: usize,
-    z: usize,
+    range: (f64, f64),
+    [x, y, z]: [usize; 3],
 ) -> (f32, [f32; 3]) {
     let [nx, ny, nz] = dims;
-    let at = |x: usize, y: usize, z: usize| v[x + nx * (y + ny * z)].to_f64() as f32;
+    let at = |x: usize, y: usize, z: usize| {
+        let f = v[x + nx * (y + ny * z)].to_f64();
+        (if f.is_nan() {
+            range.0
+        } else {
+            f.clamp(range.0, range.1)
+        }) as f32
+    };
     let d = |lo: f32, hi: f32, span: usize| {
         if span == 0 {
             0.0
@@ -437,7 +444,12 @@ fn gradients<T: Voxel>(
     (at(x, y, z) - shift, g)
 }
 
-fn build<W: Word, L: Layout, T: Voxel>(v: &[T], dims: [usize; 3], shift: f32) -> SampleGrid<W, L> {
+fn build<W: Word, L: Layout, T: Voxel>(
+    v: &[T],
+    dims: [usize; 3],
+    shift: f32,
+    range: (f64, f64),
+) -> SampleGrid<W, L> {
     // A one-voxel-thin axis is stored twice so every cell has its 8 corners.
     let stored = dims.map(|n| n.max(2));
     let layout = L::new(stored);
@@ -449,7 +461,7 @@ fn build<W: Word, L: Layout, T: Voxel>(v: &[T], dims: [usize; 3], shift: f32) ->
             for (j, w) in out.iter_mut().enumerate() {
                 let [x, y, z] = layout.voxel_of(chunk * 4096 + j);
                 let [x, y, z] = [x.min(dims[0] - 1), y.min(dims[1] - 1), z.min(dims[2] - 1)];
-                let (s, g) = gradients(v, dims, shift, x, y, z);
+                let (s, g) = gradients(v, dims, shift, range, [x, y, z]);
                 *w = W::pack(s, g);
             }
         });
@@ -478,7 +490,8 @@ impl<L: Layout> AnyGrid<L> {
         let dims = volume.dims();
         let dtype = volume.dtype();
         let shift = shift_of(dtype);
-        let (lo, hi) = volume.range();
+        let range = volume.range();
+        let (lo, hi) = range;
         let integer = !dtype.is_float();
         let domain = Domain::new(
             lo - shift as f64,
@@ -488,11 +501,11 @@ impl<L: Layout> AnyGrid<L> {
             shift as f64,
         );
         let grid = match volume.data() {
-            VoxelData::U8(v) => AnyGrid::I8(build(v, dims, shift)),
-            VoxelData::I8(v) => AnyGrid::I8(build(v, dims, shift)),
-            VoxelData::U16(v) => AnyGrid::I16(build(v, dims, shift)),
-            VoxelData::I16(v) => AnyGrid::I16(build(v, dims, shift)),
-            d => with_voxels!(d, v => AnyGrid::F32(build(v, dims, shift))),
+            VoxelData::U8(v) => AnyGrid::I8(build(v, dims, shift, range)),
+            VoxelData::I8(v) => AnyGrid::I8(build(v, dims, shift, range)),
+            VoxelData::U16(v) => AnyGrid::I16(build(v, dims, shift, range)),
+            VoxelData::I16(v) => AnyGrid::I16(build(v, dims, shift, range)),
+            d => with_voxels!(d, v => AnyGrid::F32(build(v, dims, shift, range))),
         };
         (grid, domain)
     }

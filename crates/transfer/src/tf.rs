@@ -22,10 +22,11 @@ pub struct TransferFunction {
     pub gradient_opacity: Option<Vec<[f64; 2]>>,
 }
 
-/// Piecewise-linear, clamped evaluation of `(x, y...)` points at `x`, for column `col`.
+/// Piecewise-linear, clamped evaluation of `(x, y...)` points at `x`, for column `col` (NaN
+/// as the first point).
 fn eval<const N: usize>(pts: &[[f64; N]], x: f64, col: usize) -> f64 {
     let first = &pts[0];
-    if x <= first[0] {
+    if x.is_nan() || x <= first[0] {
         return first[col];
     }
     let last = &pts[pts.len() - 1];
@@ -324,6 +325,10 @@ mod tests {
         assert_eq!(tf.opacity_at(99.0), 1.0);
         assert_eq!(tf.color_at(50.0), [0.5, 0.25, 0.0]);
         assert_eq!(tf.unit_distance, 1.0);
+        // Non-finite values clamp like any other (NaN to the first point), never panic.
+        assert_eq!(tf.opacity_at(f64::NAN), 0.0);
+        assert_eq!(tf.opacity_at(f64::INFINITY), 1.0);
+        assert_eq!(tf.opacity_at(f64::NEG_INFINITY), 0.0);
     }
 
     #[test]

@@ -62,6 +62,7 @@ pub struct Volume {
     geometry: Geometry,
     data: VoxelData,
     range: (f64, f64),
+    non_finite: usize,
     /// Units, applied rescale and warnings.
     pub meta: Metadata,
 }
@@ -79,12 +80,17 @@ impl Volume {
                 expected
             )));
         }
-        let range = value_range(&data);
+        let (range, non_finite) = value_range(&data);
+        let mut meta = Metadata::default();
+        if non_finite > 0 {
+            meta.warnings.push(non_finite_note(non_finite));
+        }
         Ok(Volume {
             geometry,
             data,
             range,
-            meta: Metadata::default(),
+            non_finite,
+            meta,
         })
     }
 
@@ -147,9 +153,17 @@ impl Volume {
         self.data.len() * self.dtype().size()
     }
 
-    /// Smallest and largest value (NaNs ignored; `(0, 0)` if there is no finite value).
+    /// Smallest and largest finite value (NaNs and infinities left out; `(0, 0)` if there is
+    /// no finite value).
     pub fn range(&self) -> (f64, f64) {
         self.range
+    }
+
+    /// How many voxels are NaN or infinite (only float volumes have any). The range and the
+    /// histogram leave them out; the renderer reads them as the nearest end of the range (NaN
+    /// as the low end, which most transfer functions make empty).
+    pub fn non_finite(&self) -> usize {
+        self.non_finite
     }
 
     /// Linear index of voxel `(x, y, z)`.
@@ -177,7 +191,7 @@ impl Volume {
             let last = counts.len() - 1;
             for &x in v {
                 let f = x.to_f64();
-                if f.is_nan() {
+                if !f.is_finite() {
                     continue;
                 }
                 let b = ((f - lo) * scale) as usize;
@@ -210,6 +224,12 @@ impl Volume {
         let (lo, hi) = self.range;
         let (a, b) = (lo * r.slope + r.intercept, hi * r.slope + r.intercept);
         let (nlo, nhi) = (a.min(b), a.max(b));
+        if !(nlo.is_finite() && nhi.is_finite()) {
+            return Err(Error::Rescale(format!(
+                "slope {:?} and intercept {:?} take the values {lo}..{hi} past the largest number ({nlo:?}..{nhi:?})",
+                r.slope, r.intercept
+            )));
+        }
         let integral = r.slope.fract() == 0.0 && r.intercept.fract() == 0.0;
         let target = if integral && !src.is_float() {
             DType::ALL[..6]
@@ -223,13 +243,15 @@ impl Volume {
         } else if matches!(
             src,
             DType::U8 | DType::I8 | DType::U16 | DType::I16 | DType::F32
-        ) {
+        ) && nlo.abs().max(nhi.abs()) <= f32::MAX as f64
+        {
             DType::F32
         } else {
             DType::F64
         };
         self.data = self.data.map_to(target, |v| v * r.slope + r.intercept);
-        self.range = value_range(&self.data);
+        // Finite values stay finite (checked above), so the count of non-finite ones is the same.
+        self.range = value_range(&self.data).0;
         self.meta.rescale = Some(r);
         Ok(self)
     }
@@ -291,23 +313,33 @@ fn fits_f32(d: &VoxelData) -> bool {
     }
 }
 
-fn value_range(data: &VoxelData) -> (f64, f64) {
-    fn mm<T: Voxel>(v: &[T]) -> (f64, f64) {
+/// The smallest and largest finite value (`(0, 0)` if there is none), and how many values are
+/// not finite.
+fn value_range(data: &VoxelData) -> ((f64, f64), usize) {
+    fn mm<T: Voxel>(v: &[T]) -> ((f64, f64), usize) {
         let mut lo = f64::INFINITY;
         let mut hi = f64::NEG_INFINITY;
+        let mut bad = 0;
         for &x in v {
             let f = x.to_f64();
-            // NaN fails both comparisons and is skipped.
-            if f < lo {
-                lo = f;
+            if !f.is_finite() {
+                bad += 1;
+                continue;
             }
-            if f > hi {
-                hi = f;
-            }
+            lo = lo.min(f);
+            hi = hi.max(f);
         }
-        if lo > hi { (0.0, 0.0) } else { (lo, hi) }
+        (if lo > hi { (0.0, 0.0) } else { (lo, hi) }, bad)
     }
     with_voxels!(data, v => mm(v))
+}
+
+/// The note a volume with NaN or infinite voxels carries.
+fn non_finite_note(n: usize) -> String {
+    format!(
+        "{n} voxel{} NaN or infinite: the range and histogram leave them out, and rendering reads them as the nearest end of the range (NaN as the low end)",
+        if n == 1 { " is" } else { "s are" }
+    )
 }
 
 #[cfg(test)]
@@ -327,6 +359,15 @@ mod tests {
         let f = vol(VoxelData::F32(vec![f32::NAN, 1.0, -2.0]), 3);
         assert_eq!(f.range(), (-2.0, 1.0));
         assert_eq!(f.histogram(4).counts.iter().sum::<u64>(), 2);
+        // Infinities are left out like NaN, and counted.
+        let data = vec![f32::INFINITY, 1.0, f32::NEG_INFINITY, f32::NAN, 3.0];
+        let f = vol(VoxelData::F32(data), 5);
+        assert_eq!((f.range(), f.non_finite()), ((1.0, 3.0), 3));
+        assert_eq!(f.histogram(4).counts.iter().sum::<u64>(), 2);
+        assert!(f.meta.warnings[0].starts_with("3 voxels are NaN or infinite"));
+        let all = vol(VoxelData::F64(vec![f64::NAN; 2]), 2);
+        assert_eq!((all.range(), all.non_finite()), ((0.0, 0.0), 2));
+        assert!(vol(VoxelData::U8(vec![1]), 1).meta.warnings.is_empty());
     }
 
     #[test]
@@ -363,6 +404,30 @@ mod tests {
             })
             .unwrap();
         assert_eq!(r.data(), &VoxelData::F32(vec![-0.75, 2.25]));
+    }
+
+    #[test]
+    fn rescales_that_overflow_are_refused_or_widened() {
+        let v = vol(VoxelData::U16(vec![0, 2]), 2);
+        let huge = Rescale {
+            slope: 1e308,
+            intercept: 0.0,
+        };
+        let e = v.clone().rescaled(huge).unwrap_err().to_string();
+        assert!(
+            e.contains("slope 1e308") && e.contains("past the largest"),
+            "{e}"
+        );
+        // Past f32's range but finite: f64, not infinities.
+        let big = Rescale {
+            slope: 1e300,
+            intercept: 0.5,
+        };
+        let r = v.rescaled(big).unwrap();
+        assert_eq!(
+            (r.dtype(), r.non_finite(), r.range()),
+            (DType::F64, 0, (0.5, 2e300))
+        );
     }
 
     #[test]

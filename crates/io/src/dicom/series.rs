@@ -382,6 +382,23 @@ fn rescale(
                 if x.slope > hi.slope { *x } else { hi },
             )
         });
+    // Each slice goes to f32: a rescale that takes the stored range past f32's is refused, not
+    // turned into infinities.
+    let (vlo, vhi) = volume.range();
+    let f32_max = f32::MAX as f64;
+    if let Some(i) = rescales.iter().position(|r| {
+        let (a, b) = (vlo * r.slope + r.intercept, vhi * r.slope + r.intercept);
+        !(a.abs() <= f32_max && b.abs() <= f32_max)
+    }) {
+        return Err(volume_error(
+            &stack.infos[sorted[i].file].path,
+            element(tags::RESCALE_SLOPE),
+            vge_volume::Error::Rescale(format!(
+                "slope {:?} and intercept {:?} take the stored values {vlo}..{vhi} past the largest f32",
+                rescales[i].slope, rescales[i].intercept
+            )),
+        ));
+    }
     let data = per_slice_rescale(volume.data(), frame_len, &rescales);
     let geometry = volume.geometry().clone();
     let volume = Volume::new(geometry, data).map_err(|e| volume_error(set, Location::File, e))?;
