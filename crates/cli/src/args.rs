@@ -116,6 +116,10 @@ pub struct SceneArgs {
     /// Image size: N (square) or WxH.
     #[arg(long, value_name = "N|WxH", default_value = "512", value_parser = parse_size, help_heading = "Camera")]
     pub size: (usize, usize),
+    /// Refuse jobs whose images (all frames of a turntable or scene, which are held until the
+    /// animated PNG is written) have more pixels than this; checked before rendering.
+    #[arg(long, value_name = "N", default_value_t = vge_render::DEFAULT_MAX_PIXELS, help_heading = "Camera")]
+    pub max_pixels: u64,
     /// Degrees around the vertical (z) axis; 0 looks along +y [default: 0; a single slice is
     /// seen face-on unless --azimuth or --elevation is given]
     #[arg(long, allow_negative_numbers = true, help_heading = "Camera")]
@@ -268,7 +272,7 @@ pub struct SceneArgs {
 /// The message of a setting out of range, naming the flag that set it.
 pub fn flag_error(e: SettingsError) -> anyhow::Error {
     let msg = match e {
-        SettingsError::Step => format!("--step must be in (0, {MAX_STEP_VOXELS}]"),
+        SettingsError::Step => format!("--step must be in [1/64, {MAX_STEP_VOXELS}]"),
         SettingsError::Ert => "--ert must be in (0, 1]".into(),
         SettingsError::Epsilon => "--epsilon must be a non-negative number".into(),
         SettingsError::Iso => "--iso must be a finite number".into(),
@@ -276,7 +280,7 @@ pub fn flag_error(e: SettingsError) -> anyhow::Error {
                                    --shininess in 0..=10000"
             .into(),
         SettingsError::Background => "--background components must be 0..255".into(),
-        SettingsError::Crop => "--crop bounds must be finite".into(),
+        SettingsError::Crop => "--crop bounds must be finite, each low at most its high".into(),
         // The parser refuses non-finite and zero normals, so only the count is left.
         SettingsError::Planes => format!("at most {MAX_CLIP_PLANES} --clip planes"),
         SettingsError::Simd(missing) => {
@@ -436,7 +440,7 @@ mod tests {
     fn settings_errors_name_the_flags() {
         assert_eq!(
             flag_error(SettingsError::Step).to_string(),
-            "--step must be in (0, 64]"
+            "--step must be in [1/64, 64]"
         );
         assert_eq!(
             flag_error(SettingsError::Planes).to_string(),

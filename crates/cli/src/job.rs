@@ -79,11 +79,27 @@ impl SceneArgs {
             Some(p) => Some(Scene::read(p)?),
             None => None,
         };
+        // The images' memory, checked before the volume is loaded.
+        let (w, h, n) = match &scene {
+            Some(s) => (s.width, s.height, s.cameras.len()),
+            None => (self.size.0, self.size.1, frames),
+        };
+        vge_render::check_pixel_budget(w, h, n, self.max_pixels).map_err(|e| match &scene {
+            Some(s) => anyhow!("{}: image: {e}", s.path.display()),
+            None => anyhow!("--size: {e}"),
+        })?;
         let loaded = match (&scene, path) {
             (Some(s), None) => s.load_volume(load.max_voxels)?,
             (_, p) => input::load(p, load)?,
         };
         let vol = &loaded.volume;
+        if vol.non_finite() > 0 {
+            let (lo, hi) = vol.range();
+            eprintln!(
+                "note: {} voxels are NaN or infinite; they render as the nearest end of the finite range {lo} .. {hi} (NaN as {lo})",
+                vol.non_finite()
+            );
+        }
         let (tf, tf_name) = match &scene {
             Some(s) if !self.transfer.given() => (s.tf.clone(), format!("scene {}", s.name)),
             _ => self.transfer.resolve(vol)?,
@@ -95,6 +111,9 @@ impl SceneArgs {
         let (width, height, cameras) = match &scene {
             Some(s) => {
                 self.apply_scene(&mut settings, s);
+                settings
+                    .validate(vol.min_spacing())
+                    .map_err(|e| self.scene_error(s, e, vol.min_spacing()))?;
                 (s.width, s.height, s.cameras.clone())
             }
             None => (
@@ -108,6 +127,10 @@ impl SceneArgs {
         }
         if self.view.is_some() && frames > 1 {
             bail!("--view and --turntable do not combine (a turntable orbits)");
+        }
+        for c in &cameras {
+            c.validate()
+                .map_err(|e| anyhow!("the camera options: {e}"))?;
         }
         let renderer = Renderer::with_layout(vol, self.layout);
         Ok(Job {
@@ -251,6 +274,32 @@ impl SceneArgs {
         }
     }
 
+    /// A scene's settings out of range, named as the scene's fields (the step also as
+    /// `--step`'s factor when one is given).
+    fn scene_error(
+        &self,
+        s: &Scene,
+        e: vge_render::SettingsError,
+        min_spacing: f64,
+    ) -> anyhow::Error {
+        match e {
+            vge_render::SettingsError::Step => {
+                let times = if self.step != 1.0 {
+                    format!(" times --step {}", self.step)
+                } else {
+                    String::new()
+                };
+                anyhow!(
+                    "{}: sampling.sample_distance {}{times} is {} voxels of {min_spacing}: {e}",
+                    s.path.display(),
+                    s.step,
+                    crate::cmd::info::significant(s.step * self.step / min_spacing, 3),
+                )
+            }
+            e => anyhow!("{}: {e}", s.path.display()),
+        }
+    }
+
     /// The scene fixes what it describes (step, shading, background); `--step` scales its step,
     /// explicit shading options still override its values, `--shading off` turns them off. The
     /// scene's own values were checked when it was read.
@@ -319,6 +368,9 @@ impl Job {
             .settings_with_window(min_spacing, &vol.histogram(vge_transfer::AUTO_WINDOW_BINS))
             .map_err(|e| anyhow!("{}: render: {e}", path.display()))?;
         let cameras = vec![s.camera.camera(vol.geometry())];
+        cameras[0]
+            .validate()
+            .map_err(|e| anyhow!("{}: camera: {e}", path.display()))?;
         let renderer = Renderer::new(vol);
         Ok(Job {
             renderer,

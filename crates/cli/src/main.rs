@@ -8,8 +8,9 @@ mod input;
 mod job;
 mod output;
 mod plot;
-mod scene;
 mod stepcache;
+
+use vge_cli::scene;
 
 use std::process::ExitCode;
 

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, anyhow, bail};
 use serde_json::Value;
 use vge_io::{LoadOptions, Loaded, RawParams};
-use vge_render::{Camera, Projection, Shading};
+use vge_render::{Camera, Projection, Settings, Shading};
 use vge_transfer::TransferFunction;
 use vge_volume::DType;
 
@@ -132,6 +132,18 @@ impl Scene {
                 })
             })
             .collect::<Result<Vec<_>>>()?;
+        for (i, c) in cameras.iter().enumerate() {
+            c.validate()
+                .map_err(|e| anyhow!("{src}: camera.frames[{i}]: {e}"))?;
+        }
+        // The scene's shading and background are checked as flags are; its step needs the
+        // volume's spacing and is checked with it (`SceneArgs::job`).
+        let probe = Settings {
+            shading,
+            background,
+            ..Settings::default()
+        };
+        probe.validate(1.0).map_err(|e| anyhow!("{src}: {e}"))?;
         let volume = v
             .get("volume")
             .cloned()

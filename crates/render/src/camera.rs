@@ -197,7 +197,66 @@ pub fn bounds(g: &Geometry) -> ([f64; 3], f64) {
     )
 }
 
+/// A camera that cannot make a picture; the message names the field as scene files do.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum CameraError {
+    /// A coordinate is NaN or infinite.
+    #[error("{0} must be finite numbers")]
+    NotFinite(&'static str),
+    /// The eye is at the point looked at: no view direction.
+    #[error("the eye is at the focal point: there is no direction to look in")]
+    EyeAtTarget,
+    /// The up vector is zero or along the view direction.
+    #[error("up is zero or along the view direction: no picture can keep it up")]
+    UpAlongView,
+    /// The perspective angle is outside 1..=170 degrees.
+    #[error("the view angle {0} must be 1..=170 degrees")]
+    Fov(f64),
+    /// The parallel half height is not positive and finite.
+    #[error("the parallel scale {0} must be a positive number")]
+    HalfHeight(f64),
+}
+
 impl Camera {
+    /// Checks that the camera makes a picture: finite eye, target and up, an eye away from the
+    /// target, an up off the view direction, a view angle of 1..=170 degrees or a positive
+    /// parallel scale. The CLI's flags, scene files and sessions all pass through it.
+    pub fn validate(&self) -> Result<(), CameraError> {
+        for (name, v) in [
+            ("eye", self.eye),
+            ("focal point", self.target),
+            ("up", self.up),
+        ] {
+            if !v.iter().all(|x| x.is_finite()) {
+                return Err(CameraError::NotFinite(name));
+            }
+        }
+        let d = sub(self.target, self.eye);
+        let len = dot(d, d).sqrt();
+        let scale_of = dot(self.eye, self.eye)
+            .max(dot(self.target, self.target))
+            .sqrt();
+        if !(len.is_finite() && len > 1e-9 * scale_of.max(1.0)) {
+            return Err(CameraError::EyeAtTarget);
+        }
+        let up_len = dot(self.up, self.up).sqrt();
+        let c = cross(scale(d, 1.0 / len), self.up);
+        if !(up_len > 0.0 && dot(c, c).sqrt() > 1e-6 * up_len) {
+            return Err(CameraError::UpAlongView);
+        }
+        match self.projection {
+            Projection::Perspective { fov_deg } if !(1.0..=170.0).contains(&fov_deg) => {
+                Err(CameraError::Fov(fov_deg))
+            }
+            Projection::Parallel { half_height }
+                if !(half_height.is_finite() && half_height > 0.0) =>
+            {
+                Err(CameraError::HalfHeight(half_height))
+            }
+            _ => Ok(()),
+        }
+    }
+
     /// A camera orbiting the volume centre about world +z, far enough to frame its bounding
     /// sphere at zoom 1.
     pub fn orbit(g: &Geometry, o: &Orbit) -> Camera {
@@ -410,6 +469,82 @@ impl RayGen {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn validation_refuses_cameras_that_make_no_picture() {
+        let ok = Camera {
+            eye: [0.0, -10.0, 0.0],
+            target: [0.0; 3],
+            up: [0.0, 0.0, 1.0],
+            projection: Projection::Perspective { fov_deg: 30.0 },
+        };
+        assert_eq!(ok.validate(), Ok(()));
+        let bad = |c: Camera| c.validate().unwrap_err();
+        assert_eq!(
+            bad(Camera {
+                eye: [0.0; 3],
+                ..ok
+            }),
+            CameraError::EyeAtTarget
+        );
+        let far = [1e300, 0.0, 0.0];
+        assert_eq!(
+            bad(Camera {
+                eye: far,
+                target: far,
+                ..ok
+            }),
+            CameraError::EyeAtTarget
+        );
+        assert_eq!(
+            bad(Camera {
+                up: [0.0, 2.0, 0.0],
+                ..ok
+            }),
+            CameraError::UpAlongView
+        );
+        assert_eq!(bad(Camera { up: [0.0; 3], ..ok }), CameraError::UpAlongView);
+        let nan = [f64::NAN, 0.0, 0.0];
+        assert_eq!(
+            bad(Camera { eye: nan, ..ok }),
+            CameraError::NotFinite("eye")
+        );
+        assert_eq!(
+            bad(Camera { target: nan, ..ok }),
+            CameraError::NotFinite("focal point")
+        );
+        let fov = |f| Projection::Perspective { fov_deg: f };
+        assert!(matches!(
+            bad(Camera {
+                projection: fov(f64::INFINITY),
+                ..ok
+            }),
+            CameraError::Fov(_)
+        ));
+        assert!(matches!(
+            bad(Camera {
+                projection: fov(0.0),
+                ..ok
+            }),
+            CameraError::Fov(_)
+        ));
+        let par = |h| Projection::Parallel { half_height: h };
+        assert!(matches!(
+            bad(Camera {
+                projection: par(-1.0),
+                ..ok
+            }),
+            CameraError::HalfHeight(_)
+        ));
+        assert_eq!(
+            Camera {
+                projection: par(5.0),
+                ..ok
+            }
+            .validate(),
+            Ok(())
+        );
+    }
 
     /// The picture's right and up of a camera.
     fn image_axes(c: &Camera) -> ([f64; 3], [f64; 3]) {

@@ -282,6 +282,11 @@ pub const REFERENCE_REFINEMENT: f64 = 16.0;
 /// The longest step [`Settings::validate`] accepts, in units of the volume's smallest spacing.
 pub const MAX_STEP_VOXELS: f64 = 64.0;
 
+/// The shortest step [`Settings::validate`] accepts, in the same units: 64 samples a voxel, a
+/// frame about 64 times the default's work (a shorter one would run for minutes and change
+/// nothing visible; `--reference` refines below it on purpose).
+pub const MIN_STEP_VOXELS: f64 = 1.0 / 64.0;
+
 /// The most clip planes a frame takes.
 pub const MAX_CLIP_PLANES: usize = 6;
 
@@ -289,7 +294,7 @@ pub const MAX_CLIP_PLANES: usize = 6;
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum SettingsError {
     /// The step.
-    #[error("step must be in (0, 64] (in units of the smallest voxel spacing)")]
+    #[error("step must be in [1/64, 64] (in units of the smallest voxel spacing)")]
     Step,
     /// The termination threshold.
     #[error("ert must be in (0, 1]")]
@@ -307,7 +312,7 @@ pub enum SettingsError {
     #[error("background components must be in 0..=1")]
     Background,
     /// The crop box.
-    #[error("crop bounds must be finite")]
+    #[error("crop bounds must be finite, each low at most its high")]
     Crop,
     /// The clip planes.
     #[error("at most 6 clip planes, each with a finite point and a finite, non-zero normal")]
@@ -364,7 +369,9 @@ impl Settings {
     /// (the step is bounded in voxels). The one check behind the CLI, sessions and the viewer.
     pub fn validate(&self, min_spacing: f64) -> Result<(), SettingsError> {
         let steps = self.step / min_spacing;
-        if !(self.step > 0.0 && steps.is_finite() && steps <= MAX_STEP_VOXELS) {
+        // A hair of slack so that a step made world units and back is still in range.
+        let slack = 1.0 + 1e-9;
+        if !(steps * slack >= MIN_STEP_VOXELS && steps <= MAX_STEP_VOXELS * slack) {
             return Err(SettingsError::Step);
         }
         if !(self.ert > 0.0 && self.ert <= 1.0) {
@@ -396,10 +403,10 @@ impl Settings {
         {
             return Err(SettingsError::Background);
         }
-        if self
-            .crop
-            .is_some_and(|(a, b)| !a.iter().chain(&b).all(|x| x.is_finite()))
-        {
+        let crop_ok = |(a, b): ([f64; 3], [f64; 3])| {
+            a.iter().chain(&b).all(|x| x.is_finite()) && (0..3).all(|i| a[i] <= b[i])
+        };
+        if self.crop.is_some_and(|c| !crop_ok(c)) {
             return Err(SettingsError::Crop);
         }
         let plane_ok = |p: &ClipPlane| {
@@ -491,6 +498,19 @@ mod tests {
         assert_eq!(bad(&|s| s.step = 0.0), SettingsError::Step);
         assert_eq!(bad(&|s| s.step = 33.0), SettingsError::Step); // 66 voxels of 0.5
         assert_eq!(bad(&|s| s.step = f64::NAN), SettingsError::Step);
+        assert_eq!(bad(&|s| s.step = 1e-6), SettingsError::Step);
+        assert_eq!(bad(&|s| s.step = 0.5 / 65.0), SettingsError::Step);
+        assert_eq!(
+            bad(&|s| s.crop = Some(([0.0; 3], [1.0, -1.0, 1.0]))),
+            SettingsError::Crop
+        );
+        let mut fine = Settings {
+            step: 0.5 / 64.0,
+            ..Settings::default()
+        };
+        assert_eq!(fine.validate(0.5), Ok(()));
+        fine.step = 32.0;
+        assert_eq!(fine.validate(0.5), Ok(()));
         assert_eq!(bad(&|s| s.ert = 0.0), SettingsError::Ert);
         assert_eq!(bad(&|s| s.ert = f32::NAN), SettingsError::Ert);
         assert_eq!(bad(&|s| s.epsilon = -1.0), SettingsError::Epsilon);

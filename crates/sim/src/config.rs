@@ -111,6 +111,10 @@ impl Default for Config {
     }
 }
 
+/// The most rays the queue may hold: the model allocates per queued ray, so a huge queue is an
+/// allocation the machine may not have (the paper's queue holds 64).
+pub const MAX_QUEUE: usize = 1 << 16;
+
 /// A parameter that cannot work.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{0}")]
@@ -120,7 +124,8 @@ impl Config {
     /// Reads a TOML file's text (keys as the field names; unknown keys are errors).
     pub fn from_toml(text: &str, source: &str) -> Result<Config, ConfigError> {
         let c: Config = toml::from_str(text).map_err(|e| ConfigError(format!("{source}: {e}")))?;
-        c.validate()?;
+        c.validate()
+            .map_err(|e| ConfigError(format!("{source}: {}", e.0)))?;
         Ok(c)
     }
 
@@ -143,11 +148,13 @@ impl Config {
     /// Rejects parameters that cannot work.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let bad = |m: &str| Err(ConfigError(m.to_string()));
-        if !(self.clock_mhz.is_finite() && self.clock_mhz > 0.0) {
-            return bad("clock_mhz must be positive");
+        if !(self.clock_mhz.is_finite() && self.clock_mhz > 0.0 && self.clock_mhz <= 1e6) {
+            return bad("clock_mhz must be in (0, 1000000]");
         }
-        if self.queue == 0 {
-            return bad("queue must hold at least one ray");
+        if self.queue == 0 || self.queue > MAX_QUEUE {
+            return bad(&format!(
+                "queue must hold 1..={MAX_QUEUE} rays (the paper's holds 64)"
+            ));
         }
         if self.bundle == 0 || self.bundle > 64 {
             return bad("bundle must be 1..=64 rays per edge");
@@ -167,8 +174,23 @@ impl Config {
         if self.mem_hit == 0 || self.mem_miss < self.mem_hit {
             return bad("mem_hit must be at least 1 and mem_miss at least mem_hit");
         }
-        if self.mem_miss > 1000 || self.address > 1000 || self.update > 1000 {
-            return bad("latencies above 1000 cycles are not supported");
+        if self.row_brick > 64 {
+            return bad("row_brick must be at most 64");
+        }
+        let latencies = [
+            ("address", self.address),
+            ("mem_miss", self.mem_miss),
+            ("update", self.update),
+            ("interpolate", self.interpolate),
+            ("gradient", self.gradient),
+            ("classify", self.classify),
+            ("shade", self.shade),
+            ("composite", self.composite),
+        ];
+        if let Some((name, v)) = latencies.iter().find(|(_, v)| *v > 1000) {
+            return bad(&format!(
+                "{name} = {v}: latencies above 1000 cycles are not supported"
+            ));
         }
         Ok(())
     }
@@ -192,6 +214,19 @@ mod tests {
             .to_string();
         assert!(e.contains("t.toml") && e.contains("queue_size"), "{e}");
         assert!(Config::from_toml("queue = 0\n", "t").is_err());
+        // Extreme values are refused by the check, naming the file and the key, before the
+        // model allocates anything.
+        for (toml, key) in [
+            ("queue = 4294967295\n", "queue"),
+            ("queue = 18446744073709551615\n", "queue"),
+            ("shade = 4294967295\n", "shade"),
+            ("row_brick = 1073741824\n", "row_brick"),
+            ("clock_mhz = inf\n", "clock_mhz"),
+            ("clock_mhz = nan\n", "clock_mhz"),
+        ] {
+            let e = Config::from_toml(toml, "x.toml").unwrap_err().0;
+            assert!(e.starts_with("x.toml: ") && e.contains(key), "{toml}: {e}");
+        }
         assert!(Config::from_toml("clock_mhz = 0.0\n", "t").is_err());
         assert!(Config::from_toml("mem_hit = 5\nmem_miss = 4\n", "t").is_err());
     }

@@ -139,6 +139,32 @@ impl Default for CameraState {
 }
 
 impl CameraState {
+    /// Checks the orbit makes a picture: finite angles, pan and roll, a positive zoom, a field
+    /// of view of 1..=170 degrees (as `--fov`), and a camera [`Camera::validate`] accepts.
+    pub fn validate(&self) -> Result<(), String> {
+        let finite = [
+            self.azimuth,
+            self.elevation,
+            self.pan[0],
+            self.pan[1],
+            self.roll,
+        ];
+        if !finite.iter().all(|x| x.is_finite()) {
+            return Err("azimuth, elevation, pan and roll must be finite".into());
+        }
+        if !(self.zoom.is_finite() && self.zoom > 0.0) {
+            return Err(format!("zoom {} must be a positive number", self.zoom));
+        }
+        if let Some(f) = self.perspective
+            && !(1.0..=170.0).contains(&f)
+        {
+            return Err(format!("perspective {f} must be 1..=170 degrees"));
+        }
+        // The orbit about a unit cube: what is left to check does not depend on the volume.
+        let probe = vge_volume::Geometry::new([2, 2, 2], [1.0; 3]);
+        self.camera(&probe).validate().map_err(|e| e.to_string())
+    }
+
     /// The camera for a volume of geometry `g`: the orbit about `up`, rolled.
     pub fn camera(&self, g: &vge_volume::Geometry) -> Camera {
         Camera::orbit_about(g, &self.orbit(), self.up).rolled(self.roll)
@@ -273,6 +299,8 @@ impl RenderState {
         if !(1..=MAX_SIZE).contains(&self.width) || !(1..=MAX_SIZE).contains(&self.height) {
             return Err(format!("width and height must be 1..={MAX_SIZE}"));
         }
+        vge_render::check_pixel_budget(self.width, self.height, 1, vge_render::DEFAULT_MAX_PIXELS)
+            .map_err(|e| format!("width and height: {e}"))?;
         let mut settings = Settings {
             mode,
             accel: self.accel,
@@ -377,22 +405,9 @@ impl Session {
         s.render
             .settings(1.0)
             .map_err(|e| format!("{source}: render: {e}"))?;
-        let c = &s.camera;
-        if ![c.azimuth, c.elevation, c.pan[0], c.pan[1]]
-            .iter()
-            .all(|x| x.is_finite())
-        {
-            return Err(format!("{source}: camera: angles and pan must be finite"));
-        }
-        if !(s.camera.zoom.is_finite() && s.camera.zoom > 0.0)
-            || s.camera
-                .perspective
-                .is_some_and(|f| !(f > 0.0 && f < 180.0))
-        {
-            return Err(format!(
-                "{source}: camera: zoom must be positive and the field of view in (0, 180)"
-            ));
-        }
+        s.camera
+            .validate()
+            .map_err(|e| format!("{source}: camera: {e}"))?;
         Ok(Session {
             volume: s.volume,
             tf,
@@ -498,6 +513,26 @@ mod tests {
                 "t.json",
             ),
             ("{".to_string(), "t.json"),
+            // Checked like the flags: the step's floor, the image's pixel budget, the camera.
+            (good.replace("\"step\": 1.0", "\"step\": 1e-6"), "step"),
+            (
+                good.replace("\"width\": 512", "\"width\": 16384")
+                    .replace("\"height\": 512", "\"height\": 16384"),
+                "--max-pixels",
+            ),
+            (good.replace("\"zoom\": 1.5", "\"zoom\": 0.0"), "zoom"),
+            (
+                good.replace("\"perspective\": null", "\"perspective\": 175.0"),
+                "perspective",
+            ),
+            (
+                {
+                    let mut v: serde_json::Value = serde_json::from_str(&good).unwrap();
+                    v["render"]["crop"] = serde_json::json!([[1, 2, 3], [4, -5, 6]]);
+                    v.to_string()
+                },
+                "crop",
+            ),
         ] {
             let e = Session::from_json(&bad, "t.json").unwrap_err();
             assert!(e.contains("t.json") && e.contains(needle), "{e}");

@@ -132,8 +132,13 @@ pub fn config(path: Option<&Path>, hw: &HwArgs) -> Result<Config> {
         None => Config::default(),
     };
     let c = hw.apply(base);
-    c.validate()
-        .map_err(|e| anyhow::anyhow!("invalid pipeline parameter: {e}"))?;
+    c.validate().map_err(|e| match path {
+        Some(p) => anyhow::anyhow!(
+            "{} (with the command line's values): invalid pipeline parameter: {e}",
+            p.display()
+        ),
+        None => anyhow::anyhow!("invalid pipeline parameter: {e}"),
+    })?;
     Ok(c)
 }
 
