@@ -58,11 +58,14 @@ enum Command {
     View(Box<cmd::view::Args>),
 }
 
+/// The most worker threads `--threads` starts (each has its own stack; billions never start).
+const MAX_THREADS: usize = 1024;
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     if let Some(n) = cli.threads {
-        if n == 0 {
-            eprintln!("error: --threads must be at least 1");
+        if !(1..=MAX_THREADS).contains(&n) {
+            eprintln!("error: --threads must be 1..={MAX_THREADS}");
             return ExitCode::from(2);
         }
         if let Err(e) = rayon::ThreadPoolBuilder::new()

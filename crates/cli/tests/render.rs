@@ -301,6 +301,8 @@ fn malformed_transfer_functions_and_bad_options_are_rejected() {
         vec!["render", "--crop", "1,2,3"],
         vec!["render", "--clip", "0,0,0,0,0,0"],
         vec!["render", "--threads", "0"],
+        // Billions of threads hung while the pool tried to start them.
+        vec!["render", "--threads", "4294967295"],
     ] {
         let r = vge(&args);
         assert_eq!(r.code, 2, "{args:?}: {}", r.stderr);
