@@ -210,10 +210,16 @@ pub struct SceneArgs {
     #[arg(long, default_value_t = Encoder::Heuristic, value_parser = names::<Encoder>(), help_heading = "Rendering")]
     pub encoder: Encoder,
     /// How segments between samples are integrated: rectangle (one opacity-corrected sample per
-    /// step: the paper's and VTK's method, the default) or preintegrated (exact through the TF for
-    /// a value varying linearly between samples; see docs/benchmarks.md for when it pays).
+    /// step: the paper's and VTK's method, the default), preintegrated (exact through the TF for
+    /// a value varying linearly between samples) or refined (trapezoid rule, each interval whose
+    /// ends differ by more than --refine-tolerance resampled finer, down to 1/8 step; scalar
+    /// only for now). See docs/benchmarks.md for what each costs and gains.
     #[arg(long, default_value_t = Integrator::Rectangle, value_parser = names::<Integrator>(), help_heading = "Rendering")]
     pub integrator: Integrator,
+    /// --integrator refined: the largest change of opacity-weighted colour across an interval,
+    /// times the transmittance left, that is not refined.
+    #[arg(long, default_value_t = vge_render::DEFAULT_REFINE_TOLERANCE, help_heading = "Rendering")]
+    pub refine_tolerance: f32,
     /// Early termination threshold (accumulated opacity).
     #[arg(long, default_value_t = vge_render::DEFAULT_ERT, help_heading = "Rendering")]
     pub ert: f32,
@@ -275,6 +281,7 @@ pub fn flag_error(e: SettingsError) -> anyhow::Error {
         SettingsError::Step => format!("--step must be in [1/64, {MAX_STEP_VOXELS}]"),
         SettingsError::Ert => "--ert must be in (0, 1]".into(),
         SettingsError::Epsilon => "--epsilon must be a non-negative number".into(),
+        SettingsError::RefineTolerance => "--refine-tolerance must be in (0, 1]".into(),
         SettingsError::Iso => "--iso must be a finite number".into(),
         SettingsError::Shading => "--ambient, --diffuse and --specular must be in 0..=100, \
                                    --shininess in 0..=10000"

@@ -210,6 +210,7 @@ impl SceneArgs {
             accel: self.accel,
             epsilon: self.epsilon,
             encoder: self.encoder,
+            refine_tolerance: self.refine_tolerance,
             integrator: self.integrator,
             step: self.step * min_spacing,
             ert: self.ert,

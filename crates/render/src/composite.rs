@@ -36,7 +36,7 @@ impl<const LOG: bool> Accum<LOG> {
 
     /// Composites a segment of opacity `alpha` and colour `rgb`; false once the ray should stop.
     #[inline(always)]
-    fn add(&mut self, alpha: f32, rgb: [f32; 3]) -> bool {
+    pub(crate) fn add(&mut self, alpha: f32, rgb: [f32; 3]) -> bool {
         if LOG {
             // A walk step composites at most three segments (adaptive: the open segment, the
             // sample's own unit step, the end of the ray).
@@ -44,6 +44,12 @@ impl<const LOG: bool> Accum<LOG> {
             self.n += 1;
         }
         composite_segment(&mut self.c, &mut self.a, self.ert, alpha, rgb)
+    }
+
+    /// The opacity accumulated so far.
+    #[inline(always)]
+    pub fn opacity(&self) -> f32 {
+        self.a
     }
 
     /// Moves the logged segments to `out`.

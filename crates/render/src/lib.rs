@@ -40,6 +40,7 @@ mod metrics;
 mod packet;
 mod prepare;
 mod rays;
+mod refine;
 mod renderer;
 mod settings;
 mod shade;
@@ -60,9 +61,9 @@ pub use packet::PacketWork;
 pub use prepare::Prepared;
 pub use renderer::{Frame, Renderer, Stats};
 pub use settings::{
-    Accel, DEFAULT_EPSILON, DEFAULT_ERT, Encoder, Integrator, MAX_CLIP_PLANES, MAX_STEP_VOXELS,
-    MemoryLayout, Mode, ModeError, REFERENCE_REFINEMENT, Settings, SettingsError, Simd,
-    UnknownName,
+    Accel, DEFAULT_EPSILON, DEFAULT_ERT, DEFAULT_REFINE_TOLERANCE, Encoder, Integrator,
+    MAX_CLIP_PLANES, MAX_STEP_VOXELS, MemoryLayout, Mode, ModeError, REFERENCE_REFINEMENT,
+    Settings, SettingsError, Simd, UnknownName,
 };
 pub use shade::Shading;
 pub use stepmap::stepmap_tables;

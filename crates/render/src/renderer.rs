@@ -178,7 +178,8 @@ impl Renderer {
     }
 
     /// Renders one frame and records every ray's walk (for the VGE simulator): the same image and
-    /// counts as [`Renderer::render`].
+    /// counts as [`Renderer::render`]. Refinement ([`crate::Integrator::Refined`]) is outside the
+    /// paper's pipeline: its walks are recorded, its composited segments are not.
     pub fn trace(
         &self,
         prep: &Prepared,

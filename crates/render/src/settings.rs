@@ -35,6 +35,11 @@ pub enum Integrator {
     /// between two samples is integrated exactly through the transfer function, assuming the value
     /// varies linearly along it. Same samples, far less error on sharp TF features of smooth data.
     PreIntegrated,
+    /// The trapezoid rule on extinction between consecutive samples, each interval halved at a
+    /// new sample while its ends differ by more than [`Settings::refine_tolerance`] as the eye
+    /// sees them, down to 1/8 of a step: sampling refined where one step fails, and only there
+    /// (no packets yet; see docs/benchmarks.md).
+    Refined,
 }
 
 /// Which accelerations are on.
@@ -151,7 +156,7 @@ crate::name_table!(Encoder, "encoder", [
     HeuristicSequential => "sequential",
     Exhaustive => "exhaustive",
 ]);
-crate::name_table!(Integrator, "integrator", [Rectangle => "rectangle", PreIntegrated => "preintegrated"]);
+crate::name_table!(Integrator, "integrator", [Rectangle => "rectangle", PreIntegrated => "preintegrated", Refined => "refined"]);
 crate::name_table!(Simd, "simd", [Auto => "auto", Avx512 => "avx512", Avx2 => "avx2", Scalar => "scalar"]);
 crate::name_table!(MemoryLayout, "layout", [Bricked => "bricked", Linear => "linear"]);
 
@@ -245,6 +250,9 @@ pub struct Settings {
     pub epsilon: f32,
     /// Adaptive sampling: the encoder.
     pub encoder: Encoder,
+    /// Refinement ([`Integrator::Refined`]): the largest change of opacity-weighted colour
+    /// across an interval, times the transmittance left, that is not refined.
+    pub refine_tolerance: f32,
     /// Distance between samples along a ray, world units.
     pub step: f64,
     /// Early termination once the accumulated opacity reaches this.
@@ -269,6 +277,10 @@ pub struct Settings {
     /// the value through the transfer function's colour and opacity instead.
     pub window: Option<[f64; 2]>,
 }
+
+/// The default tolerance of [`Integrator::Refined`] (measured: E_rel at most 1 % on the peers'
+/// scenes, docs/benchmarks.md).
+pub const DEFAULT_REFINE_TOLERANCE: f32 = 0.005;
 
 /// The default early-termination threshold (see docs/benchmarks.md for its measured error).
 pub const DEFAULT_ERT: f32 = 0.98;
@@ -296,6 +308,9 @@ pub enum SettingsError {
     /// The step.
     #[error("step must be in [1/64, 64] (in units of the smallest voxel spacing)")]
     Step,
+    /// The refinement tolerance.
+    #[error("the refinement tolerance must be in (0, 1]")]
+    RefineTolerance,
     /// The termination threshold.
     #[error("ert must be in (0, 1]")]
     Ert,
@@ -380,6 +395,9 @@ impl Settings {
         if !(self.epsilon.is_finite() && self.epsilon >= 0.0) {
             return Err(SettingsError::Epsilon);
         }
+        if !(self.refine_tolerance > 0.0 && self.refine_tolerance <= 1.0) {
+            return Err(SettingsError::RefineTolerance);
+        }
         if let Mode::Iso(v) = self.mode
             && !v.is_finite()
         {
@@ -437,6 +455,7 @@ impl Default for Settings {
             integrator: Integrator::default(),
             epsilon: DEFAULT_EPSILON,
             encoder: Encoder::default(),
+            refine_tolerance: DEFAULT_REFINE_TOLERANCE,
             step: 1.0,
             ert: DEFAULT_ERT,
             shading: Some(Shading::default()),

@@ -13,6 +13,7 @@ use crate::grid::{Layout, Word};
 use crate::packet::{Lane, PacketFrame, PacketWork};
 use crate::prepare::Prepared;
 use crate::rays::BundleRays;
+use crate::refine::Refined;
 use crate::settings::{Accel, Integrator, Mode, Settings};
 use crate::shade::ShadeFrame;
 use crate::trace::{NO_VISIT, RayRecord, Trace, Visit};
@@ -170,6 +171,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         }
         for ((w, v), (_, d)) in lanes.iter().zip(rays) {
             tile.counts += w.counts;
+            tile.counts.samples += v.extra_samples();
             tile.px.push(finish(v, *d));
         }
     }
@@ -225,6 +227,12 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                     done: false,
                 };
                 self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.pixel(bg), tile)
+            }
+            Mode::Composite if s.integrator == Integrator::Refined => {
+                let make = |r: &IndexRay, d| {
+                    Refined::new(cls(r, d), walk.grid(), *r, s.refine_tolerance, ert)
+                };
+                self.bundle::<_, REC>(rays, walk, make, |v, _| v.pixel(bg), tile)
             }
             Mode::Composite if s.integrator == Integrator::PreIntegrated => {
                 let make = |r: &IndexRay, d| PreIntegrated {

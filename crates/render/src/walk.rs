@@ -247,6 +247,10 @@ pub trait Visitor {
         let _ = next;
         self.sample(k, t, s)
     }
+    /// Samples the visitor took itself, between the walk's (refinement); the default takes none.
+    fn extra_samples(&self) -> u64 {
+        0
+    }
     /// The ray left the volume (not called after a termination). The default does nothing.
     #[inline(always)]
     fn end(&mut self) {}

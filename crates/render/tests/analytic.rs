@@ -57,7 +57,11 @@ fn homogeneous_slab_matches_beer_lambert() {
         (reference - want).abs() / want < 0.005,
         "reference {reference} vs {want}"
     );
-    for i in [Integrator::Rectangle, Integrator::PreIntegrated] {
+    for i in [
+        Integrator::Rectangle,
+        Integrator::PreIntegrated,
+        Integrator::Refined,
+    ] {
         let got = centre(
             &vol,
             &t,
@@ -81,6 +85,38 @@ fn preintegration_is_exact_for_a_linear_ramp_through_a_sharp_step() {
     assert!(
         (pre - reference).abs() / reference < 0.002,
         "pre-integrated {pre} vs reference {reference}"
+    );
+}
+
+#[test]
+fn refinement_resolves_a_sharp_step_that_one_step_misplaces() {
+    // The ramp of the test above through a band of five voxels with sharp edges, moved through
+    // a step's phases: the rectangle rule puts both edges on the lattice (the band one voxel too
+    // thick or too thin), refinement finds them within 1/8 step.
+    let mut worst_rect = 0f64;
+    for offset in [0u8, 1, 2, 3] {
+        let vol = volume([8, 8, 64], |_, _, z| (z * 4) as u8 + offset);
+        let t = tf(
+            r#"{"opacity": [[0, 0], [101, 0], [102, 0.3], [120, 0.3], [121, 0]],
+            "color": [[0, 1, 1, 1]]}"#,
+        );
+        let reference = centre(&vol, &t, &settings(Integrator::Rectangle, true))[0] as f64;
+        let err = |i| {
+            let got = centre(&vol, &t, &settings(i, false))[0] as f64;
+            (got - reference).abs() / reference
+        };
+        let (rect, refined) = (err(Integrator::Rectangle), err(Integrator::Refined));
+        // Measured: 1.1e-4 at every phase, the rectangle rule 0.16 % to 4.6 %.
+        assert!(refined < 1e-3, "offset {offset}: refined off by {refined}");
+        assert!(
+            refined <= rect,
+            "offset {offset}: refined {refined}, rectangle {rect}"
+        );
+        worst_rect = worst_rect.max(rect);
+    }
+    assert!(
+        worst_rect > 0.02,
+        "the rectangle rule's worst phase: {worst_rect}"
     );
 }
 

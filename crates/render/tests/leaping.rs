@@ -33,6 +33,7 @@ fn leaping_is_lossless_on_every_dataset_and_preset() {
             let modes = [
                 (Mode::Composite, Integrator::Rectangle),
                 (Mode::Composite, Integrator::PreIntegrated),
+                (Mode::Composite, Integrator::Refined),
                 (Mode::Iso(mid), Integrator::Rectangle),
             ];
             for (mode, integrator) in modes {
@@ -60,7 +61,7 @@ fn leaping_is_lossless_on_every_dataset_and_preset() {
                 }
             }
         }
-        assert_eq!(checked, PRESETS.len() * 6);
+        assert_eq!(checked, PRESETS.len() * 8);
     }
 }
 
@@ -108,6 +109,10 @@ fn identical_bytes_with_1_2_and_8_threads() {
         },
         Settings {
             reference: true,
+            ..Settings::default()
+        },
+        Settings {
+            integrator: Integrator::Refined,
             ..Settings::default()
         },
     ] {

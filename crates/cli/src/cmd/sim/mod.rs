@@ -87,6 +87,11 @@ fn trace(job: &Job, no_cache: bool) -> Result<FrameTrace> {
     if s.mode != Mode::Composite || s.reference {
         bail!("vge sim models compositing: use --mode composite without --reference");
     }
+    if s.integrator == vge_render::Integrator::Refined {
+        bail!(
+            "vge sim models the paper's pipeline, which does not refine: use --integrator rectangle or preintegrated"
+        );
+    }
     let (prep, _) = job.prepare(no_cache);
     Ok(job
         .renderer

@@ -1,0 +1,182 @@
+//! Refinement below one step, where one step is not good enough ([`Refined`]): each interval
+//! between consecutive samples is integrated by the trapezoid rule on extinction, unless the
+//! optics at its two ends differ by more than the tolerance as the eye sees them (the change
+//! of opacity-weighted, shaded colour, times the transmittance left); then it is halved at a
+//! new sample, recursively, down to [`MAX_REFINEMENT`] sub-intervals of a step.
+//!
+//! Measured on the peers' scenes (docs/benchmarks.md): the error at one step is where optics
+//! jump (the wood-grain rings of a sharp TF edge) and where shading of noisy gradients changes
+//! within a step. Both show in the shaded colour, neither in a view-independent map of the
+//! transfer function's opacity, so the criterion is taken on the fly, from the samples.
+
+use crate::classify::{Classified, Classifier, exp_neg};
+use crate::composite::Accum;
+use crate::grid::{Layout, SampleGrid, Word};
+use crate::walk::{IndexRay, Visitor};
+
+/// The finest sub-interval refinement makes: `1 / MAX_REFINEMENT` of a step.
+pub const MAX_REFINEMENT: u32 = 8;
+
+/// The optics of one end of an interval, as compositing needs them: extinction (per world
+/// unit), shaded colour, and the opacity-weighted colour over one step (`[α, αr, αg, αb]`) the
+/// refinement criterion compares. A transparent end is all zeros.
+#[derive(Clone, Copy, Debug, Default)]
+struct End {
+    sigma: f32,
+    rgb: [f32; 3],
+    seen: [f32; 4],
+}
+
+impl End {
+    fn of(c: &Classified) -> End {
+        if c.transparent || c.sigma <= 0.0 {
+            return End::default();
+        }
+        End {
+            sigma: c.sigma,
+            rgb: c.rgb,
+            seen: [
+                c.alpha,
+                c.alpha * c.rgb[0],
+                c.alpha * c.rgb[1],
+                c.alpha * c.rgb[2],
+            ],
+        }
+    }
+}
+
+/// Front-to-back compositing with error-bounded refinement below one step (see the module doc).
+/// Each sample's interval stays open until the next lattice point (or a leap, or the end of the
+/// ray) gives its far end.
+pub(crate) struct Refined<'a, W: Word, L: Layout> {
+    cls: Classifier<'a>,
+    grid: &'a SampleGrid<W, L>,
+    ray: IndexRay,
+    /// The largest change across an interval, as the eye sees it, left unrefined.
+    tolerance: f32,
+    /// The open interval: its first lattice point, its length in steps, its near end.
+    open: Option<(u32, u32, End)>,
+    /// The simulator's trace does not follow refinement: nothing is logged.
+    acc: Accum<false>,
+    done: bool,
+    /// Samples taken inside intervals.
+    extra: u64,
+}
+
+impl<'a, W: Word, L: Layout> Refined<'a, W, L> {
+    /// A ray's refining compositor: `cls` classifies, `grid` is sampled between lattice points
+    /// of `ray`, `ert` terminates.
+    pub fn new(
+        cls: Classifier<'a>,
+        grid: &'a SampleGrid<W, L>,
+        ray: IndexRay,
+        tolerance: f32,
+        ert: f32,
+    ) -> Self {
+        Refined {
+            cls,
+            grid,
+            ray,
+            tolerance,
+            open: None,
+            acc: Accum::new(ert),
+            done: false,
+            extra: 0,
+        }
+    }
+
+    /// The pixel over background `bg`.
+    pub fn pixel(&self, bg: [f32; 3]) -> [f32; 3] {
+        self.acc.pixel(bg)
+    }
+}
+
+impl<W: Word, L: Layout> Refined<'_, W, L> {
+    /// The optics at lattice coordinate `kf` (fractional), sampled.
+    #[inline(always)]
+    fn at(&mut self, kf: f32) -> End {
+        let t = self.ray.offset + kf * self.ray.step;
+        let p = [0, 1, 2].map(|a| self.ray.origin[a] + t * self.ray.dir[a]);
+        self.extra += 1;
+        End::of(&self.cls.classify(self.grid.sample(p)))
+    }
+
+    /// Whether an interval from `a` to `b` changes by more than the tolerance as the eye sees it.
+    #[inline(always)]
+    fn jumps(&self, a: &End, b: &End) -> bool {
+        let left = 1.0 - self.acc.opacity();
+        (0..4).any(|i| left * (a.seen[i] - b.seen[i]).abs() > self.tolerance)
+    }
+
+    /// Composites the interval from lattice coordinate `a` to `b` with ends `ea`, `eb`, halving
+    /// it while its ends jump and it is longer than the finest sub-interval.
+    fn interval(&mut self, a: f32, b: f32, ea: End, eb: End) {
+        if self.done {
+            return;
+        }
+        let len = b - a;
+        if len * MAX_REFINEMENT as f32 > 1.5 && self.jumps(&ea, &eb) {
+            let m = 0.5 * (a + b);
+            let em = self.at(m);
+            self.interval(a, m, ea, em);
+            self.interval(m, b, em, eb);
+            return;
+        }
+        // The trapezoid rule on extinction, the colour weighted by it.
+        let sum = ea.sigma + eb.sigma;
+        if sum > 0.0 {
+            let rgb = [0, 1, 2].map(|i| (ea.sigma * ea.rgb[i] + eb.sigma * eb.rgb[i]) / sum);
+            let alpha = 1.0 - exp_neg(0.5 * sum * len * self.cls.step);
+            self.done = !self.acc.add(alpha, rgb);
+        }
+    }
+
+    /// Closes the open interval at far end `eb`.
+    #[inline(always)]
+    fn close(&mut self, eb: End) {
+        if let Some((k0, len, ea)) = self.open.take() {
+            self.interval(k0 as f32, (k0 + len) as f32, ea, eb);
+        }
+    }
+}
+
+impl<W: Word, L: Layout> Visitor for Refined<'_, W, L> {
+    fn extra_samples(&self) -> u64 {
+        self.extra
+    }
+
+    fn sample(&mut self, k: u32, t: f32, s: [f32; 4]) -> bool {
+        self.sample_step(k, t, s, 1)
+    }
+
+    #[inline(always)]
+    fn sample_step(&mut self, k: u32, _t: f32, s: [f32; 4], next: u32) -> bool {
+        let e = End::of(&self.cls.classify(s));
+        if self.open.is_some() {
+            self.close(e);
+        } else if k > self.ray.k_first {
+            // Entered from a leap: the lattice point before lies in a cell proven empty, so the
+            // interval from it is transparent at its near end.
+            self.interval(k as f32 - 1.0, k as f32, End::default(), e);
+        }
+        self.open = Some((k, next.max(1), e));
+        !self.done
+    }
+
+    #[inline(always)]
+    fn leap(&mut self, _from: u32, _to: u32) -> bool {
+        // The leap starts at a point in an empty cell: the open interval ends transparent.
+        self.close(End::default());
+        !self.done
+    }
+
+    fn end(&mut self) {
+        // The last sample stands for one step, as in the rectangle rule.
+        if let Some((_, _, e)) = self.open.take()
+            && e.seen[0] > 0.0
+            && !self.done
+        {
+            self.done = !self.acc.add(e.seen[0], e.rgb);
+        }
+    }
+}
