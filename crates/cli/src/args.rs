@@ -120,6 +120,10 @@ pub struct SceneArgs {
     /// animated PNG is written) have more pixels than this; checked before rendering.
     #[arg(long, value_name = "N", default_value_t = vge_render::DEFAULT_MAX_PIXELS, help_heading = "Camera")]
     pub max_pixels: u64,
+    /// Refuse volumes whose renderer would need more memory than this many bytes (the sample
+    /// grid and its maps, estimated before they are built; default: the memory available).
+    #[arg(long, value_name = "BYTES", help_heading = "Camera")]
+    pub max_memory: Option<u64>,
     /// Degrees around the vertical (z) axis; 0 looks along +y [default: 0; a single slice is
     /// seen face-on unless --azimuth or --elevation is given]
     #[arg(long, allow_negative_numbers = true, help_heading = "Camera")]

@@ -132,6 +132,7 @@ impl SceneArgs {
             c.validate()
                 .map_err(|e| anyhow!("the camera options: {e}"))?;
         }
+        check_memory(vol, self.max_memory)?;
         let renderer = Renderer::with_layout(vol, self.layout);
         Ok(Job {
             loaded,
@@ -349,6 +350,42 @@ impl SceneArgs {
     }
 }
 
+/// The memory this machine has available now (Linux's MemAvailable), if it says.
+fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb.saturating_mul(1024))
+}
+
+/// Refuses a volume whose renderer would not fit in `budget` bytes (default: the memory
+/// available), before the renderer is built.
+pub fn check_memory(vol: &vge_volume::Volume, budget: Option<u64>) -> Result<()> {
+    let need = vge_render::memory_estimate(vol.dims(), vol.dtype());
+    let (limit, what) = match budget {
+        Some(b) => (b, "the limit of --max-memory"),
+        None => match available_memory() {
+            Some(a) => (a, "the memory available (set a budget with --max-memory)"),
+            None => return Ok(()),
+        },
+    };
+    if need > limit {
+        let [x, y, z] = vol.dims();
+        let hint = if vol.dtype().is_float() {
+            "; as 16-bit data it needs half (vge convert --type u16 --rescale auto)"
+        } else {
+            ""
+        };
+        bail!(
+            "rendering this {x}x{y}x{z} {} volume needs about {:.2} GB (the sample grid of values and gradients, and its maps), more than {what}, {:.2} GB{hint}",
+            vol.dtype(),
+            need as f64 / 1e9,
+            limit as f64 / 1e9
+        );
+    }
+    Ok(())
+}
+
 /// A `vge view` session and its volume, loaded.
 pub fn read_session(path: &Path) -> Result<(vge_view::Session, Loaded)> {
     let s = vge_view::Session::read(path).map_err(anyhow::Error::msg)?;
@@ -372,6 +409,7 @@ impl Job {
         cameras[0]
             .validate()
             .map_err(|e| anyhow!("{}: camera: {e}", path.display()))?;
+        check_memory(vol, None)?;
         let renderer = Renderer::new(vol);
         Ok(Job {
             renderer,

@@ -132,6 +132,19 @@ fn image_bombs_are_refused_from_the_header() {
     ]);
     assert_eq!(r.code, 0, "{}", r.stderr);
     assert!(std::fs::metadata(&sparse).unwrap().len() < 4096);
+    // A renderer too large for the memory budget is refused before it is built.
+    assert_fails(
+        &vge(&[
+            "render",
+            "--size",
+            "16",
+            "--max-memory",
+            "1000000",
+            "--out",
+            s(&small),
+        ]),
+        &["256x256x128 u8", "needs about 0.1", "--max-memory"],
+    );
     // A render too large for the budget is refused before the volume is read.
     assert_fails(
         &vge(&["render", "--size", "16384", "--out", s(&small)]),

@@ -59,7 +59,7 @@ pub use image::{
 pub use metrics::{Metrics, SizeMismatch, compare, heatmap, ssim};
 pub use packet::PacketWork;
 pub use prepare::Prepared;
-pub use renderer::{Frame, Renderer, Stats};
+pub use renderer::{Frame, Renderer, Stats, memory_estimate};
 pub use settings::{
     Accel, DEFAULT_EPSILON, DEFAULT_ERT, DEFAULT_REFINE_TOLERANCE, Encoder, Integrator,
     MAX_CLIP_PLANES, MAX_STEP_VOXELS, MemoryLayout, Mode, ModeError, REFERENCE_REFINEMENT,

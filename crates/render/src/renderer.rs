@@ -71,6 +71,29 @@ impl Stats {
     }
 }
 
+/// About how many bytes a [`Renderer`] of a volume of `dims` voxels of type `dtype` holds, with
+/// the maps a frame prepares: the sample grid's words (value and gradient, 4, 8 or 16 bytes as
+/// the type needs) in bricks with their one-voxel apron, the per-voxel bins it is built from, and
+/// per cell the value ranges, distance and step maps. The volume itself is not counted. For the
+/// check against a memory budget before a renderer is built; saturates rather than overflows.
+pub fn memory_estimate(dims: [usize; 3], dtype: vge_volume::DType) -> u64 {
+    use vge_volume::DType;
+    let stored = dims.map(|n| n.max(2) as u64);
+    let cells = stored.map(|n| n - 1);
+    let bricks = cells.map(|c| c.div_ceil(crate::grid::BRICK as u64));
+    let word = match dtype {
+        DType::U8 | DType::I8 => 4,
+        DType::U16 | DType::I16 => 8,
+        _ => 16,
+    };
+    let prod = |v: [u64; 3]| v[0].saturating_mul(v[1]).saturating_mul(v[2]);
+    let words = prod(bricks).saturating_mul(crate::grid::BRICK_WORDS as u64);
+    words
+        .saturating_mul(word)
+        .saturating_add(prod(stored).saturating_mul(2))
+        .saturating_add(prod(cells).saturating_mul(8))
+}
+
 /// A volume ready to render.
 pub struct Renderer {
     pub(crate) grid: Grids,
@@ -274,5 +297,32 @@ impl Renderer {
             }
         }
         (image, counts, hit, packets)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vge_volume::{DType, Geometry, VoxelData};
+
+    #[test]
+    fn the_memory_estimate_covers_the_grid() {
+        for (data, dtype) in [
+            (VoxelData::U8(vec![0; 30 * 20 * 9]), DType::U8),
+            (VoxelData::I16(vec![0; 30 * 20 * 9]), DType::I16),
+            (VoxelData::F32(vec![0.0; 30 * 20 * 9]), DType::F32),
+        ] {
+            let v = Volume::new(Geometry::new([30, 20, 9], [1.0; 3]), data).unwrap();
+            let r = Renderer::new(&v);
+            let words = with_grid!(&r.grid, g => std::mem::size_of_val(g.words())) as u64;
+            let est = memory_estimate(v.dims(), dtype);
+            // The grid's words, and at most 10 bytes a voxel of maps beside them.
+            let voxels = v.voxel_count() as u64;
+            assert!(
+                est >= words && est <= words + 10 * voxels,
+                "{dtype}: {est} for {words}"
+            );
+        }
+        assert_eq!(memory_estimate([usize::MAX; 3], DType::F64), u64::MAX);
     }
 }
