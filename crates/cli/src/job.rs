@@ -194,8 +194,8 @@ impl SceneArgs {
                 bail!("{flag} must be a finite number of degrees");
             }
         }
-        if !(self.zoom.is_finite() && self.zoom > 0.0) {
-            bail!("--zoom must be a positive number");
+        if !(self.zoom > 0.0 && self.zoom <= vge_render::MAX_ZOOM) {
+            bail!("--zoom must be in (0, {}]", vge_render::MAX_ZOOM);
         }
         if !(1.0..=170.0).contains(&self.fov) {
             bail!("--fov must be 1..=170 degrees");

@@ -546,7 +546,8 @@ fn named_views_are_the_lps_axis_views_and_bad_cameras_are_refused() {
     bad(&["--view", "+z", "--up", "-z"], "along the view direction");
     bad(&["--azimuth", "nan"], "--azimuth must be a finite");
     bad(&["--roll", "inf"], "--roll must be a finite");
-    bad(&["--zoom", "0"], "--zoom must be a positive");
+    bad(&["--zoom", "0"], "--zoom must be in (0, 1000]");
+    bad(&["--zoom", "1e308"], "--zoom must be in (0, 1000]");
     bad(&["--fov", "180"], "--fov must be 1..=170");
     assert!(!out.exists());
 }

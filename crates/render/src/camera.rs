@@ -197,6 +197,10 @@ pub fn bounds(g: &Geometry) -> ([f64; 3], f64) {
     )
 }
 
+/// The largest orbit zoom flags and sessions take (the eye then sits a thousandth of the
+/// framing distance away; beyond, it meets the focal point in floating point).
+pub const MAX_ZOOM: f64 = 1000.0;
+
 /// A camera that cannot make a picture; the message names the field as scene files do.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum CameraError {

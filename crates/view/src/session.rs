@@ -152,8 +152,12 @@ impl CameraState {
         if !finite.iter().all(|x| x.is_finite()) {
             return Err("azimuth, elevation, pan and roll must be finite".into());
         }
-        if !(self.zoom.is_finite() && self.zoom > 0.0) {
-            return Err(format!("zoom {} must be a positive number", self.zoom));
+        if !(self.zoom > 0.0 && self.zoom <= vge_render::MAX_ZOOM) {
+            return Err(format!(
+                "zoom {} must be in (0, {}]",
+                self.zoom,
+                vge_render::MAX_ZOOM
+            ));
         }
         if let Some(f) = self.perspective
             && !(1.0..=170.0).contains(&f)
