@@ -341,7 +341,7 @@ fn files_are_checked_like_flags() {
     let p = write(d.path(), "big-session.json", session(16384, 1.5).as_bytes());
     assert_fails(
         &vge(&["render", "--session", s(&p), "--out", s(&out)]),
-        &["big-session.json", "--max-pixels"],
+        &["big-session.json", "the most a session takes"],
     );
     let p = write(d.path(), "zoom-session.json", session(32, -1.0).as_bytes());
     assert_fails(

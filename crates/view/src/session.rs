@@ -303,8 +303,14 @@ impl RenderState {
         if !(1..=MAX_SIZE).contains(&self.width) || !(1..=MAX_SIZE).contains(&self.height) {
             return Err(format!("width and height must be 1..={MAX_SIZE}"));
         }
-        vge_render::check_pixel_budget(self.width, self.height, 1, vge_render::DEFAULT_MAX_PIXELS)
-            .map_err(|e| format!("width and height: {e}"))?;
+        if (self.width * self.height) as u64 > vge_render::DEFAULT_MAX_PIXELS {
+            return Err(format!(
+                "width and height {}x{} are more than {} pixels, the most a session takes",
+                self.width,
+                self.height,
+                vge_render::DEFAULT_MAX_PIXELS
+            ));
+        }
         let mut settings = Settings {
             mode,
             accel: self.accel,
@@ -522,7 +528,7 @@ mod tests {
             (
                 good.replace("\"width\": 512", "\"width\": 16384")
                     .replace("\"height\": 512", "\"height\": 16384"),
-                "--max-pixels",
+                "the most a session takes",
             ),
             (good.replace("\"zoom\": 1.5", "\"zoom\": 0.0"), "zoom"),
             (
