@@ -473,6 +473,13 @@ fn bench_paper_quick_writes_its_tables_and_plot() {
         serde_json::from_str(&std::fs::read_to_string(d.path().join("paper.json")).unwrap())
             .unwrap();
     assert_eq!(j["table2"].as_array().unwrap().len(), 4);
+    // Refinement is reported beside the paper's codes, each point with its equal-cost uniform
+    // step (finer than one step: refinement takes more samples).
+    let refined = j["sweep"]["refined"].as_array().unwrap();
+    let finer = j["sweep"]["uniform_equal_cost_refined"].as_array().unwrap();
+    assert_eq!((refined.len(), finer.len()), (2, 2));
+    assert!(finer.iter().all(|p| p["step"].as_f64().unwrap() <= 1.0));
+    assert!(tables.contains("Refinement below one step"));
     let png = vge_render::Image::read(
         &d.path().join("speed-error.png"),
         vge_render::DEFAULT_MAX_PIXELS,

@@ -62,8 +62,8 @@ pub use prepare::Prepared;
 pub use renderer::{Frame, Renderer, Stats, memory_estimate};
 pub use settings::{
     Accel, DEFAULT_EPSILON, DEFAULT_ERT, DEFAULT_REFINE_TOLERANCE, Encoder, Integrator,
-    MAX_CLIP_PLANES, MAX_STEP_VOXELS, MemoryLayout, Mode, ModeError, REFERENCE_REFINEMENT,
-    Settings, SettingsError, Simd, UnknownName,
+    MAX_CLIP_PLANES, MAX_STEP_VOXELS, MIN_STEP_VOXELS, MemoryLayout, Mode, ModeError,
+    REFERENCE_REFINEMENT, Settings, SettingsError, Simd, UnknownName,
 };
 pub use shade::Shading;
 pub use stepmap::stepmap_tables;

@@ -535,6 +535,43 @@ fn sweep_eps(
         q["step"] = json!(step / base.step);
         pre_u.push(q);
     }
+    // The other direction: refinement below one step, against the uniform step (finer) with
+    // about the same samples.
+    let tolerances: &[f32] = if quick {
+        &[0.02, 0.005]
+    } else {
+        &[0.04, 0.02, 0.01, 0.005, 0.0025]
+    };
+    let (mut refined, mut finer) = (Vec::new(), Vec::new());
+    for &tol in tolerances {
+        let s = Settings {
+            integrator: Integrator::Refined,
+            refine_tolerance: tol,
+            ..base.clone()
+        };
+        let run = bench.run(&r.prepare(tf, &s), &s);
+        let floor = base.step * vge_render::MIN_STEP_VOXELS;
+        let uniform = |step: f64| {
+            let su = Settings {
+                step,
+                ..base.clone()
+            };
+            bench.run(&r.prepare(tf, &su), &su)
+        };
+        let mut step =
+            (base.step * baseline.samples / run.samples.max(1.0)).clamp(floor, base.step);
+        let mut u = uniform(step);
+        step = (step * u.samples / run.samples.max(1.0)).clamp(floor, base.step);
+        u = uniform(step);
+        let mut p = point(&run);
+        p["tolerance"] = json!(tol.to_string().parse::<f64>().unwrap_or(0.0));
+        refined.push(p);
+        let mut q = point(&u);
+        q["step"] = json!(step / base.step);
+        finer.push(q);
+    }
+    out.insert("refined".into(), json!(refined));
+    out.insert("uniform_equal_cost_refined".into(), json!(finer));
     out.insert("baseline".into(), point(baseline));
     out.insert("adaptive".into(), json!(adaptive));
     out.insert("uniform_equal_cost".into(), json!(uniform));

@@ -62,6 +62,12 @@ fn plot(sw: &serde_json::Map<String, Value>, path: &Path) -> Result<()> {
                 "PRE-INTEGRATED, UNIFORM",
                 [0.6, 0.3, 0.7],
             ),
+            series("refined", "REFINED BELOW ONE STEP", [0.9, 0.6, 0.0]),
+            series(
+                "uniform_equal_cost_refined",
+                "UNIFORM FINER, EQUAL SAMPLES",
+                [0.3, 0.75, 0.9],
+            ),
         ],
         ..Plot::default()
     };
@@ -163,6 +169,23 @@ fn tables_md(r: &Value) -> String {
                 cell("uniform_equal_cost", i),
                 cell("preintegrated_adaptive", i),
                 cell("preintegrated_uniform", i),
+            );
+        }
+        s += "\n### Refinement below one step (`--integrator refined`) against the uniform step with the same samples: speed-up over leap+ERT and E_rel against the reference\n\n";
+        s += "| tolerance / step | refined | uniform, equal samples |\n|---|---|---|\n";
+        let n = sw["refined"].as_array().map_or(0, |v| v.len());
+        for i in 0..n {
+            s += &format!(
+                "| {} / step {} | {} | {} |\n",
+                sw["refined"][i]["tolerance"],
+                fmt(
+                    sw["uniform_equal_cost_refined"][i]["step"]
+                        .as_f64()
+                        .unwrap_or(f64::NAN),
+                    2
+                ),
+                cell("refined", i),
+                cell("uniform_equal_cost_refined", i),
             );
         }
     }
