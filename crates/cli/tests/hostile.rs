@@ -101,7 +101,7 @@ fn image_bombs_are_refused_from_the_header() {
         &vge(&["compare", s(&bomb), s(&bomb)]),
         &["bomb.png", "16384x16384", "--max-pixels"],
     );
-    // A sparse PFM of 16 GB of pixels, the right length: refused before a byte is read.
+    // A sparse PFM of 48 GiB of pixels, the right length: refused before a byte is read.
     let sparse = d.path().join("sparse.pfm");
     let f = std::fs::File::create(&sparse).unwrap();
     let header = b"PF\n65536 65536\n-1.0\n";
@@ -120,7 +120,7 @@ fn image_bombs_are_refused_from_the_header() {
     let a = vge(&["compare", s(&small), s(&small), "--max-pixels", "4096"]);
     assert_eq!(a.code, 0, "{}", a.stderr);
     // The sparse PFM at the output path starts like an image vge writes: replaced without
-    // being decoded (a decode would take 16 GB).
+    // being decoded (a decode would take 48 GiB).
     let r = vge(&[
         "render",
         "--size",
