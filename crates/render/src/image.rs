@@ -421,7 +421,7 @@ mod tests {
 
     #[test]
     fn pfm_and_png_round_trip() {
-        let d = tempfile_dir();
+        let d = tempfile_dir("round-trip");
         let im = sample();
         let pfm = d.join("a.pfm");
         im.write_pfm(&pfm).unwrap();
@@ -443,8 +443,7 @@ mod tests {
 
     #[test]
     fn sizes_are_checked_against_the_budget_before_reading() {
-        let d = tempfile_dir().join("budget");
-        std::fs::create_dir_all(&d).unwrap();
+        let d = tempfile_dir("budget");
         let err = |name: &str, bytes: &[u8], max: u64| {
             let p = d.join(name);
             std::fs::write(&p, bytes).unwrap();
@@ -497,8 +496,7 @@ mod tests {
 
     #[test]
     fn may_replace_sniffs_and_refuses_what_is_not_an_image() {
-        let d = tempfile_dir().join("sniff");
-        std::fs::create_dir_all(&d).unwrap();
+        let d = tempfile_dir("sniff");
         assert!(may_replace(&d.join("absent.png")));
         // A header that would not decode still starts like an image vge writes.
         std::fs::write(d.join("huge.pfm"), b"PF\n4294967296 4294967296\n-1.0\n").unwrap();
@@ -524,8 +522,9 @@ mod tests {
         let _ = std::fs::remove_dir_all(d);
     }
 
-    fn tempfile_dir() -> PathBuf {
-        let d = std::env::temp_dir().join(format!("vge-image-test-{}", std::process::id()));
+    /// A folder of this test's own (tests run in parallel and each removes its folder).
+    fn tempfile_dir(test: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("vge-image-test-{}-{test}", std::process::id()));
         std::fs::create_dir_all(&d).unwrap();
         d
     }
