@@ -63,8 +63,7 @@ impl Visitor for Projection {
 /// The first crossing of the iso value, refined linearly between the two samples around it.
 pub(crate) struct Iso<'a, W: Word, L: Layout> {
     grid: &'a SampleGrid<W, L>,
-    origin: [f32; 3],
-    dir: [f32; 3],
+    ray: IndexRay,
     iso: f32,
     prev: Option<(f32, f32)>,
     /// The sample (value, gradient) at the crossing.
@@ -76,8 +75,7 @@ impl<'a, W: Word, L: Layout> Iso<'a, W, L> {
     pub fn new(grid: &'a SampleGrid<W, L>, ray: &IndexRay, iso: f32) -> Self {
         Iso {
             grid,
-            origin: ray.origin,
-            dir: ray.dir,
+            ray: *ray,
             iso,
             prev: None,
             hit: None,
@@ -96,10 +94,7 @@ impl<W: Word, L: Layout> Iso<'_, W, L> {
     /// a thousand HU inside a voxel), which draws rings. The sample (value and gradient) at the
     /// refined point is returned.
     fn refine(&self, a: (f32, f32), b: (f32, f32)) -> [f32; 4] {
-        let at = |t: f32| {
-            let p = [0, 1, 2].map(|i| self.origin[i] + t * self.dir[i]);
-            self.grid.sample(p)
-        };
+        let at = |t: f32| self.grid.sample(self.ray.position(t));
         let (mut ta, mut fa) = (a.0, a.1 - self.iso);
         let (mut tb, mut fb) = (b.0, b.1 - self.iso);
         let mut best = None;

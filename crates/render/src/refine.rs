@@ -95,8 +95,7 @@ impl<W: Word, L: Layout> Refined<'_, W, L> {
     /// The optics at lattice coordinate `kf` (fractional), sampled.
     #[inline(always)]
     fn at(&mut self, kf: f32) -> End {
-        let t = self.ray.offset + kf * self.ray.step;
-        let p = [0, 1, 2].map(|a| self.ray.origin[a] + t * self.ray.dir[a]);
+        let p = self.ray.position(self.ray.t_at(kf));
         self.extra += 1;
         End::of(&self.cls.classify(self.grid.sample(p)))
     }

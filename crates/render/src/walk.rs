@@ -36,19 +36,30 @@ impl IndexRay {
     #[inline(always)]
     pub fn t(&self, k: u32) -> f32 {
         // Lattice indices stay far below 2^31; a signed conversion is one instruction.
-        self.offset + (k as i32) as f32 * self.step
+        self.t_at((k as i32) as f32)
+    }
+
+    /// t of lattice coordinate `k` (between lattice points when fractional).
+    #[inline(always)]
+    pub fn t_at(&self, k: f32) -> f32 {
+        self.offset + k * self.step
+    }
+
+    /// Index-space position at `t`.
+    #[inline(always)]
+    pub fn position(&self, t: f32) -> [f32; 3] {
+        [
+            self.origin[0] + t * self.dir[0],
+            self.origin[1] + t * self.dir[1],
+            self.origin[2] + t * self.dir[2],
+        ]
     }
 
     /// Index-space position of lattice point `k`. Always computed from `k`, never accumulated,
     /// so a point reached by a leap is bit-identical to the same point reached by unit steps.
     #[inline(always)]
     pub fn point(&self, k: u32) -> [f32; 3] {
-        let t = self.t(k);
-        [
-            self.origin[0] + t * self.dir[0],
-            self.origin[1] + t * self.dir[1],
-            self.origin[2] + t * self.dir[2],
-        ]
+        self.position(self.t(k))
     }
 
     /// True when the ray misses the volume.
