@@ -23,6 +23,15 @@ impl Rescale {
     pub fn is_identity(&self) -> bool {
         self.slope == 1.0 && self.intercept == 0.0
     }
+
+    /// The range stored values `lo..=hi` take, smallest first (infinite if they overflow).
+    pub fn range_of(&self, (lo, hi): (f64, f64)) -> (f64, f64) {
+        let (a, b) = (
+            lo * self.slope + self.intercept,
+            hi * self.slope + self.intercept,
+        );
+        (a.min(b), a.max(b))
+    }
 }
 
 /// What is known about the meaning of the values.
@@ -222,8 +231,7 @@ impl Volume {
         }
         let src = self.dtype();
         let (lo, hi) = self.range;
-        let (a, b) = (lo * r.slope + r.intercept, hi * r.slope + r.intercept);
-        let (nlo, nhi) = (a.min(b), a.max(b));
+        let (nlo, nhi) = r.range_of(self.range);
         if !(nlo.is_finite() && nhi.is_finite()) {
             return Err(Error::Rescale(format!(
                 "slope {:?} and intercept {:?} take the values {lo}..{hi} past the largest number ({nlo:?}..{nhi:?})",

@@ -385,9 +385,9 @@ fn rescale(
     // Each slice goes to f32: a rescale that takes the stored range past f32's is refused, not
     // turned into infinities.
     let (vlo, vhi) = volume.range();
-    let f32_max = f32::MAX as f64;
     if let Some(i) = rescales.iter().position(|r| {
-        let (a, b) = (vlo * r.slope + r.intercept, vhi * r.slope + r.intercept);
+        let (a, b) = r.range_of((vlo, vhi));
+        let f32_max = f32::MAX as f64;
         !(a.abs() <= f32_max && b.abs() <= f32_max)
     }) {
         return Err(volume_error(
