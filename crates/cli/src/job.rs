@@ -128,10 +128,6 @@ impl SceneArgs {
         if self.view.is_some() && frames > 1 {
             bail!("--view and --turntable do not combine (a turntable orbits)");
         }
-        for c in &cameras {
-            c.validate()
-                .map_err(|e| anyhow!("the camera options: {e}"))?;
-        }
         check_memory(vol, self.max_memory)?;
         let renderer = Renderer::with_layout(vol, self.layout);
         Ok(Job {
@@ -197,8 +193,9 @@ impl SceneArgs {
         if !(self.zoom > 0.0 && self.zoom <= vge_render::MAX_ZOOM) {
             bail!("--zoom must be in (0, {}]", vge_render::MAX_ZOOM);
         }
-        if !(1.0..=170.0).contains(&self.fov) {
-            bail!("--fov must be 1..=170 degrees");
+        let fov = vge_render::FOV_DEGREES;
+        if !fov.contains(&self.fov) {
+            bail!("--fov must be {}..={} degrees", fov.start(), fov.end());
         }
         Ok(())
     }
@@ -344,7 +341,12 @@ impl SceneArgs {
                     (Some(c), None) => c,
                     (None, up) => Camera::orbit_about(g, &orbit(az), up.unwrap_or_default()),
                 };
-                Ok(camera.rolled(self.roll))
+                let camera = camera.rolled(self.roll);
+                // A scene's cameras were checked when it was read; these come from the flags.
+                camera
+                    .validate()
+                    .map_err(|e| anyhow!("the camera options: {e}"))?;
+                Ok(camera)
             })
             .collect()
     }

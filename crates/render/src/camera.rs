@@ -201,6 +201,9 @@ pub fn bounds(g: &Geometry) -> ([f64; 3], f64) {
 /// framing distance away; beyond, it meets the focal point in floating point).
 pub const MAX_ZOOM: f64 = 1000.0;
 
+/// The perspective view angles, in degrees, a camera takes (flags, scene files, sessions).
+pub const FOV_DEGREES: std::ops::RangeInclusive<f64> = 1.0..=170.0;
+
 /// A camera that cannot make a picture; the message names the field as scene files do.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum CameraError {
@@ -213,8 +216,8 @@ pub enum CameraError {
     /// The up vector is zero or along the view direction.
     #[error("up is zero or along the view direction: no picture can keep it up")]
     UpAlongView,
-    /// The perspective angle is outside 1..=170 degrees.
-    #[error("the view angle {0} must be 1..=170 degrees")]
+    /// The perspective angle is outside [`FOV_DEGREES`].
+    #[error("the view angle {0} must be {lo}..={hi} degrees", lo = FOV_DEGREES.start(), hi = FOV_DEGREES.end())]
     Fov(f64),
     /// The parallel half height is not positive and finite.
     #[error("the parallel scale {0} must be a positive number")]
@@ -249,7 +252,7 @@ impl Camera {
             return Err(CameraError::UpAlongView);
         }
         match self.projection {
-            Projection::Perspective { fov_deg } if !(1.0..=170.0).contains(&fov_deg) => {
+            Projection::Perspective { fov_deg } if !FOV_DEGREES.contains(&fov_deg) => {
                 Err(CameraError::Fov(fov_deg))
             }
             Projection::Parallel { half_height }

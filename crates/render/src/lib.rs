@@ -50,7 +50,9 @@ mod tile;
 mod trace;
 mod walk;
 
-pub use camera::{AxisView, Camera, CameraError, MAX_ZOOM, Orbit, Projection, RayGen, Up, bounds};
+pub use camera::{
+    AxisView, Camera, CameraError, FOV_DEGREES, MAX_ZOOM, Orbit, Projection, RayGen, Up, bounds,
+};
 pub use composite::{composite_segment, over_background};
 pub use image::{
     DEFAULT_MAX_PIXELS, Image, ImageError, check_pixel_budget, may_replace, to_u8, write_apng,

@@ -159,10 +159,15 @@ impl CameraState {
                 vge_render::MAX_ZOOM
             ));
         }
+        let fov = vge_render::FOV_DEGREES;
         if let Some(f) = self.perspective
-            && !(1.0..=170.0).contains(&f)
+            && !fov.contains(&f)
         {
-            return Err(format!("perspective {f} must be 1..=170 degrees"));
+            return Err(format!(
+                "perspective {f} must be {}..={} degrees",
+                fov.start(),
+                fov.end()
+            ));
         }
         // The orbit about a unit cube: what is left to check does not depend on the volume.
         let probe = vge_volume::Geometry::new([2, 2, 2], [1.0; 3]);
@@ -303,14 +308,15 @@ impl RenderState {
         if !(1..=MAX_SIZE).contains(&self.width) || !(1..=MAX_SIZE).contains(&self.height) {
             return Err(format!("width and height must be 1..={MAX_SIZE}"));
         }
-        if (self.width * self.height) as u64 > vge_render::DEFAULT_MAX_PIXELS {
-            return Err(format!(
-                "width and height {}x{} are more than {} pixels, the most a session takes",
-                self.width,
-                self.height,
-                vge_render::DEFAULT_MAX_PIXELS
-            ));
-        }
+        vge_render::check_pixel_budget(self.width, self.height, 1, vge_render::DEFAULT_MAX_PIXELS)
+            .map_err(|_| {
+                format!(
+                    "width and height {}x{} are more than {} pixels, the most a session takes",
+                    self.width,
+                    self.height,
+                    vge_render::DEFAULT_MAX_PIXELS
+                )
+            })?;
         let mut settings = Settings {
             mode,
             accel: self.accel,
