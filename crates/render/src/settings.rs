@@ -360,12 +360,12 @@ impl Settings {
         self.accel == Accel::Adaptive && !self.reference
     }
 
-    /// True when these settings may walk rays as packets (composite with the rectangle rule,
-    /// not the reference, not adaptive; or a projection; packets not refused); the grid and the
-    /// CPU decide the rest.
+    /// True when these settings may walk rays as packets (composite with the rectangle rule or
+    /// refinement, not the reference, not adaptive; or a projection; packets not refused); the
+    /// grid and the CPU decide the rest.
     pub fn packets_allowed(&self) -> bool {
         let composite = self.mode == Mode::Composite
-            && self.integrator == Integrator::Rectangle
+            && matches!(self.integrator, Integrator::Rectangle | Integrator::Refined)
             && !self.reference
             && self.accel != Accel::Adaptive;
         self.simd != Simd::Scalar && (composite || self.mode.is_projection())

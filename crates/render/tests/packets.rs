@@ -1,11 +1,11 @@
 //! The packet walk is the scalar walk, 16 (AVX-512) or 8 (AVX2) rays at a time: on every shared
 //! dataset and preset, leaping on and off, termination on and off, shaded and not, perspective
-//! and parallel, each packet path this CPU has renders the scalar image bit for bit, counts
-//! included.
+//! and parallel, the rectangle rule and refinement below one step, each packet path this CPU has
+//! renders the scalar image bit for bit, counts included.
 
 mod common;
 
-use vge_render::{Accel, Mode, Renderer, Settings, Simd};
+use vge_render::{Accel, Integrator, Mode, Renderer, Settings, Simd};
 use vge_transfer::{PRESETS, VolumeStats, preset};
 
 fn bits(rgb: &[[f32; 3]]) -> Vec<u32> {
@@ -53,10 +53,14 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
             } else {
                 &[Accel::None, Accel::Leap, Accel::LeapErt][..]
             };
-            for &accel in accels {
+            let runs = accels
+                .iter()
+                .flat_map(|&a| [Integrator::Rectangle, Integrator::Refined].map(|i| (a, i)));
+            for (accel, integrator) in runs {
                 for shaded in [true, false] {
                     let scalar = Settings {
                         accel,
+                        integrator,
                         simd: Simd::Scalar,
                         shading: if shaded {
                             Settings::default().shading
@@ -78,7 +82,7 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
                             let b = r.render(&prep, cam, 37, 29, &packets);
                             let what = format!(
                                 "{name}, {p}, gradient opacity {gradient}, {accel:?}, \
-                                 shaded {shaded}, {simd:?}"
+                                 {integrator:?}, shaded {shaded}, {simd:?}"
                             );
                             assert!(
                                 bits(&a.image.rgb) == bits(&b.image.rgb),
@@ -93,7 +97,7 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
             }
         }
     }
-    assert!(checked >= 2 * 3 * 2 * PRESETS.len());
+    assert!(checked >= 2 * 2 * 3 * 2 * PRESETS.len());
 }
 
 /// The projections through packets: the same pixels and counts as the scalar walk, on every

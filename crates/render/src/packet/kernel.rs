@@ -9,6 +9,10 @@ use crate::rays::BundleRays;
 use crate::shade::SPEC_BINS;
 use crate::walk::LEAP_MARGIN;
 
+mod refine;
+
+use refine::EndV;
+
 /// The most packets a bundle has: 64 rays in packets of 8 (AVX2).
 const MAX_PACKETS: usize = BUNDLE_RAYS / 8;
 
@@ -81,6 +85,11 @@ struct Packet<S: Isa> {
     sum: [S::D; 2],
     /// Visits, samples, leaps and terminations per lane.
     counts: [S::I; 4],
+    /// Refinement below one step: the lanes whose last sample's interval is still open, its
+    /// lattice point and its optics (the near end of the interval the next point closes).
+    open: S::M,
+    open_k: S::F,
+    near: EndV<S>,
     steps: u32,
     locates: u32,
 }
@@ -106,6 +115,9 @@ impl<S: Isa> Packet<S> {
             acc: z,
             sum: [x.zero_d(); 2],
             counts: [zi; 4],
+            open: x.mask(0),
+            open_k: z,
+            near: EndV::zero(x),
             steps: 0,
             locates: 0,
         }
@@ -122,20 +134,27 @@ impl<S: Isa> Packet<S> {
     #[inline(always)]
     fn round(&mut self, x: S, f: &PacketFrame<'_>, maxc: &[S::F; 3]) {
         let ones = x.splat_i(1);
-        let r = &self.r;
         let looking = x.andnot(self.live, self.ready);
         if x.bits(looking) != 0 {
-            let inside = x.and(looking, x.le_u(self.k, r.k_last));
-            self.live = x.andnot(self.live, x.andnot(looking, inside));
+            let inside = x.and(looking, x.le_u(self.k, self.r.k_last));
+            let leaving = x.andnot(looking, inside);
+            if f.refine.is_some() && x.bits(x.and(leaving, self.open)) != 0 {
+                self.refine_end(x, f, leaving);
+            }
+            self.live = x.andnot(self.live, leaving);
             if x.bits(inside) != 0 {
                 self.locates += 1;
-                let (w, f3, b, l3) = locate(x, f, r, self.k, maxc);
+                let (w, f3, b, l3) = locate(x, f, &self.r, self.k, maxc);
                 let c = &mut self.counts;
                 c[0] = x.add_on_i(inside, c[0], ones);
                 let mut here = inside;
                 if f.cells.is_some() {
                     (self.k, c[2], here) =
-                        leap_or_skip(x, f, b, l3, self.k, inside, r.leap_scale, c[2]);
+                        leap_or_skip(x, f, b, l3, self.k, inside, self.r.leap_scale, c[2]);
+                }
+                let passed = x.andnot(inside, here);
+                if f.refine.is_some() && x.bits(x.and(passed, self.open)) != 0 {
+                    self.refine_leap(x, f, maxc, passed);
                 }
                 self.word = x.blend_i(here, self.word, w);
                 for (v, n) in self.fr.iter_mut().zip(f3) {
@@ -147,6 +166,8 @@ impl<S: Isa> Packet<S> {
         if x.bits(self.ready) != 0 {
             if f.project {
                 self.project(x, f);
+            } else if f.refine.is_some() {
+                self.sample_refined(x, f, maxc);
             } else {
                 self.sample(x, f);
             }
@@ -176,7 +197,7 @@ impl<S: Isa> Packet<S> {
         if (f.shading || f.gradient.is_some()) && x.bits(visible) != 0 {
             let mag = magnitude(x, f, gv);
             if let Some(g) = &f.gradient {
-                alpha = gradient_opacity(x, g, mag, bin, self.r.step, alpha, visible);
+                alpha = gradient_opacity(x, g, mag, bin, self.r.step, alpha, visible).0;
             }
             if f.shading {
                 rgb = shade(x, f, gv, mag, rgb, visible, self.r.l, self.r.h);
@@ -291,8 +312,22 @@ fn locate<S: Isa>(
     k: S::I,
     maxc: &[S::F; 3],
 ) -> (S::I, [S::F; 3], S::I, [S::I; 3]) {
+    locate_at(x, f, r, x.to_f(k), maxc)
+}
+
+/// [`locate`] at lattice coordinate `kf` (`IndexRay::t_at`: between lattice points when
+/// fractional).
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn locate_at<S: Isa>(
+    x: S,
+    f: &PacketFrame<'_>,
+    r: &Lanes<S>,
+    kf: S::F,
+    maxc: &[S::F; 3],
+) -> (S::I, [S::F; 3], S::I, [S::I; 3]) {
     let (zero, one) = (x.splat(0.0), x.splat(1.0));
-    let t = x.add(r.offset, x.mul(x.to_f(k), r.step));
+    let t = x.add(r.offset, x.mul(kf, r.step));
     let mut c = [x.splat_i(0); 3];
     let mut fr = [zero; 3];
     for ax in 0..3 {
@@ -540,7 +575,8 @@ fn dot<S: Isa>(x: S, g: [S::F; 3], v: [S::F; 3]) -> S::F {
 }
 
 /// Gradient opacity on the visible lanes (`Classifier::classify`): the bin's extinction scaled
-/// by the factor of the gradient magnitude `mag` (`Lut::gradient_factor`), over the ray's step.
+/// by the factor of the gradient magnitude `mag` (`Lut::gradient_factor`), over the ray's step;
+/// and the factor.
 #[inline(always)]
 fn gradient_opacity<S: Isa>(
     x: S,
@@ -550,7 +586,7 @@ fn gradient_opacity<S: Isa>(
     step: S::F,
     alpha: S::F,
     visible: S::M,
-) -> S::F {
+) -> (S::F, S::F) {
     // (mag * scale + 0.5) as usize, at most the last entry: mag >= 0 (a square root of a
     // non-negative value), so the clamp before truncating is the clamp after it.
     let i = x.add(x.mul(mag, x.splat(g.scale)), x.splat(0.5));
@@ -564,7 +600,7 @@ fn gradient_opacity<S: Isa>(
         )
     };
     let a = x.sub(x.splat(1.0), exp_neg(x, x.mul(x.mul(sigma, factor), step)));
-    x.blend(visible, alpha, a)
+    (x.blend(visible, alpha, a), factor)
 }
 
 /// `ShadeFrame::magnitude`: the world-space magnitude of gradient `gv`.

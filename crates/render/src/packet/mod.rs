@@ -18,7 +18,7 @@
 use crate::grid::{Layout, Word};
 use crate::prepare::Prepared;
 use crate::rays::{BundleRays, MAX_RAYS};
-use crate::settings::{Settings, Simd};
+use crate::settings::{Integrator, Settings, Simd};
 use crate::shade::ShadeFrame;
 use crate::tile::Tile;
 use crate::walk::Medium;
@@ -127,6 +127,10 @@ pub(crate) struct PacketFrame<'a> {
     ert: f32,
     /// A projection (MIP, MinIP, average): value-only samples, no leaping, no termination.
     project: bool,
+    /// Refinement below one step (`Integrator::Refined`): its tolerance.
+    refine: Option<f32>,
+    /// The table's extinction per bin (refinement integrates it).
+    sigma: &'a [f32],
 }
 
 impl<'a> PacketFrame<'a> {
@@ -169,6 +173,12 @@ impl<'a> PacketFrame<'a> {
             None => (None, None),
         };
         let d = prep.lut.domain;
+        // The extinction is gathered by the bins of the colour table.
+        assert_eq!(
+            prep.lut.sigma.len(),
+            prep.lut.rgba.len(),
+            "one extinction per bin"
+        );
         Some(PacketFrame {
             path,
             words,
@@ -193,6 +203,8 @@ impl<'a> PacketFrame<'a> {
             }),
             ert: s.termination(),
             project,
+            refine: (!project && s.integrator == Integrator::Refined).then_some(s.refine_tolerance),
+            sigma: &prep.lut.sigma,
         })
     }
 
