@@ -121,11 +121,23 @@ impl<W: Word, L: Layout> Refined<'_, W, L> {
             self.interval(m, b, em, eb);
             return;
         }
-        // The trapezoid rule on extinction, the colour weighted by it.
+        self.trapezoid(&ea, &eb, len);
+    }
+
+    /// The trapezoid rule on extinction over `len` steps between ends `ea` and `eb`, the colour
+    /// weighted by extinction. Over one whole step the transmittance is the geometric mean of
+    /// the ends' (`exp(-(σa + σb) Δ / 2) = sqrt((1 - αa)(1 - αb))`), without an exponential.
+    #[inline(always)]
+    fn trapezoid(&mut self, ea: &End, eb: &End, len: f32) {
         let sum = ea.sigma + eb.sigma;
         if sum > 0.0 {
-            let rgb = [0, 1, 2].map(|i| (ea.sigma * ea.rgb[i] + eb.sigma * eb.rgb[i]) / sum);
-            let alpha = 1.0 - exp_neg(0.5 * sum * len * self.cls.step);
+            let inv = 1.0 / sum;
+            let rgb = [0, 1, 2].map(|i| (ea.sigma * ea.rgb[i] + eb.sigma * eb.rgb[i]) * inv);
+            let alpha = if len == 1.0 {
+                1.0 - ((1.0 - ea.seen[0]) * (1.0 - eb.seen[0])).sqrt()
+            } else {
+                1.0 - exp_neg(0.5 * sum * len * self.cls.step)
+            };
             self.done = !self.acc.add(alpha, rgb);
         }
     }

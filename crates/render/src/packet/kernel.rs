@@ -11,7 +11,7 @@ use crate::walk::LEAP_MARGIN;
 
 mod refine;
 
-use refine::EndV;
+use refine::Refine;
 
 /// The most packets a bundle has: 64 rays in packets of 8 (AVX2).
 const MAX_PACKETS: usize = BUNDLE_RAYS / 8;
@@ -85,11 +85,9 @@ struct Packet<S: Isa> {
     sum: [S::D; 2],
     /// Visits, samples, leaps and terminations per lane.
     counts: [S::I; 4],
-    /// Refinement below one step: the lanes whose last sample's interval is still open, its
-    /// lattice point and its optics (the near end of the interval the next point closes).
-    open: S::M,
-    open_k: S::F,
-    near: EndV<S>,
+    /// Refinement below one step: each lane's open interval and its place in the interval it
+    /// refines.
+    rf: Refine<S>,
     steps: u32,
     locates: u32,
 }
@@ -115,9 +113,7 @@ impl<S: Isa> Packet<S> {
             acc: z,
             sum: [x.zero_d(); 2],
             counts: [zi; 4],
-            open: x.mask(0),
-            open_k: z,
-            near: EndV::zero(x),
+            rf: Refine::new(x),
             steps: 0,
             locates: 0,
         }
@@ -134,11 +130,11 @@ impl<S: Isa> Packet<S> {
     #[inline(always)]
     fn round(&mut self, x: S, f: &PacketFrame<'_>, maxc: &[S::F; 3]) {
         let ones = x.splat_i(1);
-        let looking = x.andnot(self.live, self.ready);
+        let looking = x.andnot(x.andnot(self.live, self.ready), self.rf.busy());
         if x.bits(looking) != 0 {
             let inside = x.and(looking, x.le_u(self.k, self.r.k_last));
             let leaving = x.andnot(looking, inside);
-            if f.refine.is_some() && x.bits(x.and(leaving, self.open)) != 0 {
+            if f.refine.is_some() && x.bits(leaving) != 0 {
                 self.refine_end(x, f, leaving);
             }
             self.live = x.andnot(self.live, leaving);
@@ -153,8 +149,8 @@ impl<S: Isa> Packet<S> {
                         leap_or_skip(x, f, b, l3, self.k, inside, self.r.leap_scale, c[2]);
                 }
                 let passed = x.andnot(inside, here);
-                if f.refine.is_some() && x.bits(x.and(passed, self.open)) != 0 {
-                    self.refine_leap(x, f, maxc, passed);
+                if f.refine.is_some() && x.bits(passed) != 0 {
+                    self.refine_leap(x, f, passed);
                 }
                 self.word = x.blend_i(here, self.word, w);
                 for (v, n) in self.fr.iter_mut().zip(f3) {
@@ -163,11 +159,14 @@ impl<S: Isa> Packet<S> {
                 self.ready = x.or(self.ready, here);
             }
         }
-        if x.bits(self.ready) != 0 {
+        if f.refine.is_some() {
+            if x.bits(x.or(self.ready, self.rf.waiting())) != 0 {
+                self.sample_refined(x, f, maxc);
+            }
+            self.advance(x, f);
+        } else if x.bits(self.ready) != 0 {
             if f.project {
                 self.project(x, f);
-            } else if f.refine.is_some() {
-                self.sample_refined(x, f, maxc);
             } else {
                 self.sample(x, f);
             }

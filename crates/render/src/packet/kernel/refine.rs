@@ -1,14 +1,15 @@
 //! Refinement below one step on the packet walk: each lane does what `Refined` (refine.rs) does
 //! for its ray, operation for operation, so pixels and counts equal the scalar walk's bit for bit.
 //!
-//! Every lattice sample (or leap, or the end of the ray) closes its lane's open interval. The
-//! lanes whose interval does not jump are composited at once by the trapezoid rule; the others
-//! are refined together over the fixed tree of halvings (an interval, its halves, their halves:
-//! down to [`MAX_REFINEMENT`] sub-intervals), visited depth first, left to right. At each node
-//! a lane either composites the node's sub-interval, or, when its ends jump as the eye sees them
-//! (the transmittance left is the lane's own, after what it composited to the left), takes the
-//! node's midpoint as a new sample: one packet sample for every lane that splits there. Because
-//! the tree is fixed, each node's ends sit in fixed slots, the same for every lane.
+//! Every lattice sample (or leap, or the end of the ray) closes its lane's open interval. A lane
+//! whose interval does not jump composites it at once by the trapezoid rule. A lane whose
+//! interval jumps walks the tree of its halvings (down to [`MAX_REFINEMENT`] sub-intervals)
+//! depth first, left to right, on its own: at each node it either composites the node's
+//! sub-interval, or, when its ends jump as the eye sees them, asks for the node's midpoint as
+//! its next sample. That sample is taken in the packet's next round together with the other
+//! lanes' lattice samples, so a packet samples about as many lanes per round as the rectangle
+//! rule does, wherever its lanes are in their trees. A lane's place in its tree is the node's
+//! start and width in eighths of the interval and the right ends of the nodes on its path.
 
 use super::{
     Lanes, Packet, classify, exp_neg, gradient_opacity, locate_at, magnitude, sample_cube, shade,
@@ -17,29 +18,12 @@ use crate::packet::PacketFrame;
 use crate::packet::isa::Isa;
 use crate::refine::MAX_REFINEMENT;
 
-/// The tree of halvings of one interval, in eighths of it: each node's ends and its parent
-/// (`usize::MAX` for the root), depth first, left to right.
-const NODES: [(usize, usize, usize); 15] = [
-    (0, 8, usize::MAX),
-    (0, 4, 0),
-    (0, 2, 1),
-    (0, 1, 2),
-    (1, 2, 2),
-    (2, 4, 1),
-    (2, 3, 5),
-    (3, 4, 5),
-    (4, 8, 0),
-    (4, 6, 8),
-    (4, 5, 9),
-    (5, 6, 9),
-    (6, 8, 8),
-    (6, 7, 12),
-    (7, 8, 12),
-];
+// Closures are not compiled with the packet functions' target features (their intrinsics would
+// be calls): the lane-wise code below uses loops.
 
 const _: () = assert!(
     MAX_REFINEMENT == 8,
-    "NODES halves an interval down to eighths"
+    "a lane's tree is kept in eighths of an interval, its path in three right ends"
 );
 
 /// One end of an interval, lane by lane (refine.rs's `End`): extinction per world unit, the
@@ -72,11 +56,15 @@ impl<S: Isa> EndV<S> {
 
     /// `b` on the lanes of `m`, `self` elsewhere.
     #[inline(always)]
-    fn blend(self, x: S, m: S::M, b: Self) -> Self {
+    pub(super) fn blend(self, x: S, m: S::M, b: Self) -> Self {
+        let mut rgb = self.rgb;
+        for (c, n) in rgb.iter_mut().zip(b.rgb) {
+            *c = x.blend(m, *c, n);
+        }
         EndV {
             sigma: x.blend(m, self.sigma, b.sigma),
             alpha: x.blend(m, self.alpha, b.alpha),
-            rgb: [0, 1, 2].map(|i| x.blend(m, self.rgb[i], b.rgb[i])),
+            rgb,
         }
     }
 
@@ -122,68 +110,231 @@ fn end_at<S: Isa>(
         }
     }
     let seen = x.and(visible, x.and(x.gt(alpha, zero), x.gt(sigma, zero)));
+    for c in rgb.iter_mut() {
+        *c = x.blend(seen, zero, *c);
+    }
     EndV {
         sigma: x.blend(seen, zero, sigma),
         alpha: x.blend(seen, zero, alpha),
-        rgb: rgb.map(|c| x.blend(seen, zero, c)),
+        rgb,
+    }
+}
+
+/// Each lane's refinement: its open interval, and its place in the tree of the interval it
+/// refines.
+pub(super) struct Refine<S: Isa> {
+    /// Lanes whose last sample's interval is still open, its lattice point and its optics (the
+    /// near end of the interval the next lattice point closes).
+    open: S::M,
+    open_k: S::F,
+    near: EndV<S>,
+    /// Lanes refining an interval, and of those the lanes whose next sample is their node's
+    /// midpoint.
+    on: S::M,
+    wait: S::M,
+    /// The interval's first lattice coordinate; the node's start and width in eighths of it.
+    a0: S::F,
+    j: S::I,
+    w: S::I,
+    /// The node's ends.
+    ea: EndV<S>,
+    eb: EndV<S>,
+    /// The right ends of the nodes of width 8, 4 and 2 on the lane's path.
+    r8: EndV<S>,
+    r4: EndV<S>,
+    r2: EndV<S>,
+}
+
+impl<S: Isa> Refine<S> {
+    /// No lane has an interval.
+    #[inline(always)]
+    pub(super) fn new(x: S) -> Self {
+        let (z, zi, e) = (x.splat(0.0), x.splat_i(0), EndV::zero(x));
+        Refine {
+            open: x.mask(0),
+            open_k: z,
+            near: e,
+            on: x.mask(0),
+            wait: x.mask(0),
+            a0: z,
+            j: zi,
+            w: zi,
+            ea: e,
+            eb: e,
+            r8: e,
+            r4: e,
+            r2: e,
+        }
+    }
+
+    /// The lanes refining an interval: they neither look for nor take lattice samples.
+    #[inline(always)]
+    pub(super) fn busy(&self) -> S::M {
+        self.on
+    }
+
+    /// The lanes whose next sample is their node's midpoint.
+    #[inline(always)]
+    pub(super) fn waiting(&self) -> S::M {
+        self.wait
     }
 }
 
 impl<S: Isa> Packet<S> {
-    /// The lanes of `sample`: one lattice sample each, which closes the interval from the
-    /// lattice point before (open, or entered from a leap: transparent there) and opens its own.
+    /// One refining round's samples: the ready lanes' lattice samples and the waiting lanes'
+    /// midpoints, taken together. A lattice sample closes the interval from the lattice point
+    /// before (open, or entered from a leap: transparent there) and opens its own; a midpoint
+    /// halves its lane's node.
     #[inline(always)]
     pub(super) fn sample_refined(&mut self, x: S, f: &PacketFrame<'_>, maxc: &[S::F; 3]) {
-        let sample = self.take_ready(x);
-        let e = end_at(x, f, &self.r, self.word, self.fr, sample);
-        let kf = x.to_f(self.k);
-        // The ray's first sample closes nothing (k >= k_first: `le` is equality).
-        let first = x.andnot(x.le_u(self.k, self.r.k_first), self.open);
-        let closing = x.andnot(sample, first);
-        let near = EndV::zero(x).blend(x, self.open, self.near);
-        let stop = self.intervals(x, f, maxc, closing, x.sub(kf, x.splat(1.0)), near, e);
-        self.near = self.near.blend(x, sample, e);
-        self.open_k = x.blend(sample, self.open_k, kf);
-        self.open = x.or(self.open, sample);
-        self.terminate(x, stop);
-        self.k = x.add_on_i(x.andnot(sample, stop), self.k, x.splat_i(1));
+        let lattice = self.take_ready(x);
+        let sub = self.rf.wait;
+        let (mut word, mut fr) = (self.word, self.fr);
+        if x.bits(sub) != 0 {
+            let half = x.shr::<1>(self.rf.w);
+            let mid = x.add(
+                self.rf.a0,
+                x.mul(x.to_f(x.add_i(self.rf.j, half)), x.splat(0.125)),
+            );
+            let (w2, f2, _, _) = locate_at(x, f, &self.r, mid, maxc);
+            word = x.blend_i(sub, word, w2);
+            for (v, n) in fr.iter_mut().zip(f2) {
+                *v = x.blend(sub, *v, n);
+            }
+            self.counts[1] = x.add_on_i(sub, self.counts[1], x.splat_i(1));
+        }
+        let e = end_at(x, f, &self.r, word, fr, x.or(lattice, sub));
+        if x.bits(sub) != 0 {
+            // Halve: the node's right end is kept for its right half; the midpoint ends the left.
+            let rf = &mut self.rf;
+            let w = rf.w;
+            let at8 = x.and(sub, x.ge_i(w, x.splat_i(8)));
+            let at4 = x.andnot(x.and(sub, x.ge_i(w, x.splat_i(4))), at8);
+            let at2 = x.andnot(x.andnot(sub, at8), at4);
+            rf.r8 = rf.r8.blend(x, at8, rf.eb);
+            rf.r4 = rf.r4.blend(x, at4, rf.eb);
+            rf.r2 = rf.r2.blend(x, at2, rf.eb);
+            rf.eb = rf.eb.blend(x, sub, e);
+            rf.w = x.blend_i(sub, w, x.shr::<1>(w));
+            rf.wait = x.andnot(rf.wait, sub);
+        }
+        if x.bits(lattice) != 0 {
+            let kf = x.to_f(self.k);
+            // The ray's first sample closes nothing (k >= k_first: `le` is equality).
+            let first = x.andnot(x.le_u(self.k, self.r.k_first), self.rf.open);
+            let closing = x.andnot(lattice, first);
+            let near = EndV::zero(x).blend(x, self.rf.open, self.rf.near);
+            self.k = x.add_on_i(lattice, self.k, x.splat_i(1));
+            self.start(x, f, closing, x.sub(kf, x.splat(1.0)), near, e);
+            let rf = &mut self.rf;
+            rf.near = rf.near.blend(x, lattice, e);
+            rf.open_k = x.blend(lattice, rf.open_k, kf);
+            rf.open = x.or(rf.open, lattice);
+        }
     }
 
     /// The lanes of `passed` leapt or stepped over an empty cell: their open interval ends
     /// transparent at the lattice point after its sample.
     #[inline(always)]
-    pub(super) fn refine_leap(
-        &mut self,
-        x: S,
-        f: &PacketFrame<'_>,
-        maxc: &[S::F; 3],
-        passed: S::M,
-    ) {
-        let closing = x.and(passed, self.open);
-        let (near, a) = (self.near, self.open_k);
-        let stop = self.intervals(x, f, maxc, closing, a, near, EndV::zero(x));
-        self.open = x.andnot(self.open, passed);
-        self.terminate(x, stop);
+    pub(super) fn refine_leap(&mut self, x: S, f: &PacketFrame<'_>, passed: S::M) {
+        let closing = x.and(passed, self.rf.open);
+        let (near, a) = (self.rf.near, self.rf.open_k);
+        self.start(x, f, closing, a, near, EndV::zero(x));
+        self.rf.open = x.andnot(self.rf.open, passed);
     }
 
     /// The lanes of `leaving` passed their last lattice point: the last sample stands for one
     /// step, as in the rectangle rule (`Refined::end`; no termination is counted).
     #[inline(always)]
     pub(super) fn refine_end(&mut self, x: S, f: &PacketFrame<'_>, leaving: S::M) {
-        let m = x.and(
-            x.and(leaving, self.open),
-            x.gt(self.near.alpha, x.splat(0.0)),
-        );
-        let (alpha, rgb) = (self.near.alpha, self.near.rgb);
-        self.composite(x, f, m, alpha, rgb);
-        self.open = x.andnot(self.open, leaving);
+        let near = self.rf.near;
+        let m = x.and(x.and(leaving, self.rf.open), x.gt(near.alpha, x.splat(0.0)));
+        self.composite(x, f, m, near.alpha, near.rgb);
+        self.rf.open = x.andnot(self.rf.open, leaving);
+    }
+
+    /// The lanes of `m` close the interval from lattice coordinate `a` to `a + 1` with ends
+    /// `ea` and `eb`: composited at once where it does not jump, refined from the next round
+    /// where it does.
+    #[inline(always)]
+    fn start(&mut self, x: S, f: &PacketFrame<'_>, m: S::M, a: S::F, ea: EndV<S>, eb: EndV<S>) {
+        let Some(tolerance) = f.refine else {
+            return;
+        };
+        if x.bits(m) == 0 {
+            return;
+        }
+        let jump = self.jumps(x, tolerance, m, &ea, &eb);
+        let flat = x.andnot(m, jump);
+        if x.bits(flat) != 0 {
+            let stop = self.trapezoid(x, f, flat, &ea, &eb, None);
+            self.terminate(x, stop);
+        }
+        if x.bits(jump) != 0 {
+            let rf = &mut self.rf;
+            rf.on = x.or(rf.on, jump);
+            rf.a0 = x.blend(jump, rf.a0, a);
+            rf.j = x.blend_i(jump, rf.j, x.splat_i(0));
+            rf.w = x.blend_i(jump, rf.w, x.splat_i(8));
+            rf.ea = rf.ea.blend(x, jump, ea);
+            rf.eb = rf.eb.blend(x, jump, eb);
+        }
+    }
+
+    /// The refining lanes that are not waiting for a midpoint walk their trees: composite each
+    /// node whose ends do not jump (or that is one eighth long) and move to the next, until a
+    /// node must be halved (its midpoint is the lane's next sample) or the interval is done.
+    #[inline(always)]
+    pub(super) fn advance(&mut self, x: S, f: &PacketFrame<'_>) {
+        let Some(tolerance) = f.refine else {
+            return;
+        };
+        let mut decide = x.andnot(self.rf.on, self.rf.wait);
+        while x.bits(decide) != 0 {
+            let (ea, eb) = (self.rf.ea, self.rf.eb);
+            let long = x.and(decide, x.ge_i(self.rf.w, x.splat_i(2)));
+            let halve = self.jumps(x, tolerance, long, &ea, &eb);
+            self.rf.wait = x.or(self.rf.wait, halve);
+            let leaf = x.andnot(decide, halve);
+            if x.bits(leaf) == 0 {
+                break;
+            }
+            let len = x.mul(x.to_f(self.rf.w), x.splat(0.125));
+            let stop = self.trapezoid(x, f, leaf, &ea, &eb, Some(len));
+            self.terminate(x, stop);
+            let rf = &mut self.rf;
+            rf.on = x.andnot(rf.on, stop);
+            let go = x.andnot(leaf, stop);
+            rf.ea = rf.ea.blend(x, go, eb);
+            rf.j = x.add_on_i(go, rf.j, rf.w);
+            let done = x.and(go, x.ge_i(rf.j, x.splat_i(8)));
+            rf.on = x.andnot(rf.on, done);
+            let next = x.andnot(go, done);
+            if x.bits(next) == 0 {
+                break;
+            }
+            // The next node starts at j; its width is j's lowest set bit, and its right end is
+            // that of the node twice as wide on the path.
+            let low = x.and_i(rf.j, x.mul_i(rf.j, x.splat_i(-1)));
+            let w4 = x.ge_i(low, x.splat_i(4));
+            let w2 = x.andnot(x.ge_i(low, x.splat_i(2)), w4);
+            let w1 = x.andnot(x.andnot(next, w4), w2);
+            rf.eb = rf.eb.blend(x, x.and(next, w4), rf.r8);
+            rf.eb = rf.eb.blend(x, x.and(next, w2), rf.r4);
+            rf.eb = rf.eb.blend(x, w1, rf.r2);
+            rf.w = x.blend_i(next, rf.w, low);
+            decide = next;
+        }
     }
 
     /// The lanes of `stop` terminated: counted, and out of the walk.
     #[inline(always)]
     fn terminate(&mut self, x: S, stop: S::M) {
-        self.counts[3] = x.add_on_i(stop, self.counts[3], x.splat_i(1));
-        self.live = x.andnot(self.live, stop);
+        if x.bits(stop) != 0 {
+            self.counts[3] = x.add_on_i(stop, self.counts[3], x.splat_i(1));
+            self.live = x.andnot(self.live, stop);
+            self.rf.on = x.andnot(self.rf.on, stop);
+        }
     }
 
     /// `Accum::add` (`composite_segment`) on the lanes of `m`; the lanes that reached the
@@ -216,8 +367,8 @@ impl<S: Isa> Packet<S> {
         stop
     }
 
-    /// The trapezoid rule on extinction over `len` lattice steps between ends `a` and `b`, on
-    /// the lanes of `m` (`Refined::interval`'s leaf); the lanes that terminated.
+    /// `Refined::trapezoid` on the lanes of `m`: the trapezoid rule on extinction between ends
+    /// `a` and `b`, over one step (`None`) or `len` steps; the lanes that terminated.
     #[inline(always)]
     fn trapezoid(
         &mut self,
@@ -226,21 +377,26 @@ impl<S: Isa> Packet<S> {
         m: S::M,
         a: &EndV<S>,
         b: &EndV<S>,
-        len: S::F,
+        len: Option<S::F>,
     ) -> S::M {
+        let one = x.splat(1.0);
         let sum = x.add(a.sigma, b.sigma);
         let m = x.and(m, x.gt(sum, x.splat(0.0)));
         if x.bits(m) == 0 {
             return m;
         }
-        let rgb = [0, 1, 2].map(|i| {
-            x.div(
-                x.add(x.mul(a.sigma, a.rgb[i]), x.mul(b.sigma, b.rgb[i])),
-                sum,
-            )
-        });
-        let tau = x.mul(x.mul(x.mul(x.splat(0.5), sum), len), self.r.step);
-        let alpha = x.sub(x.splat(1.0), exp_neg(x, tau));
+        let inv = x.div(one, sum);
+        let mut rgb = a.rgb;
+        for (c, (&ca, &cb)) in rgb.iter_mut().zip(a.rgb.iter().zip(&b.rgb)) {
+            *c = x.mul(x.add(x.mul(a.sigma, ca), x.mul(b.sigma, cb)), inv);
+        }
+        let alpha = match len {
+            None => x.sub(one, x.sqrt(x.mul(x.sub(one, a.alpha), x.sub(one, b.alpha)))),
+            Some(len) => {
+                let tau = x.mul(x.mul(x.mul(x.splat(0.5), sum), len), self.r.step);
+                x.sub(one, exp_neg(x, tau))
+            }
+        };
         self.composite(x, f, m, alpha, rgb)
     }
 
@@ -256,69 +412,5 @@ impl<S: Isa> Packet<S> {
             j = x.or(j, x.gt(x.mul(left, x.abs(x.sub(sa[i], sb[i]))), tol));
         }
         x.and(m, j)
-    }
-
-    /// The lanes of `m` composite the interval from lattice coordinate `a` to `a + 1` with ends
-    /// `ea` and `eb`, refined where it jumps (the module doc); the lanes that terminated.
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn intervals(
-        &mut self,
-        x: S,
-        f: &PacketFrame<'_>,
-        maxc: &[S::F; 3],
-        m: S::M,
-        a: S::F,
-        ea: EndV<S>,
-        eb: EndV<S>,
-    ) -> S::M {
-        let Some(tolerance) = f.refine else {
-            return x.mask(0);
-        };
-        if x.bits(m) == 0 {
-            return m;
-        }
-        let one = x.splat(1.0);
-        let b = x.add(a, one);
-        let jump = self.jumps(x, tolerance, m, &ea, &eb);
-        let mut done = self.trapezoid(x, f, x.andnot(m, jump), &ea, &eb, x.sub(b, a));
-        if x.bits(jump) == 0 {
-            return done;
-        }
-        let half = x.splat(0.5);
-        let mut pos = [a; 9];
-        pos[8] = b;
-        let mut ends = [ea; 9];
-        ends[8] = eb;
-        let mut split = [x.mask(0); NODES.len()];
-        for (i, &(lo, hi, parent)) in NODES.iter().enumerate() {
-            let active = if i == 0 { jump } else { split[parent] };
-            let active = x.andnot(active, done);
-            if x.bits(active) == 0 {
-                continue;
-            }
-            // The root's jump is known; a sub-interval of one eighth is never halved.
-            let halve = match i {
-                0 => active,
-                _ if hi - lo > 1 => self.jumps(x, tolerance, active, &ends[lo], &ends[hi]),
-                _ => x.mask(0),
-            };
-            let len = x.sub(pos[hi], pos[lo]);
-            let leaf = x.andnot(active, halve);
-            if x.bits(leaf) != 0 {
-                let stop = self.trapezoid(x, f, leaf, &ends[lo], &ends[hi], len);
-                done = x.or(done, stop);
-            }
-            if x.bits(halve) != 0 {
-                let mid = (lo + hi) / 2;
-                pos[mid] = x.mul(half, x.add(pos[lo], pos[hi]));
-                let (word, fr, _, _) = locate_at(x, f, &self.r, pos[mid], maxc);
-                ends[mid] = end_at(x, f, &self.r, word, fr, halve);
-                self.steps += 1;
-                self.counts[1] = x.add_on_i(halve, self.counts[1], x.splat_i(1));
-                split[i] = halve;
-            }
-        }
-        done
     }
 }
