@@ -100,10 +100,12 @@ impl<W: Word, L: Layout> Refined<'_, W, L> {
         End::of(&self.cls.classify(self.grid.sample(p)))
     }
 
-    /// Whether an interval from `a` to `b` changes by more than the tolerance as the eye sees it.
+    /// Whether an interval `len` steps long with ends `a` and `b` may be off by more than the
+    /// tolerance as the eye sees it: the change across it, times its length (what a jump
+    /// inside it can move), times the transmittance left.
     #[inline(always)]
-    fn jumps(&self, a: &End, b: &End) -> bool {
-        let left = 1.0 - self.acc.opacity();
+    fn jumps(&self, a: &End, b: &End, len: f32) -> bool {
+        let left = (1.0 - self.acc.opacity()) * len;
         (0..4).any(|i| left * (a.seen[i] - b.seen[i]).abs() > self.tolerance)
     }
 
@@ -114,7 +116,7 @@ impl<W: Word, L: Layout> Refined<'_, W, L> {
             return;
         }
         let len = b - a;
-        if len * MAX_REFINEMENT as f32 > 1.5 && self.jumps(&ea, &eb) {
+        if len * MAX_REFINEMENT as f32 > 1.5 && self.jumps(&ea, &eb, len) {
             let m = 0.5 * (a + b);
             let em = self.at(m);
             self.interval(a, m, ea, em);

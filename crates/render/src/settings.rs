@@ -280,7 +280,7 @@ pub struct Settings {
 
 /// The default tolerance of [`Integrator::Refined`] (measured: E_rel at most 1 % on the peers'
 /// scenes, docs/benchmarks.md).
-pub const DEFAULT_REFINE_TOLERANCE: f32 = 0.005;
+pub const DEFAULT_REFINE_TOLERANCE: f32 = 0.004;
 
 /// The default early-termination threshold (see docs/benchmarks.md for its measured error).
 pub const DEFAULT_ERT: f32 = 0.98;

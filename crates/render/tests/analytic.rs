@@ -106,8 +106,12 @@ fn refinement_resolves_a_sharp_step_that_one_step_misplaces() {
             (got - reference).abs() / reference
         };
         let (rect, refined) = (err(Integrator::Rectangle), err(Integrator::Refined));
-        // Measured: 1.1e-4 at every phase, the rectangle rule 0.16 % to 4.6 %.
-        assert!(refined < 1e-3, "offset {offset}: refined off by {refined}");
+        // Measured: 1.6e-3 at every phase (each edge placed within 1/8 step), the rectangle
+        // rule 0.16 % to 4.6 %.
+        assert!(
+            refined < 2.5e-3,
+            "offset {offset}: refined off by {refined}"
+        );
         assert!(
             refined <= rect,
             "offset {offset}: refined {refined}, rectangle {rect}"

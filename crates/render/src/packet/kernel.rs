@@ -484,14 +484,19 @@ fn classify<S: Isa>(
     );
     let bin = x.trunc_u(x.min(x.max(v, zero), x.splat(f.top)));
     let quad = x.shl::<2>(bin);
-    let rgba = f.rgba.as_ptr().cast::<f32>();
-    let mut e = [x.splat(0.0); 4];
-    for (j, e) in e.iter_mut().enumerate() {
-        // SAFETY: bin <= top = bins - 1 < rgba.len(), so quad + 3 < 4 * rgba.len().
-        *e = unsafe { x.gather_f(rgba, x.add_i(quad, x.splat_i(j as i32)), sample) };
-    }
-    let visible = x.and(sample, x.gt(e[3], zero));
-    (e[3], [e[0], e[1], e[2]], visible, bin)
+    let rgba = f.rgba.as_ptr().cast::<u8>();
+    // The entry as two qwords, (r, g) and (b, a): half the loads of four dword gathers.
+    // SAFETY: bin <= top = bins - 1 < rgba.len(), so the f32 quad + 3 < 4 * rgba.len(): the
+    // qwords at f32 quad and quad + 2 are inside the table.
+    let ((r, g), (b, a)) = unsafe {
+        (
+            x.gather_q::<4>(rgba, quad, sample),
+            x.gather_q::<4>(rgba, x.add_i(quad, x.splat_i(2)), sample),
+        )
+    };
+    let alpha = x.bits_f(a);
+    let visible = x.and(sample, x.gt(alpha, zero));
+    (alpha, [x.bits_f(r), x.bits_f(g), x.bits_f(b)], visible, bin)
 }
 
 /// The walk's leap (walk.rs, `Walker::step`): the larger of the block and the cell distance's

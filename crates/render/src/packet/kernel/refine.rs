@@ -264,7 +264,7 @@ impl<S: Isa> Packet<S> {
         if x.bits(m) == 0 {
             return;
         }
-        let jump = self.jumps(x, tolerance, m, &ea, &eb);
+        let jump = self.jumps(x, tolerance, m, &ea, &eb, None);
         let flat = x.andnot(m, jump);
         if x.bits(flat) != 0 {
             let stop = self.trapezoid(x, f, flat, &ea, &eb, None);
@@ -293,13 +293,13 @@ impl<S: Isa> Packet<S> {
         while x.bits(decide) != 0 {
             let (ea, eb) = (self.rf.ea, self.rf.eb);
             let long = x.and(decide, x.ge_i(self.rf.w, x.splat_i(2)));
-            let halve = self.jumps(x, tolerance, long, &ea, &eb);
+            let len = x.mul(x.to_f(self.rf.w), x.splat(0.125));
+            let halve = self.jumps(x, tolerance, long, &ea, &eb, Some(len));
             self.rf.wait = x.or(self.rf.wait, halve);
             let leaf = x.andnot(decide, halve);
             if x.bits(leaf) == 0 {
                 break;
             }
-            let len = x.mul(x.to_f(self.rf.w), x.splat(0.125));
             let stop = self.trapezoid(x, f, leaf, &ea, &eb, Some(len));
             self.terminate(x, stop);
             let rf = &mut self.rf;
@@ -400,11 +400,22 @@ impl<S: Isa> Packet<S> {
         self.composite(x, f, m, alpha, rgb)
     }
 
-    /// The lanes of `m` whose ends `a` and `b` differ by more than the tolerance as the eye
-    /// sees them (`Refined::jumps`).
+    /// The lanes of `m` whose node `len` steps long, with ends `a` and `b`, may be off by more
+    /// than the tolerance as the eye sees it (`Refined::jumps`; the root's `len` is 1).
     #[inline(always)]
-    fn jumps(&self, x: S, tolerance: f32, m: S::M, a: &EndV<S>, b: &EndV<S>) -> S::M {
-        let left = x.sub(x.splat(1.0), self.acc);
+    fn jumps(
+        &self,
+        x: S,
+        tolerance: f32,
+        m: S::M,
+        a: &EndV<S>,
+        b: &EndV<S>,
+        len: Option<S::F>,
+    ) -> S::M {
+        let mut left = x.sub(x.splat(1.0), self.acc);
+        if let Some(len) = len {
+            left = x.mul(left, len);
+        }
         let tol = x.splat(tolerance);
         let (sa, sb) = (a.seen(x), b.seen(x));
         let mut j = x.mask(0);
