@@ -203,9 +203,10 @@ pub struct SceneArgs {
     #[arg(long, value_enum, default_value_t = Colormap::Gray, help_heading = "Projections")]
     pub colormap: Colormap,
     /// Acceleration: none, leap (space leaping), leap+ert (and early ray termination), adaptive
-    /// (and the paper's adaptive sampling by per-voxel step codes).
-    #[arg(long, default_value_t = Accel::LeapErt, value_parser = names::<Accel>(), help_heading = "Rendering")]
-    pub accel: Accel,
+    /// (and the paper's adaptive sampling by per-voxel step codes) [default: leap+ert]. Given,
+    /// it also makes the rectangle rule the default integrator (the paper's fixed step).
+    #[arg(long, value_parser = names::<Accel>(), help_heading = "Rendering")]
+    pub accel: Option<Accel>,
     /// Adaptive sampling: the error bound ε of the step codes, in optical-depth units.
     #[arg(long, default_value_t = vge_render::DEFAULT_EPSILON, allow_negative_numbers = true, help_heading = "Rendering")]
     pub epsilon: f32,
@@ -213,15 +214,16 @@ pub struct SceneArgs {
     /// in raster order), exhaustive (98 directions from half the volume size; small volumes only).
     #[arg(long, default_value_t = Encoder::Heuristic, value_parser = names::<Encoder>(), help_heading = "Rendering")]
     pub encoder: Encoder,
-    /// How segments between samples are integrated: rectangle (one opacity-corrected sample per
-    /// step: the paper's and VTK's method, the default), preintegrated (exact through the TF for
-    /// a value varying linearly between samples) or refined (trapezoid rule, each interval whose
-    /// ends differ by more than --refine-tolerance resampled finer, down to 1/8 step; scalar
-    /// only for now). See docs/benchmarks.md for what each costs and gains.
-    #[arg(long, default_value_t = Integrator::Rectangle, value_parser = names::<Integrator>(), help_heading = "Rendering")]
-    pub integrator: Integrator,
+    /// How segments between samples are integrated: refined (trapezoid rule, each interval that
+    /// may be off by more than --refine-tolerance resampled finer, down to 1/8 step: E_rel at
+    /// most 1 %, no rings), rectangle (one opacity-corrected sample per step: the paper's and
+    /// VTK's method, about twice as fast) or preintegrated (exact through the TF for a value
+    /// varying linearly between samples). See docs/benchmarks.md for what each costs and gains
+    /// [default: refined; rectangle when --accel is given]
+    #[arg(long, value_parser = names::<Integrator>(), help_heading = "Rendering")]
+    pub integrator: Option<Integrator>,
     /// --integrator refined: the largest change of opacity-weighted colour across an interval,
-    /// times the transmittance left, that is not refined.
+    /// times its length in steps and the transmittance left, that is not refined.
     #[arg(long, default_value_t = vge_render::DEFAULT_REFINE_TOLERANCE, help_heading = "Rendering")]
     pub refine_tolerance: f32,
     /// Early termination threshold (accumulated opacity).
@@ -432,16 +434,24 @@ mod tests {
         let d = Cli::try_parse_from(["vge"]).unwrap().scene;
         let s = vge_render::Settings::default();
         assert_eq!(
-            (d.accel, d.encoder, d.integrator, d.layout),
+            (d.accel(), d.encoder, d.integrator(), d.layout),
             (s.accel, s.encoder, s.integrator, MemoryLayout::default())
         );
+        // An acceleration given makes the paper's fixed step the default; an integrator given
+        // stays.
+        let c = Cli::try_parse_from(["vge", "--accel", "leap+ert"])
+            .unwrap()
+            .scene;
+        assert_eq!(c.integrator(), Integrator::Rectangle);
+        let c = Cli::try_parse_from(["vge", "--accel", "leap", "--integrator", "refined"]);
+        assert_eq!(c.unwrap().scene.integrator(), Integrator::Refined);
         assert_eq!(
             (d.shading, d.projection),
             (Switch::On, ProjectionKind::Perspective)
         );
         for (a, n) in Accel::ALL.iter().zip(Accel::NAMES) {
             let c = Cli::try_parse_from(["vge", "--accel", n]).unwrap();
-            assert_eq!(c.scene.accel, *a);
+            assert_eq!(c.scene.accel(), *a);
         }
         assert!(Cli::try_parse_from(["vge", "--accel", "warp"]).is_err());
         assert!(Cli::try_parse_from(["vge", "--shading", "maybe"]).is_err());

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail};
 use vge_io::Loaded;
-use vge_render::{Camera, Mode, Orbit, Prepared, Renderer, Settings, Shading};
+use vge_render::{Accel, Camera, Integrator, Mode, Orbit, Prepared, Renderer, Settings, Shading};
 use vge_transfer::{TransferFunction, VolumeStats};
 use vge_volume::Geometry;
 
@@ -72,6 +72,21 @@ pub fn resolve_tf(
 }
 
 impl SceneArgs {
+    /// The accelerations: as given, else leap+ERT.
+    pub fn accel(&self) -> Accel {
+        self.accel.unwrap_or(Accel::LeapErt)
+    }
+
+    /// The integrator: as given; else refinement below one step, unless an acceleration is
+    /// given (`--accel leap+ert` is the paper's fixed step, the rectangle rule).
+    pub fn integrator(&self) -> Integrator {
+        self.integrator.unwrap_or(if self.accel.is_some() {
+            Integrator::Rectangle
+        } else {
+            Integrator::Refined
+        })
+    }
+
     /// Loads the volume (or the scene's) and resolves TF, settings and cameras; `frames` > 1 asks
     /// for a turntable of that many frames around the vertical axis.
     pub fn job(&self, path: Option<&Path>, load: &LoadArgs, frames: usize) -> Result<Job> {
@@ -205,11 +220,11 @@ impl SceneArgs {
     fn settings(&self, min_spacing: f64) -> Result<Settings> {
         let settings = Settings {
             mode: Mode::from_name(&self.mode, self.iso).map_err(mode_error)?,
-            accel: self.accel,
+            accel: self.accel(),
             epsilon: self.epsilon,
             encoder: self.encoder,
             refine_tolerance: self.refine_tolerance,
-            integrator: self.integrator,
+            integrator: self.integrator(),
             step: self.step * min_spacing,
             ert: self.ert,
             shading: self

@@ -28,7 +28,10 @@ fn render_writes_a_png_and_reports_the_counts() {
         assert!(v[k].is_number(), "{k} missing: {v}");
     }
     assert_eq!(v["rays"], 64 * 64);
-    assert!(v["visits"].as_u64().unwrap() >= v["samples"].as_u64().unwrap());
+    assert_eq!(v["integrator"], "refined", "the default: {v}");
+    // Leaping skips lattice points; refinement adds samples between them.
+    assert!(v["samples"].as_u64().unwrap() > 0);
+    assert!(v["visits"].as_u64().unwrap() > 0);
     let img = vge_render::Image::read(&out, vge_render::DEFAULT_MAX_PIXELS).unwrap();
     assert_eq!((img.width, img.height), (64, 64));
     assert!(img.rgb.iter().any(|p| p[0] > 0.1), "the engine is visible");

@@ -52,10 +52,13 @@ fn sim_writes_the_renderers_image_its_report_and_sweep_plots() {
     ]);
     assert_eq!(r.code, 0, "{}", r.stderr);
     assert!(r.stdout.contains("efficiency") && r.stdout.contains("138 Hz"));
+    // The pipeline composites by the rectangle rule (it does not refine, vge render's default).
     let r = vge(&[
         "render".as_ref(),
         "--size".as_ref(),
         "40".as_ref(),
+        "--integrator".as_ref(),
+        "rectangle".as_ref(),
         "--out".as_ref(),
         png.as_os_str(),
     ]);

@@ -113,6 +113,7 @@ fn bench(cr: &mut Criterion) {
                 shading,
                 accel,
                 simd,
+                integrator: vge_render::Integrator::Rectangle,
                 ..Settings::default()
             };
             if s.validate(1.0).is_err() {

@@ -27,18 +27,19 @@ pub enum Mode {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Integrator {
     /// Each sample stands for one step (the rectangle rule with opacity correction): the paper's
-    /// baseline and VTK's method (the default: on real, noisy data it is the more accurate of the
-    /// two at the same step, see docs/benchmarks.md).
-    #[default]
+    /// baseline and VTK's method, the fastest (on real, noisy data more accurate than
+    /// pre-integration at the same step, see docs/benchmarks.md).
     Rectangle,
     /// Pre-integrated classification (Engel, Kraus, Ertl 2001) by integral functions: each segment
     /// between two samples is integrated exactly through the transfer function, assuming the value
     /// varies linearly along it. Same samples, far less error on sharp TF features of smooth data.
     PreIntegrated,
     /// The trapezoid rule on extinction between consecutive samples, each interval halved at a
-    /// new sample while its ends differ by more than [`Settings::refine_tolerance`] as the eye
-    /// sees them, down to 1/8 of a step: sampling refined where one step fails, and only there
-    /// (no packets yet; see docs/benchmarks.md).
+    /// new sample while its change as the eye sees it, times its length, exceeds
+    /// [`Settings::refine_tolerance`], down to 1/8 of a step: sampling refined where one step
+    /// fails, and only there. The default: E_rel at most 1 % on the peers' scenes, no wood-grain
+    /// rings (docs/benchmarks.md).
+    #[default]
     Refined,
 }
 

@@ -3,8 +3,17 @@
 
 mod common;
 
-use vge_render::{Accel, Camera, Encoder, Orbit, Renderer, Settings, compare};
+use vge_render::{Accel, Camera, Encoder, Integrator, Orbit, Renderer, Settings, compare};
 use vge_transfer::{VolumeStats, preset};
+
+/// The paper's settings: leap+ERT, the rectangle rule (adaptive sampling at ε = 0 is it bit for
+/// bit).
+fn rect() -> Settings {
+    Settings {
+        integrator: Integrator::Rectangle,
+        ..Settings::default()
+    }
+}
 
 fn bits(rgb: &[[f32; 3]]) -> Vec<u32> {
     rgb.iter().flatten().map(|v| v.to_bits()).collect()
@@ -31,11 +40,11 @@ fn at_epsilon_zero_adaptive_is_leap_ert_bit_for_bit() {
             },
         ] {
             let cam = Camera::orbit(vol.geometry(), &orbit);
-            let base = Settings::default();
+            let base = rect();
             let ad = Settings {
                 accel: Accel::Adaptive,
                 epsilon: 0.0,
-                ..Settings::default()
+                ..rect()
             };
             let a = r.render(&r.prepare(&tf, &base), &cam, 48, 40, &base);
             let b = r.render(&r.prepare(&tf, &ad), &cam, 48, 40, &ad);
@@ -62,14 +71,14 @@ fn adaptive_converges_to_leap_ert_as_epsilon_shrinks() {
             ..Orbit::default()
         },
     );
-    let base = Settings::default();
+    let base = rect();
     let leap = r.render(&r.prepare(&tf, &base), &cam, 64, 64, &base);
     let mut last = (f64::INFINITY, u64::MAX);
     for eps in [0.2f32, 0.05, 0.01, 0.002] {
         let s = Settings {
             accel: Accel::Adaptive,
             epsilon: eps,
-            ..Settings::default()
+            ..rect()
         };
         let f = r.render(&r.prepare(&tf, &s), &cam, 64, 64, &s);
         let e = compare(&f.image, &leap.image, [0.0; 3]).unwrap().e_rel;
@@ -102,7 +111,7 @@ fn heuristic_and_exhaustive_codes_on_real_data() {
     let s = Settings {
         accel: Accel::Adaptive,
         epsilon: 0.01,
-        ..Settings::default()
+        ..rect()
     };
     let (heur, _) = r.encode_for(
         &tf,

@@ -6,7 +6,7 @@ mod common;
 
 use std::path::PathBuf;
 
-use vge_render::{Camera, Image, Mode, Orbit, Renderer, Settings, compare};
+use vge_render::{Camera, Image, Integrator, Mode, Orbit, Renderer, Settings, compare};
 use vge_transfer::{VolumeStats, preset};
 
 fn golden(name: &str) -> PathBuf {
@@ -37,15 +37,18 @@ fn every_blend_mode_matches_its_golden_image() {
         },
     );
     let bless = std::env::var_os("VGE_BLESS").is_some();
-    for (name, mode) in [
-        ("composite", Mode::Composite),
-        ("mip", Mode::Mip),
-        ("minip", Mode::Minip),
-        ("average", Mode::Average),
-        ("iso", Mode::Iso(150.0)),
+    let (rect, refined) = (Integrator::Rectangle, Integrator::Refined);
+    for (name, mode, integrator) in [
+        ("composite", Mode::Composite, rect),
+        ("composite-refined", Mode::Composite, refined),
+        ("mip", Mode::Mip, rect),
+        ("minip", Mode::Minip, rect),
+        ("average", Mode::Average, rect),
+        ("iso", Mode::Iso(150.0), rect),
     ] {
         let s = Settings {
             mode,
+            integrator,
             ..Settings::default()
         };
         let tf = if matches!(mode, Mode::Composite | Mode::Iso(_)) {

@@ -19,7 +19,10 @@ fn bench(c: &mut Criterion) {
     let vol = vge_io::load(&p, &o).unwrap().volume;
     let stats = VolumeStats::of(&vol);
     let r = Renderer::new(&vol);
-    let s = Settings::default();
+    let s = Settings {
+        integrator: vge_render::Integrator::Rectangle,
+        ..Settings::default()
+    };
     // `vge sim --size 256 --projection parallel`'s camera.
     let orbit = Orbit {
         elevation: 15.0,

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use vge_io::{LoadOptions, RawParams};
-use vge_render::{Accel, Camera, Mode, ModeError, Orbit, Settings, Shading, Up};
+use vge_render::{Accel, Camera, Integrator, Mode, ModeError, Orbit, Settings, Shading, Up};
 use vge_transfer::TransferFunction;
 use vge_volume::{Histogram, Rescale};
 
@@ -227,6 +227,15 @@ pub struct RenderState {
     /// The accelerations, by name.
     #[serde(with = "names")]
     pub accel: Accel,
+    /// How the segments between samples are integrated, by name. Not written when it is the
+    /// default (refinement below one step), so that older files are written back unchanged;
+    /// a file without it takes the default.
+    #[serde(
+        with = "names",
+        default,
+        skip_serializing_if = "RenderState::default_integrator"
+    )]
+    pub integrator: Integrator,
     pub epsilon: f32,
     /// Sample distance in units of the smallest voxel spacing.
     pub step: f64,
@@ -254,6 +263,7 @@ impl Default for RenderState {
             mode: s.mode.name().into(),
             iso: None,
             accel: s.accel,
+            integrator: s.integrator,
             epsilon: s.epsilon,
             step: 1.0,
             ert: s.ert,
@@ -271,6 +281,11 @@ impl Default for RenderState {
 pub const MAX_SIZE: usize = 16384;
 
 impl RenderState {
+    /// True for the default integrator (not written to session files).
+    fn default_integrator(i: &Integrator) -> bool {
+        *i == Integrator::default()
+    }
+
     /// The blend mode: the name with the isovalue if the name is `iso`.
     pub fn mode(&self) -> Result<Mode, ModeError> {
         let iso = self.iso.filter(|_| self.needs_iso());
@@ -320,6 +335,7 @@ impl RenderState {
         let mut settings = Settings {
             mode,
             accel: self.accel,
+            integrator: self.integrator,
             epsilon: self.epsilon,
             step: self.step,
             ert: self.ert,

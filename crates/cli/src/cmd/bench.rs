@@ -130,6 +130,7 @@ fn frame(a: FrameArgs) -> Result<()> {
         "height": job.height,
         "tf": job.tf_name,
         "accel": job.settings.accel.name(),
+        "integrator": job.settings.integrator.name(),
         "simd": job.settings.simd.name(),
         "scene": a.view.scene.as_ref().map(|p| p.display().to_string()),
     });

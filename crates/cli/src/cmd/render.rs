@@ -66,6 +66,7 @@ pub fn stats_json(job: &Job, frame: &Frame, prep_ms: (f64, f64, f64)) -> serde_j
         "tf": job.tf_name,
         "step": job.settings.step,
         "accel": job.settings.accel.name(),
+        "integrator": job.settings.integrator.name(),
         "simd": job.settings.simd.name(),
         "packet_rays": s.packets.rays,
         "packet_steps": s.packets.steps,

@@ -9,8 +9,12 @@
 //! compositing and termination. The projections (MIP, MinIP, average) sample the value alone
 //! at every lattice point, as `Projection` does.
 //!
-//! What it covers: composite mode with the rectangle rule (gradient opacity included), and the
-//! projections; the bricked layout, 8- and 16-bit words, with or without leaping and
+//! Refinement below one step (`kernel/refine.rs`) runs on the same rounds: a lane whose
+//! interval jumps walks its tree of halvings, its midpoints sampled with the other lanes'
+//! lattice points.
+//!
+//! What it covers: composite mode with the rectangle rule or refinement (gradient opacity
+//! included), and the projections; the bricked layout, 8- and 16-bit words, with or without leaping and
 //! termination, every camera, crop, clip plane and jitter (those only shape each ray's lattice,
 //! built by the scalar code). Everything else takes the scalar walk, which stays the reference
 //! and the simulator's source.
@@ -77,8 +81,9 @@ pub(crate) fn missing(simd: Simd) -> Option<&'static str> {
 pub struct PacketWork {
     /// Rays walked as packets (the rest took the scalar walk).
     pub rays: u64,
-    /// Packet sample steps: each samples every live lane of its packet once, so the packets'
-    /// samples over `steps` is the mean number of live lanes per step.
+    /// Packet sample steps: each samples every live lane of its packet once (a lattice point,
+    /// or a refining lane's midpoint), so the packets' samples over `steps` is the mean number
+    /// of live lanes per step.
     pub steps: u64,
     /// Packet locate steps: each finds the cell of every lane still looking for its next
     /// sample, and leaps or steps over it when it is empty.

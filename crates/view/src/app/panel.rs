@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use eframe::egui::{self, Color32};
-use vge_render::{Accel, Mode, Up};
+use vge_render::{Accel, Integrator, Mode, Up};
 use vge_transfer::PRESETS;
 
 use super::{App, Status, load_async, next_free};
@@ -180,8 +180,8 @@ impl App {
         changed
     }
 
-    /// Step, termination, accelerations (with ε of adaptive sampling), image scale and level of
-    /// detail.
+    /// Step, termination, accelerations (with ε of adaptive sampling), integrator, image scale
+    /// and level of detail.
     fn quality_section(&mut self, ui: &mut egui::Ui) -> bool {
         let mut changed = false;
         let r = &mut self.s.render;
@@ -202,6 +202,16 @@ impl App {
                 for a in Accel::ALL {
                     if ui.selectable_label(r.accel == *a, a.name()).clicked() {
                         r.accel = *a;
+                        changed = true;
+                    }
+                }
+            });
+        egui::ComboBox::from_label("integrator")
+            .selected_text(r.integrator.name())
+            .show_ui(ui, |ui| {
+                for i in Integrator::ALL {
+                    if ui.selectable_label(r.integrator == *i, i.name()).clicked() {
+                        r.integrator = *i;
                         changed = true;
                     }
                 }

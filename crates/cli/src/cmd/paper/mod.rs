@@ -243,6 +243,7 @@ pub fn run(a: Args) -> Result<()> {
         let voxels = r.voxel_dims().iter().product::<usize>();
         let base = Settings {
             step: vol.min_spacing(),
+            integrator: Integrator::Rectangle,
             ..Settings::default()
         };
         let subject = Subject {
@@ -538,9 +539,15 @@ fn sweep_eps(
     // The other direction: refinement below one step, against the uniform step (finer) with
     // about the same samples.
     let tolerances: &[f32] = if quick {
-        &[0.02, 0.005]
+        &[0.02, vge_render::DEFAULT_REFINE_TOLERANCE]
     } else {
-        &[0.04, 0.02, 0.01, 0.005, 0.0025]
+        &[
+            0.04,
+            0.02,
+            0.01,
+            vge_render::DEFAULT_REFINE_TOLERANCE,
+            0.002,
+        ]
     };
     let (mut refined, mut finer) = (Vec::new(), Vec::new());
     for &tol in tolerances {

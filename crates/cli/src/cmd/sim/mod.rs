@@ -99,8 +99,12 @@ fn trace(job: &Job, no_cache: bool) -> Result<FrameTrace> {
 }
 
 /// Runs `vge sim`.
-pub fn run(a: Args) -> Result<()> {
+pub fn run(mut a: Args) -> Result<()> {
     let cfg = config(a.config.as_deref(), &a.hw)?;
+    // The pipeline composites by the rectangle rule unless told otherwise.
+    a.view
+        .integrator
+        .get_or_insert(vge_render::Integrator::Rectangle);
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let stem = match a.sweep.as_deref() {
