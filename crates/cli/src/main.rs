@@ -52,6 +52,9 @@ enum Command {
     /// efficiency, frame rate at the clock, samples, page hits, queue occupancy, stall causes;
     /// parameter sweeps with plots.
     Sim(Box<cmd::sim::Args>),
+    /// A procedural volume of any size (Marschner-Lobb, a CT-like phantom, turbulence) written as
+    /// NRRD slice by slice, never held in memory; the same bytes for the same arguments.
+    Synth(cmd::synth::Args),
     /// The interactive window: orbit, zoom and pan with the mouse, presets and a transfer-function
     /// editor, level of detail, sessions, screenshots; `--frames N --orbit --screenshot` for
     /// headless scripted runs.
@@ -79,6 +82,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info(a) => cmd::info::run(a),
         Command::Convert(a) => cmd::convert::run(a),
+        Command::Synth(a) => cmd::synth::run(a),
         Command::Render(a) => cmd::render::run(*a),
         Command::Bench(a) => cmd::bench::run(a),
         Command::Compare(a) => cmd::compare::run(a),

@@ -31,6 +31,7 @@ mod nrrd;
 mod payload;
 mod progress;
 mod raw;
+mod stream;
 mod tiff;
 mod vtk;
 mod write;
@@ -39,6 +40,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 pub use error::{Error, ErrorKind, Location, Result};
+pub use stream::NrrdStream;
 pub use write::{SaveFormat, save};
 
 use vge_volume::{DType, Volume};

@@ -4,7 +4,7 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use vge_volume::Volume;
+use vge_volume::{DType, Geometry, Volume};
 
 use crate::error::{Error, ErrorKind, Result};
 use crate::{metaimage, nrrd};
@@ -46,7 +46,7 @@ fn num(v: f64) -> String {
     if s == "-0" { "0".into() } else { s }
 }
 
-fn data_name(path: &Path, ext: &str) -> PathBuf {
+pub(crate) fn data_name(path: &Path, ext: &str) -> PathBuf {
     let stem = path
         .file_stem()
         .unwrap_or_default()
@@ -162,7 +162,7 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     })
 }
 
-fn tempfile_in(dir: &Path, target: &Path) -> Result<(PathBuf, fs::File)> {
+pub(crate) fn tempfile_in(dir: &Path, target: &Path) -> Result<(PathBuf, fs::File)> {
     let name = target
         .file_name()
         .unwrap_or_default()
@@ -184,9 +184,26 @@ fn tempfile_in(dir: &Path, target: &Path) -> Result<(PathBuf, fs::File)> {
 }
 
 fn nrrd_header(v: &Volume, data_file: Option<&str>) -> String {
-    let g = v.geometry();
+    nrrd_header_of(
+        v.geometry(),
+        v.dtype(),
+        v.meta.units.as_deref(),
+        "gzip",
+        data_file,
+    )
+}
+
+/// A NRRD header for voxels of `dtype` on grid `g` in `encoding` (`raw` or `gzip`), attached
+/// (ending in the blank line the data follows) or pointing at `data_file`.
+pub(crate) fn nrrd_header_of(
+    g: &Geometry,
+    dtype: DType,
+    units: Option<&str>,
+    encoding: &str,
+    data_file: Option<&str>,
+) -> String {
     let mut h = String::from("NRRD0005\n# written by vge\n");
-    h += &format!("type: {}\n", nrrd::type_name(v.dtype()));
+    h += &format!("type: {}\n", nrrd::type_name(dtype));
     h += "dimension: 3\n";
     h += "space: left-posterior-superior\n";
     h += &format!("sizes: {} {} {}\n", g.dims[0], g.dims[1], g.dims[2]);
@@ -199,14 +216,14 @@ fn nrrd_header(v: &Volume, data_file: Option<&str>) -> String {
     h += &format!("space directions: {}\n", dirs.join(" "));
     h += "kinds: domain domain domain\n";
     h += "endian: little\n";
-    h += "encoding: gzip\n";
+    h += &format!("encoding: {encoding}\n");
     h += &format!(
         "space origin: ({},{},{})\n",
         num(g.origin[0]),
         num(g.origin[1]),
         num(g.origin[2])
     );
-    if let Some(u) = &v.meta.units {
+    if let Some(u) = units {
         h += &format!("sample units: {u}\n");
     }
     match data_file {

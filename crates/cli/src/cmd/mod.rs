@@ -8,4 +8,5 @@ pub mod info;
 pub mod paper;
 pub mod render;
 pub mod sim;
+pub mod synth;
 pub mod view;
