@@ -394,6 +394,12 @@ fn encode_reports_codes_and_writes_them_as_a_volume() {
     let info = json(&vge(&["info".as_ref(), out.as_os_str(), "--json".as_ref()]));
     assert_eq!(info["dtype"], "u8");
     assert_eq!(info["dims"], serde_json::json!([256, 256, 128]));
+    // The renderer's expected memory: its bricked words alone are over 4 bytes a voxel.
+    let rb = info["renderer_bytes"].as_u64().unwrap();
+    assert!(
+        rb > 4 * 256 * 256 * 128 && rb < 20 * 256 * 256 * 128,
+        "{rb}"
+    );
     // Never overwrites.
     assert_fails(
         &vge(&["encode".as_ref(), "--out".as_ref(), out.as_os_str()]),

@@ -128,6 +128,7 @@ fn to_json(l: &Loaded, path: &std::path::Path, bins: usize) -> serde_json::Value
         "rescale": v.meta.rescale.map(|r| json!({"slope": r.slope, "intercept": r.intercept})),
         "voxels": v.voxel_count(),
         "bytes": v.size_in_bytes(),
+        "renderer_bytes": vge_render::memory_estimate(g.dims, v.dtype()),
         "histogram": {"min": h.min, "max": h.max, "counts": h.counts},
         "notes": l.notes,
         "warnings": v.meta.warnings,
@@ -192,7 +193,11 @@ fn print_text(l: &Loaded, path: &std::path::Path, bins: usize) {
     if let Some(m) = &v.meta.modality {
         println!("modality   {m}");
     }
-    println!("memory     {}", human_bytes(v.size_in_bytes()));
+    println!(
+        "memory     {} (the renderer's about {} more)",
+        human_bytes(v.size_in_bytes()),
+        human_bytes(vge_render::memory_estimate(g.dims, v.dtype()) as usize)
+    );
     let h = v.histogram(bins);
     println!(
         "histogram  {lo} |{}| {hi}  (log scale)",
