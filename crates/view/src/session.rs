@@ -227,14 +227,10 @@ pub struct RenderState {
     /// The accelerations, by name.
     #[serde(with = "names")]
     pub accel: Accel,
-    /// How the segments between samples are integrated, by name. Not written when it is the
-    /// default (refinement below one step), so that older files are written back unchanged;
-    /// a file without it takes the default.
-    #[serde(
-        with = "names",
-        default,
-        skip_serializing_if = "RenderState::default_integrator"
-    )]
+    /// How the segments between samples are integrated, by name. A file from before it was
+    /// written (when the rectangle rule was the only default) takes the rectangle rule, so that
+    /// it still renders exactly as it did; new sessions start with refinement.
+    #[serde(with = "names", default = "RenderState::legacy_integrator")]
     pub integrator: Integrator,
     pub epsilon: f32,
     /// Sample distance in units of the smallest voxel spacing.
@@ -281,9 +277,9 @@ impl Default for RenderState {
 pub const MAX_SIZE: usize = 16384;
 
 impl RenderState {
-    /// True for the default integrator (not written to session files).
-    fn default_integrator(i: &Integrator) -> bool {
-        *i == Integrator::default()
+    /// The integrator of a session file that names none.
+    fn legacy_integrator() -> Integrator {
+        Integrator::Rectangle
     }
 
     /// The blend mode: the name with the isovalue if the name is `iso`.
@@ -517,6 +513,22 @@ mod tests {
         let back = Session::from_json(&s.to_json(), "t.json").unwrap();
         assert_eq!(back, s);
         assert!(s.volume.options().unwrap().raw.unwrap().big_endian);
+    }
+
+    #[test]
+    fn a_session_from_before_the_integrator_renders_as_it_did() {
+        let s = session();
+        assert_eq!(
+            s.render.integrator,
+            Integrator::Refined,
+            "new sessions refine"
+        );
+        let json = s.to_json();
+        assert!(json.contains("\"integrator\": \"refined\""), "{json}");
+        let old = json.replace("\"integrator\": \"refined\",", "");
+        assert!(!old.contains("integrator"), "{old}");
+        let back = Session::from_json(&old, "old.json").unwrap();
+        assert_eq!(back.render.integrator, Integrator::Rectangle);
     }
 
     #[test]
