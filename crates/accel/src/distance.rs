@@ -48,6 +48,22 @@ impl DistanceMap {
         DistanceMap { dims, d }
     }
 
+    /// [`DistanceMap::build`] by the separable transform from a mask it takes, and frees after
+    /// its first pass: at most the mask and the map are held at once, a byte each per cell.
+    pub fn build_from(mask: Vec<bool>, dims: [usize; 3]) -> DistanceMap {
+        assert_eq!(
+            mask.len(),
+            dims[0] * dims[1] * dims[2],
+            "one mask entry per cell"
+        );
+        let g = along_x(&mask, dims[0]);
+        drop(mask);
+        DistanceMap {
+            dims,
+            d: across_y_and_z(g, dims),
+        }
+    }
+
     /// The distance at cell `(x, y, z)`.
     #[inline(always)]
     pub fn get(&self, x: usize, y: usize, z: usize) -> u8 {
@@ -231,8 +247,12 @@ fn envelope_across_rows<'a>(nx: usize, n: usize, row: impl Fn(usize) -> &'a [u8]
 /// per cell: `max(a, min(b, C))` is `min(max(a, b), max(a, C))`, so each later pass computes
 /// `min(true distance, something >= C)`, and the final clamp to C gives the exact clamped
 /// distance. One byte instead of four per cell is a quarter of the memory to touch.
-fn separable(mask: &[bool], [nx, ny, nz]: [usize; 3]) -> Vec<u8> {
-    // Pass 1, along x: distance to the nearest visible cell in the row.
+fn separable(mask: &[bool], dims: [usize; 3]) -> Vec<u8> {
+    across_y_and_z(along_x(mask, dims[0]), dims)
+}
+
+/// Pass 1 of the separable transform, along x: distance to the nearest visible cell in the row.
+fn along_x(mask: &[bool], nx: usize) -> Vec<u8> {
     let mut g = vec![MAX_DISTANCE; mask.len()];
     g.par_chunks_mut(nx)
         .zip(mask.par_chunks(nx))
@@ -248,16 +268,37 @@ fn separable(mask: &[bool], [nx, ny, nz]: [usize; 3]) -> Vec<u8> {
                 *r = (*r).min(d);
             }
         });
-    // Pass 2, along z: per y, the rows (y, 0..nz) into `h`, laid out y-major ([y][z][x]) so
-    // that each y is one contiguous chunk.
+    g
+}
+
+/// Passes 2 and 3 of the separable transform on `g` (pass 1's result), in place: no second
+/// buffer of the map's size, only a few slabs.
+fn across_y_and_z(mut g: Vec<u8>, [nx, ny, nz]: [usize; 3]) -> Vec<u8> {
+    // Pass 2, along z: per y, the rows (y, 0..nz) into a slab ([z][x]); the slabs of a batch of
+    // y are made in parallel (each reads only its own rows), then written back.
     let slab = nx * nz;
-    let mut h = vec![0u8; mask.len()];
-    h.par_chunks_mut(slab).enumerate().for_each(|(y, hy)| {
-        envelope_across_rows(nx, nz, |z| &g[nx * (y + ny * z)..][..nx], hy);
-    });
-    // Pass 3, along y: per z, the rows (0..ny, z) of `h` back into `g`'s slice z (x fastest).
-    g.par_chunks_mut(nx * ny).enumerate().for_each(|(z, gz)| {
-        envelope_across_rows(nx, ny, |y| &h[slab * y + nx * z..][..nx], gz);
+    let batch = (2 * rayon::current_num_threads()).clamp(1, ny);
+    let mut h = vec![0u8; slab * batch];
+    for y0 in (0..ny).step_by(batch) {
+        let n = batch.min(ny - y0);
+        h[..slab * n]
+            .par_chunks_mut(slab)
+            .enumerate()
+            .for_each(|(i, hy)| {
+                let y = y0 + i;
+                envelope_across_rows(nx, nz, |z| &g[nx * (y + ny * z)..][..nx], hy);
+            });
+        g.par_chunks_mut(nx * ny).enumerate().for_each(|(z, gz)| {
+            for i in 0..n {
+                gz[nx * (y0 + i)..][..nx].copy_from_slice(&h[slab * i + nx * z..][..nx]);
+            }
+        });
+    }
+    drop(h);
+    // Pass 3, along y: per z, the rows (0..ny, z) of slice z, from a copy, back into it.
+    g.par_chunks_mut(nx * ny).for_each(|gz| {
+        let src = gz.to_vec();
+        envelope_across_rows(nx, ny, |y| &src[nx * y..][..nx], gz);
     });
     g
 }
@@ -310,6 +351,7 @@ mod tests {
             let want = brute(&mask, [nx, ny, nz]);
             prop_assert_eq!(&two_pass(&mask, [nx, ny, nz]), &want);
             prop_assert_eq!(&separable(&mask, [nx, ny, nz]), &want);
+            prop_assert_eq!(&DistanceMap::build_from(mask, [nx, ny, nz]).d, &want);
         }
     }
 
@@ -349,6 +391,7 @@ mod tests {
         assert!(want.contains(&255) && want.iter().any(|&d| d > 200 && d < 255));
         assert_eq!(separable(&mask, dims), want);
         assert_eq!(two_pass(&mask, dims), want);
+        assert_eq!(DistanceMap::build_from(mask, dims).d, want);
     }
 
     #[test]

@@ -95,7 +95,7 @@ impl Renderer {
         let blocks = mask
             .as_ref()
             .map(|m| DistanceMap::coarse(m, self.ranges.dims, BLOCK, Algorithm::Separable));
-        let dist = mask.map(|m| DistanceMap::build(&m, self.ranges.dims, Algorithm::Separable));
+        let dist = mask.map(|m| DistanceMap::build_from(m, self.ranges.dims));
         let cells = dist.as_ref().map(|d| self.cell_order(&d.d));
         let distance_ms = t1.elapsed().as_secs_f64() * 1e3;
         let t2 = Instant::now();
