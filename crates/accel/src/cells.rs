@@ -36,9 +36,9 @@ pub fn cell_dims(voxels: [usize; 3]) -> [usize; 3] {
 }
 
 /// The lowest and highest of each cell's 8 corner bins over `unit`, as `T` (which holds every
-/// bin over `unit`; `unit` divides every bin).
+/// bin over `unit`; `unit` divides every bin); `slice(z, out)` writes the bins of voxel slice z.
 fn pairs<T: Copy + Send + From<u8> + TryFrom<u16>>(
-    bins: &[u16],
+    slice: &(impl Fn(usize, &mut [u16]) + Sync),
     voxels: [usize; 3],
     dims: [usize; 3],
     unit: u16,
@@ -54,12 +54,17 @@ fn pairs<T: Copy + Send + From<u8> + TryFrom<u16>>(
             .expect("the caller checked that every bin fits")
     };
     out.par_chunks_mut(cx * cy).enumerate().for_each(|(z, sl)| {
-        let dz = step(z, nz) * nx * ny;
+        // This cell slab's two voxel slices (the same one twice on a one-slice grid).
+        let mut bins = vec![0u16; 2 * nx * ny];
+        let (near, far) = bins.split_at_mut(nx * ny);
+        slice(z, near);
+        slice(z + step(z, nz), far);
+        let dz = nx * ny;
         for y in 0..cy {
             let dy = step(y, ny) * nx;
             for x in 0..cx {
                 let dx = step(x, nx);
-                let b = x + nx * (y + ny * z);
+                let b = x + nx * y;
                 let c = [
                     bins[b],
                     bins[b + dx],
@@ -84,13 +89,30 @@ impl CellRanges {
     pub fn from_voxel_bins(bins: &[u16], voxels: [usize; 3]) -> CellRanges {
         let [nx, ny, nz] = voxels;
         assert_eq!(bins.len(), nx * ny * nz, "one bin per voxel");
+        let n = nx * ny;
+        Self::from_slices(voxels, |z, out| out.copy_from_slice(&bins[n * z..][..n]))
+    }
+
+    /// Computes the ranges of a grid of `voxels`, `slice(z, out)` writing the bins of voxel
+    /// slice z (x fastest) into `out`: two slices per cell slab are held at a time, never a bin
+    /// per voxel.
+    pub fn from_slices(voxels: [usize; 3], slice: impl Fn(usize, &mut [u16]) + Sync) -> CellRanges {
+        let [nx, ny, nz] = voxels;
         let dims = cell_dims(voxels);
-        let top = bins.par_iter().copied().max().unwrap_or(0);
-        let unit = bins.par_iter().copied().reduce(|| 0, gcd).max(1);
+        // The highest bin and the common unit of all bins, a slice at a time.
+        let (top, unit) = (0..nz)
+            .into_par_iter()
+            .map(|z| {
+                let mut b = vec![0u16; nx * ny];
+                slice(z, &mut b);
+                b.iter().fold((0, 0), |(t, u), &v| (t.max(v), gcd(u, v)))
+            })
+            .reduce(|| (0, 0), |a, b| (a.0.max(b.0), gcd(a.1, b.1)));
+        let unit = unit.max(1);
         let pairs = if top / unit <= u8::MAX as u16 {
-            Pairs::Narrow(pairs(bins, voxels, dims, unit), unit)
+            Pairs::Narrow(pairs(&slice, voxels, dims, unit), unit)
         } else {
-            Pairs::Wide(pairs(bins, voxels, dims, 1))
+            Pairs::Wide(pairs(&slice, voxels, dims, 1))
         };
         CellRanges { dims, pairs }
     }
@@ -140,6 +162,35 @@ impl CellRanges {
     /// Per cell: does the isosurface at bin `iso` pass through it (with one bin of margin)?
     pub fn iso_mask(&self, iso: usize) -> Vec<bool> {
         self.mask(|l, h| l.saturating_sub(1) <= iso && iso <= h + 1)
+    }
+
+    /// [`CellRanges::visible_mask`] as a distance map's seed: 0 where visible, 255 elsewhere
+    /// (`DistanceMap::from_seed`).
+    pub fn visible_seed(&self, lut: &Lut) -> Vec<u8> {
+        let last = lut.domain.bins - 1;
+        self.seed(|l, h| lut.any_visible(l.saturating_sub(1), (h + 1).min(last)))
+    }
+
+    /// [`CellRanges::iso_mask`] as a distance map's seed.
+    pub fn iso_seed(&self, iso: usize) -> Vec<u8> {
+        self.seed(|l, h| l.saturating_sub(1) <= iso && iso <= h + 1)
+    }
+
+    /// 0 where `test(lo, hi)`, 255 elsewhere, for every cell in parallel.
+    fn seed(&self, test: impl Fn(usize, usize) -> bool + Sync) -> Vec<u8> {
+        let s = |v: bool| if v { 0 } else { u8::MAX };
+        match &self.pairs {
+            Pairs::Narrow(p, u) => {
+                let u = *u as usize;
+                p.par_iter()
+                    .map(|&[l, h]| s(test(l as usize * u, h as usize * u)))
+                    .collect()
+            }
+            Pairs::Wide(p) => p
+                .par_iter()
+                .map(|&[l, h]| s(test(l as usize, h as usize)))
+                .collect(),
+        }
     }
 }
 

@@ -48,19 +48,32 @@ impl DistanceMap {
         DistanceMap { dims, d }
     }
 
-    /// [`DistanceMap::build`] by the separable transform from a mask it takes, and frees after
-    /// its first pass: at most the mask and the map are held at once, a byte each per cell.
-    pub fn build_from(mask: Vec<bool>, dims: [usize; 3]) -> DistanceMap {
+    /// [`DistanceMap::build`] by the separable transform, in the seed's own buffer: `seed` is 0
+    /// where a cell is visible and [`MAX_DISTANCE`] elsewhere, so a map costs one byte a cell
+    /// (and a few slabs of scratch) from mask to result.
+    pub fn from_seed(mut seed: Vec<u8>, dims: [usize; 3]) -> DistanceMap {
         assert_eq!(
-            mask.len(),
+            seed.len(),
             dims[0] * dims[1] * dims[2],
-            "one mask entry per cell"
+            "one seed entry per cell"
         );
-        let g = along_x(&mask, dims[0]);
-        drop(mask);
+        // Pass 1 in place: after the forward sweep a cell is 0 exactly where it is visible (the
+        // distance restarts only there), which the backward sweep reads.
+        seed.par_chunks_mut(dims[0]).for_each(|row| {
+            let mut d = MAX_DISTANCE;
+            for r in row.iter_mut() {
+                d = if *r == 0 { 0 } else { d.saturating_add(1) };
+                *r = d;
+            }
+            let mut d = MAX_DISTANCE;
+            for r in row.iter_mut().rev() {
+                d = if *r == 0 { 0 } else { d.saturating_add(1) };
+                *r = (*r).min(d);
+            }
+        });
         DistanceMap {
             dims,
-            d: across_y_and_z(g, dims),
+            d: across_y_and_z(seed, dims),
         }
     }
 
@@ -79,6 +92,22 @@ impl DistanceMap {
         block: usize,
         algorithm: Algorithm,
     ) -> DistanceMap {
+        Self::coarse_by(mask, |&m| m, dims, block, algorithm)
+    }
+
+    /// [`DistanceMap::coarse`] of a seed ([`DistanceMap::from_seed`]: 0 where visible).
+    pub fn coarse_of_seed(seed: &[u8], dims: [usize; 3], block: usize) -> DistanceMap {
+        Self::coarse_by(seed, |&s| s == 0, dims, block, Algorithm::Separable)
+    }
+
+    /// The coarse map of cells that are visible where `visible` says so.
+    fn coarse_by<T: Sync>(
+        mask: &[T],
+        visible: impl Fn(&T) -> bool + Sync,
+        dims: [usize; 3],
+        block: usize,
+        algorithm: Algorithm,
+    ) -> DistanceMap {
         let bd = dims.map(|n| n.div_ceil(block));
         // One slab of blocks (block z) per task: its cells are z slices bz*block.. of the mask.
         let mut coarse = vec![false; bd[0] * bd[1] * bd[2]];
@@ -92,7 +121,7 @@ impl DistanceMap {
                     for (y, row) in mask[slice * z..][..slice].chunks_exact(dims[0]).enumerate() {
                         let out = &mut slab[bd[0] * (y / block)..][..bd[0]];
                         for (o, cells) in out.iter_mut().zip(row.chunks(block)) {
-                            *o |= cells.iter().any(|&m| m);
+                            *o |= cells.iter().any(&visible);
                         }
                     }
                 }
@@ -351,7 +380,14 @@ mod tests {
             let want = brute(&mask, [nx, ny, nz]);
             prop_assert_eq!(&two_pass(&mask, [nx, ny, nz]), &want);
             prop_assert_eq!(&separable(&mask, [nx, ny, nz]), &want);
-            prop_assert_eq!(&DistanceMap::build_from(mask, [nx, ny, nz]).d, &want);
+            let seed = mask.iter().map(|&m| if m { 0 } else { MAX_DISTANCE }).collect();
+            prop_assert_eq!(&DistanceMap::from_seed(seed, [nx, ny, nz]).d, &want);
+            let seed: Vec<u8> = mask.iter().map(|&m| if m { 0 } else { MAX_DISTANCE }).collect();
+            let (a, b) = (
+                DistanceMap::coarse(&mask, [nx, ny, nz], 2, Algorithm::Separable),
+                DistanceMap::coarse_of_seed(&seed, [nx, ny, nz], 2),
+            );
+            prop_assert_eq!(a.d, b.d);
         }
     }
 
@@ -391,7 +427,11 @@ mod tests {
         assert!(want.contains(&255) && want.iter().any(|&d| d > 200 && d < 255));
         assert_eq!(separable(&mask, dims), want);
         assert_eq!(two_pass(&mask, dims), want);
-        assert_eq!(DistanceMap::build_from(mask, dims).d, want);
+        let seed = mask
+            .iter()
+            .map(|&m| if m { 0 } else { MAX_DISTANCE })
+            .collect();
+        assert_eq!(DistanceMap::from_seed(seed, dims).d, want);
     }
 
     #[test]

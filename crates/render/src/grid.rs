@@ -510,24 +510,30 @@ impl<L: Layout> AnyGrid<L> {
         (grid, domain)
     }
 
-    /// Per voxel (x fastest), the table bin of its value: input to the cell ranges.
-    pub fn voxel_bins(&self, domain: &Domain) -> Vec<u16> {
-        fn bins<W: Word, L: Layout>(g: &SampleGrid<W, L>, d: &Domain) -> Vec<u16> {
-            let [nx, ny, nz] = g.dims;
-            let mut out = vec![0u16; nx * ny * nz];
-            out.par_chunks_mut(nx * ny).enumerate().for_each(|(z, sl)| {
-                for y in 0..ny {
-                    for x in 0..nx {
-                        sl[x + nx * y] = d.bin(g.voxel(x, y, z)) as u16;
-                    }
+    /// The stored voxels along x, y, z.
+    pub fn dims(&self) -> [usize; 3] {
+        match self {
+            AnyGrid::I8(g) => g.dims(),
+            AnyGrid::I16(g) => g.dims(),
+            AnyGrid::F32(g) => g.dims(),
+        }
+    }
+
+    /// The table bins of the voxels of slice `z` (x fastest) into `out`: the cell ranges are
+    /// built from them a few slices at a time.
+    pub fn slice_bins(&self, domain: &Domain, z: usize, out: &mut [u16]) {
+        fn bins<W: Word, L: Layout>(g: &SampleGrid<W, L>, d: &Domain, z: usize, out: &mut [u16]) {
+            let [nx, ny, _] = g.dims;
+            for y in 0..ny {
+                for x in 0..nx {
+                    out[x + nx * y] = d.bin(g.voxel(x, y, z)) as u16;
                 }
-            });
-            out
+            }
         }
         match self {
-            AnyGrid::I8(g) => bins(g, domain),
-            AnyGrid::I16(g) => bins(g, domain),
-            AnyGrid::F32(g) => bins(g, domain),
+            AnyGrid::I8(g) => bins(g, domain, z, out),
+            AnyGrid::I16(g) => bins(g, domain, z, out),
+            AnyGrid::F32(g) => bins(g, domain, z, out),
         }
     }
 }
@@ -599,9 +605,11 @@ mod tests {
     fn bins_follow_the_domain() {
         let v = ramp([4, 4, 4]);
         let (g, d) = AnyGrid::<Bricked>::new(&v);
-        let b = g.voxel_bins(&d);
+        let mut b = [0u16; 16];
+        g.slice_bins(&d, 0, &mut b);
         assert_eq!(b[0], 0);
-        assert_eq!(b[63] as usize, d.bin(3.0 + 6.0 + 9.0 - 128.0));
-        assert_eq!(d.physical(b[63] as usize), 18.0);
+        g.slice_bins(&d, 3, &mut b);
+        assert_eq!(b[15] as usize, d.bin(3.0 + 6.0 + 9.0 - 128.0));
+        assert_eq!(d.physical(b[15] as usize), 18.0);
     }
 }

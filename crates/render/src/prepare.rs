@@ -5,7 +5,7 @@
 
 use std::time::Instant;
 
-use vge_accel::{Algorithm, DistanceMap};
+use vge_accel::DistanceMap;
 use vge_transfer::{Lut, TransferFunction};
 
 use crate::renderer::Renderer;
@@ -18,9 +18,8 @@ pub struct Prepared {
     pub lut: Lut,
     /// The table at unit distance (projection modes).
     pub(crate) unit_lut: Lut,
-    /// The distance map, when leaping.
-    pub dist: Option<DistanceMap>,
-    /// The same in the grid's cell order (read by the walk).
+    /// The cell distance map when leaping, in the grid's cell order (read by the walk; the map
+    /// in x-fastest order it is made from is not kept).
     cells: Option<Vec<u8>>,
     /// The distance map of blocks of `BLOCK`³ cells.
     blocks: Option<DistanceMap>,
@@ -80,12 +79,13 @@ impl Renderer {
         let unit_lut = Lut::new(tf, self.domain, tf.unit_distance);
         let leap = s.leaps();
         let t0 = Instant::now();
+        // The mask as the distance map's seed (0 where visible), transformed in its own buffer.
         let mask = match s.mode {
             _ if !leap => None,
-            Mode::Composite => Some(self.ranges.visible_mask(&lut)),
+            Mode::Composite => Some(self.ranges.visible_seed(&lut)),
             Mode::Iso(v) => Some(
                 self.ranges
-                    .iso_mask(self.domain.bin((v - self.domain.offset) as f32)),
+                    .iso_seed(self.domain.bin((v - self.domain.offset) as f32)),
             ),
             // Projections look at every value; emptiness under the TF does not bound them.
             Mode::Mip | Mode::Minip | Mode::Average => None,
@@ -94,8 +94,8 @@ impl Renderer {
         let t1 = Instant::now();
         let blocks = mask
             .as_ref()
-            .map(|m| DistanceMap::coarse(m, self.ranges.dims, BLOCK, Algorithm::Separable));
-        let dist = mask.map(|m| DistanceMap::build_from(m, self.ranges.dims));
+            .map(|m| DistanceMap::coarse_of_seed(m, self.ranges.dims, BLOCK));
+        let dist = mask.map(|m| DistanceMap::from_seed(m, self.ranges.dims));
         let cells = dist.as_ref().map(|d| self.cell_order(&d.d));
         let distance_ms = t1.elapsed().as_secs_f64() * 1e3;
         let t2 = Instant::now();
@@ -113,7 +113,6 @@ impl Renderer {
         Prepared {
             lut,
             unit_lut,
-            dist,
             cells,
             blocks,
             codes,
@@ -133,6 +132,6 @@ impl Renderer {
         p.tf == *tf
             && p.mode == s.mode
             && p.step == s.step
-            && (p.dist.is_some() == leap || !matches!(s.mode, Mode::Composite | Mode::Iso(_)))
+            && (p.cells.is_some() == leap || !matches!(s.mode, Mode::Composite | Mode::Iso(_)))
     }
 }

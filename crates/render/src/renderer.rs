@@ -120,20 +120,23 @@ impl Renderer {
 
     /// Like [`Renderer::new`] with a chosen memory layout.
     pub fn with_layout(volume: &Volume, layout: MemoryLayout) -> Renderer {
-        let (grid, domain, bins) = match layout {
+        // The bins are per stored voxel (a one-voxel-thin axis is stored twice), made a few
+        // slices at a time: never a bin per voxel at once.
+        fn ranges<L: Layout>(g: &AnyGrid<L>, d: &Domain) -> CellRanges {
+            CellRanges::from_slices(g.dims(), |z, out| g.slice_bins(d, z, out))
+        }
+        let (grid, domain, ranges) = match layout {
             MemoryLayout::Bricked => {
                 let (g, d) = AnyGrid::<Bricked>::new(volume);
-                let b = g.voxel_bins(&d);
-                (Grids::Bricked(g), d, b)
+                let r = ranges(&g, &d);
+                (Grids::Bricked(g), d, r)
             }
             MemoryLayout::Linear => {
                 let (g, d) = AnyGrid::<Linear>::new(volume);
-                let b = g.voxel_bins(&d);
-                (Grids::Linear(g), d, b)
+                let r = ranges(&g, &d);
+                (Grids::Linear(g), d, r)
             }
         };
-        // The bins are per stored voxel: a one-voxel-thin axis is stored twice.
-        let ranges = CellRanges::from_voxel_bins(&bins, with_grid!(&grid, g => g.dims()));
         Renderer {
             grid,
             domain,
