@@ -228,9 +228,14 @@ pub struct RenderState {
     #[serde(with = "names")]
     pub accel: Accel,
     /// How the segments between samples are integrated, by name. A file from before it was
-    /// written (when the rectangle rule was the only default) takes the rectangle rule, so that
-    /// it still renders exactly as it did; new sessions start with refinement.
-    #[serde(with = "names", default = "RenderState::legacy_integrator")]
+    /// written (when the rectangle rule was the default) takes the rectangle rule, so that it
+    /// still renders exactly as it did; the rectangle rule is therefore not written, and older
+    /// files are written back unchanged. New sessions start with refinement.
+    #[serde(
+        with = "names",
+        default = "RenderState::legacy_integrator",
+        skip_serializing_if = "RenderState::is_legacy_integrator"
+    )]
     pub integrator: Integrator,
     pub epsilon: f32,
     /// Sample distance in units of the smallest voxel spacing.
@@ -280,6 +285,11 @@ impl RenderState {
     /// The integrator of a session file that names none.
     fn legacy_integrator() -> Integrator {
         Integrator::Rectangle
+    }
+
+    /// True for [`RenderState::legacy_integrator`] (not written).
+    fn is_legacy_integrator(i: &Integrator) -> bool {
+        *i == Self::legacy_integrator()
     }
 
     /// The blend mode: the name with the isovalue if the name is `iso`.
@@ -529,6 +539,8 @@ mod tests {
         assert!(!old.contains("integrator"), "{old}");
         let back = Session::from_json(&old, "old.json").unwrap();
         assert_eq!(back.render.integrator, Integrator::Rectangle);
+        // Written back unchanged: the rectangle rule is what a file without the field means.
+        assert_eq!(back.to_json(), old);
     }
 
     #[test]
