@@ -535,7 +535,11 @@ mod tests {
         );
         let json = s.to_json();
         assert!(json.contains("\"integrator\": \"refined\""), "{json}");
-        let old = json.replace("\"integrator\": \"refined\",", "");
+        let old: String = json
+            .lines()
+            .filter(|l| !l.contains("\"integrator\""))
+            .map(|l| format!("{l}\n"))
+            .collect();
         assert!(!old.contains("integrator"), "{old}");
         let back = Session::from_json(&old, "old.json").unwrap();
         assert_eq!(back.render.integrator, Integrator::Rectangle);
