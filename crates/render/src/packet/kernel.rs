@@ -187,29 +187,37 @@ impl<S: Isa> Packet<S> {
     /// The ready lanes' samples: cube, table, shading, compositing, termination.
     #[inline(always)]
     fn sample(&mut self, x: S, f: &PacketFrame<'_>) {
-        let (one, ones) = (x.splat(1.0), x.splat_i(1));
+        let ones = x.splat_i(1);
         let sample = self.take_ready(x);
-        let c = &mut self.counts;
-        let s = sample_cube(x, f, self.word, self.fr, sample);
-        let (mut alpha, mut rgb, visible, bin) = classify(x, f, s[0], sample);
-        let gv = [s[1], s[2], s[3]];
-        if (f.shading || f.gradient.is_some()) && x.bits(visible) != 0 {
-            let mag = magnitude(x, f, gv);
-            if let Some(g) = &f.gradient {
-                alpha = gradient_opacity(x, g, mag, bin, self.r.step, alpha, visible).0;
-            }
-            if f.shading {
-                rgb = shade(x, f, gv, mag, rgb, visible, self.r.l, self.r.h);
-            }
+        let o = optics(x, f, &self.r, self.word, self.fr, sample);
+        let stop = self.composite(x, f, o.visible, o.alpha, o.rgb);
+        if x.bits(stop) != 0 {
+            self.counts[3] = x.add_on_i(stop, self.counts[3], ones);
+            self.live = x.andnot(self.live, stop);
         }
-        // composite_segment.
+        self.k = x.add_on_i(x.andnot(sample, stop), self.k, ones);
+    }
+
+    /// `Accum::add` (`composite_segment`) on the lanes of `m`: a segment of opacity `alpha` and
+    /// colour `rgb`; the lanes that reached the termination opacity (their remaining
+    /// transmittance takes the segment's colour).
+    #[inline(always)]
+    fn composite(
+        &mut self,
+        x: S,
+        f: &PacketFrame<'_>,
+        m: S::M,
+        alpha: S::F,
+        rgb: [S::F; 3],
+    ) -> S::M {
+        let one = x.splat(1.0);
         let acc = self.acc;
         let wgt = x.mul(x.sub(one, acc), alpha);
         for (c, v) in self.rgb.iter_mut().zip(rgb) {
-            *c = x.add_on(visible, *c, x.mul(wgt, v));
+            *c = x.add_on(m, *c, x.mul(wgt, v));
         }
-        let acc = x.add_on(visible, acc, wgt);
-        let stop = x.andnot(visible, x.lt(acc, x.splat(f.ert)));
+        let acc = x.add_on(m, acc, wgt);
+        let stop = x.andnot(m, x.lt(acc, x.splat(f.ert)));
         self.acc = acc;
         if x.bits(stop) != 0 {
             let rest = x.sub(one, acc);
@@ -217,10 +225,8 @@ impl<S: Isa> Packet<S> {
                 *c = x.add_on(stop, *c, x.mul(rest, v));
             }
             self.acc = x.blend(stop, acc, one);
-            c[3] = x.add_on_i(stop, c[3], ones);
-            self.live = x.andnot(self.live, stop);
         }
-        self.k = x.add_on_i(x.andnot(sample, stop), self.k, ones);
+        stop
     }
 
     /// A projection's samples (`Projection::sample`): the value only; maximum, minimum and f64
@@ -296,6 +302,54 @@ fn packets<S: Isa>(
         let at = i * S::LANES;
         let n = (rays.n - at).min(S::LANES);
         p.finish(x, &mut out[at..at + n], work);
+    }
+}
+
+/// What a sample is optically, lane by lane (`Classifier::classify`).
+struct Optics<S: Isa> {
+    /// Opacity of one step (gradient opacity applied).
+    alpha: S::F,
+    /// Colour, shaded.
+    rgb: [S::F; 3],
+    /// The sampling lanes whose table entry is not transparent.
+    visible: S::M,
+    /// The table bins.
+    bin: S::I,
+    /// Gradient opacity's factor, when the table has it.
+    factor: Option<S::F>,
+}
+
+/// The optics of each lane of `sample` at its cube's first word `word` and fraction `fr`: the
+/// trilinear value and gradient, the table, gradient opacity and shading on the visible lanes.
+#[inline(always)]
+fn optics<S: Isa>(
+    x: S,
+    f: &PacketFrame<'_>,
+    r: &Lanes<S>,
+    word: S::I,
+    fr: [S::F; 3],
+    sample: S::M,
+) -> Optics<S> {
+    let s = sample_cube(x, f, word, fr, sample);
+    let (mut alpha, mut rgb, visible, bin) = classify(x, f, s[0], sample);
+    let mut factor = None;
+    let gv = [s[1], s[2], s[3]];
+    if (f.shading || f.gradient.is_some()) && x.bits(visible) != 0 {
+        let mag = magnitude(x, f, gv);
+        if let Some(g) = &f.gradient {
+            let (a, k) = gradient_opacity(x, g, mag, bin, r.step, alpha, visible);
+            (alpha, factor) = (a, Some(k));
+        }
+        if f.shading {
+            rgb = shade(x, f, gv, mag, rgb, visible, r.l, r.h);
+        }
+    }
+    Optics {
+        alpha,
+        rgb,
+        visible,
+        bin,
+        factor,
     }
 }
 

@@ -11,9 +11,7 @@
 //! rule does, wherever its lanes are in their trees. A lane's place in its tree is the node's
 //! start and width in eighths of the interval and the right ends of the nodes on its path.
 
-use super::{
-    Lanes, Packet, classify, exp_neg, gradient_opacity, locate_at, magnitude, sample_cube, shade,
-};
+use super::{Lanes, Packet, exp_neg, locate_at, optics};
 use crate::packet::PacketFrame;
 use crate::packet::isa::Isa;
 use crate::refine::MAX_REFINEMENT;
@@ -92,30 +90,21 @@ fn end_at<S: Isa>(
     sample: S::M,
 ) -> EndV<S> {
     let zero = x.splat(0.0);
-    let s = sample_cube(x, f, word, fr, sample);
-    let (mut alpha, mut rgb, visible, bin) = classify(x, f, s[0], sample);
+    let o = optics(x, f, r, word, fr, sample);
     // SAFETY: classify's bins are below the colour table's length, which the extinction table
     // shares (asserted by PacketFrame::new).
-    let mut sigma = unsafe { x.gather_f(f.sigma.as_ptr(), bin, visible) };
-    let gv = [s[1], s[2], s[3]];
-    if (f.shading || f.gradient.is_some()) && x.bits(visible) != 0 {
-        let mag = magnitude(x, f, gv);
-        if let Some(g) = &f.gradient {
-            let (a, factor) = gradient_opacity(x, g, mag, bin, r.step, alpha, visible);
-            alpha = a;
-            sigma = x.blend(visible, sigma, x.mul(sigma, factor));
-        }
-        if f.shading {
-            rgb = shade(x, f, gv, mag, rgb, visible, r.l, r.h);
-        }
+    let mut sigma = unsafe { x.gather_f(f.sigma.as_ptr(), o.bin, o.visible) };
+    if let Some(factor) = o.factor {
+        sigma = x.blend(o.visible, sigma, x.mul(sigma, factor));
     }
-    let seen = x.and(visible, x.and(x.gt(alpha, zero), x.gt(sigma, zero)));
+    let seen = x.and(o.visible, x.and(x.gt(o.alpha, zero), x.gt(sigma, zero)));
+    let mut rgb = o.rgb;
     for c in rgb.iter_mut() {
         *c = x.blend(seen, zero, *c);
     }
     EndV {
         sigma: x.blend(seen, zero, sigma),
-        alpha: x.blend(seen, zero, alpha),
+        alpha: x.blend(seen, zero, o.alpha),
         rgb,
     }
 }
@@ -335,36 +324,6 @@ impl<S: Isa> Packet<S> {
             self.live = x.andnot(self.live, stop);
             self.rf.on = x.andnot(self.rf.on, stop);
         }
-    }
-
-    /// `Accum::add` (`composite_segment`) on the lanes of `m`; the lanes that reached the
-    /// termination opacity.
-    #[inline(always)]
-    fn composite(
-        &mut self,
-        x: S,
-        f: &PacketFrame<'_>,
-        m: S::M,
-        alpha: S::F,
-        rgb: [S::F; 3],
-    ) -> S::M {
-        let one = x.splat(1.0);
-        let acc = self.acc;
-        let wgt = x.mul(x.sub(one, acc), alpha);
-        for (c, v) in self.rgb.iter_mut().zip(rgb) {
-            *c = x.add_on(m, *c, x.mul(wgt, v));
-        }
-        let acc = x.add_on(m, acc, wgt);
-        let stop = x.andnot(m, x.lt(acc, x.splat(f.ert)));
-        self.acc = acc;
-        if x.bits(stop) != 0 {
-            let rest = x.sub(one, acc);
-            for (c, v) in self.rgb.iter_mut().zip(rgb) {
-                *c = x.add_on(stop, *c, x.mul(rest, v));
-            }
-            self.acc = x.blend(stop, acc, one);
-        }
-        stop
     }
 
     /// `Refined::trapezoid` on the lanes of `m`: the trapezoid rule on extinction between ends
