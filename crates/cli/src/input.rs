@@ -58,7 +58,8 @@ pub struct LoadArgs {
     pub max_voxels: u64,
 }
 
-fn parse_list<T: std::str::FromStr>(s: &str, what: &str) -> Result<[T; 3], String> {
+/// Three comma-separated `what`s.
+pub(crate) fn parse_list<T: std::str::FromStr>(s: &str, what: &str) -> Result<[T; 3], String> {
     let v: Vec<&str> = s.split(',').map(str::trim).collect();
     if v.len() != 3 {
         return Err(format!(
@@ -80,7 +81,8 @@ fn parse_dims(s: &str) -> Result<[u64; 3], String> {
     Ok(d)
 }
 
-fn parse_spacing(s: &str) -> Result<[f64; 3], String> {
+/// Three positive, finite spacings X,Y,Z.
+pub(crate) fn parse_spacing(s: &str) -> Result<[f64; 3], String> {
     let d = parse_list::<f64>(s, "spacings")?;
     if d.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
         return Err("spacings must be positive and finite".into());

@@ -17,6 +17,8 @@ use anyhow::{Result, bail};
 use rayon::prelude::*;
 use vge_volume::{DType, Geometry};
 
+use crate::input::{parse_list, parse_spacing};
+
 /// The largest extent along an axis.
 const MAX_EXTENT: usize = 1 << 16;
 
@@ -56,41 +58,16 @@ pub enum Kind {
     Turbulence,
 }
 
+/// N (a cube) or NX,NY,NZ, each 1..=MAX_EXTENT.
 fn parse_dims(s: &str) -> Result<[usize; 3], String> {
-    let v: Vec<&str> = s.split(',').collect();
-    let n: Vec<usize> = v
-        .iter()
-        .map(|t| {
-            t.trim()
-                .parse::<usize>()
-                .map_err(|_| format!("'{t}' is not a count"))
-        })
-        .collect::<Result<_, _>>()?;
-    let d = match n[..] {
-        [a] => [a; 3],
-        [a, b, c] => [a, b, c],
-        _ => return Err("give N or NX,NY,NZ".into()),
+    let d = match s.trim().parse::<usize>() {
+        Ok(n) => [n; 3],
+        Err(_) => parse_list::<usize>(s, "sizes")?,
     };
     if d.iter().any(|&x| !(1..=MAX_EXTENT).contains(&x)) {
         return Err(format!("each extent must be 1..={MAX_EXTENT}"));
     }
     Ok(d)
-}
-
-fn parse_spacing(s: &str) -> Result<[f64; 3], String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|t| {
-            t.trim()
-                .parse::<f64>()
-                .map_err(|_| format!("'{t}' is not a number"))
-        })
-        .collect::<Result<_, _>>()?;
-    match v[..] {
-        [x, y, z] if [x, y, z].iter().all(|v| v.is_finite() && *v > 0.0) => Ok([x, y, z]),
-        [_, _, _] => Err("spacings must be finite and positive".into()),
-        _ => Err("give X,Y,Z".into()),
-    }
 }
 
 /// splitmix64: a well-mixed 64-bit hash.
