@@ -196,26 +196,14 @@ impl App {
         changed |= ui
             .add(egui::Slider::new(&mut r.ert, 0.5..=1.0).text("termination"))
             .changed();
-        egui::ComboBox::from_label("acceleration")
-            .selected_text(r.accel.name())
-            .show_ui(ui, |ui| {
-                for a in Accel::ALL {
-                    if ui.selectable_label(r.accel == *a, a.name()).clicked() {
-                        r.accel = *a;
-                        changed = true;
-                    }
-                }
-            });
-        egui::ComboBox::from_label("integrator")
-            .selected_text(r.integrator.name())
-            .show_ui(ui, |ui| {
-                for i in Integrator::ALL {
-                    if ui.selectable_label(r.integrator == *i, i.name()).clicked() {
-                        r.integrator = *i;
-                        changed = true;
-                    }
-                }
-            });
+        changed |= choose(ui, "acceleration", &mut r.accel, Accel::ALL, Accel::name);
+        changed |= choose(
+            ui,
+            "integrator",
+            &mut r.integrator,
+            Integrator::ALL,
+            Integrator::name,
+        );
         if r.accel == Accel::Adaptive {
             changed |= ui
                 .add(
@@ -333,4 +321,26 @@ impl App {
 fn help(ui: &mut egui::Ui) {
     ui.small("left-drag orbit · wheel / right-drag zoom · middle-drag pan");
     ui.small("X Y Z (shift: opposite) axis views · R reset · P projection · S screenshot");
+}
+
+/// A menu of `choices` (named by `name`) labelled `label` for `value`: true when one was picked.
+fn choose<T: Copy + PartialEq>(
+    ui: &mut egui::Ui,
+    label: &str,
+    value: &mut T,
+    choices: &[T],
+    name: fn(T) -> &'static str,
+) -> bool {
+    let mut changed = false;
+    egui::ComboBox::from_label(label)
+        .selected_text(name(*value))
+        .show_ui(ui, |ui| {
+            for &c in choices {
+                if ui.selectable_label(*value == c, name(c)).clicked() {
+                    *value = c;
+                    changed = true;
+                }
+            }
+        });
+    changed
 }
