@@ -73,9 +73,11 @@ impl Stats {
 
 /// About how many bytes a [`Renderer`] of a volume of `dims` voxels of type `dtype` holds, with
 /// the maps a frame prepares: the sample grid's words (value and gradient, 4, 8 or 16 bytes as
-/// the type needs) in bricks with their one-voxel apron, the per-voxel bins it is built from, and
-/// per cell the value ranges, distance and step maps. The volume itself is not counted. For the
-/// check against a memory budget before a renderer is built; saturates rather than overflows.
+/// the type needs) in bricks with their one-voxel apron, two bytes a voxel of headroom (once the
+/// table bin of every voxel, which the cell ranges are no longer built from), and per cell the
+/// value ranges, distance and step maps: an upper bound. The volume itself is not counted. For
+/// the check against a memory budget before a renderer is built; saturates rather than
+/// overflows.
 pub fn memory_estimate(dims: [usize; 3], dtype: vge_volume::DType) -> u64 {
     use vge_volume::DType;
     let stored = dims.map(|n| n.max(2) as u64);
