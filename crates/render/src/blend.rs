@@ -35,6 +35,11 @@ impl Projection {
         }
     }
 
+    /// The maximum, minimum, f64 sum and count of the values seen.
+    pub fn parts(&self) -> (f32, f32, f64, u64) {
+        (self.max, self.min, self.sum, self.n)
+    }
+
     /// The projected value of `mode` (MIP, MinIP or average), or `None` if the ray saw nothing.
     pub fn value(&self, mode: Mode) -> Option<f32> {
         if self.n == 0 {

@@ -58,9 +58,10 @@ impl<const LOG: bool> Accum<LOG> {
         self.n = 0;
     }
 
-    /// The pixel over background `bg`.
-    pub fn pixel(&self, bg: [f32; 3]) -> [f32; 3] {
-        over_background(self.c, self.a, bg)
+    /// What `end` makes of the composited colour and opacity (a pixel or a part).
+    #[inline(always)]
+    pub fn ended<T>(&self, end: &impl Fn([f32; 3], f32) -> T) -> T {
+        end(self.c, self.a)
     }
 }
 

@@ -485,12 +485,12 @@ fn shift_of(dtype: DType) -> f32 {
 }
 
 impl<L: Layout> AnyGrid<L> {
-    /// Builds the grid of `volume` and the table domain of its sample values.
-    pub fn new(volume: &Volume) -> (AnyGrid<L>, Domain) {
+    /// Builds the grid of `volume` and the table domain of sample values over `range` (the
+    /// volume's own, or a whole volume's for a brick of it).
+    pub fn new(volume: &Volume, range: (f64, f64)) -> (AnyGrid<L>, Domain) {
         let dims = volume.dims();
         let dtype = volume.dtype();
         let shift = shift_of(dtype);
-        let range = volume.range();
         let (lo, hi) = range;
         let integer = !dtype.is_float();
         let domain = Domain::new(
@@ -561,10 +561,10 @@ mod tests {
     #[test]
     fn trilinear_reproduces_linear_fields_in_both_layouts() {
         let v = ramp([19, 11, 10]);
-        let (AnyGrid::I8(lin), _) = AnyGrid::<Linear>::new(&v) else {
+        let (AnyGrid::I8(lin), _) = AnyGrid::<Linear>::new(&v, v.range()) else {
             panic!()
         };
-        let (AnyGrid::I8(bri), _) = AnyGrid::<Bricked>::new(&v) else {
+        let (AnyGrid::I8(bri), _) = AnyGrid::<Bricked>::new(&v, v.range()) else {
             panic!()
         };
         for p in [
@@ -604,7 +604,7 @@ mod tests {
     #[test]
     fn bins_follow_the_domain() {
         let v = ramp([4, 4, 4]);
-        let (g, d) = AnyGrid::<Bricked>::new(&v);
+        let (g, d) = AnyGrid::<Bricked>::new(&v, v.range());
         let mut b = [0u16; 16];
         g.slice_bins(&d, 0, &mut b);
         assert_eq!(b[0], 0);

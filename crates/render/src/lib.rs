@@ -31,6 +31,7 @@
 #![deny(missing_docs)]
 
 mod blend;
+mod brick;
 mod camera;
 mod classify;
 mod composite;
@@ -38,6 +39,7 @@ mod grid;
 mod image;
 mod metrics;
 mod packet;
+mod part;
 mod prepare;
 mod rays;
 mod refine;
@@ -50,6 +52,7 @@ mod tile;
 mod trace;
 mod walk;
 
+pub use brick::{Brick, KdTree, SplitError, ghost_layers, radix_factors};
 pub use camera::{
     AxisView, Camera, CameraError, FOV_DEGREES, MAX_ZOOM, Orbit, Projection, RayGen, Up, bounds,
 };
@@ -60,8 +63,9 @@ pub use image::{
 };
 pub use metrics::{Metrics, SizeMismatch, compare, heatmap, ssim};
 pub use packet::PacketWork;
+pub use part::{Part, empty_part, merge};
 pub use prepare::Prepared;
-pub use renderer::{Frame, Renderer, Stats, memory_estimate};
+pub use renderer::{Frame, PartFrame, Renderer, Stats, memory_estimate};
 pub use settings::{
     Accel, DEFAULT_EPSILON, DEFAULT_ERT, DEFAULT_REFINE_TOLERANCE, Encoder, Integrator,
     MAX_CLIP_PLANES, MAX_STEP_VOXELS, MIN_STEP_VOXELS, MemoryLayout, Mode, ModeError,

@@ -7,7 +7,7 @@
 
 use crate::camera::RayGen;
 use crate::shade::ShadeFrame;
-use crate::walk::{IndexRay, RaySpace, lattice, plane_span};
+use crate::walk::{IndexRay, RaySpace, lattice, plane_span, span_in};
 
 /// The most rays in a bundle.
 pub(crate) const MAX_RAYS: usize = crate::tile::BUNDLE * crate::tile::BUNDLE;
@@ -41,6 +41,10 @@ pub(crate) struct BundleRays {
     pub h: [[f32; LEN]; 3],
     /// The unit world direction, per axis.
     world: [[f64; LEN]; 3],
+    /// `IndexRay::shift` (the same for every ray).
+    pub shift: [f32; 3],
+    /// `IndexRay::tail`, as 0 or 1.
+    pub tail: [u32; LEN],
 }
 
 /// Per-ray inputs and intermediates, f64 arrays of a bundle.
@@ -108,6 +112,8 @@ impl BundleRays {
             l: [[0.0; LEN]; 3],
             h: [[0.0; LEN]; 3],
             world: [[0.0; LEN]; 3],
+            shift: [0.0; 3],
+            tail: [0; LEN],
         };
         // The lattices: vectorizable.
         for i in 0..MAX_RAYS {
@@ -123,6 +129,9 @@ impl BundleRays {
             r.leap_scale[i] = ray.leap_scale;
             r.k_first[i] = ray.k_first;
             r.k_last[i] = ray.k_last;
+        }
+        if space.seams.is_some() {
+            r.seams(space, (&oi, &di), &t1, (&o, &d), &off, step);
         }
         // The shading vectors: vectorizable.
         let light = shade.light_dir();
@@ -141,6 +150,48 @@ impl BundleRays {
         r
     }
 
+    /// A brick's rays: a lattice point on a seam belongs to the brick the ray enters there, so
+    /// a ray that leaves through a seam does not keep a last point that lies on it; with
+    /// `Seams::tail` it walks on to the next point of the whole ray (in the next brick, within
+    /// the ghost layers), which closes its last interval.
+    #[inline(never)]
+    fn seams(
+        &mut self,
+        space: &RaySpace,
+        (oi, di): (&[Lane64; 3], &[Lane64; 3]),
+        t1: &Lane64,
+        (o, d): (&[Lane64; 3], &[Lane64; 3]),
+        off: &Lane64,
+        step: f64,
+    ) {
+        let seams = space.seams.as_ref().expect("a brick's seams");
+        self.shift = seams.shift.map(|x| x as f32);
+        for i in 0..self.n {
+            let io = [oi[0][i], oi[1][i], oi[2][i]];
+            let id = [di[0][i], di[1][i], di[2][i]];
+            let (mut w0, mut w1) = span_in(seams.lo, seams.hi, io, id);
+            for p in &space.planes {
+                let (wo, wd) = ([o[0][i], o[1][i], o[2][i]], [d[0][i], d[1][i], d[2][i]]);
+                (w0, w1) = plane_span(p, wo, wd, w0, w1);
+            }
+            let (kf, kl) = (self.k_first[i], self.k_last[i]);
+            if kf > kl || t1[i] >= w1 {
+                continue;
+            }
+            // Leaves through a seam: a last point exactly on it is the next brick's.
+            let q = (t1[i] - off[i]) / step;
+            let kl = if q == q.floor() && kl > 0 { kl - 1 } else { kl };
+            let whole_last = ((w1 - off[i]) / step).floor();
+            if kl < kf {
+                (self.k_first[i], self.k_last[i]) = (1, 0);
+            } else if seams.tail && ((kl + 1) as f64) <= whole_last {
+                (self.k_last[i], self.tail[i]) = (kl + 1, 1);
+            } else {
+                self.k_last[i] = kl;
+            }
+        }
+    }
+
     /// Ray `i` (below `n`) as an index ray, with its unit world direction.
     #[inline(always)]
     pub fn ray(&self, i: usize) -> (IndexRay, [f64; 3]) {
@@ -153,6 +204,8 @@ impl BundleRays {
             k_last: self.k_last[i],
             inv_linf: self.inv_linf[i],
             leap_scale: self.leap_scale[i],
+            shift: self.shift,
+            tail: self.tail[i] != 0,
         };
         (ray, [self.world[0][i], self.world[1][i], self.world[2][i]])
     }

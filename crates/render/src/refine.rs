@@ -85,9 +85,10 @@ impl<'a, W: Word, L: Layout> Refined<'a, W, L> {
         }
     }
 
-    /// The pixel over background `bg`.
-    pub fn pixel(&self, bg: [f32; 3]) -> [f32; 3] {
-        self.acc.pixel(bg)
+    /// What `end` makes of the composited colour and opacity (a pixel or a part).
+    #[inline(always)]
+    pub fn ended<T>(&self, end: &impl Fn([f32; 3], f32) -> T) -> T {
+        self.acc.ended(end)
     }
 }
 
@@ -184,8 +185,10 @@ impl<W: Word, L: Layout> Visitor for Refined<'_, W, L> {
     }
 
     fn end(&mut self) {
-        // The last sample stands for one step, as in the rectangle rule.
+        // The last sample stands for one step, as in the rectangle rule; a brick's ray that
+        // goes on into the next brick (its tail) has closed its last interval at that point.
         if let Some((_, _, e)) = self.open.take()
+            && !self.ray.tail
             && e.seen[0] > 0.0
             && !self.done
         {

@@ -10,16 +10,18 @@ use vge_accel::CellRanges;
 use vge_transfer::Domain;
 use vge_volume::{Geometry, Volume};
 
+use crate::brick::Brick;
 use crate::camera::Camera;
 use crate::grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
 use crate::image::Image;
 use crate::packet::{PacketFrame, PacketWork};
+use crate::part::Part;
 use crate::prepare::Prepared;
 use crate::settings::{MemoryLayout, Settings};
 use crate::shade::ShadeFrame;
 use crate::tile::{BUNDLE, Ctx, Tile};
 use crate::trace::{FrameTrace, Trace};
-use crate::walk::{Counts, Medium, RaySpace};
+use crate::walk::{Counts, Medium, RaySpace, Seams};
 
 /// The sample grid in one of its layouts and storage types.
 pub(crate) enum Grids {
@@ -104,6 +106,17 @@ pub struct Renderer {
     range: (f64, f64),
     pub(crate) ranges: CellRanges,
     voxels: u64,
+    /// When the grid is a brick of a larger volume: where it lies (`geometry` is the whole's).
+    brick: Option<Brick>,
+}
+
+/// A brick's frame: each pixel's part (row by row), to be composited with the other bricks'
+/// in visibility order ([`crate::merge`]) and made a picture by [`Renderer::finish`].
+pub struct PartFrame {
+    /// One part per pixel.
+    pub parts: Vec<Part>,
+    /// The brick's cost.
+    pub stats: Stats,
 }
 
 /// A rendered frame.
@@ -122,6 +135,30 @@ impl Renderer {
 
     /// Like [`Renderer::new`] with a chosen memory layout.
     pub fn with_layout(volume: &Volume, layout: MemoryLayout) -> Renderer {
+        Self::build(volume, volume.range(), layout, None)
+    }
+
+    /// The renderer of one brick of a larger volume: `volume` holds the brick's voxels (its
+    /// ghost layers included, from [`Brick::start`]), `brick` says where they lie. Its frames
+    /// ([`Renderer::render_parts`]) are the whole volume's rays clipped to the brick's box.
+    /// Panics if the voxels do not cover the brick's box and ghost layers the box needs.
+    pub fn for_brick(volume: &Volume, brick: Brick, layout: MemoryLayout) -> Renderer {
+        let dims = volume.dims();
+        for (a, (&[lo, hi], &n)) in brick.owned.iter().zip(&dims).enumerate() {
+            assert!(
+                brick.start[a] <= lo && hi < brick.start[a] + n.max(2),
+                "the brick's voxels do not hold its box along axis {a}"
+            );
+        }
+        Self::build(volume, brick.range, layout, Some(brick))
+    }
+
+    fn build(
+        volume: &Volume,
+        range: (f64, f64),
+        layout: MemoryLayout,
+        brick: Option<Brick>,
+    ) -> Renderer {
         // The bins are per stored voxel (a one-voxel-thin axis is stored twice), made a few
         // slices at a time: never a bin per voxel at once.
         fn ranges<L: Layout>(g: &AnyGrid<L>, d: &Domain) -> CellRanges {
@@ -129,12 +166,12 @@ impl Renderer {
         }
         let (grid, domain, ranges) = match layout {
             MemoryLayout::Bricked => {
-                let (g, d) = AnyGrid::<Bricked>::new(volume);
+                let (g, d) = AnyGrid::<Bricked>::new(volume, range);
                 let r = ranges(&g, &d);
                 (Grids::Bricked(g), d, r)
             }
             MemoryLayout::Linear => {
-                let (g, d) = AnyGrid::<Linear>::new(volume);
+                let (g, d) = AnyGrid::<Linear>::new(volume, range);
                 let r = ranges(&g, &d);
                 (Grids::Linear(g), d, r)
             }
@@ -142,10 +179,13 @@ impl Renderer {
         Renderer {
             grid,
             domain,
-            geometry: volume.geometry().clone(),
-            range: volume.range(),
+            geometry: brick
+                .as_ref()
+                .map_or_else(|| volume.geometry().clone(), |b| b.whole.clone()),
+            range,
             ranges,
             voxels: volume.voxel_count() as u64,
+            brick,
         }
     }
 
@@ -181,6 +221,41 @@ impl Renderer {
         self.frame::<false>(prep, camera, width, height, s, &mut Trace::default())
     }
 
+    /// A brick's frame (see [`Renderer::for_brick`]): each pixel's part, before the
+    /// background. A renderer of a whole volume gives the parts of the whole frame.
+    pub fn render_parts(
+        &self,
+        prep: &Prepared,
+        camera: &Camera,
+        width: usize,
+        height: usize,
+        s: &Settings,
+    ) -> PartFrame {
+        let t0 = Instant::now();
+        let (parts, counts, hit, packets) = self.dispatch::<false>(
+            prep,
+            camera,
+            (width, height, true),
+            s,
+            &mut Trace::default(),
+        );
+        PartFrame {
+            parts,
+            stats: self.stats(t0, width * height, counts, hit, packets),
+        }
+    }
+
+    fn stats(&self, t0: Instant, rays: usize, counts: Counts, hit: u64, p: PacketWork) -> Stats {
+        Stats {
+            ms: t0.elapsed().as_secs_f64() * 1e3,
+            rays: rays as u64,
+            rays_hit: hit,
+            packets: p,
+            counts,
+            voxels: self.voxels,
+        }
+    }
+
     /// A frame, timed, with its statistics; `REC` records the walk into `trace`.
     fn frame<const REC: bool>(
         &self,
@@ -192,16 +267,13 @@ impl Renderer {
         trace: &mut Trace,
     ) -> Frame {
         let t0 = Instant::now();
-        let (image, counts, hit, packets) =
-            self.dispatch::<REC>(prep, camera, width, height, s, trace);
-        let stats = Stats {
-            ms: t0.elapsed().as_secs_f64() * 1e3,
-            rays: (width * height) as u64,
-            rays_hit: hit,
-            packets,
-            counts,
-            voxels: self.voxels,
-        };
+        let (px, counts, hit, packets) =
+            self.dispatch::<REC>(prep, camera, (width, height, false), s, trace);
+        let mut image = Image::new(width, height, s.background);
+        for (o, p) in image.rgb.iter_mut().zip(px) {
+            *o = [p[0], p[1], p[2]];
+        }
+        let stats = self.stats(t0, width * height, counts, hit, packets);
         Frame { image, stats }
     }
 
@@ -228,31 +300,21 @@ impl Renderer {
         }
     }
 
+    /// The frame's pixels (or with `parts`, its parts) of `width` x `height`, row by row.
     fn dispatch<const REC: bool>(
         &self,
         prep: &Prepared,
         camera: &Camera,
-        width: usize,
-        height: usize,
+        size: (usize, usize, bool),
         s: &Settings,
         trace: &mut Trace,
-    ) -> (Image, Counts, u64, PacketWork) {
-        let (w, h) = (width, height);
-        with_grid!(&self.grid, g => self.render_grid::<_, _, REC>(g, prep, camera, w, h, s, trace))
+    ) -> (Vec<[f32; 4]>, Counts, u64, PacketWork) {
+        with_grid!(&self.grid, g => self.render_grid::<_, _, REC>(g, prep, camera, size, s, trace))
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn render_grid<W: Word, L: Layout, const REC: bool>(
-        &self,
-        grid: &SampleGrid<W, L>,
-        prep: &Prepared,
-        camera: &Camera,
-        width: usize,
-        height: usize,
-        s: &Settings,
-        trace: &mut Trace,
-    ) -> (Image, Counts, u64, PacketWork) {
-        let rays = camera.rays(width, height);
+    /// The ray space of a frame: the whole volume's index space, the crop box kept, the clip
+    /// planes; for a brick, its own box with the seams to the others.
+    fn ray_space(&self, s: &Settings) -> RaySpace {
         let mut space = RaySpace::new(&self.geometry);
         if let Some((lo, hi)) = s.crop {
             for a in 0..3 {
@@ -261,6 +323,37 @@ impl Renderer {
             }
         }
         space.planes = s.planes.clone();
+        if let Some(b) = &self.brick {
+            let (lo, hi) = (space.lo, space.hi);
+            for a in 0..3 {
+                space.lo[a] = lo[a].max(b.owned[a][0] as f64);
+                space.hi[a] = hi[a].min(b.owned[a][1] as f64);
+            }
+            space.seams = Some(Seams {
+                lo,
+                hi,
+                shift: b.start.map(|x| x as f64),
+                // The visitors that integrate between samples close their last interval.
+                tail: matches!(s.mode, crate::Mode::Iso(_))
+                    || (s.mode == crate::Mode::Composite
+                        && s.integrator == crate::Integrator::Refined
+                        && !s.reference),
+            });
+        }
+        space
+    }
+
+    fn render_grid<W: Word, L: Layout, const REC: bool>(
+        &self,
+        grid: &SampleGrid<W, L>,
+        prep: &Prepared,
+        camera: &Camera,
+        (width, height, parts): (usize, usize, bool),
+        s: &Settings,
+        trace: &mut Trace,
+    ) -> (Vec<[f32; 4]>, Counts, u64, PacketWork) {
+        let rays = camera.rays(width, height);
+        let space = self.ray_space(s);
         let shade = ShadeFrame::new(s.shading.unwrap_or_default(), &self.geometry, self.range);
         let plain = Medium::new(grid, None).expect("a grid without maps always fits");
         let leaping = Medium::new(grid, prep.leap_map(s))
@@ -274,6 +367,7 @@ impl Renderer {
             space,
             shade: &shade,
             packets,
+            parts,
             s,
             domain: self.domain,
         };
@@ -283,7 +377,7 @@ impl Renderer {
             .into_par_iter()
             .map(|i| ctx.tile::<REC>((i % tx) * T, (i / tx) * T, width, height))
             .collect();
-        let mut image = Image::new(width, height, s.background);
+        let mut image = vec![[0.0f32; 4]; width * height];
         let mut counts = Counts::default();
         let mut hit = 0;
         let mut packets = PacketWork::default();
@@ -291,7 +385,7 @@ impl Renderer {
             let (x0, y0) = ((i % tx) * T, (i / tx) * T);
             let w = T.min(width - x0);
             for (j, p) in tile.px.into_iter().enumerate() {
-                image.rgb[(y0 + j / w) * width + x0 + j % w] = p;
+                image[(y0 + j / w) * width + x0 + j % w] = p;
             }
             counts += tile.counts;
             hit += tile.hit;

@@ -37,6 +37,8 @@ pub(crate) struct Ctx<'a, W: Word, L: Layout> {
     pub shade: &'a ShadeFrame,
     /// The packet walk's frame, when the settings, grid and CPU take it.
     pub packets: Option<PacketFrame<'a>>,
+    /// Each ray gives its part (`part::Part`) instead of its pixel: a brick's frame.
+    pub parts: bool,
     pub s: &'a Settings,
     pub domain: Domain,
 }
@@ -44,7 +46,8 @@ pub(crate) struct Ctx<'a, W: Word, L: Layout> {
 /// A rendered tile: its pixels row by row, what its walks cost, and (when recording) their trace.
 #[derive(Default)]
 pub(crate) struct Tile {
-    pub px: Vec<[f32; 3]>,
+    /// Pixels (`[r, g, b, 0]`), or a brick's parts (`part::Part`).
+    pub px: Vec<[f32; 4]>,
     pub counts: Counts,
     pub hit: u64,
     /// What the packet walk did.
@@ -130,7 +133,11 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         if REC {
             tile.trace.rays = vec![RayRecord::default(); b.n];
         }
-        self.pixels::<REC>(&b, &mut tile);
+        if self.parts {
+            self.pixels::<REC, true>(&b, &mut tile);
+        } else {
+            self.pixels::<REC, false>(&b, &mut tile);
+        }
         tile
     }
 
@@ -144,7 +151,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         rays: &[(IndexRay, [f64; 3])],
         medium: Medium<'_, W, L>,
         make: impl Fn(&IndexRay, [f64; 3]) -> V,
-        finish: impl Fn(&V, [f64; 3]) -> [f32; 3],
+        finish: impl Fn(&V, [f64; 3]) -> [f32; 4],
         tile: &mut Tile,
     ) {
         let mut lanes: Vec<(Walker, V)> = rays
@@ -176,20 +183,28 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         }
     }
 
-    /// The bundle's pixels through the visitor of the frame's blend mode and integrator.
+    /// The bundle's pixels (or with `PART`, its parts) through the visitor of the frame's
+    /// blend mode and integrator.
     #[inline(always)]
-    fn pixels<const REC: bool>(&self, b: &BundleRays, tile: &mut Tile) {
+    fn pixels<const REC: bool, const PART: bool>(&self, b: &BundleRays, tile: &mut Tile) {
+        let bg = self.s.background;
+        // A composited colour and opacity as the pixel over the background, or as a part.
+        let over = move |c: [f32; 3], a: f32| {
+            if PART {
+                [c[0], c[1], c[2], a]
+            } else {
+                px(over_background(c, a, bg))
+            }
+        };
         if !REC && let Some(p) = &self.packets {
-            let bg = self.s.background;
             if self.s.mode.is_projection() {
                 let lane = |l: &Lane| Projection::of(l.c[0], l.c[1], l.sum, l.counts[1]);
-                return p.bundle(b, tile, |l| self.projected(&lane(l)));
+                return p.bundle(b, tile, |l| self.projection(&lane(l), PART));
             }
-            return p.bundle(b, tile, |l| over_background(l.c, l.a, bg));
+            return p.bundle(b, tile, |l| over(l.c, l.a));
         }
         let rays: Vec<(IndexRay, [f64; 3])> = (0..b.n).map(|i| b.ray(i)).collect();
         let rays = &rays[..];
-        let bg = self.s.background;
         let ert = self.s.termination();
         let cls = |r: &IndexRay, d: [f64; 3]| Classifier {
             lut: &self.prep.lut,
@@ -214,7 +229,14 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                     c: [0.0; 3],
                     a: 0.0,
                 },
-                |v, _| v.pixel(bg),
+                |v, _| {
+                    if PART {
+                        let c = v.c.map(|x| x as f32);
+                        [c[0], c[1], c[2], v.a as f32]
+                    } else {
+                        px(v.pixel(bg))
+                    }
+                },
                 tile,
             ),
             Mode::Composite
@@ -226,13 +248,13 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                     acc: Accum::<REC>::new(ert),
                     done: false,
                 };
-                self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.pixel(bg), tile)
+                self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.ended(&over), tile)
             }
             Mode::Composite if s.integrator == Integrator::Refined => {
                 let make = |r: &IndexRay, d| {
                     Refined::new(cls(r, d), walk.grid(), *r, s.refine_tolerance, ert)
                 };
-                self.bundle::<_, REC>(rays, walk, make, |v, _| v.pixel(bg), tile)
+                self.bundle::<_, REC>(rays, walk, make, |v, _| v.ended(&over), tile)
             }
             Mode::Composite if s.integrator == Integrator::PreIntegrated => {
                 let make = |r: &IndexRay, d| PreIntegrated {
@@ -240,51 +262,49 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                     prev: None,
                     acc: Accum::<REC>::new(ert),
                 };
-                self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.pixel(bg), tile)
+                self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.ended(&over), tile)
             }
             Mode::Composite => {
                 let make = |r: &IndexRay, d| Composite {
                     cls: cls(r, d),
                     acc: Accum::<REC>::new(ert),
                 };
-                self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.pixel(bg), tile)
+                self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.ended(&over), tile)
             }
             Mode::Mip | Mode::Minip | Mode::Average => self.bundle::<_, REC>(
                 rays,
                 self.plain,
                 |_, _| Projection::new(),
-                |v, _| self.projected(v),
+                |v, _| self.projection(v, PART),
                 tile,
             ),
             Mode::Iso(iso) => {
                 let iso = (iso - self.domain.offset) as f32;
                 let make = |r: &IndexRay, _| Iso::new(walk.grid(), r, iso);
-                self.bundle::<_, REC>(rays, walk, make, |v, d| self.iso_pixel(v, d), tile)
+                let finish = |v: &Iso<'_, W, L>, d| match self.iso_colour(v, d) {
+                    Some(c) if PART => [c[0], c[1], c[2], 1.0],
+                    Some(c) => px(c),
+                    None if PART => [0.0; 4],
+                    None => px(bg),
+                };
+                self.bundle::<_, REC>(rays, walk, make, finish, tile)
             }
         }
     }
 
-    /// A projection's pixel: the projected value as grey through the window, or through the
-    /// unit-distance table without one.
-    fn projected(&self, v: &Projection) -> [f32; 3] {
-        let bg = self.s.background;
-        let Some(value) = v.value(self.s.mode) else {
-            return bg;
-        };
-        if let Some([lo, hi]) = self.s.window {
-            // The grid holds value - offset (Domain).
-            let g = ((value as f64 + self.domain.offset - lo) / (hi - lo)).clamp(0.0, 1.0) as f32;
-            return [g; 3];
+    /// A projection's pixel (see [`projected`]), or with `part` its part.
+    fn projection(&self, v: &Projection, part: bool) -> [f32; 4] {
+        if part {
+            crate::part::projection_part(self.s.mode, v)
+        } else {
+            px(projected(self.s, &self.domain, self.prep, v))
         }
-        let e = self.prep.unit_lut.lookup(value);
-        [0, 1, 2].map(|i| e[i] * e[3] + (1.0 - e[3]) * bg[i])
     }
 
-    /// An iso-surface pixel: the crossing's colour, lit for view direction `d`.
-    fn iso_pixel(&self, v: &Iso<'_, W, L>, d: [f64; 3]) -> [f32; 3] {
-        let Some(s) = v.hit else {
-            return self.s.background;
-        };
+    /// An iso-surface's colour: the crossing's, lit for view direction `d`; `None` where the
+    /// ray found no crossing.
+    fn iso_colour(&self, v: &Iso<'_, W, L>, d: [f64; 3]) -> Option<[f32; 3]> {
+        let s = v.hit?;
         let e = self.prep.unit_lut.lookup(s[0]);
         let g = [s[1], s[2], s[3]];
         let (diff, spec) = if self.s.shading.is_some() {
@@ -293,8 +313,35 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         } else {
             (1.0, 0.0)
         };
-        [0, 1, 2].map(|i| (e[i] * diff + spec).min(1.0))
+        Some([0, 1, 2].map(|i| (e[i] * diff + spec).min(1.0)))
     }
+}
+
+/// A pixel as a tile holds it.
+#[inline(always)]
+fn px(c: [f32; 3]) -> [f32; 4] {
+    [c[0], c[1], c[2], 0.0]
+}
+
+/// A projection's pixel: the projected value as grey through the window, or through the
+/// unit-distance table without one.
+pub(crate) fn projected(
+    s: &Settings,
+    domain: &Domain,
+    prep: &Prepared,
+    v: &Projection,
+) -> [f32; 3] {
+    let bg = s.background;
+    let Some(value) = v.value(s.mode) else {
+        return bg;
+    };
+    if let Some([lo, hi]) = s.window {
+        // The grid holds value - offset (Domain).
+        let g = ((value as f64 + domain.offset - lo) / (hi - lo)).clamp(0.0, 1.0) as f32;
+        return [g; 3];
+    }
+    let e = prep.unit_lut.lookup(value);
+    [0, 1, 2].map(|i| e[i] * e[3] + (1.0 - e[3]) * bg[i])
 }
 
 /// One walk step of ray `i`, recorded for the simulator: which cube (or distance value) was read,

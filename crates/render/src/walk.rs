@@ -29,6 +29,13 @@ pub struct IndexRay {
     pub inv_linf: f32,
     /// `inv_linf / step`: lattice steps per index unit along the fastest axis.
     pub leap_scale: f32,
+    /// A brick's first voxel in the whole volume's index space (zero for a whole volume): the
+    /// ray and its positions are the whole volume's, less this, so a brick samples exactly
+    /// where the whole volume does (the subtraction of an integer is exact).
+    pub shift: [f32; 3],
+    /// The ray goes on into another brick: its last lattice point only closes the interval
+    /// before it (refinement composites that interval here), it is not composited as its own.
+    pub tail: bool,
 }
 
 impl IndexRay {
@@ -49,9 +56,9 @@ impl IndexRay {
     #[inline(always)]
     pub fn position(&self, t: f32) -> [f32; 3] {
         [
-            self.origin[0] + t * self.dir[0],
-            self.origin[1] + t * self.dir[1],
-            self.origin[2] + t * self.dir[2],
+            (self.origin[0] + t * self.dir[0]) - self.shift[0],
+            (self.origin[1] + t * self.dir[1]) - self.shift[1],
+            (self.origin[2] + t * self.dir[2]) - self.shift[2],
         ]
     }
 
@@ -88,6 +95,25 @@ pub struct RaySpace {
     pub hi: [f64; 3],
     /// Extra half-spaces.
     pub planes: Vec<ClipPlane>,
+    /// When the grid is one brick of a larger volume: the seams between bricks.
+    pub seams: Option<Seams>,
+}
+
+/// A brick's seams with the other bricks of its volume. The ray space is the whole volume's and
+/// the kept box (`RaySpace::lo`, `hi`) the brick's own part of it; each lattice point of a ray
+/// belongs to exactly one brick: the one it enters (a point on a seam belongs to the brick the
+/// ray enters there, not to the one it leaves).
+#[derive(Clone, Debug)]
+pub struct Seams {
+    /// The whole volume's kept box (with the crop), whose faces are not seams.
+    pub lo: [f64; 3],
+    /// Upper corner of the whole kept box.
+    pub hi: [f64; 3],
+    /// The brick's first voxel, in the whole volume's index space.
+    pub shift: [f64; 3],
+    /// Rays that leave through a seam walk one lattice point more, which closes their last
+    /// interval (`IndexRay::tail`): for the visitors that integrate between samples.
+    pub tail: bool,
 }
 
 fn invert(m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
@@ -120,6 +146,7 @@ impl RaySpace {
             // A one-voxel-thin axis is stored twice (grid.rs): a slab one voxel thick.
             hi: g.dims.map(|n| (n.max(2) - 1) as f64),
             planes: Vec::new(),
+            seams: None,
         }
     }
 
@@ -155,22 +182,29 @@ impl RaySpace {
     /// rays vectorizes; the values are those of the obvious branching code.
     #[inline(always)]
     pub(crate) fn box_span(&self, oi: [f64; 3], di: [f64; 3]) -> (f64, f64) {
-        let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
-        for a in 0..3 {
-            let (ta, tb) = ((self.lo[a] - oi[a]) / di[a], (self.hi[a] - oi[a]) / di[a]);
-            let parallel = di[a].abs() < 1e-12;
-            let outside = (oi[a] < self.lo[a]) | (oi[a] > self.hi[a]);
-            let (n0, n1) = (t0.max(ta.min(tb)), t1.min(ta.max(tb)));
-            // A ray parallel to the slab keeps its span when it lies within it, else is empty.
-            t1 = if parallel {
-                if outside { -1.0 } else { t1 }
-            } else {
-                n1
-            };
-            t0 = if parallel { t0 } else { n0 };
-        }
-        (t0, t1)
+        span_in(self.lo, self.hi, oi, di)
     }
+}
+
+/// The span `t0..t1` of index ray `(oi, di)` inside the box `lo..hi` (see
+/// [`RaySpace::box_span`]).
+#[inline(always)]
+pub(crate) fn span_in(lo: [f64; 3], hi: [f64; 3], oi: [f64; 3], di: [f64; 3]) -> (f64, f64) {
+    let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+    for a in 0..3 {
+        let (ta, tb) = ((lo[a] - oi[a]) / di[a], (hi[a] - oi[a]) / di[a]);
+        let parallel = di[a].abs() < 1e-12;
+        let outside = (oi[a] < lo[a]) | (oi[a] > hi[a]);
+        let (n0, n1) = (t0.max(ta.min(tb)), t1.min(ta.max(tb)));
+        // A ray parallel to the slab keeps its span when it lies within it, else is empty.
+        t1 = if parallel {
+            if outside { -1.0 } else { t1 }
+        } else {
+            n1
+        };
+        t0 = if parallel { t0 } else { n0 };
+    }
+    (t0, t1)
 }
 
 /// Span `t0..t1` of world ray `(o, d)` cut by half-space `p`, without branches (see
@@ -232,6 +266,8 @@ pub(crate) fn lattice(
         k_last,
         inv_linf: (1.0 / linf) as f32,
         leap_scale: (1.0 / linf / step) as f32,
+        shift: [0.0; 3],
+        tail: false,
     }
 }
 
@@ -555,7 +591,7 @@ mod medium_tests {
     }
 
     fn maps_fit<L: Layout>(dims: [usize; 3]) {
-        let (AnyGrid::I8(g), _) = AnyGrid::<L>::new(&volume(dims)) else {
+        let (AnyGrid::I8(g), _) = AnyGrid::<L>::new(&volume(dims), volume(dims).range()) else {
             panic!("u8 data makes an i8 grid")
         };
         let cells = vec![0u8; g.layout().cell_count()];
@@ -599,7 +635,7 @@ mod medium_tests {
     /// The walk's unchecked reads rest on this: every cell the walk can locate maps to an index
     /// below the layout's cell count.
     fn cells_in_range<L: Layout>(dims: [usize; 3]) {
-        let (AnyGrid::I8(g), _) = AnyGrid::<L>::new(&volume(dims)) else {
+        let (AnyGrid::I8(g), _) = AnyGrid::<L>::new(&volume(dims), volume(dims).range()) else {
             panic!("u8 data makes an i8 grid")
         };
         let n = g.layout().cell_count();

@@ -186,6 +186,43 @@ impl Volume {
         self.data.get_f64(self.index(x, y, z))
     }
 
+    /// The voxels of the box `lo..hi` (exclusive, per axis) as a volume of their own, placed
+    /// where they lie in this one (the origin moved to voxel `lo`); its value range is its own.
+    /// `None` when the box is empty or reaches past the volume.
+    pub fn region(&self, lo: [usize; 3], hi: [usize; 3]) -> Option<Volume> {
+        let dims = self.dims();
+        if (0..3).any(|a| lo[a] >= hi[a] || hi[a] > dims[a]) {
+            return None;
+        }
+        let n = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
+        fn cut<T: Copy>(v: &[T], dims: [usize; 3], lo: [usize; 3], n: [usize; 3]) -> Vec<T> {
+            let mut out = Vec::with_capacity(n[0] * n[1] * n[2]);
+            for z in lo[2]..lo[2] + n[2] {
+                for y in lo[1]..lo[1] + n[1] {
+                    let at = lo[0] + dims[0] * (y + dims[1] * z);
+                    out.extend_from_slice(&v[at..at + n[0]]);
+                }
+            }
+            out
+        }
+        let data = match &self.data {
+            VoxelData::U8(v) => VoxelData::U8(cut(v, dims, lo, n)),
+            VoxelData::I8(v) => VoxelData::I8(cut(v, dims, lo, n)),
+            VoxelData::U16(v) => VoxelData::U16(cut(v, dims, lo, n)),
+            VoxelData::I16(v) => VoxelData::I16(cut(v, dims, lo, n)),
+            VoxelData::U32(v) => VoxelData::U32(cut(v, dims, lo, n)),
+            VoxelData::I32(v) => VoxelData::I32(cut(v, dims, lo, n)),
+            VoxelData::F32(v) => VoxelData::F32(cut(v, dims, lo, n)),
+            VoxelData::F64(v) => VoxelData::F64(cut(v, dims, lo, n)),
+        };
+        let mut g = self.geometry.clone();
+        g.origin = g.index_to_world(lo.map(|x| x as f64));
+        g.dims = n;
+        let mut v = Volume::new(g, data).ok()?;
+        v.meta = self.meta.clone();
+        Some(v)
+    }
+
     /// A histogram with `bins` equal bins over the value range.
     pub fn histogram(&self, bins: usize) -> Histogram {
         let bins = bins.max(1);

@@ -45,6 +45,9 @@ struct Lanes<S: Isa> {
     k_first: S::I,
     k_last: S::I,
     live: S::M,
+    /// `IndexRay::shift` and `IndexRay::tail`.
+    shift: [S::F; 3],
+    tail: S::M,
 }
 
 /// Rays `at..at + LANES` of the bundle as lanes: origin, direction, step, offset, leap scale
@@ -66,6 +69,12 @@ fn lanes<S: Isa>(x: S, rays: &BundleRays, at: usize) -> Lanes<S> {
         k_first,
         k_last,
         live: x.le_u(k_first, k_last),
+        shift: [
+            x.splat(rays.shift[0]),
+            x.splat(rays.shift[1]),
+            x.splat(rays.shift[2]),
+        ],
+        tail: x.le_u(x.splat_i(1), u(&rays.tail)),
     }
 }
 
@@ -384,7 +393,7 @@ fn locate_at<S: Isa>(
     let mut c = [x.splat_i(0); 3];
     let mut fr = [zero; 3];
     for ax in 0..3 {
-        let p = x.add(r.o[ax], x.mul(t, r.d[ax]));
+        let p = x.sub(x.add(r.o[ax], x.mul(t, r.d[ax])), r.shift[ax]);
         let v = x.min(x.max(p, zero), maxc[ax]);
         c[ax] = x.trunc_i(v);
         let d = x.sub(p, x.to_f(c[ax]));

@@ -215,7 +215,7 @@ impl<'a> PacketFrame<'a> {
 
     /// The bundle's rays, as packets in flight together, into `tile`: each ray's pixel is
     /// `pixel` of what its lane ended with, in ray order.
-    pub fn bundle(&self, rays: &BundleRays, tile: &mut Tile, pixel: impl Fn(&Lane) -> [f32; 3]) {
+    pub fn bundle(&self, rays: &BundleRays, tile: &mut Tile, pixel: impl Fn(&Lane) -> [f32; 4]) {
         tile.packets.rays += rays.n as u64;
         {
             let mut out = [Lane::default(); BUNDLE_RAYS];

@@ -233,11 +233,13 @@ impl<S: Isa> Packet<S> {
     }
 
     /// The lanes of `leaving` passed their last lattice point: the last sample stands for one
-    /// step, as in the rectangle rule (`Refined::end`; no termination is counted).
+    /// step, as in the rectangle rule (`Refined::end`; no termination is counted), unless the
+    /// lane's ray goes on into another brick (its tail closed the last interval).
     #[inline(always)]
     pub(super) fn refine_end(&mut self, x: S, f: &PacketFrame<'_>, leaving: S::M) {
         let near = self.rf.near;
-        let m = x.and(x.and(leaving, self.rf.open), x.gt(near.alpha, x.splat(0.0)));
+        let ending = x.andnot(x.and(leaving, self.rf.open), self.r.tail);
+        let m = x.and(ending, x.gt(near.alpha, x.splat(0.0)));
         self.composite(x, f, m, near.alpha, near.rgb);
         self.rf.open = x.andnot(self.rf.open, leaving);
     }

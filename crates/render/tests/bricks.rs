@@ -1,0 +1,256 @@
+//! A volume cut into bricks, each rendered on its own with its ghost layers and the parts
+//! composited in visibility order, makes the whole volume's picture: for 1 to 6 bricks (k-d
+//! trees of 2s and 3s), every blend mode, both integrators, both projections, a crop box and
+//! an eye inside the volume. This is the distributed render without the processes.
+
+mod common;
+
+use vge_render::{
+    Accel, Brick, Camera, Integrator, KdTree, MemoryLayout, Mode, Orbit, Part, Renderer, Settings,
+    compare, empty_part, ghost_layers, merge,
+};
+use vge_transfer::{TransferFunction, VolumeStats, preset};
+use vge_volume::Volume;
+
+/// A volume cut into the bricks of a k-d tree, each brick's renderer built once.
+struct Bricked {
+    tree: KdTree,
+    bricks: Vec<Renderer>,
+    whole: Renderer,
+}
+
+impl Bricked {
+    /// `vol` cut by the k-d tree of `factors`, with the ghost layers of samples `step` apart.
+    fn new(vol: &Volume, factors: &[usize], step: f64) -> Bricked {
+        let g = vol.geometry();
+        let tree = KdTree::new(g.dims, factors, 2).unwrap();
+        let ghost = ghost_layers(g, step);
+        let bricks = tree
+            .boxes()
+            .iter()
+            .map(|b| {
+                let start = [0, 1, 2].map(|a| b[a][0].saturating_sub(ghost[a]));
+                let end = [0, 1, 2].map(|a| (b[a][1] + 1 + ghost[a]).min(g.dims[a]));
+                let part = vol.region(start, end).unwrap();
+                let brick = Brick {
+                    whole: g.clone(),
+                    range: vol.range(),
+                    start,
+                    owned: *b,
+                };
+                Renderer::for_brick(&part, brick, MemoryLayout::Bricked)
+            })
+            .collect();
+        Bricked {
+            tree,
+            bricks,
+            whole: Renderer::new(vol),
+        }
+    }
+
+    /// The picture of the bricks' parts composited front to back.
+    fn render(
+        &self,
+        tf: &TransferFunction,
+        s: &Settings,
+        cam: &Camera,
+        (w, h): (usize, usize),
+    ) -> vge_render::Image {
+        let parts: Vec<Vec<Part>> = self
+            .bricks
+            .iter()
+            .map(|r| r.render_parts(&r.prepare(tf, s), cam, w, h, s).parts)
+            .collect();
+        let order = self.tree.visibility_order(self.whole.geometry(), cam);
+        let mut out = vec![empty_part(s.mode); w * h];
+        for &i in &order {
+            for (o, p) in out.iter_mut().zip(&parts[i]) {
+                merge(s.mode, s.termination(), o, p);
+            }
+        }
+        self.whole.finish(&self.whole.prepare(tf, s), s, &out, w, h)
+    }
+}
+
+/// The largest difference of a channel between two pictures.
+fn max_diff(a: &vge_render::Image, b: &vge_render::Image) -> f32 {
+    a.rgb
+        .iter()
+        .flatten()
+        .zip(b.rgb.iter().flatten())
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f32::max)
+}
+
+fn cameras(vol: &Volume) -> Vec<(&'static str, Camera)> {
+    let g = vol.geometry();
+    let orbit = |azimuth, elevation, perspective| Orbit {
+        azimuth,
+        elevation,
+        perspective,
+        ..Orbit::default()
+    };
+    let mut inside = Camera::orbit(g, &orbit(30.0, 20.0, Some(60.0)));
+    // The eye in the volume, between its centre and a corner, looking at the centre.
+    let d = g.dims.map(|n| n as f64 - 1.0);
+    inside.eye = g.index_to_world([0.3 * d[0], 0.35 * d[1], 0.4 * d[2]]);
+    inside.target = vge_render::bounds(g).0;
+    vec![
+        (
+            "perspective",
+            Camera::orbit(g, &orbit(37.0, 24.0, Some(30.0))),
+        ),
+        ("parallel", Camera::orbit(g, &orbit(200.0, -35.0, None))),
+        ("inside", inside),
+    ]
+}
+
+const FACTORS: [&[usize]; 5] = [&[1], &[2], &[3], &[2, 2], &[3, 2]];
+
+/// The engine and (when the shared datasets are there) the 16-bit CT head, with a preset each.
+fn volumes() -> Vec<(&'static str, Volume, TransferFunction)> {
+    let mut vols = vec![("engine", common::engine(), "semi")];
+    if let Some((_, v)) = common::shared_volumes()
+        .into_iter()
+        .find(|(n, _)| n == "cthead")
+    {
+        vols.push(("cthead", v, "ct-bone"));
+    }
+    vols.into_iter()
+        .map(|(n, v, p)| {
+            let tf = preset(p, &VolumeStats::of(&v)).unwrap();
+            (n, v, tf)
+        })
+        .collect()
+}
+
+/// Renders `settings` of each volume whole and as bricks, for every camera, with and without a
+/// crop box, and returns the worst (largest channel difference, E_rel in percent) per case.
+fn worst(settings: &dyn Fn(&Volume) -> Vec<Settings>) -> Vec<(String, f32, f64)> {
+    let (w, h) = (96, 80);
+    let mut out = Vec::new();
+    for (name, vol, tf) in volumes() {
+        let d = vol.dims().map(|n| n as f64);
+        let crop = (
+            [0.1 * d[0], 0.0, 0.2 * d[2]],
+            [0.8 * d[0], 0.7 * d[1], d[2]],
+        );
+        let cuts: Vec<Bricked> = FACTORS
+            .iter()
+            .map(|f| Bricked::new(&vol, f, Settings::default().sample_step()))
+            .collect();
+        for base in settings(&vol) {
+            for (view, cam) in cameras(&vol) {
+                for cropped in [false, true] {
+                    let s = Settings {
+                        crop: cropped.then_some(crop),
+                        ..base.clone()
+                    };
+                    let r = &cuts[0].whole;
+                    let whole = r.render(&r.prepare(&tf, &s), &cam, w, h, &s).image;
+                    for (cut, f) in cuts.iter().zip(FACTORS) {
+                        let b = cut.render(&tf, &s, &cam, (w, h));
+                        let m = compare(&b, &whole, [0.0; 3]).unwrap();
+                        let what = format!(
+                            "{name} {} {} {view} crop {cropped} {f:?}",
+                            s.mode, s.integrator
+                        );
+                        out.push((what, max_diff(&b, &whole), m.e_rel));
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Asserts every case within one 8-bit level per channel and E_rel 0.05 %.
+fn assert_within(cases: &[(String, f32, f64)]) {
+    let bad: Vec<_> = cases
+        .iter()
+        .filter(|(_, d, e)| *d > 1.0 / 255.0 || *e > 0.05)
+        .collect();
+    assert!(
+        bad.is_empty(),
+        "{} of {} cases off: {bad:#?}",
+        bad.len(),
+        cases.len()
+    );
+}
+
+/// The rectangle rule, the projections and the iso-surface, without early termination: the
+/// bricks sample exactly the lattice points the whole volume samples, where it samples them,
+/// so only the order of the compositing sums differs.
+#[test]
+fn bricks_composite_to_the_whole_volume() {
+    assert_within(&worst(&|vol| {
+        let (lo, hi) = vol.range();
+        [
+            Mode::Composite,
+            Mode::Mip,
+            Mode::Minip,
+            Mode::Average,
+            Mode::Iso(lo + 0.4 * (hi - lo)),
+        ]
+        .map(|mode| Settings {
+            mode,
+            integrator: Integrator::Rectangle,
+            accel: Accel::Leap,
+            window: mode.is_projection().then_some([lo, hi]),
+            ..Settings::default()
+        })
+        .to_vec()
+    }));
+}
+
+/// Refinement below one step never halving (a huge tolerance) and always halving (none): a
+/// ray leaving a brick closes its last interval in the brick (its tail), so the bricks
+/// integrate exactly the whole volume's intervals.
+#[test]
+fn bricks_integrate_the_whole_volumes_intervals() {
+    assert_within(&worst(&|_| {
+        [1e9, 0.0]
+            .map(|t| Settings {
+                integrator: Integrator::Refined,
+                refine_tolerance: t,
+                accel: Accel::Leap,
+                ..Settings::default()
+            })
+            .to_vec()
+    }));
+}
+
+/// The defaults (refinement at its tolerance, early termination): a brick's rays do not know
+/// the opacity in front of the brick, so they refine as if nothing were in front (more, never
+/// less) and stop on their own. So the bricks' picture is not the whole volume's to the bit:
+/// it is as close to the converged reference, within 0.05 points of E_rel.
+#[test]
+fn bricks_at_the_defaults_are_as_accurate_as_the_whole_volume() {
+    let vol = common::engine();
+    let tf = preset("semi", &VolumeStats::of(&vol)).unwrap();
+    let s = Settings::default();
+    assert_eq!(
+        (s.accel, s.integrator),
+        (Accel::LeapErt, Integrator::Refined)
+    );
+    let reference = Settings {
+        reference: true,
+        ..Settings::default()
+    };
+    let (w, h) = (96, 80);
+    let r = Renderer::new(&vol);
+    for (view, cam) in cameras(&vol) {
+        let whole = r.render(&r.prepare(&tf, &s), &cam, w, h, &s).image;
+        let truth = r
+            .render(&r.prepare(&tf, &reference), &cam, w, h, &reference)
+            .image;
+        let e_whole = compare(&whole, &truth, [0.0; 3]).unwrap().e_rel;
+        for f in [&[2][..], &[3], &[2, 2]] {
+            let b = Bricked::new(&vol, f, s.sample_step()).render(&tf, &s, &cam, (w, h));
+            let e = compare(&b, &truth, [0.0; 3]).unwrap().e_rel;
+            let apart = compare(&b, &whole, [0.0; 3]).unwrap().e_rel;
+            eprintln!("{view} {f:?}: E_rel {e:.3} % (whole {e_whole:.3} %), {apart:.3} % apart");
+            assert!(e <= e_whole + 0.05, "{view} {f:?}: {e} against {e_whole}");
+        }
+    }
+}
