@@ -43,7 +43,7 @@ pub use error::{Error, ErrorKind, Location, Result};
 pub use stream::NrrdStream;
 pub use write::{SaveFormat, save};
 
-use vge_volume::{DType, Volume};
+use vge_volume::{DType, Geometry, Volume};
 
 /// The default `--max-voxels` guard: 2^31 voxels (2 GiB of u8, 8 GiB of f32), well above any scan
 /// vge targets and far below what would exhaust memory by accident.
@@ -80,6 +80,26 @@ pub struct LoadOptions {
     pub max_voxels: u64,
     /// Show progress bars on a terminal for slow loads (they are hidden when stderr is not one).
     pub progress: bool,
+    /// Read only this box of the volume's voxels (a brick of a distributed render).
+    pub region: Option<Region>,
+}
+
+/// A box of a volume's voxels, `lo..hi` per axis (exclusive; `hi` is cut to the volume).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Region {
+    /// The first voxel.
+    pub lo: [usize; 3],
+    /// One past the last voxel.
+    pub hi: [usize; 3],
+}
+
+/// Where a volume read with [`LoadOptions::region`] lies in the whole.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RegionRead {
+    /// The whole volume's geometry.
+    pub whole: Geometry,
+    /// The box's first voxel.
+    pub lo: [usize; 3],
 }
 
 impl Default for LoadOptions {
@@ -89,6 +109,7 @@ impl Default for LoadOptions {
             series: None,
             max_voxels: DEFAULT_MAX_VOXELS,
             progress: true,
+            region: None,
         }
     }
 }
@@ -147,17 +168,61 @@ pub struct Loaded {
     pub files: Vec<PathBuf>,
     /// What the reader wants the user to know (series found, detection, ...).
     pub notes: Vec<String>,
+    /// With [`LoadOptions::region`]: where the volume read lies in the whole.
+    pub region: Option<RegionRead>,
 }
 
-/// Reads the volume at `path` (a file or a folder).
+/// Reads the volume at `path` (a file or a folder); with [`LoadOptions::region`], only that
+/// box of it (see [`Loaded::region`]).
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
-    detect::load(path, opts)
+    cut(path, opts, detect::load(path, opts)?)
 }
 
 /// Reads `path` with the reader for `format`, skipping detection (raw formats need
 /// [`LoadOptions::raw`]).
 pub fn load_as(path: &Path, format: Format, opts: &LoadOptions) -> Result<Loaded> {
-    detect::load_with(format, path, opts)
+    cut(path, opts, detect::load_with(format, path, opts)?)
+}
+
+/// The box `region` of the dims `dims`, cut to them; an error when it is empty there.
+pub(crate) fn clamp_region(path: &Path, r: &Region, dims: [usize; 3]) -> Result<Region> {
+    let hi = [0, 1, 2].map(|a| r.hi[a].min(dims[a]));
+    if (0..3).any(|a| r.lo[a] >= hi[a]) {
+        return Err(Error::file(
+            ErrorKind::Header,
+            path,
+            format!(
+                "the region {:?}..{:?} lies outside the volume's {}x{}x{} voxels",
+                r.lo, r.hi, dims[0], dims[1], dims[2]
+            ),
+        ));
+    }
+    Ok(Region { lo: r.lo, hi })
+}
+
+/// A region asked of a reader that reads whole volumes: the whole volume, cut.
+fn cut(path: &Path, opts: &LoadOptions, mut l: Loaded) -> Result<Loaded> {
+    let Some(r) = &opts.region else {
+        return Ok(l);
+    };
+    if l.region.is_some() {
+        return Ok(l);
+    }
+    let whole = l.volume.geometry().clone();
+    let r = clamp_region(path, r, whole.dims)?;
+    let meta = l.volume.meta.clone();
+    let mut v = l
+        .volume
+        .region(r.lo, r.hi)
+        .expect("a region within the volume");
+    v.meta = meta;
+    l.volume = v;
+    l.notes.push(format!(
+        "the {} reader reads whole volumes: the region was cut from the whole",
+        l.format
+    ));
+    l.region = Some(RegionRead { whole, lo: r.lo });
+    Ok(l)
 }
 
 /// Converts a `vge_volume` error into an error about `path`.

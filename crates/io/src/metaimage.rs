@@ -274,7 +274,29 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         codec,
         field: "HeaderSize",
     };
-    let voxels = read_data(path, &files, &layout, per_file, dtype, f.big, opts)?;
+    // A region of one binary data file is read by itself; anything else whole (and cut).
+    let whole = geometry;
+    let region = match &opts.region {
+        Some(r) if files.len() == 1 && codec != Codec::Ascii => {
+            Some(crate::clamp_region(path, r, whole.dims)?)
+        }
+        _ => None,
+    };
+    let (geometry, voxels) = match region {
+        None => (
+            whole.clone(),
+            read_data(path, &files, &layout, per_file, dtype, f.big, opts)?,
+        ),
+        Some(r) => {
+            let box_ = (r.lo.map(|x| x as u64), r.hi.map(|x| x as u64));
+            let bytes = crate::payload::read_region(&files[0], &layout, dims, dtype.size(), box_)
+                .map_err(|e| e.via(path, "ElementDataFile"))?;
+            let mut g = whole.clone();
+            g.dims = [0, 1, 2].map(|a| r.hi[a] - r.lo[a]);
+            g.origin = whole.index_to_world(r.lo.map(|x| x as f64));
+            (g, vge_volume::VoxelData::from_bytes(dtype, &bytes, f.big))
+        }
+    };
     let mut volume =
         Volume::new(geometry, voxels).map_err(|e| volume_error(path, Location::Line(last), e))?;
     volume.meta.units = f.units.clone();
@@ -287,6 +309,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         format: Format::MetaImage,
         files,
         notes,
+        region: region.map(|r| crate::RegionRead { whole, lo: r.lo }),
     })
 }
 

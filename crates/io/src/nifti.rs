@@ -667,6 +667,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         format: Format::Nifti,
         files,
         notes,
+        region: None,
     })
 }
 

@@ -10,7 +10,9 @@ use vge_volume::{DType, Geometry, IDENTITY, Volume, VoxelData};
 
 use crate::error::{Error, ErrorKind, Location, Result};
 use crate::header::{self, Line};
-use crate::payload::{Codec, Layout, Numbered, Skip, check_dims, read_ascii, read_bytes};
+use crate::payload::{
+    Codec, Layout, Numbered, Skip, check_dims, read_ascii, read_bytes, read_region,
+};
 use crate::{Format, LoadOptions, Loaded, progress, volume_error};
 
 /// Maps a NRRD type name to a voxel type.
@@ -632,12 +634,33 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         codec: shape.codec,
         field: "byte skip",
     };
-    let data = read_data(path, &files, &layout, per_file, &shape, big_endian, opts)?;
-    let geometry = Geometry {
+    let whole = Geometry {
         dims: shape.dims.map(|d| d as usize),
         spacing,
         origin,
         direction,
+    };
+    // A region of one binary data file is read by itself; anything else whole (and cut).
+    let region = match &opts.region {
+        Some(r) if files.len() == 1 && shape.codec != Codec::Ascii => {
+            Some(crate::clamp_region(path, r, whole.dims)?)
+        }
+        _ => None,
+    };
+    let (geometry, data) = match region {
+        None => (
+            whole.clone(),
+            read_data(path, &files, &layout, per_file, &shape, big_endian, opts)?,
+        ),
+        Some(r) => {
+            let box_ = (r.lo.map(|x| x as u64), r.hi.map(|x| x as u64));
+            let bytes = read_region(&files[0], &layout, shape.dims, shape.dtype.size(), box_)
+                .map_err(|e| e.via(path, "data file"))?;
+            let mut g = whole.clone();
+            g.dims = [0, 1, 2].map(|a| r.hi[a] - r.lo[a]);
+            g.origin = whole.index_to_world(r.lo.map(|x| x as f64));
+            (g, VoxelData::from_bytes(shape.dtype, &bytes, big_endian))
+        }
     };
     let mut volume =
         Volume::new(geometry, data).map_err(|e| volume_error(path, Location::Line(last), e))?;
@@ -650,6 +673,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         format: Format::Nrrd,
         files,
         notes,
+        region: region.map(|r| crate::RegionRead { whole, lo: r.lo }),
     })
 }
 

@@ -442,6 +442,99 @@ pub(crate) fn format_index(pattern: &str, i: i64) -> Option<String> {
     Some(format!("{}{}{}", &pattern[..start], num, &rest[conv + 1..]))
 }
 
+/// Skips forward in a payload: by seeking in a raw file, by decoding into a sink in a stream.
+trait Forward: Read {
+    fn forward(&mut self, n: u64) -> std::io::Result<()>;
+}
+
+impl Forward for BufReader<File> {
+    fn forward(&mut self, n: u64) -> std::io::Result<()> {
+        self.seek_relative(i64::try_from(n).map_err(std::io::Error::other)?)
+    }
+}
+
+impl Forward for Box<dyn Read + '_> {
+    fn forward(&mut self, n: u64) -> std::io::Result<()> {
+        let got = std::io::copy(&mut (&mut **self).take(n), &mut std::io::sink())?;
+        if got < n {
+            return Err(std::io::ErrorKind::UnexpectedEof.into());
+        }
+        Ok(())
+    }
+}
+
+/// Reads the voxels of the box `lo..hi` (exclusive, x fastest) of a `dims` volume of
+/// `vsize`-byte voxels from one file: z slab by z slab, each slab's rows `lo[1]..hi[1]` read
+/// at once and their x range kept, so no more than one slab's rows are held. Raw data is
+/// reached by seeking; compressed data is decoded from the start and past what lies between
+/// (it stops at the box's last byte, so the stream's checksum is not verified).
+pub(crate) fn read_region(
+    path: &Path,
+    layout: &Layout,
+    dims: [u64; 3],
+    vsize: usize,
+    (lo, hi): ([u64; 3], [u64; 3]),
+) -> Result<Vec<u8>> {
+    let v = vsize as u64;
+    let total = dims[0] * dims[1] * dims[2] * v;
+    let (r, pos, left) = seek_to_data(path, layout, total)?;
+    let truncated = |got: u64, what: &str| {
+        Error::at_byte(
+            ErrorKind::Truncated,
+            path,
+            pos,
+            format!(
+                "the header declares {total} bytes of data here but the {what} holds only {got}"
+            ),
+        )
+    };
+    let row = dims[0] * v;
+    let rows = hi[1] - lo[1];
+    let keep = ((hi[0] - lo[0]) * v) as usize;
+    let n = (hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]);
+    let mut out = Vec::with_capacity((n * v) as usize);
+    let mut slab = vec![0u8; (rows * row) as usize];
+    let mut copy = |r: &mut dyn Forward, name: &str| -> Result<()> {
+        let io = |e: std::io::Error| corrupt(path, pos, name, e);
+        let mut at = 0u64;
+        for z in lo[2]..hi[2] {
+            let first = (z * dims[1] + lo[1]) * row;
+            r.forward(first - at).map_err(io)?;
+            r.read_exact(&mut slab).map_err(io)?;
+            at = first + rows * row;
+            for y in 0..rows as usize {
+                let s = y * row as usize + (lo[0] * v) as usize;
+                out.extend_from_slice(&slab[s..s + keep]);
+            }
+        }
+        Ok(())
+    };
+    match layout.codec {
+        Codec::Raw => {
+            if left < total {
+                return Err(truncated(left, "file"));
+            }
+            let mut r = r;
+            copy(&mut r, "raw")?;
+        }
+        Codec::Gzip | Codec::Zlib | Codec::Bzip2 => {
+            let (name, mut dec): (&str, Box<dyn Read>) = match layout.codec {
+                Codec::Gzip => ("gzip", Box::new(flate2::bufread::MultiGzDecoder::new(r))),
+                Codec::Zlib => ("zlib", Box::new(flate2::bufread::ZlibDecoder::new(r))),
+                _ => ("bzip2", Box::new(bzip2::bufread::MultiBzDecoder::new(r))),
+            };
+            if let Skip::Bytes(b) = layout.skip
+                && b > 0
+            {
+                dec.forward(b).map_err(|e| corrupt(path, pos, name, e))?;
+            }
+            copy(&mut dec, name)?;
+        }
+        Codec::Ascii => unreachable!("ASCII data has no region read"),
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

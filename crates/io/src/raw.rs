@@ -93,6 +93,7 @@ pub(crate) fn read_file(path: &Path, p: &RawParams, opts: &LoadOptions) -> Resul
         format: Format::Raw,
         files: vec![path.to_path_buf()],
         notes,
+        region: None,
     })
 }
 
@@ -148,5 +149,6 @@ pub(crate) fn read_slices(
             "{} slice files read in numeric order",
             slices.len()
         )],
+        region: None,
     })
 }

@@ -479,6 +479,7 @@ fn build(
         format: Format::Tiff,
         files,
         notes,
+        region: None,
     })
 }
 

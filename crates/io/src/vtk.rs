@@ -531,6 +531,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         format: Format::Vtk,
         files: vec![path.to_path_buf()],
         notes,
+        region: None,
     })
 }
 

@@ -275,6 +275,7 @@ pub(super) fn build(
         format: Format::Dicom,
         files: used.iter().map(|&i| infos[i].path.clone()).collect(),
         notes,
+        region: None,
     })
 }
 
