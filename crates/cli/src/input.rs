@@ -152,6 +152,7 @@ impl LoadArgs {
             series: self.series.clone(),
             max_voxels: self.max_voxels,
             progress: true,
+            region: None,
         })
     }
 }

@@ -8,7 +8,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use vge_io::Loaded;
 use vge_render::{Accel, Camera, Integrator, Mode, Orbit, Prepared, Renderer, Settings, Shading};
 use vge_transfer::{TransferFunction, VolumeStats};
-use vge_volume::Geometry;
+use vge_volume::{Geometry, Histogram};
 
 use crate::args::{Colormap, ProjectionKind, SceneArgs, flag_error, mode_error};
 use crate::input::{self, LoadArgs};
@@ -40,6 +40,49 @@ pub struct Job {
 /// What follows the preset's name in the name of an automatic choice: `soft (auto)`.
 pub const AUTO_SUFFIX: &str = " (auto)";
 
+/// What a job needs to know of its volume apart from its voxels: the geometry, the type and
+/// the values' statistics (of the whole volume, when a process holds only a brick of it).
+#[derive(Clone, Debug)]
+pub struct Facts {
+    /// The whole volume's geometry.
+    pub geometry: Geometry,
+    /// Its range, 256-bin histogram and units (the presets and the automatic TF read them).
+    pub stats: VolumeStats,
+    /// Its histogram of `AUTO_WINDOW_BINS` bins, for a projection's automatic window.
+    pub window: Option<Histogram>,
+    /// Its NaN and infinite voxels.
+    pub non_finite: usize,
+}
+
+impl Facts {
+    /// The facts of `vol`; with `projection`, the window's histogram too.
+    pub fn of(vol: &vge_volume::Volume, projection: bool) -> Facts {
+        Facts {
+            geometry: vol.geometry().clone(),
+            stats: VolumeStats::of(vol),
+            window: projection.then(|| vol.histogram(vge_transfer::AUTO_WINDOW_BINS)),
+            non_finite: vol.non_finite(),
+        }
+    }
+}
+
+/// What a job renders, decided from its options and its volume's [`Facts`]: the TF and its
+/// name, the settings, the image size and the cameras.
+pub struct Plan {
+    /// The transfer function in use.
+    pub tf: TransferFunction,
+    /// Where the TF came from, for reports.
+    pub tf_name: String,
+    /// Frame settings.
+    pub settings: Settings,
+    /// Image size.
+    pub width: usize,
+    /// Image size.
+    pub height: usize,
+    /// Cameras, one per frame.
+    pub cameras: Vec<Camera>,
+}
+
 /// The transfer function a user asked for: a preset, a file, or the automatic choice; and its
 /// name for reports.
 pub fn resolve_tf(
@@ -47,11 +90,19 @@ pub fn resolve_tf(
     file: Option<&Path>,
     vol: &vge_volume::Volume,
 ) -> Result<(TransferFunction, String)> {
-    let stats = VolumeStats::of(vol);
+    resolve_tf_for(preset, file, &VolumeStats::of(vol))
+}
+
+/// [`resolve_tf`] for a volume of statistics `stats`.
+pub fn resolve_tf_for(
+    preset: Option<&str>,
+    file: Option<&Path>,
+    stats: &VolumeStats,
+) -> Result<(TransferFunction, String)> {
     Ok(match (preset, file) {
         (Some(p), _) => {
-            let tf = vge_transfer::preset(p, &stats)?;
-            if let Some(w) = vge_transfer::preset_mismatch(&p.to_ascii_lowercase(), &stats) {
+            let tf = vge_transfer::preset(p, stats)?;
+            if let Some(w) = vge_transfer::preset_mismatch(&p.to_ascii_lowercase(), stats) {
                 eprintln!("warning: {w}");
             }
             (tf, p.to_string())
@@ -65,8 +116,8 @@ pub fn resolve_tf(
             )
         }
         (None, None) => (
-            vge_transfer::auto(&stats),
-            format!("{}{AUTO_SUFFIX}", vge_transfer::auto_name(&stats)),
+            vge_transfer::auto(stats),
+            format!("{}{AUTO_SUFFIX}", vge_transfer::auto_name(stats)),
         ),
     })
 }
@@ -108,33 +159,62 @@ impl SceneArgs {
             (_, p) => input::load(p, load)?,
         };
         let vol = &loaded.volume;
-        if vol.non_finite() > 0 {
-            let (lo, hi) = vol.range();
+        let facts = Facts::of(vol, self.is_projection());
+        let plan = self.plan(&facts, scene.as_ref(), frames)?;
+        check_memory(vol.dims(), vol.dtype(), self.max_memory)?;
+        let renderer = Renderer::with_layout(vol, self.layout);
+        Ok(Job {
+            loaded,
+            renderer,
+            tf: plan.tf,
+            tf_name: plan.tf_name,
+            settings: plan.settings,
+            width: plan.width,
+            height: plan.height,
+            cameras: plan.cameras,
+        })
+    }
+
+    /// Whether `--mode` names a projection (an unknown mode is reported by [`Self::plan`]).
+    pub fn is_projection(&self) -> bool {
+        Mode::from_name(&self.mode, self.iso).is_ok_and(|m| m.is_projection())
+    }
+
+    /// Resolves TF, settings and cameras for a volume of `facts`, from the options and
+    /// `scene`; `frames` > 1 asks for a turntable of that many frames.
+    pub fn plan(&self, facts: &Facts, scene: Option<&Scene>, frames: usize) -> Result<Plan> {
+        let (lo, hi) = facts.stats.range;
+        if facts.non_finite > 0 {
             eprintln!(
                 "note: {} voxels are NaN or infinite; they render as the nearest end of the finite range {lo} .. {hi} (NaN as {lo})",
-                vol.non_finite()
+                facts.non_finite
             );
         }
-        let (tf, tf_name) = match &scene {
+        let (tf, tf_name) = match scene {
             Some(s) if !self.transfer.given() => (s.tf.clone(), format!("scene {}", s.name)),
-            _ => self.transfer.resolve(vol)?,
+            _ => resolve_tf_for(
+                self.transfer.preset.as_deref(),
+                self.transfer.tf.as_deref(),
+                &facts.stats,
+            )?,
         };
-        self.check_against(vol)?;
-        let mut settings = self.settings(vol.min_spacing())?;
-        settings.window = self.window(settings.mode, vol)?;
-        settings.validate(vol.min_spacing()).map_err(flag_error)?;
-        let (width, height, cameras) = match &scene {
+        let min_spacing = facts.geometry.min_spacing();
+        self.check_against(facts.geometry.dims, facts.stats.range)?;
+        let mut settings = self.settings(min_spacing)?;
+        settings.window = self.window(settings.mode, facts)?;
+        settings.validate(min_spacing).map_err(flag_error)?;
+        let (width, height, cameras) = match scene {
             Some(s) => {
                 self.apply_scene(&mut settings, s);
                 settings
-                    .validate(vol.min_spacing())
-                    .map_err(|e| self.scene_error(s, e, vol.min_spacing()))?;
+                    .validate(min_spacing)
+                    .map_err(|e| self.scene_error(s, e, min_spacing))?;
                 (s.width, s.height, s.cameras.clone())
             }
             None => (
                 self.size.0,
                 self.size.1,
-                self.turntable(vol.geometry(), frames)?,
+                self.turntable(&facts.geometry, frames)?,
             ),
         };
         if scene.is_some() && (self.up.is_some() || self.roll != 0.0) {
@@ -143,11 +223,7 @@ impl SceneArgs {
         if self.view.is_some() && frames > 1 {
             bail!("--view and --turntable do not combine (a turntable orbits)");
         }
-        check_memory(vol, self.max_memory)?;
-        let renderer = Renderer::with_layout(vol, self.layout);
-        Ok(Job {
-            loaded,
-            renderer,
+        Ok(Plan {
             tf,
             tf_name,
             settings,
@@ -159,9 +235,8 @@ impl SceneArgs {
 
     /// The options that only make sense against the volume's values and size: a crop box with
     /// its low corner below its high one that meets the voxels, an isovalue the values reach.
-    fn check_against(&self, vol: &vge_volume::Volume) -> Result<()> {
+    fn check_against(&self, dims: [usize; 3], range: (f64, f64)) -> Result<()> {
         if let Some((lo, hi)) = self.crop {
-            let dims = vol.dims();
             for a in 0..3 {
                 let axis = ["X", "Y", "Z"][a];
                 if lo[a] > hi[a] {
@@ -183,7 +258,7 @@ impl SceneArgs {
             }
         }
         if let Some(iso) = self.iso {
-            let (lo, hi) = vol.range();
+            let (lo, hi) = range;
             if iso.is_finite() && !(lo..=hi).contains(&iso) {
                 bail!(
                     "--iso {iso} is outside the volume's values {lo} .. {hi}: no surface would be found"
@@ -245,7 +320,7 @@ impl SceneArgs {
 
     /// The projection window the options ask for (`None` outside projections and with
     /// `--colormap tf`), the automatic one from `vol`'s histogram when none is given.
-    fn window(&self, mode: Mode, vol: &vge_volume::Volume) -> Result<Option<[f64; 2]>> {
+    fn window(&self, mode: Mode, facts: &Facts) -> Result<Option<[f64; 2]>> {
         let given = match (self.window, self.level, self.range) {
             (Some(w), Some(l), _) => Some([l - w / 2.0, l + w / 2.0]),
             (_, _, r) => r,
@@ -269,12 +344,11 @@ impl SceneArgs {
         {
             return Err(flag_error(vge_render::SettingsError::Window));
         }
-        Ok(Some(given.unwrap_or_else(|| {
-            vge_transfer::auto_window(
-                &vol.histogram(vge_transfer::AUTO_WINDOW_BINS),
-                mode.window_tails(),
-            )
-        })))
+        Ok(Some(match (given, &facts.window) {
+            (Some(w), _) => w,
+            (None, Some(h)) => vge_transfer::auto_window(h, mode.window_tails()),
+            (None, None) => unreachable!("the facts of a projection have its histogram"),
+        }))
     }
 
     /// `base` with the shading options given on the command line in place of its values.
@@ -377,8 +451,8 @@ fn available_memory() -> Option<u64> {
 
 /// Refuses a volume whose renderer would not fit in `budget` bytes (default: the memory
 /// available), before the renderer is built.
-pub fn check_memory(vol: &vge_volume::Volume, budget: Option<u64>) -> Result<()> {
-    let need = vge_render::memory_estimate(vol.dims(), vol.dtype());
+pub fn check_memory(dims: [usize; 3], dtype: vge_volume::DType, budget: Option<u64>) -> Result<()> {
+    let need = vge_render::memory_estimate(dims, dtype);
     let (limit, what) = match budget {
         Some(b) => (b, "the limit of --max-memory"),
         None => match available_memory() {
@@ -387,15 +461,15 @@ pub fn check_memory(vol: &vge_volume::Volume, budget: Option<u64>) -> Result<()>
         },
     };
     if need > limit {
-        let [x, y, z] = vol.dims();
-        let hint = if vol.dtype().is_float() {
+        let [x, y, z] = dims;
+        let hint = if dtype.is_float() {
             "; as 16-bit data it needs half (vge convert --type u16 --rescale auto)"
         } else {
             ""
         };
         bail!(
             "rendering this {x}x{y}x{z} {} volume needs about {:.2} GB (the sample grid of values and gradients, and its maps), more than {what}, {:.2} GB{hint}",
-            vol.dtype(),
+            dtype,
             need as f64 / 1e9,
             limit as f64 / 1e9
         );
@@ -426,7 +500,7 @@ impl Job {
         cameras[0]
             .validate()
             .map_err(|e| anyhow!("{}: camera: {e}", path.display()))?;
-        check_memory(vol, None)?;
+        check_memory(vol.dims(), vol.dtype(), None)?;
         let renderer = Renderer::new(vol);
         Ok(Job {
             renderer,

@@ -4,6 +4,7 @@
 
 mod args;
 mod cmd;
+mod distributed;
 mod input;
 mod job;
 mod output;
@@ -92,6 +93,9 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // Another rank of a distributed render failed; rank 0 says why.
+        #[cfg(feature = "mpi")]
+        Err(e) if e.is::<distributed::Reported>() => ExitCode::FAILURE,
         Err(e) => {
             eprintln!("error: {e}");
             for cause in e.chain().skip(1) {

@@ -71,6 +71,7 @@ impl VolumeSource {
             series: self.series.clone(),
             max_voxels: self.max_voxels,
             progress: false,
+            region: None,
         })
     }
 

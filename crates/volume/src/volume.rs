@@ -225,8 +225,14 @@ impl Volume {
 
     /// A histogram with `bins` equal bins over the value range.
     pub fn histogram(&self, bins: usize) -> Histogram {
+        self.histogram_over(self.range, bins)
+    }
+
+    /// A histogram with `bins` equal bins over `lo..=hi` (a larger volume's range, for a part
+    /// of it: the parts' histograms then add up to the whole's); values outside count in the
+    /// nearest end bin.
+    pub fn histogram_over(&self, (lo, hi): (f64, f64), bins: usize) -> Histogram {
         let bins = bins.max(1);
-        let (lo, hi) = self.range;
         let mut counts = vec![0u64; bins];
         let scale = if hi > lo {
             bins as f64 / (hi - lo)
@@ -240,7 +246,7 @@ impl Volume {
                 if !f.is_finite() {
                     continue;
                 }
-                let b = ((f - lo) * scale) as usize;
+                let b = ((f - lo) * scale).max(0.0) as usize;
                 counts[b.min(last)] += 1;
             }
         }

@@ -39,10 +39,53 @@ pub struct Args {
     /// Print the statistics as one JSON object.
     #[arg(long, help_heading = "Output")]
     pub json: bool,
+    /// Render over MPI ranks (started by mpirun): each rank reads and renders one brick of
+    /// the volume, the bricks' images are composited sort-last and rank 0 writes the outputs.
+    /// Needs a vge built with `--features mpi`.
+    #[arg(long, help_heading = "Distributed")]
+    pub distributed: bool,
+    /// How the ranks' images composite: radix-k (rounds of at most --radix images), binary
+    /// swap (rounds of 2: a power-of-two number of ranks), or direct send (one round).
+    #[arg(
+        long,
+        value_enum,
+        default_value = "radix-k",
+        help_heading = "Distributed"
+    )]
+    pub compositing: Compositing,
+    /// The most images a radix-k round composites.
+    #[arg(
+        long,
+        value_name = "K",
+        default_value_t = 4,
+        help_heading = "Distributed"
+    )]
+    pub radix: usize,
     #[command(flatten)]
     pub view: SceneArgs,
     #[command(flatten)]
     pub load: LoadArgs,
+}
+
+/// `--compositing`: the sort-last schedule of a distributed render.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Compositing {
+    // No `///` on the values: clap would list them in `--help` instead of `[possible values]`.
+    RadixK,
+    BinarySwap,
+    DirectSend,
+}
+
+#[cfg_attr(not(feature = "mpi"), allow(dead_code))]
+impl Compositing {
+    /// The name `--compositing` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Compositing::RadixK => "radix-k",
+            Compositing::BinarySwap => "binary-swap",
+            Compositing::DirectSend => "direct-send",
+        }
+    }
 }
 
 /// The JSON statistics of a frame.
@@ -81,6 +124,14 @@ pub fn stats_json(job: &Job, frame: &Frame, prep_ms: (f64, f64, f64)) -> serde_j
 
 /// Runs `vge render`.
 pub fn run(a: Args) -> Result<()> {
+    if a.distributed {
+        #[cfg(feature = "mpi")]
+        return crate::distributed::run(&a);
+        #[cfg(not(feature = "mpi"))]
+        bail!(
+            "--distributed: this vge was built without MPI; build it with `cargo build --release --features mpi` (Open MPI and libclang installed) and start it with mpirun"
+        );
+    }
     let frames = a.turntable.unwrap_or(1);
     if a.turntable == Some(0) {
         bail!("--turntable needs at least 1 frame");
@@ -92,7 +143,7 @@ pub fn run(a: Args) -> Result<()> {
         Some(p) => Job::from_session(p)?,
         None => a.view.job(a.path.as_deref(), &a.load, frames)?,
     };
-    let cameras = cameras(&a, &job)?;
+    let cameras = cameras(&a, &job.cameras)?;
     check_output(&a.out, Kind::Png)?;
     if let Some(f) = &a.out_float {
         check_output(f, Kind::Pfm)?;
@@ -138,8 +189,8 @@ pub fn run(a: Args) -> Result<()> {
 
 /// The cameras to render: the job's, or one frame of a scene (`--frame K`, else its first unless
 /// `--turntable` asks for its path).
-fn cameras(a: &Args, job: &Job) -> Result<Vec<Camera>> {
-    let mut cameras = job.cameras.clone();
+pub fn cameras(a: &Args, all: &[Camera]) -> Result<Vec<Camera>> {
+    let mut cameras = all.to_vec();
     if let Some(k) = a.frame {
         let c = *cameras
             .get(k)
@@ -248,7 +299,7 @@ fn count(n: f64) -> String {
 }
 
 /// `out.png` -> `out_007.png`.
-fn numbered(out: &Path, i: usize) -> PathBuf {
+pub fn numbered(out: &Path, i: usize) -> PathBuf {
     let stem = out.file_stem().unwrap_or_default().to_string_lossy();
     let ext = out
         .extension()

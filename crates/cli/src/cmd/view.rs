@@ -126,7 +126,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     vge_view::check_display()?;
     let (session, volume, preset) = initial(&a)?;
-    crate::job::check_memory(&volume, None)?;
+    crate::job::check_memory(volume.dims(), volume.dtype(), None)?;
     let o = Options {
         preset,
         session,

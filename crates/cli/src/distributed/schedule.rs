@@ -1,0 +1,256 @@
+//! Sort-last compositing of the ranks' parts, written once over an [`Exchange`] (MPI's
+//! point-to-point messages in `vge render --distributed`, threads and channels in the tests):
+//! radix-k (Peterka et al. 2009), of which binary swap (every round 2) and direct send (one
+//! round of all ranks) are the two ends.
+//!
+//! Rank `p` renders brick `p`. Its digits in the mixed radix of the rounds' factors
+//! `k_0, k_1, ...` (the k-d tree's fan-outs, the deepest level first) place it: in round `r`
+//! it exchanges with the ranks that differ from it only in digit `r`, which hold the
+//! composites of the sibling subtrees of its own over the same pixels. The group's pixels are
+//! cut into `k_r` ranges; member `j` keeps range `j`, receives it from the others and
+//! composites the `k_r` of them in the order their subtrees come front to back. After the
+//! last round every rank holds one range of the finished image; rank 0 gathers them.
+
+#![cfg_attr(not(feature = "mpi"), allow(dead_code))]
+
+use std::ops::Range;
+
+use vge_render::{Mode, Part, merge};
+
+/// Messages between ranks: each rank sends its pieces and receives the others', in one step.
+pub trait Exchange {
+    /// This rank.
+    fn rank(&self) -> usize;
+    /// The ranks in all.
+    fn size(&self) -> usize;
+    /// Sends each `(to, data)` and returns what each rank of `from` sent to this one, in the
+    /// order of `from`.
+    fn exchange(&self, sends: Vec<(usize, Vec<f32>)>, from: &[usize]) -> Vec<Vec<f32>>;
+}
+
+/// What one rank's compositing cost.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Traffic {
+    /// Bytes it sent (the gather to rank 0 included).
+    pub bytes_sent: u64,
+    /// Exchange rounds (the gather included).
+    pub rounds: u32,
+}
+
+/// Piece `j` of `k` of the pixel range `r`.
+fn piece(r: &Range<usize>, k: usize, j: usize) -> Range<usize> {
+    let n = r.end - r.start;
+    r.start + n * j / k..r.start + n * (j + 1) / k
+}
+
+/// The pixels rank `p` holds after the rounds `factors` over `npix` pixels.
+fn held(p: usize, factors: &[usize], npix: usize) -> Range<usize> {
+    let mut r = 0..npix;
+    let mut stride = 1;
+    for &k in factors {
+        r = piece(&r, k, (p / stride) % k);
+        stride *= k;
+    }
+    r
+}
+
+fn flat(parts: &[Part]) -> Vec<f32> {
+    parts.as_flattened().to_vec()
+}
+
+fn unflat(v: &[f32]) -> Vec<Part> {
+    v.chunks_exact(4)
+        .map(|c| [c[0], c[1], c[2], c[3]])
+        .collect()
+}
+
+/// Composites the ranks' parts by radix-k with rounds of `factors` (their product is the rank
+/// count): `parts` is this rank's whole frame, `order` the bricks front to back. Rank 0 gets
+/// the composited frame, the others `None`; each gets what it sent.
+pub fn composite(
+    ex: &dyn Exchange,
+    mut parts: Vec<Part>,
+    order: &[usize],
+    factors: &[usize],
+    (mode, ert): (Mode, f32),
+) -> (Option<Vec<Part>>, Traffic) {
+    let (p, n, npix) = (ex.rank(), ex.size(), parts.len());
+    assert_eq!(
+        factors.iter().product::<usize>(),
+        n,
+        "the rounds cover the ranks"
+    );
+    let mut pos = vec![0; n];
+    for (i, &b) in order.iter().enumerate() {
+        pos[b] = i;
+    }
+    let mut traffic = Traffic::default();
+    // `mine` holds this rank's composited pixels of `range`.
+    let mut range = 0..npix;
+    let mut stride = 1;
+    for &k in factors {
+        if k > 1 {
+            let digit = (p / stride) % k;
+            let members: Vec<usize> = (0..k).map(|j| p - digit * stride + j * stride).collect();
+            let sends = members
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != digit)
+                .map(|(j, &m)| {
+                    let r = piece(&range, k, j);
+                    let local = r.start - range.start..r.end - range.start;
+                    (m, flat(&parts[local]))
+                })
+                .collect::<Vec<_>>();
+            traffic.bytes_sent += sends.iter().map(|(_, v)| v.len() as u64 * 4).sum::<u64>();
+            traffic.rounds += 1;
+            let others: Vec<usize> = members.iter().copied().filter(|&m| m != p).collect();
+            let got = ex.exchange(sends, &others);
+            let keep = piece(&range, k, digit);
+            let local = keep.start - range.start..keep.end - range.start;
+            let own = parts[local].to_vec();
+            // The group's fragments of the kept pixels, front to back.
+            let mut frags: Vec<(usize, Vec<Part>)> = vec![(pos[p], own)];
+            frags.extend(others.iter().zip(got).map(|(&m, v)| (pos[m], unflat(&v))));
+            frags.sort_by_key(|f| f.0);
+            let mut acc = vec![vge_render::empty_part(mode); keep.len()];
+            for (_, f) in &frags {
+                for (a, b) in acc.iter_mut().zip(f) {
+                    merge(mode, ert, a, b);
+                }
+            }
+            parts = acc;
+            range = keep;
+        }
+        stride *= k;
+    }
+    debug_assert_eq!(range, held(p, factors, npix));
+    // The gather: every rank's range to rank 0.
+    traffic.rounds += 1;
+    if p == 0 {
+        let from: Vec<usize> = (1..n).collect();
+        let got = ex.exchange(Vec::new(), &from);
+        let mut out = vec![vge_render::empty_part(mode); npix];
+        out[range].copy_from_slice(&parts);
+        for (q, v) in from.iter().zip(got) {
+            let r = held(*q, factors, npix);
+            out[r].copy_from_slice(&unflat(&v));
+        }
+        (Some(out), traffic)
+    } else {
+        traffic.bytes_sent += parts.len() as u64 * 16;
+        ex.exchange(vec![(0, flat(&parts))], &[]);
+        (None, traffic)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::mpsc::{Receiver, Sender, channel};
+
+    /// Ranks as threads, a channel for each ordered pair.
+    struct Threads {
+        rank: usize,
+        size: usize,
+        tx: Vec<Sender<Vec<f32>>>,
+        rx: Vec<Receiver<Vec<f32>>>,
+    }
+
+    impl Exchange for Threads {
+        fn rank(&self) -> usize {
+            self.rank
+        }
+        fn size(&self) -> usize {
+            self.size
+        }
+        fn exchange(&self, sends: Vec<(usize, Vec<f32>)>, from: &[usize]) -> Vec<Vec<f32>> {
+            for (to, v) in sends {
+                self.tx[to].send(v).unwrap();
+            }
+            from.iter().map(|&f| self.rx[f].recv().unwrap()).collect()
+        }
+    }
+
+    fn world(n: usize) -> Vec<Threads> {
+        // chan[from][to]
+        let mut tx: Vec<Vec<Option<Sender<Vec<f32>>>>> = (0..n).map(|_| vec![None; n]).collect();
+        let mut rx: Vec<Vec<Option<Receiver<Vec<f32>>>>> =
+            (0..n).map(|_| (0..n).map(|_| None).collect()).collect();
+        for (f, row) in tx.iter_mut().enumerate() {
+            for (t, slot) in row.iter_mut().enumerate() {
+                let (s, r) = channel();
+                *slot = Some(s);
+                rx[t][f] = Some(r);
+            }
+        }
+        tx.into_iter()
+            .zip(rx)
+            .enumerate()
+            .map(|(rank, (t, r))| Threads {
+                rank,
+                size: n,
+                tx: t.into_iter().map(Option::unwrap).collect(),
+                rx: r.into_iter().map(Option::unwrap).collect(),
+            })
+            .collect()
+    }
+
+    /// Radix-k, binary swap and direct send give the sequential front-to-back composite.
+    #[test]
+    fn every_schedule_composites_in_visibility_order() {
+        for (n, factors) in [
+            (1, vec![1]),
+            (2, vec![2]),
+            (3, vec![3]),
+            (4, vec![2, 2]),
+            (4, vec![4]),
+            (6, vec![2, 3]),
+            (6, vec![3, 2]),
+            (8, vec![2, 2, 2]),
+            (5, vec![5]),
+        ] {
+            let npix = 37;
+            // Brick b's part of pixel i: a little colour, a little opacity.
+            let part = |b: usize, i: usize| -> Part {
+                let a = ((b * 7 + i * 3) % 10) as f32 / 20.0;
+                [a * 0.5, a * 0.25, a * (b as f32 / n as f32), a]
+            };
+            let order: Vec<usize> = (0..n).rev().collect();
+            let mut want = vec![[0.0f32; 4]; npix];
+            for &b in &order {
+                for (i, w) in want.iter_mut().enumerate() {
+                    merge(Mode::Composite, 2.0, w, &part(b, i));
+                }
+            }
+            let ranks = world(n);
+            let got = std::thread::scope(|s| {
+                let hs: Vec<_> = ranks
+                    .into_iter()
+                    .map(|ex| {
+                        let (order, factors) = (&order, &factors);
+                        s.spawn(move || {
+                            let mine: Vec<Part> = (0..npix).map(|i| part(ex.rank, i)).collect();
+                            composite(&ex, mine, order, factors, (Mode::Composite, 2.0))
+                        })
+                    })
+                    .collect();
+                hs.into_iter()
+                    .map(|h| h.join().unwrap())
+                    .collect::<Vec<_>>()
+            });
+            let image = got[0].0.clone().expect("rank 0 gathers");
+            for (g, w) in image.iter().zip(&want) {
+                for c in 0..4 {
+                    assert!((g[c] - w[c]).abs() < 1e-6, "{n} {factors:?}: {g:?} {w:?}");
+                }
+            }
+            assert!(got[1..].iter().all(|(img, _)| img.is_none()));
+            // Each round but the gather sends (k-1)/k of the rank's pixels.
+            let rounds = factors.iter().filter(|&&k| k > 1).count() as u32 + 1;
+            assert!(got.iter().all(|(_, t)| t.rounds == rounds));
+            let sent: u64 = got.iter().map(|(_, t)| t.bytes_sent).sum();
+            assert!(n == 1 || sent >= (npix * 16) as u64, "{n}: {sent} bytes");
+        }
+    }
+}
