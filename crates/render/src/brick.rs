@@ -46,7 +46,8 @@ pub fn ghost_layers(g: &Geometry, step: f64) -> [usize; 3] {
     out
 }
 
-/// A k-d tree over a volume's cells: each level cuts every box along its longest axis into as
+/// A k-d tree over a volume's cells: each level cuts every box along its longest axis (z of
+/// equals) into as
 /// many slabs as that level's factor, of as equal a number of cells as whole voxels allow.
 /// Leaf `i` (in the tree's left-to-right order) is brick `i`.
 #[derive(Clone, Debug)]
@@ -143,10 +144,13 @@ fn split(
     if k <= 1 {
         return split(b, rest, min, leaves);
     }
-    // The longest axis (the first of equals), cut into k slabs of equal cells, the remainder
-    // spread one cell each over the first slabs.
+    // The longest axis (of equals the slowest in the file, z, so that a brick's voxels are
+    // few long runs of it), cut into k slabs of equal cells, the remainder spread one cell
+    // each over the first slabs.
     let len = b.map(|[lo, hi]| hi - lo);
-    let axis = (0..3).fold(0, |m, a| if len[a] > len[m] { a } else { m });
+    let axis = (0..3)
+        .rev()
+        .fold(2, |m, a| if len[a] > len[m] { a } else { m });
     let (n, lo) = (len[axis], b[axis][0]);
     if n < k * min {
         return None;

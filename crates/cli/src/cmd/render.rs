@@ -61,10 +61,22 @@ pub struct Args {
         help_heading = "Distributed"
     )]
     pub radix: usize,
+    /// How long a rank waits for the others at a step before it ends the run (a rank that
+    /// died or never started would otherwise hang it).
+    #[arg(long, value_name = "SECONDS", default_value_t = 600.0, value_parser = parse_timeout, help_heading = "Distributed")]
+    pub rank_timeout: f64,
     #[command(flatten)]
     pub view: SceneArgs,
     #[command(flatten)]
     pub load: LoadArgs,
+}
+
+/// `--rank-timeout`: a positive, finite number of seconds, at most a day.
+fn parse_timeout(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(t) if t > 0.0 && t <= 86_400.0 => Ok(t),
+        _ => Err(format!("'{s}' is not a number of seconds from 0 to 86400")),
+    }
 }
 
 /// `--compositing`: the sort-last schedule of a distributed render.

@@ -2,8 +2,11 @@
 //! collective check that ends every rank with one error when any rank fails, the reductions
 //! the volume's statistics need, and the point-to-point [`Exchange`] of the compositing.
 
+use std::time::{Duration, Instant};
+
 use anyhow::{Result, anyhow};
 use mpi::collective::SystemOperation;
+use mpi::datatype::Equivalence;
 use mpi::environment::Universe;
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
@@ -25,22 +28,66 @@ impl std::error::Error for Reported {}
 /// This process's place in the MPI world.
 pub struct Mpi {
     world: SimpleCommunicator,
+    /// How long a check waits for the other ranks before it ends the run.
+    timeout: Duration,
     // Finalizes MPI when dropped: kept last.
     _universe: Universe,
 }
 
 impl Mpi {
-    /// Initializes MPI (once per process).
-    pub fn init() -> Result<Mpi> {
-        let universe = mpi::initialize().ok_or_else(|| {
+    /// Initializes MPI (once per process); a check that waits longer than `timeout` for the
+    /// other ranks ends the run.
+    pub fn init(timeout: Duration) -> Result<Mpi> {
+        // MPI's start waits for every process of the job: one that never starts MPI would
+        // hold it for ever, so a watchdog ends this one if the start takes too long.
+        let (started, watch) = std::sync::mpsc::channel::<()>();
+        std::thread::spawn(move || {
+            if watch.recv_timeout(timeout) == Err(std::sync::mpsc::RecvTimeoutError::Timeout) {
+                eprintln!(
+                    "error: MPI did not start within {} s: a rank of the job never started MPI (--rank-timeout sets the wait)",
+                    timeout.as_secs()
+                );
+                std::process::exit(1);
+            }
+        });
+        let universe = mpi::initialize();
+        let _ = started.send(());
+        let universe = universe.ok_or_else(|| {
             anyhow!(
                 "--distributed: MPI could not be initialized (is this process started by mpirun?)"
             )
         })?;
         Ok(Mpi {
             world: universe.world(),
+            timeout,
             _universe: universe,
         })
+    }
+
+    /// Every rank's `x`, rank by rank, waiting at most the timeout: a rank that never comes
+    /// (it died before MPI noticed, or never started MPI) aborts the run instead of hanging it.
+    fn gather<T: Equivalence + Copy + Default>(&self, x: &T, step: &str) -> Vec<T> {
+        let mut all = vec![T::default(); self.size()];
+        let deadline = Instant::now() + self.timeout;
+        mpi::request::scope(|scope| {
+            let mut req = self.world.immediate_all_gather_into(scope, x, &mut all[..]);
+            loop {
+                match req.test() {
+                    Ok(_) => break,
+                    Err(r) => req = r,
+                }
+                if Instant::now() > deadline {
+                    eprintln!(
+                        "error: rank {}: not every rank reached {step} within {} s (a rank died, is stuck, or never started MPI; --rank-timeout sets the wait): ending the run",
+                        self.rank(),
+                        self.timeout.as_secs()
+                    );
+                    self.world.abort(1);
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        });
+        all
     }
 
     /// This rank.
@@ -58,8 +105,7 @@ impl Mpi {
     /// others [`Reported`], so the error is printed once.
     pub fn check<T>(&self, r: Result<T>) -> Result<T> {
         let failed = i32::from(r.is_err());
-        let mut all = vec![0i32; self.size()];
-        self.world.all_gather_into(&failed, &mut all[..]);
+        let all = self.gather(&failed, "the same step");
         let Some(first) = all.iter().position(|&f| f != 0) else {
             return r;
         };
@@ -88,8 +134,7 @@ impl Mpi {
     /// Fails every rank, as [`Mpi::check`], when the ranks' `key`s differ (say, hashes of
     /// their command lines).
     pub fn agree(&self, key: u64, what: &str) -> Result<()> {
-        let mut all = vec![0u64; self.size()];
-        self.world.all_gather_into(&key, &mut all[..]);
+        let all = self.gather(&key, "the start");
         let odd: Vec<usize> = (0..all.len()).filter(|&i| all[i] != all[0]).collect();
         if odd.is_empty() {
             return Ok(());
@@ -120,7 +165,7 @@ impl Mpi {
     }
 
     /// Every rank's `values` (the same length on all), rank by rank.
-    pub fn gather(&self, values: &[f64]) -> Vec<Vec<f64>> {
+    pub fn gather_all(&self, values: &[f64]) -> Vec<Vec<f64>> {
         let mut all = vec![0.0f64; values.len() * self.size()];
         self.world.all_gather_into(values, &mut all[..]);
         all.chunks(values.len().max(1))

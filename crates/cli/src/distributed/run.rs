@@ -100,7 +100,7 @@ impl Share {
 
 /// Runs `vge render --distributed` on this rank.
 pub fn run(a: &Args) -> Result<()> {
-    let mpi = Mpi::init()?;
+    let mpi = Mpi::init(std::time::Duration::from_secs_f64(a.rank_timeout))?;
     let (rank, n) = (mpi.rank(), mpi.size());
     mpi.agree(argv_hash(), "were started with other options")?;
     mpi.check(refuse(a))?;
@@ -199,7 +199,7 @@ pub fn run(a: &Args) -> Result<()> {
         peak_rss().unwrap_or(0) as f64,
         share.dims().iter().product::<usize>() as f64,
     ];
-    let all = mpi.gather(&mine);
+    let all = mpi.gather_all(&mine);
     let written = if rank == 0 { write(a, &images) } else { Ok(()) };
     mpi.check(written)?;
     if rank == 0 {
