@@ -93,7 +93,7 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        // Another rank of a distributed render failed; rank 0 says why.
+        // A distributed render failed; rank 0 has said why.
         #[cfg(feature = "mpi")]
         Err(e) if e.is::<distributed::Reported>() => ExitCode::FAILURE,
         Err(e) => {

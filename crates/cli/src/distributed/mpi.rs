@@ -13,7 +13,7 @@ use mpi::traits::*;
 
 use super::schedule::Exchange;
 
-/// An error another rank reported (rank 0 prints it; the others exit quietly).
+/// An error the ranks have reported (rank 0 printed it): the process exits 1, quietly.
 #[derive(Debug)]
 pub struct Reported;
 
@@ -100,9 +100,9 @@ impl Mpi {
         self.world.size() as usize
     }
 
-    /// Every rank passes its own result; all learn whether any failed. On failure every rank
-    /// returns an error: rank 0 the message of the lowest rank that failed (naming it), the
-    /// others [`Reported`], so the error is printed once.
+    /// Every rank passes its own result; all learn whether any failed. On failure rank 0
+    /// prints the message of the lowest rank that failed (naming it) and every rank returns
+    /// [`Reported`], so the error is printed once.
     pub fn check<T>(&self, r: Result<T>) -> Result<T> {
         let failed = i32::from(r.is_err());
         let all = self.gather(&failed, "the same step");
@@ -118,17 +118,23 @@ impl Mpi {
         root.broadcast_into(&mut len);
         msg.resize(len as usize, 0);
         root.broadcast_into(&mut msg[..]);
-        if self.rank() == 0 {
-            let text = String::from_utf8_lossy(&msg);
-            let who = if self.size() > 1 {
-                format!("rank {first}: ")
-            } else {
-                String::new()
-            };
-            Err(anyhow!("{who}{text}"))
+        let text = String::from_utf8_lossy(&msg);
+        let who = if self.size() > 1 {
+            format!("rank {first}: ")
         } else {
-            Err(Reported.into())
+            String::new()
+        };
+        Err(self.fail(&format!("{who}{text}")))
+    }
+
+    /// Rank 0 prints `message`; then every rank, once it has, returns [`Reported`] (a rank
+    /// that exits first would have `mpirun` end the job before rank 0 said why).
+    fn fail(&self, message: &str) -> anyhow::Error {
+        if self.rank() == 0 {
+            eprintln!("error: {message}");
         }
+        self.world.barrier();
+        Reported.into()
     }
 
     /// Fails every rank, as [`Mpi::check`], when the ranks' `key`s differ (say, hashes of
@@ -139,11 +145,7 @@ impl Mpi {
         if odd.is_empty() {
             return Ok(());
         }
-        if self.rank() == 0 {
-            Err(anyhow!("ranks {odd:?} {what} than rank 0"))
-        } else {
-            Err(Reported.into())
-        }
+        Err(self.fail(&format!("ranks {odd:?} {what} than rank 0")))
     }
 
     /// The smallest and largest of the ranks' `(lo, hi)`.
