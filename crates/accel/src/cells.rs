@@ -37,22 +37,36 @@ pub fn cell_dims(voxels: [usize; 3]) -> [usize; 3] {
 
 /// The lowest and highest of each cell's 8 corner bins over `unit`, as `T` (which holds every
 /// bin over `unit`; `unit` divides every bin); `slice(z, out)` writes the bins of voxel slice z.
-fn pairs<T: Copy + Send + From<u8> + TryFrom<u16>>(
+fn pairs<T: Copy + Send + Sync + From<u8> + TryFrom<u16>>(
     slice: &(impl Fn(usize, &mut [u16]) + Sync),
     voxels: [usize; 3],
     dims: [usize; 3],
     unit: u16,
 ) -> Vec<[T; 2]> {
-    let [nx, ny, nz] = voxels;
-    let [cx, cy, cz] = dims;
-    let mut out = vec![[T::from(0u8); 2]; cx * cy * cz];
-    // Neighbours clamp at the border so one-voxel-thin grids still have a cell.
-    let step = |i: usize, n: usize| if i + 1 < n { 1 } else { 0 };
     let narrow = |b: u16| {
         T::try_from(b / unit)
             .ok()
             .expect("the caller checked that every bin fits")
     };
+    per_cell(slice, voxels, dims, [T::from(0u8); 2], |lo, hi| {
+        [narrow(lo), narrow(hi)]
+    })
+}
+
+/// `f(lowest, highest)` of each cell's 8 corner bins, cells x fastest, a cell slab (two voxel
+/// slices from `slice`) at a time.
+fn per_cell<T: Copy + Send + Sync>(
+    slice: &(impl Fn(usize, &mut [u16]) + Sync),
+    voxels: [usize; 3],
+    dims: [usize; 3],
+    zero: T,
+    f: impl Fn(u16, u16) -> T + Sync,
+) -> Vec<T> {
+    let [nx, ny, nz] = voxels;
+    let [cx, cy, cz] = dims;
+    let mut out = vec![zero; cx * cy * cz];
+    // Neighbours clamp at the border so one-voxel-thin grids still have a cell.
+    let step = |i: usize, n: usize| if i + 1 < n { 1 } else { 0 };
     out.par_chunks_mut(cx * cy).enumerate().for_each(|(z, sl)| {
         // This cell slab's two voxel slices (the same one twice on a one-slice grid).
         let mut bins = vec![0u16; 2 * nx * ny];
@@ -77,11 +91,42 @@ fn pairs<T: Copy + Send + From<u8> + TryFrom<u16>>(
                 ];
                 let lo = *c.iter().min().expect("8 corners");
                 let hi = *c.iter().max().expect("8 corners");
-                sl[x + cx * y] = [narrow(lo), narrow(hi)];
+                sl[x + cx * y] = f(lo, hi);
             }
         }
     });
     out
+}
+
+/// A distance map's seed straight from a grid's bins, without the cell ranges: 0 where
+/// `test(lowest, highest)` of the cell's corner bins, 255 elsewhere (the seeds
+/// [`CellRanges::visible_seed`] and [`CellRanges::iso_seed`] make, from two voxel slices of
+/// bins at a time).
+pub fn seed_from_slices(
+    voxels: [usize; 3],
+    slice: impl Fn(usize, &mut [u16]) + Sync,
+    test: impl Fn(usize, usize) -> bool + Sync,
+) -> Vec<u8> {
+    let dims = cell_dims(voxels);
+    per_cell(&slice, voxels, dims, 0u8, |lo, hi| {
+        if test(lo as usize, hi as usize) {
+            0
+        } else {
+            u8::MAX
+        }
+    })
+}
+
+/// [`CellRanges::visible_seed`]'s test: a cell whose bins (one bin of margin each side) hold a
+/// visible bin of `lut`.
+pub fn visible_test(lut: &Lut) -> impl Fn(usize, usize) -> bool + Sync + '_ {
+    let last = lut.domain.bins - 1;
+    move |l, h| lut.any_visible(l.saturating_sub(1), (h + 1).min(last))
+}
+
+/// [`CellRanges::iso_seed`]'s test: a cell whose bins (one bin of margin) reach `iso`.
+pub fn iso_test(iso: usize) -> impl Fn(usize, usize) -> bool + Sync {
+    move |l, h| l.saturating_sub(1) <= iso && iso <= h + 1
 }
 
 impl CellRanges {
@@ -167,13 +212,12 @@ impl CellRanges {
     /// [`CellRanges::visible_mask`] as a distance map's seed: 0 where visible, 255 elsewhere
     /// (`DistanceMap::from_seed`).
     pub fn visible_seed(&self, lut: &Lut) -> Vec<u8> {
-        let last = lut.domain.bins - 1;
-        self.seed(|l, h| lut.any_visible(l.saturating_sub(1), (h + 1).min(last)))
+        self.seed(visible_test(lut))
     }
 
     /// [`CellRanges::iso_mask`] as a distance map's seed.
     pub fn iso_seed(&self, iso: usize) -> Vec<u8> {
-        self.seed(|l, h| l.saturating_sub(1) <= iso && iso <= h + 1)
+        self.seed(iso_test(iso))
     }
 
     /// 0 where `test(lo, hi)`, 255 elsewhere, for every cell in parallel.
@@ -217,6 +261,39 @@ mod tests {
         let w = CellRanges::from_voxel_bins(&wide, [3, 2, 2]);
         assert_eq!((w.range(0), w.range(1)), ((0, 1000), (101, 1101)));
         assert_eq!(w.bytes_per_cell(), 4);
+    }
+
+    /// The seed made straight from the bins is the one the ranges make, for grids thin and
+    /// thick, bins narrow and wide.
+    #[test]
+    fn seeds_from_slices_equal_the_ranges_seeds() {
+        for (dims, scale) in [
+            ([7, 5, 4], 1u16),
+            ([9, 1, 3], 300),
+            ([1, 6, 1], 7),
+            ([4, 4, 4], 41),
+        ] {
+            let n = dims[0] * dims[1] * dims[2];
+            let bins: Vec<u16> = (0..n)
+                .map(|i| ((i * 7919 + 13) % 23) as u16 * scale)
+                .collect();
+            let r = CellRanges::from_voxel_bins(&bins, dims);
+            let slice = |z: usize, out: &mut [u16]| {
+                let m = dims[0] * dims[1];
+                out.copy_from_slice(&bins[m * z..][..m]);
+            };
+            for iso in [0, 5 * scale as usize, 11 * scale as usize] {
+                let want = r.iso_seed(iso);
+                assert_eq!(
+                    seed_from_slices(dims, slice, iso_test(iso)),
+                    want,
+                    "{dims:?} {iso}"
+                );
+            }
+            let band = |l: usize, h: usize| l <= 9 * scale as usize && h >= 4 * scale as usize;
+            let want = r.seed(band);
+            assert_eq!(seed_from_slices(dims, slice, band), want, "{dims:?}");
+        }
     }
 
     #[test]

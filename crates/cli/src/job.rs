@@ -13,14 +13,20 @@ use vge_volume::{Geometry, Histogram};
 use crate::args::{Colormap, ProjectionKind, SceneArgs, flag_error, mode_error};
 use crate::input::{self, LoadArgs};
 use crate::scene::Scene;
+use crate::stepcache::VolumeKey;
 
 /// `--elevation` when not given: degrees above the horizontal plane.
 const DEFAULT_ELEVATION: f64 = 15.0;
 
 /// A volume with everything needed to render frames of it.
 pub struct Job {
-    /// The loaded volume.
-    pub loaded: Loaded,
+    /// The reader that read the volume (its voxels are in the renderer's grid; the volume
+    /// itself is not kept).
+    pub format: vge_io::Format,
+    /// The volume's geometry and value statistics.
+    pub facts: Facts,
+    /// The step-map cache's key of the volume, taken when adaptive steps may be asked for.
+    pub volume_key: Option<crate::stepcache::VolumeKey>,
     /// Its renderer.
     pub renderer: Renderer,
     /// The transfer function in use.
@@ -141,6 +147,18 @@ impl SceneArgs {
     /// Loads the volume (or the scene's) and resolves TF, settings and cameras; `frames` > 1 asks
     /// for a turntable of that many frames around the vertical axis.
     pub fn job(&self, path: Option<&Path>, load: &LoadArgs, frames: usize) -> Result<Job> {
+        self.job_keyed(path, load, frames, self.accel == Some(Accel::Adaptive))
+    }
+
+    /// [`SceneArgs::job`], keeping the volume's step-map cache key when `key` (for a caller
+    /// that turns adaptive steps on later).
+    pub fn job_keyed(
+        &self,
+        path: Option<&Path>,
+        load: &LoadArgs,
+        frames: usize,
+        key: bool,
+    ) -> Result<Job> {
         let scene = match &self.scene {
             Some(p) => Some(Scene::read(p)?),
             None => None,
@@ -162,9 +180,14 @@ impl SceneArgs {
         let facts = Facts::of(vol, self.is_projection());
         let plan = self.plan(&facts, scene.as_ref(), frames)?;
         check_memory(vol.dims(), vol.dtype(), self.max_memory)?;
+        let volume_key = (key || plan.settings.adaptive()).then(|| VolumeKey::of(vol));
         let renderer = Renderer::with_layout(vol, self.layout);
+        // The voxels are in the renderer's grid now: the volume goes.
+        drop(loaded.volume);
         Ok(Job {
-            loaded,
+            format: loaded.format,
+            facts,
+            volume_key,
             renderer,
             tf: plan.tf,
             tf_name: plan.tf_name,
@@ -502,7 +525,12 @@ impl Job {
             .map_err(|e| anyhow!("{}: camera: {e}", path.display()))?;
         check_memory(vol.dims(), vol.dtype(), None)?;
         let renderer = Renderer::new(vol);
+        let volume_key = settings.adaptive().then(|| VolumeKey::of(vol));
+        let facts = Facts::of(vol, false);
         Ok(Job {
+            format: loaded.format,
+            facts,
+            volume_key,
             renderer,
             tf: s.tf,
             tf_name: format!("session {}", path.display()),
@@ -510,20 +538,18 @@ impl Job {
             width: s.render.width,
             height: s.render.height,
             cameras,
-            loaded,
         })
     }
 
     /// The TF-dependent state, with adaptive step maps through the cache.
     pub fn prepare(&self, no_cache: bool) -> (Prepared, Option<crate::stepcache::Report>) {
         if self.settings.adaptive() {
-            let (codes, report) = crate::stepcache::codes(
-                &self.renderer,
-                &self.loaded.volume,
-                &self.tf,
-                &self.settings,
-                !no_cache,
-            );
+            let key = self
+                .volume_key
+                .as_ref()
+                .expect("a job with adaptive steps keeps its volume's key");
+            let (codes, report) =
+                crate::stepcache::codes(&self.renderer, key, &self.tf, &self.settings, !no_cache);
             let mut p = self
                 .renderer
                 .prepare_with(&self.tf, &self.settings, Some(codes));

@@ -24,17 +24,35 @@ pub fn dir() -> PathBuf {
     base.join("vge").join("stepmaps")
 }
 
+/// What the cache key takes of a volume: a hash of its voxels, and its dims, spacing,
+/// direction and type; taken when the volume is loaded (the volume is not kept).
+#[derive(Clone, Debug)]
+pub struct VolumeKey {
+    data: u64,
+    meta: String,
+}
+
+impl VolumeKey {
+    /// The key of `vol`.
+    pub fn of(vol: &Volume) -> VolumeKey {
+        let g = vol.geometry();
+        VolumeKey {
+            data: fnv1a(&vol.data().to_le_bytes(), KEY_VERSION),
+            meta: format!(
+                "{:?}{:?}{:?}{:?}|",
+                g.dims,
+                g.spacing,
+                g.direction,
+                vol.dtype()
+            ),
+        }
+    }
+}
+
 /// The cache key of a volume, a transfer function and the settings that shape the codes.
-pub fn key(vol: &Volume, tf: &TransferFunction, s: &Settings) -> u64 {
-    let g = vol.geometry();
-    let mut h = fnv1a(&vol.data().to_le_bytes(), KEY_VERSION);
-    let mut meta = format!(
-        "{:?}{:?}{:?}{:?}|",
-        g.dims,
-        g.spacing,
-        g.direction,
-        vol.dtype()
-    );
+pub fn key(vol: &VolumeKey, tf: &TransferFunction, s: &Settings) -> u64 {
+    let mut h = vol.data;
+    let mut meta = vol.meta.clone();
     meta += &tf.to_json().to_string();
     // The encoder's name from vge_render's table: the same names this key always spelled, so
     // existing cache files stay valid (see the test below).
@@ -64,7 +82,7 @@ pub struct Report {
 /// and stored (a failure to store is reported, not fatal).
 pub fn codes(
     r: &Renderer,
-    vol: &Volume,
+    vol: &VolumeKey,
     tf: &TransferFunction,
     s: &Settings,
     use_cache: bool,

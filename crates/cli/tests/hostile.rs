@@ -143,7 +143,7 @@ fn image_bombs_are_refused_from_the_header() {
             "--out",
             s(&small),
         ]),
-        &["256x256x128 u8", "needs about 0.1", "--max-memory"],
+        &["256x256x128 u8", "needs about 0.07", "--max-memory"],
     );
     // A render too large for the budget is refused before the volume is read.
     assert_fails(

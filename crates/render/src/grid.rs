@@ -1,6 +1,6 @@
 //! The renderer's copy of the volume: per voxel one word holding the value and its central-
 //! difference gradient, so a trilinear sample of both is one 2x2x2 fetch (the paper's cube), laid
-//! out in bricks of 8³ cells with a one-voxel apron so that every cube lies inside one brick.
+//! out in bricks of 16³ cells with a one-voxel apron so that every cube lies inside one brick.
 
 use crate::simd::F4;
 use rayon::prelude::*;
@@ -112,8 +112,9 @@ pub trait Layout: Send + Sync + 'static {
     fn bricks(&self) -> Option<[usize; 3]> {
         None
     }
-    /// A per-cell map (x fastest over `cells`) in the layout's cell order, padding set to `fill`.
-    fn order_cells(&self, map: &[u8], cells: [usize; 3], fill: u8) -> Vec<u8> {
+    /// A per-cell map (x fastest over `cells`) in the layout's cell order, padding set to `fill`;
+    /// the map's own buffer may be reused.
+    fn order_cells(&self, map: Vec<u8>, cells: [usize; 3], fill: u8) -> Vec<u8> {
         let [cx, cy, _] = cells;
         let mut out = vec![fill; self.cell_count()];
         out.par_chunks_mut(4096).enumerate().for_each(|(chunk, o)| {
@@ -170,19 +171,21 @@ impl Layout for Linear {
         let (cx, cy) = (self.dims[0] - 1, self.dims[1] - 1);
         Some([i % cx, (i / cx) % cy, i / (cx * cy)])
     }
-    fn order_cells(&self, map: &[u8], _cells: [usize; 3], _fill: u8) -> Vec<u8> {
+    fn order_cells(&self, map: Vec<u8>, _cells: [usize; 3], _fill: u8) -> Vec<u8> {
         // The linear cell order is the map's own.
-        map.to_vec()
+        map
     }
 }
 
 /// Cells per brick edge.
-pub const BRICK: usize = 8;
+pub const BRICK: usize = 16;
+/// `log2(BRICK)`: a cell coordinate's brick is `c >> BRICK_SHIFT`.
+pub(crate) const BRICK_SHIFT: u32 = BRICK.trailing_zeros();
 pub(crate) const APRON: usize = BRICK + 1;
 pub(crate) const BRICK_WORDS: usize = APRON * APRON * APRON;
 pub(crate) const BRICK_CELLS: usize = BRICK * BRICK * BRICK;
 
-/// Bricks of 8³ cells, each storing its 9³ voxels (the shared faces are duplicated), bricks in
+/// Bricks of 16³ cells, each storing its 17³ voxels (the shared faces are duplicated), bricks in
 /// x-fastest order. A cube never straddles two bricks.
 #[derive(Clone, Debug)]
 pub struct Bricked {
@@ -247,32 +250,43 @@ impl Layout for Bricked {
         let c = [0, 1, 2].map(|a| bc[a] * BRICK + lc[a]);
         (0..3).all(|a| c[a] < self.dims[a] - 1).then_some(c)
     }
-    fn order_cells(&self, map: &[u8], cells: [usize; 3], fill: u8) -> Vec<u8> {
-        // Brick by brick, one row of up to 8 cells at a time.
+    fn order_cells(&self, mut map: Vec<u8>, cells: [usize; 3], fill: u8) -> Vec<u8> {
+        // In the map's own buffer, a slab of bricks at a time from the last: slab s's cells are
+        // the map's cell slices 16s..16s+16 (copied aside first), and its bricks go at
+        // s * (bricks of a slab) * BRICK_CELLS, never before where those slices were, so no
+        // slab still to be moved is overwritten. A slab of scratch, never a second map.
         let [cx, cy, cz] = cells;
-        let [bx, by, _] = self.bricks;
-        let mut out = vec![fill; self.cell_count()];
-        out.par_chunks_mut(BRICK_CELLS)
-            .enumerate()
-            .for_each(|(b, o)| {
-                let (x0, y0, z0) = (
-                    (b % bx) * BRICK,
-                    ((b / bx) % by) * BRICK,
-                    (b / (bx * by)) * BRICK,
-                );
-                if x0 >= cx {
-                    return;
-                }
-                let n = BRICK.min(cx - x0);
-                for lz in 0..BRICK.min(cz.saturating_sub(z0)) {
-                    for ly in 0..BRICK.min(cy.saturating_sub(y0)) {
-                        let src = x0 + cx * (y0 + ly + cy * (z0 + lz));
-                        let dst = BRICK * (ly + BRICK * lz);
-                        o[dst..dst + n].copy_from_slice(&map[src..src + n]);
+        let [bx, by, bz] = self.bricks;
+        let (slab_in, slab_out) = (cx * cy * BRICK, bx * by * BRICK_CELLS);
+        let n = cx * cy * cz;
+        map.resize(self.cell_count().max(n), fill);
+        let mut scratch = vec![0u8; slab_in.min(n)];
+        for s in (0..bz).rev() {
+            let (r0, r1) = (s * slab_in, ((s + 1) * slab_in).min(n));
+            scratch[..r1 - r0].copy_from_slice(&map[r0..r1]);
+            let src = &scratch[..r1 - r0];
+            let slices = (r1 - r0) / (cx * cy);
+            map[s * slab_out..(s + 1) * slab_out]
+                .par_chunks_mut(BRICK_CELLS)
+                .enumerate()
+                .for_each(|(b, o)| {
+                    let (x0, y0) = ((b % bx) * BRICK, (b / bx) * BRICK);
+                    o.fill(fill);
+                    if x0 >= cx || y0 >= cy {
+                        return;
                     }
-                }
-            });
-        out
+                    let w = BRICK.min(cx - x0);
+                    for lz in 0..slices {
+                        for ly in 0..BRICK.min(cy - y0) {
+                            let from = x0 + cx * (y0 + ly + cy * lz);
+                            let to = BRICK * (ly + BRICK * lz);
+                            o[to..to + w].copy_from_slice(&src[from..from + w]);
+                        }
+                    }
+                });
+        }
+        map.truncate(self.cell_count());
+        map
     }
 }
 
@@ -324,7 +338,7 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
 
     /// A per-cell map (x-fastest over [`Self::cells`]) reordered into the layout's cell order,
     /// so a ray reads it from the same brick as its cube. Padding cells get `fill`.
-    pub fn cell_order(&self, map: &[u8], fill: u8) -> Vec<u8> {
+    pub fn cell_order(&self, map: Vec<u8>, fill: u8) -> Vec<u8> {
         let cells = self.cells();
         assert_eq!(
             map.len(),
@@ -588,15 +602,23 @@ mod tests {
 
     #[test]
     fn fast_cell_reordering_matches_the_definition() {
-        let dims = [21, 12, 10];
-        let b = Bricked::new(dims);
-        let cells = [20, 11, 9];
-        let map: Vec<u8> = (0..20 * 11 * 9).map(|i| (i % 251) as u8).collect();
-        let fast = b.order_cells(&map, cells, 7);
-        for (i, &v) in fast.iter().enumerate() {
-            match b.cell_of(i) {
-                Some(c) => assert_eq!(v, map[c[0] + 20 * (c[1] + 11 * c[2])], "cell {c:?}"),
-                None => assert_eq!(v, 7),
+        // One slab of bricks, several (the reordering in place, from the last), a thin grid.
+        for dims in [[21, 12, 10], [37, 20, 50], [18, 2, 35], [2, 2, 2]] {
+            let b = Bricked::new(dims);
+            let cells = dims.map(|n| n - 1);
+            let n = cells.iter().product::<usize>();
+            let map: Vec<u8> = (0..n).map(|i| (i % 251) as u8).collect();
+            let fast = b.order_cells(map.clone(), cells, 7);
+            assert_eq!(fast.len(), b.cell_count());
+            for (i, &v) in fast.iter().enumerate() {
+                match b.cell_of(i) {
+                    Some(c) => assert_eq!(
+                        v,
+                        map[c[0] + cells[0] * (c[1] + cells[1] * c[2])],
+                        "{dims:?} cell {c:?}"
+                    ),
+                    None => assert_eq!(v, 7, "{dims:?} padding {i}"),
+                }
             }
         }
     }

@@ -82,11 +82,10 @@ impl Renderer {
         // The mask as the distance map's seed (0 where visible), transformed in its own buffer.
         let mask = match s.mode {
             _ if !leap => None,
-            Mode::Composite => Some(self.ranges.visible_seed(&lut)),
-            Mode::Iso(v) => Some(
-                self.ranges
-                    .iso_seed(self.domain.bin((v - self.domain.offset) as f32)),
-            ),
+            Mode::Composite => Some(self.seed(vge_accel::visible_test(&lut))),
+            Mode::Iso(v) => Some(self.seed(vge_accel::iso_test(
+                self.domain.bin((v - self.domain.offset) as f32),
+            ))),
             // Projections look at every value; emptiness under the TF does not bound them.
             Mode::Mip | Mode::Minip | Mode::Average => None,
         };
@@ -94,9 +93,15 @@ impl Renderer {
         let t1 = Instant::now();
         let blocks = mask
             .as_ref()
-            .map(|m| DistanceMap::coarse_of_seed(m, self.ranges.dims, BLOCK));
-        let dist = mask.map(|m| DistanceMap::from_seed(m, self.ranges.dims));
-        let cells = dist.as_ref().map(|d| self.cell_order(&d.d));
+            .map(|m| DistanceMap::coarse_of_seed(m, self.cell_dims(), BLOCK));
+        let mut dist = mask.map(|m| DistanceMap::from_seed(m, self.cell_dims()));
+        // The map in the grid's cell order, in its own buffer; adaptive steps encode from the
+        // x-fastest map, which is then kept too.
+        let cells = if s.adaptive() {
+            dist.as_ref().map(|d| self.cell_order(d.d.clone()))
+        } else {
+            dist.take().map(|d| self.cell_order(d.d))
+        };
         let distance_ms = t1.elapsed().as_secs_f64() * 1e3;
         let t2 = Instant::now();
         let given = codes.filter(|c| c.len() == self.voxel_dims().iter().product::<usize>());
@@ -104,8 +109,8 @@ impl Renderer {
             (Some(d), true) => {
                 let codes =
                     given.unwrap_or_else(|| self.encode(&lut, &d.d, s.epsilon, s.encoder, s.step));
-                let cc = vge_accel::cell_codes(&codes, self.voxel_dims(), self.ranges.dims);
-                (Some(codes), Some(self.cell_order(&cc)))
+                let cc = vge_accel::cell_codes(&codes, self.voxel_dims(), self.cell_dims());
+                (Some(codes), Some(self.cell_order(cc)))
             }
             _ => (None, None),
         };

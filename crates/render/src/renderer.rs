@@ -1,4 +1,4 @@
-//! The renderer: a volume's sample grid and per-cell value ranges ([`Renderer`]), and the frame:
+//! The renderer: a volume's sample grid ([`Renderer`]), and the frame:
 //! one ray per pixel in 8x8 tiles (the paper's ray bundles) over threads, gathered in order so
 //! any thread count gives the same bytes. Tiles are scheduled in `tile.rs`; what the
 //! transfer function prepares is in `prepare.rs`; the step-map glue in `stepmap.rs`.
@@ -6,7 +6,6 @@
 use std::time::Instant;
 
 use rayon::prelude::*;
-use vge_accel::CellRanges;
 use vge_transfer::Domain;
 use vge_volume::{Geometry, Volume};
 
@@ -75,11 +74,12 @@ impl Stats {
 
 /// About how many bytes a [`Renderer`] of a volume of `dims` voxels of type `dtype` holds, with
 /// the maps a frame prepares: the sample grid's words (value and gradient, 4, 8 or 16 bytes as
-/// the type needs) in bricks with their one-voxel apron, two bytes a voxel of headroom (once the
-/// table bin of every voxel, which the cell ranges are no longer built from), and per cell the
-/// value ranges, distance and step maps: an upper bound. The volume itself is not counted. For
-/// the check against a memory budget before a renderer is built; saturates rather than
-/// overflows.
+/// the type needs) in bricks with their one-voxel apron, and per cell four bytes: the distance
+/// map (made in the seed's buffer) and its copy in the grid's cell order, which exist together
+/// while a frame is prepared, and the step codes per voxel and per cell (adaptive steps); the
+/// seed is made from the grid two voxel slices at a time, and no per-cell value ranges are
+/// kept. An upper bound; the volume itself is not counted. For the check against a memory
+/// budget before a renderer is built; saturates rather than overflows.
 pub fn memory_estimate(dims: [usize; 3], dtype: vge_volume::DType) -> u64 {
     use vge_volume::DType;
     let stored = dims.map(|n| n.max(2) as u64);
@@ -94,8 +94,7 @@ pub fn memory_estimate(dims: [usize; 3], dtype: vge_volume::DType) -> u64 {
     let words = prod(bricks).saturating_mul(crate::grid::BRICK_WORDS as u64);
     words
         .saturating_mul(word)
-        .saturating_add(prod(stored).saturating_mul(2))
-        .saturating_add(prod(cells).saturating_mul(8))
+        .saturating_add(prod(cells).saturating_mul(4))
 }
 
 /// A volume ready to render.
@@ -104,7 +103,6 @@ pub struct Renderer {
     pub(crate) domain: Domain,
     pub(crate) geometry: Geometry,
     range: (f64, f64),
-    pub(crate) ranges: CellRanges,
     voxels: u64,
     /// When the grid is a brick of a larger volume: where it lies (`geometry` is the whole's).
     brick: Option<Brick>,
@@ -128,7 +126,7 @@ pub struct Frame {
 }
 
 impl Renderer {
-    /// Builds the sample grid (values and gradients) and the per-cell value ranges.
+    /// Builds the sample grid (values and gradients).
     pub fn new(volume: &Volume) -> Renderer {
         Self::with_layout(volume, MemoryLayout::default())
     }
@@ -159,21 +157,14 @@ impl Renderer {
         layout: MemoryLayout,
         brick: Option<Brick>,
     ) -> Renderer {
-        // The bins are per stored voxel (a one-voxel-thin axis is stored twice), made a few
-        // slices at a time: never a bin per voxel at once.
-        fn ranges<L: Layout>(g: &AnyGrid<L>, d: &Domain) -> CellRanges {
-            CellRanges::from_slices(g.dims(), |z, out| g.slice_bins(d, z, out))
-        }
-        let (grid, domain, ranges) = match layout {
+        let (grid, domain) = match layout {
             MemoryLayout::Bricked => {
                 let (g, d) = AnyGrid::<Bricked>::new(volume, range);
-                let r = ranges(&g, &d);
-                (Grids::Bricked(g), d, r)
+                (Grids::Bricked(g), d)
             }
             MemoryLayout::Linear => {
                 let (g, d) = AnyGrid::<Linear>::new(volume, range);
-                let r = ranges(&g, &d);
-                (Grids::Linear(g), d, r)
+                (Grids::Linear(g), d)
             }
         };
         Renderer {
@@ -183,7 +174,6 @@ impl Renderer {
                 .as_ref()
                 .map_or_else(|| volume.geometry().clone(), |b| b.whole.clone()),
             range,
-            ranges,
             voxels: volume.voxel_count() as u64,
             brick,
         }
@@ -194,8 +184,30 @@ impl Renderer {
         with_grid!(&self.grid, g => g.dims())
     }
 
+    /// Cells along x, y, z (the distance maps' dims).
+    pub(crate) fn cell_dims(&self) -> [usize; 3] {
+        vge_accel::cell_dims(self.voxel_dims())
+    }
+
+    /// A distance map's seed: 0 for the cells where `test(lowest, highest)` of their corners'
+    /// table bins, 255 elsewhere, made from the grid two voxel slices at a time (the renderer
+    /// keeps no per-cell ranges: a TF's mask is made from the grid itself).
+    pub(crate) fn seed(&self, test: impl Fn(usize, usize) -> bool + Sync) -> Vec<u8> {
+        fn seed<L: Layout>(
+            g: &AnyGrid<L>,
+            d: &Domain,
+            test: impl Fn(usize, usize) -> bool + Sync,
+        ) -> Vec<u8> {
+            vge_accel::seed_from_slices(g.dims(), |z, out| g.slice_bins(d, z, out), test)
+        }
+        match &self.grid {
+            Grids::Bricked(g) => seed(g, &self.domain, test),
+            Grids::Linear(g) => seed(g, &self.domain, test),
+        }
+    }
+
     /// A per-cell map (x fastest) in the grid's cell order.
-    pub(crate) fn cell_order(&self, map: &[u8]) -> Vec<u8> {
+    pub(crate) fn cell_order(&self, map: Vec<u8>) -> Vec<u8> {
         with_grid!(&self.grid, g => g.cell_order(map, 0))
     }
 

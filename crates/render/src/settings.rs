@@ -74,7 +74,7 @@ pub enum Encoder {
 /// How the sample grid is laid out in memory.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum MemoryLayout {
-    /// Bricks of 8³ cells with a one-voxel apron (the default).
+    /// Bricks of 16³ cells with a one-voxel apron (the default).
     #[default]
     Bricked,
     /// The file's order, x fastest.

@@ -31,12 +31,18 @@ impl Renderer {
         with_grid!(&self.grid, g => vals(g))
     }
 
+    /// Per cell (x fastest), whether `lut` makes it visible.
+    fn visible_mask(&self, lut: &Lut) -> Vec<bool> {
+        let seed = self.seed(vge_accel::visible_test(lut));
+        seed.into_iter().map(|s| s == 0).collect()
+    }
+
     /// The step codes of every voxel for `tf` under settings `s` (encoder, ε, step), and the
     /// milliseconds the encoding took (the distance map it needs is built first and not timed).
     pub fn encode_for(&self, tf: &TransferFunction, s: &Settings) -> (Vec<u8>, f64) {
         let lut = Lut::new(tf, self.domain, s.step);
-        let mask = self.ranges.visible_mask(&lut);
-        let dist = DistanceMap::build(&mask, self.ranges.dims, Algorithm::Separable);
+        let mask = self.visible_mask(&lut);
+        let dist = DistanceMap::build(&mask, self.cell_dims(), Algorithm::Separable);
         let t = Instant::now();
         let codes = self.encode(&lut, &dist.d, s.epsilon, s.encoder, s.step);
         (codes, t.elapsed().as_secs_f64() * 1e3)
@@ -46,15 +52,15 @@ impl Renderer {
     /// leapable under `tf`, so the renderer never reads the voxel's step code.
     pub fn empty_space_voxels(&self, tf: &TransferFunction, s: &Settings) -> Vec<bool> {
         let lut = Lut::new(tf, self.domain, s.step);
-        let mask = self.ranges.visible_mask(&lut);
-        let dist = DistanceMap::build(&mask, self.ranges.dims, Algorithm::Separable);
+        let mask = self.visible_mask(&lut);
+        let dist = DistanceMap::build(&mask, self.cell_dims(), Algorithm::Separable);
         let [nx, ny, nz] = self.voxel_dims();
         (0..nx * ny * nz)
             .into_par_iter()
             .map(|i| {
                 vge_accel::in_empty_space(
                     &dist.d,
-                    self.ranges.dims,
+                    self.cell_dims(),
                     [i % nx, (i / nx) % ny, i / (nx * ny)],
                 )
             })
@@ -133,14 +139,14 @@ impl Renderer {
             Encoder::Heuristic => vge_accel::encode_heuristic(
                 &field,
                 cell_dist,
-                self.ranges.dims,
+                self.cell_dims(),
                 eps,
                 vge_accel::Order::Slices,
             ),
             Encoder::HeuristicSequential => vge_accel::encode_heuristic(
                 &field,
                 cell_dist,
-                self.ranges.dims,
+                self.cell_dims(),
                 eps,
                 vge_accel::Order::Sequential,
             ),

@@ -363,7 +363,7 @@ pub(crate) struct LeapMap<'a> {
 }
 
 /// Cells per block edge of the coarse distance map.
-pub const BLOCK: usize = 8;
+pub const BLOCK: usize = crate::grid::BRICK;
 
 /// A map that does not fit the grid it is walked with.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]

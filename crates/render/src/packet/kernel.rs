@@ -4,7 +4,7 @@
 
 use super::isa::Isa;
 use super::{BUNDLE_RAYS, PacketFrame, PacketWork};
-use crate::grid::{APRON, BRICK, BRICK_CELLS, BRICK_WORDS};
+use crate::grid::{APRON, BRICK, BRICK_CELLS, BRICK_SHIFT, BRICK_WORDS};
 use crate::rays::BundleRays;
 use crate::shade::SPEC_BINS;
 use crate::walk::LEAP_MARGIN;
@@ -399,13 +399,13 @@ fn locate_at<S: Isa>(
         let d = x.sub(p, x.to_f(c[ax]));
         fr[ax] = x.min(x.max(d, zero), one);
     }
-    let seven = x.splat_i(BRICK as i32 - 1);
-    let b3 = [x.shr::<3>(c[0]), x.shr::<3>(c[1]), x.shr::<3>(c[2])];
-    let l3 = [
-        x.and_i(c[0], seven),
-        x.and_i(c[1], seven),
-        x.and_i(c[2], seven),
+    let low = x.splat_i(BRICK as i32 - 1);
+    let b3 = [
+        x.shr::<BRICK_SHIFT>(c[0]),
+        x.shr::<BRICK_SHIFT>(c[1]),
+        x.shr::<BRICK_SHIFT>(c[2]),
     ];
+    let l3 = [x.and_i(c[0], low), x.and_i(c[1], low), x.and_i(c[2], low)];
     let bx = x.splat_i(f.bricks[0] as i32);
     let by = x.splat_i(f.bricks[1] as i32);
     let b = x.add_i(b3[0], x.mul_i(bx, x.add_i(b3[1], x.mul_i(by, b3[2]))));

@@ -117,7 +117,7 @@ pub fn run(mut a: Args) -> Result<()> {
             Some(s) => check_outputs(dir, &[&format!("{s}.json"), &format!("{s}.png")])?,
         }
     }
-    let mut job = a.view.job(a.path.as_deref(), &a.load, 1)?;
+    let mut job = a.view.job_keyed(a.path.as_deref(), &a.load, 1, true)?;
     match a.sweep.as_deref() {
         None => single(&a, &job, &cfg),
         Some("tf") => sweep_tf(&a, &mut job, &cfg),

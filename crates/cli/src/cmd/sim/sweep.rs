@@ -279,7 +279,7 @@ fn simulate_tf_classes(a: &Args, job: &mut Job, cfg: &Config) -> Result<Vec<TfRo
     pb.set_message("TF classes");
     let mut rows = Vec::new();
     for (xi, class) in CLASSES.iter().enumerate() {
-        let (tf, name) = crate::job::resolve_tf(Some(class), None, &job.loaded.volume)?;
+        let (tf, name) = crate::job::resolve_tf_for(Some(class), None, &job.facts.stats)?;
         (job.tf, job.tf_name) = (tf, name);
         for &accel in &TF_ACCELS {
             job.settings.accel = accel;
