@@ -41,7 +41,7 @@ def composite_s(pixels, rounds, a):
     for k in rounds:
         if k > 1:
             moved = region * (k - 1) / k
-            t += (k - 1) * a.latency + moved * 16 / a.bandwidth + moved * a.merge_ns * 1e-9
+            t += (k - 1) * a.latency + moved * 16 / a.bandwidth + moved * a.merge_ns * 1e-9 / a.merge_threads
             region /= k
         p *= k
     # The gather: rank 0 takes every other rank's region.
@@ -51,20 +51,26 @@ def composite_s(pixels, rounds, a):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--samples-per-core-s", type=float, default=45e6,
-                    help="samples a core takes per second at the defaults (measured)")
-    ap.add_argument("--sigma", type=float, default=0.55,
-                    help="samples per hit ray per voxel of the volume's edge (measured)")
-    ap.add_argument("--hit", type=float, default=0.6, help="fraction of the image's rays that hit")
-    ap.add_argument("--imbalance", type=float, default=1.5,
+    ap.add_argument("--samples-per-core-s", type=float, default=46e6,
+                    help="samples a core takes per second (measured: engine-semi_512)")
+    ap.add_argument("--sigma", type=float, default=0.17,
+                    help="samples per hit ray per voxel of the volume's edge (engine-semi_512)")
+    ap.add_argument("--hit", type=float, default=0.88, help="fraction of the image's rays that hit")
+    ap.add_argument("--inflation", type=float, default=2.0,
+                    help="samples of all bricks over the single process's (sort-last: each brick "
+                         "terminates and refines on its own; measured 1.97 on 4 ranks)")
+    ap.add_argument("--imbalance", type=float, default=1.4,
                     help="the slowest rank's samples over the mean (measured on 4 ranks)")
     ap.add_argument("--cores", type=int, default=64, help="cores per rank (a node)")
     ap.add_argument("--bandwidth", type=float, default=12.5e9, help="bytes/s a rank sends")
     ap.add_argument("--latency", type=float, default=2e-6, help="seconds per message")
-    ap.add_argument("--merge-ns", type=float, default=1.0, help="ns per merged part (measured)")
-    ap.add_argument("--bytes-per-voxel", type=float, default=10.7,
-                    help="renderer bytes per voxel, 8-bit data (measured)")
-    ap.add_argument("--k", type=int, default=8, help="radix-k's largest round")
+    ap.add_argument("--merge-ns", type=float, default=2.6,
+                    help="ns per merged part (measured: cargo bench --bench merge)")
+    ap.add_argument("--bytes-per-voxel", type=float, default=5.9,
+                    help="renderer bytes per voxel at its peak, 8-bit data (measured; 16-bit: 11.6)")
+    ap.add_argument("--merge-threads", type=float, default=16,
+                    help="the merge's speed-up over a rank's threads (memory-bound: an assumption)")
+    ap.add_argument("--k", type=int, default=4, help="radix-k's largest round (vge's --radix)")
     a = ap.parse_args()
 
     print("| volume | image | ranks | rounds | render s | composite s (radix-k) | binary swap s | "
@@ -74,7 +80,7 @@ def main():
         for w in (1024, 4096):
             for p in (16, 64, 256, 1024):
                 pixels = w * w
-                samples = pixels * a.hit * a.sigma * n
+                samples = pixels * a.hit * a.sigma * n * (a.inflation if p > 1 else 1.0)
                 render = samples / (p * a.cores * a.samples_per_core_s) * a.imbalance
                 rk = radix_rounds(p, a.k)
                 c_rk = composite_s(pixels, rk, a)

@@ -259,7 +259,10 @@ impl Layout for Bricked {
         let [bx, by, bz] = self.bricks;
         let (slab_in, slab_out) = (cx * cy * BRICK, bx * by * BRICK_CELLS);
         let n = cx * cy * cz;
-        map.resize(self.cell_count().max(n), fill);
+        // Exactly the padding more: a plain resize would double the buffer.
+        let total = self.cell_count().max(n);
+        map.reserve_exact(total - map.len());
+        map.resize(total, fill);
         let mut scratch = vec![0u8; slab_in.min(n)];
         for s in (0..bz).rev() {
             let (r0, r1) = (s * slab_in, ((s + 1) * slab_in).min(n));

@@ -15,6 +15,8 @@
 
 use std::ops::Range;
 
+use rayon::prelude::*;
+
 use vge_render::{Mode, Part, merge};
 
 /// Messages between ranks: each rank sends its pieces and receives the others', in one step.
@@ -113,12 +115,16 @@ pub fn composite(
             let mut frags: Vec<(usize, Vec<Part>)> = vec![(pos[p], own)];
             frags.extend(others.iter().zip(got).map(|(&m, v)| (pos[m], unflat(&v))));
             frags.sort_by_key(|f| f.0);
+            // Over this rank's threads: each pixel's fragments front to back.
             let mut acc = vec![vge_render::empty_part(mode); keep.len()];
-            for (_, f) in &frags {
-                for (a, b) in acc.iter_mut().zip(f) {
-                    merge(mode, ert, a, b);
+            acc.par_chunks_mut(4096).enumerate().for_each(|(c, out)| {
+                let at = c * 4096;
+                for (_, f) in &frags {
+                    for (a, b) in out.iter_mut().zip(&f[at..]) {
+                        merge(mode, ert, a, b);
+                    }
                 }
-            }
+            });
             parts = acc;
             range = keep;
         }
