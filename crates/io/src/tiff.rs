@@ -464,22 +464,58 @@ fn spacing(dec: &mut Dec) -> ([f64; 3], String) {
     ([sx, sy, sz], format!("{xy_note}; {z_note}"))
 }
 
+/// The z slices `z0..z1` a region asks of a volume of `n` slices (all of them without one).
+fn slices(path: &Path, opts: &LoadOptions, n: usize) -> Result<(usize, usize)> {
+    match &opts.region {
+        None => Ok((0, n)),
+        Some(r) if r.lo[2] < n.min(r.hi[2]) => Ok((r.lo[2], n.min(r.hi[2]))),
+        Some(r) => Err(Error::file(
+            ErrorKind::Header,
+            path,
+            format!(
+                "the region's slices {}..{} lie outside the volume's {n} slices",
+                r.lo[2], r.hi[2]
+            ),
+        )),
+    }
+}
+
+/// The volume of `dims` voxels whose slices `z0..` are `data` (all of them without a region),
+/// cut to the region's x and y.
 fn build(
     path: &Path,
-    dims: [usize; 3],
+    (dims, z0): ([usize; 3], usize),
     spacing: [f64; 3],
     data: VoxelData,
-    files: Vec<PathBuf>,
-    notes: Vec<String>,
+    (files, notes): (Vec<PathBuf>, Vec<String>),
+    opts: &LoadOptions,
 ) -> Result<Loaded> {
-    let volume = Volume::new(Geometry::new(dims, spacing), data)
-        .map_err(|e| volume_error(path, Location::File, e))?;
+    let whole = Geometry::new(dims, spacing);
+    let Some(r) = &opts.region else {
+        let volume = Volume::new(whole, data).map_err(|e| volume_error(path, Location::File, e))?;
+        return Ok(Loaded {
+            volume,
+            format: Format::Tiff,
+            files,
+            notes,
+            region: None,
+        });
+    };
+    // Only the region's pages were decoded: a slab of whole slices, cut to its x and y.
+    let r = crate::clamp_region(path, r, dims)?;
+    let mut slab = whole.clone();
+    slab.dims[2] = r.hi[2] - r.lo[2];
+    slab.origin = whole.index_to_world([0.0, 0.0, z0 as f64]);
+    let slab = Volume::new(slab, data).map_err(|e| volume_error(path, Location::File, e))?;
+    let volume = slab
+        .region([r.lo[0], r.lo[1], 0], [r.hi[0], r.hi[1], r.hi[2] - r.lo[2]])
+        .expect("the region lies in the slab");
     Ok(Loaded {
         volume,
         format: Format::Tiff,
         files,
         notes,
-        region: None,
+        region: Some(crate::RegionRead { whole, lo: r.lo }),
     })
 }
 
@@ -546,6 +582,9 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         dims.map(|d| d as u64),
         opts.max_voxels,
     )?;
+    // A region decodes only its pages.
+    let (z0, z1) = slices(path, opts, pages.len())?;
+    let count = count / pages.len() * (z1 - z0);
     // Every page's size is bounded by the bytes it occupies in the file (checked above).
     let mut data = empty(first.dtype, count);
 
@@ -557,7 +596,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         "pages",
         opts.progress && pages.len() > PROGRESS_MIN,
     );
-    for p in &pages {
+    for p in &pages[z0..z1] {
         let what = format!("page {}", p.index);
         dec.seek_to_image(p.index)
             .map_err(|e| tiff_error(path, Location::Byte(p.ifd), &what, e))?;
@@ -577,7 +616,8 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         ));
     }
     notes.push(spacing_note);
-    build(path, dims, spacing, data, vec![path.to_path_buf()], notes)
+    let files = vec![path.to_path_buf()];
+    build(path, (dims, z0), spacing, data, (files, notes), opts)
 }
 
 /// Reads a folder of 2D TIFFs in the given order.
@@ -598,7 +638,9 @@ pub(crate) fn read_stack(dir: &Path, files: &[PathBuf], opts: &LoadOptions) -> R
         "slices",
         opts.progress && files.len() > PROGRESS_MIN,
     );
-    for file in files {
+    // A region reads only its slices' files.
+    let (z0, z1) = slices(dir, opts, files.len())?;
+    for file in &files[z0..z1] {
         let (mut dec, len) = open(file, opts)?;
         // The first full-resolution page of the file.
         let mut index = 0usize;
@@ -631,6 +673,7 @@ pub(crate) fn read_stack(dir: &Path, files: &[PathBuf], opts: &LoadOptions) -> R
             None => {
                 let dims = [page.width as u64, page.height as u64, files.len() as u64];
                 let count = check_dims(file, Location::Byte(page.ifd), dims, opts.max_voxels)?;
+                let count = count / files.len() * (z1 - z0);
                 // Bounded by the first slice's bytes in its file; the other files must match it.
                 data = Some(empty(page.dtype, count));
                 spacing_info = Some(spacing(&mut dec));
@@ -673,7 +716,14 @@ pub(crate) fn read_stack(dir: &Path, files: &[PathBuf], opts: &LoadOptions) -> R
         ));
     }
     notes.push(spacing_note);
-    build(dir, dims, spacing, data, files.to_vec(), notes)
+    build(
+        dir,
+        (dims, z0),
+        spacing,
+        data,
+        (files.to_vec(), notes),
+        opts,
+    )
 }
 
 #[cfg(test)]

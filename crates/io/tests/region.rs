@@ -1,6 +1,7 @@
 //! Reading a box of a volume ([`LoadOptions::region`]): the voxels of the box, placed where they
 //! lie, equal to the whole volume read and cut, for NRRD (attached and detached, raw and gzip)
-//! and MetaImage (raw and zlib) read by themselves and for the readers that cut the whole.
+//! and MetaImage (raw and zlib) and TIFF (a multi-page file, a folder of slices) read by
+//! themselves, and for the readers that cut the whole.
 
 use std::path::Path;
 
@@ -81,6 +82,35 @@ fn regions_equal_the_whole_volume_cut() {
         vge_io::save(&v, &p, false).unwrap();
         check(&p, true);
     }
+    // TIFF: a multi-page file and a folder of slices decode only the region's pages.
+    let slices: Vec<Vec<u16>> = match v.data() {
+        VoxelData::U16(d) => d.chunks(37 * 23).map(<[u16]>::to_vec).collect(),
+        _ => unreachable!(),
+    };
+    let encode = |pages: &[Vec<u16>]| {
+        let mut buf = std::io::Cursor::new(Vec::new());
+        {
+            let mut enc = tiff::encoder::TiffEncoder::new(&mut buf).unwrap();
+            for p in pages {
+                enc.write_image::<tiff::encoder::colortype::Gray16>(37, 23, p)
+                    .unwrap();
+            }
+        }
+        buf.into_inner()
+    };
+    let p = dir.path().join("stack.tif");
+    std::fs::write(&p, encode(&slices)).unwrap();
+    check(&p, true);
+    let folder = dir.path().join("slices");
+    std::fs::create_dir(&folder).unwrap();
+    for (i, sl) in slices.iter().enumerate() {
+        std::fs::write(
+            folder.join(format!("s{i:03}.tif")),
+            encode(std::slice::from_ref(sl)),
+        )
+        .unwrap();
+    }
+    check(&folder, true);
     // A reader without region reads: VTK.
     let p = dir.path().join("h.vtk");
     let mut text =
