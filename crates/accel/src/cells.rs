@@ -67,34 +67,47 @@ fn per_cell<T: Copy + Send + Sync>(
     let mut out = vec![zero; cx * cy * cz];
     // Neighbours clamp at the border so one-voxel-thin grids still have a cell.
     let step = |i: usize, n: usize| if i + 1 < n { 1 } else { 0 };
-    out.par_chunks_mut(cx * cy).enumerate().for_each(|(z, sl)| {
-        // This cell slab's two voxel slices (the same one twice on a one-slice grid).
-        let mut bins = vec![0u16; 2 * nx * ny];
-        let (near, far) = bins.split_at_mut(nx * ny);
-        slice(z, near);
-        slice(z + step(z, nz), far);
-        let dz = nx * ny;
-        for y in 0..cy {
-            let dy = step(y, ny) * nx;
-            for x in 0..cx {
-                let dx = step(x, nx);
-                let b = x + nx * y;
-                let c = [
-                    bins[b],
-                    bins[b + dx],
-                    bins[b + dy],
-                    bins[b + dx + dy],
-                    bins[b + dz],
-                    bins[b + dz + dx],
-                    bins[b + dz + dy],
-                    bins[b + dz + dx + dy],
-                ];
-                let lo = *c.iter().min().expect("8 corners");
-                let hi = *c.iter().max().expect("8 corners");
-                sl[x + cx * y] = f(lo, hi);
+    // SLABS cell slabs a task: their SLABS + 1 voxel slices are made once each (a slab at a
+    // time would make every inner slice twice).
+    const SLABS: usize = 4;
+    let m = nx * ny;
+    out.par_chunks_mut(cx * cy * SLABS)
+        .enumerate()
+        .for_each(|(t, chunk)| {
+            let z0 = t * SLABS;
+            let n = chunk.len() / (cx * cy);
+            let mut bins = vec![0u16; (n + 1) * m];
+            for (k, s) in bins.chunks_mut(m).enumerate() {
+                // The slab's far slice is the same as its near one on a one-slice grid.
+                let z = (z0 + k).min(nz - 1);
+                slice(z, s);
             }
-        }
-    });
+            for (j, sl) in chunk.chunks_mut(cx * cy).enumerate() {
+                let z = z0 + j;
+                let dz = step(z, nz) * m;
+                let base = j * m;
+                for y in 0..cy {
+                    let dy = step(y, ny) * nx;
+                    for x in 0..cx {
+                        let dx = step(x, nx);
+                        let b = base + x + nx * y;
+                        let c = [
+                            bins[b],
+                            bins[b + dx],
+                            bins[b + dy],
+                            bins[b + dx + dy],
+                            bins[b + dz],
+                            bins[b + dz + dx],
+                            bins[b + dz + dy],
+                            bins[b + dz + dx + dy],
+                        ];
+                        let lo = *c.iter().min().expect("8 corners");
+                        let hi = *c.iter().max().expect("8 corners");
+                        sl[x + cx * y] = f(lo, hi);
+                    }
+                }
+            }
+        });
     out
 }
 
