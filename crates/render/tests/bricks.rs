@@ -1,5 +1,5 @@
 //! A volume cut into bricks, each rendered on its own with its ghost layers and the parts
-//! composited in visibility order, makes the whole volume's picture: for 1 to 6 bricks (k-d
+//! composited in visibility order, makes the whole volume's picture: for 1 to 4 bricks (k-d
 //! trees of 2s and 3s), every blend mode, both integrators, both projections, a crop box and
 //! an eye inside the volume. This is the distributed render without the processes.
 
@@ -105,17 +105,13 @@ fn cameras(vol: &Volume) -> Vec<(&'static str, Camera)> {
     ]
 }
 
-const FACTORS: [&[usize]; 5] = [&[1], &[2], &[3], &[2, 2], &[3, 2]];
+/// 1 to 4 bricks (a power of two and not); the distributed tests under mpirun cover 16-bit
+/// data and more ranks' schedules.
+const FACTORS: [&[usize]; 4] = [&[1], &[2], &[3], &[2, 2]];
 
-/// The engine and (when the shared datasets are there) the 16-bit CT head, with a preset each.
+/// The engine, with a preset.
 fn volumes() -> Vec<(&'static str, Volume, TransferFunction)> {
-    let mut vols = vec![("engine", common::engine(), "semi")];
-    if let Some((_, v)) = common::shared_volumes()
-        .into_iter()
-        .find(|(n, _)| n == "cthead")
-    {
-        vols.push(("cthead", v, "ct-bone"));
-    }
+    let vols = vec![("engine", common::engine(), "semi")];
     vols.into_iter()
         .map(|(n, v, p)| {
             let tf = preset(p, &VolumeStats::of(&v)).unwrap();

@@ -53,6 +53,18 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
             } else {
                 &[Accel::None, Accel::Leap, Accel::LeapErt][..]
             };
+            // What a TF prepares depends on the acceleration, not on the integrator or the
+            // shading: one preparation per acceleration.
+            let preps: Vec<_> = accels
+                .iter()
+                .map(|&accel| {
+                    let s = Settings {
+                        accel,
+                        ..Settings::default()
+                    };
+                    (accel, r.prepare(&tf, &s))
+                })
+                .collect();
             let runs = accels
                 .iter()
                 .flat_map(|&a| [Integrator::Rectangle, Integrator::Refined].map(|i| (a, i)));
@@ -70,16 +82,17 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
                         jitter: (!shaded).then_some(7),
                         ..Settings::default()
                     };
-                    let prep = r.prepare(&tf, &scalar);
+                    let prep = &preps.iter().find(|(a, _)| *a == accel).expect("prepared").1;
+                    assert!(r.is_prepared_for(prep, &tf, &scalar));
                     for cam in &cams {
-                        let a = r.render(&prep, cam, 37, 29, &scalar);
+                        let a = r.render(prep, cam, 37, 29, &scalar);
                         assert_eq!(a.stats.packets.rays, 0);
                         for &simd in &paths {
                             let packets = Settings {
                                 simd,
                                 ..scalar.clone()
                             };
-                            let b = r.render(&prep, cam, 37, 29, &packets);
+                            let b = r.render(prep, cam, 37, 29, &packets);
                             let what = format!(
                                 "{name}, {p}, gradient opacity {gradient}, {accel:?}, \
                                  {integrator:?}, shaded {shaded}, {simd:?}"
@@ -126,15 +139,15 @@ fn projection_packets_equal_the_scalar_walk_bit_for_bit() {
                         simd: Simd::Scalar,
                         ..Settings::default()
                     };
-                    let prep = r.prepare(&tf, &scalar);
+                    let prep = &r.prepare(&tf, &scalar);
                     for cam in &cams {
-                        let a = r.render(&prep, cam, 37, 29, &scalar);
+                        let a = r.render(prep, cam, 37, 29, &scalar);
                         for &simd in &paths {
                             let packets = Settings {
                                 simd,
                                 ..scalar.clone()
                             };
-                            let b = r.render(&prep, cam, 37, 29, &packets);
+                            let b = r.render(prep, cam, 37, 29, &packets);
                             let what = format!("{name}, {p}, {mode:?}, {jitter:?}, {simd:?}");
                             assert!(
                                 bits(&a.image.rgb) == bits(&b.image.rgb),
