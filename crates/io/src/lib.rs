@@ -210,13 +210,11 @@ fn cut(path: &Path, opts: &LoadOptions, mut l: Loaded) -> Result<Loaded> {
     }
     let whole = l.volume.geometry().clone();
     let r = clamp_region(path, r, whole.dims)?;
-    let meta = l.volume.meta.clone();
-    let mut v = l
+    // `Volume::region` keeps the metadata (units, rescale, warnings).
+    l.volume = l
         .volume
         .region(r.lo, r.hi)
         .expect("a region within the volume");
-    v.meta = meta;
-    l.volume = v;
     l.notes.push(format!(
         "the {} reader reads whole volumes: the region was cut from the whole",
         l.format
