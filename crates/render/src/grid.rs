@@ -5,7 +5,7 @@
 use crate::simd::F4;
 use rayon::prelude::*;
 use vge_transfer::Domain;
-use vge_volume::{DType, Volume, Voxel, VoxelData, with_voxels};
+use vge_volume::{DType, Voxel, VoxelSlice};
 
 /// Rounds half away from zero without a libm call (x86-64's baseline has no round instruction).
 #[inline]
@@ -502,11 +502,21 @@ fn shift_of(dtype: DType) -> f32 {
 }
 
 impl<L: Layout> AnyGrid<L> {
-    /// Builds the grid of `volume` and the table domain of sample values over `range` (the
-    /// volume's own, or a whole volume's for a brick of it).
-    pub fn new(volume: &Volume, range: (f64, f64)) -> (AnyGrid<L>, Domain) {
-        let dims = volume.dims();
-        let dtype = volume.dtype();
+    /// The grid of `volume` (the tests' shorthand of [`AnyGrid::from_voxels`]).
+    #[cfg(test)]
+    pub fn new(volume: &vge_volume::Volume, range: (f64, f64)) -> (AnyGrid<L>, Domain) {
+        Self::from_voxels(volume.dims(), volume.data().as_slice(), range)
+    }
+
+    /// Builds the grid of borrowed voxels of dims `dims` (x fastest; `voxels.len()` must be
+    /// their product) and the table domain of sample values over `range` (the voxels' own, or a
+    /// whole volume's for a brick of it).
+    pub fn from_voxels(
+        dims: [usize; 3],
+        voxels: VoxelSlice<'_>,
+        range: (f64, f64),
+    ) -> (AnyGrid<L>, Domain) {
+        let dtype = voxels.dtype();
         let shift = shift_of(dtype);
         let (lo, hi) = range;
         let integer = !dtype.is_float();
@@ -517,12 +527,12 @@ impl<L: Layout> AnyGrid<L> {
             1.0,
             shift as f64,
         );
-        let grid = match volume.data() {
-            VoxelData::U8(v) => AnyGrid::I8(build(v, dims, shift, range)),
-            VoxelData::I8(v) => AnyGrid::I8(build(v, dims, shift, range)),
-            VoxelData::U16(v) => AnyGrid::I16(build(v, dims, shift, range)),
-            VoxelData::I16(v) => AnyGrid::I16(build(v, dims, shift, range)),
-            d => with_voxels!(d, v => AnyGrid::F32(build(v, dims, shift, range))),
+        let grid = match voxels {
+            VoxelSlice::U8(v) => AnyGrid::I8(build(v, dims, shift, range)),
+            VoxelSlice::I8(v) => AnyGrid::I8(build(v, dims, shift, range)),
+            VoxelSlice::U16(v) => AnyGrid::I16(build(v, dims, shift, range)),
+            VoxelSlice::I16(v) => AnyGrid::I16(build(v, dims, shift, range)),
+            d => vge_volume::with_slice!(d, v => AnyGrid::F32(build(v, dims, shift, range))),
         };
         (grid, domain)
     }
@@ -558,7 +568,7 @@ impl<L: Layout> AnyGrid<L> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vge_volume::Geometry;
+    use vge_volume::{Geometry, Volume, VoxelData};
 
     fn ramp(dims: [usize; 3]) -> Volume {
         let n = dims[0] * dims[1] * dims[2];

@@ -3,11 +3,12 @@
 //! any thread count gives the same bytes. Tiles are scheduled in `tile.rs`; what the
 //! transfer function prepares is in `prepare.rs`; the step-map glue in `stepmap.rs`.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use rayon::prelude::*;
 use vge_transfer::Domain;
-use vge_volume::{Geometry, Volume};
+use vge_volume::{Geometry, Volume, VoxelSlice};
 
 use crate::brick::Brick;
 use crate::camera::Camera;
@@ -133,7 +134,13 @@ impl Renderer {
 
     /// Like [`Renderer::new`] with a chosen memory layout.
     pub fn with_layout(volume: &Volume, layout: MemoryLayout) -> Renderer {
-        Self::build(volume, volume.range(), layout, None)
+        Self::build(
+            volume.geometry(),
+            volume.data().as_slice(),
+            volume.range(),
+            layout,
+            None,
+        )
     }
 
     /// The renderer of one brick of a larger volume: `volume` holds the brick's voxels (its
@@ -148,22 +155,51 @@ impl Renderer {
                 "the brick's voxels do not hold its box along axis {a}"
             );
         }
-        Self::build(volume, brick.range, layout, Some(brick))
+        Self::build(
+            volume.geometry(),
+            volume.data().as_slice(),
+            brick.range,
+            layout,
+            Some(brick),
+        )
+    }
+
+    /// A renderer of borrowed voxels (x fastest) placed by `geometry`: the grid is made from
+    /// them directly, so a caller that owns the memory (a numpy array) hands it over without a
+    /// copy. Errors when the geometry is invalid or the voxel count is not its dims' product.
+    pub fn from_voxels(
+        geometry: &Geometry,
+        voxels: VoxelSlice<'_>,
+        layout: MemoryLayout,
+    ) -> Result<Renderer, vge_volume::Error> {
+        geometry.validate()?;
+        let expected = geometry.voxel_count().unwrap_or(usize::MAX);
+        if voxels.len() != expected {
+            return Err(vge_volume::Error::Geometry(format!(
+                "{} voxels for dimensions {:?} ({expected} expected)",
+                voxels.len(),
+                geometry.dims,
+            )));
+        }
+        let (range, _) = voxels.value_range();
+        Ok(Self::build(geometry, voxels, range, layout, None))
     }
 
     fn build(
-        volume: &Volume,
+        geometry: &Geometry,
+        voxels: VoxelSlice<'_>,
         range: (f64, f64),
         layout: MemoryLayout,
         brick: Option<Brick>,
     ) -> Renderer {
+        let dims = geometry.dims;
         let (grid, domain) = match layout {
             MemoryLayout::Bricked => {
-                let (g, d) = AnyGrid::<Bricked>::new(volume, range);
+                let (g, d) = AnyGrid::<Bricked>::from_voxels(dims, voxels, range);
                 (Grids::Bricked(g), d)
             }
             MemoryLayout::Linear => {
-                let (g, d) = AnyGrid::<Linear>::new(volume, range);
+                let (g, d) = AnyGrid::<Linear>::from_voxels(dims, voxels, range);
                 (Grids::Linear(g), d)
             }
         };
@@ -172,9 +208,9 @@ impl Renderer {
             domain,
             geometry: brick
                 .as_ref()
-                .map_or_else(|| volume.geometry().clone(), |b| b.whole.clone()),
+                .map_or_else(|| geometry.clone(), |b| b.whole.clone()),
             range,
-            voxels: volume.voxel_count() as u64,
+            voxels: voxels.len() as u64,
             brick,
         }
     }
@@ -230,7 +266,36 @@ impl Renderer {
         height: usize,
         s: &Settings,
     ) -> Frame {
-        self.frame::<false>(prep, camera, width, height, s, &mut Trace::default())
+        self.frame::<false>(
+            prep,
+            camera,
+            width,
+            height,
+            s,
+            Run::new(&mut Trace::default(), None),
+        )
+        .expect("a frame without a stop flag always finishes")
+    }
+
+    /// [`Renderer::render`] that gives up, returning `None`, soon after `stop` is set (it is
+    /// read before each bundle of rays): a caller on another thread (Python's Ctrl-C) ends a
+    /// long frame early. A frame that finishes is the same as [`Renderer::render`]'s.
+    pub fn render_until(
+        &self,
+        prep: &Prepared,
+        camera: &Camera,
+        (width, height): (usize, usize),
+        s: &Settings,
+        stop: &AtomicBool,
+    ) -> Option<Frame> {
+        self.frame::<false>(
+            prep,
+            camera,
+            width,
+            height,
+            s,
+            Run::new(&mut Trace::default(), Some(stop)),
+        )
     }
 
     /// A brick's frame (see [`Renderer::for_brick`]): each pixel's part, before the
@@ -244,13 +309,15 @@ impl Renderer {
         s: &Settings,
     ) -> PartFrame {
         let t0 = Instant::now();
-        let (parts, counts, hit, packets) = self.dispatch::<false>(
-            prep,
-            camera,
-            (width, height, true),
-            s,
-            &mut Trace::default(),
-        );
+        let (parts, counts, hit, packets) = self
+            .dispatch::<false>(
+                prep,
+                camera,
+                (width, height, true),
+                s,
+                Run::new(&mut Trace::default(), None),
+            )
+            .expect("parts without a stop flag always finish");
         PartFrame {
             parts,
             stats: self.stats(t0, width * height, counts, hit, packets),
@@ -276,17 +343,17 @@ impl Renderer {
         width: usize,
         height: usize,
         s: &Settings,
-        trace: &mut Trace,
-    ) -> Frame {
+        run: Run<'_>,
+    ) -> Option<Frame> {
         let t0 = Instant::now();
         let (px, counts, hit, packets) =
-            self.dispatch::<REC>(prep, camera, (width, height, false), s, trace);
+            self.dispatch::<REC>(prep, camera, (width, height, false), s, run)?;
         let mut image = Image::new(width, height, s.background);
         for (o, p) in image.rgb.iter_mut().zip(px) {
             *o = [p[0], p[1], p[2]];
         }
         let stats = self.stats(t0, width * height, counts, hit, packets);
-        Frame { image, stats }
+        Some(Frame { image, stats })
     }
 
     /// Renders one frame and records every ray's walk (for the VGE simulator): the same image and
@@ -301,7 +368,9 @@ impl Renderer {
         s: &Settings,
     ) -> FrameTrace {
         let mut trace = Trace::default();
-        let frame = self.frame::<true>(prep, camera, width, height, s, &mut trace);
+        let frame = self
+            .frame::<true>(prep, camera, width, height, s, Run::new(&mut trace, None))
+            .expect("a frame without a stop flag always finishes");
         FrameTrace {
             frame,
             trace,
@@ -319,9 +388,9 @@ impl Renderer {
         camera: &Camera,
         size: (usize, usize, bool),
         s: &Settings,
-        trace: &mut Trace,
-    ) -> (Vec<[f32; 4]>, Counts, u64, PacketWork) {
-        with_grid!(&self.grid, g => self.render_grid::<_, _, REC>(g, prep, camera, size, s, trace))
+        run: Run<'_>,
+    ) -> Option<(Vec<[f32; 4]>, Counts, u64, PacketWork)> {
+        with_grid!(&self.grid, g => self.render_grid::<_, _, REC>(g, prep, camera, size, s, run))
     }
 
     /// The ray space of a frame: the whole volume's index space, the crop box kept, the clip
@@ -362,8 +431,8 @@ impl Renderer {
         camera: &Camera,
         (width, height, parts): (usize, usize, bool),
         s: &Settings,
-        trace: &mut Trace,
-    ) -> (Vec<[f32; 4]>, Counts, u64, PacketWork) {
+        run: Run<'_>,
+    ) -> Option<(Vec<[f32; 4]>, Counts, u64, PacketWork)> {
         let rays = camera.rays(width, height);
         let space = self.ray_space(s);
         let shade = ShadeFrame::new(s.shading.unwrap_or_default(), &self.geometry, self.range);
@@ -385,10 +454,13 @@ impl Renderer {
         };
         const T: usize = BUNDLE;
         let (tx, ty) = (width.div_ceil(T), height.div_ceil(T));
+        let stopped = || run.stop.is_some_and(|f| f.load(Ordering::Relaxed));
         let tiles: Vec<Tile> = (0..tx * ty)
             .into_par_iter()
-            .map(|i| ctx.tile::<REC>((i % tx) * T, (i / tx) * T, width, height))
-            .collect();
+            .map(|i| {
+                (!stopped()).then(|| ctx.tile::<REC>((i % tx) * T, (i / tx) * T, width, height))
+            })
+            .collect::<Option<_>>()?;
         let mut image = vec![[0.0f32; 4]; width * height];
         let mut counts = Counts::default();
         let mut hit = 0;
@@ -404,10 +476,22 @@ impl Renderer {
             packets += tile.packets;
             // Traces stay in bundle order: tile by tile, the tile's rays row by row.
             if REC {
-                trace.append(tile.trace);
+                run.trace.append(tile.trace);
             }
         }
-        (image, counts, hit, packets)
+        Some((image, counts, hit, packets))
+    }
+}
+
+/// Where a frame's walk goes (the trace, recorded when `REC`) and the flag that stops it.
+struct Run<'t> {
+    trace: &'t mut Trace,
+    stop: Option<&'t AtomicBool>,
+}
+
+impl<'t> Run<'t> {
+    fn new(trace: &'t mut Trace, stop: Option<&'t AtomicBool>) -> Run<'t> {
+        Run { trace, stop }
     }
 }
 
@@ -435,5 +519,39 @@ mod tests {
             );
         }
         assert_eq!(memory_estimate([usize::MAX; 3], DType::F64), u64::MAX);
+    }
+
+    #[test]
+    fn borrowed_voxels_render_as_the_volume_and_a_stop_ends_the_frame() {
+        let dims = [23, 17, 12];
+        let data: Vec<u16> = (0..dims[0] * dims[1] * dims[2])
+            .map(|i| ((i * 37) % 4000) as u16)
+            .collect();
+        let g = Geometry::new(dims, [1.0, 1.0, 1.5]);
+        let v = Volume::new(g.clone(), VoxelData::U16(data.clone())).unwrap();
+        let owned = Renderer::new(&v);
+        let borrowed =
+            Renderer::from_voxels(&g, VoxelSlice::U16(&data), MemoryLayout::default()).unwrap();
+        let tf = vge_transfer::auto(&vge_transfer::VolumeStats::of(&v));
+        let s = Settings::default();
+        let cam = Camera::orbit(&g, &crate::Orbit::default());
+        let a = owned.render(&owned.prepare(&tf, &s), &cam, 40, 30, &s);
+        let pb = borrowed.prepare(&tf, &s);
+        let b = borrowed.render(&pb, &cam, 40, 30, &s);
+        assert_eq!(a.image, b.image);
+        let go = AtomicBool::new(false);
+        let c = borrowed.render_until(&pb, &cam, (40, 30), &s, &go).unwrap();
+        assert_eq!(c.image, b.image);
+        let stop = AtomicBool::new(true);
+        assert!(
+            borrowed
+                .render_until(&pb, &cam, (40, 30), &s, &stop)
+                .is_none()
+        );
+        // A count that is not the dims' product is refused.
+        assert!(
+            Renderer::from_voxels(&g, VoxelSlice::U16(&data[1..]), MemoryLayout::default())
+                .is_err()
+        );
     }
 }

@@ -21,11 +21,13 @@
 mod dtype;
 mod file;
 mod geometry;
+mod slice;
 mod volume;
 
 pub use dtype::{DType, UnknownDType, Voxel, VoxelData};
 pub use file::{MAX_TEXT_BYTES, open_regular, read_regular, read_text};
 pub use geometry::{Geometry, IDENTITY};
+pub use slice::VoxelSlice;
 pub use volume::{Histogram, Metadata, Rescale, Volume};
 
 /// What can go wrong when building or transforming a volume.

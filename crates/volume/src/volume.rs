@@ -1,6 +1,6 @@
 //! The volume: a geometry, native voxels and what is known about their units.
 
-use crate::{DType, Error, Geometry, Voxel, VoxelData, with_voxels};
+use crate::{DType, Error, Geometry, VoxelData};
 
 /// A linear map from stored values to physical values (`value = stored * slope + intercept`),
 /// e.g. DICOM's RescaleSlope/RescaleIntercept to Hounsfield units.
@@ -231,31 +231,8 @@ impl Volume {
     /// A histogram with `bins` equal bins over `lo..=hi` (a larger volume's range, for a part
     /// of it: the parts' histograms then add up to the whole's); values outside count in the
     /// nearest end bin.
-    pub fn histogram_over(&self, (lo, hi): (f64, f64), bins: usize) -> Histogram {
-        let bins = bins.max(1);
-        let mut counts = vec![0u64; bins];
-        let scale = if hi > lo {
-            bins as f64 / (hi - lo)
-        } else {
-            0.0
-        };
-        fn fill<T: Voxel>(v: &[T], lo: f64, scale: f64, counts: &mut [u64]) {
-            let last = counts.len() - 1;
-            for &x in v {
-                let f = x.to_f64();
-                if !f.is_finite() {
-                    continue;
-                }
-                let b = ((f - lo) * scale).max(0.0) as usize;
-                counts[b.min(last)] += 1;
-            }
-        }
-        with_voxels!(&self.data, v => fill(v, lo, scale, &mut counts));
-        Histogram {
-            min: lo,
-            max: hi,
-            counts,
-        }
+    pub fn histogram_over(&self, range: (f64, f64), bins: usize) -> Histogram {
+        self.data.as_slice().histogram_over(range, bins)
     }
 
     /// Applies `value = stored * slope + intercept` and records it, choosing the voxel type so
@@ -367,22 +344,7 @@ fn fits_f32(d: &VoxelData) -> bool {
 /// The smallest and largest finite value (`(0, 0)` if there is none), and how many values are
 /// not finite.
 fn value_range(data: &VoxelData) -> ((f64, f64), usize) {
-    fn mm<T: Voxel>(v: &[T]) -> ((f64, f64), usize) {
-        let mut lo = f64::INFINITY;
-        let mut hi = f64::NEG_INFINITY;
-        let mut bad = 0;
-        for &x in v {
-            let f = x.to_f64();
-            if !f.is_finite() {
-                bad += 1;
-                continue;
-            }
-            lo = lo.min(f);
-            hi = hi.max(f);
-        }
-        (if lo > hi { (0.0, 0.0) } else { (lo, hi) }, bad)
-    }
-    with_voxels!(data, v => mm(v))
+    data.as_slice().value_range()
 }
 
 /// The note a volume with NaN or infinite voxels carries.
