@@ -1,0 +1,285 @@
+//! A frame's options from Python's keyword arguments, checked and resolved as `vge render`
+//! resolves its flags (the same defaults, the same automatic window, the same cameras), so
+//! the same options give the same image.
+
+use pyo3::prelude::*;
+use vge_render::{
+    Accel, AxisView, Camera, Encoder, Integrator, Mode, Orbit, Settings, Shading, Simd, Up,
+};
+use vge_volume::{Geometry, Histogram};
+
+use crate::error::value_error;
+
+/// `elevation` when not given: degrees above the horizontal plane (the command line's).
+const DEFAULT_ELEVATION: f64 = 15.0;
+
+/// The options of `Renderer.render`, as given.
+#[derive(Clone, Debug)]
+pub struct Options {
+    pub width: usize,
+    pub height: usize,
+    pub azimuth: Option<f64>,
+    pub elevation: Option<f64>,
+    pub zoom: f64,
+    pub pan: Option<[f64; 2]>,
+    pub view: Option<String>,
+    pub up: Option<String>,
+    pub roll: f64,
+    pub projection: String,
+    pub fov: f64,
+    pub mode: String,
+    pub iso: Option<f64>,
+    pub window: Option<[f64; 2]>,
+    pub colormap: String,
+    pub accel: Option<String>,
+    pub integrator: Option<String>,
+    pub step: f64,
+    pub ert: f32,
+    pub refine_tolerance: f32,
+    pub epsilon: f32,
+    pub reference: bool,
+    pub jitter: Option<u64>,
+    pub shading: bool,
+    pub light: Option<[f64; 3]>,
+    pub background: [f32; 3],
+    pub crop: Option<([f64; 3], [f64; 3])>,
+    pub simd: String,
+}
+
+fn named<T: std::str::FromStr>(what: &str, s: &str, names: &[&str]) -> PyResult<T> {
+    s.parse::<T>()
+        .map_err(|_| value_error(format!("{what} '{s}' is not one of {}", names.join(", "))))
+}
+
+/// A background given as "black", "white" or (R, G, B) in 0..255.
+pub fn background(ob: &Bound<'_, PyAny>) -> PyResult<[f32; 3]> {
+    if let Ok(s) = ob.extract::<String>() {
+        return match s.as_str() {
+            "black" => Ok([0.0; 3]),
+            "white" => Ok([1.0; 3]),
+            _ => Err(value_error(format!(
+                "background '{s}' is not 'black', 'white' or (R, G, B) in 0..255"
+            ))),
+        };
+    }
+    let v: [f64; 3] = ob
+        .extract()
+        .map_err(|_| value_error("background is 'black', 'white' or (R, G, B) in 0..255"))?;
+    if v.iter().any(|c| !(0.0..=255.0).contains(c)) {
+        return Err(value_error("background colour components must be 0..255"));
+    }
+    Ok([
+        v[0] as f32 / 255.0,
+        v[1] as f32 / 255.0,
+        v[2] as f32 / 255.0,
+    ])
+}
+
+fn axis_view(s: &str) -> PyResult<AxisView> {
+    Ok(match s {
+        "+x" | "x" | "left" | "l" => AxisView::PosX,
+        "-x" | "right" | "r" => AxisView::NegX,
+        "+y" | "y" | "posterior" | "p" => AxisView::PosY,
+        "-y" | "anterior" | "a" => AxisView::NegY,
+        "+z" | "z" | "superior" | "s" => AxisView::PosZ,
+        "-z" | "inferior" | "i" => AxisView::NegZ,
+        _ => {
+            return Err(value_error(format!(
+                "view '{s}' is not +x, -x, +y, -y, +z, -z, left, right, posterior, anterior, superior or inferior"
+            )));
+        }
+    })
+}
+
+impl Options {
+    /// The frame settings, checked, for a volume of `geometry` and `range`; `window_hist` is
+    /// the histogram a projection's automatic window is read from.
+    pub fn settings(
+        &self,
+        geometry: &Geometry,
+        range: (f64, f64),
+        window_hist: &Histogram,
+    ) -> PyResult<Settings> {
+        let mode = Mode::from_name(&self.mode, self.iso).map_err(value_error)?;
+        let accel: Option<Accel> = self
+            .accel
+            .as_deref()
+            .map(|a| named("accel", a, Accel::NAMES))
+            .transpose()?;
+        let integrator = match &self.integrator {
+            Some(i) => named("integrator", i, Integrator::NAMES)?,
+            // As the command line: refinement below one step, unless an acceleration is named
+            // (the paper's fixed step).
+            None if accel.is_some() => Integrator::Rectangle,
+            None => Integrator::Refined,
+        };
+        let min_spacing = geometry.min_spacing();
+        self.check_against(geometry.dims, range)?;
+        let mut settings = Settings {
+            mode,
+            accel: accel.unwrap_or(Accel::LeapErt),
+            epsilon: self.epsilon,
+            encoder: Encoder::Heuristic,
+            refine_tolerance: self.refine_tolerance,
+            integrator,
+            step: self.step * min_spacing,
+            ert: self.ert,
+            shading: self.shading.then(|| Shading {
+                light: self.light.or(Shading::default().light),
+                ..Shading::default()
+            }),
+            background: self.background,
+            crop: self.crop,
+            planes: Vec::new(),
+            jitter: self.jitter,
+            reference: self.reference,
+            simd: named("simd", &self.simd, Simd::NAMES)?,
+            window: None,
+        };
+        settings.window = self.window(mode, window_hist)?;
+        settings.validate(min_spacing).map_err(value_error)?;
+        Ok(settings)
+    }
+
+    fn window(&self, mode: Mode, hist: &Histogram) -> PyResult<Option<[f64; 2]>> {
+        if !mode.is_projection() {
+            if self.window.is_some() {
+                return Err(value_error(
+                    "window applies to mode 'mip', 'minip' and 'average'",
+                ));
+            }
+            return Ok(None);
+        }
+        match self.colormap.as_str() {
+            "tf" if self.window.is_some() => Err(value_error(
+                "colormap 'tf' shows the transfer function: window does not apply",
+            )),
+            "tf" => Ok(None),
+            "gray" => match self.window {
+                Some([lo, hi]) if lo.is_finite() && hi.is_finite() && lo < hi => Ok(Some([lo, hi])),
+                Some(w) => Err(value_error(format!(
+                    "window {w:?} is not (low, high) with low below high"
+                ))),
+                None => Ok(Some(vge_transfer::auto_window(hist, mode.window_tails()))),
+            },
+            c => Err(value_error(format!(
+                "colormap '{c}' is not 'gray' (the window's grey ramp) or 'tf'"
+            ))),
+        }
+    }
+
+    fn check_against(&self, dims: [usize; 3], (lo, hi): (f64, f64)) -> PyResult<()> {
+        if let Some((a, b)) = self.crop {
+            for k in 0..3 {
+                let axis = ["x", "y", "z"][k];
+                if a[k] > b[k] {
+                    return Err(value_error(format!(
+                        "crop: {axis}0 = {} is above {axis}1 = {} (the box is (x0, y0, z0), (x1, y1, z1))",
+                        a[k], b[k]
+                    )));
+                }
+                let last = (dims[k].max(2) - 1) as f64;
+                if b[k] < 0.0 || a[k] > last {
+                    return Err(value_error(format!(
+                        "crop: {axis} {}..{} lies outside the volume's voxels 0..{}",
+                        a[k],
+                        b[k],
+                        dims[k] - 1
+                    )));
+                }
+            }
+        }
+        if let Some(iso) = self.iso
+            && iso.is_finite()
+            && !(lo..=hi).contains(&iso)
+        {
+            return Err(value_error(format!(
+                "iso {iso} is outside the volume's values {lo} .. {hi}: no surface would be found"
+            )));
+        }
+        Ok(())
+    }
+
+    /// One camera per frame: `frames` around the vertical axis from `azimuth`, or on `view`'s
+    /// axis; a single slice face-on when no angle is given.
+    pub fn cameras(&self, g: &Geometry, frames: usize) -> PyResult<Vec<Camera>> {
+        for (name, v) in [
+            ("azimuth", self.azimuth),
+            ("elevation", self.elevation),
+            ("roll", Some(self.roll)),
+        ] {
+            if v.is_some_and(|v| !v.is_finite()) {
+                return Err(value_error(format!(
+                    "{name} must be a finite number of degrees"
+                )));
+            }
+        }
+        if !(self.zoom > 0.0 && self.zoom <= vge_render::MAX_ZOOM) {
+            return Err(value_error(format!(
+                "zoom must be in (0, {}]",
+                vge_render::MAX_ZOOM
+            )));
+        }
+        let fov = vge_render::FOV_DEGREES;
+        if !fov.contains(&self.fov) {
+            return Err(value_error(format!(
+                "fov must be {}..={} degrees",
+                fov.start(),
+                fov.end()
+            )));
+        }
+        let perspective = match self.projection.as_str() {
+            "perspective" => Some(self.fov),
+            "parallel" => None,
+            p => {
+                return Err(value_error(format!(
+                    "projection '{p}' is not 'perspective' or 'parallel'"
+                )));
+            }
+        };
+        let view = self.view.as_deref().map(axis_view).transpose()?;
+        let up = self
+            .up
+            .as_deref()
+            .map(|u| named::<Up>("up", u, &Up::NAMES))
+            .transpose()?;
+        if view.is_some() && frames > 1 {
+            return Err(value_error(
+                "view and a turntable do not combine (a turntable orbits)",
+            ));
+        }
+        let orbit = |az: f64| Orbit {
+            azimuth: az,
+            elevation: self.elevation.unwrap_or(DEFAULT_ELEVATION),
+            zoom: self.zoom,
+            pan: self.pan.unwrap_or([0.0, 0.0]),
+            perspective,
+        };
+        let orbiting = frames > 1 || self.azimuth.is_some() || self.elevation.is_some();
+        (0..frames.max(1))
+            .map(|i| {
+                let az = self.azimuth.unwrap_or(0.0) + 360.0 * i as f64 / frames.max(1) as f64;
+                let placed = match view {
+                    Some(v) => Some(Camera::axis(g, v, &orbit(0.0))),
+                    None => (!orbiting)
+                        .then(|| Camera::face_on(g, &orbit(0.0)))
+                        .flatten(),
+                };
+                let camera = match (placed, up) {
+                    (Some(c), Some(u)) => c.with_up(u.vector()).ok_or_else(|| {
+                        value_error(format!(
+                            "up {u} is along the view direction: no picture keeps it up"
+                        ))
+                    })?,
+                    (Some(c), None) => c,
+                    (None, u) => Camera::orbit_about(g, &orbit(az), u.unwrap_or_default()),
+                };
+                let camera = camera.rolled(self.roll);
+                camera
+                    .validate()
+                    .map_err(|e| value_error(format!("the camera options: {e}")))?;
+                Ok(camera)
+            })
+            .collect()
+    }
+}

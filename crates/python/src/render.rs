@@ -1,0 +1,393 @@
+//! `vge._vge.Renderer`: the sample grid and maps of one volume, kept between frames; frames
+//! rendered with the GIL released and stopped by Ctrl-C.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use numpy::{PyArray1, PyArrayMethods};
+use pyo3::exceptions::PyMemoryError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use vge_render::{Camera, Frame, Image, MemoryLayout, Prepared, Renderer, Settings};
+use vge_transfer::VolumeStats;
+use vge_volume::Histogram;
+
+use crate::error::{image_error, value_error};
+use crate::options::{Options, background};
+use crate::tf::PyTf;
+use crate::volume::PyVolume;
+
+/// A volume's renderer (see the Python class `vge.Renderer`).
+#[pyclass(name = "Renderer", module = "vge._vge", frozen)]
+pub struct PyRenderer {
+    renderer: Renderer,
+    stats: VolumeStats,
+    window_hist: Histogram,
+    format: &'static str,
+    /// The TF-dependent state of the last frame's TF and settings, reused while they stay.
+    prepared: Mutex<Option<(String, Arc<Prepared>)>>,
+}
+
+/// The memory this machine has available now (Linux's MemAvailable), if it says.
+fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb.saturating_mul(1024))
+}
+
+/// The frames of one call and the statistics of the last.
+struct Rendered {
+    images: Vec<Image>,
+    last: Frame,
+    ms: f64,
+}
+
+impl PyRenderer {
+    /// The prepared state for `tf` and `s`, from the cache when they are the last ones.
+    fn prepared(&self, py: Python<'_>, tf: &PyTf, s: &Settings) -> Arc<Prepared> {
+        let key = format!("{}\n{s:?}", tf.tf.to_json());
+        let mut cache = self.prepared.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((k, p)) = cache.as_ref()
+            && *k == key
+        {
+            return p.clone();
+        }
+        let p = Arc::new(py.detach(|| self.renderer.prepare(&tf.tf, s)));
+        *cache = Some((key, p.clone()));
+        p
+    }
+
+    /// Renders `cameras` with the GIL released, checking for Ctrl-C (and other signals) every
+    /// 20 ms meanwhile; a signal's exception stops the frame and is raised.
+    fn frames(
+        &self,
+        py: Python<'_>,
+        prep: &Prepared,
+        cameras: &[Camera],
+        size: (usize, usize),
+        s: &Settings,
+    ) -> PyResult<Rendered> {
+        let stop = AtomicBool::new(false);
+        py.detach(|| {
+            std::thread::scope(|scope| {
+                let worker = scope.spawn(|| {
+                    let mut images = Vec::with_capacity(cameras.len());
+                    let mut last = None;
+                    let mut ms = 0.0;
+                    for cam in cameras {
+                        let f = self.renderer.render_until(prep, cam, size, s, &stop)?;
+                        ms += f.stats.ms;
+                        images.push(f.image.clone());
+                        last = Some(f);
+                    }
+                    last.map(|last| Rendered { images, last, ms })
+                });
+                let mut interrupted = None;
+                while !worker.is_finished() {
+                    std::thread::sleep(Duration::from_millis(20));
+                    if interrupted.is_none()
+                        && let Err(e) = Python::attach(|py| py.check_signals())
+                    {
+                        stop.store(true, Ordering::Relaxed);
+                        interrupted = Some(e);
+                    }
+                }
+                let done = worker
+                    .join()
+                    .map_err(|_| value_error("the renderer failed (a bug: please report it)"))?;
+                match (interrupted, done) {
+                    (Some(e), _) => Err(e),
+                    (None, Some(r)) => Ok(r),
+                    (None, None) => Err(value_error("the frame was stopped")),
+                }
+            })
+        })
+    }
+}
+
+/// An image as an (H, W, 4) array: 8-bit sRGB with alpha 255, or linear float with alpha 1.
+fn to_array<'py>(py: Python<'py>, im: &Image, float: bool) -> PyResult<Bound<'py, PyAny>> {
+    let (w, h) = (im.width, im.height);
+    Ok(if float {
+        let v: Vec<f32> = im
+            .rgb
+            .iter()
+            .flat_map(|p| [p[0], p[1], p[2], 1.0])
+            .collect();
+        PyArray1::from_vec(py, v).reshape([h, w, 4])?.into_any()
+    } else {
+        let v: Vec<u8> = im
+            .rgb
+            .iter()
+            .flat_map(|p| {
+                let [r, g, b] = p.map(vge_render::to_u8);
+                [r, g, b, 255]
+            })
+            .collect();
+        PyArray1::from_vec(py, v).reshape([h, w, 4])?.into_any()
+    })
+}
+
+#[pymethods]
+impl PyRenderer {
+    /// Builds the sample grid of `volume` (values and gradients, the voxels read in place).
+    #[new]
+    #[pyo3(signature = (volume, layout="bricked", max_memory=None))]
+    fn new(
+        py: Python<'_>,
+        volume: &PyVolume,
+        layout: &str,
+        max_memory: Option<u64>,
+    ) -> PyResult<Self> {
+        let layout: MemoryLayout = layout
+            .parse()
+            .map_err(|_| value_error(format!("layout '{layout}' is not 'bricked' or 'linear'")))?;
+        let g = volume.geometry().clone();
+        let dtype = volume.with_voxels(py, |v| v.dtype())?;
+        let need = vge_render::memory_estimate(g.dims, dtype);
+        if let Some(limit) = max_memory.or_else(available_memory)
+            && need > limit
+        {
+            let [x, y, z] = g.dims;
+            return Err(PyMemoryError::new_err(format!(
+                "rendering this {x}x{y}x{z} {dtype} volume needs about {:.2} GB (the sample grid and its maps), more than {:.2} GB {}",
+                need as f64 / 1e9,
+                limit as f64 / 1e9,
+                if max_memory.is_some() {
+                    "(max_memory)"
+                } else {
+                    "available"
+                }
+            )));
+        }
+        let stats = volume.stats(py)?;
+        // The grid is read with the GIL held, so that no Python thread writes the array meanwhile.
+        let (renderer, window_hist) = volume.with_voxels(py, |v| {
+            let (range, _) = v.value_range();
+            let r = Renderer::from_voxels(&g, v, layout);
+            (r, v.histogram_over(range, vge_transfer::AUTO_WINDOW_BINS))
+        })?;
+        Ok(PyRenderer {
+            renderer: renderer.map_err(value_error)?,
+            stats,
+            window_hist,
+            format: volume.format_name(),
+            prepared: Mutex::new(None),
+        })
+    }
+
+    /// Renders `frames` frames (a turntable when more than one) and returns them as arrays
+    /// with the last frame's statistics.
+    #[pyo3(signature = (
+        tf, *, width=512, height=512, frames=1, azimuth=None, elevation=None, zoom=1.5, pan=None,
+        view=None, up=None, roll=0.0, projection="perspective".to_string(), fov=30.0, mode="composite".to_string(),
+        iso=None, window=None, colormap="gray".to_string(), accel=None, integrator=None, step=1.0,
+        ert=vge_render::DEFAULT_ERT, refine_tolerance=vge_render::DEFAULT_REFINE_TOLERANCE,
+        epsilon=vge_render::DEFAULT_EPSILON, reference=false, jitter=None, shading=true,
+        light=None, background=None, crop=None, simd="auto".to_string(), float=false
+    ))]
+    #[allow(clippy::too_many_arguments)] // Python's keyword arguments, one per option.
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        tf: &PyTf,
+        width: usize,
+        height: usize,
+        frames: usize,
+        azimuth: Option<f64>,
+        elevation: Option<f64>,
+        zoom: f64,
+        pan: Option<[f64; 2]>,
+        view: Option<String>,
+        up: Option<String>,
+        roll: f64,
+        projection: String,
+        fov: f64,
+        mode: String,
+        iso: Option<f64>,
+        window: Option<[f64; 2]>,
+        colormap: String,
+        accel: Option<String>,
+        integrator: Option<String>,
+        step: f64,
+        ert: f32,
+        refine_tolerance: f32,
+        epsilon: f32,
+        reference: bool,
+        jitter: Option<u64>,
+        shading: bool,
+        light: Option<[f64; 3]>,
+        background: Option<Bound<'py, PyAny>>,
+        crop: Option<([f64; 3], [f64; 3])>,
+        simd: String,
+        float: bool,
+    ) -> PyResult<(Vec<Bound<'py, PyAny>>, Bound<'py, PyDict>)> {
+        if frames == 0 {
+            return Err(value_error("frames must be at least 1"));
+        }
+        vge_render::check_pixel_budget(width, height, frames, vge_render::DEFAULT_MAX_PIXELS)
+            .map_err(|e| value_error(format!("size: {e}")))?;
+        let o = Options {
+            width,
+            height,
+            azimuth,
+            elevation,
+            zoom,
+            pan,
+            view,
+            up,
+            roll,
+            projection,
+            fov,
+            mode,
+            iso,
+            window,
+            colormap,
+            accel,
+            integrator,
+            step,
+            ert,
+            refine_tolerance,
+            epsilon,
+            reference,
+            jitter,
+            shading,
+            light,
+            background: match &background {
+                Some(b) => crate::options::background(b)?,
+                None => [0.0; 3],
+            },
+            crop,
+            simd,
+        };
+        let g = self.renderer.geometry().clone();
+        let settings = o.settings(&g, self.stats.range, &self.window_hist)?;
+        let cameras = o.cameras(&g, frames)?;
+        let prep = self.prepared(py, tf, &settings);
+        let r = self.frames(py, &prep, &cameras, (o.width, o.height), &settings)?;
+        let images = r
+            .images
+            .iter()
+            .map(|im| to_array(py, im, float))
+            .collect::<PyResult<Vec<_>>>()?;
+        let s = &r.last.stats;
+        let d = PyDict::new(py);
+        d.set_item("ms", s.ms)?;
+        d.set_item("frames_ms", r.ms)?;
+        d.set_item("rays", s.rays)?;
+        d.set_item("rays_hit", s.rays_hit)?;
+        d.set_item("samples", s.counts.samples)?;
+        d.set_item("visits", s.counts.visits)?;
+        d.set_item("leaps", s.counts.leaps)?;
+        d.set_item("terminated", s.counts.terminated)?;
+        d.set_item("samples_per_voxel", s.samples_per_voxel())?;
+        d.set_item("visits_per_voxel", s.visits_per_voxel())?;
+        d.set_item("voxels", s.voxels)?;
+        d.set_item("dims", g.dims)?;
+        d.set_item("format", self.format)?;
+        d.set_item("width", o.width)?;
+        d.set_item("height", o.height)?;
+        d.set_item("tf", tf.name.clone())?;
+        d.set_item("step", settings.step)?;
+        d.set_item("accel", settings.accel.name())?;
+        d.set_item("integrator", settings.integrator.name())?;
+        d.set_item("simd", settings.simd.name())?;
+        d.set_item("packet_rays", s.packets.rays)?;
+        d.set_item("packet_steps", s.packets.steps)?;
+        d.set_item("reference", settings.reference)?;
+        d.set_item("window", settings.window)?;
+        d.set_item("mask_ms", prep.mask_ms)?;
+        d.set_item("distance_ms", prep.distance_ms)?;
+        d.set_item("encode_ms", prep.encode_ms)?;
+        Ok((images, d))
+    }
+
+    /// Voxels along x, y, z.
+    #[getter]
+    fn dims(&self) -> [usize; 3] {
+        self.renderer.geometry().dims
+    }
+}
+
+/// An (H, W, 3 or 4) uint8 array as an image (alpha is not stored: vge's images are opaque).
+fn image_of(a: &Bound<'_, PyAny>) -> PyResult<Image> {
+    let a = a
+        .cast::<numpy::PyArray3<u8>>()
+        .map_err(|_| value_error("an image is an (H, W, 3) or (H, W, 4) uint8 array"))?;
+    let ro = a.readonly();
+    let v = ro.as_array();
+    let (h, w, c) = v.dim();
+    if !(c == 3 || c == 4) || h == 0 || w == 0 {
+        return Err(value_error(format!(
+            "an image is an (H, W, 3) or (H, W, 4) uint8 array, not shape ({h}, {w}, {c})"
+        )));
+    }
+    let mut im = Image::new(w, h, [0.0; 3]);
+    for (i, p) in im.rgb.iter_mut().enumerate() {
+        let (y, x) = (i / w, i % w);
+        *p = [0, 1, 2].map(|k| f32::from(v[[y, x, k]]) / 255.0);
+    }
+    Ok(im)
+}
+
+/// Writes images as a PNG (one) or an animated PNG (several, `delay_ms` apart), refusing to
+/// replace a file that is not an image vge could have written.
+#[pyfunction]
+#[pyo3(signature = (path, images, delay_ms=100))]
+pub fn save_png(path: PathBuf, images: Vec<Bound<'_, PyAny>>, delay_ms: u16) -> PyResult<()> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if ext.as_deref() != Some("png") {
+        return Err(value_error(format!(
+            "{}: vge writes PNG images; name the file .png",
+            path.display()
+        )));
+    }
+    if path.is_dir() {
+        return Err(pyo3::exceptions::PyIsADirectoryError::new_err(format!(
+            "{}: is a folder",
+            path.display()
+        )));
+    }
+    if !vge_render::may_replace(&path) {
+        return Err(pyo3::exceptions::PyFileExistsError::new_err(format!(
+            "{}: exists and is not a PNG or PFM image; vge will not overwrite it",
+            path.display()
+        )));
+    }
+    let frames = images.iter().map(image_of).collect::<PyResult<Vec<_>>>()?;
+    match frames.as_slice() {
+        [] => Err(value_error("no image to save")),
+        [one] => one.write_png(&path).map_err(image_error),
+        many => {
+            if many
+                .iter()
+                .any(|f| (f.width, f.height) != (many[0].width, many[0].height))
+            {
+                return Err(value_error("an animation's frames must all be one size"));
+            }
+            vge_render::write_apng(&path, many, delay_ms).map_err(image_error)
+        }
+    }
+}
+
+/// Reads a PNG or PFM image as an (H, W, 4) array (uint8, or float32 for a PFM).
+#[pyfunction]
+pub fn read_image<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyAny>> {
+    let im = Image::read(&path, vge_render::DEFAULT_MAX_PIXELS).map_err(image_error)?;
+    let pfm = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("pfm"));
+    to_array(py, &im, pfm)
+}
+
+/// A background argument checked (for the Python side's own use).
+#[pyfunction]
+pub fn check_background(b: &Bound<'_, PyAny>) -> PyResult<[f32; 3]> {
+    background(b)
+}
