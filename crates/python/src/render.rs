@@ -338,6 +338,12 @@ fn image_of(a: &Bound<'_, PyAny>) -> PyResult<Image> {
 #[pyfunction]
 #[pyo3(signature = (path, images, delay_ms=100))]
 pub fn save_png(path: PathBuf, images: Vec<Bound<'_, PyAny>>, delay_ms: u16) -> PyResult<()> {
+    if path.is_dir() {
+        return Err(pyo3::exceptions::PyIsADirectoryError::new_err(format!(
+            "{}: is a folder",
+            path.display()
+        )));
+    }
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -345,12 +351,6 @@ pub fn save_png(path: PathBuf, images: Vec<Bound<'_, PyAny>>, delay_ms: u16) -> 
     if ext.as_deref() != Some("png") {
         return Err(value_error(format!(
             "{}: vge writes PNG images; name the file .png",
-            path.display()
-        )));
-    }
-    if path.is_dir() {
-        return Err(pyo3::exceptions::PyIsADirectoryError::new_err(format!(
-            "{}: is a folder",
             path.display()
         )));
     }

@@ -484,7 +484,7 @@ class Renderer:
                 stacklevel=2,
             )
         self.stats: Optional["dict[str, Any]"] = None
-        self._last: "list[np.ndarray]" = []
+        self._last: "list[Frame]" = []
 
     def _tf(self, tf: Union[TransferFunction, str, None]) -> TransferFunction:
         if tf is None:
