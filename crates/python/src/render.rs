@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::RecvTimeoutError;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -10,7 +11,7 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use vge_render::{Camera, Frame, Image, MemoryLayout, Prepared, Renderer, Settings};
+use vge_render::{Camera, Image, MemoryLayout, Prepared, Renderer, Settings};
 use vge_transfer::VolumeStats;
 use vge_volume::Histogram;
 
@@ -41,7 +42,7 @@ fn available_memory() -> Option<u64> {
 /// The frames of one call and the statistics of the last.
 struct Rendered {
     images: Vec<Image>,
-    last: Frame,
+    last: vge_render::Stats,
     ms: f64,
 }
 
@@ -73,31 +74,42 @@ impl PyRenderer {
         let stop = AtomicBool::new(false);
         py.detach(|| {
             std::thread::scope(|scope| {
-                let worker = scope.spawn(|| {
+                let (tx, rx) = std::sync::mpsc::channel();
+                let flag = &stop;
+                let worker = scope.spawn(move || {
                     let mut images = Vec::with_capacity(cameras.len());
-                    let mut last = None;
                     let mut ms = 0.0;
+                    let mut last = None;
                     for cam in cameras {
-                        let f = self.renderer.render_until(prep, cam, size, s, &stop)?;
+                        let Some(f) = self.renderer.render_until(prep, cam, size, s, flag) else {
+                            last = None;
+                            break;
+                        };
                         ms += f.stats.ms;
-                        images.push(f.image.clone());
-                        last = Some(f);
+                        images.push(f.image);
+                        last = Some(f.stats);
                     }
-                    last.map(|last| Rendered { images, last, ms })
+                    // The receiver waits for this message (or for the sender to go, if the
+                    // frame panicked).
+                    let _ = tx.send(last.map(|last| Rendered { images, last, ms }));
                 });
                 let mut interrupted = None;
-                while !worker.is_finished() {
-                    std::thread::sleep(Duration::from_millis(20));
+                let done = loop {
+                    match rx.recv_timeout(Duration::from_millis(20)) {
+                        Ok(r) => break r,
+                        Err(RecvTimeoutError::Disconnected) => break None,
+                        Err(RecvTimeoutError::Timeout) => {}
+                    }
                     if interrupted.is_none()
                         && let Err(e) = Python::attach(|py| py.check_signals())
                     {
                         stop.store(true, Ordering::Relaxed);
                         interrupted = Some(e);
                     }
+                };
+                if worker.join().is_err() {
+                    return Err(value_error("the renderer failed (a bug: please report it)"));
                 }
-                let done = worker
-                    .join()
-                    .map_err(|_| value_error("the renderer failed (a bug: please report it)"))?;
                 match (interrupted, done) {
                     (Some(e), _) => Err(e),
                     (None, Some(r)) => Ok(r),
@@ -119,14 +131,10 @@ fn to_array<'py>(py: Python<'py>, im: &Image, float: bool) -> PyResult<Bound<'py
             .collect();
         PyArray1::from_vec(py, v).reshape([h, w, 4])?.into_any()
     } else {
-        let v: Vec<u8> = im
-            .rgb
-            .iter()
-            .flat_map(|p| {
-                let [r, g, b] = p.map(vge_render::to_u8);
-                [r, g, b, 255]
-            })
-            .collect();
+        let mut v = vec![255u8; w * h * 4];
+        for (o, p) in v.chunks_exact_mut(4).zip(&im.rgb) {
+            o[..3].copy_from_slice(&p.map(vge_render::to_u8));
+        }
         PyArray1::from_vec(py, v).reshape([h, w, 4])?.into_any()
     })
 }
@@ -273,7 +281,7 @@ impl PyRenderer {
             .iter()
             .map(|im| to_array(py, im, float))
             .collect::<PyResult<Vec<_>>>()?;
-        let s = &r.last.stats;
+        let s = &r.last;
         let d = PyDict::new(py);
         d.set_item("ms", s.ms)?;
         d.set_item("frames_ms", r.ms)?;
