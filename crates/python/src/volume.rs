@@ -31,6 +31,8 @@ pub enum Source {
         array: Py<PyUntypedArray>,
         /// Its placement; dims are the array's shape reversed.
         geometry: Geometry,
+        /// Units of the values, as the caller says (`HU` for CT in Hounsfield units).
+        units: Option<String>,
     },
 }
 
@@ -105,7 +107,7 @@ impl PyVolume {
     pub fn units(&self) -> Option<String> {
         match &self.src {
             Source::Loaded { volume, .. } => volume.meta.units.clone(),
-            Source::Array { .. } => None,
+            Source::Array { units, .. } => units.clone(),
         }
     }
 
@@ -135,11 +137,12 @@ fn geometry(dims: [usize; 3], spacing: [f64; 3], origin: [f64; 3]) -> PyResult<G
 impl PyVolume {
     /// A volume over a C-contiguous 3-D array indexed `[z][y][x]`, read in place.
     #[new]
-    #[pyo3(signature = (array, spacing, origin))]
+    #[pyo3(signature = (array, spacing, origin, units=None))]
     fn new(
         array: &Bound<'_, PyUntypedArray>,
         spacing: [f64; 3],
         origin: [f64; 3],
+        units: Option<String>,
     ) -> PyResult<Self> {
         if array.ndim() != 3 {
             return Err(value_error(format!(
@@ -161,6 +164,7 @@ impl PyVolume {
             src: Source::Array {
                 array: array.clone().unbind(),
                 geometry: g,
+                units,
             },
         })
     }

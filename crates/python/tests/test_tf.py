@@ -93,3 +93,19 @@ def test_a_colormap_clim_defaults_to_the_volume_range() -> None:
     v = vge.read(ENGINE)
     tf = vge.TransferFunction.from_colormap("magma", volume=v)
     assert tf.opacity_at(v.range[1]) == 1
+
+
+def test_an_array_in_hu_takes_the_ct_presets_without_a_warning(datasets: pathlib.Path) -> None:
+    ct = vge.read(datasets / "cthead-dicom")
+    assert ct.units == "HU"
+    hu = ct.to_numpy()
+    plain = vge.Volume(hu, spacing=ct.spacing)
+    with pytest.warns(UserWarning, match="Hounsfield"):
+        vge.TransferFunction.preset("ct-bone", plain)
+    tagged = vge.Volume(hu, spacing=ct.spacing, units="HU")
+    assert tagged.units == "HU"
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        a = vge.TransferFunction.preset("ct-bone", tagged)
+    assert a.to_json() == vge.TransferFunction.preset("ct-bone", ct).to_json()

@@ -69,7 +69,8 @@ class Volume:
     ``axes="xyz"``, ``[x][y][z]``. When x is fastest in memory (C order for ``zyx``, Fortran
     order for ``xyz``) the array is used in place: no copy, and changing the array changes the
     volume (a `Renderer` already built keeps the voxels it read). Otherwise one copy is made in
-    that order (``copied`` is True). Volumes from `read` hold their own voxels.
+    that order (``copied`` is True). Volumes from `read` hold their own voxels. ``units`` names
+    the values' units: ``"HU"`` for CT in Hounsfield units, which the CT presets expect.
     """
 
     copied: bool
@@ -80,7 +81,10 @@ class Volume:
         spacing: Sequence[float] = (1.0, 1.0, 1.0),
         origin: Sequence[float] = (0.0, 0.0, 0.0),
         axes: str = "zyx",
+        units: Optional[str] = None,
     ) -> None:
+        if units is not None and not isinstance(units, str):
+            raise TypeError(f"units is a string such as 'HU', not {type(units).__name__}")
         if axes not in ("zyx", "xyz"):
             raise ValueError(f"axes is 'zyx' (array[z][y][x]) or 'xyz' (array[x][y][z]), not {axes!r}")
         a = np.asarray(array)
@@ -106,7 +110,7 @@ class Volume:
             copied = True
         if a.dtype.kind == "f" and not np.isfinite(a).any():
             raise ValueError("the array has no finite value (every voxel is NaN or infinite)")
-        self._native = _vge.Volume(a, sp, org)
+        self._native = _vge.Volume(a, sp, org, units)
         self._axes = axes
         self.copied = copied
 
@@ -156,6 +160,12 @@ class Volume:
         """Smallest and largest finite value (in the file's units: HU for CT that says so)."""
         (lo, hi), _ = self._native.value_range()
         return (lo, hi)
+
+    @property
+    def units(self) -> Optional[str]:
+        """The values' units (``"HU"``), when the file or the caller says."""
+        u = self._native.info()["units"]
+        return None if u is None else str(u)
 
     @property
     def non_finite(self) -> int:

@@ -7,7 +7,9 @@ import numpy as np
 __version__: str
 
 class Volume:
-    def __init__(self, array: np.ndarray, spacing: Sequence[float], origin: Sequence[float]) -> None: ...
+    def __init__(
+        self, array: np.ndarray, spacing: Sequence[float], origin: Sequence[float], units: Optional[str] = None
+    ) -> None: ...
     @property
     def dims(self) -> Tuple[int, int, int]: ...
     @property
