@@ -29,18 +29,8 @@ pub struct Job {
     pub volume_key: Option<crate::stepcache::VolumeKey>,
     /// Its renderer.
     pub renderer: Renderer,
-    /// The transfer function in use.
-    pub tf: TransferFunction,
-    /// Where the TF came from, for reports.
-    pub tf_name: String,
-    /// Frame settings.
-    pub settings: Settings,
-    /// Image size.
-    pub width: usize,
-    /// Image size.
-    pub height: usize,
-    /// Cameras: one per frame (one for a still, N for a turntable or a scene).
-    pub cameras: Vec<Camera>,
+    /// What it renders: TF, settings, image size, cameras.
+    pub plan: Plan,
 }
 
 /// What follows the preset's name in the name of an automatic choice: `soft (auto)`.
@@ -189,12 +179,7 @@ impl SceneArgs {
             facts,
             volume_key,
             renderer,
-            tf: plan.tf,
-            tf_name: plan.tf_name,
-            settings: plan.settings,
-            width: plan.width,
-            height: plan.height,
-            cameras: plan.cameras,
+            plan,
         })
     }
 
@@ -532,31 +517,41 @@ impl Job {
             facts,
             volume_key,
             renderer,
-            tf: s.tf,
-            tf_name: format!("session {}", path.display()),
-            settings,
-            width: s.render.width,
-            height: s.render.height,
-            cameras,
+            plan: Plan {
+                tf: s.tf,
+                tf_name: format!("session {}", path.display()),
+                settings,
+                width: s.render.width,
+                height: s.render.height,
+                cameras,
+            },
         })
     }
 
     /// The TF-dependent state, with adaptive step maps through the cache.
     pub fn prepare(&self, no_cache: bool) -> (Prepared, Option<crate::stepcache::Report>) {
-        if self.settings.adaptive() {
+        if self.plan.settings.adaptive() {
             let key = self
                 .volume_key
                 .as_ref()
                 .expect("a job with adaptive steps keeps its volume's key");
-            let (codes, report) =
-                crate::stepcache::codes(&self.renderer, key, &self.tf, &self.settings, !no_cache);
+            let (codes, report) = crate::stepcache::codes(
+                &self.renderer,
+                key,
+                &self.plan.tf,
+                &self.plan.settings,
+                !no_cache,
+            );
             let mut p = self
                 .renderer
-                .prepare_with(&self.tf, &self.settings, Some(codes));
+                .prepare_with(&self.plan.tf, &self.plan.settings, Some(codes));
             p.encode_ms = report.encode_ms;
             (p, Some(report))
         } else {
-            (self.renderer.prepare(&self.tf, &self.settings), None)
+            (
+                self.renderer.prepare(&self.plan.tf, &self.plan.settings),
+                None,
+            )
         }
     }
 }

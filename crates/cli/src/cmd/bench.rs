@@ -73,14 +73,19 @@ fn frame(a: FrameArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     let (prep, _) = job.prepare(a.view.no_cache);
     let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let cams = &job.cameras;
+    let cams = &job.plan.cameras;
     let pb = indicatif::ProgressBar::with_draw_target(
         Some((a.warmup + a.frames) as u64),
         indicatif::ProgressDrawTarget::stderr(),
     );
     for _ in 0..a.warmup {
-        job.renderer
-            .render(&prep, &cams[0], job.width, job.height, &job.settings);
+        job.renderer.render(
+            &prep,
+            &cams[0],
+            job.plan.width,
+            job.plan.height,
+            &job.plan.settings,
+        );
         pb.inc(1);
     }
     let mut ms = Vec::with_capacity(a.frames);
@@ -91,9 +96,9 @@ fn frame(a: FrameArgs) -> Result<()> {
         let f = job.renderer.render(
             &prep,
             &cams[i % cams.len()],
-            job.width,
-            job.height,
-            &job.settings,
+            job.plan.width,
+            job.plan.height,
+            &job.plan.settings,
         );
         ms.push(f.stats.ms);
         samples += f.stats.counts.samples;
@@ -126,12 +131,12 @@ fn frame(a: FrameArgs) -> Result<()> {
         "encode_ms": prep.encode_ms,
         "mask_ms": prep.mask_ms,
         "threads": threads,
-        "width": job.width,
-        "height": job.height,
-        "tf": job.tf_name,
-        "accel": job.settings.accel.name(),
-        "integrator": job.settings.integrator.name(),
-        "simd": job.settings.simd.name(),
+        "width": job.plan.width,
+        "height": job.plan.height,
+        "tf": job.plan.tf_name,
+        "accel": job.plan.settings.accel.name(),
+        "integrator": job.plan.settings.integrator.name(),
+        "simd": job.plan.settings.simd.name(),
         "scene": a.view.scene.as_ref().map(|p| p.display().to_string()),
     });
     if a.json {
@@ -140,8 +145,8 @@ fn frame(a: FrameArgs) -> Result<()> {
         println!(
             "{} frames {}x{} on {threads} threads: median {med:.1} ms (min {min:.1}, max {max:.1}), {:.1} M samples/s, {:.0} samples/frame",
             a.frames,
-            job.width,
-            job.height,
+            job.plan.width,
+            job.plan.height,
             samples as f64 / total_s / 1e6,
             samples as f64 / a.frames as f64
         );

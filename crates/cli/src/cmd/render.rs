@@ -118,16 +118,16 @@ pub fn stats_json(job: &Job, frame: &Frame, prep_ms: (f64, f64, f64)) -> serde_j
         "format": job.format.name(),
         "width": frame.image.width,
         "height": frame.image.height,
-        "tf": job.tf_name,
-        "step": job.settings.step,
-        "accel": job.settings.accel.name(),
-        "integrator": job.settings.integrator.name(),
-        "simd": job.settings.simd.name(),
+        "tf": job.plan.tf_name,
+        "step": job.plan.settings.step,
+        "accel": job.plan.settings.accel.name(),
+        "integrator": job.plan.settings.integrator.name(),
+        "simd": job.plan.settings.simd.name(),
         "packet_rays": s.packets.rays,
         "packet_steps": s.packets.steps,
         "packet_locates": s.packets.locates,
-        "reference": job.settings.reference,
-        "window": job.settings.window,
+        "reference": job.plan.settings.reference,
+        "window": job.plan.settings.window,
         "mask_ms": prep_ms.0,
         "distance_ms": prep_ms.1,
         "encode_ms": prep_ms.2,
@@ -155,7 +155,7 @@ pub fn run(a: Args) -> Result<()> {
         Some(p) => Job::from_session(p)?,
         None => a.view.job(a.path.as_deref(), &a.load, frames)?,
     };
-    let cameras = cameras(&a, &job.cameras)?;
+    let cameras = cameras(&a, &job.plan.cameras)?;
     check_output(&a.out, Kind::Png)?;
     if let Some(f) = &a.out_float {
         check_output(f, Kind::Pfm)?;
@@ -191,7 +191,7 @@ pub fn run(a: Args) -> Result<()> {
             s.counts.visits,
             s.counts.leaps,
             s.samples_per_voxel(),
-            job.tf_name
+            job.plan.tf_name
         );
     } else {
         eprintln!("{}", summary(&a.out, &job, &done));
@@ -233,9 +233,13 @@ fn render_frames(out: &Path, job: &Job, prep: &Prepared, cameras: &[Camera]) -> 
     let mut last = None;
     let (mut ms, mut samples) = (0.0, 0);
     for (i, cam) in cameras.iter().enumerate() {
-        let frame = job
-            .renderer
-            .render(prep, cam, job.width, job.height, &job.settings);
+        let frame = job.renderer.render(
+            prep,
+            cam,
+            job.plan.width,
+            job.plan.height,
+            &job.plan.settings,
+        );
         if cameras.len() > 1 {
             let p = numbered(out, i);
             check_output(&p, Kind::Png)?;
@@ -265,8 +269,8 @@ fn wrote(out: &Path, job: &Job, frames: usize) -> String {
     format!(
         "wrote {} ({}x{}, {frames} frame{})",
         out.display(),
-        job.width,
-        job.height,
+        job.plan.width,
+        job.plan.height,
         if frames > 1 { "s" } else { "" }
     )
 }
@@ -278,9 +282,9 @@ fn summary(out: &Path, job: &Job, r: &Rendered) -> String {
     let n = r.frames.max(1);
     let per = if n > 1 { " a frame" } else { "" };
     // A projection through a window shows no transfer function: say the window instead.
-    let shown = match job.settings.window {
+    let shown = match job.plan.settings.window {
         Some([lo, hi]) => format!("window {} .. {}", significant(lo, 4), significant(hi, 4)),
-        None => format!("TF {}", job.tf_name),
+        None => format!("TF {}", job.plan.tf_name),
     };
     format!(
         "{}: {} ms, {} samples{per}, {shown}",

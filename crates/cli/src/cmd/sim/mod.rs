@@ -83,7 +83,7 @@ fn write_json(path: &Path, v: &Value) -> Result<()> {
 
 /// Records the job's frame for the simulator.
 fn trace(job: &Job, no_cache: bool) -> Result<FrameTrace> {
-    let s = &job.settings;
+    let s = &job.plan.settings;
     if s.mode != Mode::Composite || s.reference {
         bail!("vge sim models compositing: use --mode composite without --reference");
     }
@@ -93,9 +93,13 @@ fn trace(job: &Job, no_cache: bool) -> Result<FrameTrace> {
         );
     }
     let (prep, _) = job.prepare(no_cache);
-    Ok(job
-        .renderer
-        .trace(&prep, &job.cameras[0], job.width, job.height, s))
+    Ok(job.renderer.trace(
+        &prep,
+        &job.plan.cameras[0],
+        job.plan.width,
+        job.plan.height,
+        s,
+    ))
 }
 
 /// Runs `vge sim`.
@@ -136,13 +140,13 @@ fn report_json(r: &Report, cfg: &Config, job: &Job, sim_s: f64) -> Value {
     );
     o.insert("sim_seconds".into(), json!(sim_s));
     o.insert("config".into(), config_json(cfg));
-    o.insert("tf".into(), json!(job.tf_name));
-    o.insert("accel".into(), json!(job.settings.accel.name()));
-    o.insert("width".into(), json!(job.width));
-    o.insert("height".into(), json!(job.height));
+    o.insert("tf".into(), json!(job.plan.tf_name));
+    o.insert("accel".into(), json!(job.plan.settings.accel.name()));
+    o.insert("width".into(), json!(job.plan.width));
+    o.insert("height".into(), json!(job.plan.height));
     o.insert(
         "projection".into(),
-        json!(match job.cameras[0].projection {
+        json!(match job.plan.cameras[0].projection {
             Projection::Perspective { .. } => "perspective",
             Projection::Parallel { .. } => "parallel",
         }),
@@ -183,10 +187,10 @@ fn single(a: &Args, job: &Job, cfg: &Config) -> Result<()> {
     let pct = |x: u64| 100.0 * x as f64 / r.cycles.max(1) as f64;
     println!(
         "{}x{} {}, {}, queue {} ({:?} refill, {:?} order), memory {}/{} cycles (hit/miss), loop {} cycles",
-        job.width,
-        job.height,
-        job.tf_name,
-        job.settings.accel,
+        job.plan.width,
+        job.plan.height,
+        job.plan.tf_name,
+        job.plan.settings.accel,
         cfg.queue,
         cfg.refill,
         cfg.sort,

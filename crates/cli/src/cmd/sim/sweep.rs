@@ -183,8 +183,8 @@ fn sweep_json(name: &str, curves: &[Curve], reports: &[Point], job: &Job, cfg: &
         })
         .collect();
     json!({
-        "sweep": name, "tf": job.tf_name, "accel": job.settings.accel.name(),
-        "width": job.width, "height": job.height, "config": config_json(cfg), "points": points,
+        "sweep": name, "tf": job.plan.tf_name, "accel": job.plan.settings.accel.name(),
+        "width": job.plan.width, "height": job.plan.height, "config": config_json(cfg), "points": points,
     })
 }
 
@@ -214,7 +214,7 @@ fn sweep_plot(
     Plot {
         title: format!(
             "PIPELINE EFFICIENCY AGAINST {upper} ({}, ROW MISS +{})",
-            job.tf_name.to_uppercase(),
+            job.plan.tf_name.to_uppercase(),
             cfg.mem_miss - cfg.mem_hit
         ),
         x_label: upper.clone(),
@@ -280,9 +280,9 @@ fn simulate_tf_classes(a: &Args, job: &mut Job, cfg: &Config) -> Result<Vec<TfRo
     let mut rows = Vec::new();
     for (xi, class) in CLASSES.iter().enumerate() {
         let (tf, name) = crate::job::resolve_tf_for(Some(class), None, &job.facts.stats)?;
-        (job.tf, job.tf_name) = (tf, name);
+        (job.plan.tf, job.plan.tf_name) = (tf, name);
         for &accel in &TF_ACCELS {
-            job.settings.accel = accel;
+            job.plan.settings.accel = accel;
             let t = trace(job, a.view.no_cache)?;
             let r = simulate(&t, cfg);
             pb.inc(1);
@@ -308,7 +308,7 @@ fn tf_json(rows: &[TfRow], job: &Job, cfg: &Config) -> Value {
         })
         .collect();
     json!({
-        "sweep": "tf", "width": job.width, "height": job.height,
+        "sweep": "tf", "width": job.plan.width, "height": job.plan.height,
         "config": config_json(cfg), "points": points,
     })
 }
