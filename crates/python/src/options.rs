@@ -41,6 +41,10 @@ pub struct Options {
     pub jitter: Option<u64>,
     pub shading: bool,
     pub light: Option<[f64; 3]>,
+    pub ambient: Option<f32>,
+    pub diffuse: Option<f32>,
+    pub specular: Option<f32>,
+    pub shininess: Option<f32>,
     pub background: [f32; 3],
     pub crop: Option<([f64; 3], [f64; 3])>,
     pub simd: String,
@@ -108,9 +112,8 @@ impl Options {
             .transpose()?;
         let integrator = match &self.integrator {
             Some(i) => named("integrator", i, Integrator::NAMES)?,
-            // As the command line: refinement below one step, unless an acceleration is named
-            // (the paper's fixed step).
-            None if accel.is_some() => Integrator::Rectangle,
+            // Unlike the command line, where naming `--accel` also chooses the paper's fixed
+            // step: in Python an acceleration changes nothing but the acceleration.
             None => Integrator::Refined,
         };
         let min_spacing = geometry.min_spacing();
@@ -124,9 +127,15 @@ impl Options {
             integrator,
             step: self.step * min_spacing,
             ert: self.ert,
-            shading: self.shading.then(|| Shading {
-                light: self.light.or(Shading::default().light),
-                ..Shading::default()
+            shading: self.shading.then(|| {
+                let d = Shading::default();
+                Shading {
+                    ambient: self.ambient.unwrap_or(d.ambient),
+                    diffuse: self.diffuse.unwrap_or(d.diffuse),
+                    specular: self.specular.unwrap_or(d.specular),
+                    shininess: self.shininess.unwrap_or(d.shininess),
+                    light: self.light.or(d.light),
+                }
             }),
             background: self.background,
             crop: self.crop,

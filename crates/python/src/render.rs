@@ -195,7 +195,7 @@ impl PyRenderer {
         iso=None, window=None, colormap="gray".to_string(), accel=None, integrator=None, step=1.0,
         ert=vge_render::DEFAULT_ERT, refine_tolerance=vge_render::DEFAULT_REFINE_TOLERANCE,
         epsilon=vge_render::DEFAULT_EPSILON, reference=false, jitter=None, shading=true,
-        light=None, background=None, crop=None, simd="auto".to_string(), float=false
+        light=None, ambient=None, diffuse=None, specular=None, shininess=None, background=None, crop=None, simd="auto".to_string(), float=false
     ))]
     #[allow(clippy::too_many_arguments)] // Python's keyword arguments, one per option.
     fn render<'py>(
@@ -228,6 +228,10 @@ impl PyRenderer {
         jitter: Option<u64>,
         shading: bool,
         light: Option<[f64; 3]>,
+        ambient: Option<f32>,
+        diffuse: Option<f32>,
+        specular: Option<f32>,
+        shininess: Option<f32>,
         background: Option<Bound<'py, PyAny>>,
         crop: Option<([f64; 3], [f64; 3])>,
         simd: String,
@@ -264,6 +268,10 @@ impl PyRenderer {
             jitter,
             shading,
             light,
+            ambient,
+            diffuse,
+            specular,
+            shininess,
             background: match &background {
                 Some(b) => crate::options::background(b)?,
                 None => [0.0; 3],

@@ -58,6 +58,11 @@ def test_unreadable_files_name_the_file(tmp_path: pathlib.Path) -> None:
     liar.write_bytes(b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 100000 100000 100000\nencoding: raw\n\n")
     with pytest.raises(ValueError, match="liar.nrrd"):
         vge.read(liar)
+    unknown = tmp_path / "scan.bin"
+    unknown.write_bytes(b"\x01\x02" * 64)
+    with pytest.raises(ValueError, match="dims=") as e:
+        vge.read(unknown)
+    assert "--raw" not in str(e.value)
     with pytest.raises(ValueError, match="endian"):
         vge.read(short, dims=(2, 2, 2), dtype="u16")
     with pytest.raises(ValueError, match="not one of"):

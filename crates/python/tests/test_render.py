@@ -27,8 +27,13 @@ CASES: List[Dict[str, Any]] = [
      "cli": ["--size", "128", "--mode", "iso", "--iso", "120", "--view", "+x", "--up", "+y"]},
     {"py": {"size": 128, "tf": "ct-bone", "accel": "leap+ert", "background": (255, 255, 255),
             "shading": False, "crop": ((0, 0, 0), (200, 160, 100))},
-     "cli": ["--size", "128", "--preset", "ct-bone", "--accel", "leap+ert", "--background",
+     "cli": ["--size", "128", "--preset", "ct-bone", "--accel", "leap+ert", "--integrator",
+             "refined", "--background",
              "255,255,255", "--shading", "off", "--crop", "0,0,0,200,160,100"]},
+    {"py": {"size": 96, "ambient": 0.3, "diffuse": 0.5, "specular": 0.1, "shininess": 20,
+            "light": (1, 0, 1)},
+     "cli": ["--size", "96", "--ambient", "0.3", "--diffuse", "0.5", "--specular", "0.1",
+             "--shininess", "20", "--light", "1,0,1"]},
     {"py": {"size": 128, "step": 0.5, "integrator": "rectangle", "reference": True, "simd": "scalar"},
      "cli": ["--size", "128", "--step", "0.5", "--integrator", "rectangle", "--reference", "--simd",
              "scalar"]},
@@ -61,6 +66,11 @@ def test_a_turntable_is_the_cli_animated_png(cli: pathlib.Path, tmp_path: pathli
     got = tmp_path / "py.png"
     r.save(got)
     assert got.read_bytes() == want.read_bytes()
+    # The turntable itself shows as the same animated PNG, and saves as it.
+    assert frames._repr_png_() == want.read_bytes()
+    again = tmp_path / "again.png"
+    frames.save(again)
+    assert again.read_bytes() == want.read_bytes()
 
 
 def test_a_float_frame_is_the_cli_pfm(cli: pathlib.Path, tmp_path: pathlib.Path) -> None:
@@ -126,10 +136,12 @@ def test_frames_and_renderers_show_themselves_in_jupyter() -> None:
     assert png.startswith(b"\x89PNG\r\n\x1a\n")
     f = r.render(size=48)
     assert isinstance(f, vge.Frame) and isinstance(f, np.ndarray)
-    assert f._repr_png_().startswith(b"\x89PNG")
+    assert (f._repr_png_() or b"").startswith(b"\x89PNG")
     assert f.stats["width"] == 48
-    # Slicing keeps it an array; the statistics travel along.
+    # Slicing keeps it an array; the statistics travel along; what is not an image shows as
+    # text, not as a failed picture.
     assert f[..., :3].shape == (48, 48, 3)
+    assert f.mean()._repr_png_() is None and f[0]._repr_png_() is None
 
 
 def test_a_preset_and_a_colormap_render(datasets: pathlib.Path) -> None:

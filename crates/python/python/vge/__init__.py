@@ -32,6 +32,7 @@ __all__ = [
     "TransferFunction",
     "Renderer",
     "Frame",
+    "Turntable",
     "read",
     "render",
     "read_image",
@@ -445,7 +446,10 @@ class Frame(np.ndarray):
     def __array_finalize__(self, obj: Any) -> None:
         self.stats = getattr(obj, "stats", {})
 
-    def _repr_png_(self) -> bytes:
+    def _repr_png_(self) -> Optional[bytes]:
+        # A slice or a reduction of a frame is still a Frame: only an image shows as one.
+        if self.ndim != 3 or self.shape[2] not in (3, 4) or self.dtype.kind not in "uf":
+            return None
         return _png_bytes([np.asarray(self)])
 
     def save(self, path: PathLike) -> None:
@@ -464,6 +468,22 @@ def _size(size: Union[int, Tuple[int, int]]) -> Tuple[int, int]:
     if w < 1 or h < 1:
         raise ValueError(f"size must be at least 1x1, not {w}x{h}")
     return w, h
+
+
+class Turntable(list):  # type: ignore[type-arg]
+    """The frames of `Renderer.turntable`: a list of `Frame`s that shows itself in Jupyter as
+    an animated PNG and saves as one."""
+
+    delay_ms: int = 100
+
+    def _repr_png_(self) -> bytes:
+        return _png_bytes(list(self), self.delay_ms)
+
+    def save(self, path: PathLike, delay_ms: Optional[int] = None) -> None:
+        """Writes the frames as an animated PNG, ``delay_ms`` apart (the same bytes as
+        ``vge render --turntable N --out``)."""
+        d = self.delay_ms if delay_ms is None else delay_ms
+        _vge.save_png(os.fspath(path), [_as_u8(np.asarray(f)) for f in self], d)
 
 
 class Renderer:
@@ -490,7 +510,7 @@ class Renderer:
         if non_finite:
             lo, hi = self.volume.range
             warnings.warn(
-                f"{non_finite} voxels are NaN or infinite; they render as the nearest end of the finite range {lo:g} .. {hi:g} (NaN as {lo:g})",
+                f"{non_finite} voxel{' is' if non_finite == 1 else 's are'} NaN or infinite; they render as the nearest end of the finite range {lo:g} .. {hi:g} (NaN as {lo:g})",
                 stacklevel=2,
             )
         self.stats: Optional["dict[str, Any]"] = None
@@ -542,9 +562,11 @@ class Renderer:
         ``projection`` ("perspective" or "parallel"), ``fov``, ``mode`` ("composite", "mip",
         "minip", "average", "iso" with ``iso=value``), ``window=(low, high)`` for projections
         (automatic by default) and ``colormap`` ("gray" or "tf"), ``step`` (in voxels),
-        ``accel`` ("none", "leap", "leap+ert", "adaptive"), ``integrator`` ("refined",
-        "rectangle", "preintegrated"), ``ert``, ``refine_tolerance``, ``reference``,
-        ``jitter``, ``shading`` (True/False), ``light=(x, y, z)``, ``background`` ("black",
+        ``accel`` ("none", "leap", "leap+ert", "adaptive"), ``integrator`` ("refined", the
+        default whatever ``accel`` is, unlike the command line, where naming ``--accel`` also
+        picks "rectangle"; "rectangle", "preintegrated"), ``ert``, ``refine_tolerance``, ``reference``,
+        ``jitter``, ``shading`` (True/False), ``light=(x, y, z)``, ``ambient``, ``diffuse``,
+        ``specular``, ``shininess``, ``background`` ("black",
         "white" or (R, G, B) in 0..255), ``crop=((x0, y0, z0), (x1, y1, z1))`` in voxels, and
         ``simd`` ("auto", "avx512", "avx2", "scalar"). ``tf`` overrides the renderer's TF for
         this frame. The frame's statistics are in ``.stats`` (as ``vge render --json``)."""
@@ -560,13 +582,13 @@ class Renderer:
         dtype: str = "uint8",
         background: Any = "black",
         **options: Any,
-    ) -> "list[Frame]":
+    ) -> Turntable:
         """``n`` frames around the vertical axis, from ``azimuth`` (default 0), as ``vge render
-        --turntable n``; the other options as `render`'s. `save` writes them as an animated
-        PNG."""
+        --turntable n``; the other options as `render`'s. The `Turntable` (a list of frames)
+        shows itself in Jupyter as an animated PNG; its ``save`` and `Renderer.save` write one."""
         if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
             raise ValueError(f"a turntable has at least 1 frame, not {n!r}")
-        return self._frames(int(n), size, tf, dtype, background, options)
+        return Turntable(self._frames(int(n), size, tf, dtype, background, options))
 
     def save(self, path: PathLike, delay_ms: int = 100) -> None:
         """Writes the last `render` as a PNG, or the last `turntable` as an animated PNG
