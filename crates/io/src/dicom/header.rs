@@ -4,6 +4,7 @@
 //! a missing codec) is kept as an error of its own, fatal only if its series is the one read.
 
 use std::fmt::Write as _;
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use dicom_dictionary_std::tags;
@@ -14,7 +15,7 @@ use super::attributes::{
     top,
 };
 use super::geometry::normal;
-use super::scan::{PixelElem, Scan, Seen, not_an_image, scan};
+use super::scan::{PixelElem, Scan, Seen, not_an_image, scan, scan_header};
 use super::short;
 use super::syntax::{Encoding, Syntax};
 use crate::LoadOptions;
@@ -120,10 +121,50 @@ pub(super) fn total_bytes(img: &Image, frames: usize) -> u64 {
     }
 }
 
-/// Pass 1: the header of one file.
+/// The first bytes a header read takes of a file, growing fourfold while they fall short of the
+/// pixel data, up to [`MAX_HEAD_BYTES`].
+const HEAD_BYTES: u64 = 16 << 10;
+const MAX_HEAD_BYTES: u64 = 1 << 20;
+
+/// A region read's header read: the file's first bytes, up to its uncompressed pixel data, and
+/// their scan; `None` when those bytes do not reach it (see [`scan_header`]), and the whole file
+/// is read and scanned instead. The pixel data of a file read so is checked only if the region
+/// needs it (pass 2 reads the file whole).
+fn read_head(path: &Path) -> Result<Option<(Vec<u8>, Scan)>> {
+    let io = |e| Error::io(path, e);
+    let mut f = vge_volume::open_regular(path).map_err(io)?;
+    let len = f.metadata().map_err(io)?.len();
+    let mut head = Vec::new();
+    let mut want = HEAD_BYTES;
+    loop {
+        (&mut f)
+            .take(want - head.len() as u64)
+            .read_to_end(&mut head)
+            .map_err(io)?;
+        if let Some(s) = scan_header(path, &head) {
+            return Ok(Some((head, s)));
+        }
+        if head.len() as u64 >= len || want >= MAX_HEAD_BYTES {
+            return Ok(None);
+        }
+        want *= 4;
+    }
+}
+
+/// Pass 1: the header of one file (for a region, only its first bytes where they suffice).
 pub(super) fn read_header(path: &Path, opts: &LoadOptions) -> Result<FileInfo> {
-    let bytes = read_bytes(path)?;
-    let scan = scan(path, &bytes)?;
+    let head = match opts.region {
+        Some(_) => read_head(path)?,
+        None => None,
+    };
+    let (bytes, scan) = match head {
+        Some(h) => h,
+        None => {
+            let bytes = read_bytes(path)?;
+            let scan = scan(path, &bytes)?;
+            (bytes, scan)
+        }
+    };
     let unsupported_syntax = scan.syntax.missing.map(|why| {
         Error::new(
             ErrorKind::Unsupported,

@@ -1,7 +1,8 @@
 //! Scanning one file before any parser sees it: the `DICM` magic and file meta information (or,
 //! for a bare data set, which transfer syntax its first elements fit), inflating a deflated data
 //! set, then the structural walk over every element. The result says where the pixel data is and
-//! what the file is; a file that fails the walk and is known not to be an image says so.
+//! what the file is; a file that fails the walk and is known not to be an image says so. A header
+//! read (for a region) scans only a file's first bytes, up to the pixel data ([`scan_header`]).
 
 use std::fmt::Write as _;
 use std::io::Read;
@@ -221,34 +222,7 @@ fn inflate(path: &Path, data: &[u8], at: usize) -> Result<Vec<u8>> {
 
 /// Scans a whole file: meta information, transfer syntax and every element's length.
 pub(super) fn scan(path: &Path, bytes: &[u8]) -> Result<Scan> {
-    let w = Walker {
-        path,
-        buf: bytes,
-        inflated: false,
-    };
-    let (uid, start, headless) = if bytes.len() >= 132 && &bytes[128..132] == b"DICM" {
-        let (uid, start) = w.meta(132)?;
-        (uid, start, None)
-    } else if bytes.starts_with(b"DICM") {
-        let (uid, start) = w.meta(4)?;
-        (uid, start, None)
-    } else if let Some((uid, skip)) = headless_syntax(bytes) {
-        (uid.to_string(), skip, Some(skip))
-    } else {
-        return Err(Error::file(
-            ErrorKind::Format,
-            path,
-            "not a DICOM file: no 'DICM' magic at byte 128 and no data set at the start",
-        ));
-    };
-    let Some(syntax) = syntax(&uid) else {
-        return Err(Error::new(
-            ErrorKind::Unsupported,
-            path,
-            element(tags::TRANSFER_SYNTAX_UID),
-            format!("unknown transfer syntax UID '{uid}'; vge cannot decode it"),
-        ));
-    };
+    let (syntax, start, headless) = begin(path, bytes)?;
     let inflated = if syntax.encoding == Encoding::Deflated {
         Some(inflate(path, &bytes[start..], start)?)
     } else {
@@ -260,9 +234,16 @@ pub(super) fn scan(path: &Path, bytes: &[u8]) -> Result<Scan> {
             path,
             buf: data,
             inflated: true,
+            until_pixels: false,
         }
         .dataset(0, data.len(), syntax.coding(), 0, false, Some(&mut seen)),
-        None => w.dataset(
+        None => Walker {
+            path,
+            buf: bytes,
+            inflated: false,
+            until_pixels: false,
+        }
+        .dataset(
             start,
             bytes.len(),
             syntax.coding(),
@@ -291,6 +272,77 @@ pub(super) fn scan(path: &Path, bytes: &[u8]) -> Result<Scan> {
         inflated,
         seen,
     })
+}
+
+/// Scans the first bytes `head` of a file up to its pixel data, whose value is left unread (the
+/// range [`PixelElem::native`] gives may reach past `head`). `None` unless the walk reaches
+/// uncompressed pixel data within `head` without a fault: the whole file's scan then decides (a
+/// deflated data set, encapsulated pixel data, no pixel data, damage, or too few bytes read). Up
+/// to the pixel data the walk is the whole file's, element for element, so what it sees is the
+/// same.
+pub(super) fn scan_header(path: &Path, head: &[u8]) -> Option<Scan> {
+    let (syntax, start, headless) = begin(path, head).ok()?;
+    if syntax.encoding == Encoding::Deflated {
+        return None;
+    }
+    let mut seen = Seen::default();
+    Walker {
+        path,
+        buf: head,
+        inflated: false,
+        until_pixels: true,
+    }
+    .dataset(
+        start,
+        head.len(),
+        syntax.coding(),
+        0,
+        false,
+        Some(&mut seen),
+    )
+    .ok()?;
+    seen.pixel.as_ref()?.native.as_ref()?;
+    Some(Scan {
+        syntax,
+        headless,
+        inflated: None,
+        seen,
+    })
+}
+
+/// The start of a file: its transfer syntax, where the data set starts, and for a file without
+/// meta information the padding skipped before it.
+fn begin(path: &Path, bytes: &[u8]) -> Result<(&'static Syntax, usize, Option<usize>)> {
+    let w = Walker {
+        path,
+        buf: bytes,
+        inflated: false,
+        until_pixels: false,
+    };
+    let (uid, start, headless) = if bytes.len() >= 132 && &bytes[128..132] == b"DICM" {
+        let (uid, start) = w.meta(132)?;
+        (uid, start, None)
+    } else if bytes.starts_with(b"DICM") {
+        let (uid, start) = w.meta(4)?;
+        (uid, start, None)
+    } else if let Some((uid, skip)) = headless_syntax(bytes) {
+        (uid.to_string(), skip, Some(skip))
+    } else {
+        return Err(Error::file(
+            ErrorKind::Format,
+            path,
+            "not a DICOM file: no 'DICM' magic at byte 128 and no data set at the start",
+        ));
+    };
+    let Some(syntax) = syntax(&uid) else {
+        return Err(Error::new(
+            ErrorKind::Unsupported,
+            path,
+            element(tags::TRANSFER_SYNTAX_UID),
+            format!("unknown transfer syntax UID '{uid}'; vge cannot decode it"),
+        ));
+    };
+    Ok((syntax, start, headless))
 }
 
 /// "an RT Plan Storage (1.2...) object of modality RTPLAN" for files known not to be images.
@@ -388,6 +440,18 @@ mod tests {
         assert_eq!(s.seen.modality.as_deref(), Some("CT"));
         let px = s.seen.pixel.unwrap();
         assert_eq!(px.native, Some(px_at + 12..px_at + 20));
+
+        // A header read stops at the pixel data, which may lie past the bytes read; bytes that
+        // end before it, or that a whole file's scan would reject, leave it to that scan.
+        let head = &file[..px_at + 13];
+        let h = scan_header(&path, head).unwrap();
+        assert_eq!(h.seen.pixel.unwrap().native, Some(px_at + 12..px_at + 20));
+        assert_eq!(h.seen.modality.as_deref(), Some("CT"));
+        assert!(scan_header(&path, &file[..px_at + 4]).is_none());
+        assert!(scan_header(&path, &file[..px_at]).is_none());
+        let mut bad_vr = head.to_vec();
+        bad_vr[ds_start + 4] = b'?';
+        assert!(scan_header(&path, &bad_vr).is_none());
 
         let cut = &file[..file.len() - 3];
         let e = scan(&path, cut).err().unwrap();

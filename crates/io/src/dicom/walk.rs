@@ -3,7 +3,8 @@
 //! lying length is reported at its byte offset (as truncation when it runs past the end of the
 //! data, as a malformed structure when it runs past its enclosing item), so dicom-rs is only ever
 //! given files whose structure holds; on the way the walk notes what the scan needs (the pixel
-//! data's location, the SOP class and modality).
+//! data's location, the SOP class and modality). A header read walks a file's first bytes only up
+//! to the pixel data and leaves its value unchecked ([`Walker::until_pixels`]).
 
 use std::ops::Range;
 use std::path::Path;
@@ -65,6 +66,9 @@ pub(super) struct Walker<'a> {
     pub(super) buf: &'a [u8],
     /// The buffer is an inflated data set, so offsets are not file offsets.
     pub(super) inflated: bool,
+    /// Stop at the top-level pixel data of defined length, leaving its value unread: the buffer
+    /// holds the file's first bytes only, and the value may lie past them (a header read).
+    pub(super) until_pixels: bool,
 }
 
 /// An element header.
@@ -273,6 +277,15 @@ impl Walker<'_> {
                 ));
             }
             let top = seen.is_some();
+            if self.until_pixels && top && h.tag == tags::PIXEL_DATA && h.len != UNDEFINED {
+                if let Some(s) = seen.as_deref_mut() {
+                    s.pixel = Some(PixelElem {
+                        native: Some(h.value_at..h.value_at + h.len as usize),
+                        fragments: Vec::new(),
+                    });
+                }
+                return Ok(p);
+            }
             if h.len == UNDEFINED {
                 if h.tag == tags::PIXEL_DATA && top {
                     let mut fragments = Vec::new();
