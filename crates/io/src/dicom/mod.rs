@@ -17,6 +17,14 @@
 //!    to BitsStored and sign-extended, kept in their native type, and the modality rescale is
 //!    applied last with [`Volume::rescaled`] (so CT comes out in HU, in the smallest lossless type).
 //!
+//! A region ([`LoadOptions::region`], a brick of a distributed render) reads every file's header
+//! from its first bytes only, up to the pixel data (the whole file where they do not reach it),
+//! and decodes only the files of the box's slices, cutting their x and y; the result is the whole
+//! series read and cut, voxel for voxel. The voxel type after the rescale is the whole series'
+//! even so: settled by the headers and the box where they agree, else by every slice's values,
+//! the other slices then decoded for their range only (`rescale` says why and when). Files a
+//! region does not decode are checked only up to their pixel data.
+//!
 //! Decisions worth knowing:
 //! - Irregular slice gaps are loaded with the median gap as spacing and an explicit warning in
 //!   `meta.warnings` naming the gaps; duplicate positions are an error.
@@ -24,7 +32,8 @@
 //!   f32 (noted in `meta.warnings`; `meta.rescale` is then `None` since no single map applies).
 //! - Files without pixel data in a folder (DICOMDIR, RT plans, reports) are skipped with a note; a
 //!   file that cannot be read at all (truncated, malformed) is an error naming it, even in a
-//!   folder and even in another series. A valid file vge cannot decode (colour, a codec it lacks)
+//!   folder and even in another series (for a region: damage past a file's header only if the
+//!   region decodes the file). A valid file vge cannot decode (colour, a codec it lacks)
 //!   is an error only when its series is the one read; other such series are named in a note.
 //! - Colour images give [`ErrorKind::Unsupported`]; so do JPEG-LS, 12-bit lossy JPEG and other
 //!   codecs without a pure-Rust decoder, with a message naming the transfer syntax and its UID.
@@ -32,13 +41,16 @@
 //! Where things are: `syntax` (transfer syntaxes), `walk` (the structural walk over elements),
 //! `scan` (one file before parsing: magic, meta, headless detection, inflation), `attributes`
 //! (dicom-rs parsing and attribute lookup), `header` (pass 1 per file), `pixels` (pass 2 per
-//! file), `geometry` (placing the slices), `series` (grouping, choosing, building the volume);
-//! this file drives them.
+//! file), `geometry` (placing the slices), `series` (grouping, choosing, building the volume),
+//! `rescale` (the modality rescale, and the type a region must share with the whole), `region`
+//! (a box of a series); this file drives them.
 
 mod attributes;
 mod geometry;
 mod header;
 mod pixels;
+mod region;
+mod rescale;
 mod scan;
 mod series;
 mod syntax;

@@ -1,23 +1,26 @@
 //! The series: grouping files by SeriesInstanceUID and choosing one, then building its volume:
 //! checking that its slices stack (one size and sample type), placing them (see
 //! [`geometry`](super::geometry)), decoding the files used (pass 2, in parallel), copying their
-//! frames into one volume, the modality rescale (one for all slices, else each slice its own into
-//! f32), and the notes and warnings the user should read.
+//! frames into one volume, the modality rescale (see [`rescale`](super::rescale)), and the notes
+//! and warnings the user should read. A region decodes only its slices' files (see
+//! [`region`](super::region)).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use dicom_core::Tag;
 use dicom_dictionary_std::tags;
 use rayon::prelude::*;
-use vge_volume::{Geometry, Rescale, Volume, Voxel, VoxelData, with_voxels};
+use vge_volume::{Geometry, Volume, VoxelData};
 
 use super::attributes::element;
 use super::geometry::{common_orientation, direction, normal, pixel_spacing, place_slices};
 use super::header::{FileInfo, Frame, Image};
 use super::pixels::read_pixels;
-use super::{PROGRESS_FILES, short};
+use super::rescale::rescale;
+use super::{PROGRESS_FILES, region, short};
 use crate::error::{Error, ErrorKind, Location, Result};
 use crate::payload::check_dims;
 use crate::{Format, LoadOptions, Loaded, progress, volume_error};
@@ -43,7 +46,7 @@ pub(super) struct Stack<'a> {
 }
 
 impl<'a> Stack<'a> {
-    fn new(infos: &'a [FileInfo], members: &'a [usize]) -> Stack<'a> {
+    pub(super) fn new(infos: &'a [FileInfo], members: &'a [usize]) -> Stack<'a> {
         let image = |i: usize| infos[i].image.as_ref().expect("series members are images");
         let slices = members
             .iter()
@@ -254,29 +257,57 @@ pub(super) fn build(
     let sorted: Vec<SliceRef> = placed.order.iter().map(|&k| stack.slices[k]).collect();
 
     let set = set_path(files);
-    let dims = [r.cols as u64, r.rows as u64, sorted.len() as u64];
-    let total = check_dims(&set, Location::File, dims, opts.max_voxels)?;
-    let used = files_used(&sorted);
-    let parts = decode(&stack, &used, opts)?;
-    let frame_len = r.rows * r.cols;
-    let data = assemble(&parts, &sorted, frame_len, total);
-    let geometry = Geometry {
+    let whole = Geometry {
         dims: [r.cols, r.rows, sorted.len()],
         spacing: [ps[1], ps[0], placed.dz],
         origin: placed.origin,
         direction,
     };
-    let volume = Volume::new(geometry, data).map_err(|e| volume_error(&set, Location::File, e))?;
-    let mut volume = rescale(volume, &stack, &sorted, &set, frame_len, &mut warnings)?;
+    let (mut volume, slices, used, region) = match &opts.region {
+        None => {
+            let (volume, used) = read_whole(&stack, &sorted, whole, &set, opts, &mut warnings)?;
+            (volume, &sorted[..], used, None)
+        }
+        Some(want) => {
+            let b = region::read(&stack, &sorted, &whole, want, &set, opts, &mut warnings)?;
+            notes.push(b.note);
+            let slices = &sorted[b.at.lo[2]..b.at.lo[2] + b.volume.dims()[2]];
+            (b.volume, slices, b.used, Some(b.at))
+        }
+    };
     describe(&mut volume, &stack, &sorted, warnings, &mut notes);
-    note_files_read(&stack, &sorted, &used, &mut notes);
+    note_files_read(&stack, slices, &used, &mut notes);
     Ok(Loaded {
         volume,
         format: Format::Dicom,
         files: used.iter().map(|&i| infos[i].path.clone()).collect(),
         notes,
-        region: None,
+        region,
     })
+}
+
+/// The whole series: every file decoded, its frames in slice order, rescaled; and the files used.
+fn read_whole(
+    stack: &Stack<'_>,
+    sorted: &[SliceRef],
+    whole: Geometry,
+    set: &Path,
+    opts: &LoadOptions,
+    warnings: &mut Vec<String>,
+) -> Result<(Volume, Vec<usize>)> {
+    check_dims(
+        set,
+        Location::File,
+        whole.dims.map(|d| d as u64),
+        opts.max_voxels,
+    )?;
+    let used = files_used(sorted);
+    let parts = decode(stack, &used, opts)?;
+    let [nx, ny, _] = whole.dims;
+    let data = assemble(&parts, sorted, (nx, ny), (0..nx, 0..ny));
+    let volume = Volume::new(whole, data).map_err(|e| volume_error(set, Location::File, e))?;
+    let volume = rescale(volume, stack, sorted, 0, None, set, warnings)?;
+    Ok((volume, used))
 }
 
 /// Same image size and sample type everywhere: slices that differ cannot be stacked.
@@ -313,7 +344,7 @@ fn check_same_format(stack: &Stack<'_>) -> Result<()> {
 }
 
 /// The files the sorted slices come from, each once, in slice order.
-fn files_used(sorted: &[SliceRef]) -> Vec<usize> {
+pub(super) fn files_used(sorted: &[SliceRef]) -> Vec<usize> {
     let mut used: Vec<usize> = Vec::new();
     for s in sorted {
         if !used.contains(&s.file) {
@@ -324,7 +355,7 @@ fn files_used(sorted: &[SliceRef]) -> Vec<usize> {
 }
 
 /// Pass 2: the stored values of the files used, in parallel; the first error in file order wins.
-fn decode(
+pub(super) fn decode(
     stack: &Stack<'_>,
     used: &[usize],
     opts: &LoadOptions,
@@ -348,67 +379,6 @@ fn decode(
         parts.insert(i, d?);
     }
     Ok(parts)
-}
-
-/// The modality rescale: one for all slices, else each slice its own into f32 (with a warning).
-fn rescale(
-    mut volume: Volume,
-    stack: &Stack<'_>,
-    sorted: &[SliceRef],
-    set: &Path,
-    frame_len: usize,
-    warnings: &mut Vec<String>,
-) -> Result<Volume> {
-    let rescales: Vec<Rescale> = sorted
-        .iter()
-        .map(|s| stack.frame(s).rescale.unwrap_or(Rescale::IDENTITY))
-        .collect();
-    if rescales.iter().all(|x| *x == rescales[0]) {
-        if !rescales[0].is_identity() {
-            volume = volume.rescaled(rescales[0]).map_err(|e| {
-                volume_error(
-                    &stack.infos[sorted[0].file].path,
-                    element(tags::RESCALE_SLOPE),
-                    e,
-                )
-            })?;
-        }
-        return Ok(volume);
-    }
-    let (lo, hi) = rescales
-        .iter()
-        .fold((rescales[0], rescales[0]), |(lo, hi), x| {
-            (
-                if x.slope < lo.slope { *x } else { lo },
-                if x.slope > hi.slope { *x } else { hi },
-            )
-        });
-    // Each slice goes to f32: a rescale that takes the stored range past f32's is refused, not
-    // turned into infinities.
-    let (vlo, vhi) = volume.range();
-    if let Some(i) = rescales.iter().position(|r| {
-        let (a, b) = r.range_of((vlo, vhi));
-        let f32_max = f32::MAX as f64;
-        !(a.abs() <= f32_max && b.abs() <= f32_max)
-    }) {
-        return Err(volume_error(
-            &stack.infos[sorted[i].file].path,
-            element(tags::RESCALE_SLOPE),
-            vge_volume::Error::Rescale(format!(
-                "slope {:?} and intercept {:?} take the stored values {vlo}..{vhi} past the largest f32",
-                rescales[i].slope, rescales[i].intercept
-            )),
-        ));
-    }
-    let data = per_slice_rescale(volume.data(), frame_len, &rescales);
-    let geometry = volume.geometry().clone();
-    let volume = Volume::new(geometry, data).map_err(|e| volume_error(set, Location::File, e))?;
-    warnings.push(format!(
-        "the slices have different RescaleSlope/RescaleIntercept (e.g. {} / {} and {} / {}); \
-         each slice was rescaled by its own values into f32",
-        lo.slope, lo.intercept, hi.slope, hi.intercept
-    ));
-    Ok(volume)
 }
 
 /// The volume's units, modality and warnings, and the notes on how values are to be read.
@@ -487,26 +457,36 @@ fn note_files_read(
     ));
 }
 
-/// Copies the frames of the decoded files into one volume in slice order.
-fn assemble(
+/// Copies the columns `xs` and rows `ys` of the frames (`cols` x `rows`) of `slices` from the
+/// decoded files into one volume, in slice order.
+pub(super) fn assemble(
     parts: &BTreeMap<usize, VoxelData>,
-    sorted: &[SliceRef],
-    frame_len: usize,
-    total: usize,
+    slices: &[SliceRef],
+    (cols, rows): (usize, usize),
+    (xs, ys): (Range<usize>, Range<usize>),
 ) -> VoxelData {
+    let frame_len = cols * rows;
+    let total = slices.len() * xs.len() * ys.len();
     macro_rules! gather {
         ($variant:ident) => {{
             let mut out = Vec::with_capacity(total);
-            for s in sorted {
+            for s in slices {
                 if let Some(VoxelData::$variant(v)) = parts.get(&s.file) {
-                    out.extend_from_slice(&v[s.frame * frame_len..(s.frame + 1) * frame_len]);
+                    let frame = &v[s.frame * frame_len..(s.frame + 1) * frame_len];
+                    if xs.len() == cols {
+                        out.extend_from_slice(&frame[ys.start * cols..ys.end * cols]);
+                    } else {
+                        for y in ys.clone() {
+                            out.extend_from_slice(&frame[y * cols + xs.start..y * cols + xs.end]);
+                        }
+                    }
                 }
             }
             VoxelData::$variant(out)
         }};
     }
     // All parts share one type: BitsAllocated and PixelRepresentation were checked equal.
-    match parts.get(&sorted[0].file) {
+    match parts.get(&slices[0].file) {
         Some(VoxelData::U8(_)) | None => gather!(U8),
         Some(VoxelData::I8(_)) => gather!(I8),
         Some(VoxelData::U16(_)) => gather!(U16),
@@ -516,18 +496,4 @@ fn assemble(
         Some(VoxelData::F32(_)) => gather!(F32),
         Some(VoxelData::F64(_)) => gather!(F64),
     }
-}
-
-/// Rescales each slice by its own slope and intercept into f32.
-fn per_slice_rescale(data: &VoxelData, frame_len: usize, rescales: &[Rescale]) -> VoxelData {
-    fn go<T: Voxel>(v: &[T], frame_len: usize, rs: &[Rescale]) -> Vec<f32> {
-        v.chunks(frame_len)
-            .zip(rs)
-            .flat_map(|(c, r)| {
-                c.iter()
-                    .map(move |x| (x.to_f64() * r.slope + r.intercept) as f32)
-            })
-            .collect()
-    }
-    VoxelData::F32(with_voxels!(data, v => go(v, frame_len, rescales)))
 }
