@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import _thread
 import pathlib
+import signal
 import threading
 import time
 from typing import Any, Dict, List
@@ -117,14 +118,22 @@ def test_rendering_releases_the_gil() -> None:
 def test_ctrl_c_stops_a_long_frame_promptly() -> None:
     r = vge.Renderer(vge.read(ENGINE))
     r.render(size=32)
-    slow: Dict[str, Any] = dict(size=2048, step=0.1, reference=True, accel="none")
+    # Tens of seconds in a test build: long enough to be stopped, short enough that a Ctrl-C
+    # that does not stop it fails the timing below instead of hanging the suite.
+    slow: Dict[str, Any] = dict(size=512, step=0.4, reference=True, accel="none")
+    # A process started in the background (as CI starts this suite) inherits SIGINT ignored,
+    # and then Python raises nothing for it: take Python's own handler for the test.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.3, _thread.interrupt_main)
-    t0 = time.monotonic()
-    timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        r.render(**slow)
-    elapsed = time.monotonic() - t0
-    timer.join()
+    try:
+        t0 = time.monotonic()
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            r.render(**slow)
+        elapsed = time.monotonic() - t0
+    finally:
+        timer.join()
+        signal.signal(signal.SIGINT, previous)
     assert elapsed < 3.0, f"KeyboardInterrupt after {elapsed:.1f} s"
     # The renderer still works afterwards.
     assert r.render(size=32).shape == (32, 32, 4)
