@@ -50,10 +50,10 @@ impl PyTf {
     #[staticmethod]
     fn preset_mismatch(py: Python<'_>, name: &str, volume: &PyVolume) -> PyResult<Option<String>> {
         let stats = volume.stats(py)?;
-        Ok(vge_transfer::preset_mismatch(
-            &name.to_ascii_lowercase(),
-            &stats,
-        ))
+        Ok(
+            vge_transfer::preset_mismatch(&name.to_ascii_lowercase(), &stats)
+                .map(|w| crate::error::python_words(&w)),
+        )
     }
 
     /// Every preset's name.

@@ -85,6 +85,7 @@ def test_a_matplotlib_like_colormap_object_is_called() -> None:
             return np.stack([t, np.zeros_like(t), 1 - t, np.ones_like(t)], axis=1)
 
     tf = vge.TransferFunction.from_colormap(Red(), clim=(100, 200), opacity=[(100, 0), (200, 0.3)])
+    assert tf.name == "colormap Red 100..200"
     assert tf.color_at(150) == pytest.approx((0.5, 0, 0.5), abs=1e-3)
     assert tf.opacity_at(200) == pytest.approx(0.3)
 
@@ -102,6 +103,7 @@ def test_an_array_in_hu_takes_the_ct_presets_without_a_warning(datasets: pathlib
     plain = vge.Volume(hu, spacing=ct.spacing)
     with pytest.warns(UserWarning, match="Hounsfield"):
         vge.TransferFunction.preset("ct-bone", plain)
+    assert "--" not in str(vge._vge.TransferFunction.preset_mismatch("ct-bone", plain._native))
     tagged = vge.Volume(hu, spacing=ct.spacing, units="HU")
     assert tagged.units == "HU"
     import warnings
@@ -109,3 +111,12 @@ def test_an_array_in_hu_takes_the_ct_presets_without_a_warning(datasets: pathlib
         warnings.simplefilter("error")
         a = vge.TransferFunction.preset("ct-bone", tagged)
     assert a.to_json() == vge.TransferFunction.preset("ct-bone", ct).to_json()
+
+
+def test_warnings_name_the_callers_line() -> None:
+    a = np.ones((6, 6, 6), np.float32)
+    a[0, 0, 0] = np.nan
+    with pytest.warns(UserWarning, match="1 voxel is NaN") as w:
+        vge.render(a, size=8)
+    assert w[0].filename == __file__
+    assert vge.TransferFunction.from_colormap("viridis", clim=(0, 1)).name == "colormap viridis 0..1"

@@ -253,6 +253,9 @@ class TransferFunction:
     Malformed points raise `ValueError` naming the point.
     """
 
+    # The name errors and `name` give a TF made from points (a colormap's says which).
+    _source = "TransferFunction"
+
     def __init__(
         self,
         opacity: Iterable[Sequence[float]],
@@ -271,7 +274,7 @@ class TransferFunction:
             raise ValueError(f"unit_distance must be finite, not {unit_distance!r}")
         if gradient_opacity is not None:
             doc["gradient_opacity"] = _finite_points("gradient_opacity", gradient_opacity, 2)
-        self._native = _vge.TransferFunction.from_json(json.dumps(doc), "TransferFunction")
+        self._native = _vge.TransferFunction.from_json(json.dumps(doc), self._source)
 
     @classmethod
     def _of(cls, native: _vge.TransferFunction) -> "TransferFunction":
@@ -286,7 +289,7 @@ class TransferFunction:
         why = _vge.TransferFunction.preset_mismatch(name, _volume(volume)._native)
         t = cls._of(_vge.TransferFunction.preset(name, _volume(volume)._native))
         if why:
-            warnings.warn(why, stacklevel=2)
+            warnings.warn(why, stacklevel=_caller_level())
         return t
 
     @classmethod
@@ -352,7 +355,11 @@ class TransferFunction:
                 raise ValueError(f"opacity is 'linear', 'sigmoid' or [(value, alpha), ...], not {opacity!r}")
         else:
             op = [(float(p[0]), float(p[1])) for p in _finite_points("opacity", opacity, 2)]
-        return cls(op, color, unit_distance=unit_distance)
+        made = cls.__new__(cls)
+        label = cmap if isinstance(cmap, str) else type(cmap).__name__
+        made._source = f"colormap {label} {lo:g}..{hi:g}"
+        made.__init__(op, color, unit_distance=unit_distance)  # type: ignore[misc]
+        return made
 
     @property
     def name(self) -> str:
@@ -405,6 +412,17 @@ def _colormap_rgb(cmap: Union[str, Callable[[np.ndarray], Any]], t: np.ndarray) 
     if not np.isfinite(rgba).all() or rgba.min() < 0 or rgba.max() > 1:
         raise ValueError("the colormap returned colours outside 0..1")
     return rgba[:, :3]
+
+
+def _caller_level() -> int:
+    """The `stacklevel` of a warning that names the first caller outside this package."""
+    import sys
+
+    level, f = 1, sys._getframe(1)
+    while f is not None and f.f_globals.get("__name__") == __name__:
+        level += 1
+        f = f.f_back  # type: ignore[assignment]
+    return level
 
 
 def _volume(v: Any) -> Volume:
@@ -511,7 +529,7 @@ class Renderer:
             lo, hi = self.volume.range
             warnings.warn(
                 f"{non_finite} voxel{' is' if non_finite == 1 else 's are'} NaN or infinite; they render as the nearest end of the finite range {lo:g} .. {hi:g} (NaN as {lo:g})",
-                stacklevel=2,
+                stacklevel=_caller_level(),
             )
         self.stats: Optional["dict[str, Any]"] = None
         self._last: "list[Frame]" = []
