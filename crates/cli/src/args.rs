@@ -383,19 +383,11 @@ fn parse_up(s: &str) -> Result<Up, String> {
 /// An axis view by axis or, in LPS, by the patient's side the eye is on (any case, or its
 /// initial).
 fn parse_view(s: &str) -> Result<AxisView, String> {
-    Ok(match s.to_ascii_lowercase().as_str() {
-        "+x" | "x" | "left" | "l" => AxisView::PosX,
-        "-x" | "right" | "r" => AxisView::NegX,
-        "+y" | "y" | "posterior" | "p" => AxisView::PosY,
-        "-y" | "anterior" | "a" => AxisView::NegY,
-        "+z" | "z" | "superior" | "s" => AxisView::PosZ,
-        "-z" | "inferior" | "i" => AxisView::NegZ,
-        _ => {
-            return Err(format!(
-                "'{s}' is not one of +x, -x, +y, -y, +z, -z, anterior, posterior, left, right, \
-                 superior, inferior"
-            ));
-        }
+    AxisView::from_name(s).ok_or_else(|| {
+        format!(
+            "'{s}' is not one of +x, -x, +y, -y, +z, -z, anterior, posterior, left, right, \
+             superior, inferior"
+        )
     })
 }
 

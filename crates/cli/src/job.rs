@@ -449,21 +449,13 @@ impl SceneArgs {
     }
 }
 
-/// The memory this machine has available now (Linux's MemAvailable), if it says.
-fn available_memory() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb.saturating_mul(1024))
-}
-
 /// Refuses a volume whose renderer would not fit in `budget` bytes (default: the memory
 /// available), before the renderer is built.
 pub fn check_memory(dims: [usize; 3], dtype: vge_volume::DType, budget: Option<u64>) -> Result<()> {
     let need = vge_render::memory_estimate(dims, dtype);
     let (limit, what) = match budget {
         Some(b) => (b, "the limit of --max-memory"),
-        None => match available_memory() {
+        None => match vge_render::available_memory() {
             Some(a) => (a, "the memory available (set a budget with --max-memory)"),
             None => return Ok(()),
         },

@@ -80,18 +80,10 @@ pub fn background(ob: &Bound<'_, PyAny>) -> PyResult<[f32; 3]> {
 }
 
 fn axis_view(s: &str) -> PyResult<AxisView> {
-    Ok(match s {
-        "+x" | "x" | "left" | "l" => AxisView::PosX,
-        "-x" | "right" | "r" => AxisView::NegX,
-        "+y" | "y" | "posterior" | "p" => AxisView::PosY,
-        "-y" | "anterior" | "a" => AxisView::NegY,
-        "+z" | "z" | "superior" | "s" => AxisView::PosZ,
-        "-z" | "inferior" | "i" => AxisView::NegZ,
-        _ => {
-            return Err(value_error(format!(
-                "view '{s}' is not +x, -x, +y, -y, +z, -z, left, right, posterior, anterior, superior or inferior"
-            )));
-        }
+    AxisView::from_name(s).ok_or_else(|| {
+        value_error(format!(
+            "view '{s}' is not +x, -x, +y, -y, +z, -z, left, right, posterior, anterior, superior or inferior"
+        ))
     })
 }
 

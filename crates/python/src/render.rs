@@ -31,14 +31,6 @@ pub struct PyRenderer {
     prepared: Mutex<Option<(String, Arc<Prepared>)>>,
 }
 
-/// The memory this machine has available now (Linux's MemAvailable), if it says.
-fn available_memory() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb.saturating_mul(1024))
-}
-
 /// The frames of one call and the statistics of the last.
 struct Rendered {
     images: Vec<Image>,
@@ -156,7 +148,7 @@ impl PyRenderer {
         let g = volume.geometry().clone();
         let dtype = volume.with_voxels(py, |v| v.dtype())?;
         let need = vge_render::memory_estimate(g.dims, dtype);
-        if let Some(limit) = max_memory.or_else(available_memory)
+        if let Some(limit) = max_memory.or_else(vge_render::available_memory)
             && need > limit
         {
             let [x, y, z] = g.dims;

@@ -48,6 +48,23 @@ pub enum AxisView {
     NegZ,
 }
 
+impl AxisView {
+    /// The view from its name: an axis (`+x`, `x`, `-x`, ...) or, in LPS, the patient's side
+    /// the eye is on (`left`, `right`, `posterior`, `anterior`, `superior`, `inferior`, or
+    /// their initials); any case.
+    pub fn from_name(s: &str) -> Option<AxisView> {
+        Some(match s.to_ascii_lowercase().as_str() {
+            "+x" | "x" | "left" | "l" => AxisView::PosX,
+            "-x" | "right" | "r" => AxisView::NegX,
+            "+y" | "y" | "posterior" | "p" => AxisView::PosY,
+            "-y" | "anterior" | "a" => AxisView::NegY,
+            "+z" | "z" | "superior" | "s" => AxisView::PosZ,
+            "-z" | "inferior" | "i" => AxisView::NegZ,
+            _ => return None,
+        })
+    }
+}
+
 /// A world axis as the camera's up: the axis an orbit turns about, and the one the picture
 /// keeps pointing up.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
