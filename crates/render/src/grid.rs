@@ -13,23 +13,38 @@ fn round(x: f32) -> f32 {
     (x + 0.5f32.copysign(x)).trunc()
 }
 
+/// How a word stores its lanes (the packet walk's gathers and unpacking follow it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// Four i8: value and gradient ([`Word`] for `[i8; 4]`).
+    I8,
+    /// A 16-bit value and a 24-bit gradient with a shared exponent ([`Packed16`]).
+    Packed16,
+    /// Four f32.
+    F32,
+}
+
 /// One voxel's value and gradient in the grid's storage type.
 pub trait Word: Copy + Default + Send + Sync + 'static {
-    /// Lane 0: the value (in sample units); lanes 1-3: the gradient per voxel step.
+    /// Lane 0: the value (in sample units); lanes 1-3: the gradient per voxel step, in units of
+    /// the grid's gradient unit when [`Word::SCALED`] (else in sample units).
     fn unpack(self) -> F4;
     /// The two words `pair[0]` and `pair[1]` (x neighbours, adjacent in memory) at once.
     #[inline(always)]
     fn unpack_pair(pair: &[Self; 2]) -> (F4, F4) {
         (pair[0].unpack(), pair[1].unpack())
     }
-    /// Packs a sample value and gradient (already in sample units), saturating.
+    /// Packs a sample value and gradient (in the units [`Word::unpack`] gives), saturating.
     fn pack(v: f32, g: [f32; 3]) -> Self;
-    /// Bytes per lane of the word (1, 2 or 4: i8, i16 or f32 lanes), for the packet walk.
-    const LANE_BYTES: usize;
+    /// The lanes' layout, for the packet walk.
+    const FORMAT: Format;
+    /// True when the gradient lanes are in units of a per-grid gradient unit (multiplied in
+    /// after the trilinear interpolation).
+    const SCALED: bool = false;
 }
 
 impl Word for [i8; 4] {
-    const LANE_BYTES: usize = 1;
+    const FORMAT: Format = Format::I8;
     #[inline(always)]
     fn unpack(self) -> F4 {
         F4::new([
@@ -50,30 +65,120 @@ impl Word for [i8; 4] {
     }
 }
 
-impl Word for [i16; 4] {
-    const LANE_BYTES: usize = 2;
+/// A 16-bit voxel in 5 bytes: the value as i16 (little-endian, bytes 0-1), then a 24-bit
+/// gradient (bytes 2-4, little-endian): three 7-bit signed mantissas (bits 0-6, 7-13, 14-20) and
+/// a shared 3-bit exponent `e` (bits 21-23), the component being `mantissa * 2^e` gradient
+/// units. The largest component keeps 6-7 significant bits at every magnitude (a direction
+/// within about half a degree), where four i16 lanes took 8 bytes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(transparent)]
+pub struct Packed16(pub(crate) [u8; 5]);
+
+/// Gradient units a [`Packed16`] component can reach: 63 * 2^7.
+pub(crate) const PACKED_GRADIENT_MAX: f32 = 63.0 * 128.0;
+
+impl Packed16 {
+    /// The 24 gradient bits.
+    #[inline(always)]
+    fn gradient_bits(self) -> u32 {
+        let b = self.0;
+        b[2] as u32 | (b[3] as u32) << 8 | (b[4] as u32) << 16
+    }
+}
+
+/// The three components of 24 gradient bits, `mantissa * 2^e` (at most 63 * 128 in
+/// magnitude, so exact as f32): each 7-bit mantissa moved to the top 7 bits (the fields below
+/// it cleared), then shifted down arithmetically by 25 - e.
+#[inline(always)]
+pub(crate) fn decode_gradient_i(bits: u32) -> [i32; 3] {
+    const TOP: u32 = 0xFE00_0000;
+    let n = 25 - (bits >> 21);
+    [
+        (bits << 25) as i32 >> n,
+        ((bits << 18) & TOP) as i32 >> n,
+        ((bits << 11) & TOP) as i32 >> n,
+    ]
+}
+
+/// [`decode_gradient_i`] as f32.
+#[cfg(test)]
+fn decode_gradient(bits: u32) -> [f32; 3] {
+    decode_gradient_i(bits).map(|c| c as f32)
+}
+
+/// The 24 gradient bits of `g` (gradient units): the smallest exponent whose mantissas fit;
+/// then, at exponents above 0, of the mantissas rounded down or up per component the ones
+/// nearest `g` in direction (what the shading sees: cthead's CT scenes 0.03-0.04 points of
+/// E_rel closer to the full-precision reference than rounding each to nearest); at exponent 0,
+/// each to nearest, so weak gradients are not lengthened.
+pub(crate) fn encode_gradient(g: [f32; 3]) -> u32 {
+    let g = g.map(|c| if c.is_nan() { 0.0 } else { c });
+    let m = g.iter().fold(0f32, |a, v| a.max(v.abs()));
+    let mut e = 0u32;
+    while e < 7 && round(m / (1u32 << e) as f32) > 63.0 {
+        e += 1;
+    }
+    let p = (1u32 << e) as f32;
+    let t = g.map(|c| (c / p).clamp(-63.0, 63.0));
+    let mut best = t.map(round);
+    if e > 0 {
+        // The largest component is at least 31.5 here, so no candidate is the zero vector.
+        let mut best_cos = f32::NEG_INFINITY;
+        for k in 0..8 {
+            let q: [f32; 3] = [0, 1, 2].map(|a| {
+                let c = if k >> a & 1 == 0 {
+                    t[a].floor()
+                } else {
+                    t[a].ceil()
+                };
+                c.clamp(-63.0, 63.0)
+            });
+            let len = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
+            let cos = (q[0] * t[0] + q[1] * t[1] + q[2] * t[2]) / len;
+            if cos > best_cos {
+                best_cos = cos;
+                best = q;
+            }
+        }
+    }
+    let q = |x: f32| (x as i32 as u32) & 0x7f;
+    q(best[0]) | q(best[1]) << 7 | q(best[2]) << 14 | e << 21
+}
+
+impl Word for Packed16 {
+    const FORMAT: Format = Format::Packed16;
+    const SCALED: bool = true;
     #[inline(always)]
     fn unpack(self) -> F4 {
-        F4::new([
-            self[0] as f32,
-            self[1] as f32,
-            self[2] as f32,
-            self[3] as f32,
-        ])
+        let v = i16::from_le_bytes([self.0[0], self.0[1]]) as i32;
+        let [gx, gy, gz] = decode_gradient_i(self.gradient_bits());
+        F4::from_i32([v, gx, gy, gz])
     }
     #[inline(always)]
     fn unpack_pair(pair: &[Self; 2]) -> (F4, F4) {
-        // SAFETY: [[i16; 4]; 2] and [i16; 8] have the same size, alignment and layout.
-        F4::from_i16x8(unsafe { &*(pair as *const [Self; 2] as *const [i16; 8]) })
+        // The 10 bytes as a u64 and a u16: value 0 in bits 0-15, gradient 0 in 16-39, value 1
+        // in 40-55, gradient 1 in 56-63 and the u16.
+        let b = pair.map(|w| w.0);
+        let lo = u64::from_le_bytes([
+            b[0][0], b[0][1], b[0][2], b[0][3], b[0][4], b[1][0], b[1][1], b[1][2],
+        ]);
+        let hi = u16::from_le_bytes([b[1][3], b[1][4]]) as u32;
+        let g0 = decode_gradient_i((lo >> 16) as u32 & 0xFF_FFFF);
+        let g1 = decode_gradient_i((lo >> 56) as u32 | hi << 8);
+        (
+            F4::from_i32([lo as i16 as i32, g0[0], g0[1], g0[2]]),
+            F4::from_i32([(lo >> 40) as i16 as i32, g1[0], g1[1], g1[2]]),
+        )
     }
     fn pack(v: f32, g: [f32; 3]) -> Self {
-        let q = |x: f32| round(x).clamp(-32767.0, 32767.0) as i16;
-        [v as i16, q(g[0]), q(g[1]), q(g[2])]
+        let [v0, v1] = (v.clamp(-32768.0, 32767.0) as i16).to_le_bytes();
+        let [g0, g1, g2, _] = encode_gradient(g).to_le_bytes();
+        Packed16([v0, v1, g0, g1, g2])
     }
 }
 
 impl Word for [f32; 4] {
-    const LANE_BYTES: usize = 4;
+    const FORMAT: Format = Format::F32;
     #[inline(always)]
     fn unpack(self) -> F4 {
         F4::new(self)
@@ -301,14 +406,16 @@ pub struct SampleGrid<W: Word, L: Layout> {
     /// Upper bound for a cell index along each axis (cells - 1).
     max_cell: [usize; 3],
     max_cell_f: [f32; 3],
+    /// What one gradient unit of a [`Word::SCALED`] word is in sample units (1 otherwise).
+    unit: f32,
 }
 
 /// A volume's words, for the three storage types.
 pub enum AnyGrid<L: Layout> {
     /// 8-bit data (u8 shifted to signed, i8).
     I8(SampleGrid<[i8; 4], L>),
-    /// 16-bit data (u16 shifted to signed, i16).
-    I16(SampleGrid<[i16; 4], L>),
+    /// 16-bit data (u16 shifted to signed, i16), in [`Packed16`] words.
+    I16(SampleGrid<Packed16, L>),
     /// Everything else, as f32.
     F32(SampleGrid<[f32; 4], L>),
 }
@@ -407,7 +514,18 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
         let x10 = c2.lerp(c3, fx);
         let x01 = c4.lerp(c5, fx);
         let x11 = c6.lerp(c7, fx);
-        x00.lerp(x10, fy).lerp(x01.lerp(x11, fy), fz).to_array()
+        let mut s = x00.lerp(x10, fy).lerp(x01.lerp(x11, fy), fz).to_array();
+        if W::SCALED {
+            for g in &mut s[1..] {
+                *g *= self.unit;
+            }
+        }
+        s
+    }
+
+    /// What one gradient unit of the words is in sample units (1 unless [`Word::SCALED`]).
+    pub(crate) fn gradient_unit(&self) -> f32 {
+        self.unit
     }
 
     /// The value (lane 0 of the word) of voxel `(x, y, z)`.
@@ -470,6 +588,7 @@ fn build<W: Word, L: Layout, T: Voxel>(
     // A one-voxel-thin axis is stored twice so every cell has its 8 corners.
     let stored = dims.map(|n| n.max(2));
     let layout = L::new(stored);
+    let unit = if W::SCALED { gradient_unit(range) } else { 1.0 };
     let mut words = vec![W::default(); layout.word_count()];
     words
         .par_chunks_mut(4096)
@@ -479,7 +598,7 @@ fn build<W: Word, L: Layout, T: Voxel>(
                 let [x, y, z] = layout.voxel_of(chunk * 4096 + j);
                 let [x, y, z] = [x.min(dims[0] - 1), y.min(dims[1] - 1), z.min(dims[2] - 1)];
                 let (s, g) = gradients(v, dims, shift, range, [x, y, z]);
-                *w = W::pack(s, g);
+                *w = W::pack(s, if W::SCALED { g.map(|c| c / unit) } else { g });
             }
         });
     let max_cell = stored.map(|n| n - 2);
@@ -489,7 +608,16 @@ fn build<W: Word, L: Layout, T: Voxel>(
         dims: stored,
         max_cell,
         max_cell_f: max_cell.map(|m| m as f32),
+        unit,
     }
+}
+
+/// The gradient unit of scaled words over values in `range`: a central (or one-sided)
+/// difference is at most the range's span, which is the largest component a [`Packed16`] holds.
+/// The same for every brick of a volume (each is built with the whole's range).
+fn gradient_unit(range: (f64, f64)) -> f32 {
+    let u = ((range.1 - range.0) / PACKED_GRADIENT_MAX as f64) as f32;
+    if u.is_finite() && u > 0.0 { u } else { 1.0 }
 }
 
 /// The value offset of a storage type: sample = physical - shift.
@@ -633,6 +761,72 @@ mod tests {
                     None => assert_eq!(v, 7, "{dims:?} padding {i}"),
                 }
             }
+        }
+    }
+
+    #[test]
+    fn packed_gradients_round_trip_within_their_precision() {
+        // Every exponent, signs, a component 0, saturation and NaN.
+        let cases = [
+            [0.0, 0.0, 0.0],
+            [0.4, -0.2, 0.0],
+            [63.0, -63.0, 1.0],
+            [64.0, 3.0, -2.0],
+            [500.0, -250.3, 17.7],
+            [-1000.0, 999.0, 0.5],
+            [8064.0, -8064.0, 4000.0],
+            [1e9, 2.0, -3.0],
+            [f32::NAN, 5.0, -5.0],
+        ];
+        for g in cases {
+            let bits = encode_gradient(g);
+            assert_eq!(bits >> 24, 0, "24 bits");
+            let d = decode_gradient(bits);
+            let e = bits >> 21;
+            for a in 0..3 {
+                let want = if g[a].is_nan() {
+                    0.0
+                } else {
+                    g[a].clamp(-8064.0, 8064.0)
+                };
+                // Rounding down or up: within one mantissa step of 2^e.
+                assert!((d[a] - want).abs() <= (1u32 << e) as f32, "{g:?} -> {d:?}");
+            }
+            // The word round trip keeps the value and the decoded gradient.
+            let w = Packed16::pack(-1234.0, g);
+            let u = w.unpack().to_array();
+            assert_eq!(u, [-1234.0, d[0], d[1], d[2]]);
+        }
+        // Exponent 0 is plain rounding; the largest component keeps 6-7 bits above it.
+        assert_eq!(
+            decode_gradient(encode_gradient([3.4, -3.6, 0.0])),
+            [3.0, -4.0, 0.0]
+        );
+        let d = decode_gradient(encode_gradient([1000.0, 10.0, -10.0]));
+        assert!((d[0] - 1000.0).abs() <= 8.0 && d[0] % 16.0 == 0.0, "{d:?}");
+    }
+
+    #[test]
+    fn sixteen_bit_grids_sample_their_gradient_in_sample_units() {
+        // A u16 ramp 40x + 7y - 300z over a 4000-wide range: the unit is 4000 / 8064, the
+        // decoded gradient within the largest component's 7 bits of the true one.
+        let dims = [20, 18, 17];
+        let n = dims.iter().product::<usize>();
+        let data: Vec<u16> = (0..n)
+            .map(|i| {
+                let (x, y, z) = (i % 20, (i / 20) % 18, i / 360);
+                (6000 + 40 * x + 7 * y - 300 * z) as u16
+            })
+            .collect();
+        let v = Volume::new(Geometry::new(dims, [1.0; 3]), VoxelData::U16(data)).unwrap();
+        let (AnyGrid::I16(g), _) = AnyGrid::<Bricked>::new(&v, v.range()) else {
+            panic!()
+        };
+        let s = g.sample([9.5, 8.25, 7.75]);
+        let want = 6000.0 + 40.0 * 9.5 + 7.0 * 8.25 - 300.0 * 7.75 - 32768.0;
+        assert!((s[0] - want).abs() < 1e-2, "{s:?}");
+        for (got, want) in s[1..].iter().zip([40.0, 7.0, -300.0]) {
+            assert!((got - want).abs() <= 300.0 / 32.0, "{s:?}");
         }
     }
 

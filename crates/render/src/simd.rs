@@ -37,6 +37,12 @@ mod imp {
             unsafe { _mm_storeu_ps(a.as_mut_ptr(), self.0) };
             a
         }
+        /// Four i32 as f32.
+        #[inline(always)]
+        pub fn from_i32(v: [i32; 4]) -> F4 {
+            // SAFETY: SSE2 baseline; the unaligned load reads exactly the 16 bytes of `v`.
+            F4(unsafe { _mm_cvtepi32_ps(_mm_loadu_si128(v.as_ptr() as *const __m128i)) })
+        }
         /// Eight signed bytes as two vectors of four.
         #[inline(always)]
         pub fn from_i8x8(b: &[i8; 8]) -> (F4, F4) {
@@ -46,17 +52,6 @@ mod imp {
                 let w = _mm_srai_epi16(_mm_unpacklo_epi8(x, x), 8);
                 let lo = _mm_srai_epi32(_mm_unpacklo_epi16(w, w), 16);
                 let hi = _mm_srai_epi32(_mm_unpackhi_epi16(w, w), 16);
-                (F4(_mm_cvtepi32_ps(lo)), F4(_mm_cvtepi32_ps(hi)))
-            }
-        }
-        /// Eight i16 as two vectors of four.
-        #[inline(always)]
-        pub fn from_i16x8(v: &[i16; 8]) -> (F4, F4) {
-            // SAFETY: SSE2 baseline; the unaligned load reads exactly the 16 bytes of `v`.
-            unsafe {
-                let x = _mm_loadu_si128(v.as_ptr() as *const __m128i);
-                let lo = _mm_srai_epi32(_mm_unpacklo_epi16(x, x), 16);
-                let hi = _mm_srai_epi32(_mm_unpackhi_epi16(x, x), 16);
                 (F4(_mm_cvtepi32_ps(lo)), F4(_mm_cvtepi32_ps(hi)))
             }
         }
@@ -90,20 +85,17 @@ mod imp {
         pub fn to_array(self) -> [f32; 4] {
             self.0
         }
+        /// Four i32 as f32.
+        #[inline(always)]
+        pub fn from_i32(v: [i32; 4]) -> F4 {
+            F4(v.map(|i| i as f32))
+        }
         /// Eight signed bytes as two vectors of four.
         #[inline(always)]
         pub fn from_i8x8(b: &[i8; 8]) -> (F4, F4) {
             (
                 F4([0, 1, 2, 3].map(|i| b[i] as f32)),
                 F4([4, 5, 6, 7].map(|i| b[i] as f32)),
-            )
-        }
-        /// Eight i16 as two vectors of four.
-        #[inline(always)]
-        pub fn from_i16x8(v: &[i16; 8]) -> (F4, F4) {
-            (
-                F4([0, 1, 2, 3].map(|i| v[i] as f32)),
-                F4([4, 5, 6, 7].map(|i| v[i] as f32)),
             )
         }
     }
@@ -120,9 +112,8 @@ mod tests {
         let (a, b) = F4::from_i8x8(&[-128, -1, 0, 127, 5, -5, 64, -64]);
         assert_eq!(a.to_array(), [-128.0, -1.0, 0.0, 127.0]);
         assert_eq!(b.to_array(), [5.0, -5.0, 64.0, -64.0]);
-        let (a, b) = F4::from_i16x8(&[-32768, -1, 0, 32767, 300, -300, 1, 2]);
-        assert_eq!(a.to_array(), [-32768.0, -1.0, 0.0, 32767.0]);
-        assert_eq!(b.to_array(), [300.0, -300.0, 1.0, 2.0]);
+        let c = F4::from_i32([-8064, -1, 0, 8064]);
+        assert_eq!(c.to_array(), [-8064.0, -1.0, 0.0, 8064.0]);
         let l = F4::new([0.0, 1.0, 2.0, 3.0]).lerp(F4::splat(4.0), F4::splat(0.5));
         assert_eq!(l.to_array(), [2.0, 2.5, 3.0, 3.5]);
     }

@@ -72,6 +72,7 @@ pub(crate) trait Isa: Copy {
 
     fn splat_i(self, x: i32) -> Self::I;
     fn add_i(self, a: Self::I, b: Self::I) -> Self::I;
+    fn sub_i(self, a: Self::I, b: Self::I) -> Self::I;
     fn mul_i(self, a: Self::I, b: Self::I) -> Self::I;
     fn and_i(self, a: Self::I, b: Self::I) -> Self::I;
     fn shl<const N: u32>(self, a: Self::I) -> Self::I;
@@ -81,6 +82,8 @@ pub(crate) trait Isa: Copy {
     fn sar<const N: u32>(self, a: Self::I) -> Self::I;
     /// Logical shift right by each lane of `n` (below 32).
     fn shr_by(self, a: Self::I, n: Self::I) -> Self::I;
+    /// Arithmetic right shift of each lane by its own count (0..=31).
+    fn sar_by(self, a: Self::I, n: Self::I) -> Self::I;
     /// Signed `a >= b`.
     fn ge_i(self, a: Self::I, b: Self::I) -> Self::M;
     /// Unsigned comparisons and maximum.
@@ -115,6 +118,11 @@ pub(crate) trait Isa: Copy {
     /// # Safety
     /// As [`Isa::gather_i`].
     unsafe fn gather_f(self, base: *const f32, idx: Self::I, m: Self::M) -> Self::F;
+    /// The dwords at byte offsets `base + idx` on the lanes of `m`, 0 elsewhere.
+    ///
+    /// # Safety
+    /// `base + idx` must start 4 readable bytes on every lane of `m`.
+    unsafe fn gather_b(self, base: *const u8, idx: Self::I, m: Self::M) -> Self::I;
     /// The qwords at `base + SCALE * idx` on the lanes of `m` (0 elsewhere), as their low and
     /// high dwords.
     ///
@@ -309,6 +317,12 @@ impl Isa for Avx512 {
         unsafe { _mm512_set1_epi32(x) }
     }
     #[inline(always)]
+    fn sub_i(self, a: __m512i, b: __m512i) -> __m512i {
+        // SAFETY: the CPU has the features: a value of this type exists only when `detect`
+        // found them.
+        unsafe { _mm512_sub_epi32(a, b) }
+    }
+    #[inline(always)]
     fn add_i(self, a: __m512i, b: __m512i) -> __m512i {
         // SAFETY: the CPU has the features: a value of this type exists only when `detect`
         // found them.
@@ -343,6 +357,12 @@ impl Isa for Avx512 {
         // SAFETY: the CPU has the features: a value of this type exists only when `detect`
         // found them.
         unsafe { _mm512_srai_epi32::<N>(a) }
+    }
+    #[inline(always)]
+    fn sar_by(self, a: __m512i, n: __m512i) -> __m512i {
+        // SAFETY: the CPU has the features: a value of this type exists only when `detect`
+        // found them.
+        unsafe { _mm512_srav_epi32(a, n) }
     }
     #[inline(always)]
     fn shr_by(self, a: __m512i, n: __m512i) -> __m512i {
@@ -451,6 +471,12 @@ impl Isa for Avx512 {
         // SAFETY: the CPU has the features (`detect`); the caller guarantees every masked
         // lane's address is readable (this method's contract); masked-off lanes are not read.
         unsafe { _mm512_mask_i32gather_epi32::<4>(_mm512_setzero_si512(), m, idx, base.cast()) }
+    }
+    #[inline(always)]
+    unsafe fn gather_b(self, base: *const u8, idx: __m512i, m: __mmask16) -> __m512i {
+        // SAFETY: the CPU has the features (`detect`); the caller guarantees every masked
+        // lane's dword is readable (this method's contract); masked-off lanes are not read.
+        unsafe { _mm512_mask_i32gather_epi32::<1>(_mm512_setzero_si512(), m, idx, base.cast()) }
     }
     #[inline(always)]
     unsafe fn gather_f(self, base: *const f32, idx: __m512i, m: __mmask16) -> __m512 {
@@ -707,6 +733,12 @@ impl Isa for Avx2 {
         unsafe { _mm256_set1_epi32(x) }
     }
     #[inline(always)]
+    fn sub_i(self, a: __m256i, b: __m256i) -> __m256i {
+        // SAFETY: the CPU has the features: a value of this type exists only when `detect`
+        // found them.
+        unsafe { _mm256_sub_epi32(a, b) }
+    }
+    #[inline(always)]
     fn add_i(self, a: __m256i, b: __m256i) -> __m256i {
         // SAFETY: the CPU has the features: a value of this type exists only when `detect`
         // found them.
@@ -741,6 +773,12 @@ impl Isa for Avx2 {
         // SAFETY: the CPU has the features: a value of this type exists only when `detect`
         // found them.
         unsafe { _mm256_srav_epi32(a, _mm256_set1_epi32(N as i32)) }
+    }
+    #[inline(always)]
+    fn sar_by(self, a: __m256i, n: __m256i) -> __m256i {
+        // SAFETY: the CPU has the features: a value of this type exists only when `detect`
+        // found them.
+        unsafe { _mm256_srav_epi32(a, n) }
     }
     #[inline(always)]
     fn shr_by(self, a: __m256i, n: __m256i) -> __m256i {
@@ -852,6 +890,12 @@ impl Isa for Avx2 {
         // SAFETY: the CPU has the features (`detect`); the caller guarantees every masked
         // lane's address is readable (this method's contract); masked-off lanes are not read.
         unsafe { _mm256_mask_i32gather_epi32::<4>(_mm256_setzero_si256(), base.cast(), idx, m) }
+    }
+    #[inline(always)]
+    unsafe fn gather_b(self, base: *const u8, idx: __m256i, m: __m256i) -> __m256i {
+        // SAFETY: the CPU has the features (`detect`); the caller guarantees every masked
+        // lane's dword is readable (this method's contract); masked-off lanes are not read.
+        unsafe { _mm256_mask_i32gather_epi32::<1>(_mm256_setzero_si256(), base.cast(), idx, m) }
     }
     #[inline(always)]
     unsafe fn gather_f(self, base: *const f32, idx: __m256i, m: __m256i) -> __m256 {

@@ -4,7 +4,7 @@
 
 use super::isa::Isa;
 use super::{BUNDLE_RAYS, PacketFrame, PacketWork};
-use crate::grid::{APRON, BRICK, BRICK_CELLS, BRICK_SHIFT, BRICK_WORDS};
+use crate::grid::{APRON, BRICK, BRICK_CELLS, BRICK_SHIFT, BRICK_WORDS, Format};
 use crate::rays::BundleRays;
 use crate::shade::SPEC_BINS;
 use crate::walk::LEAP_MARGIN;
@@ -424,7 +424,7 @@ fn locate_at<S: Isa>(
 fn cube_corners<S: Isa>(x: S, f: &PacketFrame<'_>, word: S::I, sample: S::M) -> [i32; 8] {
     let (sy, sz) = (APRON as i32, (APRON * APRON) as i32);
     let corners = [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1];
-    let word_count = (f.words.len() / (4 * f.lane_bytes)) as i32;
+    let word_count = (f.words.len() / f.word_bytes) as i32;
     let last = x.add_i(word, x.splat_i(corners[7]));
     assert!(
         x.bits(x.and(sample, x.ge_i(last, x.splat_i(word_count)))) == 0,
@@ -454,6 +454,13 @@ fn sample_cube<S: Isa>(
         let x11 = lerp(x, q[6], q[7], fr[0]);
         *o = lerp(x, lerp(x, x00, x10, fr[1]), lerp(x, x01, x11, fr[1]), fr[2]);
     }
+    if f.format == Format::Packed16 {
+        // Gradient units to sample units, after the interpolation as `SampleGrid::sample_base`.
+        let unit = x.splat(f.unit);
+        for g in &mut out[1..] {
+            *g = x.mul(*g, unit);
+        }
+    }
     out
 }
 
@@ -471,15 +478,19 @@ fn sample_value<S: Isa>(
     let mut q = [x.splat(0.0); 8];
     for (q, &o) in q.iter_mut().zip(&corners) {
         let idx = x.add_i(word, x.splat_i(o));
-        *q = if f.lane_bytes == 1 {
-            // SAFETY: idx <= word + corners[7] < word_count on the masked lanes
-            // (`cube_corners`), and each word is one dword of `words`.
-            let w = unsafe { x.gather_i(base, idx, sample) };
-            x.to_f(x.sar::<24>(x.shl::<24>(w)))
-        } else {
-            // SAFETY: as above; a 16-bit word is two dwords, its value in the first (2 * idx).
-            let w = unsafe { x.gather_i(base, x.shl::<1>(idx), sample) };
-            x.to_f(x.sar::<16>(x.shl::<16>(w)))
+        *q = match f.format {
+            Format::I8 => {
+                // SAFETY: idx <= word + corners[7] < word_count on the masked lanes
+                // (`cube_corners`), and each word is one dword of `words`.
+                let w = unsafe { x.gather_i(base, idx, sample) };
+                x.to_f(x.sar::<24>(x.shl::<24>(w)))
+            }
+            _ => {
+                // SAFETY: as above; a Packed16 word is 5 bytes, the value its first two: the
+                // dword at byte 5 * idx ends at 5 * idx + 3, inside the word idx.
+                let w = unsafe { x.gather_b(base, x.add_i(x.shl::<2>(idx), idx), sample) };
+                x.to_f(x.sar::<16>(x.shl::<16>(w)))
+            }
         };
     }
     let x00 = lerp(x, q[0], q[1], fr[0]);
@@ -489,9 +500,10 @@ fn sample_value<S: Isa>(
     lerp(x, lerp(x, x00, x10, fr[1]), lerp(x, x01, x11, fr[1]), fr[2])
 }
 
-/// The 8 corners' value and gradient lanes (value, g0, g1, g2). The words are read as qwords:
-/// an 8-bit word's x neighbour is the next dword, so one qword holds both x corners; a 16-bit
-/// word is one qword. Half the loads of dword gathers.
+/// The 8 corners' value and gradient lanes (value, g0, g1, g2; a Packed16 gradient in gradient
+/// units). The words are read as qwords: an 8-bit word's x neighbour is the next dword, so one
+/// qword holds both x corners; a Packed16 pair (10 bytes) is a qword and a dword. Half the
+/// loads of dword gathers.
 #[inline(always)]
 fn fetch_cube<S: Isa>(
     x: S,
@@ -503,7 +515,7 @@ fn fetch_cube<S: Isa>(
     let mut out = [[x.splat(0.0); 8]; 4];
     let base = f.words.as_ptr();
     // Sign-extend each byte or half of a dword (the same values as i8/i16 -> i32 -> f32).
-    if f.lane_bytes == 1 {
+    if f.format == Format::I8 {
         for j in 0..4 {
             let idx = x.add_i(word, x.splat_i(corners[2 * j]));
             // SAFETY: `cube_corners` asserted word + corners[7] < word_count on the masked lanes;
@@ -518,17 +530,47 @@ fn fetch_cube<S: Isa>(
             }
         }
     } else {
-        for (j, &o) in corners.iter().enumerate() {
-            let idx = x.add_i(word, x.splat_i(o));
-            // SAFETY: as above; the qword at 8 * idx is the word idx, inside `words`.
-            let (lo, hi) = unsafe { x.gather_q::<8>(base, idx, mask) };
-            out[0][j] = x.to_f(x.sar::<16>(x.shl::<16>(lo)));
-            out[1][j] = x.to_f(x.sar::<16>(lo));
-            out[2][j] = x.to_f(x.sar::<16>(x.shl::<16>(hi)));
-            out[3][j] = x.to_f(x.sar::<16>(hi));
+        for j in 0..4 {
+            let idx = x.add_i(word, x.splat_i(corners[2 * j]));
+            let at = x.add_i(x.shl::<2>(idx), idx);
+            // SAFETY: `cube_corners` asserted word + corners[7] < word_count on the masked lanes,
+            // so the pair idx, idx + 1 (bytes 5 * idx .. 5 * idx + 10) lies inside `words`; the
+            // qword reads bytes 0-7 of it and the dword bytes 6-9.
+            let (lo, hi) = unsafe { x.gather_q::<1>(base, at, mask) };
+            // SAFETY: as above: bytes 5 * idx + 6 ..= 5 * idx + 9 are the pair's last four.
+            let tail = unsafe { x.gather_b(base, x.add_i(at, x.splat_i(6)), mask) };
+            // lo = bytes 0-3 (value 0, gradient 0's low 16 bits), hi = bytes 4-7 (gradient 0's
+            // high byte, value 1, gradient 1's low byte), tail = bytes 6-9 (gradient 1 in 8-31).
+            let g0 = x.add_i(x.shr::<16>(lo), x.shr::<8>(x.shl::<24>(hi)));
+            let g1 = x.shr::<8>(tail);
+            for (k, v, g) in [
+                (2 * j, x.sar::<16>(x.shl::<16>(lo)), g0),
+                (2 * j + 1, x.sar::<16>(x.shl::<8>(hi)), g1),
+            ] {
+                out[0][k] = x.to_f(v);
+                let [a, b, c] = decode_gradient(x, g);
+                out[1][k] = a;
+                out[2][k] = b;
+                out[3][k] = c;
+            }
         }
     }
     out
+}
+
+/// `grid::decode_gradient_i` on each lane: three 7-bit mantissas times 2^e, as integers (each
+/// mantissa moved to the top 7 bits, the fields below it cleared, then shifted down
+/// arithmetically by 25 - e), exact.
+#[inline(always)]
+fn decode_gradient<S: Isa>(x: S, g: S::I) -> [S::F; 3] {
+    // g's bits 24-31 are 0, so g >> 21 is e.
+    let n = x.sub_i(x.splat_i(25), x.shr::<21>(g));
+    let top = x.splat_i(0xFE00_0000_u32 as i32);
+    [
+        x.to_f(x.sar_by(x.shl::<25>(g), n)),
+        x.to_f(x.sar_by(x.and_i(x.shl::<18>(g), top), n)),
+        x.to_f(x.sar_by(x.and_i(x.shl::<11>(g), top), n)),
+    ]
 }
 
 /// The table's colour and unit-step opacity at value `v` (`Domain::bin`, the lookup), the

@@ -19,7 +19,7 @@
 //! built by the scalar code). Everything else takes the scalar walk, which stays the reference
 //! and the simulator's source.
 
-use crate::grid::{Layout, Word};
+use crate::grid::{Format, Layout, Word};
 use crate::prepare::Prepared;
 use crate::rays::{BundleRays, MAX_RAYS};
 use crate::settings::{Integrator, Settings, Simd};
@@ -109,10 +109,15 @@ pub(crate) struct GradientOpacity<'a> {
 /// maps widened for gathers, the table and the shading frame.
 pub(crate) struct PacketFrame<'a> {
     path: Path,
-    /// The words as bytes (their lanes are 1 or 2 bytes).
+    /// The words as bytes.
     words: &'a [u8],
-    /// 1 (i8 lanes) or 2 (i16 lanes).
-    lane_bytes: usize,
+    /// How the words hold their lanes: [`Format::I8`] or [`Format::Packed16`].
+    format: Format,
+    /// Bytes per word (4 or 5).
+    word_bytes: usize,
+    /// The grid's gradient unit (`SampleGrid::gradient_unit`), multiplied into scaled words'
+    /// interpolated gradients.
+    unit: f32,
     bricks: [usize; 3],
     max_cell: [f32; 3],
     /// The cell distance map (bricked cell order), borrowed: its length, a whole number of bricks
@@ -154,7 +159,7 @@ impl<'a> PacketFrame<'a> {
         // Projections see every lattice point (the tile walks them without maps).
         let leap = if project { None } else { leap };
         let usable = s.packets_allowed()
-            && (W::LANE_BYTES == 1 || W::LANE_BYTES == 2)
+            && matches!(W::FORMAT, Format::I8 | Format::Packed16)
             && leap.is_none_or(|m| m.codes.is_none());
         if !usable {
             return None;
@@ -165,7 +170,7 @@ impl<'a> PacketFrame<'a> {
         if bytes >= i32::MAX as usize || bricks.iter().product::<usize>() >= (1 << 22) {
             return None;
         }
-        // SAFETY: W is an array of 4 i8 or i16 (LANE_BYTES 1 or 2): plain integers without
+        // SAFETY: W is [i8; 4] or Packed16 ([u8; 5], transparent): plain integers without
         // padding, so its memory is `bytes` initialised bytes, borrowed for as long as `grid`.
         let words = unsafe { std::slice::from_raw_parts(words.as_ptr().cast::<u8>(), bytes) };
         let (cells, blocks) = match leap {
@@ -187,7 +192,9 @@ impl<'a> PacketFrame<'a> {
         Some(PacketFrame {
             path,
             words,
-            lane_bytes: W::LANE_BYTES,
+            format: W::FORMAT,
+            word_bytes: std::mem::size_of::<W>(),
+            unit: grid.gradient_unit(),
             bricks,
             max_cell: grid.max_cell_f(),
             cells,
