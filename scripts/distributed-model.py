@@ -67,7 +67,7 @@ def main():
     ap.add_argument("--merge-ns", type=float, default=2.6,
                     help="ns per merged part (measured: cargo bench --bench merge)")
     ap.add_argument("--bytes-per-voxel", type=float, default=5.9,
-                    help="renderer bytes per voxel at its peak, 8-bit data (measured; 16-bit: 11.6)")
+                    help="renderer bytes per voxel at its peak, 8-bit data (measured; 16-bit: 8.0)")
     ap.add_argument("--merge-threads", type=float, default=16,
                     help="the merge's speed-up over a rank's threads (memory-bound: an assumption)")
     ap.add_argument("--k", type=int, default=4, help="radix-k's largest round (vge's --radix)")
