@@ -167,7 +167,9 @@ fn ranks_render_a_volume_none_of_them_could_hold() {
         ]),
         "synth",
     );
-    let budget = (48u64 << 20).to_string();
+    // One process's estimate for this volume is 41 MB (16-bit words of 5 bytes), a rank's of
+    // its quarter with ghost layers about 13.
+    let budget = (32u64 << 20).to_string();
     let common = [
         "--size",
         "96",
