@@ -122,29 +122,67 @@ fn distributed_pictures_equal_the_single_process() {
     }
 }
 
-/// At the defaults (refinement, early termination) each brick refines as if nothing were in
-/// front of it and stops on its own: the picture is as close to the converged reference as
-/// the single process's (within 0.05 points of E_rel).
+/// At the defaults (refinement, early termination; `--termination global`) each rank takes the
+/// opacity of the ranks in front of it, so its rays stop and refine as the single process's:
+/// the same picture within an 8-bit step and E_rel 0.05 %, also in parallel projection, from
+/// inside the volume and cropped. With `--termination local` every brick refines as if nothing
+/// were in front and stops on its own: as close to the converged reference as the single
+/// process (within 0.05 points of E_rel).
 #[test]
-fn distributed_defaults_are_as_accurate_as_the_single_process() {
+fn distributed_defaults_equal_the_single_process() {
     let dir = tempfile::tempdir().unwrap();
     let p = |n: &str| dir.path().join(n);
     let size = ["--size", "96x80"];
-    let (single, reference) = (p("single.png"), p("reference.png"));
-    let mut args = vec!["render", "--out", s(&single)];
-    args.extend(size);
-    ok(&vge(&args), "single");
+    let views: Vec<(&str, Vec<&str>)> = vec![
+        ("perspective", vec![]),
+        (
+            "parallel",
+            vec!["--projection", "parallel", "--azimuth", "210"],
+        ),
+        ("inside", vec!["--zoom", "12", "--azimuth", "30"]),
+        ("crop", vec!["--crop", "30,0,20,200,180,128"]),
+    ];
+    for (name, extra) in &views {
+        let single = p(&format!("{name}-single.png"));
+        let mut args = vec!["render", "--out", s(&single)];
+        args.extend(size);
+        args.extend(extra.iter().copied());
+        ok(&vge(&args), name);
+        for n in [2, 3, 4] {
+            let out = p(&format!("{name}-d{n}.png"));
+            let mut args = vec!["render", "--distributed", "--out", s(&out)];
+            args.extend(size);
+            args.extend(extra.iter().copied());
+            ok(&mpirun(n, &args), &format!("{name} on {n} ranks"));
+            let (e, max) = compare(&out, &single);
+            assert!(
+                e <= 0.05 && max <= 1.0,
+                "{name} on {n} ranks: E_rel {e} %, max {max} steps"
+            );
+        }
+    }
+    let (single, reference) = (p("perspective-single.png"), p("reference.png"));
     let mut args = vec!["render", "--reference", "--out", s(&reference)];
     args.extend(size);
     ok(&vge(&args), "reference");
-    let (e1, _) = compare(&p("single.png"), &p("reference.png"));
-    for n in [2, 3, 4] {
-        let out = p(&format!("d{n}.png"));
-        let mut args = vec!["render", "--distributed", "--out", s(&out)];
+    let (e1, _) = compare(&single, &reference);
+    for n in [2, 4] {
+        let out = p(&format!("local{n}.png"));
+        let mut args = vec![
+            "render",
+            "--distributed",
+            "--termination",
+            "local",
+            "--out",
+            s(&out),
+        ];
         args.extend(size);
-        ok(&mpirun(n, &args), &format!("{n} ranks"));
-        let (e, _) = compare(&out, &p("reference.png"));
-        assert!(e <= e1 + 0.05, "{n} ranks: E_rel {e} % against {e1} %");
+        ok(&mpirun(n, &args), &format!("local on {n} ranks"));
+        let (e, _) = compare(&out, &reference);
+        assert!(
+            e <= e1 + 0.05,
+            "local on {n} ranks: E_rel {e} % against {e1} %"
+        );
     }
 }
 
@@ -161,15 +199,15 @@ fn ranks_render_a_volume_none_of_them_could_hold() {
             "phantom",
             s(&vol),
             "--size",
-            "160",
+            "200",
             "--type",
             "u16",
         ]),
         "synth",
     );
-    // One process's estimate for this volume is 41 MB (16-bit words of 5 bytes), a rank's of
-    // its quarter with ghost layers about 13.
-    let budget = (32u64 << 20).to_string();
+    // One process's estimate for this volume is 85 MB (16-bit words of 5 bytes), a rank's of
+    // its quarter with ghost layers about 25; a rank's process with MPI is about 30 MB more.
+    let budget = (64u64 << 20).to_string();
     let common = [
         "--size",
         "96",

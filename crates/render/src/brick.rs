@@ -25,6 +25,51 @@ pub struct Brick {
     pub owned: [[usize; 2]; 3],
 }
 
+/// A rectangle `[x0, x1, y0, y1]` (ends excluded) of a `width` x `height` frame of `camera`
+/// that holds every pixel whose ray meets the box `owned` of `g`'s index space (per axis
+/// `[lo, hi]`) grown by `margin` voxels on every side; `None` when it lies outside the frame.
+/// The box's 8 corners projected: in front of the eye the box's image is their convex hull,
+/// so their bounding rectangle (and a pixel more each way, for rounding) holds it; with a
+/// corner behind the eye, the whole frame. A brick samples only inside its box and up to one
+/// step beyond (the tail of a ray leaving through a seam), so with a margin of its ghost
+/// layers every pixel it puts anything into is inside. For a distributed frame's order:
+/// bricks whose rectangles do not overlap never occlude each other.
+pub fn footprint(
+    g: &Geometry,
+    camera: &Camera,
+    (width, height): (usize, usize),
+    owned: [[usize; 2]; 3],
+    margin: [usize; 3],
+) -> Option<[usize; 4]> {
+    let rays = camera.rays(width, height);
+    let lo = [0, 1, 2].map(|a| owned[a][0] as f64 - margin[a] as f64);
+    let hi = [0, 1, 2].map(|a| owned[a][1] as f64 + margin[a] as f64);
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for c in 0..8 {
+        let ijk = [0, 1, 2].map(|a| if c >> a & 1 == 0 { lo[a] } else { hi[a] });
+        let Some((x, y)) = rays
+            .project(g.index_to_world(ijk))
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+        else {
+            return Some([0, width, 0, height]);
+        };
+        (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+    }
+    let clamp = |v: f64, n: usize| v.max(0.0).min(n as f64) as usize;
+    let r = [
+        clamp(x0.floor() - 1.0, width),
+        clamp(x1.ceil() + 2.0, width),
+        clamp(y0.floor() - 1.0, height),
+        clamp(y1.ceil() + 2.0, height),
+    ];
+    (r[0] < r[1] && r[2] < r[3]).then_some(r)
+}
+
 /// Voxels of ghost layer a brick needs on each side along each axis, for samples `step` world
 /// units apart in `g`: the cube of a sample on the brick's far face reaches one voxel on,
 /// central differences one more, and a ray that leaves through a seam samples one lattice

@@ -489,6 +489,25 @@ impl RayGen {
     pub fn is_parallel(&self) -> bool {
         self.parallel
     }
+
+    /// Where world point `p` lies in the image: the (fractional) pixel coordinates `(x, y)`
+    /// whose ray ([`RayGen::ray`], between pixel centres) passes through it; `None` when it is not in front of
+    /// the eye (perspective).
+    pub fn project(&self, p: [f64; 3]) -> Option<(f64, f64)> {
+        let v = sub(p, self.eye);
+        let z = dot(v, self.fwd);
+        let (mut a, mut b) = (dot(v, self.right), dot(v, self.up));
+        if !self.parallel {
+            if z <= 0.0 {
+                return None;
+            }
+            (a, b) = (a / z, b / z);
+        }
+        let (sx, sy) = (a / self.half, b / self.half);
+        let x = (sx / self.aspect + 1.0) * self.width as f64 / 2.0 - 0.5;
+        let y = (1.0 - sy) * self.height as f64 / 2.0 - 0.5;
+        Some((x, y))
+    }
 }
 
 #[cfg(test)]

@@ -52,7 +52,7 @@ mod tile;
 mod trace;
 mod walk;
 
-pub use brick::{Brick, KdTree, SplitError, ghost_layers, radix_factors};
+pub use brick::{Brick, KdTree, SplitError, footprint, ghost_layers, radix_factors};
 pub use camera::{
     AxisView, Camera, CameraError, FOV_DEGREES, MAX_ZOOM, Orbit, Projection, RayGen, Up, bounds,
 };

@@ -45,6 +45,11 @@ pub(crate) struct BundleRays {
     pub shift: [f32; 3],
     /// `IndexRay::tail`, as 0 or 1.
     pub tail: [u32; LEN],
+    /// The opacity at which each ray terminates: none until the tile sets the frame's, then as
+    /// [`BundleRays::behind`] sets it.
+    pub ert: [f32; LEN],
+    /// The transmittance in front of each ray (1, or as [`BundleRays::behind`] sets it).
+    pub t_in: [f32; LEN],
 }
 
 /// Per-ray inputs and intermediates, f64 arrays of a bundle.
@@ -114,6 +119,8 @@ impl BundleRays {
             world: [[0.0; LEN]; 3],
             shift: [0.0; 3],
             tail: [0; LEN],
+            ert: [f32::INFINITY; LEN],
+            t_in: [1.0; LEN],
         };
         // The lattices: vectorizable.
         for i in 0..MAX_RAYS {
@@ -188,6 +195,33 @@ impl BundleRays {
                 (self.k_last[i], self.tail[i]) = (kl + 1, 1);
             } else {
                 self.k_last[i] = kl;
+            }
+        }
+    }
+
+    /// The rays of pixels `x0..x1` x `y0..y1` (as given to [`BundleRays::new`]) behind other
+    /// bricks, `front(x, y)` the transmittance they leave: the whole ray, whose front part
+    /// composited opacity `1 - t_in`, terminates here once its opacity in this brick reaches
+    /// `1 - (1 - ert) / t_in` (the whole ray's `ert`), and a ray whose front already reached
+    /// `ert` is not walked (the single walk stopped in front). Nothing changes where `t_in` is 1.
+    pub fn behind(
+        &mut self,
+        front: impl Fn(usize, usize) -> f32,
+        (x0, x1): (usize, usize),
+        (y0, _): (usize, usize),
+    ) {
+        let w = x1 - x0;
+        for i in 0..self.n {
+            let t = front(x0 + i % w, y0 + i / w);
+            if t >= 1.0 {
+                continue;
+            }
+            let e = self.ert[i];
+            self.t_in[i] = t;
+            if 1.0 - t >= e || t <= 0.0 {
+                (self.k_first[i], self.k_last[i]) = (1, 0);
+            } else if e.is_finite() {
+                self.ert[i] = 1.0 - (1.0 - e) / t;
             }
         }
     }

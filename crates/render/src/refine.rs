@@ -58,6 +58,9 @@ pub(crate) struct Refined<'a, W: Word, L: Layout> {
     open: Option<(u32, u32, End)>,
     /// The simulator's trace does not follow refinement: nothing is logged.
     acc: Accum<false>,
+    /// The transmittance in front of the ray (1 unless the ray starts behind another brick):
+    /// the transmittance left the criterion weighs is the whole ray's.
+    t_in: f32,
     done: bool,
     /// Samples taken inside intervals.
     extra: u64,
@@ -65,13 +68,13 @@ pub(crate) struct Refined<'a, W: Word, L: Layout> {
 
 impl<'a, W: Word, L: Layout> Refined<'a, W, L> {
     /// A ray's refining compositor: `cls` classifies, `grid` is sampled between lattice points
-    /// of `ray`, `ert` terminates.
+    /// of `ray`, `ert` terminates, `t_in` is the transmittance in front of the ray.
     pub fn new(
         cls: Classifier<'a>,
         grid: &'a SampleGrid<W, L>,
         ray: IndexRay,
         tolerance: f32,
-        ert: f32,
+        (ert, t_in): (f32, f32),
     ) -> Self {
         Refined {
             cls,
@@ -80,6 +83,7 @@ impl<'a, W: Word, L: Layout> Refined<'a, W, L> {
             tolerance,
             open: None,
             acc: Accum::new(ert),
+            t_in,
             done: false,
             extra: 0,
         }
@@ -103,10 +107,10 @@ impl<W: Word, L: Layout> Refined<'_, W, L> {
 
     /// Whether an interval `len` steps long with ends `a` and `b` may be off by more than the
     /// tolerance as the eye sees it: the change across it, times its length (what a jump
-    /// inside it can move), times the transmittance left.
+    /// inside it can move), times the transmittance left (the whole ray's: times `t_in`).
     #[inline(always)]
     fn jumps(&self, a: &End, b: &End, len: f32) -> bool {
-        let left = (1.0 - self.acc.opacity()) * len;
+        let left = self.t_in * (1.0 - self.acc.opacity()) * len;
         (0..4).any(|i| left * (a.seen[i] - b.seen[i]).abs() > self.tolerance)
     }
 

@@ -317,15 +317,37 @@ impl Renderer {
         height: usize,
         s: &Settings,
     ) -> PartFrame {
+        self.render_parts_behind(prep, camera, width, height, s, None)
+    }
+
+    /// [`Renderer::render_parts`] of a brick behind others: `front` holds, per pixel (row by
+    /// row), the transmittance the bricks in front of this one leave (1 where nothing is in
+    /// front). In compositing mode each ray then terminates and refines as the whole volume's
+    /// ray would at that point: at the termination opacity of the whole ray, and with the
+    /// transmittance left of the whole ray (a ray whose front already reached the termination
+    /// opacity is not walked). So the bricks' parts composite to the single walk's picture,
+    /// within float rounding. Other modes ignore `front`.
+    ///
+    /// # Panics
+    /// When `front` is not one value per pixel.
+    pub fn render_parts_behind(
+        &self,
+        prep: &Prepared,
+        camera: &Camera,
+        width: usize,
+        height: usize,
+        s: &Settings,
+        front: Option<&[f32]>,
+    ) -> PartFrame {
+        if let Some(f) = front {
+            assert_eq!(f.len(), width * height, "one transmittance per pixel");
+        }
         let t0 = Instant::now();
+        let mut trace = Trace::default();
+        let mut run = Run::new(&mut trace, None);
+        run.front = front;
         let (parts, counts, hit, packets) = self
-            .dispatch::<false>(
-                prep,
-                camera,
-                (width, height, true),
-                s,
-                Run::new(&mut Trace::default(), None),
-            )
+            .dispatch::<false>(prep, camera, (width, height, true), s, run)
             .expect("parts without a stop flag always finish");
         PartFrame {
             parts,
@@ -460,6 +482,7 @@ impl Renderer {
             parts,
             s,
             domain: self.domain,
+            front: run.front.map(|f| (f, width)),
         };
         const T: usize = BUNDLE;
         let (tx, ty) = (width.div_ceil(T), height.div_ceil(T));
@@ -496,11 +519,17 @@ impl Renderer {
 struct Run<'t> {
     trace: &'t mut Trace,
     stop: Option<&'t AtomicBool>,
+    /// A brick's frame behind others: each pixel's transmittance in front of the brick.
+    front: Option<&'t [f32]>,
 }
 
 impl<'t> Run<'t> {
     fn new(trace: &'t mut Trace, stop: Option<&'t AtomicBool>) -> Run<'t> {
-        Run { trace, stop }
+        Run {
+            trace,
+            stop,
+            front: None,
+        }
     }
 }
 

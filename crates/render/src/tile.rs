@@ -41,6 +41,9 @@ pub(crate) struct Ctx<'a, W: Word, L: Layout> {
     pub parts: bool,
     pub s: &'a Settings,
     pub domain: Domain,
+    /// A brick's frame behind others: per pixel the transmittance in front (row by row), and
+    /// the frame's width.
+    pub front: Option<(&'a [f32], usize)>,
 }
 
 /// A rendered tile: its pixels row by row, what its walks cost, and (when recording) their trace.
@@ -116,7 +119,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         let (x1, y1) = ((x0 + BUNDLE).min(width), (y0 + BUNDLE).min(height));
         let s = self.s;
         let offset = |x, y| s.jitter.map_or(0.0, |seed| jitter(seed, x, y) * s.step);
-        let b = BundleRays::new(
+        let mut b = BundleRays::new(
             &self.rays,
             &self.space,
             self.shade,
@@ -125,6 +128,12 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
             s.sample_step(),
             offset,
         );
+        b.ert.fill(s.termination());
+        if let Some((front, w)) = self.front
+            && s.mode == Mode::Composite
+        {
+            b.behind(|x, y| front[x + w * y], (x0, x1), (y0, y1));
+        }
         let mut tile = Tile {
             hit: b.hits(),
             px: Vec::with_capacity(b.n),
@@ -150,13 +159,14 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         &self,
         rays: &[(IndexRay, [f64; 3])],
         medium: Medium<'_, W, L>,
-        make: impl Fn(&IndexRay, [f64; 3]) -> V,
+        make: impl Fn(usize, &IndexRay, [f64; 3]) -> V,
         finish: impl Fn(&V, [f64; 3]) -> [f32; 4],
         tile: &mut Tile,
     ) {
         let mut lanes: Vec<(Walker, V)> = rays
             .iter()
-            .map(|(r, d)| (Walker::new(r), make(r, *d)))
+            .enumerate()
+            .map(|(i, (r, d))| (Walker::new(r), make(i, r, *d)))
             .collect();
         loop {
             let slowest = lanes
@@ -205,7 +215,8 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         }
         let rays: Vec<(IndexRay, [f64; 3])> = (0..b.n).map(|i| b.ray(i)).collect();
         let rays = &rays[..];
-        let ert = self.s.termination();
+        // Each ray's termination opacity and transmittance in front (`BundleRays::behind`).
+        let (ert, t_in) = (&b.ert, &b.t_in);
         let cls = |r: &IndexRay, d: [f64; 3]| Classifier {
             lut: &self.prep.lut,
             shade: self.shade,
@@ -219,7 +230,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
             Mode::Composite if s.reference => self.bundle::<_, REC>(
                 rays,
                 self.plain,
-                |r, d| Reference {
+                |_, r, d| Reference {
                     tf: &self.prep.tf,
                     shade: self.shade,
                     ray: self.shade.ray(d),
@@ -242,45 +253,46 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
             Mode::Composite
                 if s.accel == Accel::Adaptive && s.integrator == Integrator::Rectangle =>
             {
-                let make = |r: &IndexRay, d| Adaptive {
+                let make = |i: usize, r: &IndexRay, d| Adaptive {
                     cls: cls(r, d),
                     prev: None,
-                    acc: Accum::<REC>::new(ert),
+                    acc: Accum::<REC>::new(ert[i]),
                     done: false,
                 };
                 self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.ended(&over), tile)
             }
             Mode::Composite if s.integrator == Integrator::Refined => {
-                let make = |r: &IndexRay, d| {
-                    Refined::new(cls(r, d), walk.grid(), *r, s.refine_tolerance, ert)
+                let make = |i: usize, r: &IndexRay, d| {
+                    let (tol, e) = (s.refine_tolerance, (ert[i], t_in[i]));
+                    Refined::new(cls(r, d), walk.grid(), *r, tol, e)
                 };
                 self.bundle::<_, REC>(rays, walk, make, |v, _| v.ended(&over), tile)
             }
             Mode::Composite if s.integrator == Integrator::PreIntegrated => {
-                let make = |r: &IndexRay, d| PreIntegrated {
+                let make = |i: usize, r: &IndexRay, d| PreIntegrated {
                     cls: cls(r, d),
                     prev: None,
-                    acc: Accum::<REC>::new(ert),
+                    acc: Accum::<REC>::new(ert[i]),
                 };
                 self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.ended(&over), tile)
             }
             Mode::Composite => {
-                let make = |r: &IndexRay, d| Composite {
+                let make = |i: usize, r: &IndexRay, d| Composite {
                     cls: cls(r, d),
-                    acc: Accum::<REC>::new(ert),
+                    acc: Accum::<REC>::new(ert[i]),
                 };
                 self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.ended(&over), tile)
             }
             Mode::Mip | Mode::Minip | Mode::Average => self.bundle::<_, REC>(
                 rays,
                 self.plain,
-                |_, _| Projection::new(),
+                |_, _, _| Projection::new(),
                 |v, _| self.projection(v, PART),
                 tile,
             ),
             Mode::Iso(iso) => {
                 let iso = (iso - self.domain.offset) as f32;
-                let make = |r: &IndexRay, _| Iso::new(walk.grid(), r, iso);
+                let make = |_, r: &IndexRay, _| Iso::new(walk.grid(), r, iso);
                 let finish = |v: &Iso<'_, W, L>, d| match self.iso_colour(v, d) {
                     Some(c) if PART => [c[0], c[1], c[2], 1.0],
                     Some(c) => px(c),

@@ -203,6 +203,9 @@ pub(crate) fn span_in(lo: [f64; 3], hi: [f64; 3], oi: [f64; 3], di: [f64; 3]) ->
             n1
         };
         t0 = if parallel { t0 } else { n0 };
+        // An empty box (a brick wholly outside the crop box: its low end past its high end)
+        // holds no ray; the slab test alone would take the inverted slab for a real one.
+        t1 = if lo[a] > hi[a] { -1.0 } else { t1 };
     }
     (t0, t1)
 }

@@ -7,7 +7,7 @@ mod common;
 
 use vge_render::{
     Accel, Brick, Camera, Integrator, KdTree, MemoryLayout, Mode, Orbit, Part, Renderer, Settings,
-    compare, empty_part, ghost_layers, merge,
+    compare, empty_part, footprint, ghost_layers, merge,
 };
 use vge_transfer::{TransferFunction, VolumeStats, preset};
 use vge_volume::Volume;
@@ -17,6 +17,7 @@ struct Bricked {
     tree: KdTree,
     bricks: Vec<Renderer>,
     whole: Renderer,
+    ghost: [usize; 3],
 }
 
 impl Bricked {
@@ -45,6 +46,7 @@ impl Bricked {
             tree,
             bricks,
             whole: Renderer::new(vol),
+            ghost,
         }
     }
 
@@ -67,6 +69,55 @@ impl Bricked {
             for (o, p) in out.iter_mut().zip(&parts[i]) {
                 merge(s.mode, s.termination(), o, p);
             }
+        }
+        self.whole.finish(&self.whole.prepare(tf, s), s, &out, w, h)
+    }
+
+    /// The picture of the bricks rendered front to back, each behind the ones in front of it
+    /// (`render_parts_behind`, given the transmittance they leave inside the screen rectangle
+    /// both cover, as `vge render --distributed` does), composited front to back. Checks that
+    /// every pixel a brick puts anything into is inside its rectangle (`footprint`).
+    fn render_behind(
+        &self,
+        tf: &TransferFunction,
+        s: &Settings,
+        cam: &Camera,
+        (w, h): (usize, usize),
+    ) -> vge_render::Image {
+        let g = self.whole.geometry();
+        let order = self.tree.visibility_order(g, cam);
+        let feet: Vec<_> = self
+            .tree
+            .boxes()
+            .iter()
+            .map(|b| footprint(g, cam, (w, h), *b, self.ghost))
+            .collect();
+        let inside = |f: Option<[usize; 4]>, i: usize| {
+            f.is_some_and(|f| (f[0]..f[1]).contains(&(i % w)) && (f[2]..f[3]).contains(&(i / w)))
+        };
+        let mut done: Vec<(usize, Vec<Part>)> = Vec::new();
+        let mut out = vec![empty_part(s.mode); w * h];
+        for &b in &order {
+            let front: Vec<f32> = (0..w * h)
+                .map(|i| {
+                    done.iter()
+                        .filter(|(q, _)| inside(feet[*q], i) && inside(feet[b], i))
+                        .map(|(_, p)| 1.0 - p[i][3])
+                        .product()
+                })
+                .collect();
+            let r = &self.bricks[b];
+            let parts = r
+                .render_parts_behind(&r.prepare(tf, s), cam, w, h, s, Some(&front))
+                .parts;
+            for (i, (o, p)) in out.iter_mut().zip(&parts).enumerate() {
+                assert!(
+                    p[3] == 0.0 || inside(feet[b], i),
+                    "brick {b} pixel {i} outside"
+                );
+                merge(s.mode, s.termination(), o, p);
+            }
+            done.push((b, parts));
         }
         self.whole.finish(&self.whole.prepare(tf, s), s, &out, w, h)
     }
@@ -216,7 +267,77 @@ fn bricks_integrate_the_whole_volumes_intervals() {
     }));
 }
 
-/// The defaults (refinement at its tolerance, early termination): a brick's rays do not know
+/// The defaults (refinement at its tolerance, early termination), each brick rendered behind
+/// the ones in front of it: its rays terminate and refine as the whole volume's rays do there,
+/// so the picture is the whole volume's within one 8-bit level and E_rel 0.05 %, also for
+/// early termination alone and refinement alone.
+#[test]
+fn bricks_behind_their_front_render_the_defaults_of_the_whole_volume() {
+    let d = Settings::default();
+    assert_eq!(
+        (d.accel, d.integrator),
+        (Accel::LeapErt, Integrator::Refined)
+    );
+    let (w, h) = (96, 80);
+    let mut cases = Vec::new();
+    for (name, vol, tf) in volumes() {
+        let cuts: Vec<Bricked> = FACTORS[1..]
+            .iter()
+            .map(|f| Bricked::new(&vol, f, d.sample_step()))
+            .collect();
+        let runs = [
+            d.clone(),
+            Settings {
+                integrator: Integrator::Rectangle,
+                ..d.clone()
+            },
+            Settings {
+                accel: Accel::Leap,
+                ..d.clone()
+            },
+        ];
+        let d3 = vol.dims().map(|n| n as f64);
+        let crop = (
+            [30.0, 0.0, 20.0],
+            [
+                200.0f64.min(d3[0]),
+                180.0f64.min(d3[1]),
+                128.0f64.min(d3[2]),
+            ],
+        );
+        let runs: Vec<Settings> = runs
+            .into_iter()
+            .flat_map(|s| {
+                let c = Settings {
+                    crop: Some(crop),
+                    ..s.clone()
+                };
+                [s, c]
+            })
+            .collect();
+        for s in runs {
+            for (view, cam) in cameras(&vol) {
+                let r = &cuts[0].whole;
+                let whole = r.render(&r.prepare(&tf, &s), &cam, w, h, &s).image;
+                for (cut, f) in cuts.iter().zip(&FACTORS[1..]) {
+                    let b = cut.render_behind(&tf, &s, &cam, (w, h));
+                    let m = compare(&b, &whole, [0.0; 3]).unwrap();
+                    let what = format!(
+                        "{name} {} {:?} ert {} {view} {f:?} crop {}",
+                        s.integrator,
+                        s.accel,
+                        s.ert,
+                        s.crop.is_some()
+                    );
+                    cases.push((what, max_diff(&b, &whole), m.e_rel));
+                }
+            }
+        }
+    }
+    assert_within(&cases);
+}
+
+/// The defaults with every brick on its own (`--termination local`): a brick's rays do not know
 /// the opacity in front of the brick, so they refine as if nothing were in front (more, never
 /// less) and stop on their own. So the bricks' picture is not the whole volume's to the bit:
 /// it is as close to the converged reference, within 0.05 points of E_rel.

@@ -53,6 +53,19 @@ pub struct Args {
         help_heading = "Distributed"
     )]
     pub compositing: Compositing,
+    /// Where a brick's rays stop and refine in compositing mode: `global` (each rank first
+    /// takes the opacity of the bricks in front of it that overlap it on screen, so its rays
+    /// terminate and refine as one process's do: the same picture, but a rank waits for the
+    /// ranks in front), or `local` (every rank on its own at once: no waiting, its rays
+    /// integrate as if nothing were in front, a picture up to about 0.2 % E_rel from one
+    /// process's and closer to the converged one).
+    #[arg(
+        long,
+        value_enum,
+        default_value = "global",
+        help_heading = "Distributed"
+    )]
+    pub termination: Termination,
     /// The most images a radix-k round composites.
     #[arg(
         long,
@@ -86,6 +99,13 @@ pub enum Compositing {
     RadixK,
     BinarySwap,
     DirectSend,
+}
+
+/// `--termination`: whether a distributed render's ranks take the opacity in front of them.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Termination {
+    Global,
+    Local,
 }
 
 #[cfg_attr(not(feature = "mpi"), allow(dead_code))]

@@ -17,14 +17,15 @@ use anyhow::{Result, anyhow, bail};
 use serde_json::json;
 use vge_io::{LoadOptions, Region};
 use vge_render::{
-    Accel, Brick, Integrator, KdTree, Renderer, ghost_layers, radix_factors, write_apng,
+    Accel, Brick, Integrator, KdTree, Mode, Renderer, footprint, ghost_layers, radix_factors,
+    write_apng,
 };
 use vge_transfer::VolumeStats;
 
 use super::mpi::Mpi;
 pub use super::mpi::Reported;
 use super::schedule;
-use crate::cmd::render::{Args, Compositing};
+use crate::cmd::render::{Args, Compositing, Termination};
 use crate::job::Facts;
 use crate::output::{Kind, check_output};
 use crate::scene::Scene;
@@ -165,15 +166,24 @@ pub fn run(a: &Args) -> Result<()> {
     let s = &plan.settings;
     let (w, h) = (plan.width, plan.height);
     let mut images = Vec::new();
-    let (mut render_ms, mut composite_ms) = (0.0, 0.0);
+    let (mut render_ms, mut composite_ms, mut front_ms) = (0.0, 0.0, 0.0);
     let mut traffic = schedule::Traffic::default();
     let mut counts = vge_render::Counts::default();
+    let behind = a.termination == Termination::Global && s.mode == Mode::Composite && n > 1;
     for cam in &cameras {
-        let frame = renderer.render_parts(&prep, cam, w, h, s);
+        let order = tree.visibility_order(&whole, cam);
+        let (frame, waited, sent) = render_parts(
+            (&mpi, behind),
+            (&renderer, &prep, s),
+            (&tree, &whole, ghost),
+            cam,
+            (&order, (w, h)),
+        );
+        front_ms += waited;
+        traffic.bytes_sent += sent;
         render_ms += frame.stats.ms;
         counts += frame.stats.counts;
         let t = Instant::now();
-        let order = tree.visibility_order(&whole, cam);
         let (parts, tr) = schedule::composite(
             &mpi,
             frame.parts,
@@ -198,6 +208,7 @@ pub fn run(a: &Args) -> Result<()> {
         counts.visits as f64,
         peak_rss().unwrap_or(0) as f64,
         share.dims().iter().product::<usize>() as f64,
+        front_ms,
     ];
     let all = mpi.gather_all(&mine);
     let written = if rank == 0 { write(a, &images) } else { Ok(()) };
@@ -206,6 +217,36 @@ pub fn run(a: &Args) -> Result<()> {
         report(a, &plan, &tree, &factors, &all, (w, h, images.len()));
     }
     Ok(())
+}
+
+/// This rank's parts of a frame. With `behind` (`--termination global` in compositing mode,
+/// so its rays stop and refine as one process's; projections and the iso-surface composite
+/// exactly without it) they are rendered behind the ranks in front of it: it waits for the opacity of the ranks in front that overlap it on screen
+/// (`schedule::Depth`), renders with the transmittance they leave, and sends its own opacity
+/// to the ranks behind. The parts, the milliseconds spent waiting (and placing the bricks on
+/// screen), and the bytes sent.
+fn render_parts(
+    (mpi, behind): (&Mpi, bool),
+    (renderer, prep, s): (&Renderer, &vge_render::Prepared, &vge_render::Settings),
+    (tree, whole, ghost): (&KdTree, &vge_volume::Geometry, [usize; 3]),
+    cam: &vge_render::Camera,
+    (order, (w, h)): (&[usize], (usize, usize)),
+) -> (vge_render::PartFrame, f64, u64) {
+    if !behind {
+        return (renderer.render_parts(prep, cam, w, h, s), 0.0, 0);
+    }
+    let t = Instant::now();
+    let feet: Vec<_> = tree
+        .boxes()
+        .iter()
+        .map(|b| footprint(whole, cam, (w, h), *b, ghost))
+        .collect();
+    let depth = schedule::Depth::new(mpi.rank(), order, &feet);
+    let front = depth.receive(mpi, (w, h));
+    let waited = t.elapsed().as_secs_f64() * 1e3;
+    let frame = renderer.render_parts_behind(prep, cam, w, h, s, Some(&front));
+    let sent = depth.send(mpi, &frame.parts, w);
+    (frame, waited, sent)
 }
 
 /// The whole volume's geometry and type, from its header (a one-voxel region read).
@@ -360,6 +401,7 @@ fn report(
                     "build_ms": r[1],
                     "render_ms": r[2],
                     "composite_ms": r[3],
+                    "front_wait_ms": r[9],
                     "bytes_sent": r[4],
                     "samples": r[5],
                     "peak_rss": r[7],
@@ -370,6 +412,10 @@ fn report(
             "distributed": true,
             "ranks": all.len(),
             "compositing": a.compositing.name(),
+            "termination": match a.termination {
+                Termination::Global => "global",
+                Termination::Local => "local",
+            },
             "rounds": factors,
             "width": w,
             "height": h,

@@ -150,6 +150,93 @@ pub fn composite(
     }
 }
 
+/// Pixel rectangles `[x0, x1, y0, y1]` (ends excluded).
+pub type Rect = [usize; 4];
+
+fn overlap(a: Option<Rect>, b: Option<Rect>) -> Option<Rect> {
+    let (a, b) = (a?, b?);
+    let r = [
+        a[0].max(b[0]),
+        a[1].min(b[1]),
+        a[2].max(b[2]),
+        a[3].min(b[3]),
+    ];
+    (r[0] < r[1] && r[2] < r[3]).then_some(r)
+}
+
+/// A rank's neighbours in depth for `--termination global`: the ranks in front of it whose
+/// bricks overlap it on screen (each with the rectangle they share), whose opacity it waits
+/// for, and those behind it that overlap it, which wait for its opacity. Ranks whose
+/// rectangles do not overlap never wait for each other, so bricks side by side on screen
+/// render at once and a rank waits only for the chain of bricks in front of it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Depth {
+    pub front: Vec<(usize, Rect)>,
+    pub back: Vec<(usize, Rect)>,
+}
+
+impl Depth {
+    /// Rank `p`'s neighbours, given the bricks front to back (`order`) and each brick's pixel
+    /// rectangle (`vge_render::footprint`; `None` when no ray meets it).
+    pub fn new(p: usize, order: &[usize], feet: &[Option<Rect>]) -> Depth {
+        let at = order
+            .iter()
+            .position(|&b| b == p)
+            .expect("the rank is in the order");
+        let near = |qs: &[usize]| -> Vec<(usize, Rect)> {
+            qs.iter()
+                .filter_map(|&q| overlap(feet[q], feet[p]).map(|r| (q, r)))
+                .collect()
+        };
+        Depth {
+            front: near(&order[..at]),
+            back: near(&order[at + 1..]),
+        }
+    }
+
+    /// Waits for the opacity of the ranks in front and returns each pixel's transmittance in
+    /// front of this rank (`width` per row; 1 where nothing is in front), multiplied in the
+    /// visibility order, so every run gives the same bytes.
+    pub fn receive(&self, ex: &dyn Exchange, (width, height): (usize, usize)) -> Vec<f32> {
+        let from: Vec<usize> = self.front.iter().map(|f| f.0).collect();
+        let got = ex.exchange(Vec::new(), &from);
+        let mut t = vec![1f32; width * height];
+        for ((_, r), v) in self.front.iter().zip(got) {
+            assert_eq!(
+                v.len(),
+                (r[1] - r[0]) * (r[3] - r[2]),
+                "one opacity per pixel"
+            );
+            let mut k = 0;
+            for y in r[2]..r[3] {
+                for x in r[0]..r[1] {
+                    t[x + width * y] *= 1.0 - v[k];
+                    k += 1;
+                }
+            }
+        }
+        t
+    }
+
+    /// Sends this rank's opacity (`parts`, `width` per row) to the ranks behind, each over the
+    /// rectangle they share; the bytes sent.
+    pub fn send(&self, ex: &dyn Exchange, parts: &[Part], width: usize) -> u64 {
+        let sends: Vec<(usize, Vec<f32>)> = self
+            .back
+            .iter()
+            .map(|&(q, r)| {
+                let v = (r[2]..r[3])
+                    .flat_map(|y| (r[0]..r[1]).map(move |x| parts[x + width * y][3]))
+                    .collect();
+                (q, v)
+            })
+            .collect();
+        let bytes = sends.iter().map(|(_, v)| v.len() as u64 * 4).sum();
+        ex.exchange(sends, &[]);
+        bytes
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -200,6 +287,66 @@ mod tests {
                 rx: r.into_iter().map(Option::unwrap).collect(),
             })
             .collect()
+    }
+
+    /// Each rank waits for the ranks in front that overlap it on screen and gets the product of
+    /// their transparencies; ranks side by side wait for nobody.
+    #[test]
+    fn ranks_take_the_opacity_in_front_of_them() {
+        let (w, h) = (6, 4);
+        // Front to back: 2, 0, 1, 3. Brick 3 is beside the others (no overlap).
+        let order = vec![2, 0, 1, 3];
+        let feet = vec![
+            Some([0, 4, 0, 4]),
+            Some([2, 6, 1, 3]),
+            Some([1, 5, 0, 2]),
+            Some([5, 6, 3, 4]),
+        ];
+        let alpha = |b: usize, x: usize, y: usize| {
+            let f = feet[b].unwrap();
+            if x >= f[0] && x < f[1] && y >= f[2] && y < f[3] {
+                0.1 * (b + 1) as f32 + 0.01 * (x + y) as f32
+            } else {
+                0.0
+            }
+        };
+        assert_eq!(Depth::new(3, &order, &feet).front, vec![]);
+        assert_eq!(
+            Depth::new(1, &order, &feet).front,
+            vec![(2, [2, 5, 1, 2]), (0, [2, 4, 1, 3])]
+        );
+        let ranks = world(4);
+        let got = std::thread::scope(|s| {
+            let hs: Vec<_> = ranks
+                .into_iter()
+                .map(|ex| {
+                    let (order, feet) = (&order, &feet);
+                    s.spawn(move || {
+                        let d = Depth::new(ex.rank, order, feet);
+                        let t = d.receive(&ex, (w, h));
+                        let parts: Vec<Part> = (0..w * h)
+                            .map(|i| [0.0, 0.0, 0.0, alpha(ex.rank, i % w, i / w)])
+                            .collect();
+                        d.send(&ex, &parts, w);
+                        t
+                    })
+                })
+                .collect();
+            hs.into_iter()
+                .map(|h| h.join().unwrap())
+                .collect::<Vec<_>>()
+        });
+        // Inside each brick's own rectangle (outside it the brick puts nothing in).
+        for (b, t) in got.iter().enumerate() {
+            let at = order.iter().position(|&q| q == b).unwrap();
+            let f = feet[b].unwrap();
+            for y in f[2]..f[3] {
+                for x in f[0]..f[1] {
+                    let want: f32 = order[..at].iter().map(|&q| 1.0 - alpha(q, x, y)).product();
+                    assert!((t[x + w * y] - want).abs() < 1e-6, "brick {b} ({x}, {y})");
+                }
+            }
+        }
     }
 
     /// Radix-k, binary swap and direct send give the sequential front-to-back composite.

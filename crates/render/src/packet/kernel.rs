@@ -48,6 +48,10 @@ struct Lanes<S: Isa> {
     /// `IndexRay::shift` and `IndexRay::tail`.
     shift: [S::F; 3],
     tail: S::M,
+    /// Each ray's termination opacity and the transmittance in front of it
+    /// (`BundleRays::behind`).
+    ert: S::F,
+    t_in: S::F,
 }
 
 /// Rays `at..at + LANES` of the bundle as lanes: origin, direction, step, offset, leap scale
@@ -75,6 +79,8 @@ fn lanes<S: Isa>(x: S, rays: &BundleRays, at: usize) -> Lanes<S> {
             x.splat(rays.shift[2]),
         ],
         tail: x.le_u(x.splat_i(1), u(&rays.tail)),
+        ert: f(&rays.ert),
+        t_in: f(&rays.t_in),
     }
 }
 
@@ -144,7 +150,7 @@ impl<S: Isa> Packet<S> {
             let inside = x.and(looking, x.le_u(self.k, self.r.k_last));
             let leaving = x.andnot(looking, inside);
             if f.refine.is_some() && x.bits(leaving) != 0 {
-                self.refine_end(x, f, leaving);
+                self.refine_end(x, leaving);
             }
             self.live = x.andnot(self.live, leaving);
             if x.bits(inside) != 0 {
@@ -199,7 +205,7 @@ impl<S: Isa> Packet<S> {
         let ones = x.splat_i(1);
         let sample = self.take_ready(x);
         let o = optics(x, f, &self.r, self.word, self.fr, sample);
-        let stop = self.composite(x, f, o.visible, o.alpha, o.rgb);
+        let stop = self.composite(x, o.visible, o.alpha, o.rgb);
         if x.bits(stop) != 0 {
             self.counts[3] = x.add_on_i(stop, self.counts[3], ones);
             self.live = x.andnot(self.live, stop);
@@ -208,17 +214,10 @@ impl<S: Isa> Packet<S> {
     }
 
     /// `Accum::add` (`composite_segment`) on the lanes of `m`: a segment of opacity `alpha` and
-    /// colour `rgb`; the lanes that reached the termination opacity (their remaining
+    /// colour `rgb`; the lanes that reached their termination opacity (their remaining
     /// transmittance takes the segment's colour).
     #[inline(always)]
-    fn composite(
-        &mut self,
-        x: S,
-        f: &PacketFrame<'_>,
-        m: S::M,
-        alpha: S::F,
-        rgb: [S::F; 3],
-    ) -> S::M {
+    fn composite(&mut self, x: S, m: S::M, alpha: S::F, rgb: [S::F; 3]) -> S::M {
         let one = x.splat(1.0);
         let acc = self.acc;
         let wgt = x.mul(x.sub(one, acc), alpha);
@@ -226,7 +225,7 @@ impl<S: Isa> Packet<S> {
             *c = x.add_on(m, *c, x.mul(wgt, v));
         }
         let acc = x.add_on(m, acc, wgt);
-        let stop = x.andnot(m, x.lt(acc, x.splat(f.ert)));
+        let stop = x.andnot(m, x.lt(acc, self.r.ert));
         self.acc = acc;
         if x.bits(stop) != 0 {
             let rest = x.sub(one, acc);

@@ -134,7 +134,6 @@ pub(crate) struct PacketFrame<'a> {
     shading: bool,
     /// The table's gradient opacity, when it has one.
     gradient: Option<GradientOpacity<'a>>,
-    ert: f32,
     /// A projection (MIP, MinIP, average): value-only samples, no leaping, no termination.
     project: bool,
     /// Refinement below one step (`Integrator::Refined`): its tolerance.
@@ -213,7 +212,6 @@ impl<'a> PacketFrame<'a> {
                     scale,
                 }
             }),
-            ert: s.termination(),
             project,
             refine: (!project && s.integrator == Integrator::Refined).then_some(s.refine_tolerance),
             sigma: &prep.lut.sigma,

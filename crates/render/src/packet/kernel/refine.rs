@@ -236,11 +236,11 @@ impl<S: Isa> Packet<S> {
     /// step, as in the rectangle rule (`Refined::end`; no termination is counted), unless the
     /// lane's ray goes on into another brick (its tail closed the last interval).
     #[inline(always)]
-    pub(super) fn refine_end(&mut self, x: S, f: &PacketFrame<'_>, leaving: S::M) {
+    pub(super) fn refine_end(&mut self, x: S, leaving: S::M) {
         let near = self.rf.near;
         let ending = x.andnot(x.and(leaving, self.rf.open), self.r.tail);
         let m = x.and(ending, x.gt(near.alpha, x.splat(0.0)));
-        self.composite(x, f, m, near.alpha, near.rgb);
+        self.composite(x, m, near.alpha, near.rgb);
         self.rf.open = x.andnot(self.rf.open, leaving);
     }
 
@@ -258,7 +258,7 @@ impl<S: Isa> Packet<S> {
         let jump = self.jumps(x, tolerance, m, &ea, &eb, None);
         let flat = x.andnot(m, jump);
         if x.bits(flat) != 0 {
-            let stop = self.trapezoid(x, f, flat, &ea, &eb, None);
+            let stop = self.trapezoid(x, flat, &ea, &eb, None);
             self.terminate(x, stop);
         }
         if x.bits(jump) != 0 {
@@ -291,7 +291,7 @@ impl<S: Isa> Packet<S> {
             if x.bits(leaf) == 0 {
                 break;
             }
-            let stop = self.trapezoid(x, f, leaf, &ea, &eb, Some(len));
+            let stop = self.trapezoid(x, leaf, &ea, &eb, Some(len));
             self.terminate(x, stop);
             let rf = &mut self.rf;
             rf.on = x.andnot(rf.on, stop);
@@ -331,15 +331,7 @@ impl<S: Isa> Packet<S> {
     /// `Refined::trapezoid` on the lanes of `m`: the trapezoid rule on extinction between ends
     /// `a` and `b`, over one step (`None`) or `len` steps; the lanes that terminated.
     #[inline(always)]
-    fn trapezoid(
-        &mut self,
-        x: S,
-        f: &PacketFrame<'_>,
-        m: S::M,
-        a: &EndV<S>,
-        b: &EndV<S>,
-        len: Option<S::F>,
-    ) -> S::M {
+    fn trapezoid(&mut self, x: S, m: S::M, a: &EndV<S>, b: &EndV<S>, len: Option<S::F>) -> S::M {
         let one = x.splat(1.0);
         let sum = x.add(a.sigma, b.sigma);
         let m = x.and(m, x.gt(sum, x.splat(0.0)));
@@ -358,7 +350,7 @@ impl<S: Isa> Packet<S> {
                 x.sub(one, exp_neg(x, tau))
             }
         };
-        self.composite(x, f, m, alpha, rgb)
+        self.composite(x, m, alpha, rgb)
     }
 
     /// The lanes of `m` whose node `len` steps long, with ends `a` and `b`, may be off by more
@@ -373,7 +365,8 @@ impl<S: Isa> Packet<S> {
         b: &EndV<S>,
         len: Option<S::F>,
     ) -> S::M {
-        let mut left = x.sub(x.splat(1.0), self.acc);
+        // The whole ray's transmittance left, as `Refined::jumps`.
+        let mut left = x.mul(self.r.t_in, x.sub(x.splat(1.0), self.acc));
         if let Some(len) = len {
             left = x.mul(left, len);
         }
