@@ -337,6 +337,57 @@ fn bricks_behind_their_front_render_the_defaults_of_the_whole_volume() {
     assert_within(&cases);
 }
 
+/// Behind a front, the packet walk still renders the scalar walk's parts bit for bit (each
+/// lane's termination opacity and transmittance in front are the scalar ray's).
+#[test]
+fn packets_behind_a_front_equal_the_scalar_walk() {
+    let vol = common::engine();
+    let tf = preset("semi", &VolumeStats::of(&vol)).unwrap();
+    let cut = Bricked::new(&vol, &[2], Settings::default().sample_step());
+    let (w, h) = (64, 48);
+    // A front that leaves every transmittance from 1 down to 0 (and the termination
+    // opacity's neighbourhood).
+    let front: Vec<f32> = (0..w * h).map(|i| 1.0 - (i % 97) as f32 / 96.0).collect();
+    let mut paths = vec![vge_render::Simd::Scalar];
+    if is_x86_feature_detected!("avx512f") {
+        paths.push(vge_render::Simd::Avx512);
+    }
+    if is_x86_feature_detected!("avx2") {
+        paths.push(vge_render::Simd::Avx2);
+    }
+    for integrator in [Integrator::Refined, Integrator::Rectangle] {
+        for (view, cam) in cameras(&vol) {
+            for (b, r) in cut.bricks.iter().enumerate() {
+                let bits: Vec<Vec<u32>> = paths
+                    .iter()
+                    .map(|&simd| {
+                        let s = Settings {
+                            simd,
+                            integrator,
+                            ..Settings::default()
+                        };
+                        let f = r.render_parts_behind(
+                            &r.prepare(&tf, &s),
+                            &cam,
+                            w,
+                            h,
+                            &s,
+                            Some(&front),
+                        );
+                        f.parts.iter().flatten().map(|v| v.to_bits()).collect()
+                    })
+                    .collect();
+                for (p, got) in paths.iter().zip(&bits).skip(1) {
+                    assert!(
+                        got == &bits[0],
+                        "{integrator} {view} brick {b}: {p:?} differs"
+                    );
+                }
+            }
+        }
+    }
+}
+
 /// The defaults with every brick on its own (`--termination local`): a brick's rays do not know
 /// the opacity in front of the brick, so they refine as if nothing were in front (more, never
 /// less) and stop on their own. So the bricks' picture is not the whole volume's to the bit:
