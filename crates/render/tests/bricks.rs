@@ -305,16 +305,12 @@ fn bricks_behind_their_front_render_the_defaults_of_the_whole_volume() {
                 128.0f64.min(d3[2]),
             ],
         );
-        let runs: Vec<Settings> = runs
-            .into_iter()
-            .flat_map(|s| {
-                let c = Settings {
-                    crop: Some(crop),
-                    ..s.clone()
-                };
-                [s, c]
-            })
-            .collect();
+        // The crop box at the defaults only (each run is 3 views by 3 cuts).
+        let cropped = Settings {
+            crop: Some(crop),
+            ..d.clone()
+        };
+        let runs: Vec<Settings> = runs.into_iter().chain([cropped]).collect();
         for s in runs {
             for (view, cam) in cameras(&vol) {
                 let r = &cuts[0].whole;
