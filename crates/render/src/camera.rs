@@ -491,8 +491,8 @@ impl RayGen {
     }
 
     /// Where world point `p` lies in the image: the (fractional) pixel coordinates `(x, y)`
-    /// whose ray ([`RayGen::ray`], between pixel centres) passes through it; `None` when it is not in front of
-    /// the eye (perspective).
+    /// whose ray ([`RayGen::ray`], between pixel centres) passes through it; `None` when it is
+    /// not in front of the eye (perspective).
     pub fn project(&self, p: [f64; 3]) -> Option<(f64, f64)> {
         let v = sub(p, self.eye);
         let z = dot(v, self.fwd);

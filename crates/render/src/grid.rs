@@ -24,10 +24,18 @@ pub enum Format {
     F32,
 }
 
+impl Format {
+    /// True when the gradient lanes are in units of a per-grid gradient unit (multiplied in
+    /// after the trilinear interpolation).
+    pub const fn scaled(self) -> bool {
+        matches!(self, Format::Packed16)
+    }
+}
+
 /// One voxel's value and gradient in the grid's storage type.
 pub trait Word: Copy + Default + Send + Sync + 'static {
     /// Lane 0: the value (in sample units); lanes 1-3: the gradient per voxel step, in units of
-    /// the grid's gradient unit when [`Word::SCALED`] (else in sample units).
+    /// the grid's gradient unit when [`Format::scaled`] (else in sample units).
     fn unpack(self) -> F4;
     /// The two words `pair[0]` and `pair[1]` (x neighbours, adjacent in memory) at once.
     #[inline(always)]
@@ -38,9 +46,6 @@ pub trait Word: Copy + Default + Send + Sync + 'static {
     fn pack(v: f32, g: [f32; 3]) -> Self;
     /// The lanes' layout, for the packet walk.
     const FORMAT: Format;
-    /// True when the gradient lanes are in units of a per-grid gradient unit (multiplied in
-    /// after the trilinear interpolation).
-    const SCALED: bool = false;
 }
 
 impl Word for [i8; 4] {
@@ -147,7 +152,6 @@ pub(crate) fn encode_gradient(g: [f32; 3]) -> u32 {
 
 impl Word for Packed16 {
     const FORMAT: Format = Format::Packed16;
-    const SCALED: bool = true;
     #[inline(always)]
     fn unpack(self) -> F4 {
         let v = i16::from_le_bytes([self.0[0], self.0[1]]) as i32;
@@ -406,7 +410,7 @@ pub struct SampleGrid<W: Word, L: Layout> {
     /// Upper bound for a cell index along each axis (cells - 1).
     max_cell: [usize; 3],
     max_cell_f: [f32; 3],
-    /// What one gradient unit of a [`Word::SCALED`] word is in sample units (1 otherwise).
+    /// What one gradient unit of a [`Format::scaled`] word is in sample units (1 otherwise).
     unit: f32,
 }
 
@@ -515,7 +519,7 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
         let x01 = c4.lerp(c5, fx);
         let x11 = c6.lerp(c7, fx);
         let mut s = x00.lerp(x10, fy).lerp(x01.lerp(x11, fy), fz).to_array();
-        if W::SCALED {
+        if W::FORMAT.scaled() {
             for g in &mut s[1..] {
                 *g *= self.unit;
             }
@@ -523,7 +527,7 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
         s
     }
 
-    /// What one gradient unit of the words is in sample units (1 unless [`Word::SCALED`]).
+    /// What one gradient unit of the words is in sample units (1 unless [`Format::scaled`]).
     pub(crate) fn gradient_unit(&self) -> f32 {
         self.unit
     }
@@ -588,7 +592,11 @@ fn build<W: Word, L: Layout, T: Voxel>(
     // A one-voxel-thin axis is stored twice so every cell has its 8 corners.
     let stored = dims.map(|n| n.max(2));
     let layout = L::new(stored);
-    let unit = if W::SCALED { gradient_unit(range) } else { 1.0 };
+    let unit = if W::FORMAT.scaled() {
+        gradient_unit(range)
+    } else {
+        1.0
+    };
     let mut words = vec![W::default(); layout.word_count()];
     words
         .par_chunks_mut(4096)
@@ -598,7 +606,14 @@ fn build<W: Word, L: Layout, T: Voxel>(
                 let [x, y, z] = layout.voxel_of(chunk * 4096 + j);
                 let [x, y, z] = [x.min(dims[0] - 1), y.min(dims[1] - 1), z.min(dims[2] - 1)];
                 let (s, g) = gradients(v, dims, shift, range, [x, y, z]);
-                *w = W::pack(s, if W::SCALED { g.map(|c| c / unit) } else { g });
+                *w = W::pack(
+                    s,
+                    if W::FORMAT.scaled() {
+                        g.map(|c| c / unit)
+                    } else {
+                        g
+                    },
+                );
             }
         });
     let max_cell = stored.map(|n| n - 2);

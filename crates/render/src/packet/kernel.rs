@@ -453,7 +453,7 @@ fn sample_cube<S: Isa>(
         let x11 = lerp(x, q[6], q[7], fr[0]);
         *o = lerp(x, lerp(x, x00, x10, fr[1]), lerp(x, x01, x11, fr[1]), fr[2]);
     }
-    if f.format == Format::Packed16 {
+    if f.format.scaled() {
         // Gradient units to sample units, after the interpolation as `SampleGrid::sample_base`.
         let unit = x.splat(f.unit);
         for g in &mut out[1..] {
