@@ -99,27 +99,45 @@ fn distributed_pictures_equal_the_single_process() {
         ("average", vec!["--mode", "average"]),
         ("iso", vec!["--mode", "iso", "--iso", "120"]),
     ];
-    for (name, extra) in &cases {
-        let single = dir.path().join(format!("{name}-1p.png"));
-        let mut args = vec!["render", "--out", s(&single)];
-        args.extend(base);
-        args.extend(extra.iter().copied());
-        ok(&vge(&args), name);
-        for n in 1..=4 {
-            let out = dir.path().join(format!("{name}-{n}.png"));
-            let mut args = vec!["render", "--distributed", "--out", s(&out)];
-            args.extend(base);
-            args.extend(extra.iter().copied());
+    let ranks: Vec<(usize, Vec<&str>)> = (1..=4)
+        .map(|n| {
             let sched = if n == 4 { "binary-swap" } else { "radix-k" };
-            args.extend(["--compositing", sched]);
-            ok(&mpirun(n, &args), &format!("{name} on {n} ranks"));
-            let (e, max) = compare(&out, &single);
-            assert!(
-                e <= 0.05 && max <= 1.0,
-                "{name} on {n} ranks: E_rel {e} %, max {max} steps"
-            );
-        }
+            (n, vec!["--compositing", sched])
+        })
+        .collect();
+    for (name, extra) in &cases {
+        let mut args = base.to_vec();
+        args.extend(extra.iter().copied());
+        assert_ranks_equal_one_process(dir.path(), name, &args, &ranks);
     }
+}
+
+/// Renders `args` in one process, then on each `(n, more)` of `ranks` (`n` ranks with the
+/// options `more` added), and asserts every distributed picture within an 8-bit step and
+/// E_rel 0.05 % of the single process's; the single process's picture.
+fn assert_ranks_equal_one_process(
+    dir: &Path,
+    name: &str,
+    args: &[&str],
+    ranks: &[(usize, Vec<&str>)],
+) -> PathBuf {
+    let single = dir.join(format!("{name}-single.png"));
+    let mut one = vec!["render", "--out", s(&single)];
+    one.extend(args);
+    ok(&vge(&one), name);
+    for (n, more) in ranks {
+        let out = dir.join(format!("{name}-d{n}.png"));
+        let mut dist = vec!["render", "--distributed", "--out", s(&out)];
+        dist.extend(args);
+        dist.extend(more.iter().copied());
+        ok(&mpirun(*n, &dist), &format!("{name} on {n} ranks"));
+        let (e, max) = compare(&out, &single);
+        assert!(
+            e <= 0.05 && max <= 1.0,
+            "{name} on {n} ranks: E_rel {e} %, max {max} steps"
+        );
+    }
+    single
 }
 
 /// At the defaults (refinement, early termination; `--termination global`) each rank takes the
@@ -142,30 +160,23 @@ fn distributed_defaults_equal_the_single_process() {
         ("inside", vec!["--zoom", "12", "--azimuth", "30"]),
         ("crop", vec!["--crop", "30,0,20,200,180,128"]),
     ];
+    let ranks = [(2, vec![]), (3, vec![]), (4, vec![])];
+    let mut singles = Vec::new();
     for (name, extra) in &views {
-        let single = p(&format!("{name}-single.png"));
-        let mut args = vec!["render", "--out", s(&single)];
-        args.extend(size);
+        let mut args = size.to_vec();
         args.extend(extra.iter().copied());
-        ok(&vge(&args), name);
-        for n in [2, 3, 4] {
-            let out = p(&format!("{name}-d{n}.png"));
-            let mut args = vec!["render", "--distributed", "--out", s(&out)];
-            args.extend(size);
-            args.extend(extra.iter().copied());
-            ok(&mpirun(n, &args), &format!("{name} on {n} ranks"));
-            let (e, max) = compare(&out, &single);
-            assert!(
-                e <= 0.05 && max <= 1.0,
-                "{name} on {n} ranks: E_rel {e} %, max {max} steps"
-            );
-        }
+        singles.push(assert_ranks_equal_one_process(
+            dir.path(),
+            name,
+            &args,
+            &ranks,
+        ));
     }
-    let (single, reference) = (p("perspective-single.png"), p("reference.png"));
+    let (single, reference) = (&singles[0], p("reference.png"));
     let mut args = vec!["render", "--reference", "--out", s(&reference)];
     args.extend(size);
     ok(&vge(&args), "reference");
-    let (e1, _) = compare(&single, &reference);
+    let (e1, _) = compare(single, &reference);
     for n in [2, 4] {
         let out = p(&format!("local{n}.png"));
         let mut args = vec![

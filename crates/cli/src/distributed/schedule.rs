@@ -289,6 +289,20 @@ mod tests {
             .collect()
     }
 
+    /// `rank` run on `n` ranks, each a thread; their results in rank order.
+    fn on_threads<T: Send>(n: usize, rank: impl Fn(Threads) -> T + Sync) -> Vec<T> {
+        std::thread::scope(|s| {
+            let hs: Vec<_> = world(n)
+                .into_iter()
+                .map(|ex| {
+                    let rank = &rank;
+                    s.spawn(move || rank(ex))
+                })
+                .collect();
+            hs.into_iter().map(|h| h.join().unwrap()).collect()
+        })
+    }
+
     /// Each rank waits for the ranks in front that overlap it on screen and gets the product of
     /// their transparencies; ranks side by side wait for nobody.
     #[test]
@@ -315,26 +329,14 @@ mod tests {
             Depth::new(1, &order, &feet).front,
             vec![(2, [2, 5, 1, 2]), (0, [2, 4, 1, 3])]
         );
-        let ranks = world(4);
-        let got = std::thread::scope(|s| {
-            let hs: Vec<_> = ranks
-                .into_iter()
-                .map(|ex| {
-                    let (order, feet) = (&order, &feet);
-                    s.spawn(move || {
-                        let d = Depth::new(ex.rank, order, feet);
-                        let t = d.receive(&ex, (w, h));
-                        let parts: Vec<Part> = (0..w * h)
-                            .map(|i| [0.0, 0.0, 0.0, alpha(ex.rank, i % w, i / w)])
-                            .collect();
-                        d.send(&ex, &parts, w);
-                        t
-                    })
-                })
+        let got = on_threads(4, |ex| {
+            let d = Depth::new(ex.rank, &order, &feet);
+            let t = d.receive(&ex, (w, h));
+            let parts: Vec<Part> = (0..w * h)
+                .map(|i| [0.0, 0.0, 0.0, alpha(ex.rank, i % w, i / w)])
                 .collect();
-            hs.into_iter()
-                .map(|h| h.join().unwrap())
-                .collect::<Vec<_>>()
+            d.send(&ex, &parts, w);
+            t
         });
         // Inside each brick's own rectangle (outside it the brick puts nothing in).
         for (b, t) in got.iter().enumerate() {
@@ -376,21 +378,9 @@ mod tests {
                     merge(Mode::Composite, 2.0, w, &part(b, i));
                 }
             }
-            let ranks = world(n);
-            let got = std::thread::scope(|s| {
-                let hs: Vec<_> = ranks
-                    .into_iter()
-                    .map(|ex| {
-                        let (order, factors) = (&order, &factors);
-                        s.spawn(move || {
-                            let mine: Vec<Part> = (0..npix).map(|i| part(ex.rank, i)).collect();
-                            composite(&ex, mine, order, factors, (Mode::Composite, 2.0))
-                        })
-                    })
-                    .collect();
-                hs.into_iter()
-                    .map(|h| h.join().unwrap())
-                    .collect::<Vec<_>>()
+            let got = on_threads(n, |ex| {
+                let mine: Vec<Part> = (0..npix).map(|i| part(ex.rank, i)).collect();
+                composite(&ex, mine, &order, &factors, (Mode::Composite, 2.0))
             });
             let image = got[0].0.clone().expect("rank 0 gathers");
             for (g, w) in image.iter().zip(&want) {
