@@ -82,14 +82,17 @@ fn cthead_dicom_is_the_raw_cthead_in_hounsfield_units() {
     // Slice k by ascending position is CThead.(113-k): CThead.1, the crown, lies highest (superior
     // is +z in the patient frame). The random file names say nothing about order.
     let slice = 256 * 256;
-    let first_bad = hu.chunks_exact(slice).enumerate().find_map(|(k, dicom_slice)| {
-        let raw_slice = &stored[(112 - k) * slice..][..slice];
-        let at = dicom_slice
-            .iter()
-            .zip(raw_slice)
-            .position(|(&h, &s)| h as i32 != s as i32 - 1024)?;
-        Some((k, at))
-    });
+    let first_bad = hu
+        .chunks_exact(slice)
+        .enumerate()
+        .find_map(|(k, dicom_slice)| {
+            let raw_slice = &stored[(112 - k) * slice..][..slice];
+            let at = dicom_slice
+                .iter()
+                .zip(raw_slice)
+                .position(|(&h, &s)| h as i32 != s as i32 - 1024)?;
+            Some((k, at))
+        });
     assert_eq!(first_bad, None, "first differing (slice, voxel in slice)");
 }
 

@@ -517,6 +517,57 @@ impl Isa for Avx512 {
     }
 }
 
+/// `vblendvps`: `b` where `m`'s lane has its sign bit set, `a` elsewhere, as an instruction the
+/// compiler cannot see through. A visible blend whose result is stored where `a` was loaded from
+/// (a packet's lane state in memory) is folded by LLVM 21 and later into a masked store
+/// (`vmaskmovps`), which AMD's cores before Zen 4 run in microcode: ~10 cycles against ~1 for
+/// the load, blend and store (62 of them in `packets_avx2` cost a third of an AVX2 frame).
+///
+/// # Safety
+/// The CPU must have AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn blendv(m: __m256, a: __m256, b: __m256) -> __m256 {
+    let r: __m256;
+    // SAFETY: the CPU has AVX (this function's contract); the instruction reads the three
+    // registers and writes the fourth, touching neither memory nor flags.
+    unsafe {
+        std::arch::asm!(
+            "vblendvps {r}, {a}, {b}, {m}",
+            r = lateout(ymm_reg) r,
+            a = in(ymm_reg) a,
+            b = in(ymm_reg) b,
+            m = in(ymm_reg) m,
+            options(pure, nomem, nostack, preserves_flags),
+        );
+    }
+    r
+}
+
+/// `vblendvpd`, as [`blendv`] for f64 lanes.
+///
+/// # Safety
+/// The CPU must have AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn blendv_pd(m: __m256d, a: __m256d, b: __m256d) -> __m256d {
+    let r: __m256d;
+    // SAFETY: as `blendv`.
+    unsafe {
+        std::arch::asm!(
+            "vblendvpd {r}, {a}, {b}, {m}",
+            r = lateout(ymm_reg) r,
+            a = in(ymm_reg) a,
+            b = in(ymm_reg) b,
+            m = in(ymm_reg) m,
+            options(pure, nomem, nostack, preserves_flags),
+        );
+    }
+    r
+}
+
 #[cfg(target_arch = "x86_64")]
 impl Avx2 {
     /// All-ones lanes as a float mask, for blends.
@@ -670,13 +721,13 @@ impl Isa for Avx2 {
     fn add_on(self, m: __m256i, a: __m256, b: __m256) -> __m256 {
         // SAFETY: the CPU has the features: a value of this type exists only when `detect`
         // found them.
-        unsafe { _mm256_blendv_ps(a, _mm256_add_ps(a, b), Self::fm(m)) }
+        unsafe { blendv(Self::fm(m), a, _mm256_add_ps(a, b)) }
     }
     #[inline(always)]
     fn blend(self, m: __m256i, a: __m256, b: __m256) -> __m256 {
         // SAFETY: the CPU has the features: a value of this type exists only when `detect`
         // found them.
-        unsafe { _mm256_blendv_ps(a, b, Self::fm(m)) }
+        unsafe { blendv(Self::fm(m), a, b) }
     }
     #[inline(always)]
     fn to_f(self, a: __m256i) -> __m256 {
@@ -822,8 +873,9 @@ impl Isa for Avx2 {
     #[inline(always)]
     fn blend_i(self, m: __m256i, a: __m256i, b: __m256i) -> __m256i {
         // SAFETY: the CPU has the features: a value of this type exists only when `detect`
-        // found them.
-        unsafe { _mm256_blendv_epi8(a, b, m) }
+        // found them. The mask's lanes are all ones or all zeros, so a blend by their sign
+        // bits is the byte blend.
+        unsafe { Self::im(blendv(Self::fm(m), Self::fm(a), Self::fm(b))) }
     }
     #[inline(always)]
     fn zero_d(self) -> __m256d {
@@ -841,8 +893,8 @@ impl Isa for Avx2 {
             let m0 = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm256_castsi256_si128(m)));
             let m1 = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm256_extracti128_si256::<1>(m)));
             [
-                _mm256_blendv_pd(acc[0], _mm256_add_pd(acc[0], lo), m0),
-                _mm256_blendv_pd(acc[1], _mm256_add_pd(acc[1], hi), m1),
+                blendv_pd(m0, acc[0], _mm256_add_pd(acc[0], lo)),
+                blendv_pd(m1, acc[1], _mm256_add_pd(acc[1], hi)),
             ]
         }
     }
