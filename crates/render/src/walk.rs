@@ -337,13 +337,17 @@ impl std::ops::AddAssign for Counts {
 /// margin absorbs float rounding in the positions, so leaping can never skip a visible cell.
 pub(crate) const LEAP_MARGIN: f32 = 1e-3;
 
+/// The longest leap, in lattice steps: far more than any ray has (at most 64 steps a voxel), and
+/// small enough for a signed 32-bit conversion (the packet walk's).
+pub(crate) const LEAP_MAX: f32 = 1.0e9;
+
 /// `ceil` for non-negative x without a libm call (x86-64's baseline has no rounding instruction).
 // max/min rather than clamp: they map NaN to the bound instead of propagating it.
 #[allow(clippy::manual_clamp)]
 #[inline(always)]
 fn ceil_u32(x: f32) -> u32 {
-    let x = x.max(0.0).min(4.0e9);
-    // SAFETY: x is finite and in 0..4e9, which fits u32.
+    let x = x.max(0.0).min(LEAP_MAX);
+    // SAFETY: x is finite and in 0..=LEAP_MAX, which fits u32.
     let t = unsafe { x.to_int_unchecked::<u32>() };
     t + ((t as f32) < x) as u32
 }

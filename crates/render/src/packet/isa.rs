@@ -1,7 +1,7 @@
 //! The vector instructions the packet walk is written in, as one trait with two instruction
 //! sets behind it: AVX-512F (16 lanes, masks in mask registers) and AVX2 (8 lanes, masks as
 //! all-ones lanes). Every operation is the IEEE operation the scalar walk does, lane by lane:
-//! where AVX2 lacks an instruction (unsigned compares and conversions) it is built from exact
+//! where AVX2 lacks an instruction (unsigned compares) it is built from exact
 //! steps, so both give the scalar walk's bits.
 //!
 //! A value of an `Isa` type is proof that the CPU has its features: it is made only by
@@ -61,14 +61,10 @@ pub(crate) trait Isa: Copy {
     fn blend(self, m: Self::M, a: Self::F, b: Self::F) -> Self::F;
     /// i32 to f32.
     fn to_f(self, a: Self::I) -> Self::F;
-    /// u32 to f32, correctly rounded.
-    fn to_f_u(self, a: Self::I) -> Self::F;
     /// The lanes' bits as f32.
     fn bits_f(self, a: Self::I) -> Self::F;
     /// f32 to i32, truncating (the lanes are in i32's range).
     fn trunc_i(self, a: Self::F) -> Self::I;
-    /// f32 to u32, truncating (the lanes are in 0..=4e9).
-    fn trunc_u(self, a: Self::F) -> Self::I;
 
     fn splat_i(self, x: i32) -> Self::I;
     fn add_i(self, a: Self::I, b: Self::I) -> Self::I;
@@ -86,6 +82,8 @@ pub(crate) trait Isa: Copy {
     fn sar_by(self, a: Self::I, n: Self::I) -> Self::I;
     /// Signed `a >= b`.
     fn ge_i(self, a: Self::I, b: Self::I) -> Self::M;
+    /// Signed `a > b`.
+    fn gt_i(self, a: Self::I, b: Self::I) -> Self::M;
     /// Unsigned comparisons and maximum.
     fn le_u(self, a: Self::I, b: Self::I) -> Self::M;
     fn lt_u(self, a: Self::I, b: Self::I) -> Self::M;
@@ -287,12 +285,6 @@ impl Isa for Avx512 {
         unsafe { _mm512_cvtepi32_ps(a) }
     }
     #[inline(always)]
-    fn to_f_u(self, a: __m512i) -> __m512 {
-        // SAFETY: the CPU has the features: a value of this type exists only when `detect`
-        // found them.
-        unsafe { _mm512_cvtepu32_ps(a) }
-    }
-    #[inline(always)]
     fn bits_f(self, a: __m512i) -> __m512 {
         // SAFETY: the CPU has the features: a value of this type exists only when `detect`
         // found them.
@@ -303,12 +295,6 @@ impl Isa for Avx512 {
         // SAFETY: the CPU has the features: a value of this type exists only when `detect`
         // found them.
         unsafe { _mm512_cvttps_epi32(a) }
-    }
-    #[inline(always)]
-    fn trunc_u(self, a: __m512) -> __m512i {
-        // SAFETY: the CPU has the features: a value of this type exists only when `detect`
-        // found them.
-        unsafe { _mm512_cvttps_epu32(a) }
     }
     #[inline(always)]
     fn splat_i(self, x: i32) -> __m512i {
@@ -369,6 +355,12 @@ impl Isa for Avx512 {
         // SAFETY: the CPU has the features: a value of this type exists only when `detect`
         // found them.
         unsafe { _mm512_srlv_epi32(a, n) }
+    }
+    #[inline(always)]
+    fn gt_i(self, a: __m512i, b: __m512i) -> __mmask16 {
+        // SAFETY: the CPU has the features: a value of this type exists only when `detect`
+        // found them.
+        unsafe { _mm512_cmpgt_epi32_mask(a, b) }
     }
     #[inline(always)]
     fn ge_i(self, a: __m512i, b: __m512i) -> __mmask16 {
@@ -736,21 +728,6 @@ impl Isa for Avx2 {
         unsafe { _mm256_cvtepi32_ps(a) }
     }
     #[inline(always)]
-    fn to_f_u(self, a: __m256i) -> __m256 {
-        // hi * 65536 and lo are exact in f32 (16 bits each), so their sum is rounded once: the
-        // SAFETY: the CPU has the features: a value of this type exists only when `detect`
-        // found them.
-        // correctly rounded u32 -> f32.
-        unsafe {
-            let lo = _mm256_and_si256(a, _mm256_set1_epi32(0xFFFF));
-            let hi = _mm256_srli_epi32::<16>(a);
-            _mm256_add_ps(
-                _mm256_mul_ps(_mm256_cvtepi32_ps(hi), _mm256_set1_ps(65536.0)),
-                _mm256_cvtepi32_ps(lo),
-            )
-        }
-    }
-    #[inline(always)]
     fn bits_f(self, a: __m256i) -> __m256 {
         // SAFETY: the CPU has the features: a value of this type exists only when `detect`
         // found them.
@@ -761,21 +738,6 @@ impl Isa for Avx2 {
         // SAFETY: the CPU has the features: a value of this type exists only when `detect`
         // found them.
         unsafe { _mm256_cvttps_epi32(a) }
-    }
-    #[inline(always)]
-    fn trunc_u(self, a: __m256) -> __m256i {
-        // Lanes at or past 2^31 are truncated less 2^31 (exact: such floats are multiples of
-        // SAFETY: the CPU has the features: a value of this type exists only when `detect`
-        // found them.
-        // 256), and 2^31 is added back.
-        unsafe {
-            let two31 = _mm256_set1_ps(2_147_483_648.0);
-            let big = _mm256_cmp_ps::<_CMP_GE_OQ>(a, two31);
-            let low = _mm256_blendv_ps(a, _mm256_sub_ps(a, two31), big);
-            let t = _mm256_cvttps_epi32(low);
-            let top = _mm256_and_si256(Self::im(big), _mm256_set1_epi32(i32::MIN));
-            _mm256_add_epi32(t, top)
-        }
     }
     #[inline(always)]
     fn splat_i(self, x: i32) -> __m256i {
@@ -836,6 +798,12 @@ impl Isa for Avx2 {
         // SAFETY: the CPU has the features: a value of this type exists only when `detect`
         // found them.
         unsafe { _mm256_srlv_epi32(a, n) }
+    }
+    #[inline(always)]
+    fn gt_i(self, a: __m256i, b: __m256i) -> __m256i {
+        // SAFETY: the CPU has the features: a value of this type exists only when `detect`
+        // found them.
+        unsafe { _mm256_cmpgt_epi32(a, b) }
     }
     #[inline(always)]
     fn ge_i(self, a: __m256i, b: __m256i) -> __m256i {

@@ -7,7 +7,7 @@ use super::{BUNDLE_RAYS, PacketFrame, PacketWork};
 use crate::grid::{APRON, BRICK, BRICK_CELLS, BRICK_SHIFT, BRICK_WORDS, Format};
 use crate::rays::BundleRays;
 use crate::shade::SPEC_BINS;
-use crate::walk::LEAP_MARGIN;
+use crate::walk::{LEAP_MARGIN, LEAP_MAX};
 
 mod refine;
 
@@ -100,9 +100,6 @@ struct Packet<S: Isa> {
     sum: [S::D; 2],
     /// Visits, samples, leaps and terminations per lane.
     counts: [S::I; 4],
-    /// Refinement below one step: each lane's open interval and its place in the interval it
-    /// refines.
-    rf: Refine<S>,
     steps: u32,
     locates: u32,
 }
@@ -128,7 +125,6 @@ impl<S: Isa> Packet<S> {
             acc: z,
             sum: [x.zero_d(); 2],
             counts: [zi; 4],
-            rf: Refine::new(x),
             steps: 0,
             locates: 0,
         }
@@ -141,16 +137,28 @@ impl<S: Isa> Packet<S> {
 
     /// One round: the lanes still looking for their next sample locate it (leap, step over an
     /// empty cell, or stop at a cell to sample; rays past their end die), then the lanes that
-    /// have one sample, shade and composite it (and may terminate).
+    /// have one sample, shade and composite it (and may terminate). `rf` is the packet's
+    /// refinement, when the frame refines.
     #[inline(always)]
-    fn round(&mut self, x: S, f: &PacketFrame<'_>, maxc: &[S::F; 3]) {
+    fn round(
+        &mut self,
+        x: S,
+        f: &PacketFrame<'_>,
+        maxc: &[S::F; 3],
+        mut rf: Option<&mut Refine<S>>,
+    ) {
         let ones = x.splat_i(1);
-        let looking = x.andnot(x.andnot(self.live, self.ready), self.rf.busy());
+        let mut looking = x.andnot(self.live, self.ready);
+        if let Some(rf) = rf.as_deref() {
+            looking = x.andnot(looking, rf.busy());
+        }
         if x.bits(looking) != 0 {
             let inside = x.and(looking, x.le_u(self.k, self.r.k_last));
             let leaving = x.andnot(looking, inside);
-            if f.refine.is_some() && x.bits(leaving) != 0 {
-                self.refine_end(x, leaving);
+            if let Some(rf) = rf.as_deref_mut()
+                && x.bits(leaving) != 0
+            {
+                self.refine_end(x, leaving, rf);
             }
             self.live = x.andnot(self.live, leaving);
             if x.bits(inside) != 0 {
@@ -164,8 +172,10 @@ impl<S: Isa> Packet<S> {
                         leap_or_skip(x, f, b, l3, self.k, inside, self.r.leap_scale, c[2]);
                 }
                 let passed = x.andnot(inside, here);
-                if f.refine.is_some() && x.bits(passed) != 0 {
-                    self.refine_leap(x, f, passed);
+                if let Some(rf) = rf.as_deref_mut()
+                    && x.bits(passed) != 0
+                {
+                    self.refine_leap(x, f, passed, rf);
                 }
                 self.word = x.blend_i(here, self.word, w);
                 for (v, n) in self.fr.iter_mut().zip(f3) {
@@ -174,11 +184,11 @@ impl<S: Isa> Packet<S> {
                 self.ready = x.or(self.ready, here);
             }
         }
-        if f.refine.is_some() {
-            if x.bits(x.or(self.ready, self.rf.waiting())) != 0 {
-                self.sample_refined(x, f, maxc);
+        if let Some(rf) = rf {
+            if x.bits(x.or(self.ready, rf.waiting())) != 0 {
+                self.sample_refined(x, f, maxc, rf);
             }
-            self.advance(x, f);
+            self.advance(x, f, rf);
         } else if x.bits(self.ready) != 0 {
             if f.project {
                 self.project(x, f);
@@ -294,11 +304,21 @@ fn packets<S: Isa>(
     for (i, p) in ps.iter_mut().enumerate().take(rays.n.div_ceil(S::LANES)) {
         *p = Some(Packet::new(x, f, rays, i * S::LANES));
     }
+    // The refinement state, only when the frame refines (a third of a packet's state).
+    let mut rfs = if f.refine.is_some() {
+        Some([Refine::new(x); MAX_PACKETS])
+    } else {
+        None
+    };
     loop {
         let mut any = false;
-        for p in ps.iter_mut().flatten() {
+        for (i, p) in ps.iter_mut().enumerate() {
+            let Some(p) = p else { continue };
             if p.is_live(x) {
-                p.round(x, f, &maxc);
+                match &mut rfs {
+                    Some(rfs) => p.round(x, f, &maxc, Some(&mut rfs[i])),
+                    None => p.round(x, f, &maxc, None),
+                }
                 any = true;
             }
         }
@@ -417,23 +437,26 @@ fn locate_at<S: Isa>(
 }
 
 /// The cube's corner offsets from its first word (Bricked: x, y, z neighbours at 1, APRON,
-/// APRON²), after checking that every sampling lane's cube lies inside the grid's words: the
-/// gathers rest on it.
-#[inline(always)]
-fn cube_corners<S: Isa>(x: S, f: &PacketFrame<'_>, word: S::I, sample: S::M) -> [i32; 8] {
+/// APRON²).
+pub(super) const CORNERS: [i32; 8] = {
     let (sy, sz) = (APRON as i32, (APRON * APRON) as i32);
-    let corners = [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1];
-    let word_count = (f.words.len() / f.word_bytes) as i32;
-    let last = x.add_i(word, x.splat_i(corners[7]));
+    [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1]
+};
+
+/// Checks that every sampling lane's cube lies inside the grid's words (its first word below
+/// `PacketFrame::cube_limit`): the gathers rest on it.
+#[inline(always)]
+fn check_cube<S: Isa>(x: S, f: &PacketFrame<'_>, word: S::I, sample: S::M) {
     assert!(
-        x.bits(x.and(sample, x.ge_i(last, x.splat_i(word_count)))) == 0,
+        x.bits(x.and(sample, x.ge_i(word, x.splat_i(f.cube_limit)))) == 0,
         "cube outside the grid"
     );
-    corners
 }
 
 /// The trilinear value and gradient (`SampleGrid::sample_base`) of each sampling lane's cube at
-/// fraction `fr`.
+/// fraction `fr`: each x pair of corners is read and interpolated along x at once, the y pairs
+/// of a z plane along y, then the planes along z (the scalar order of operations, with few
+/// vectors live at a time).
 #[inline(always)]
 fn sample_cube<S: Isa>(
     x: S,
@@ -442,16 +465,12 @@ fn sample_cube<S: Isa>(
     fr: [S::F; 3],
     sample: S::M,
 ) -> [S::F; 4] {
-    let corners = cube_corners(x, f, word, sample);
-    let cube = fetch_cube(x, f, word, &corners, sample);
-    // Trilinear, lane by lane as SampleGrid::sample_base.
-    let mut out = [x.splat(0.0); 4];
-    for (o, q) in out.iter_mut().zip(&cube) {
-        let x00 = lerp(x, q[0], q[1], fr[0]);
-        let x10 = lerp(x, q[2], q[3], fr[0]);
-        let x01 = lerp(x, q[4], q[5], fr[0]);
-        let x11 = lerp(x, q[6], q[7], fr[0]);
-        *o = lerp(x, lerp(x, x00, x10, fr[1]), lerp(x, x01, x11, fr[1]), fr[2]);
+    check_cube(x, f, word, sample);
+    let p0 = z_plane(x, f, word, 0, fr, sample);
+    let p1 = z_plane(x, f, word, 1, fr, sample);
+    let mut out = p0;
+    for c in 0..4 {
+        out[c] = lerp(x, p0[c], p1[c], fr[2]);
     }
     if f.format.scaled() {
         // Gradient units to sample units, after the interpolation as `SampleGrid::sample_base`.
@@ -472,15 +491,15 @@ fn sample_value<S: Isa>(
     fr: [S::F; 3],
     sample: S::M,
 ) -> S::F {
-    let corners = cube_corners(x, f, word, sample);
+    check_cube(x, f, word, sample);
     let base = f.words.as_ptr();
     let mut q = [x.splat(0.0); 8];
-    for (q, &o) in q.iter_mut().zip(&corners) {
+    for (q, &o) in q.iter_mut().zip(&CORNERS) {
         let idx = x.add_i(word, x.splat_i(o));
         *q = match f.format {
             Format::I8 => {
-                // SAFETY: idx <= word + corners[7] < word_count on the masked lanes
-                // (`cube_corners`), and each word is one dword of `words`.
+                // SAFETY: idx <= word + CORNERS[7] < word_count on the masked lanes
+                // (`check_cube`), and each word is one dword of `words`.
                 let w = unsafe { x.gather_i(base, idx, sample) };
                 x.to_f(x.sar::<24>(x.shl::<24>(w)))
             }
@@ -499,62 +518,81 @@ fn sample_value<S: Isa>(
     lerp(x, lerp(x, x00, x10, fr[1]), lerp(x, x01, x11, fr[1]), fr[2])
 }
 
-/// The 8 corners' value and gradient lanes (value, g0, g1, g2; a Packed16 gradient in gradient
-/// units). The words are read as qwords: an 8-bit word's x neighbour is the next dword, so one
-/// qword holds both x corners; a Packed16 pair (10 bytes) is a qword and a dword. Half the
-/// loads of dword gathers.
+/// The cube's z plane `z` (0 or 1) interpolated along x and y at fractions `fr`.
 #[inline(always)]
-fn fetch_cube<S: Isa>(
+fn z_plane<S: Isa>(
     x: S,
     f: &PacketFrame<'_>,
     word: S::I,
-    corners: &[i32; 8],
-    mask: S::M,
-) -> [[S::F; 8]; 4] {
-    let mut out = [[x.splat(0.0); 8]; 4];
-    let base = f.words.as_ptr();
-    // Sign-extend each byte or half of a dword (the same values as i8/i16 -> i32 -> f32).
-    if f.format == Format::I8 {
-        for j in 0..4 {
-            let idx = x.add_i(word, x.splat_i(corners[2 * j]));
-            // SAFETY: `cube_corners` asserted word + corners[7] < word_count on the masked lanes;
-            // the qword at 4 * idx ends with the word idx + 1 <= word + corners[7], inside
-            // `words`.
-            let (a, b) = unsafe { x.gather_q::<4>(base, idx, mask) };
-            for (k, w) in [(2 * j, a), (2 * j + 1, b)] {
-                out[0][k] = x.to_f(x.sar::<24>(x.shl::<24>(w)));
-                out[1][k] = x.to_f(x.sar::<24>(x.shl::<16>(w)));
-                out[2][k] = x.to_f(x.sar::<24>(x.shl::<8>(w)));
-                out[3][k] = x.to_f(x.sar::<24>(w));
-            }
-        }
-    } else {
-        for j in 0..4 {
-            let idx = x.add_i(word, x.splat_i(corners[2 * j]));
-            let at = x.add_i(x.shl::<2>(idx), idx);
-            // SAFETY: `cube_corners` asserted word + corners[7] < word_count on the masked lanes,
-            // so the pair idx, idx + 1 (bytes 5 * idx .. 5 * idx + 10) lies inside `words`; the
-            // qword reads bytes 0-7 of it and the dword bytes 6-9.
-            let (lo, hi) = unsafe { x.gather_q::<1>(base, at, mask) };
-            // SAFETY: as above: bytes 5 * idx + 6 ..= 5 * idx + 9 are the pair's last four.
-            let tail = unsafe { x.gather_b(base, x.add_i(at, x.splat_i(6)), mask) };
-            // lo = bytes 0-3 (value 0, gradient 0's low 16 bits), hi = bytes 4-7 (gradient 0's
-            // high byte, value 1, gradient 1's low byte), tail = bytes 6-9 (gradient 1 in 8-31).
-            let g0 = x.add_i(x.shr::<16>(lo), x.shr::<8>(x.shl::<24>(hi)));
-            let g1 = x.shr::<8>(tail);
-            for (k, v, g) in [
-                (2 * j, x.sar::<16>(x.shl::<16>(lo)), g0),
-                (2 * j + 1, x.sar::<16>(x.shl::<8>(hi)), g1),
-            ] {
-                out[0][k] = x.to_f(v);
-                let [a, b, c] = decode_gradient(x, g);
-                out[1][k] = a;
-                out[2][k] = b;
-                out[3][k] = c;
-            }
-        }
+    z: usize,
+    fr: [S::F; 3],
+    sample: S::M,
+) -> [S::F; 4] {
+    let row0 = x_pair(x, f, word, CORNERS[4 * z], fr[0], sample);
+    let row1 = x_pair(x, f, word, CORNERS[4 * z + 2], fr[0], sample);
+    let mut p = row0;
+    for c in 0..4 {
+        p[c] = lerp(x, row0[c], row1[c], fr[1]);
     }
-    out
+    p
+}
+
+/// Byte `c` of each lane's dword, sign-extended (the same value as i8 -> i32 -> f32).
+#[inline(always)]
+fn byte<S: Isa>(x: S, w: S::I, c: usize) -> S::F {
+    match c {
+        0 => x.to_f(x.sar::<24>(x.shl::<24>(w))),
+        1 => x.to_f(x.sar::<24>(x.shl::<16>(w))),
+        2 => x.to_f(x.sar::<24>(x.shl::<8>(w))),
+        _ => x.to_f(x.sar::<24>(w)),
+    }
+}
+
+/// The x pair of corners at `offset` from each lane's first word, interpolated along x at
+/// fraction `fx`: value, g0, g1, g2 (a Packed16 gradient in gradient units). The words are read
+/// as qwords: an 8-bit word's x neighbour is the next dword, so one qword holds both corners; a
+/// Packed16 pair (10 bytes) is a qword and a dword. Half the loads of dword gathers.
+#[inline(always)]
+fn x_pair<S: Isa>(
+    x: S,
+    f: &PacketFrame<'_>,
+    word: S::I,
+    offset: i32,
+    fx: S::F,
+    mask: S::M,
+) -> [S::F; 4] {
+    let base = f.words.as_ptr();
+    let idx = x.add_i(word, x.splat_i(offset));
+    if f.format == Format::I8 {
+        // SAFETY: `check_cube` asserted that word + CORNERS[7] < word_count on the masked lanes;
+        // the qword at 4 * idx ends with the word idx + 1 <= word + CORNERS[7], inside `words`.
+        let (a, b) = unsafe { x.gather_q::<4>(base, idx, mask) };
+        let mut out = [x.splat(0.0); 4];
+        for (c, o) in out.iter_mut().enumerate() {
+            *o = lerp(x, byte(x, a, c), byte(x, b, c), fx);
+        }
+        out
+    } else {
+        let at = x.add_i(x.shl::<2>(idx), idx);
+        // SAFETY: `check_cube` asserted word + CORNERS[7] < word_count on the masked lanes, so
+        // the pair idx, idx + 1 (bytes 5 * idx .. 5 * idx + 10) lies inside `words`; the qword
+        // reads bytes 0-7 of it and the dword bytes 6-9.
+        let (lo, hi) = unsafe { x.gather_q::<1>(base, at, mask) };
+        // SAFETY: as above: bytes 5 * idx + 6 ..= 5 * idx + 9 are the pair's last four.
+        let tail = unsafe { x.gather_b(base, x.add_i(at, x.splat_i(6)), mask) };
+        // lo = bytes 0-3 (value 0, gradient 0's low 16 bits), hi = bytes 4-7 (gradient 0's
+        // high byte, value 1, gradient 1's low byte), tail = bytes 6-9 (gradient 1 in 8-31).
+        let g0 = decode_gradient(x, x.add_i(x.shr::<16>(lo), x.shr::<8>(x.shl::<24>(hi))));
+        let g1 = decode_gradient(x, x.shr::<8>(tail));
+        let v0 = x.to_f(x.sar::<16>(x.shl::<16>(lo)));
+        let v1 = x.to_f(x.sar::<16>(x.shl::<8>(hi)));
+        [
+            lerp(x, v0, v1, fx),
+            lerp(x, g0[0], g1[0], fx),
+            lerp(x, g0[1], g1[1], fx),
+            lerp(x, g0[2], g1[2], fx),
+        ]
+    }
 }
 
 /// `grid::decode_gradient_i` on each lane: three 7-bit mantissas times 2^e, as integers (each
@@ -586,7 +624,8 @@ fn classify<S: Isa>(
         x.mul(x.sub(v, x.splat(f.lo)), x.splat(f.scale)),
         x.splat(0.5),
     );
-    let bin = x.trunc_u(x.min(x.max(v, zero), x.splat(f.top)));
+    // top < 2^24: the signed truncation is the scalar's `as usize`.
+    let bin = x.trunc_i(x.min(x.max(v, zero), x.splat(f.top)));
     let quad = x.shl::<2>(bin);
     let rgba = f.rgba.as_ptr().cast::<u8>();
     // The entry as two qwords, (r, g) and (b, a): half the loads of four dword gathers.
@@ -604,9 +643,14 @@ fn classify<S: Isa>(
 }
 
 /// The walk's leap (walk.rs, `Walker::step`): the larger of the block and the cell distance's
-/// reach (near visible blocks the cell's alone);
-/// leap to the lattice point past the proven-empty radius, or step over an empty cell without
-/// reading its cube. Returns the lattice points, the leap counts and the lanes that sample here.
+/// reach (near visible blocks the cell's alone); leap to the lattice point past the proven-empty
+/// radius, or step over an empty cell without reading its cube. Returns the lattice points, the
+/// leap counts and the lanes that sample here.
+///
+/// The cell's distance is read first, the block's only for the lanes whose cell is empty: a
+/// visible cell's block is visible (the block map is the coarse map of the same cells), so
+/// there the walk's reach is the cell's, below one, and the lane samples. Where every lane's
+/// cell is visible (inside material) nothing more is done.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn leap_or_skip<S: Isa>(
@@ -623,34 +667,38 @@ fn leap_or_skip<S: Isa>(
         return (k, leaps, live);
     };
     let (zero, one, ones) = (x.splat(0.0), x.splat(1.0), x.splat_i(1));
-    let brick = x.splat_i(BRICK as i32);
-    // SAFETY: every lane's cell is within the grid's cells (locate clamps), so its brick index
-    // b is below bricks.product() = blocks.len() (PacketFrame::new copied the block map of a
-    // Medium that checked it).
-    let nb = unsafe { x.gather_i(blocks.as_ptr().cast(), b, live) };
-    let far = x.andnot(x.mask(u32::MAX), x.lt_u(nb, x.splat_i(2)));
+    const { assert!(BRICK == 16 && BRICK_CELLS == 4096, "the cell index shifts") };
     let cell = x.add_i(
-        x.mul_i(b, x.splat_i(BRICK_CELLS as i32)),
-        x.add_i(l3[0], x.mul_i(brick, x.add_i(l3[1], x.mul_i(brick, l3[2])))),
+        x.shl::<12>(b),
+        x.add_i(l3[0], x.shl::<4>(x.add_i(l3[1], x.shl::<4>(l3[2])))),
     );
     // The cell's byte, read as the aligned dword holding it: the map's length is a multiple of
-    // 4, so the dword is inside it. Read for every lane (not only near visible blocks): it does
-    // not wait for the block's, and it may reach further.
+    // 4, so the dword is inside it.
     let dword = x.shr::<2>(cell);
     // SAFETY: cell < cell_count (Layout's contract) = the map's length (checked by Medium), a
     // multiple of 4 (PacketFrame::new), so dword * 4 + 3 is inside `cells`.
     let raw = unsafe { x.gather_i(cells.as_ptr(), dword, live) };
     let shift = x.shl::<3>(x.and_i(cell, x.splat_i(3)));
     let cd = x.and_i(x.shr_by(raw, shift), x.splat_i(0xFF));
-    let reach_block = x.mul(x.splat(BRICK as f32), x.to_f_u(x.add_i(nb, x.splat_i(-1))));
-    let reach_cell = x.sub(x.to_f_u(cd), one);
+    // Distances are bytes: signed compares and conversions are exact.
+    let empty = x.and(live, x.gt_i(cd, x.splat_i(0)));
+    if x.bits(empty) == 0 {
+        return (k, leaps, live);
+    }
+    // SAFETY: every lane's cell is within the grid's cells (locate clamps), so its brick index
+    // b is below bricks.product() = blocks.len() (PacketFrame::new copied the block map of a
+    // Medium that checked it).
+    let nb = unsafe { x.gather_i(blocks.as_ptr().cast(), b, empty) };
+    let far = x.gt_i(nb, ones);
+    let reach_block = x.mul(x.splat(BRICK as f32), x.to_f(x.add_i(nb, x.splat_i(-1))));
+    let reach_cell = x.sub(x.to_f(cd), one);
     let reach = x.blend(far, reach_cell, x.max(reach_block, reach_cell));
     // Leap: m = ceil((reach - margin) * leap_scale).max(1) lattice steps.
-    let leapable = x.and(live, x.ge(reach, one));
+    let leapable = x.and(empty, x.ge(reach, one));
     let v = x.mul(x.sub(reach, x.splat(LEAP_MARGIN)), leap_scale);
-    let v = x.min(x.max(v, zero), x.splat(4.0e9));
-    let tr = x.trunc_u(v);
-    let up = x.lt(x.to_f_u(tr), v);
+    let v = x.min(x.max(v, zero), x.splat(LEAP_MAX));
+    let tr = x.trunc_i(v);
+    let up = x.lt(x.to_f(tr), v);
     let m = x.max_u(x.add_on_i(up, tr, ones), ones);
     // k.saturating_add(m)
     let sum = x.add_i(k, m);
@@ -698,7 +746,7 @@ fn gradient_opacity<S: Isa>(
     // (mag * scale + 0.5) as usize, at most the last entry: mag >= 0 (a square root of a
     // non-negative value), so the clamp before truncating is the clamp after it.
     let i = x.add(x.mul(mag, x.splat(g.scale)), x.splat(0.5));
-    let i = x.trunc_u(x.min(i, x.splat((g.factors.len() - 1) as f32)));
+    let i = x.trunc_i(x.min(i, x.splat((g.factors.len() - 1) as f32)));
     // SAFETY: i <= factors.len() - 1 (the clamp above), and bin < sigma.len() (classify's
     // bins are below the table's length, which sigma shares).
     let (factor, sigma) = unsafe {

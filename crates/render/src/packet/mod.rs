@@ -113,8 +113,9 @@ pub(crate) struct PacketFrame<'a> {
     words: &'a [u8],
     /// How the words hold their lanes: [`Format::I8`] or [`Format::Packed16`].
     format: Format,
-    /// Bytes per word (4 or 5).
-    word_bytes: usize,
+    /// One past the largest first word of a cube that lies inside the grid: the word count less
+    /// the offset of a cube's last corner.
+    cube_limit: i32,
     /// The grid's gradient unit (`SampleGrid::gradient_unit`), multiplied into scaled words'
     /// interpolated gradients.
     unit: f32,
@@ -192,7 +193,7 @@ impl<'a> PacketFrame<'a> {
             path,
             words,
             format: W::FORMAT,
-            word_bytes: std::mem::size_of::<W>(),
+            cube_limit: (words.len() / std::mem::size_of::<W>()) as i32 - kernel::CORNERS[7],
             unit: grid.gradient_unit(),
             bricks,
             max_cell: grid.max_cell_f(),

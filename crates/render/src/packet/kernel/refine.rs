@@ -134,6 +134,14 @@ pub(super) struct Refine<S: Isa> {
     r2: EndV<S>,
 }
 
+impl<S: Isa> Clone for Refine<S> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<S: Isa> Copy for Refine<S> {}
+
 impl<S: Isa> Refine<S> {
     /// No lane has an interval.
     #[inline(always)]
@@ -175,16 +183,19 @@ impl<S: Isa> Packet<S> {
     /// before (open, or entered from a leap: transparent there) and opens its own; a midpoint
     /// halves its lane's node.
     #[inline(always)]
-    pub(super) fn sample_refined(&mut self, x: S, f: &PacketFrame<'_>, maxc: &[S::F; 3]) {
+    pub(super) fn sample_refined(
+        &mut self,
+        x: S,
+        f: &PacketFrame<'_>,
+        maxc: &[S::F; 3],
+        rf: &mut Refine<S>,
+    ) {
         let lattice = self.take_ready(x);
-        let sub = self.rf.wait;
+        let sub = rf.wait;
         let (mut word, mut fr) = (self.word, self.fr);
         if x.bits(sub) != 0 {
-            let half = x.shr::<1>(self.rf.w);
-            let mid = x.add(
-                self.rf.a0,
-                x.mul(x.to_f(x.add_i(self.rf.j, half)), x.splat(0.125)),
-            );
+            let half = x.shr::<1>(rf.w);
+            let mid = x.add(rf.a0, x.mul(x.to_f(x.add_i(rf.j, half)), x.splat(0.125)));
             let (w2, f2, _, _) = locate_at(x, f, &self.r, mid, maxc);
             word = x.blend_i(sub, word, w2);
             for (v, n) in fr.iter_mut().zip(f2) {
@@ -195,7 +206,6 @@ impl<S: Isa> Packet<S> {
         let e = end_at(x, f, &self.r, word, fr, x.or(lattice, sub));
         if x.bits(sub) != 0 {
             // Halve: the node's right end is kept for its right half; the midpoint ends the left.
-            let rf = &mut self.rf;
             let w = rf.w;
             let at8 = x.and(sub, x.ge_i(w, x.splat_i(8)));
             let at4 = x.andnot(x.and(sub, x.ge_i(w, x.splat_i(4))), at8);
@@ -210,12 +220,11 @@ impl<S: Isa> Packet<S> {
         if x.bits(lattice) != 0 {
             let kf = x.to_f(self.k);
             // The ray's first sample closes nothing (k >= k_first: `le` is equality).
-            let first = x.andnot(x.le_u(self.k, self.r.k_first), self.rf.open);
+            let first = x.andnot(x.le_u(self.k, self.r.k_first), rf.open);
             let closing = x.andnot(lattice, first);
-            let near = EndV::zero(x).blend(x, self.rf.open, self.rf.near);
+            let near = EndV::zero(x).blend(x, rf.open, rf.near);
             self.k = x.add_on_i(lattice, self.k, x.splat_i(1));
-            self.start(x, f, closing, x.sub(kf, x.splat(1.0)), near, e);
-            let rf = &mut self.rf;
+            self.start(x, f, rf, closing, x.sub(kf, x.splat(1.0)), near, e);
             rf.near = rf.near.blend(x, lattice, e);
             rf.open_k = x.blend(lattice, rf.open_k, kf);
             rf.open = x.or(rf.open, lattice);
@@ -225,30 +234,46 @@ impl<S: Isa> Packet<S> {
     /// The lanes of `passed` leapt or stepped over an empty cell: their open interval ends
     /// transparent at the lattice point after its sample.
     #[inline(always)]
-    pub(super) fn refine_leap(&mut self, x: S, f: &PacketFrame<'_>, passed: S::M) {
-        let closing = x.and(passed, self.rf.open);
-        let (near, a) = (self.rf.near, self.rf.open_k);
-        self.start(x, f, closing, a, near, EndV::zero(x));
-        self.rf.open = x.andnot(self.rf.open, passed);
+    pub(super) fn refine_leap(
+        &mut self,
+        x: S,
+        f: &PacketFrame<'_>,
+        passed: S::M,
+        rf: &mut Refine<S>,
+    ) {
+        let closing = x.and(passed, rf.open);
+        let (near, a) = (rf.near, rf.open_k);
+        self.start(x, f, rf, closing, a, near, EndV::zero(x));
+        rf.open = x.andnot(rf.open, passed);
     }
 
     /// The lanes of `leaving` passed their last lattice point: the last sample stands for one
     /// step, as in the rectangle rule (`Refined::end`; no termination is counted), unless the
     /// lane's ray goes on into another brick (its tail closed the last interval).
     #[inline(always)]
-    pub(super) fn refine_end(&mut self, x: S, leaving: S::M) {
-        let near = self.rf.near;
-        let ending = x.andnot(x.and(leaving, self.rf.open), self.r.tail);
+    pub(super) fn refine_end(&mut self, x: S, leaving: S::M, rf: &mut Refine<S>) {
+        let near = rf.near;
+        let ending = x.andnot(x.and(leaving, rf.open), self.r.tail);
         let m = x.and(ending, x.gt(near.alpha, x.splat(0.0)));
         self.composite(x, m, near.alpha, near.rgb);
-        self.rf.open = x.andnot(self.rf.open, leaving);
+        rf.open = x.andnot(rf.open, leaving);
     }
 
     /// The lanes of `m` close the interval from lattice coordinate `a` to `a + 1` with ends
     /// `ea` and `eb`: composited at once where it does not jump, refined from the next round
     /// where it does.
     #[inline(always)]
-    fn start(&mut self, x: S, f: &PacketFrame<'_>, m: S::M, a: S::F, ea: EndV<S>, eb: EndV<S>) {
+    #[allow(clippy::too_many_arguments)]
+    fn start(
+        &mut self,
+        x: S,
+        f: &PacketFrame<'_>,
+        rf: &mut Refine<S>,
+        m: S::M,
+        a: S::F,
+        ea: EndV<S>,
+        eb: EndV<S>,
+    ) {
         let Some(tolerance) = f.refine else {
             return;
         };
@@ -259,10 +284,9 @@ impl<S: Isa> Packet<S> {
         let flat = x.andnot(m, jump);
         if x.bits(flat) != 0 {
             let stop = self.trapezoid(x, flat, &ea, &eb, None);
-            self.terminate(x, stop);
+            self.terminate(x, stop, rf);
         }
         if x.bits(jump) != 0 {
-            let rf = &mut self.rf;
             rf.on = x.or(rf.on, jump);
             rf.a0 = x.blend(jump, rf.a0, a);
             rf.j = x.blend_i(jump, rf.j, x.splat_i(0));
@@ -276,24 +300,23 @@ impl<S: Isa> Packet<S> {
     /// node whose ends do not jump (or that is one eighth long) and move to the next, until a
     /// node must be halved (its midpoint is the lane's next sample) or the interval is done.
     #[inline(always)]
-    pub(super) fn advance(&mut self, x: S, f: &PacketFrame<'_>) {
+    pub(super) fn advance(&mut self, x: S, f: &PacketFrame<'_>, rf: &mut Refine<S>) {
         let Some(tolerance) = f.refine else {
             return;
         };
-        let mut decide = x.andnot(self.rf.on, self.rf.wait);
+        let mut decide = x.andnot(rf.on, rf.wait);
         while x.bits(decide) != 0 {
-            let (ea, eb) = (self.rf.ea, self.rf.eb);
-            let long = x.and(decide, x.ge_i(self.rf.w, x.splat_i(2)));
-            let len = x.mul(x.to_f(self.rf.w), x.splat(0.125));
+            let (ea, eb) = (rf.ea, rf.eb);
+            let long = x.and(decide, x.ge_i(rf.w, x.splat_i(2)));
+            let len = x.mul(x.to_f(rf.w), x.splat(0.125));
             let halve = self.jumps(x, tolerance, long, &ea, &eb, Some(len));
-            self.rf.wait = x.or(self.rf.wait, halve);
+            rf.wait = x.or(rf.wait, halve);
             let leaf = x.andnot(decide, halve);
             if x.bits(leaf) == 0 {
                 break;
             }
             let stop = self.trapezoid(x, leaf, &ea, &eb, Some(len));
-            self.terminate(x, stop);
-            let rf = &mut self.rf;
+            self.terminate(x, stop, rf);
             rf.on = x.andnot(rf.on, stop);
             let go = x.andnot(leaf, stop);
             rf.ea = rf.ea.blend(x, go, eb);
@@ -320,11 +343,11 @@ impl<S: Isa> Packet<S> {
 
     /// The lanes of `stop` terminated: counted, and out of the walk.
     #[inline(always)]
-    fn terminate(&mut self, x: S, stop: S::M) {
+    fn terminate(&mut self, x: S, stop: S::M, rf: &mut Refine<S>) {
         if x.bits(stop) != 0 {
             self.counts[3] = x.add_on_i(stop, self.counts[3], x.splat_i(1));
             self.live = x.andnot(self.live, stop);
-            self.rf.on = x.andnot(self.rf.on, stop);
+            rf.on = x.andnot(rf.on, stop);
         }
     }
 
