@@ -66,6 +66,17 @@ impl<S: Isa> EndV<S> {
         }
     }
 
+    /// `b` on the lanes of `m`, `self` elsewhere, read and written only when `m` has a lane
+    /// (the ends live in memory: a blend is ten loads and five stores).
+    #[inline(always)]
+    pub(super) fn blend_some(self, x: S, m: S::M, b: Self) -> Self {
+        if x.bits(m) == 0 {
+            self
+        } else {
+            self.blend(x, m, b)
+        }
+    }
+
     /// The opacity-weighted colour the criterion compares: `[α, αr, αg, αb]`.
     #[inline(always)]
     fn seen(&self, x: S) -> [S::F; 4] {
@@ -210,9 +221,9 @@ impl<S: Isa> Packet<S> {
             let at8 = x.and(sub, x.ge_i(w, x.splat_i(8)));
             let at4 = x.andnot(x.and(sub, x.ge_i(w, x.splat_i(4))), at8);
             let at2 = x.andnot(x.andnot(sub, at8), at4);
-            rf.r8 = rf.r8.blend(x, at8, rf.eb);
-            rf.r4 = rf.r4.blend(x, at4, rf.eb);
-            rf.r2 = rf.r2.blend(x, at2, rf.eb);
+            rf.r8 = rf.r8.blend_some(x, at8, rf.eb);
+            rf.r4 = rf.r4.blend_some(x, at4, rf.eb);
+            rf.r2 = rf.r2.blend_some(x, at2, rf.eb);
             rf.eb = rf.eb.blend(x, sub, e);
             rf.w = x.blend_i(sub, w, x.shr::<1>(w));
             rf.wait = x.andnot(rf.wait, sub);
@@ -222,7 +233,11 @@ impl<S: Isa> Packet<S> {
             // The ray's first sample closes nothing (k >= k_first: `le` is equality).
             let first = x.andnot(x.le_u(self.k, self.r.k_first), rf.open);
             let closing = x.andnot(lattice, first);
-            let near = EndV::zero(x).blend(x, rf.open, rf.near);
+            let near = if x.bits(x.andnot(lattice, rf.open)) == 0 {
+                rf.near
+            } else {
+                EndV::zero(x).blend(x, rf.open, rf.near)
+            };
             self.k = x.add_on_i(lattice, self.k, x.splat_i(1));
             self.start(x, f, rf, closing, x.sub(kf, x.splat(1.0)), near, e);
             rf.near = rf.near.blend(x, lattice, e);
@@ -287,7 +302,10 @@ impl<S: Isa> Packet<S> {
             self.terminate(x, stop, rf);
         }
         if x.bits(jump) != 0 {
+            // The root jumps (as `advance` would find again: its length is one step), so its
+            // midpoint is the lane's next sample.
             rf.on = x.or(rf.on, jump);
+            rf.wait = x.or(rf.wait, jump);
             rf.a0 = x.blend(jump, rf.a0, a);
             rf.j = x.blend_i(jump, rf.j, x.splat_i(0));
             rf.w = x.blend_i(jump, rf.w, x.splat_i(8));
@@ -309,9 +327,12 @@ impl<S: Isa> Packet<S> {
             let (ea, eb) = (rf.ea, rf.eb);
             let long = x.and(decide, x.ge_i(rf.w, x.splat_i(2)));
             let len = x.mul(x.to_f(rf.w), x.splat(0.125));
-            let halve = self.jumps(x, tolerance, long, &ea, &eb, Some(len));
-            rf.wait = x.or(rf.wait, halve);
-            let leaf = x.andnot(decide, halve);
+            let mut leaf = decide;
+            if x.bits(long) != 0 {
+                let halve = self.jumps(x, tolerance, long, &ea, &eb, Some(len));
+                rf.wait = x.or(rf.wait, halve);
+                leaf = x.andnot(decide, halve);
+            }
             if x.bits(leaf) == 0 {
                 break;
             }
@@ -333,9 +354,9 @@ impl<S: Isa> Packet<S> {
             let w4 = x.ge_i(low, x.splat_i(4));
             let w2 = x.andnot(x.ge_i(low, x.splat_i(2)), w4);
             let w1 = x.andnot(x.andnot(next, w4), w2);
-            rf.eb = rf.eb.blend(x, x.and(next, w4), rf.r8);
-            rf.eb = rf.eb.blend(x, x.and(next, w2), rf.r4);
-            rf.eb = rf.eb.blend(x, w1, rf.r2);
+            rf.eb = rf.eb.blend_some(x, x.and(next, w4), rf.r8);
+            rf.eb = rf.eb.blend_some(x, x.and(next, w2), rf.r4);
+            rf.eb = rf.eb.blend_some(x, w1, rf.r2);
             rf.w = x.blend_i(next, rf.w, low);
             decide = next;
         }
