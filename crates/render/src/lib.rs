@@ -44,6 +44,7 @@ mod prepare;
 mod rays;
 mod refine;
 mod renderer;
+mod seed;
 mod settings;
 mod shade;
 mod simd;

@@ -235,8 +235,8 @@ impl Renderer {
     }
 
     /// A distance map's seed: 0 for the cells where `test(lowest, highest)` of their corners'
-    /// table bins, 255 elsewhere, made from the grid two voxel slices at a time (the renderer
-    /// keeps no per-cell ranges: a TF's mask is made from the grid itself).
+    /// table bins, 255 elsewhere, made from the grid itself (the renderer keeps no per-cell
+    /// ranges): integer words brick by brick (seed.rs), float words two voxel slices at a time.
     pub(crate) fn seed(&self, test: impl Fn(usize, usize) -> bool + Sync) -> Vec<u8> {
         fn seed<L: Layout>(
             g: &AnyGrid<L>,
@@ -246,6 +246,9 @@ impl Renderer {
             vge_accel::seed_from_slices(g.dims(), |z, out| g.slice_bins(d, z, out), test)
         }
         match &self.grid {
+            // Integer words: from the bricks and a table of every value's bin (seed.rs).
+            Grids::Bricked(AnyGrid::I8(g)) => crate::seed::seed(g, &self.domain, test),
+            Grids::Bricked(AnyGrid::I16(g)) => crate::seed::seed(g, &self.domain, test),
             Grids::Bricked(g) => seed(g, &self.domain, test),
             Grids::Linear(g) => seed(g, &self.domain, test),
         }
