@@ -131,6 +131,38 @@ impl Renderer {
         }
     }
 
+    /// `p` made for step `s.step` instead of its own, without building its maps again: the
+    /// tables for the new step, the emptiness and distance maps as they are. `None` when the
+    /// maps would differ: another TF or mode, adaptive steps (their codes depend on the step),
+    /// or a table whose visible bins are not the same at the new step (an opacity that rounds
+    /// to zero at one step and not at the other).
+    pub fn restep(&self, p: &Prepared, tf: &TransferFunction, s: &Settings) -> Option<Prepared> {
+        if p.tf != *tf || p.mode != s.mode || s.adaptive() || p.codes.is_some() {
+            return None;
+        }
+        if p.cells.is_some() != (s.leaps() && matches!(s.mode, Mode::Composite | Mode::Iso(_))) {
+            return None;
+        }
+        let lut = Lut::new(tf, self.domain, s.step);
+        if !lut.same_visibility(&p.lut) {
+            return None;
+        }
+        Some(Prepared {
+            lut,
+            unit_lut: p.unit_lut.clone(),
+            cells: p.cells.clone(),
+            blocks: p.blocks.clone(),
+            codes: None,
+            cell_codes: None,
+            encode_ms: 0.0,
+            mask_ms: 0.0,
+            distance_ms: 0.0,
+            tf: tf.clone(),
+            mode: s.mode,
+            step: s.step,
+        })
+    }
+
     /// True if `p` was prepared for this transfer function and these settings.
     pub fn is_prepared_for(&self, p: &Prepared, tf: &TransferFunction, s: &Settings) -> bool {
         let leap = s.leaps();

@@ -131,3 +131,49 @@ fn identical_bytes_with_1_2_and_8_threads() {
         assert!(images[0] == images[2], "1 and 8 threads differ");
     }
 }
+
+/// The maps of one step serve another (the viewer's previews at twice the step): restepped,
+/// they render what maps prepared for that step render, bit for bit; and a TF whose visible
+/// bins change with the step is refused.
+#[test]
+fn restepped_maps_render_as_maps_prepared_for_the_step() {
+    let vol = common::engine();
+    let stats = VolumeStats::of(&vol);
+    let r = Renderer::new(&vol);
+    let cam = Camera::orbit(vol.geometry(), &Orbit::default());
+    for name in ["semi", "opaque"] {
+        let tf = preset(name, &stats).unwrap();
+        for mode in [Mode::Composite, Mode::Iso(150.0)] {
+            let base = Settings {
+                mode,
+                ..Settings::default()
+            };
+            let p = r.prepare(&tf, &base);
+            let twice = Settings {
+                step: 2.0 * base.step,
+                integrator: Integrator::Rectangle,
+                ..base.clone()
+            };
+            let q = r.restep(&p, &tf, &twice).expect("the same visible bins");
+            assert!(r.is_prepared_for(&q, &tf, &twice));
+            let fresh = r.prepare(&tf, &twice);
+            let (a, b) = (
+                r.render(&q, &cam, 48, 40, &twice).image,
+                r.render(&fresh, &cam, 48, 40, &twice).image,
+            );
+            assert_eq!(bits(&a.rgb), bits(&b.rgb), "{name} {mode:?}");
+        }
+    }
+    // Adaptive steps' codes depend on the step: never restepped.
+    let tf = preset("semi", &stats).unwrap();
+    let adaptive = Settings {
+        accel: Accel::Adaptive,
+        ..Settings::default()
+    };
+    let p = r.prepare(&tf, &adaptive);
+    let twice = Settings {
+        step: 2.0 * adaptive.step,
+        ..adaptive.clone()
+    };
+    assert!(r.restep(&p, &tf, &twice).is_none());
+}

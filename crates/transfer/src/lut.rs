@@ -209,6 +209,12 @@ impl Lut {
         self.visible[hi + 1] > self.visible[lo]
     }
 
+    /// True when `other` has visible opacity in exactly the bins this table has (so the same
+    /// emptiness maps serve both: a table of the same TF at another step, say).
+    pub fn same_visibility(&self, other: &Lut) -> bool {
+        self.domain == other.domain && self.visible == other.visible
+    }
+
     /// True if the TF modulates opacity by gradient magnitude.
     pub fn has_gradient_opacity(&self) -> bool {
         !self.grad.is_empty()

@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use eframe::egui::{self, Color32, Key, Pos2, Rect, TextureOptions, Vec2};
-use vge_render::{Image, Renderer};
+use vge_render::{Image, Integrator, Renderer};
 use vge_transfer::VolumeStats;
 use vge_volume::{Histogram, Volume};
 
@@ -101,14 +101,16 @@ impl Rate {
     }
 }
 
-/// Which frame: the state's generation, the size, and whether at full quality. What was posted
-/// to the worker and what is shown are both keyed so.
+/// Which frame: the state's generation, the size, whether at full quality, and whether a
+/// preview while the view moves. What was posted to the worker and what is shown are both keyed
+/// so.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct FrameKey {
     generation: u64,
     width: usize,
     height: usize,
     full_quality: bool,
+    preview: bool,
 }
 
 impl FrameKey {
@@ -118,6 +120,7 @@ impl FrameKey {
             width: d.image.width,
             height: d.image.height,
             full_quality: d.full,
+            preview: d.preview,
         }
     }
 }
@@ -254,10 +257,20 @@ impl App {
     }
 
     fn request(&self, key: FrameKey) -> Result<Request, String> {
-        let settings = self
+        let mut settings = self
             .s
             .render
             .settings_with_window(self.vol.volume.min_spacing(), &self.vol.fine)?;
+        // Level of detail's first rungs: while the view moves, the rectangle rule (2-3x faster
+        // than refinement below one step, which the frame at rest does) at twice the step (as
+        // VTK's interactive sample distance), before the image shrinks.
+        if key.preview {
+            if settings.integrator == Integrator::Refined {
+                settings.integrator = Integrator::Rectangle;
+            }
+            let longest = vge_render::MAX_STEP_VOXELS * self.vol.volume.min_spacing();
+            settings.step = (settings.step * 2.0).min(longest);
+        }
         let camera = self.s.camera.camera(self.vol.volume.geometry());
         Ok(Request {
             generation: key.generation,
@@ -269,16 +282,18 @@ impl App {
             width: key.width.max(1),
             height: key.height.max(1),
             full: key.full_quality,
+            preview: key.preview,
         })
     }
 
     /// Posts a frame of the current state if it is not already on its way.
-    fn post(&mut self, width: usize, height: usize, full_quality: bool) {
+    fn post(&mut self, width: usize, height: usize, full_quality: bool, preview: bool) {
         let key = FrameKey {
             generation: self.generation,
             width,
             height,
             full_quality,
+            preview,
         };
         if self.posted == Some(key) {
             return;
@@ -512,7 +527,7 @@ impl App {
     fn post_for_now(&mut self, fw: usize, fh: usize) {
         if let Some(shot) = &mut self.screenshot {
             if shot.generation == self.generation {
-                self.post(fw, fh, true);
+                self.post(fw, fh, true, false);
             } else {
                 // The state moved on since the key press: shoot what is shown now.
                 shot.generation = self.generation;
@@ -523,9 +538,10 @@ impl App {
                 ((fw as f32 * s) as usize).max(MIN_EDGE),
                 ((fh as f32 * s) as usize).max(MIN_EDGE),
                 false,
+                true,
             );
         } else {
-            self.post(fw, fh, false);
+            self.post(fw, fh, false, false);
         }
     }
 

@@ -28,6 +28,8 @@ pub struct Request {
     pub height: usize,
     /// A full-quality frame (rendered only with the final maps).
     pub full: bool,
+    /// A preview while the view moves (level of detail).
+    pub preview: bool,
 }
 
 /// A finished frame.
@@ -43,6 +45,8 @@ pub struct Done {
     /// The last map rebuild: distance map and step codes, ms.
     pub maps_ms: Option<(f64, f64)>,
     pub full: bool,
+    /// The request's [`Request::preview`].
+    pub preview: bool,
 }
 
 /// The key of what a [`Prepared`] depends on.
@@ -57,6 +61,15 @@ struct MapKey {
 }
 
 impl MapKey {
+    /// The same maps but for the step (whose tables differ, not its emptiness maps).
+    fn same_but_step(&self, o: &MapKey) -> bool {
+        self.volume == o.volume
+            && self.tf == o.tf
+            && self.mode == o.mode
+            && self.accel == o.accel
+            && self.epsilon == o.epsilon
+    }
+
     fn of(r: &Request) -> MapKey {
         MapKey {
             volume: r.volume_id,
@@ -131,6 +144,8 @@ impl Drop for Worker {
 fn run(shared: Arc<(Mutex<Slot>, Condvar)>, wake: Wake) {
     let (m, c) = &*shared;
     let mut ready: Option<(MapKey, Arc<Prepared>)> = None;
+    // The ready maps made for another step (the previews' while the view moves).
+    let mut restepped: Option<(MapKey, Arc<Prepared>)> = None;
     // The last request rendered in the safe mode: rendered again when its maps arrive.
     let mut safe_last: Option<Request> = None;
     let mut maps_ms = None;
@@ -155,10 +170,19 @@ fn run(shared: Arc<(Mutex<Slot>, Condvar)>, wake: Wake) {
             continue;
         };
         let key = MapKey::of(&r);
-        let mut prep = match &ready {
-            Some((k, p)) if *k == key => Some(p.clone()),
+        let mut prep = match (&ready, &restepped) {
+            (Some((k, p)), _) | (_, Some((k, p))) if *k == key => Some(p.clone()),
             _ => None,
         };
+        if prep.is_none()
+            && let Some((k, p)) = &ready
+            && k.same_but_step(&key)
+            && let Some(q) = r.renderer.restep(p, &r.tf, &r.settings)
+        {
+            let q = Arc::new(q);
+            restepped = Some((key.clone(), q.clone()));
+            prep = Some(q);
+        }
         if prep.is_none() && !building {
             m.lock().expect("render slot").building = true;
             let (ren, tf, s) = (r.renderer.clone(), r.tf.clone(), r.settings.clone());
@@ -249,6 +273,7 @@ fn render(
         safe,
         maps_ms,
         full: r.full,
+        preview: r.preview,
     }
 }
 
@@ -297,6 +322,7 @@ mod tests {
             width: 48,
             height: 40,
             full,
+            preview: false,
         };
         let expected = {
             let p = ren.prepare(&tf, &settings);
