@@ -64,23 +64,23 @@ fn every_simd_path_writes_the_same_bytes() {
     assert_eq!(json(&scalar)["packet_rays"], 0);
     let (auto, auto_png) = render("auto");
     let auto = json(&auto);
-    for (simd, feature, name) in [
-        ("avx512", is_x86_feature_detected!("avx512f"), "AVX-512"),
-        ("avx2", is_x86_feature_detected!("avx2"), "AVX2"),
-    ] {
-        let (forced, png) = render(simd);
-        if feature {
+    for path in vge_render::Simd::PACKETS {
+        let simd = path.to_string();
+        let (forced, png) = render(&simd);
+        if path.is_available() {
             assert_eq!(json(&forced)["packet_rays"], 61 * 47, "{simd}");
             assert_eq!(
                 std::fs::read(&png).unwrap(),
                 std::fs::read(&scalar_png).unwrap()
             );
         } else {
+            let feature = path.missing_feature().expect("a path this CPU lacks");
+            eprintln!("the {simd} packet path is refused here: this CPU lacks {feature}");
             assert_ne!(forced.code, 0);
-            assert!(forced.stderr.contains(name), "{}", forced.stderr);
+            assert!(forced.stderr.contains(feature), "{}", forced.stderr);
         }
     }
-    if is_x86_feature_detected!("avx512f") || is_x86_feature_detected!("avx2") {
+    if vge_render::Simd::PACKETS.iter().any(|p| p.is_available()) {
         assert_eq!(auto["packet_rays"], 61 * 47, "{auto}");
     }
     assert_eq!(

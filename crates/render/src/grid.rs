@@ -289,6 +289,7 @@ impl Layout for Linear {
 /// Cells per brick edge.
 pub const BRICK: usize = 16;
 /// `log2(BRICK)`: a cell coordinate's brick is `c >> BRICK_SHIFT`.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(crate) const BRICK_SHIFT: u32 = BRICK.trailing_zeros();
 pub(crate) const APRON: usize = BRICK + 1;
 pub(crate) const BRICK_WORDS: usize = APRON * APRON * APRON;

@@ -96,6 +96,22 @@ pub enum Simd {
     Scalar,
 }
 
+impl Simd {
+    /// The packet paths, widest first.
+    pub const PACKETS: [Simd; 2] = [Simd::Avx512, Simd::Avx2];
+
+    /// True when this CPU runs `self` (`Auto` and `Scalar` run everywhere; a packet path needs
+    /// its instruction set, which only x86-64 CPUs have).
+    pub fn is_available(self) -> bool {
+        crate::packet::missing(self).is_none()
+    }
+
+    /// The CPU feature `self` needs and this CPU lacks (`AVX-512F`, `AVX2`).
+    pub fn missing_feature(self) -> Option<&'static str> {
+        crate::packet::missing(self)
+    }
+}
+
 /// A name that is not in an enum's table.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[error("{what} '{given}' is not one of {}", .choices.join(", "))]

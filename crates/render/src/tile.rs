@@ -67,19 +67,21 @@ fn jitter(seed: u64, x: usize, y: usize) -> f64 {
     (z >> 11) as f64 / (1u64 << 53) as f64
 }
 
-/// True when this CPU has AVX2 and FMA (checked once): the tile loop is then compiled a second
-/// time for them. No FMA contraction happens (Rust never fuses on its own), so both versions
-/// compute the same IEEE operations and give identical images.
+/// True when this CPU has every feature `tile_avx2` is compiled for (AVX2, FMA, BMI1, BMI2,
+/// LZCNT, POPCNT; checked once): the tile loop is then compiled a second time for them. No FMA
+/// contraction happens (Rust never fuses on its own), so both versions compute the same IEEE
+/// operations and give identical images.
+#[cfg(target_arch = "x86_64")]
 fn has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-        *AVX2.get_or_init(|| is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma"))
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *AVX2.get_or_init(|| {
+        is_x86_feature_detected!("avx2")
+            && is_x86_feature_detected!("fma")
+            && is_x86_feature_detected!("bmi1")
+            && is_x86_feature_detected!("bmi2")
+            && is_x86_feature_detected!("lzcnt")
+            && is_x86_feature_detected!("popcnt")
+    })
 }
 
 impl<W: Word, L: Layout> Ctx<'_, W, L> {

@@ -345,12 +345,7 @@ fn packets_behind_a_front_equal_the_scalar_walk() {
     // opacity's neighbourhood).
     let front: Vec<f32> = (0..w * h).map(|i| 1.0 - (i % 97) as f32 / 96.0).collect();
     let mut paths = vec![vge_render::Simd::Scalar];
-    if is_x86_feature_detected!("avx512f") {
-        paths.push(vge_render::Simd::Avx512);
-    }
-    if is_x86_feature_detected!("avx2") {
-        paths.push(vge_render::Simd::Avx2);
-    }
+    paths.extend(common::packet_paths());
     for integrator in [Integrator::Refined, Integrator::Rectangle] {
         for (view, cam) in cameras(&vol) {
             for (b, r) in cut.bricks.iter().enumerate() {

@@ -12,23 +12,17 @@ fn bits(rgb: &[[f32; 3]]) -> Vec<u32> {
     rgb.iter().flatten().map(|v| v.to_bits()).collect()
 }
 
-/// The packet paths this CPU has.
+/// The packet paths this CPU has; each one it lacks is named on stderr, so that a run (under
+/// CI too) says which paths it did not check.
 fn packet_paths() -> Vec<Simd> {
-    let mut paths = Vec::new();
-    if is_x86_feature_detected!("avx512f") {
-        paths.push(Simd::Avx512);
-    }
-    if is_x86_feature_detected!("avx2") {
-        paths.push(Simd::Avx2);
-    }
-    paths
+    common::packet_paths()
 }
 
 #[test]
 fn packets_equal_the_scalar_walk_bit_for_bit() {
     let paths = packet_paths();
     if paths.is_empty() {
-        eprintln!("skipping: this CPU has neither AVX-512F nor AVX2");
+        eprintln!("skipping: no packet path to check on this CPU");
         return;
     }
     let mut vols = vec![("engine".to_string(), common::engine())];
@@ -119,7 +113,7 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
 fn projection_packets_equal_the_scalar_walk_bit_for_bit() {
     let paths = packet_paths();
     if paths.is_empty() {
-        eprintln!("skipping: this CPU has neither AVX-512F nor AVX2");
+        eprintln!("skipping: no packet path to check on this CPU");
         return;
     }
     let mut vols = vec![("engine".to_string(), common::engine())];
@@ -163,4 +157,35 @@ fn projection_packets_equal_the_scalar_walk_bit_for_bit() {
         }
     }
     assert!(checked >= 3 * 2 * 2 * PRESETS.len());
+}
+
+/// A table whose domain claims more bins than it holds (the fields are public) is refused by the
+/// packet walk, which gathers up to the domain's last bin, instead of being read past its end.
+#[test]
+fn a_table_smaller_than_its_domain_is_refused_not_read_past() {
+    let paths = packet_paths();
+    let vol = common::engine();
+    let r = Renderer::new(&vol);
+    let tf = preset("semi", &VolumeStats::of(&vol)).unwrap();
+    let cam = common::two_views(vol.geometry())[0];
+    for simd in paths {
+        let s = Settings {
+            simd,
+            ..Settings::default()
+        };
+        let mut p = r.prepare(&tf, &s);
+        p.lut.domain.bins += 1000;
+        let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            r.render(&p, &cam, 16, 16, &s)
+        }));
+        let Err(e) = run else {
+            panic!("{simd}: a table too small for its domain must be refused");
+        };
+        let msg = e
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| e.downcast_ref::<&str>().copied())
+            .unwrap_or_default();
+        assert!(msg.contains("for a domain of"), "{simd}: {msg}");
+    }
 }

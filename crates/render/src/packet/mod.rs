@@ -19,6 +19,13 @@
 //! built by the scalar code). Everything else takes the scalar walk, which stays the reference
 //! and the simulator's source.
 
+// Off x86-64 there is no instruction set to run packets on: `PacketFrame::new` always says no,
+// and the kernel, written for the x86 instruction sets, is never reached.
+#![cfg_attr(
+    not(target_arch = "x86_64"),
+    allow(dead_code, unused_variables, unreachable_code)
+)]
+
 use crate::grid::{Format, Layout, Word};
 use crate::prepare::Prepared;
 use crate::rays::{BundleRays, MAX_RAYS};
@@ -183,11 +190,14 @@ impl<'a> PacketFrame<'a> {
             None => (None, None),
         };
         let d = prep.lut.domain;
-        // The extinction is gathered by the bins of the colour table.
-        assert_eq!(
-            prep.lut.sigma.len(),
+        // The gathers read the colour and extinction tables at bins up to the domain's last:
+        // the tables must hold them (the fields are public, so a caller may have changed them).
+        assert!(
+            d.bins >= 1 && prep.lut.rgba.len() == d.bins && prep.lut.sigma.len() == d.bins,
+            "a table of {} colours and {} extinctions for a domain of {} bins",
             prep.lut.rgba.len(),
-            "one extinction per bin"
+            prep.lut.sigma.len(),
+            d.bins
         );
         Some(PacketFrame {
             path,

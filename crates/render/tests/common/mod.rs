@@ -34,6 +34,20 @@ pub fn datasets() -> Option<PathBuf> {
     }
 }
 
+/// The packet paths this CPU has (widest first); each one it lacks is named on stderr, so that
+/// a run (under CI too) says which paths it did not check.
+pub fn packet_paths() -> Vec<vge_render::Simd> {
+    vge_render::Simd::PACKETS
+        .into_iter()
+        .filter(|s| {
+            if let Some(f) = s.missing_feature() {
+                eprintln!("skipping the {s} packet path: this CPU lacks {f}");
+            }
+            s.is_available()
+        })
+        .collect()
+}
+
 /// Every shared volume (name, volume).
 pub fn shared_volumes() -> Vec<(String, Volume)> {
     let Some(root) = datasets() else {
