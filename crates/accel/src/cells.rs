@@ -120,13 +120,22 @@ pub fn seed_from_slices(
     slice: impl Fn(usize, &mut [u16]) + Sync,
     test: impl Fn(usize, usize) -> bool + Sync,
 ) -> Vec<u8> {
+    cell_map_from_slices(voxels, slice, |lo, hi| {
+        if test(lo, hi) { 0 } else { u8::MAX }
+    })
+}
+
+/// `f(lowest, highest)` of every cell's corner bins (cells x fastest), straight from a grid's
+/// bins: `slice(z, out)` writes the bins of voxel slice z, two slices per cell slab are held at
+/// a time.
+pub fn cell_map_from_slices<T: Copy + Default + Send + Sync>(
+    voxels: [usize; 3],
+    slice: impl Fn(usize, &mut [u16]) + Sync,
+    f: impl Fn(usize, usize) -> T + Sync,
+) -> Vec<T> {
     let dims = cell_dims(voxels);
-    per_cell(&slice, voxels, dims, 0u8, |lo, hi| {
-        if test(lo as usize, hi as usize) {
-            0
-        } else {
-            u8::MAX
-        }
+    per_cell(&slice, voxels, dims, T::default(), |lo, hi| {
+        f(lo as usize, hi as usize)
     })
 }
 

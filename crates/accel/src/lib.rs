@@ -21,7 +21,9 @@ mod cells;
 mod distance;
 mod stepmap;
 
-pub use cells::{CellRanges, cell_dims, iso_test, seed_from_slices, visible_test};
+pub use cells::{
+    CellRanges, cell_dims, cell_map_from_slices, iso_test, seed_from_slices, visible_test,
+};
 pub use distance::{Algorithm, DistanceMap, MAX_DISTANCE};
 pub use stepmap::{
     Field, HEURISTIC_START, MAX_CODE, Order, cell_codes, encode_exhaustive, encode_heuristic,

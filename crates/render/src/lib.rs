@@ -40,6 +40,7 @@ mod image;
 mod metrics;
 mod packet;
 mod part;
+mod potential;
 mod prepare;
 mod rays;
 mod refine;

@@ -1,6 +1,6 @@
 //! What a transfer function prepares for a frame ([`Prepared`]): the tables for the step and for
 //! unit distance, the emptiness mask and the distance maps (cells in the grid's order, blocks),
-//! and under adaptive sampling the step codes. Rebuilt when the TF, the mode, the step or the
+//! the refinement's potential map (potential.rs), and under adaptive sampling the step codes. Rebuilt when the TF, the mode, the step or the
 //! accelerations change; [`Renderer::is_prepared_for`] tells when.
 
 use std::time::Instant;
@@ -8,8 +8,9 @@ use std::time::Instant;
 use vge_accel::DistanceMap;
 use vge_transfer::{Lut, TransferFunction};
 
+use crate::potential::{Peaks, Potential};
 use crate::renderer::Renderer;
-use crate::settings::{Accel, Mode, Settings};
+use crate::settings::{Accel, Integrator, Mode, Settings};
 use crate::walk::{BLOCK, LeapMap};
 
 /// The transfer-function-dependent state: tables and the distance map.
@@ -27,6 +28,8 @@ pub struct Prepared {
     pub codes: Option<Vec<u8>>,
     /// Adaptive sampling: per cell, the smallest corner code, in the grid's cell order.
     cell_codes: Option<Vec<u8>>,
+    /// Refinement: each cell's potential (potential.rs), in the grid's cell order.
+    pub(crate) potential: Option<Potential>,
     /// Milliseconds to encode the step map.
     pub encode_ms: f64,
     /// Milliseconds to build the emptiness mask.
@@ -60,6 +63,12 @@ impl Prepared {
     }
 }
 
+/// True when settings `s` refine (composite mode, refined integrator): the frame needs the
+/// potential map.
+fn refines(s: &Settings) -> bool {
+    matches!(s.mode, Mode::Composite) && s.integrator == Integrator::Refined && !s.reference
+}
+
 impl Renderer {
     /// Tabulates `tf` for the settings' step and builds the distance map when leaping (and the
     /// step map for adaptive sampling).
@@ -79,16 +88,37 @@ impl Renderer {
         let unit_lut = Lut::new(tf, self.domain, tf.unit_distance);
         let leap = s.leaps();
         let t0 = Instant::now();
-        // The mask as the distance map's seed (0 where visible), transformed in its own buffer.
+        // The mask as the distance map's seed (0 where visible), transformed in its own buffer;
+        // when refining, each cell's potential from the same pass over the grid.
+        let peaks = refines(s).then(|| Peaks::new(&unit_lut));
+        let mut potential = None;
         let mask = match s.mode {
             _ if !leap => None,
-            Mode::Composite => Some(self.seed(vge_accel::visible_test(&lut))),
+            Mode::Composite => {
+                let visible = vge_accel::visible_test(&lut);
+                match &peaks {
+                    Some(p) => {
+                        let (seed, pot) = split(self.cell_map(|l, h| {
+                            [if visible(l, h) { 0 } else { u8::MAX }, p.of(l, h)]
+                        }));
+                        potential = Some(pot);
+                        Some(seed)
+                    }
+                    None => Some(self.seed(visible)),
+                }
+            }
             Mode::Iso(v) => Some(self.seed(vge_accel::iso_test(
                 self.domain.bin((v - self.domain.offset) as f32),
             ))),
             // Projections look at every value; emptiness under the TF does not bound them.
             Mode::Mip | Mode::Minip | Mode::Average => None,
         };
+        if let Some(p) = &peaks
+            && potential.is_none()
+        {
+            potential = Some(self.cell_map(|l, h| p.of(l, h)));
+        }
+        let potential = potential.map(|c| Potential::new(self.cell_order(c), tf, s.step));
         let mask_ms = t0.elapsed().as_secs_f64() * 1e3;
         let t1 = Instant::now();
         let blocks = mask
@@ -122,6 +152,7 @@ impl Renderer {
             blocks,
             codes,
             cell_codes,
+            potential,
             encode_ms,
             mask_ms,
             distance_ms,
@@ -134,13 +165,16 @@ impl Renderer {
     /// `p` made for step `s.step` instead of its own, without building its maps again: the
     /// tables for the new step, the emptiness and distance maps as they are. `None` when the
     /// maps would differ: another TF or mode, adaptive steps (their codes depend on the step),
+    /// refinement from maps made without its potential,
     /// or a table whose visible bins are not the same at the new step (an opacity that rounds
     /// to zero at one step and not at the other).
     pub fn restep(&self, p: &Prepared, tf: &TransferFunction, s: &Settings) -> Option<Prepared> {
         if p.tf != *tf || p.mode != s.mode || s.adaptive() || p.codes.is_some() {
             return None;
         }
-        if p.cells.is_some() != (s.leaps() && matches!(s.mode, Mode::Composite | Mode::Iso(_))) {
+        if p.cells.is_some() != (s.leaps() && matches!(s.mode, Mode::Composite | Mode::Iso(_)))
+            || (refines(s) && p.potential.is_none())
+        {
             return None;
         }
         let lut = Lut::new(tf, self.domain, s.step);
@@ -154,6 +188,11 @@ impl Renderer {
             blocks: p.blocks.clone(),
             codes: None,
             cell_codes: None,
+            potential: p
+                .potential
+                .as_ref()
+                .filter(|_| refines(s))
+                .map(|m| m.restep(tf, s.step)),
             encode_ms: 0.0,
             mask_ms: 0.0,
             distance_ms: 0.0,
@@ -170,5 +209,12 @@ impl Renderer {
             && p.mode == s.mode
             && p.step == s.step
             && (p.cells.is_some() == leap || !matches!(s.mode, Mode::Composite | Mode::Iso(_)))
+            && p.potential.is_some() == refines(s)
     }
+}
+
+/// The two bytes of each cell as two maps, in parallel.
+fn split(pairs: Vec<[u8; 2]>) -> (Vec<u8>, Vec<u8>) {
+    use rayon::prelude::*;
+    pairs.into_par_iter().map(|[a, b]| (a, b)).unzip()
 }

@@ -2,7 +2,12 @@
 //! between consecutive samples is integrated by the trapezoid rule on extinction, unless the
 //! optics at its two ends differ by more than the tolerance as the eye sees them (the change
 //! of opacity-weighted, shaded colour, times the transmittance left); then it is halved at a
-//! new sample, recursively, down to [`MAX_REFINEMENT`] sub-intervals of a step.
+//! new sample, recursively, down to [`MAX_REFINEMENT`] sub-intervals of a step. It is halved
+//! too where the value may peak inside it (the slopes of its ends along the ray, from their
+//! gradients, are not of one sign) and its cells could hold more opacity than its ends show
+//! (potential.rs: the largest opacity of the cells of its two lattice ends, which its
+//! sub-intervals inherit): a shell thinner than a step that both ends miss is found, and the
+//! halvings follow the slopes to it.
 //!
 //! Measured on the peers' scenes (docs/benchmarks.md): the error at one step is where optics
 //! jump (the wood-grain rings of a sharp TF edge) and where shading of noisy gradients changes
@@ -12,6 +17,7 @@
 use crate::classify::{Classified, Classifier, exp_neg};
 use crate::composite::Accum;
 use crate::grid::{Layout, SampleGrid, Word};
+use crate::potential::Potential;
 use crate::walk::{IndexRay, Visitor};
 
 /// The finest sub-interval refinement makes: `1 / MAX_REFINEMENT` of a step.
@@ -19,12 +25,17 @@ pub const MAX_REFINEMENT: u32 = 8;
 
 /// The optics of one end of an interval, as compositing needs them: extinction (per world
 /// unit), shaded colour, and the opacity-weighted colour over one step (`[α, αr, αg, αb]`) the
-/// refinement criterion compares. A transparent end is all zeros.
+/// refinement criterion compares; the potential of its cell (the largest opacity of one step a
+/// sample in it can have; 0 in an empty cell, its parent's between lattice points) and the
+/// value's slope along the ray (gradient · direction). A transparent end is all zeros but its
+/// potential and slope; an end in an empty cell is all zeros.
 #[derive(Clone, Copy, Debug, Default)]
 struct End {
     sigma: f32,
     rgb: [f32; 3],
     seen: [f32; 4],
+    pot: f32,
+    slope: f32,
 }
 
 impl End {
@@ -41,6 +52,8 @@ impl End {
                 c.alpha * c.rgb[1],
                 c.alpha * c.rgb[2],
             ],
+            pot: 0.0,
+            slope: 0.0,
         }
     }
 }
@@ -61,6 +74,8 @@ pub(crate) struct Refined<'a, W: Word, L: Layout> {
     /// The transmittance in front of the ray (1 unless the ray starts behind another brick):
     /// the transmittance left the criterion weighs is the whole ray's.
     t_in: f32,
+    /// The cells' potential, when the frame has it.
+    potential: Option<&'a Potential>,
     done: bool,
     /// Samples taken inside intervals.
     extra: u64,
@@ -68,12 +83,13 @@ pub(crate) struct Refined<'a, W: Word, L: Layout> {
 
 impl<'a, W: Word, L: Layout> Refined<'a, W, L> {
     /// A ray's refining compositor: `cls` classifies, `grid` is sampled between lattice points
-    /// of `ray`, `ert` terminates, `t_in` is the transmittance in front of the ray.
+    /// of `ray`, `ert` terminates, `t_in` is the transmittance in front of the ray; `potential`
+    /// (in `grid`'s cell order) lets it see between samples.
     pub fn new(
         cls: Classifier<'a>,
         grid: &'a SampleGrid<W, L>,
         ray: IndexRay,
-        tolerance: f32,
+        (tolerance, potential): (f32, Option<&'a Potential>),
         (ert, t_in): (f32, f32),
     ) -> Self {
         Refined {
@@ -84,6 +100,7 @@ impl<'a, W: Word, L: Layout> Refined<'a, W, L> {
             open: None,
             acc: Accum::new(ert),
             t_in,
+            potential,
             done: false,
             extra: 0,
         }
@@ -102,16 +119,45 @@ impl<W: Word, L: Layout> Refined<'_, W, L> {
     fn at(&mut self, kf: f32) -> End {
         let p = self.ray.position(self.ray.t_at(kf));
         self.extra += 1;
-        End::of(&self.cls.classify(self.grid.sample(p)))
+        let s = self.grid.sample(p);
+        End {
+            slope: self.slope(s),
+            ..End::of(&self.cls.classify(s))
+        }
     }
 
-    /// Whether an interval `len` steps long with ends `a` and `b` may be off by more than the
-    /// tolerance as the eye sees it: the change across it, times its length (what a jump
-    /// inside it can move), times the transmittance left (the whole ray's: times `t_in`).
+    /// The value's change along the ray at sample `s`, as its gradient gives it.
     #[inline(always)]
-    fn jumps(&self, a: &End, b: &End, len: f32) -> bool {
+    fn slope(&self, s: [f32; 4]) -> f32 {
+        let d = self.ray.dir;
+        s[1] * d[0] + s[2] * d[1] + s[3] * d[2]
+    }
+
+    /// The potential of lattice point `k`'s cell.
+    #[inline(always)]
+    fn potential_at(&self, k: u32) -> f32 {
+        let Some(p) = self.potential else {
+            return 0.0;
+        };
+        let (c, _) = self.grid.locate(self.ray.point(k));
+        let (_, cell) = self.grid.layout().base_and_cell(c);
+        p.alpha[p.cells[cell] as usize]
+    }
+
+    /// Whether an interval `len` steps long with ends `a` and `b` and potential `pot` may be off
+    /// by more than the tolerance as the eye sees it: the change across it, times its length
+    /// (what a jump inside it can move), times the transmittance left (the whole ray's: times
+    /// `t_in`); or, where the value may peak inside it (its slopes at the ends are not of one
+    /// sign), the opacity its cells could hold above what its ends show over an eighth of its
+    /// length (the thinnest layer refinement resolves), times the transmittance left.
+    #[inline(always)]
+    fn jumps(&self, a: &End, b: &End, len: f32, pot: f32) -> bool {
         let left = self.t_in * (1.0 - self.acc.opacity()) * len;
+        let monotone = (a.slope > 0.0 && b.slope > 0.0) || (a.slope < 0.0 && b.slope < 0.0);
         (0..4).any(|i| left * (a.seen[i] - b.seen[i]).abs() > self.tolerance)
+            || !monotone
+                && left * (pot - a.seen[0].max(b.seen[0]))
+                    > self.tolerance * MAX_REFINEMENT as f32
     }
 
     /// Composites the interval from lattice coordinate `a` to `b` with ends `ea`, `eb`, halving
@@ -121,9 +167,10 @@ impl<W: Word, L: Layout> Refined<'_, W, L> {
             return;
         }
         let len = b - a;
-        if len * MAX_REFINEMENT as f32 > 1.5 && self.jumps(&ea, &eb, len) {
+        let pot = ea.pot.max(eb.pot);
+        if len * MAX_REFINEMENT as f32 > 1.5 && self.jumps(&ea, &eb, len, pot) {
             let m = 0.5 * (a + b);
-            let em = self.at(m);
+            let em = End { pot, ..self.at(m) };
             self.interval(a, m, ea, em);
             self.interval(m, b, em, eb);
             return;
@@ -169,7 +216,14 @@ impl<W: Word, L: Layout> Visitor for Refined<'_, W, L> {
 
     #[inline(always)]
     fn sample_step(&mut self, k: u32, _t: f32, s: [f32; 4], next: u32) -> bool {
-        let e = End::of(&self.cls.classify(s));
+        // A lattice point in an empty cell (potential 0) is what a leap makes it: an end with
+        // nothing, its slope included, so that leaping never changes a pixel.
+        let pot = self.potential_at(k);
+        let e = End {
+            pot,
+            slope: if pot > 0.0 { self.slope(s) } else { 0.0 },
+            ..End::of(&self.cls.classify(s))
+        };
         if self.open.is_some() {
             self.close(e);
         } else if k > self.ray.k_first {

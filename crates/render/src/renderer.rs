@@ -238,19 +238,27 @@ impl Renderer {
     /// table bins, 255 elsewhere, made from the grid itself (the renderer keeps no per-cell
     /// ranges): integer words brick by brick (seed.rs), float words two voxel slices at a time.
     pub(crate) fn seed(&self, test: impl Fn(usize, usize) -> bool + Sync) -> Vec<u8> {
-        fn seed<L: Layout>(
+        self.cell_map(|l, h| if test(l, h) { 0 } else { u8::MAX })
+    }
+
+    /// `f(lowest bin, highest bin)` of every cell's 8 corners, cells x fastest.
+    pub(crate) fn cell_map<T: Copy + Default + Send + Sync>(
+        &self,
+        f: impl Fn(usize, usize) -> T + Sync,
+    ) -> Vec<T> {
+        fn of<L: Layout, T: Copy + Default + Send + Sync>(
             g: &AnyGrid<L>,
             d: &Domain,
-            test: impl Fn(usize, usize) -> bool + Sync,
-        ) -> Vec<u8> {
-            vge_accel::seed_from_slices(g.dims(), |z, out| g.slice_bins(d, z, out), test)
+            f: impl Fn(usize, usize) -> T + Sync,
+        ) -> Vec<T> {
+            vge_accel::cell_map_from_slices(g.dims(), |z, out| g.slice_bins(d, z, out), f)
         }
         match &self.grid {
             // Integer words: from the bricks and a table of every value's bin (seed.rs).
-            Grids::Bricked(AnyGrid::I8(g)) => crate::seed::seed(g, &self.domain, test),
-            Grids::Bricked(AnyGrid::I16(g)) => crate::seed::seed(g, &self.domain, test),
-            Grids::Bricked(g) => seed(g, &self.domain, test),
-            Grids::Linear(g) => seed(g, &self.domain, test),
+            Grids::Bricked(AnyGrid::I8(g)) => crate::seed::cell_map(g, &self.domain, f),
+            Grids::Bricked(AnyGrid::I16(g)) => crate::seed::cell_map(g, &self.domain, f),
+            Grids::Bricked(g) => of(g, &self.domain, f),
+            Grids::Linear(g) => of(g, &self.domain, f),
         }
     }
 

@@ -1,6 +1,8 @@
-//! A transfer function's emptiness seed, made from the bricked grid's own words: per cell (x
-//! fastest), 0 where `test(lowest, highest)` of its 8 corners' table bins says the cell may be
-//! visible, 255 elsewhere (the distance map's seed, `vge_accel::DistanceMap::from_seed`).
+//! A transfer function's per-cell maps, made from the bricked grid's own words: per cell (x
+//! fastest), a function of the lowest and highest of its 8 corners' table bins. The emptiness
+//! seed is one (0 where `test(lowest, highest)` says the cell may be visible, 255 elsewhere:
+//! the distance map's seed, `vge_accel::DistanceMap::from_seed`), the refinement's potential
+//! another (potential.rs).
 //!
 //! A brick stores its cells' corners with their one-voxel apron, clamped at the volume's
 //! border, so each brick's cells are made from its own 17³ words: per row of 16 cells, the
@@ -8,7 +10,7 @@
 //! pairs, and the bins of those two values (the bin is monotone in the value, so the bins of
 //! the extremes are the extremes of the bins). The bins come from a table of every value the
 //! words can hold (256 for 8-bit words, 65536 for 16-bit), so a TF change reads each word
-//! about twice and converts nothing (for 8-bit words the test of every pair of values is
+//! about twice and converts nothing (for 8-bit words the function of every pair of values is
 //! tabulated too).
 
 use rayon::prelude::*;
@@ -44,35 +46,35 @@ impl IntValue for Packed16 {
     }
 }
 
-/// The seed of `grid` (see the module doc) under `test(lowest bin, highest bin)`, cells x
-/// fastest; `domain` maps the grid's sample values to table bins.
-pub(crate) fn seed<W: IntValue>(
+/// `f(lowest bin, highest bin)` of every cell of `grid`, cells x fastest; `domain` maps the
+/// grid's sample values to table bins.
+pub(crate) fn cell_map<W: IntValue, T: Copy + Default + Send + Sync>(
     grid: &SampleGrid<W, Bricked>,
     domain: &Domain,
-    test: impl Fn(usize, usize) -> bool + Sync,
-) -> Vec<u8> {
+    f: impl Fn(usize, usize) -> T + Sync,
+) -> Vec<T> {
     // The bin of every value a word can hold, the same conversion as `Domain::bin` of the
     // sample value (`Word::unpack`'s lane 0).
     let bins: Vec<u16> = (0..W::VALUES)
         .map(|i| domain.bin((i as i32 + W::LOWEST) as f32) as u16)
         .collect();
-    // For 8-bit words, the test itself of every (lowest, highest) pair of values: 64 KiB, and
+    // For 8-bit words, `f` itself of every (lowest, highest) pair of values: 64 K entries, and
     // a cell is one lookup.
-    let pairs: Option<Vec<bool>> = (W::VALUES == 256).then(|| {
+    let pairs: Option<Vec<T>> = (W::VALUES == 256).then(|| {
         (0..256 * 256)
-            .map(|i| test(bins[i / 256] as usize, bins[i % 256] as usize))
+            .map(|i| f(bins[i / 256] as usize, bins[i % 256] as usize))
             .collect()
     });
     let cells = grid.cells();
     let [cx, cy, cz] = cells;
     let bricks = grid.layout().bricks().expect("a bricked layout has bricks");
     let words = grid.words();
-    let mut out = vec![0u8; cx * cy * cz];
-    let visible = |l: i32, m: i32| {
+    let mut out = vec![T::default(); cx * cy * cz];
+    let of = |l: i32, m: i32| {
         let (l, m) = ((l - W::LOWEST) as usize, (m - W::LOWEST) as usize);
         match &pairs {
             Some(p) => p[l * 256 + m],
-            None => test(bins[l] as usize, bins[m] as usize),
+            None => f(bins[l] as usize, bins[m] as usize),
         }
     };
     // A slab of bricks (16 cell slices) per task: its cells are one run of the output.
@@ -111,8 +113,7 @@ pub(crate) fn seed<W: IntValue>(
                             }
                             let row = &mut slab[x0 + cx * (y0 + ly + cy * lz)..][..w];
                             for (x, o) in row.iter_mut().enumerate() {
-                                let v = visible(l[x].min(l[x + 1]), m[x].max(m[x + 1]));
-                                *o = if v { 0 } else { u8::MAX };
+                                *o = of(l[x].min(l[x + 1]), m[x].max(m[x + 1]));
                             }
                         }
                     }
@@ -160,9 +161,10 @@ mod tests {
                     |z, out| grid.slice_bins(&domain, z, out),
                     test,
                 );
+                let seed = |l, h| if test(l, h) { 0 } else { u8::MAX };
                 let got = match &grid {
-                    AnyGrid::I8(g) => seed(g, &domain, test),
-                    AnyGrid::I16(g) => seed(g, &domain, test),
+                    AnyGrid::I8(g) => cell_map(g, &domain, seed),
+                    AnyGrid::I16(g) => cell_map(g, &domain, seed),
                     AnyGrid::F32(_) => unreachable!("integer data"),
                 };
                 assert_eq!(got, want, "{dims:?}");

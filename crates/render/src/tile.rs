@@ -265,8 +265,8 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
             }
             Mode::Composite if s.integrator == Integrator::Refined => {
                 let make = |i: usize, r: &IndexRay, d| {
-                    let (tol, e) = (s.refine_tolerance, (ert[i], t_in[i]));
-                    Refined::new(cls(r, d), walk.grid(), *r, tol, e)
+                    let tol = (s.refine_tolerance, self.prep.potential.as_ref());
+                    Refined::new(cls(r, d), walk.grid(), *r, tol, (ert[i], t_in[i]))
                 };
                 self.bundle::<_, REC>(rays, walk, make, |v, _| v.ended(&over), tile)
             }

@@ -143,3 +143,35 @@ fn gradient_opacity_hides_homogeneous_material() {
     let r = settings(Integrator::Rectangle, true);
     assert_eq!(centre(&flat, &gated, &r)[0], 0.0);
 }
+
+#[test]
+fn refinement_finds_a_layer_thinner_than_a_step_between_two_samples_that_miss_it() {
+    // One voxel plane of value 200 in empty space: along z its trilinear profile is a hat two
+    // voxels wide, and the table sees only its top (value 170 and up). Two samples a step
+    // apart either side of the top miss it unless one lands within 0.15 voxel of it; its
+    // cells' potential and the ends' slopes (rising, then falling) say it is there.
+    let t = tf(
+        r#"{"opacity": [[0, 0], [169, 0], [170, 0.5], [255, 0.5]], "color": [[0, 1, 1, 1]]}"#,
+    );
+    let mut missed = 0;
+    for depth in [40usize, 41, 42, 43, 44, 45, 46, 47] {
+        for plane in [17usize, 18] {
+            let vol = volume([8, 8, depth], |_, _, z| if z == plane { 200 } else { 0 });
+            let reference = centre(&vol, &t, &settings(Integrator::Rectangle, true))[0] as f64;
+            let rect = centre(&vol, &t, &settings(Integrator::Rectangle, false))[0] as f64;
+            let refined = centre(&vol, &t, &settings(Integrator::Refined, false))[0] as f64;
+            if rect == 0.0 {
+                missed += 1;
+            }
+            assert!(reference > 0.02, "{depth} {plane}: the layer shows ({reference})");
+            // Measured: within 18 % at every phase (the top found to 1/8 step); the rectangle
+            // rule shows nothing at 6 phases of 8, as refinement did before it weighed the
+            // potential (both ends transparent: no change across the interval).
+            assert!(
+                (refined - reference).abs() <= 0.2 * reference,
+                "{depth} {plane}: refined {refined} against the reference {reference}"
+            );
+        }
+    }
+    assert!(missed > 0, "no phase where one step misses the layer");
+}

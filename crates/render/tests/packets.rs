@@ -47,22 +47,24 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
             } else {
                 &[Accel::None, Accel::Leap, Accel::LeapErt][..]
             };
-            // What a TF prepares depends on the acceleration, not on the integrator or the
-            // shading: one preparation per acceleration.
-            let preps: Vec<_> = accels
+            // What a TF prepares depends on the acceleration and the integrator (refinement
+            // reads the cells' potential), not on the shading: one preparation per pair.
+            let runs: Vec<_> = accels
                 .iter()
-                .map(|&accel| {
+                .flat_map(|&a| [Integrator::Rectangle, Integrator::Refined].map(|i| (a, i)))
+                .collect();
+            let preps: Vec<_> = runs
+                .iter()
+                .map(|&(accel, integrator)| {
                     let s = Settings {
                         accel,
+                        integrator,
                         ..Settings::default()
                     };
-                    (accel, r.prepare(&tf, &s))
+                    ((accel, integrator), r.prepare(&tf, &s))
                 })
                 .collect();
-            let runs = accels
-                .iter()
-                .flat_map(|&a| [Integrator::Rectangle, Integrator::Refined].map(|i| (a, i)));
-            for (accel, integrator) in runs {
+            for &(accel, integrator) in &runs {
                 for shaded in [true, false] {
                     let scalar = Settings {
                         accel,
@@ -76,7 +78,11 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
                         jitter: (!shaded).then_some(7),
                         ..Settings::default()
                     };
-                    let prep = &preps.iter().find(|(a, _)| *a == accel).expect("prepared").1;
+                    let prep = &preps
+                        .iter()
+                        .find(|(k, _)| *k == (accel, integrator))
+                        .expect("prepared")
+                        .1;
                     assert!(r.is_prepared_for(prep, &tf, &scalar));
                     for cam in &cams {
                         let a = r.render(prep, cam, 37, 29, &scalar);

@@ -89,10 +89,12 @@ struct Packet<S: Isa> {
     r: Lanes<S>,
     k: S::I,
     live: S::M,
-    /// Lanes whose next sample is located: its cube's first word and fractions are held.
+    /// Lanes whose next sample is located: its cube's first word and fractions are held (and its
+    /// cell, when refinement reads the cells' potential).
     ready: S::M,
     word: S::I,
     fr: [S::F; 3],
+    cell: S::I,
     rgb: [S::F; 3],
     acc: S::F,
     /// Projections: the sum of the values in f64 (the maximum and minimum are in `rgb[0]` and
@@ -121,6 +123,7 @@ impl<S: Isa> Packet<S> {
             ready: x.mask(0),
             word: zi,
             fr: [z; 3],
+            cell: zi,
             rgb,
             acc: z,
             sum: [x.zero_d(); 2],
@@ -167,9 +170,17 @@ impl<S: Isa> Packet<S> {
                 let c = &mut self.counts;
                 c[0] = x.add_on_i(inside, c[0], ones);
                 let mut here = inside;
+                let cell = if f.cells.is_some() || f.potential.is_some() {
+                    cell_index(x, b, l3)
+                } else {
+                    x.splat_i(0)
+                };
                 if f.cells.is_some() {
                     (self.k, c[2], here) =
-                        leap_or_skip(x, f, b, l3, self.k, inside, self.r.leap_scale, c[2]);
+                        leap_or_skip(x, f, b, cell, self.k, inside, self.r.leap_scale, c[2]);
+                }
+                if f.potential.is_some() {
+                    self.cell = x.blend_i(here, self.cell, cell);
                 }
                 let passed = x.andnot(inside, here);
                 if let Some(rf) = rf.as_deref_mut()
@@ -345,6 +356,8 @@ struct Optics<S: Isa> {
     bin: S::I,
     /// Gradient opacity's factor, when the table has it.
     factor: Option<S::F>,
+    /// The trilinear gradient.
+    g: [S::F; 3],
 }
 
 /// The optics of each lane of `sample` at its cube's first word `word` and fraction `fr`: the
@@ -378,6 +391,7 @@ fn optics<S: Isa>(
         visible,
         bin,
         factor,
+        g: gv,
     }
 }
 
@@ -657,7 +671,7 @@ fn leap_or_skip<S: Isa>(
     x: S,
     f: &PacketFrame<'_>,
     b: S::I,
-    l3: [S::I; 3],
+    cell: S::I,
     mut k: S::I,
     live: S::M,
     leap_scale: S::F,
@@ -667,19 +681,9 @@ fn leap_or_skip<S: Isa>(
         return (k, leaps, live);
     };
     let (zero, one, ones) = (x.splat(0.0), x.splat(1.0), x.splat_i(1));
-    const { assert!(BRICK == 16 && BRICK_CELLS == 4096, "the cell index shifts") };
-    let cell = x.add_i(
-        x.shl::<12>(b),
-        x.add_i(l3[0], x.shl::<4>(x.add_i(l3[1], x.shl::<4>(l3[2])))),
-    );
-    // The cell's byte, read as the aligned dword holding it: the map's length is a multiple of
-    // 4, so the dword is inside it.
-    let dword = x.shr::<2>(cell);
     // SAFETY: cell < cell_count (Layout's contract) = the map's length (checked by Medium), a
-    // multiple of 4 (PacketFrame::new), so dword * 4 + 3 is inside `cells`.
-    let raw = unsafe { x.gather_i(cells.as_ptr(), dword, live) };
-    let shift = x.shl::<3>(x.and_i(cell, x.splat_i(3)));
-    let cd = x.and_i(x.shr_by(raw, shift), x.splat_i(0xFF));
+    // multiple of 4 (PacketFrame::new).
+    let cd = unsafe { cell_byte(x, cells, cell, live) };
     // Distances are bytes: signed compares and conversions are exact.
     let empty = x.and(live, x.gt_i(cd, x.splat_i(0)));
     if x.bits(empty) == 0 {
@@ -713,6 +717,32 @@ fn leap_or_skip<S: Isa>(
     leaps = x.add_on_i(skip, leaps, ones);
     k = x.add_on_i(skip, k, ones);
     (k, leaps, x.andnot(rest, skip))
+}
+
+/// Each lane's cell in the bricked cell order (`Bricked::base_and_cell`) from its brick `b` and
+/// its cell `l3` within the brick.
+#[inline(always)]
+fn cell_index<S: Isa>(x: S, b: S::I, l3: [S::I; 3]) -> S::I {
+    const { assert!(BRICK == 16 && BRICK_CELLS == 4096, "the cell index shifts") };
+    x.add_i(
+        x.shl::<12>(b),
+        x.add_i(l3[0], x.shl::<4>(x.add_i(l3[1], x.shl::<4>(l3[2])))),
+    )
+}
+
+/// The byte of per-cell map `map` at each lane of `m`'s `cell`, read as the aligned dword
+/// holding it.
+///
+/// # Safety
+/// Every lane of `m` has `cell < map.len()`, and `map.len()` is a multiple of 4 (so the dword
+/// holding the byte is inside the map).
+#[inline(always)]
+unsafe fn cell_byte<S: Isa>(x: S, map: &[u8], cell: S::I, m: S::M) -> S::I {
+    let dword = x.shr::<2>(cell);
+    // SAFETY: dword * 4 + 3 < map.len(), by the caller's contract.
+    let raw = unsafe { x.gather_i(map.as_ptr(), dword, m) };
+    let shift = x.shl::<3>(x.and_i(cell, x.splat_i(3)));
+    x.and_i(x.shr_by(raw, shift), x.splat_i(0xFF))
 }
 
 /// `q * a * b`.

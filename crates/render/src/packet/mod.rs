@@ -146,6 +146,9 @@ pub(crate) struct PacketFrame<'a> {
     project: bool,
     /// Refinement below one step (`Integrator::Refined`): its tolerance.
     refine: Option<f32>,
+    /// Refinement: the cells' potential (bricked cell order, a multiple of 4 long, read as
+    /// aligned dwords) and the opacity of each of its codes (potential.rs).
+    potential: Option<(&'a [u8], &'a [f32; 256])>,
     /// The table's extinction per bin (refinement integrates it).
     sigma: &'a [f32],
 }
@@ -189,6 +192,22 @@ impl<'a> PacketFrame<'a> {
             Some(_) => return None,
             None => (None, None),
         };
+        let refine = !project && s.integrator == Integrator::Refined;
+        let potential = match &prep.potential {
+            Some(p) if refine => {
+                // The gathers rest on the map's length: one entry per cell, a multiple of 4.
+                assert_eq!(
+                    p.cells.len(),
+                    grid.layout().cell_count(),
+                    "a potential map for another grid"
+                );
+                if p.cells.len() % 4 != 0 {
+                    return None;
+                }
+                Some((&p.cells[..], &*p.alpha))
+            }
+            _ => None,
+        };
         let d = prep.lut.domain;
         // The gathers read the colour and extinction tables at bins up to the domain's last:
         // the tables must hold them (the fields are public, so a caller may have changed them).
@@ -224,7 +243,8 @@ impl<'a> PacketFrame<'a> {
                 }
             }),
             project,
-            refine: (!project && s.integrator == Integrator::Refined).then_some(s.refine_tolerance),
+            refine: refine.then_some(s.refine_tolerance),
+            potential,
             sigma: &prep.lut.sigma,
         })
     }

@@ -11,7 +11,7 @@
 //! rule does, wherever its lanes are in their trees. A lane's place in its tree is the node's
 //! start and width in eighths of the interval and the right ends of the nodes on its path.
 
-use super::{Lanes, Packet, exp_neg, locate_at, optics};
+use super::{Lanes, Packet, cell_byte, exp_neg, locate_at, optics};
 use crate::packet::PacketFrame;
 use crate::packet::isa::Isa;
 use crate::refine::MAX_REFINEMENT;
@@ -25,11 +25,14 @@ const _: () = assert!(
 );
 
 /// One end of an interval, lane by lane (refine.rs's `End`): extinction per world unit, the
-/// opacity of one step and the shaded colour; all zero where the sample is transparent.
+/// opacity of one step and the shaded colour, all zero where the sample is transparent; and the
+/// value's slope along the ray. (An end's potential is kept apart: every node of an interval's
+/// tree has the interval's.)
 pub(super) struct EndV<S: Isa> {
     sigma: S::F,
     alpha: S::F,
     rgb: [S::F; 3],
+    slope: S::F,
 }
 
 impl<S: Isa> Clone for EndV<S> {
@@ -49,6 +52,7 @@ impl<S: Isa> EndV<S> {
             sigma: z,
             alpha: z,
             rgb: [z; 3],
+            slope: z,
         }
     }
 
@@ -63,11 +67,12 @@ impl<S: Isa> EndV<S> {
             sigma: x.blend(m, self.sigma, b.sigma),
             alpha: x.blend(m, self.alpha, b.alpha),
             rgb,
+            slope: x.blend(m, self.slope, b.slope),
         }
     }
 
     /// `b` on the lanes of `m`, `self` elsewhere, read and written only when `m` has a lane
-    /// (the ends live in memory: a blend is ten loads and five stores).
+    /// (the ends live in memory: a blend is twelve loads and six stores).
     #[inline(always)]
     pub(super) fn blend_some(self, x: S, m: S::M, b: Self) -> Self {
         if x.bits(m) == 0 {
@@ -113,10 +118,17 @@ fn end_at<S: Isa>(
     for c in rgb.iter_mut() {
         *c = x.blend(seen, zero, *c);
     }
+    // The slope as `Refined::slope`: gradient · direction, in the scalar's order.
+    let d = &r.d;
+    let slope = x.add(
+        x.add(x.mul(o.g[0], d[0]), x.mul(o.g[1], d[1])),
+        x.mul(o.g[2], d[2]),
+    );
     EndV {
         sigma: x.blend(seen, zero, sigma),
         alpha: x.blend(seen, zero, o.alpha),
         rgb,
+        slope,
     }
 }
 
@@ -128,12 +140,15 @@ pub(super) struct Refine<S: Isa> {
     open: S::M,
     open_k: S::F,
     near: EndV<S>,
+    near_pot: S::F,
     /// Lanes refining an interval, and of those the lanes whose next sample is their node's
     /// midpoint.
     on: S::M,
     wait: S::M,
-    /// The interval's first lattice coordinate; the node's start and width in eighths of it.
+    /// The interval's first lattice coordinate and its potential; the node's start and width in
+    /// eighths of it.
     a0: S::F,
+    pot: S::F,
     j: S::I,
     w: S::I,
     /// The node's ends.
@@ -162,9 +177,11 @@ impl<S: Isa> Refine<S> {
             open: x.mask(0),
             open_k: z,
             near: e,
+            near_pot: z,
             on: x.mask(0),
             wait: x.mask(0),
             a0: z,
+            pot: z,
             j: zi,
             w: zi,
             ea: e,
@@ -214,7 +231,24 @@ impl<S: Isa> Packet<S> {
             }
             self.counts[1] = x.add_on_i(sub, self.counts[1], x.splat_i(1));
         }
-        let e = end_at(x, f, &self.r, word, fr, x.or(lattice, sub));
+        let mut e = end_at(x, f, &self.r, word, fr, x.or(lattice, sub));
+        // The lattice samples' potential: their cells' codes, as opacities of one step.
+        let zero = x.splat(0.0);
+        let pot = match f.potential {
+            Some((map, alpha)) if x.bits(lattice) != 0 => {
+                // SAFETY: a ready lane's cell is within the grid's cells (locate clamps), below
+                // cell_count = map.len(), a multiple of 4 (PacketFrame::new); a code is a byte,
+                // below the table's 256 entries.
+                unsafe {
+                    let q = cell_byte(x, map, self.cell, lattice);
+                    x.gather_f(alpha.as_ptr(), q, lattice)
+                }
+            }
+            _ => zero,
+        };
+        // A lattice point in an empty cell ends its interval as a leap would (`Refined`).
+        let empty = x.andnot(lattice, x.gt(pot, zero));
+        e.slope = x.blend(empty, e.slope, zero);
         if x.bits(sub) != 0 {
             // Halve: the node's right end is kept for its right half; the midpoint ends the left.
             let w = rf.w;
@@ -233,14 +267,19 @@ impl<S: Isa> Packet<S> {
             // The ray's first sample closes nothing (k >= k_first: `le` is equality).
             let first = x.andnot(x.le_u(self.k, self.r.k_first), rf.open);
             let closing = x.andnot(lattice, first);
-            let near = if x.bits(x.andnot(lattice, rf.open)) == 0 {
-                rf.near
+            let (near, near_pot) = if x.bits(x.andnot(lattice, rf.open)) == 0 {
+                (rf.near, rf.near_pot)
             } else {
-                EndV::zero(x).blend(x, rf.open, rf.near)
+                (
+                    EndV::zero(x).blend(x, rf.open, rf.near),
+                    x.blend(rf.open, zero, rf.near_pot),
+                )
             };
             self.k = x.add_on_i(lattice, self.k, x.splat_i(1));
-            self.start(x, f, rf, closing, x.sub(kf, x.splat(1.0)), near, e);
+            let a = x.sub(kf, x.splat(1.0));
+            self.start(x, f, rf, closing, a, (near, near_pot), (e, pot));
             rf.near = rf.near.blend(x, lattice, e);
+            rf.near_pot = x.blend(lattice, rf.near_pot, pot);
             rf.open_k = x.blend(lattice, rf.open_k, kf);
             rf.open = x.or(rf.open, lattice);
         }
@@ -257,8 +296,8 @@ impl<S: Isa> Packet<S> {
         rf: &mut Refine<S>,
     ) {
         let closing = x.and(passed, rf.open);
-        let (near, a) = (rf.near, rf.open_k);
-        self.start(x, f, rf, closing, a, near, EndV::zero(x));
+        let (near, a) = ((rf.near, rf.near_pot), rf.open_k);
+        self.start(x, f, rf, closing, a, near, (EndV::zero(x), x.splat(0.0)));
         rf.open = x.andnot(rf.open, passed);
     }
 
@@ -275,8 +314,8 @@ impl<S: Isa> Packet<S> {
     }
 
     /// The lanes of `m` close the interval from lattice coordinate `a` to `a + 1` with ends
-    /// `ea` and `eb`: composited at once where it does not jump, refined from the next round
-    /// where it does.
+    /// `ea` and `eb` (each with its cell's potential): composited at once where it does not
+    /// jump, refined from the next round where it does.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn start(
@@ -286,8 +325,8 @@ impl<S: Isa> Packet<S> {
         rf: &mut Refine<S>,
         m: S::M,
         a: S::F,
-        ea: EndV<S>,
-        eb: EndV<S>,
+        (ea, pa): (EndV<S>, S::F),
+        (eb, pb): (EndV<S>, S::F),
     ) {
         let Some(tolerance) = f.refine else {
             return;
@@ -295,7 +334,8 @@ impl<S: Isa> Packet<S> {
         if x.bits(m) == 0 {
             return;
         }
-        let jump = self.jumps(x, tolerance, m, &ea, &eb, None);
+        let pot = x.max(pa, pb);
+        let jump = self.jumps(x, tolerance, m, (&ea, &eb), None, pot);
         let flat = x.andnot(m, jump);
         if x.bits(flat) != 0 {
             let stop = self.trapezoid(x, flat, &ea, &eb, None);
@@ -307,6 +347,7 @@ impl<S: Isa> Packet<S> {
             rf.on = x.or(rf.on, jump);
             rf.wait = x.or(rf.wait, jump);
             rf.a0 = x.blend(jump, rf.a0, a);
+            rf.pot = x.blend(jump, rf.pot, pot);
             rf.j = x.blend_i(jump, rf.j, x.splat_i(0));
             rf.w = x.blend_i(jump, rf.w, x.splat_i(8));
             rf.ea = rf.ea.blend(x, jump, ea);
@@ -329,7 +370,7 @@ impl<S: Isa> Packet<S> {
             let len = x.mul(x.to_f(rf.w), x.splat(0.125));
             let mut leaf = decide;
             if x.bits(long) != 0 {
-                let halve = self.jumps(x, tolerance, long, &ea, &eb, Some(len));
+                let halve = self.jumps(x, tolerance, long, (&ea, &eb), Some(len), rf.pot);
                 rf.wait = x.or(rf.wait, halve);
                 leaf = x.andnot(decide, halve);
             }
@@ -397,17 +438,18 @@ impl<S: Isa> Packet<S> {
         self.composite(x, m, alpha, rgb)
     }
 
-    /// The lanes of `m` whose node `len` steps long, with ends `a` and `b`, may be off by more
-    /// than the tolerance as the eye sees it (`Refined::jumps`; the root's `len` is 1).
+    /// The lanes of `m` whose node `len` steps long, with ends `a` and `b` and potential `pot`,
+    /// may be off by more than the tolerance as the eye sees it (`Refined::jumps`; the root's
+    /// `len` is 1).
     #[inline(always)]
     fn jumps(
         &self,
         x: S,
         tolerance: f32,
         m: S::M,
-        a: &EndV<S>,
-        b: &EndV<S>,
+        (a, b): (&EndV<S>, &EndV<S>),
         len: Option<S::F>,
+        pot: S::F,
     ) -> S::M {
         // The whole ray's transmittance left, as `Refined::jumps`.
         let mut left = x.mul(self.r.t_in, x.sub(x.splat(1.0), self.acc));
@@ -420,6 +462,14 @@ impl<S: Isa> Packet<S> {
         for i in 0..4 {
             j = x.or(j, x.gt(x.mul(left, x.abs(x.sub(sa[i], sb[i]))), tol));
         }
+        // Where the value may peak inside (the slopes are not of one sign), the potential above
+        // the ends over an eighth of the node.
+        let zero = x.splat(0.0);
+        let up = x.and(x.gt(a.slope, zero), x.gt(b.slope, zero));
+        let down = x.and(x.lt(a.slope, zero), x.lt(b.slope, zero));
+        let above = x.mul(left, x.sub(pot, x.max(a.alpha, b.alpha)));
+        let hidden = x.gt(above, x.splat(tolerance * MAX_REFINEMENT as f32));
+        j = x.or(j, x.andnot(hidden, x.or(up, down)));
         x.and(m, j)
     }
 }
