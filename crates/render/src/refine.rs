@@ -4,7 +4,7 @@
 //! of opacity-weighted, shaded colour, times the transmittance left); then it is halved at a
 //! new sample, recursively, down to [`MAX_REFINEMENT`] sub-intervals of a step. It is halved
 //! too where the value may peak inside it (the slopes of its ends along the ray, from their
-//! gradients, are not of one sign) and its cells could hold more opacity than its ends show
+//! gradients, have opposite signs) and its cells could hold more opacity than its ends show
 //! (potential.rs: the largest opacity of the cells of its two lattice ends, which its
 //! sub-intervals inherit): a shell thinner than a step that both ends miss is found, and the
 //! halvings follow the slopes to it.
@@ -147,15 +147,15 @@ impl<W: Word, L: Layout> Refined<'_, W, L> {
     /// Whether an interval `len` steps long with ends `a` and `b` and potential `pot` may be off
     /// by more than the tolerance as the eye sees it: the change across it, times its length
     /// (what a jump inside it can move), times the transmittance left (the whole ray's: times
-    /// `t_in`); or, where the value may peak inside it (its slopes at the ends are not of one
-    /// sign), the opacity its cells could hold above what its ends show over an eighth of its
+    /// `t_in`); or, where the value may peak inside it (its slopes at the ends have opposite
+    /// signs), the opacity its cells could hold above what its ends show over an eighth of its
     /// length (the thinnest layer refinement resolves), times the transmittance left.
     #[inline(always)]
     fn jumps(&self, a: &End, b: &End, len: f32, pot: f32) -> bool {
         let left = self.t_in * (1.0 - self.acc.opacity()) * len;
-        let monotone = (a.slope > 0.0 && b.slope > 0.0) || (a.slope < 0.0 && b.slope < 0.0);
+        let peaks = (a.slope > 0.0 && b.slope < 0.0) || (a.slope < 0.0 && b.slope > 0.0);
         (0..4).any(|i| left * (a.seen[i] - b.seen[i]).abs() > self.tolerance)
-            || !monotone
+            || peaks
                 && left * (pot - a.seen[0].max(b.seen[0]))
                     > self.tolerance * MAX_REFINEMENT as f32
     }

@@ -462,14 +462,14 @@ impl<S: Isa> Packet<S> {
         for i in 0..4 {
             j = x.or(j, x.gt(x.mul(left, x.abs(x.sub(sa[i], sb[i]))), tol));
         }
-        // Where the value may peak inside (the slopes are not of one sign), the potential above
+        // Where the value may peak inside (the slopes have opposite signs), the potential above
         // the ends over an eighth of the node.
         let zero = x.splat(0.0);
-        let up = x.and(x.gt(a.slope, zero), x.gt(b.slope, zero));
-        let down = x.and(x.lt(a.slope, zero), x.lt(b.slope, zero));
+        let max = x.and(x.gt(a.slope, zero), x.lt(b.slope, zero));
+        let min = x.and(x.lt(a.slope, zero), x.gt(b.slope, zero));
         let above = x.mul(left, x.sub(pot, x.max(a.alpha, b.alpha)));
         let hidden = x.gt(above, x.splat(tolerance * MAX_REFINEMENT as f32));
-        j = x.or(j, x.andnot(hidden, x.or(up, down)));
+        j = x.or(j, x.and(hidden, x.or(max, min)));
         x.and(m, j)
     }
 }
