@@ -120,9 +120,13 @@ pub fn seed_from_slices(
     slice: impl Fn(usize, &mut [u16]) + Sync,
     test: impl Fn(usize, usize) -> bool + Sync,
 ) -> Vec<u8> {
-    cell_map_from_slices(voxels, slice, |lo, hi| {
-        if test(lo, hi) { 0 } else { u8::MAX }
-    })
+    cell_map_from_slices(
+        voxels,
+        slice,
+        |lo, hi| {
+            if test(lo, hi) { 0 } else { u8::MAX }
+        },
+    )
 }
 
 /// `f(lowest, highest)` of every cell's corner bins (cells x fastest), straight from a grid's

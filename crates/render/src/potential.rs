@@ -115,7 +115,12 @@ mod tests {
         let lut = Lut::new(&tf, domain, tf.unit_distance);
         let p = Peaks::new(&lut);
         let codes = &p.levels[0];
-        assert!(codes.iter().zip(&lut.rgba).all(|(&c, e)| (c > 0) == (e[3] > 0.0)));
+        assert!(
+            codes
+                .iter()
+                .zip(&lut.rgba)
+                .all(|(&c, e)| (c > 0) == (e[3] > 0.0))
+        );
         for lo in 0..codes.len() {
             for hi in lo..codes.len() {
                 let (a, b) = (lo.saturating_sub(1), (hi + 1).min(codes.len() - 1));

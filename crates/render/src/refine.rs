@@ -156,8 +156,7 @@ impl<W: Word, L: Layout> Refined<'_, W, L> {
         let peaks = (a.slope > 0.0 && b.slope < 0.0) || (a.slope < 0.0 && b.slope > 0.0);
         (0..4).any(|i| left * (a.seen[i] - b.seen[i]).abs() > self.tolerance)
             || peaks
-                && left * (pot - a.seen[0].max(b.seen[0]))
-                    > self.tolerance * MAX_REFINEMENT as f32
+                && left * (pot - a.seen[0].max(b.seen[0])) > self.tolerance * MAX_REFINEMENT as f32
     }
 
     /// Composites the interval from lattice coordinate `a` to `b` with ends `ea`, `eb`, halving

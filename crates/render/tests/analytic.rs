@@ -150,9 +150,8 @@ fn refinement_finds_a_layer_thinner_than_a_step_between_two_samples_that_miss_it
     // voxels wide, and the table sees only its top (value 170 and up). Two samples a step
     // apart either side of the top miss it unless one lands within 0.15 voxel of it; its
     // cells' potential and the ends' slopes (rising, then falling) say it is there.
-    let t = tf(
-        r#"{"opacity": [[0, 0], [169, 0], [170, 0.5], [255, 0.5]], "color": [[0, 1, 1, 1]]}"#,
-    );
+    let t =
+        tf(r#"{"opacity": [[0, 0], [169, 0], [170, 0.5], [255, 0.5]], "color": [[0, 1, 1, 1]]}"#);
     let mut missed = 0;
     for depth in [40usize, 41, 42, 43, 44, 45, 46, 47] {
         for plane in [17usize, 18] {
@@ -163,7 +162,10 @@ fn refinement_finds_a_layer_thinner_than_a_step_between_two_samples_that_miss_it
             if rect == 0.0 {
                 missed += 1;
             }
-            assert!(reference > 0.02, "{depth} {plane}: the layer shows ({reference})");
+            assert!(
+                reference > 0.02,
+                "{depth} {plane}: the layer shows ({reference})"
+            );
             // Measured: within 18 % at every phase (the top found to 1/8 step); the rectangle
             // rule shows nothing at 6 phases of 8, as refinement did before it weighed the
             // potential (both ends transparent: no change across the interval).

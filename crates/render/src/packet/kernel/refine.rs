@@ -140,7 +140,7 @@ pub(super) struct Refine<S: Isa> {
     open: S::M,
     open_k: S::F,
     near: EndV<S>,
-    near_pot: S::F,
+    near_cell: S::I,
     /// Lanes refining an interval, and of those the lanes whose next sample is their node's
     /// midpoint.
     on: S::M,
@@ -177,7 +177,7 @@ impl<S: Isa> Refine<S> {
             open: x.mask(0),
             open_k: z,
             near: e,
-            near_pot: z,
+            near_cell: zi,
             on: x.mask(0),
             wait: x.mask(0),
             a0: z,
@@ -232,23 +232,19 @@ impl<S: Isa> Packet<S> {
             self.counts[1] = x.add_on_i(sub, self.counts[1], x.splat_i(1));
         }
         let mut e = end_at(x, f, &self.r, word, fr, x.or(lattice, sub));
-        // The lattice samples' potential: their cells' codes, as opacities of one step.
         let zero = x.splat(0.0);
-        let pot = match f.potential {
-            Some((map, alpha)) if x.bits(lattice) != 0 => {
-                // SAFETY: a ready lane's cell is within the grid's cells (locate clamps), below
-                // cell_count = map.len(), a multiple of 4 (PacketFrame::new); a code is a byte,
-                // below the table's 256 entries.
-                unsafe {
-                    let q = cell_byte(x, map, self.cell, lattice);
-                    x.gather_f(alpha.as_ptr(), q, lattice)
-                }
-            }
-            _ => zero,
-        };
-        // A lattice point in an empty cell ends its interval as a leap would (`Refined`).
-        let empty = x.andnot(lattice, x.gt(pot, zero));
-        e.slope = x.blend(empty, e.slope, zero);
+        // A lattice point in an empty cell ends its interval as a leap would (`Refined`): no
+        // slope. With leaping no lattice sample lies in an empty cell; without, its cell's
+        // potential code (0 exactly where empty) says.
+        if let (Some((map, _)), None) = (f.potential, f.cells)
+            && x.bits(lattice) != 0
+        {
+            // SAFETY: a ready lane's cell is within the grid's cells (locate clamps), below
+            // cell_count = map.len(), a multiple of 4 (PacketFrame::new).
+            let q = unsafe { cell_byte(x, map, self.cell, lattice) };
+            let empty = x.andnot(lattice, x.gt_i(q, x.splat_i(0)));
+            e.slope = x.blend(empty, e.slope, zero);
+        }
         if x.bits(sub) != 0 {
             // Halve: the node's right end is kept for its right half; the midpoint ends the left.
             let w = rf.w;
@@ -267,19 +263,17 @@ impl<S: Isa> Packet<S> {
             // The ray's first sample closes nothing (k >= k_first: `le` is equality).
             let first = x.andnot(x.le_u(self.k, self.r.k_first), rf.open);
             let closing = x.andnot(lattice, first);
-            let (near, near_pot) = if x.bits(x.andnot(lattice, rf.open)) == 0 {
-                (rf.near, rf.near_pot)
+            let near = if x.bits(x.andnot(lattice, rf.open)) == 0 {
+                rf.near
             } else {
-                (
-                    EndV::zero(x).blend(x, rf.open, rf.near),
-                    x.blend(rf.open, zero, rf.near_pot),
-                )
+                EndV::zero(x).blend(x, rf.open, rf.near)
             };
             self.k = x.add_on_i(lattice, self.k, x.splat_i(1));
             let a = x.sub(kf, x.splat(1.0));
-            self.start(x, f, rf, closing, a, (near, near_pot), (e, pot));
+            let ends = ((near, rf.near_cell, rf.open), (e, self.cell, lattice));
+            self.start(x, f, rf, closing, a, ends);
             rf.near = rf.near.blend(x, lattice, e);
-            rf.near_pot = x.blend(lattice, rf.near_pot, pot);
+            rf.near_cell = x.blend_i(lattice, rf.near_cell, self.cell);
             rf.open_k = x.blend(lattice, rf.open_k, kf);
             rf.open = x.or(rf.open, lattice);
         }
@@ -296,8 +290,11 @@ impl<S: Isa> Packet<S> {
         rf: &mut Refine<S>,
     ) {
         let closing = x.and(passed, rf.open);
-        let (near, a) = ((rf.near, rf.near_pot), rf.open_k);
-        self.start(x, f, rf, closing, a, near, (EndV::zero(x), x.splat(0.0)));
+        let ends = (
+            (rf.near, rf.near_cell, rf.open),
+            (EndV::zero(x), x.splat_i(0), x.mask(0)),
+        );
+        self.start(x, f, rf, closing, rf.open_k, ends);
         rf.open = x.andnot(rf.open, passed);
     }
 
@@ -314,10 +311,11 @@ impl<S: Isa> Packet<S> {
     }
 
     /// The lanes of `m` close the interval from lattice coordinate `a` to `a + 1` with ends
-    /// `ea` and `eb` (each with its cell's potential): composited at once where it does not
-    /// jump, refined from the next round where it does.
+    /// `ea` and `eb`, each with its cell and the lanes where it has one (a lattice sample; an
+    /// end entered from or leaping into empty cells has none, and no potential): composited at
+    /// once where it does not jump, refined from the next round where it does.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
+    #[allow(clippy::type_complexity)]
     fn start(
         &mut self,
         x: S,
@@ -325,8 +323,7 @@ impl<S: Isa> Packet<S> {
         rf: &mut Refine<S>,
         m: S::M,
         a: S::F,
-        (ea, pa): (EndV<S>, S::F),
-        (eb, pb): (EndV<S>, S::F),
+        ((ea, ca, ha), (eb, cb, hb)): ((EndV<S>, S::I, S::M), (EndV<S>, S::I, S::M)),
     ) {
         let Some(tolerance) = f.refine else {
             return;
@@ -334,8 +331,30 @@ impl<S: Isa> Packet<S> {
         if x.bits(m) == 0 {
             return;
         }
-        let pot = x.max(pa, pb);
-        let jump = self.jumps(x, tolerance, m, (&ea, &eb), None, pot);
+        // The interval's potential, the larger of its ends' cells', read only where it counts:
+        // where the value may peak inside, and where the interval is refined (its nodes may).
+        let change = self.changes(x, tolerance, m, (&ea, &eb), None);
+        let peaks = x.and(m, opposite(x, &ea, &eb));
+        let need = x.or(change, peaks);
+        let mut pot = x.splat(0.0);
+        if let Some((map, alpha)) = f.potential
+            && x.bits(need) != 0
+        {
+            let (na, nb) = (x.and(need, ha), x.and(need, hb));
+            // SAFETY: an end's cell is a lattice sample's, within the grid's cells (locate
+            // clamps), below cell_count = map.len(), a multiple of 4 (PacketFrame::new); a code
+            // is a byte, below the table's 256 entries.
+            unsafe {
+                let pa = x.gather_f(alpha.as_ptr(), cell_byte(x, map, ca, na), na);
+                let pb = x.gather_f(alpha.as_ptr(), cell_byte(x, map, cb, nb), nb);
+                pot = x.max(pa, pb);
+            }
+        }
+        let jump = x.or(
+            change,
+            self.hides(x, tolerance, peaks, (&ea, &eb), None, pot),
+        );
+        //
         let flat = x.andnot(m, jump);
         if x.bits(flat) != 0 {
             let stop = self.trapezoid(x, flat, &ea, &eb, None);
@@ -370,7 +389,17 @@ impl<S: Isa> Packet<S> {
             let len = x.mul(x.to_f(rf.w), x.splat(0.125));
             let mut leaf = decide;
             if x.bits(long) != 0 {
-                let halve = self.jumps(x, tolerance, long, (&ea, &eb), Some(len), rf.pot);
+                let halve = x.or(
+                    self.changes(x, tolerance, long, (&ea, &eb), Some(len)),
+                    self.hides(
+                        x,
+                        tolerance,
+                        x.and(long, opposite(x, &ea, &eb)),
+                        (&ea, &eb),
+                        Some(len),
+                        rf.pot,
+                    ),
+                );
                 rf.wait = x.or(rf.wait, halve);
                 leaf = x.andnot(decide, halve);
             }
@@ -438,11 +467,42 @@ impl<S: Isa> Packet<S> {
         self.composite(x, m, alpha, rgb)
     }
 
-    /// The lanes of `m` whose node `len` steps long, with ends `a` and `b` and potential `pot`,
-    /// may be off by more than the tolerance as the eye sees it (`Refined::jumps`; the root's
-    /// `len` is 1).
+    /// The whole ray's transmittance left (as `Refined::jumps`), times the node's `len` steps.
     #[inline(always)]
-    fn jumps(
+    fn left(&self, x: S, len: Option<S::F>) -> S::F {
+        let left = x.mul(self.r.t_in, x.sub(x.splat(1.0), self.acc));
+        match len {
+            Some(len) => x.mul(left, len),
+            None => left,
+        }
+    }
+
+    /// The lanes of `m` whose node `len` steps long (the root's is 1), with ends `a` and `b`,
+    /// changes by more than the tolerance as the eye sees it (`Refined::jumps`, its first half).
+    #[inline(always)]
+    fn changes(
+        &self,
+        x: S,
+        tolerance: f32,
+        m: S::M,
+        (a, b): (&EndV<S>, &EndV<S>),
+        len: Option<S::F>,
+    ) -> S::M {
+        let left = self.left(x, len);
+        let tol = x.splat(tolerance);
+        let (sa, sb) = (a.seen(x), b.seen(x));
+        let mut j = x.mask(0);
+        for i in 0..4 {
+            j = x.or(j, x.gt(x.mul(left, x.abs(x.sub(sa[i], sb[i]))), tol));
+        }
+        x.and(m, j)
+    }
+
+    /// The lanes of `m`, where the value may peak inside the node (its ends' slopes have
+    /// opposite signs: `opposite`), whose node may hide more than the tolerance: its potential
+    /// `pot` above what the ends show, over an eighth of it (`Refined::jumps`, its second half).
+    #[inline(always)]
+    fn hides(
         &self,
         x: S,
         tolerance: f32,
@@ -451,25 +511,19 @@ impl<S: Isa> Packet<S> {
         len: Option<S::F>,
         pot: S::F,
     ) -> S::M {
-        // The whole ray's transmittance left, as `Refined::jumps`.
-        let mut left = x.mul(self.r.t_in, x.sub(x.splat(1.0), self.acc));
-        if let Some(len) = len {
-            left = x.mul(left, len);
+        if x.bits(m) == 0 {
+            return m;
         }
-        let tol = x.splat(tolerance);
-        let (sa, sb) = (a.seen(x), b.seen(x));
-        let mut j = x.mask(0);
-        for i in 0..4 {
-            j = x.or(j, x.gt(x.mul(left, x.abs(x.sub(sa[i], sb[i]))), tol));
-        }
-        // Where the value may peak inside (the slopes have opposite signs), the potential above
-        // the ends over an eighth of the node.
-        let zero = x.splat(0.0);
-        let max = x.and(x.gt(a.slope, zero), x.lt(b.slope, zero));
-        let min = x.and(x.lt(a.slope, zero), x.gt(b.slope, zero));
-        let above = x.mul(left, x.sub(pot, x.max(a.alpha, b.alpha)));
-        let hidden = x.gt(above, x.splat(tolerance * MAX_REFINEMENT as f32));
-        j = x.or(j, x.and(hidden, x.or(max, min)));
-        x.and(m, j)
+        let above = x.mul(self.left(x, len), x.sub(pot, x.max(a.alpha, b.alpha)));
+        x.and(m, x.gt(above, x.splat(tolerance * MAX_REFINEMENT as f32)))
     }
+}
+
+/// The lanes whose ends' slopes along the ray have opposite signs: the value may peak between.
+#[inline(always)]
+fn opposite<S: Isa>(x: S, a: &EndV<S>, b: &EndV<S>) -> S::M {
+    let zero = x.splat(0.0);
+    let max = x.and(x.gt(a.slope, zero), x.lt(b.slope, zero));
+    let min = x.and(x.lt(a.slope, zero), x.gt(b.slope, zero));
+    x.or(max, min)
 }
