@@ -354,7 +354,6 @@ impl<S: Isa> Packet<S> {
             change,
             self.hides(x, tolerance, peaks, (&ea, &eb), None, pot),
         );
-        //
         let flat = x.andnot(m, jump);
         if x.bits(flat) != 0 {
             let stop = self.trapezoid(x, flat, &ea, &eb, None);
