@@ -98,9 +98,9 @@ impl Renderer {
                 let visible = vge_accel::visible_test(&lut);
                 match &peaks {
                     Some(p) => {
-                        let (seed, pot) = split(self.cell_map(|l, h| {
-                            [if visible(l, h) { 0 } else { u8::MAX }, p.of(l, h)]
-                        }));
+                        let (seed, pot) = self.cell_map_pair(|l, h| {
+                            (if visible(l, h) { 0 } else { u8::MAX }, p.of(l, h))
+                        });
                         potential = Some(pot);
                         Some(seed)
                     }
@@ -116,9 +116,10 @@ impl Renderer {
         if let Some(p) = &peaks
             && potential.is_none()
         {
-            potential = Some(self.cell_map(|l, h| p.of(l, h)));
+            potential = Some(self.cell_order(self.cell_map(|l, h| p.of(l, h))));
         }
-        let potential = potential.map(|c| Potential::new(self.cell_order(c), tf, s.step));
+        // The potential map is in the grid's cell order.
+        let potential = potential.map(|c| Potential::new(c, tf, s.step));
         let mask_ms = t0.elapsed().as_secs_f64() * 1e3;
         let t1 = Instant::now();
         let blocks = mask
@@ -211,10 +212,4 @@ impl Renderer {
             && (p.cells.is_some() == leap || !matches!(s.mode, Mode::Composite | Mode::Iso(_)))
             && p.potential.is_some() == refines(s)
     }
-}
-
-/// The two bytes of each cell as two maps, in parallel.
-fn split(pairs: Vec<[u8; 2]>) -> (Vec<u8>, Vec<u8>) {
-    use rayon::prelude::*;
-    pairs.into_par_iter().map(|[a, b]| (a, b)).unzip()
 }

@@ -262,6 +262,25 @@ impl Renderer {
         }
     }
 
+    /// Two per-cell maps of `f(lowest bin, highest bin)` in one pass: the first cells x
+    /// fastest (a distance map's seed), the second in the grid's cell order (as the walk reads
+    /// it; padding cells 0).
+    pub(crate) fn cell_map_pair(
+        &self,
+        f: impl Fn(usize, usize) -> (u8, u8) + Sync,
+    ) -> (Vec<u8>, Vec<u8>) {
+        match &self.grid {
+            // Integer words: the second map written in the bricks' order at once (seed.rs).
+            Grids::Bricked(AnyGrid::I8(g)) => crate::seed::cell_map_pair(g, &self.domain, f),
+            Grids::Bricked(AnyGrid::I16(g)) => crate::seed::cell_map_pair(g, &self.domain, f),
+            _ => {
+                use rayon::prelude::*;
+                let (a, b): (Vec<u8>, Vec<u8>) = self.cell_map(f).into_par_iter().unzip();
+                (a, self.cell_order(b))
+            }
+        }
+    }
+
     /// A per-cell map (x fastest) in the grid's cell order.
     pub(crate) fn cell_order(&self, map: Vec<u8>) -> Vec<u8> {
         with_grid!(&self.grid, g => g.cell_order(map, 0))

@@ -16,7 +16,9 @@
 use rayon::prelude::*;
 use vge_transfer::Domain;
 
-use crate::grid::{APRON, BRICK, BRICK_WORDS, Bricked, Layout, Packed16, SampleGrid, Word};
+use crate::grid::{
+    APRON, BRICK, BRICK_CELLS, BRICK_WORDS, Bricked, Layout, Packed16, SampleGrid, Word,
+};
 
 /// A word type whose value is a small integer: the seed tabulates the bins of all of them.
 pub(crate) trait IntValue: Word {
@@ -53,6 +55,35 @@ pub(crate) fn cell_map<W: IntValue, T: Copy + Default + Send + Sync>(
     domain: &Domain,
     f: impl Fn(usize, usize) -> T + Sync,
 ) -> Vec<T> {
+    cell_maps(grid, domain, |l, h| (f(l, h), ()), false).0
+}
+
+/// Two maps of every cell of `grid` in one pass, `f(lowest bin, highest bin)` giving a cell's
+/// entry in each: the first cells x fastest, the second in the bricked layout's cell order
+/// (`Bricked::base_and_cell`; padding cells `U::default()`), as the walk reads it.
+pub(crate) fn cell_map_pair<W: IntValue, T, U>(
+    grid: &SampleGrid<W, Bricked>,
+    domain: &Domain,
+    f: impl Fn(usize, usize) -> (T, U) + Sync,
+) -> (Vec<T>, Vec<U>)
+where
+    T: Copy + Default + Send + Sync,
+    U: Copy + Default + Send + Sync,
+{
+    cell_maps(grid, domain, f, true)
+}
+
+/// [`cell_map`] and [`cell_map_pair`]: the second map only `with_bricked` (else empty).
+fn cell_maps<W: IntValue, T, U>(
+    grid: &SampleGrid<W, Bricked>,
+    domain: &Domain,
+    f: impl Fn(usize, usize) -> (T, U) + Sync,
+    with_bricked: bool,
+) -> (Vec<T>, Vec<U>)
+where
+    T: Copy + Default + Send + Sync,
+    U: Copy + Default + Send + Sync,
+{
     // The bin of every value a word can hold, the same conversion as `Domain::bin` of the
     // sample value (`Word::unpack`'s lane 0).
     let bins: Vec<u16> = (0..W::VALUES)
@@ -60,7 +91,7 @@ pub(crate) fn cell_map<W: IntValue, T: Copy + Default + Send + Sync>(
         .collect();
     // For 8-bit words, `f` itself of every (lowest, highest) pair of values: 64 K entries, and
     // a cell is one lookup.
-    let pairs: Option<Vec<T>> = (W::VALUES == 256).then(|| {
+    let pairs: Option<Vec<(T, U)>> = (W::VALUES == 256).then(|| {
         (0..256 * 256)
             .map(|i| f(bins[i / 256] as usize, bins[i % 256] as usize))
             .collect()
@@ -70,6 +101,14 @@ pub(crate) fn cell_map<W: IntValue, T: Copy + Default + Send + Sync>(
     let bricks = grid.layout().bricks().expect("a bricked layout has bricks");
     let words = grid.words();
     let mut out = vec![T::default(); cx * cy * cz];
+    // The bricked map: a slab of bricks is one run of it too (one dummy entry per slab without).
+    let slab_cells = bricks[0] * bricks[1] * BRICK_CELLS;
+    let (n2, run2) = if with_bricked {
+        (grid.layout().cell_count(), slab_cells)
+    } else {
+        (bricks[2], 1)
+    };
+    let mut out2 = vec![U::default(); n2];
     let of = |l: i32, m: i32| {
         let (l, m) = ((l - W::LOWEST) as usize, (m - W::LOWEST) as usize);
         match &pairs {
@@ -79,8 +118,9 @@ pub(crate) fn cell_map<W: IntValue, T: Copy + Default + Send + Sync>(
     };
     // A slab of bricks (16 cell slices) per task: its cells are one run of the output.
     out.par_chunks_mut(cx * cy * BRICK)
+        .zip(out2.par_chunks_mut(run2))
         .enumerate()
-        .for_each(|(bz, slab)| {
+        .for_each(|(bz, (slab, slab2))| {
             let slices = slab.len() / (cx * cy);
             for by in 0..bricks[1] {
                 for bx in 0..bricks[0] {
@@ -112,15 +152,27 @@ pub(crate) fn cell_map<W: IntValue, T: Copy + Default + Send + Sync>(
                                 m[x] = hi[ly][x].max(hi[ly + 1][x]);
                             }
                             let row = &mut slab[x0 + cx * (y0 + ly + cy * lz)..][..w];
-                            for (x, o) in row.iter_mut().enumerate() {
-                                *o = of(l[x].min(l[x + 1]), m[x].max(m[x + 1]));
+                            if with_bricked {
+                                let at = (b % (bricks[0] * bricks[1])) * BRICK_CELLS
+                                    + BRICK * (ly + BRICK * lz);
+                                let row2 = &mut slab2[at..][..w];
+                                for (x, (o, o2)) in row.iter_mut().zip(row2).enumerate() {
+                                    (*o, *o2) = of(l[x].min(l[x + 1]), m[x].max(m[x + 1]));
+                                }
+                            } else {
+                                for (x, o) in row.iter_mut().enumerate() {
+                                    *o = of(l[x].min(l[x + 1]), m[x].max(m[x + 1])).0;
+                                }
                             }
                         }
                     }
                 }
             }
         });
-    out
+    if !with_bricked {
+        out2.clear();
+    }
+    (out, out2)
 }
 
 #[cfg(test)]
@@ -168,6 +220,21 @@ mod tests {
                     AnyGrid::F32(_) => unreachable!("integer data"),
                 };
                 assert_eq!(got, want, "{dims:?}");
+                // The same map in the bricked cell order, made in the same pass.
+                let pair = |l, h| (seed(l, h), seed(l, h));
+                let (a, b, ordered) = match &grid {
+                    AnyGrid::I8(g) => {
+                        let (a, b) = cell_map_pair(g, &domain, pair);
+                        (a, b, g.cell_order(want.clone(), 0))
+                    }
+                    AnyGrid::I16(g) => {
+                        let (a, b) = cell_map_pair(g, &domain, pair);
+                        (a, b, g.cell_order(want.clone(), 0))
+                    }
+                    AnyGrid::F32(_) => unreachable!("integer data"),
+                };
+                assert_eq!(a, want, "{dims:?}");
+                assert_eq!(b, ordered, "{dims:?}: the bricked order");
             }
         }
     }
