@@ -1,7 +1,8 @@
 //! What a transfer function prepares for a frame ([`Prepared`]): the tables for the step and for
 //! unit distance, the emptiness mask and the distance maps (cells in the grid's order, blocks),
-//! the refinement's potential map (potential.rs), and under adaptive sampling the step codes. Rebuilt when the TF, the mode, the step or the
-//! accelerations change; [`Renderer::is_prepared_for`] tells when.
+//! the refinement's potential map (potential.rs), and under adaptive sampling the step codes.
+//! Rebuilt when the TF, the mode, the step or the accelerations change;
+//! [`Renderer::is_prepared_for`] tells when.
 
 use std::time::Instant;
 
@@ -166,9 +167,9 @@ impl Renderer {
     /// `p` made for step `s.step` instead of its own, without building its maps again: the
     /// tables for the new step, the emptiness and distance maps as they are. `None` when the
     /// maps would differ: another TF or mode, adaptive steps (their codes depend on the step),
-    /// refinement from maps made without its potential,
-    /// or a table whose visible bins are not the same at the new step (an opacity that rounds
-    /// to zero at one step and not at the other).
+    /// refinement from maps made without its potential, or a table whose visible bins are not
+    /// the same at the new step (an opacity that rounds to zero at one step and not at the
+    /// other).
     pub fn restep(&self, p: &Prepared, tf: &TransferFunction, s: &Settings) -> Option<Prepared> {
         if p.tf != *tf || p.mode != s.mode || s.adaptive() || p.codes.is_some() {
             return None;

@@ -133,15 +133,11 @@ impl<W: Word, L: Layout> Refined<'_, W, L> {
         s[1] * d[0] + s[2] * d[1] + s[3] * d[2]
     }
 
-    /// The potential of lattice point `k`'s cell.
+    /// The potential of `cell` (the grid's cell order).
     #[inline(always)]
-    fn potential_at(&self, k: u32) -> f32 {
-        let Some(p) = self.potential else {
-            return 0.0;
-        };
-        let (c, _) = self.grid.locate(self.ray.point(k));
-        let (_, cell) = self.grid.layout().base_and_cell(c);
-        p.alpha[p.cells[cell] as usize]
+    fn potential_of(&self, cell: usize) -> f32 {
+        self.potential
+            .map_or(0.0, |p| p.alpha[p.cells[cell] as usize])
     }
 
     /// Whether an interval `len` steps long with ends `a` and `b` and potential `pot` may be off
@@ -214,10 +210,18 @@ impl<W: Word, L: Layout> Visitor for Refined<'_, W, L> {
     }
 
     #[inline(always)]
-    fn sample_step(&mut self, k: u32, _t: f32, s: [f32; 4], next: u32) -> bool {
+    fn sample_step(&mut self, k: u32, t: f32, s: [f32; 4], next: u32) -> bool {
+        let (c, _) = self.grid.locate(self.ray.point(k));
+        let (_, cell) = self.grid.layout().base_and_cell(c);
+        self.sample_in(k, t, s, next, cell)
+    }
+
+    /// The walk located the sample's cell already: its potential is read there.
+    #[inline(always)]
+    fn sample_in(&mut self, k: u32, _t: f32, s: [f32; 4], next: u32, cell: usize) -> bool {
         // A lattice point in an empty cell (potential 0) is what a leap makes it: an end with
         // nothing, its slope included, so that leaping never changes a pixel.
-        let pot = self.potential_at(k);
+        let pot = self.potential_of(cell);
         let e = End {
             pot,
             slope: if pot > 0.0 { self.slope(s) } else { 0.0 },

@@ -297,6 +297,13 @@ pub trait Visitor {
         let _ = next;
         self.sample(k, t, s)
     }
+    /// Like [`Visitor::sample_step`], also told the sample's cell as the walk located it (in the
+    /// grid's cell order). The default ignores it.
+    #[inline(always)]
+    fn sample_in(&mut self, k: u32, t: f32, s: [f32; 4], next: u32, cell: usize) -> bool {
+        let _ = cell;
+        self.sample_step(k, t, s, next)
+    }
     /// Samples the visitor took itself, between the walk's (refinement); the default takes none.
     fn extra_samples(&self) -> u64 {
         0
@@ -545,7 +552,7 @@ impl Walker {
         } else {
             k + 1
         };
-        if visitor.sample_step(k, ray.t(k), s, next - k) {
+        if visitor.sample_in(k, ray.t(k), s, next - k, cell) {
             self.k = next;
         } else {
             self.counts.terminated += 1;
