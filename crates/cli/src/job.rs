@@ -6,9 +6,11 @@ use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail};
 use vge_io::Loaded;
-use vge_render::{Accel, Camera, Integrator, Mode, Orbit, Prepared, Renderer, Settings, Shading};
+use vge_render::{
+    Accel, Camera, Integrator, Mode, Orbit, Prepared, Renderer, Settings, Shading, Window,
+};
 use vge_transfer::{TransferFunction, VolumeStats};
-use vge_volume::{Geometry, Histogram};
+use vge_volume::Geometry;
 
 use crate::args::{Colormap, ProjectionKind, SceneArgs, flag_error, mode_error};
 use crate::input::{self, LoadArgs};
@@ -44,19 +46,16 @@ pub struct Facts {
     pub geometry: Geometry,
     /// Its range, 256-bin histogram and units (the presets and the automatic TF read them).
     pub stats: VolumeStats,
-    /// Its histogram of `AUTO_WINDOW_BINS` bins, for a projection's automatic window.
-    pub window: Option<Histogram>,
     /// Its NaN and infinite voxels.
     pub non_finite: usize,
 }
 
 impl Facts {
-    /// The facts of `vol`; with `projection`, the window's histogram too.
-    pub fn of(vol: &vge_volume::Volume, projection: bool) -> Facts {
+    /// The facts of `vol`.
+    pub fn of(vol: &vge_volume::Volume) -> Facts {
         Facts {
             geometry: vol.geometry().clone(),
             stats: VolumeStats::of(vol),
-            window: projection.then(|| vol.histogram(vge_transfer::AUTO_WINDOW_BINS)),
             non_finite: vol.non_finite(),
         }
     }
@@ -167,7 +166,7 @@ impl SceneArgs {
             (_, p) => input::load(p, load)?,
         };
         let vol = &loaded.volume;
-        let facts = Facts::of(vol, self.is_projection());
+        let facts = Facts::of(vol);
         let plan = self.plan(&facts, scene.as_ref(), frames)?;
         check_memory(vol.dims(), vol.dtype(), self.max_memory)?;
         let volume_key = (key || plan.settings.adaptive()).then(|| VolumeKey::of(vol));
@@ -181,11 +180,6 @@ impl SceneArgs {
             renderer,
             plan,
         })
-    }
-
-    /// Whether `--mode` names a projection (an unknown mode is reported by [`Self::plan`]).
-    pub fn is_projection(&self) -> bool {
-        Mode::from_name(&self.mode, self.iso).is_ok_and(|m| m.is_projection())
     }
 
     /// Resolves TF, settings and cameras for a volume of `facts`, from the options and
@@ -209,7 +203,7 @@ impl SceneArgs {
         let min_spacing = facts.geometry.min_spacing();
         self.check_against(facts.geometry.dims, facts.stats.range)?;
         let mut settings = self.settings(min_spacing)?;
-        settings.window = self.window(settings.mode, facts)?;
+        settings.window = self.window(settings.mode)?;
         settings.validate(min_spacing).map_err(flag_error)?;
         let (width, height, cameras) = match scene {
             Some(s) => {
@@ -320,15 +314,16 @@ impl SceneArgs {
             jitter: self.jitter,
             reference: self.reference,
             simd: self.simd,
-            window: None,
+            window: Window::Auto,
         };
         settings.validate(min_spacing).map_err(flag_error)?;
         Ok(settings)
     }
 
-    /// The projection window the options ask for (`None` outside projections and with
-    /// `--colormap tf`), the automatic one from `vol`'s histogram when none is given.
-    fn window(&self, mode: Mode, facts: &Facts) -> Result<Option<[f64; 2]>> {
+    /// The projection window the options ask for: the one given, the transfer function's
+    /// table with `--colormap tf`, or the automatic one (from the frame's projected values:
+    /// [`Window::Auto`]). Outside projections there is none to give.
+    fn window(&self, mode: Mode) -> Result<Window> {
         let given = match (self.window, self.level, self.range) {
             (Some(w), Some(l), _) => Some([l - w / 2.0, l + w / 2.0]),
             (_, _, r) => r,
@@ -337,7 +332,7 @@ impl SceneArgs {
             if given.is_some() {
                 bail!("--window, --level and --range apply to --mode mip, minip and average");
             }
-            return Ok(None);
+            return Ok(Window::Auto);
         }
         if self.colormap == Colormap::Tf {
             if given.is_some() {
@@ -345,18 +340,14 @@ impl SceneArgs {
                     "--colormap tf shows the transfer function: --window, --level and --range do not apply"
                 );
             }
-            return Ok(None);
+            return Ok(Window::Table);
         }
         if let Some(w) = self.window
             && (w.is_nan() || w <= 0.0)
         {
             return Err(flag_error(vge_render::SettingsError::Window));
         }
-        Ok(Some(match (given, &facts.window) {
-            (Some(w), _) => w,
-            (None, Some(h)) => vge_transfer::auto_window(h, mode.window_tails()),
-            (None, None) => unreachable!("the facts of a projection have its histogram"),
-        }))
+        Ok(given.map_or(Window::Auto, Window::Range))
     }
 
     /// `base` with the shading options given on the command line in place of its values.
@@ -494,7 +485,7 @@ impl Job {
         let min_spacing = vol.min_spacing();
         let settings = s
             .render
-            .settings_with_window(min_spacing, &vol.histogram(vge_transfer::AUTO_WINDOW_BINS))
+            .settings(min_spacing)
             .map_err(|e| anyhow!("{}: render: {e}", path.display()))?;
         let cameras = vec![s.camera.camera(vol.geometry())];
         cameras[0]
@@ -503,7 +494,7 @@ impl Job {
         check_memory(vol.dims(), vol.dtype(), None)?;
         let renderer = Renderer::new(vol);
         let volume_key = settings.adaptive().then(|| VolumeKey::of(vol));
-        let facts = Facts::of(vol, false);
+        let facts = Facts::of(vol);
         Ok(Job {
             format: loaded.format,
             facts,

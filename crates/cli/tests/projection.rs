@@ -1,5 +1,6 @@
 //! Projections (MIP, MinIP, average) as greyscale through a window: automatic from the
-//! histogram, or `--window/--level`, or `--range`; `--colormap tf` for the transfer function.
+//! frame's projected values, or `--window/--level`, or `--range`; `--colormap tf` for the
+//! transfer function.
 
 mod common;
 
@@ -123,6 +124,48 @@ fn projections_are_grey_through_the_automatic_window_by_default() {
     assert!(img.rgb.iter().any(|p| p[0] != p[2]), "ct-bone's colours");
     let j = json(&["render", v, "--size", "32", "--out", out_s, "--json"]);
     assert!(j["window"].is_null(), "composite has no window");
+}
+
+/// A head CT's MIP through the automatic window is not washed out: nearly every ray through a
+/// head crosses the skull, so a window from the voxels' histogram (as before) put 67 % of the
+/// head's pixels above 200 of 255 and saturated 4.5 % of them; the window from the projected
+/// values themselves leaves at most a fifth of the projection's pixels on either side of it.
+#[test]
+fn a_head_ct_mip_through_the_automatic_window_is_not_washed_out() {
+    let Some(ds) = datasets() else { return };
+    let v = ds.join("cthead-dicom");
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("mip.png");
+    let (v, o) = (v.to_str().unwrap(), out.to_str().unwrap());
+    let j = json(&[
+        "render", v, "--mode", "mip", "--size", "128", "--out", o, "--json",
+    ]);
+    let w = j["window"].as_array().expect("a window");
+    let (lo, hi) = (w[0].as_f64().unwrap(), w[1].as_f64().unwrap());
+    let img = vge_render::Image::read(&out, vge_render::DEFAULT_MAX_PIXELS).unwrap();
+    // The head: pixels whose projected value (back through the window) is above 0 HU.
+    let grey: Vec<f64> = img
+        .rgb
+        .iter()
+        .map(|p| (p[0] * 255.0).round() as f64)
+        .collect();
+    let head: Vec<f64> = (grey.iter())
+        .copied()
+        .filter(|g| lo + g / 255.0 * (hi - lo) > 0.0)
+        .collect();
+    assert!(head.len() > 2000, "a head: {} pixels", head.len());
+    let share =
+        |f: &dyn Fn(f64) -> bool| head.iter().filter(|&&g| f(g)).count() as f64 / head.len() as f64;
+    let (bright, white) = (share(&|g| g > 200.0), share(&|g| g >= 255.0));
+    assert!(
+        bright < 0.35 && white < 0.02,
+        "window {lo} .. {hi}: {:.1} % of the head above 200, {:.2} % white",
+        bright * 100.0,
+        white * 100.0
+    );
+    // The window is the projection's: about half a percent of all its pixels are white.
+    let all_white = grey.iter().filter(|&&g| g >= 255.0).count() as f64 / grey.len() as f64;
+    assert!((0.001..0.02).contains(&all_white), "{all_white}");
 }
 
 #[test]

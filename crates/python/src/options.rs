@@ -4,9 +4,9 @@
 
 use pyo3::prelude::*;
 use vge_render::{
-    Accel, AxisView, Camera, Encoder, Integrator, Mode, Orbit, Settings, Shading, Simd, Up,
+    Accel, AxisView, Camera, Encoder, Integrator, Mode, Orbit, Settings, Shading, Simd, Up, Window,
 };
-use vge_volume::{Geometry, Histogram};
+use vge_volume::Geometry;
 
 use crate::error::value_error;
 
@@ -88,14 +88,8 @@ fn axis_view(s: &str) -> PyResult<AxisView> {
 }
 
 impl Options {
-    /// The frame settings, checked, for a volume of `geometry` and `range`; `window_hist` is
-    /// the histogram a projection's automatic window is read from.
-    pub fn settings(
-        &self,
-        geometry: &Geometry,
-        range: (f64, f64),
-        window_hist: &Histogram,
-    ) -> PyResult<Settings> {
+    /// The frame settings, checked, for a volume of `geometry` and `range`.
+    pub fn settings(&self, geometry: &Geometry, range: (f64, f64)) -> PyResult<Settings> {
         let mode = Mode::from_name(&self.mode, self.iso).map_err(value_error)?;
         let accel: Option<Accel> = self
             .accel
@@ -135,33 +129,35 @@ impl Options {
             jitter: self.jitter,
             reference: self.reference,
             simd: named("simd", &self.simd, Simd::NAMES)?,
-            window: None,
+            window: Window::Auto,
         };
-        settings.window = self.window(mode, window_hist)?;
+        settings.window = self.window(mode)?;
         settings.validate(min_spacing).map_err(value_error)?;
         Ok(settings)
     }
 
-    fn window(&self, mode: Mode, hist: &Histogram) -> PyResult<Option<[f64; 2]>> {
+    fn window(&self, mode: Mode) -> PyResult<Window> {
         if !mode.is_projection() {
             if self.window.is_some() {
                 return Err(value_error(
                     "window applies to mode 'mip', 'minip' and 'average'",
                 ));
             }
-            return Ok(None);
+            return Ok(Window::Auto);
         }
         match self.colormap.as_str() {
             "tf" if self.window.is_some() => Err(value_error(
                 "colormap 'tf' shows the transfer function: window does not apply",
             )),
-            "tf" => Ok(None),
+            "tf" => Ok(Window::Table),
             "gray" => match self.window {
-                Some([lo, hi]) if lo.is_finite() && hi.is_finite() && lo < hi => Ok(Some([lo, hi])),
+                Some([lo, hi]) if lo.is_finite() && hi.is_finite() && lo < hi => {
+                    Ok(Window::Range([lo, hi]))
+                }
                 Some(w) => Err(value_error(format!(
                     "window {w:?} is not (low, high) with low below high"
                 ))),
-                None => Ok(Some(vge_transfer::auto_window(hist, mode.window_tails()))),
+                None => Ok(Window::Auto),
             },
             c => Err(value_error(format!(
                 "colormap '{c}' is not 'gray' (the window's grey ramp) or 'tf'"

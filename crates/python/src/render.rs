@@ -13,7 +13,6 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use vge_render::{Camera, Image, MemoryLayout, Prepared, Renderer, Settings};
 use vge_transfer::VolumeStats;
-use vge_volume::Histogram;
 
 use crate::error::{image_error, value_error};
 use crate::options::{Options, background};
@@ -25,7 +24,6 @@ use crate::volume::PyVolume;
 pub struct PyRenderer {
     renderer: Renderer,
     stats: VolumeStats,
-    window_hist: Histogram,
     format: &'static str,
     /// The TF-dependent state of the last frame's TF and settings, reused while they stay.
     prepared: Mutex<Option<(String, Arc<Prepared>)>>,
@@ -36,6 +34,8 @@ struct Rendered {
     images: Vec<Image>,
     last: vge_render::Stats,
     ms: f64,
+    /// The grey window the projection frames were shown through.
+    window: Option<[f64; 2]>,
 }
 
 impl PyRenderer {
@@ -72,18 +72,29 @@ impl PyRenderer {
                     let mut images = Vec::with_capacity(cameras.len());
                     let mut ms = 0.0;
                     let mut last = None;
+                    let mut s = s.clone();
                     for cam in cameras {
-                        let Some(f) = self.renderer.render_until(prep, cam, size, s, flag) else {
+                        let Some(f) = self.renderer.render_until(prep, cam, size, &s, flag) else {
                             last = None;
                             break;
                         };
                         ms += f.stats.ms;
                         images.push(f.image);
                         last = Some(f.stats);
+                        // A turntable keeps the first frame's automatic window (as the CLI).
+                        if let Some(w) = f.window {
+                            s.window = vge_render::Window::Range(w);
+                        }
                     }
+                    let window = s.window.range().filter(|_| s.mode.is_projection());
                     // The receiver waits for this message (or for the sender to go, if the
                     // frame panicked).
-                    let _ = tx.send(last.map(|last| Rendered { images, last, ms }));
+                    let _ = tx.send(last.map(|last| Rendered {
+                        images,
+                        last,
+                        ms,
+                        window,
+                    }));
                 });
                 let mut interrupted = None;
                 let done = loop {
@@ -165,15 +176,10 @@ impl PyRenderer {
         }
         let stats = volume.stats(py)?;
         // The grid is read with the GIL held, so that no Python thread writes the array meanwhile.
-        let (renderer, window_hist) = volume.with_voxels(py, |v| {
-            let (range, _) = v.value_range();
-            let r = Renderer::from_voxels(&g, v, layout);
-            (r, v.histogram_over(range, vge_transfer::AUTO_WINDOW_BINS))
-        })?;
+        let renderer = volume.with_voxels(py, |v| Renderer::from_voxels(&g, v, layout))?;
         Ok(PyRenderer {
             renderer: renderer.map_err(value_error)?,
             stats,
-            window_hist,
             format: volume.format_name(),
             prepared: Mutex::new(None),
         })
@@ -272,7 +278,7 @@ impl PyRenderer {
             simd,
         };
         let g = self.renderer.geometry().clone();
-        let settings = o.settings(&g, self.stats.range, &self.window_hist)?;
+        let settings = o.settings(&g, self.stats.range)?;
         let cameras = o.cameras(&g, frames)?;
         let prep = self.prepared(py, tf, &settings);
         let r = self.frames(py, &prep, &cameras, (o.width, o.height), &settings)?;
@@ -306,7 +312,7 @@ impl PyRenderer {
         d.set_item("packet_rays", s.packets.rays)?;
         d.set_item("packet_steps", s.packets.steps)?;
         d.set_item("reference", settings.reference)?;
-        d.set_item("window", settings.window)?;
+        d.set_item("window", r.window)?;
         d.set_item("mask_ms", prep.mask_ms)?;
         d.set_item("distance_ms", prep.distance_ms)?;
         d.set_item("encode_ms", prep.encode_ms)?;

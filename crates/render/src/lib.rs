@@ -53,6 +53,7 @@ mod stepmap;
 mod tile;
 mod trace;
 mod walk;
+mod window;
 
 pub use brick::{Brick, KdTree, SplitError, footprint, ghost_layers, radix_factors};
 pub use camera::{
@@ -71,7 +72,7 @@ pub use renderer::{Frame, PartFrame, Renderer, Stats, available_memory, memory_e
 pub use settings::{
     Accel, DEFAULT_EPSILON, DEFAULT_ERT, DEFAULT_REFINE_TOLERANCE, Encoder, Integrator,
     MAX_CLIP_PLANES, MAX_STEP_VOXELS, MIN_STEP_VOXELS, MemoryLayout, Mode, ModeError,
-    REFERENCE_REFINEMENT, Settings, SettingsError, Simd, UnknownName,
+    PROJECTED_TAIL, REFERENCE_REFINEMENT, Settings, SettingsError, Simd, UnknownName, Window,
 };
 pub use shade::Shading;
 pub use stepmap::stepmap_tables;

@@ -17,7 +17,7 @@ use crate::image::Image;
 use crate::packet::{PacketFrame, PacketWork};
 use crate::part::Part;
 use crate::prepare::Prepared;
-use crate::settings::{MemoryLayout, Settings};
+use crate::settings::{MemoryLayout, Settings, Window};
 use crate::shade::ShadeFrame;
 use crate::tile::{BUNDLE, Ctx, Tile};
 use crate::trace::{FrameTrace, Trace};
@@ -112,7 +112,7 @@ pub struct Renderer {
     pub(crate) grid: Grids,
     pub(crate) domain: Domain,
     pub(crate) geometry: Geometry,
-    range: (f64, f64),
+    pub(crate) range: (f64, f64),
     voxels: u64,
     /// When the grid is a brick of a larger volume: where it lies (`geometry` is the whole's).
     brick: Option<Brick>,
@@ -133,6 +133,10 @@ pub struct Frame {
     pub image: Image,
     /// Its cost.
     pub stats: Stats,
+    /// The grey window a projection was shown through, `[lo, hi]` in the volume's units (the
+    /// one given, or the automatic one: [`crate::Window`]); `None` for other modes and through
+    /// the transfer function's table.
+    pub window: Option<[f64; 2]>,
 }
 
 impl Renderer {
@@ -407,14 +411,27 @@ impl Renderer {
         run: Run<'_>,
     ) -> Option<Frame> {
         let t0 = Instant::now();
+        // The automatic window comes from the projected values: the frame is made of parts,
+        // then finished through the window they give.
+        let auto = s.mode.is_projection() && s.window == Window::Auto;
         let (px, counts, hit, packets) =
-            self.dispatch::<REC>(prep, camera, (width, height, false), s, run)?;
-        let mut image = Image::new(width, height, s.background);
-        for (o, p) in image.rgb.iter_mut().zip(px) {
-            *o = [p[0], p[1], p[2]];
-        }
+            self.dispatch::<REC>(prep, camera, (width, height, auto), s, run)?;
+        let (image, window) = if auto {
+            self.finish(prep, s, &px, width, height)
+        } else {
+            let mut image = Image::new(width, height, s.background);
+            for (o, p) in image.rgb.iter_mut().zip(px) {
+                *o = [p[0], p[1], p[2]];
+            }
+            let window = s.window.range().filter(|_| s.mode.is_projection());
+            (image, window)
+        };
         let stats = self.stats(t0, width * height, counts, hit, packets);
-        Some(Frame { image, stats })
+        Some(Frame {
+            image,
+            stats,
+            window,
+        })
     }
 
     /// Renders one frame and records every ray's walk (for the VGE simulator): the same image and

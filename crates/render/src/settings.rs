@@ -219,19 +219,6 @@ impl Mode {
     pub fn is_projection(self) -> bool {
         matches!(self, Mode::Mip | Mode::Minip | Mode::Average)
     }
-
-    /// The shares of the non-background voxels left below and above a projection's automatic
-    /// window (`vge_transfer::auto_window`): an average shows the 0.5-99.5 percentiles; a MIP
-    /// projects the brightest values, so its window reaches up to the top 0.05 %, and a MinIP
-    /// down to the bottom 0.05 %.
-    pub fn window_tails(self) -> [f64; 2] {
-        const TAIL: f64 = vge_transfer::WINDOW_TAIL;
-        match self {
-            Mode::Mip => [TAIL, 0.0005],
-            Mode::Minip => [0.0005, TAIL],
-            _ => [TAIL, TAIL],
-        }
-    }
 }
 
 /// A mode name and iso value that do not fit together.
@@ -289,11 +276,40 @@ pub struct Settings {
     pub reference: bool,
     /// Which instructions walk the rays (the same bytes whichever).
     pub simd: Simd,
-    /// Projections (MIP, MinIP, average): the values shown black and white, `[lo, hi]` in the
-    /// volume's units, the projected value mapped linearly to grey between them; `None` shows
-    /// the value through the transfer function's colour and opacity instead.
-    pub window: Option<[f64; 2]>,
+    /// Projections (MIP, MinIP, average): how the projected value becomes a pixel.
+    pub window: Window,
 }
+
+/// How a projection (MIP, MinIP, average) shows its projected value.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum Window {
+    /// Grey through the window the frame's own projected values give: their
+    /// [`PROJECTED_TAIL`] and 1 − [`PROJECTED_TAIL`] quantiles over the pixels whose rays
+    /// sampled the volume, as ImageJ's auto-contrast does on a projection (the voxels'
+    /// histogram would not do: nearly every ray of a MIP through a head crosses the skull).
+    /// [`crate::Frame::window`] reports the window used.
+    #[default]
+    Auto,
+    /// Grey from `[lo, hi]` (in the volume's units: black at `lo`, white at `hi`, linear
+    /// between).
+    Range([f64; 2]),
+    /// Through the transfer function's colour and opacity (`--colormap tf`).
+    Table,
+}
+
+impl Window {
+    /// The grey range, when it is given.
+    pub fn range(self) -> Option<[f64; 2]> {
+        match self {
+            Window::Range(r) => Some(r),
+            _ => None,
+        }
+    }
+}
+
+/// The share of a projection's pixels left below its automatic window's low end, and the share
+/// above its high end ([`Window::Auto`]).
+pub const PROJECTED_TAIL: f64 = 0.005;
 
 /// The default tolerance of [`Integrator::Refined`] (measured: E_rel at most 1 % on the peers'
 /// scenes, docs/benchmarks.md).
@@ -456,6 +472,7 @@ impl Settings {
         }
         if self
             .window
+            .range()
             .is_some_and(|[lo, hi]| !(lo.is_finite() && hi.is_finite() && lo < hi))
         {
             return Err(SettingsError::Window);
@@ -482,7 +499,7 @@ impl Default for Settings {
             jitter: None,
             reference: false,
             simd: Simd::Auto,
-            window: None,
+            window: Window::Auto,
         }
     }
 }
@@ -568,9 +585,12 @@ mod tests {
             normal: [0.0; 3],
         };
         assert_eq!(bad(&|s| s.planes = vec![plane]), SettingsError::Planes);
-        assert_eq!(bad(&|s| s.window = Some([5.0, 5.0])), SettingsError::Window);
         assert_eq!(
-            bad(&|s| s.window = Some([0.0, f64::INFINITY])),
+            bad(&|s| s.window = Window::Range([5.0, 5.0])),
+            SettingsError::Window
+        );
+        assert_eq!(
+            bad(&|s| s.window = Window::Range([0.0, f64::INFINITY])),
             SettingsError::Window
         );
     }

@@ -14,7 +14,7 @@ use crate::packet::{Lane, PacketFrame, PacketWork};
 use crate::prepare::Prepared;
 use crate::rays::BundleRays;
 use crate::refine::Refined;
-use crate::settings::{Accel, Integrator, Mode, Settings};
+use crate::settings::{Accel, Integrator, Mode, Settings, Window};
 use crate::shade::ShadeFrame;
 use crate::trace::{NO_VISIT, RayRecord, Trace, Visit};
 use crate::walk::{Counts, IndexRay, Medium, RaySpace, Visitor, Walker};
@@ -311,7 +311,17 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         if part {
             crate::part::projection_part(self.s.mode, v)
         } else {
-            px(projected(self.s, &self.domain, self.prep, v))
+            // A frame with the automatic window is made of parts (Renderer::frame).
+            debug_assert!(self.s.window != Window::Auto);
+            let s = self.s;
+            px(projected(
+                s.mode,
+                s.window.range(),
+                s.background,
+                &self.domain,
+                self.prep,
+                v,
+            ))
         }
     }
 
@@ -337,19 +347,20 @@ fn px(c: [f32; 3]) -> [f32; 4] {
     [c[0], c[1], c[2], 0.0]
 }
 
-/// A projection's pixel: the projected value as grey through the window, or through the
-/// unit-distance table without one.
+/// A projection's pixel: the projected value as grey through `window`, or through the
+/// unit-distance table without one; `bg` where the ray saw nothing.
 pub(crate) fn projected(
-    s: &Settings,
+    mode: Mode,
+    window: Option<[f64; 2]>,
+    bg: [f32; 3],
     domain: &Domain,
     prep: &Prepared,
     v: &Projection,
 ) -> [f32; 3] {
-    let bg = s.background;
-    let Some(value) = v.value(s.mode) else {
+    let Some(value) = v.value(mode) else {
         return bg;
     };
-    if let Some([lo, hi]) = s.window {
+    if let Some([lo, hi]) = window {
         // The grid holds value - offset (Domain).
         let g = ((value as f64 + domain.offset - lo) / (hi - lo)).clamp(0.0, 1.0) as f32;
         return [g; 3];

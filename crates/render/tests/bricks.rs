@@ -70,7 +70,9 @@ impl Bricked {
                 merge(s.mode, s.termination(), o, p);
             }
         }
-        self.whole.finish(&self.whole.prepare(tf, s), s, &out, w, h)
+        self.whole
+            .finish(&self.whole.prepare(tf, s), s, &out, w, h)
+            .0
     }
 
     /// The picture of the bricks rendered front to back, each behind the ones in front of it
@@ -119,7 +121,9 @@ impl Bricked {
             }
             done.push((b, parts));
         }
-        self.whole.finish(&self.whole.prepare(tf, s), s, &out, w, h)
+        self.whole
+            .finish(&self.whole.prepare(tf, s), s, &out, w, h)
+            .0
     }
 }
 
@@ -243,7 +247,7 @@ fn bricks_composite_to_the_whole_volume() {
             mode,
             integrator: Integrator::Rectangle,
             accel: Accel::Leap,
-            window: mode.is_projection().then_some([lo, hi]),
+            window: vge_render::Window::Range([lo, hi]),
             ..Settings::default()
         })
         .to_vec()

@@ -153,6 +153,7 @@ mod tests {
                     voxels: 1000,
                     packets: Default::default(),
                 },
+                window: None,
             },
             trace: t,
             bundle: 8,

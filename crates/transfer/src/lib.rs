@@ -22,12 +22,10 @@
 mod lut;
 mod presets;
 mod tf;
-mod window;
 
 pub use lut::{Domain, Lut, MAX_BINS, correct_opacity};
 pub use presets::{PRESETS, VolumeStats, auto, auto_name, otsu, preset, preset_mismatch};
 pub use tf::TransferFunction;
-pub use window::{AUTO_WINDOW_BINS, WINDOW_TAIL, auto_window};
 
 /// Errors reading or choosing a transfer function.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use eframe::egui::{self, Color32, Key, Pos2, Rect, TextureOptions, Vec2};
-use vge_render::{Image, Integrator, Renderer};
+use vge_render::{Image, Integrator, Mode, Renderer, Window};
 use vge_transfer::VolumeStats;
 use vge_volume::{Histogram, Volume};
 
@@ -32,8 +32,6 @@ pub(crate) struct Loaded {
     pub renderer: Arc<Renderer>,
     pub hist: Histogram,
     pub stats: VolumeStats,
-    /// A fine histogram, for the automatic projection window.
-    pub fine: Histogram,
     pub source: VolumeSource,
 }
 
@@ -42,20 +40,13 @@ impl Loaded {
         let renderer = Arc::new(Renderer::new(&volume));
         let stats = VolumeStats::of(&volume);
         let hist = stats.histogram.clone();
-        let fine = volume.histogram(vge_transfer::AUTO_WINDOW_BINS);
         Loaded {
             volume,
             renderer,
             hist,
             stats,
-            fine,
             source,
         }
-    }
-
-    /// The automatic window of projection `mode`.
-    pub(crate) fn auto_window(&self, mode: vge_render::Mode) -> [f64; 2] {
-        vge_transfer::auto_window(&self.fine, mode.window_tails())
     }
 }
 
@@ -170,6 +161,10 @@ pub(crate) struct App {
     fixed_size: Option<(usize, usize)>,
     rate: Rate,
     last: Option<FrameStats>,
+    /// The automatic projection window of the last frame at rest, with its mode and volume:
+    /// the frames while the view moves keep it (they do not flicker), the next frame at rest
+    /// takes its own.
+    auto_window: Option<(Mode, u64, [f64; 2])>,
     edit: EditState,
     preset: String,
     load_path: String,
@@ -209,6 +204,7 @@ impl App {
             fixed_size: o.size,
             rate: Rate::default(),
             last: None,
+            auto_window: None,
             edit: EditState::default(),
             status: None,
             loading: None,
@@ -257,10 +253,13 @@ impl App {
     }
 
     fn request(&self, key: FrameKey) -> Result<Request, String> {
-        let mut settings = self
-            .s
-            .render
-            .settings_with_window(self.vol.volume.min_spacing(), &self.vol.fine)?;
+        let mut settings = self.s.render.settings(self.vol.volume.min_spacing())?;
+        if key.preview
+            && settings.window == Window::Auto
+            && let Some((_, _, w)) = self.auto_window_of(settings.mode)
+        {
+            settings.window = Window::Range(w);
+        }
         // Level of detail's first rungs: while the view moves, the rectangle rule (2-3x faster
         // than refinement below one step, which the frame at rest does) at twice the step (as
         // VTK's interactive sample distance), before the image shrinks.
@@ -284,6 +283,12 @@ impl App {
             full: key.full_quality,
             preview: key.preview,
         })
+    }
+
+    /// The automatic window of the last frame at rest, if it was of `mode` and this volume.
+    pub(crate) fn auto_window_of(&self, mode: Mode) -> Option<(Mode, u64, [f64; 2])> {
+        self.auto_window
+            .filter(|&(m, v, _)| m == mode && v == self.volume_id)
     }
 
     /// Posts a frame of the current state if it is not already on its way.
@@ -322,6 +327,13 @@ impl App {
             let target = 1000.0 / self.target_fps.max(1.0) as f64;
             let f = (target / d.ms.max(0.1)).sqrt().clamp(0.7, 1.3) as f32;
             self.lod_scale = (self.lod_scale * f).clamp(0.15, 1.0);
+        }
+        if !d.preview
+            && d.generation == self.generation
+            && self.s.render.window.is_none()
+            && let (Ok(mode), Some(w)) = (self.s.render.mode(), d.window)
+        {
+            self.auto_window = Some((mode, self.volume_id, w));
         }
         self.write_pending_screenshot(ctx, &d);
         let img = egui::ColorImage::from_rgb([d.image.width, d.image.height], &d.image.to_rgb8());

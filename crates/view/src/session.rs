@@ -6,9 +6,11 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use vge_io::{LoadOptions, RawParams};
-use vge_render::{Accel, Camera, Integrator, Mode, ModeError, Orbit, Settings, Shading, Up};
+use vge_render::{
+    Accel, Camera, Integrator, Mode, ModeError, Orbit, Settings, Shading, Up, Window,
+};
 use vge_transfer::TransferFunction;
-use vge_volume::{Histogram, Rescale};
+use vge_volume::Rescale;
 
 /// The version this build writes and reads.
 pub const SESSION_VERSION: u32 = 1;
@@ -248,9 +250,9 @@ pub struct RenderState {
     /// Index-space crop box.
     #[serde(default)]
     pub crop: Option<([f64; 3], [f64; 3])>,
-    /// Projections: the values shown black and white, `None` for the automatic window (the
-    /// volume's, see `Mode::window_tails`). Not written when automatic, so that older files
-    /// are written back unchanged.
+    /// Projections: the values shown black and white, `None` for the automatic window (from
+    /// each frame's projected values: `vge_render::Window::Auto`). Not written when automatic,
+    /// so that older files are written back unchanged.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub window: Option<[f64; 2]>,
     /// The full-quality image size.
@@ -299,20 +301,6 @@ impl RenderState {
         Mode::from_name(&self.mode, iso)
     }
 
-    /// [`RenderState::settings`] with the automatic projection window of a volume with
-    /// histogram `hist` when the session gives none.
-    pub fn settings_with_window(
-        &self,
-        min_spacing: f64,
-        hist: &Histogram,
-    ) -> Result<Settings, String> {
-        let mut s = self.settings(min_spacing)?;
-        if s.mode.is_projection() && s.window.is_none() {
-            s.window = Some(vge_transfer::auto_window(hist, s.mode.window_tails()));
-        }
-        Ok(s)
-    }
-
     /// True when the mode is a projection (MIP, MinIP, average), the ones with a window.
     pub fn is_projection(&self) -> bool {
         Mode::from_name(&self.mode, None).is_ok_and(|m| m.is_projection())
@@ -355,7 +343,7 @@ impl RenderState {
             }),
             background: self.background,
             crop: self.crop,
-            window: self.window.filter(|_| mode.is_projection()),
+            window: self.window.map_or(Window::Auto, Window::Range),
             ..Settings::default()
         };
         // The session's step is already in voxels: checked as such, exactly, then made world
@@ -707,35 +695,17 @@ mod tests {
 
     #[test]
     fn projections_take_the_session_window_or_the_automatic_one() {
-        // 0..100, 10 voxels per bin after a background bin.
-        let mut counts = vec![10u64; 100];
-        counts[0] = 1000;
-        let hist = Histogram {
-            min: 0.0,
-            max: 100.0,
-            counts,
-        };
-        let auto = vge_transfer::auto_window(&hist, Mode::Mip.window_tails());
         let mut mip = RenderState {
             mode: "mip".into(),
             ..RenderState::default()
         };
         assert!(mip.is_projection());
-        assert_eq!(
-            mip.settings_with_window(1.0, &hist).unwrap().window,
-            Some(auto)
-        );
+        assert_eq!(mip.settings(1.0).unwrap().window, Window::Auto);
         mip.window = Some([0.0, 50.0]);
         assert_eq!(
-            mip.settings_with_window(1.0, &hist).unwrap().window,
-            Some([0.0, 50.0])
+            mip.settings(1.0).unwrap().window,
+            Window::Range([0.0, 50.0])
         );
-        // Kept in the session, ignored outside projections.
-        let comp = RenderState {
-            mode: "composite".into(),
-            ..mip.clone()
-        };
-        assert_eq!(comp.settings_with_window(1.0, &hist).unwrap().window, None);
         // Refused when empty.
         mip.window = Some([5.0, 5.0]);
         assert!(mip.settings(1.0).unwrap_err().contains("window"));

@@ -36,6 +36,8 @@ pub struct Request {
 pub struct Done {
     pub generation: u64,
     pub image: Image,
+    /// The grey window a projection was shown through.
+    pub window: Option<[f64; 2]>,
     /// Render time.
     pub ms: f64,
     /// Samples per pixel.
@@ -269,6 +271,7 @@ fn render(
         generation: r.generation,
         samples_per_pixel: f.stats.counts.samples as f64 / f.stats.rays.max(1) as f64,
         image: f.image,
+        window: f.window,
         ms: t.elapsed().as_secs_f64() * 1e3,
         safe,
         maps_ms,

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Result, anyhow, bail};
 use serde_json::json;
-use vge_render::{Camera, Frame, Prepared, write_apng};
+use vge_render::{Camera, Frame, Prepared, Window, write_apng};
 
 use crate::args::SceneArgs;
 use crate::cmd::info::significant;
@@ -147,7 +147,7 @@ pub fn stats_json(job: &Job, frame: &Frame, prep_ms: (f64, f64, f64)) -> serde_j
         "packet_steps": s.packets.steps,
         "packet_locates": s.packets.locates,
         "reference": job.plan.settings.reference,
-        "window": job.plan.settings.window,
+        "window": frame.window,
         "mask_ms": prep_ms.0,
         "distance_ms": prep_ms.1,
         "encode_ms": prep_ms.2,
@@ -250,16 +250,17 @@ struct Rendered {
 /// `OUT_000.png` ... and all of them as an animated PNG at `out`.
 fn render_frames(out: &Path, job: &Job, prep: &Prepared, cameras: &[Camera]) -> Result<Rendered> {
     let mut images = Vec::new();
-    let mut last = None;
+    let mut last: Option<Frame> = None;
     let (mut ms, mut samples) = (0.0, 0);
+    let mut settings = job.plan.settings.clone();
     for (i, cam) in cameras.iter().enumerate() {
-        let frame = job.renderer.render(
-            prep,
-            cam,
-            job.plan.width,
-            job.plan.height,
-            &job.plan.settings,
-        );
+        let frame = job
+            .renderer
+            .render(prep, cam, job.plan.width, job.plan.height, &settings);
+        // A turntable keeps the first frame's automatic window: its frames do not flicker.
+        if let Some(w) = frame.window {
+            settings.window = Window::Range(w);
+        }
         if cameras.len() > 1 {
             let p = numbered(out, i);
             check_output(&p, Kind::Png)?;
@@ -302,7 +303,7 @@ fn summary(out: &Path, job: &Job, r: &Rendered) -> String {
     let n = r.frames.max(1);
     let per = if n > 1 { " a frame" } else { "" };
     // A projection through a window shows no transfer function: say the window instead.
-    let shown = match job.plan.settings.window {
+    let shown = match r.last.window {
         Some([lo, hi]) => format!("window {} .. {}", significant(lo, 4), significant(hi, 4)),
         None => format!("TF {}", job.plan.tf_name),
     };

@@ -149,7 +149,7 @@ pub fn run(a: &Args) -> Result<()> {
     )?;
     let read_ms = t_read.elapsed().as_secs_f64() * 1e3;
     let vol = loaded.volume;
-    let facts = facts(&mpi, &vol, &share, whole.clone(), a.view.is_projection());
+    let facts = facts(&mpi, &vol, &share, whole.clone());
     let plan = mpi.check(a.view.plan(&facts, scene.as_ref(), frames))?;
     let brick = Brick {
         whole: whole.clone(),
@@ -166,6 +166,7 @@ pub fn run(a: &Args) -> Result<()> {
     let s = &plan.settings;
     let (w, h) = (plan.width, plan.height);
     let mut images = Vec::new();
+    let mut shown = s.clone();
     let (mut render_ms, mut composite_ms, mut front_ms) = (0.0, 0.0, 0.0);
     let mut traffic = schedule::Traffic::default();
     let mut counts = vge_render::Counts::default();
@@ -195,7 +196,12 @@ pub fn run(a: &Args) -> Result<()> {
         traffic.bytes_sent += tr.bytes_sent;
         traffic.rounds += tr.rounds;
         if let Some(parts) = parts {
-            images.push(renderer.finish(&prep, s, &parts, w, h));
+            let (image, window) = renderer.finish(&prep, &shown, &parts, w, h);
+            // A turntable keeps the first frame's automatic window, as one process does.
+            if let Some(w) = window {
+                shown.window = vge_render::Window::Range(w);
+            }
+            images.push(image);
         }
     }
     let mine = [
@@ -315,13 +321,7 @@ fn budget(a: &Args, share: &Share, dtype: vge_volume::DType, rank: usize) -> Res
 
 /// The whole volume's facts from the ranks' bricks: the range of all the voxels read, the
 /// histograms of each brick's own box (each voxel counted once), summed.
-fn facts(
-    mpi: &Mpi,
-    vol: &vge_volume::Volume,
-    s: &Share,
-    whole: vge_volume::Geometry,
-    projection: bool,
-) -> Facts {
+fn facts(mpi: &Mpi, vol: &vge_volume::Volume, s: &Share, whole: vge_volume::Geometry) -> Facts {
     let range = mpi.range(vol.range());
     // The voxels a brick owns: its box's low corners, and the volume's last voxel where the
     // box reaches the volume's far face.
@@ -355,7 +355,6 @@ fn facts(
             histogram: hist(256),
             units: vol.meta.units.clone(),
         },
-        window: projection.then(|| hist(vge_transfer::AUTO_WINDOW_BINS)),
         non_finite: non_finite as usize,
     }
 }

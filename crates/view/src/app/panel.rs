@@ -112,6 +112,10 @@ impl App {
     /// The blend mode (with the isovalue of `iso`) and Phong shading.
     fn blend_section(&mut self, ui: &mut egui::Ui) -> bool {
         let mut changed = false;
+        // The last frame at rest's automatic window, for the window and level sliders.
+        let auto = (self.s.render.mode().ok())
+            .and_then(|m| self.auto_window_of(m))
+            .map(|(_, _, w)| w);
         let r = &mut self.s.render;
         let (lo, hi) = self.vol.stats.range;
         egui::ComboBox::from_label("blend mode")
@@ -138,9 +142,9 @@ impl App {
             }
         }
         if r.is_projection() {
-            // Window and level over the value range; "automatic" returns to the volume's own.
-            let auto = r.mode().map(|m| self.vol.auto_window(m));
-            let [a, b] = r.window.or(auto.ok()).unwrap_or([lo, hi]);
+            // Window and level over the value range; "automatic" returns to the one each
+            // frame takes from its projected values (the last frame at rest's is shown).
+            let [a, b] = r.window.or(auto).unwrap_or([lo, hi]);
             let (mut level, mut width) = ((a + b) / 2.0, b - a);
             let span = (hi - lo).max(1e-9);
             let l = ui.add(egui::Slider::new(&mut level, lo..=hi).text("level"));
