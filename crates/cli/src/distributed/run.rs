@@ -198,9 +198,7 @@ pub fn run(a: &Args) -> Result<()> {
         if let Some(parts) = parts {
             let (image, window) = renderer.finish(&prep, &shown, &parts, w, h);
             // A turntable keeps the first frame's automatic window, as one process does.
-            if let Some(w) = window {
-                shown.window = vge_render::Window::Range(w);
-            }
+            shown.window = window.map_or(shown.window, vge_render::Window::Range);
             images.push(image);
         }
     }
