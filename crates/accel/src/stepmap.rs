@@ -84,6 +84,24 @@ impl Field<'_> {
         l(l(x00, x10, f[1]), l(x01, x11, f[1]), f[2])
     }
 
+    /// [`Field::value`] at a point `p` whose cell lies inside the grid (each coordinate within
+    /// `0 ..= dims - 2`): no clamps needed, the same value.
+    #[inline(always)]
+    fn value_inside(&self, p: [f32; 3]) -> f32 {
+        let [nx, ny, _] = self.dims;
+        let c = p.map(|x| x as usize);
+        let f = [0, 1, 2].map(|a| p[a] - c[a] as f32);
+        let (sx, sy, sz) = (1, nx, nx * ny);
+        let b = c[0] + nx * (c[1] + ny * c[2]);
+        let v = self.values;
+        let l = |a: f32, b: f32, t: f32| a + (b - a) * t;
+        let x00 = l(v[b], v[b + sx], f[0]);
+        let x10 = l(v[b + sy], v[b + sy + sx], f[0]);
+        let x01 = l(v[b + sz], v[b + sz + sx], f[0]);
+        let x11 = l(v[b + sz + sy], v[b + sz + sy + sx], f[0]);
+        l(l(x00, x10, f[1]), l(x01, x11, f[1]), f[2])
+    }
+
     /// The classified integrands (τ, e) at index-space point p.
     #[inline(always)]
     fn g(&self, p: [f32; 3]) -> (f32, f32) {
@@ -141,9 +159,37 @@ fn path(field: &Field, v: [usize; 3], u: [f32; 3], n: usize, out: &mut Vec<(f32,
     out.clear();
     let d = field.displacement(u);
     let p0 = v.map(|x| x as f32);
+    let end = [0, 1, 2].map(|a| p0[a] + n as f32 * d[a]);
+    // Where the whole path lies inside the grid's cells (clamping would change nothing: a line
+    // between two points inside a box stays inside it), the samples are taken without clamps,
+    // and along a whole-voxel displacement (an axis of isotropic voxels) without interpolating:
+    // the same values, bit for bit, as `Field::value`.
+    let inside = (0..3).all(|a| {
+        let hi = field.dims[a] as f32 - 2.0;
+        field.dims[a] >= 2 && p0[a].min(end[a]) >= 0.0 && p0[a].max(end[a]) <= hi
+    });
+    // (A whole number by a round trip through an integer: `fract` is a libm call here.)
+    if inside && d.iter().all(|&x| (x as i32) as f32 == x) {
+        let [nx, ny, _] = field.dims;
+        let step = d[0] as isize + nx as isize * (d[1] as isize + ny as isize * d[2] as isize);
+        let mut i = (v[0] + nx * (v[1] + ny * v[2])) as isize;
+        for _ in 0..=n {
+            let b = field.bin(field.values[i as usize]);
+            out.push((field.tau[b], field.emission[b]));
+            i += step;
+        }
+        return;
+    }
     for k in 0..=n {
         let t = k as f32;
-        out.push(field.g([p0[0] + t * d[0], p0[1] + t * d[1], p0[2] + t * d[2]]));
+        let p = [p0[0] + t * d[0], p0[1] + t * d[1], p0[2] + t * d[2]];
+        let value = if inside {
+            field.value_inside(p)
+        } else {
+            field.value(p)
+        };
+        let b = field.bin(value);
+        out.push((field.tau[b], field.emission[b]));
     }
 }
 
@@ -178,8 +224,25 @@ pub fn encode_voxel(
     d_start: usize,
     eps: f32,
 ) -> u8 {
-    let mut g = Vec::with_capacity(d_start + 1);
-    let mut pre = Vec::with_capacity(d_start + 2);
+    encode_voxel_in(field, v, dirs, (d_start, eps), &mut Scratch::default())
+}
+
+/// The buffers of one encoder thread: a path's integrands and their prefix sums.
+#[derive(Default)]
+struct Scratch {
+    g: Vec<(f32, f32)>,
+    pre: Vec<(f32, f32)>,
+}
+
+/// [`encode_voxel`] in the buffers of `scratch` (no allocation per voxel).
+fn encode_voxel_in(
+    field: &Field,
+    v: [usize; 3],
+    dirs: &[[f32; 3]],
+    (d_start, eps): (usize, f32),
+    scratch: &mut Scratch,
+) -> u8 {
+    let Scratch { g, pre } = scratch;
     let mut d = d_start.max(1);
     // Lower d while some direction fails at it, until every direction passes at the same d. d
     // never drops below the answer (no direction fails there), so this finds the largest passing
@@ -190,9 +253,9 @@ pub fn encode_voxel(
             if d == 1 {
                 break;
             }
-            path(field, v, *u, d, &mut g);
-            prefix(&g, &mut pre);
-            while d > 1 && error(&g, &pre, d) >= eps {
+            path(field, v, *u, d, g);
+            prefix(g, pre);
+            while d > 1 && error(g, pre, d) >= eps {
                 d -= 1;
                 lowered = true;
             }
@@ -296,22 +359,25 @@ pub fn encode_heuristic(
     let [nx, ny, nz] = field.dims;
     let dirs = omega14();
     let mut codes = vec![0u8; nx * ny * nz];
-    let voxel =
-        |codes: &[u8], x: usize, y: usize, z: usize, causal: &[(isize, isize, isize)]| -> u8 {
-            if in_empty_space(cell_dist, cell_dims, [x, y, z]) {
-                return HEURISTIC_START;
+    let voxel = |codes: &[u8],
+                 [x, y, z]: [usize; 3],
+                 causal: &[(isize, isize, isize)],
+                 scratch: &mut Scratch|
+     -> u8 {
+        if in_empty_space(cell_dist, cell_dims, [x, y, z]) {
+            return HEURISTIC_START;
+        }
+        let mut start = HEURISTIC_START as usize;
+        for &(dx, dy, dz) in causal {
+            let (xx, yy, zz) = (x as isize + dx, y as isize + dy, z as isize + dz);
+            if xx < 0 || yy < 0 || zz < 0 || xx as usize >= nx || yy as usize >= ny {
+                continue;
             }
-            let mut start = HEURISTIC_START as usize;
-            for &(dx, dy, dz) in causal {
-                let (xx, yy, zz) = (x as isize + dx, y as isize + dy, z as isize + dz);
-                if xx < 0 || yy < 0 || zz < 0 || xx as usize >= nx || yy as usize >= ny {
-                    continue;
-                }
-                let w = codes[xx as usize + nx * (yy as usize + ny * zz as usize)] as usize;
-                start = start.min(w + 1);
-            }
-            encode_voxel(field, [x, y, z], &dirs, start, eps)
-        };
+            let w = codes[xx as usize + nx * (yy as usize + ny * zz as usize)] as usize;
+            start = start.min(w + 1);
+        }
+        encode_voxel_in(field, [x, y, z], &dirs, (start, eps), scratch)
+    };
     match order {
         Order::Sequential => {
             let causal: Vec<(isize, isize, isize)> = (-1..=1)
@@ -319,10 +385,11 @@ pub fn encode_heuristic(
                 .chain((-1..=1).map(|dx| (dx, -1, 0)))
                 .chain([(-1, 0, 0)])
                 .collect();
+            let mut scratch = Scratch::default();
             for z in 0..nz {
                 for y in 0..ny {
                     for x in 0..nx {
-                        let c = voxel(&codes, x, y, z, &causal);
+                        let c = voxel(&codes, [x, y, z], &causal, &mut scratch);
                         codes[x + nx * (y + ny * z)] = c;
                     }
                 }
@@ -337,14 +404,14 @@ pub fn encode_heuristic(
                 // Voxels of slice z read only slice z-1, which lies in `done` at its usual index.
                 let (done, rest) = codes.split_at_mut(z * slice);
                 let done: &[u8] = done;
-                rest[..slice]
-                    .par_chunks_mut(nx)
-                    .enumerate()
-                    .for_each(|(y, row)| {
+                rest[..slice].par_chunks_mut(nx).enumerate().for_each_init(
+                    Scratch::default,
+                    |scratch, (y, row)| {
                         for (x, c) in row.iter_mut().enumerate() {
-                            *c = voxel(done, x, y, z, &causal);
+                            *c = voxel(done, [x, y, z], &causal, scratch);
                         }
-                    });
+                    },
+                );
             }
         }
     }
