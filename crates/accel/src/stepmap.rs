@@ -524,6 +524,36 @@ mod tests {
     }
 
     #[test]
+    fn paths_inside_and_along_whole_voxels_sample_as_the_clamped_field_does() {
+        let dims = [13, 11, 9];
+        let values: Vec<f32> = noise(13 * 11 * 9, 7).iter().map(|v| v * 0.93).collect();
+        let (tau, em) = tables(0.5);
+        let mut f = field(&values, dims, &tau, &em);
+        let mut dirs = omega(2);
+        dirs.push([0.6, 0.0, 0.8]);
+        // Isotropic voxels (axis paths by whole voxels) and anisotropic ones (none).
+        for m in [1.0, 0.5] {
+            f.to_index = [[1.0, 0.0, 0.0], [0.0, m, 0.0], [0.0, 0.0, 1.0]];
+            let mut out = Vec::new();
+            for v in [[0, 0, 0], [6, 5, 4], [12, 10, 8], [3, 9, 1]] {
+                for u in &dirs {
+                    for n in [1, 3, 9] {
+                        path(&f, v, *u, n, &mut out);
+                        let d = f.displacement(*u);
+                        let want: Vec<(f32, f32)> = (0..=n)
+                            .map(|k| {
+                                let t = k as f32;
+                                f.g([0, 1, 2].map(|a| v[a] as f32 + t * d[a]))
+                            })
+                            .collect();
+                        assert_eq!(out, want, "{v:?} {u:?} {n} {m}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn direction_sets_have_the_documented_sizes() {
         assert_eq!(omega(1).len(), 26);
         assert_eq!(omega(2).len(), 98);
