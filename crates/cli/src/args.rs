@@ -9,8 +9,8 @@ use std::str::FromStr;
 use anyhow::Result;
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use vge_render::{
-    Accel, AxisView, ClipPlane, Encoder, Integrator, MAX_CLIP_PLANES, MAX_STEP_VOXELS,
-    MemoryLayout, Mode, ModeError, SettingsError, Simd, Up,
+    Accel, AxisView, Blend, ClipPlane, Encoder, Integrator, MAX_CLIP_PLANES, MAX_STEP_VOXELS,
+    MemoryLayout, ModeError, SettingsError, Simd, Up,
 };
 use vge_transfer::TransferFunction;
 
@@ -27,7 +27,7 @@ macro_rules! named {
         })+
     };
 }
-named!(Accel, Encoder, Integrator, MemoryLayout, Simd);
+named!(Accel, Blend, Encoder, Integrator, MemoryLayout, Simd);
 named!(vge_sim::Refill, vge_sim::Sort, vge_sim::MemLayout);
 
 /// A clap parser for a library enum: its names are the possible values (so `--help` and the
@@ -169,8 +169,8 @@ pub struct SceneArgs {
     pub fov: f64,
 
     /// Blend mode.
-    #[arg(long, default_value = "composite", value_parser = PossibleValuesParser::new(Mode::NAMES.iter().copied()), help_heading = "Rendering")]
-    pub mode: String,
+    #[arg(long, default_value_t = Blend::Composite, value_parser = names::<Blend>(), help_heading = "Rendering")]
+    pub mode: Blend,
     /// The isovalue for --mode iso (volume units).
     #[arg(long, allow_negative_numbers = true, help_heading = "Rendering")]
     pub iso: Option<f64>,

@@ -296,7 +296,7 @@ impl SceneArgs {
     /// spacing is `min_spacing` (the unit of `--step`).
     fn settings(&self, min_spacing: f64) -> Result<Settings> {
         let settings = Settings {
-            mode: Mode::from_name(&self.mode, self.iso).map_err(mode_error)?,
+            mode: Mode::of(self.mode, self.iso).map_err(mode_error)?,
             accel: self.accel(),
             epsilon: self.epsilon,
             encoder: self.encoder,

@@ -4,7 +4,8 @@
 
 use pyo3::prelude::*;
 use vge_render::{
-    Accel, AxisView, Camera, Encoder, Integrator, Mode, Orbit, Settings, Shading, Simd, Up, Window,
+    Accel, AxisView, Blend, Camera, Encoder, Integrator, Mode, Orbit, Settings, Shading, Simd, Up,
+    Window,
 };
 use vge_volume::Geometry;
 
@@ -27,7 +28,7 @@ pub struct Options {
     pub roll: f64,
     pub projection: String,
     pub fov: f64,
-    pub mode: String,
+    pub mode: Blend,
     pub iso: Option<f64>,
     pub window: Option<[f64; 2]>,
     pub colormap: String,
@@ -50,7 +51,7 @@ pub struct Options {
     pub simd: String,
 }
 
-fn named<T: std::str::FromStr>(what: &str, s: &str, names: &[&str]) -> PyResult<T> {
+pub fn named<T: std::str::FromStr>(what: &str, s: &str, names: &[&str]) -> PyResult<T> {
     s.parse::<T>()
         .map_err(|_| value_error(format!("{what} '{s}' is not one of {}", names.join(", "))))
 }
@@ -90,7 +91,7 @@ fn axis_view(s: &str) -> PyResult<AxisView> {
 impl Options {
     /// The frame settings, checked, for a volume of `geometry` and `range`.
     pub fn settings(&self, geometry: &Geometry, range: (f64, f64)) -> PyResult<Settings> {
-        let mode = Mode::from_name(&self.mode, self.iso).map_err(value_error)?;
+        let mode = Mode::of(self.mode, self.iso).map_err(value_error)?;
         let accel: Option<Accel> = self
             .accel
             .as_deref()

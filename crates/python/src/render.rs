@@ -11,11 +11,11 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use vge_render::{Camera, Image, MemoryLayout, Prepared, Renderer, Settings};
+use vge_render::{Blend, Camera, Image, MemoryLayout, Prepared, Renderer, Settings};
 use vge_transfer::VolumeStats;
 
 use crate::error::{image_error, value_error};
-use crate::options::{Options, background};
+use crate::options::{Options, background, named};
 use crate::tf::PyTf;
 use crate::volume::PyVolume;
 
@@ -252,7 +252,7 @@ impl PyRenderer {
             roll,
             projection,
             fov,
-            mode,
+            mode: named("mode", &mode, Blend::NAMES)?,
             iso,
             window,
             colormap,

@@ -70,7 +70,7 @@ pub use part::{Part, empty_part, merge};
 pub use prepare::Prepared;
 pub use renderer::{Frame, PartFrame, Renderer, Stats, available_memory, memory_estimate};
 pub use settings::{
-    Accel, DEFAULT_EPSILON, DEFAULT_ERT, DEFAULT_REFINE_TOLERANCE, Encoder, Integrator,
+    Accel, Blend, DEFAULT_EPSILON, DEFAULT_ERT, DEFAULT_REFINE_TOLERANCE, Encoder, Integrator,
     MAX_CLIP_PLANES, MAX_STEP_VOXELS, MIN_STEP_VOXELS, MemoryLayout, Mode, ModeError,
     PROJECTED_TAIL, REFERENCE_REFINEMENT, Settings, SettingsError, Simd, UnknownName, Window,
 };

@@ -177,42 +177,78 @@ crate::name_table!(Integrator, "integrator", [Rectangle => "rectangle", PreInteg
 crate::name_table!(Simd, "simd", [Auto => "auto", Avx512 => "avx512", Avx2 => "avx2", Scalar => "scalar"]);
 crate::name_table!(MemoryLayout, "layout", [Bricked => "bricked", Linear => "linear"]);
 
-impl Mode {
-    /// The names of the modes, as the CLI and sessions spell them; `iso` takes a value besides.
-    pub const NAMES: &'static [&'static str] = &["composite", "mip", "minip", "average", "iso"];
+/// A blend mode without its iso value: what the CLI, sessions and Python name (`--mode`), the
+/// value of `iso` kept apart (so that it survives a visit to another mode).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Blend {
+    /// Front-to-back compositing.
+    #[default]
+    Composite,
+    /// Maximum intensity projection.
+    Mip,
+    /// Minimum intensity projection.
+    Minip,
+    /// The average along the ray.
+    Average,
+    /// The first crossing of an iso value.
+    Iso,
+}
 
-    /// This mode's name (the iso value is not part of it).
-    pub fn name(self) -> &'static str {
+crate::name_table!(Blend, "mode", [
+    Composite => "composite",
+    Mip => "mip",
+    Minip => "minip",
+    Average => "average",
+    Iso => "iso",
+]);
+
+impl Blend {
+    /// True for the projections (MIP, MinIP, average), which look at every value.
+    pub fn is_projection(self) -> bool {
+        matches!(self, Blend::Mip | Blend::Minip | Blend::Average)
+    }
+}
+
+impl Mode {
+    /// The names of the modes, as the CLI and sessions spell them ([`Blend::NAMES`]); `iso`
+    /// takes a value besides.
+    pub const NAMES: &'static [&'static str] = Blend::NAMES;
+
+    /// This mode's blend (without the iso value).
+    pub fn blend(self) -> Blend {
         match self {
-            Mode::Composite => "composite",
-            Mode::Mip => "mip",
-            Mode::Minip => "minip",
-            Mode::Average => "average",
-            Mode::Iso(_) => "iso",
+            Mode::Composite => Blend::Composite,
+            Mode::Mip => Blend::Mip,
+            Mode::Minip => Blend::Minip,
+            Mode::Average => Blend::Average,
+            Mode::Iso(_) => Blend::Iso,
         }
     }
 
-    /// The mode called `name`; `iso` is the iso value, which mode `iso` needs and the others
+    /// This mode's name (the iso value is not part of it).
+    pub fn name(self) -> &'static str {
+        self.blend().name()
+    }
+
+    /// The mode of `blend`; `iso` is the iso value, which [`Blend::Iso`] needs and the others
     /// refuse.
-    pub fn from_name(name: &str, iso: Option<f64>) -> Result<Mode, ModeError> {
-        let mode = match name {
-            "composite" => Mode::Composite,
-            "mip" => Mode::Mip,
-            "minip" => Mode::Minip,
-            "average" => Mode::Average,
-            "iso" => Mode::Iso(iso.ok_or(ModeError::IsoWithoutValue)?),
-            _ => {
-                return Err(ModeError::Unknown(UnknownName {
-                    what: "mode",
-                    given: name.to_string(),
-                    choices: Self::NAMES,
-                }));
-            }
+    pub fn of(blend: Blend, iso: Option<f64>) -> Result<Mode, ModeError> {
+        let mode = match blend {
+            Blend::Composite => Mode::Composite,
+            Blend::Mip => Mode::Mip,
+            Blend::Minip => Mode::Minip,
+            Blend::Average => Mode::Average,
+            Blend::Iso => Mode::Iso(iso.ok_or(ModeError::IsoWithoutValue)?),
         };
-        if iso.is_some() && !matches!(mode, Mode::Iso(_)) {
+        if iso.is_some() && blend != Blend::Iso {
             return Err(ModeError::ValueWithoutIso);
         }
         Ok(mode)
+    }
+
+    /// The mode called `name` ([`Blend`]'s names) with iso value `iso`, as [`Mode::of`].
+    pub fn from_name(name: &str, iso: Option<f64>) -> Result<Mode, ModeError> {
+        Mode::of(name.parse().map_err(ModeError::Unknown)?, iso)
     }
 
     /// True for the projections (MIP, MinIP, average), which look at every value.

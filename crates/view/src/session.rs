@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use vge_io::{LoadOptions, RawParams};
 use vge_render::{
-    Accel, Camera, Integrator, Mode, ModeError, Orbit, Settings, Shading, Up, Window,
+    Accel, Blend, Camera, Integrator, Mode, ModeError, Orbit, Settings, Shading, Up, Window,
 };
 use vge_transfer::TransferFunction;
 use vge_volume::Rescale;
@@ -220,10 +220,10 @@ impl Default for ShadeState {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RenderState {
-    /// The blend mode's name, one of [`Mode::NAMES`]. A name, not a [`Mode`]: the isovalue is
-    /// kept apart in [`Self::iso`], so that it survives a visit to another mode.
-    #[serde(deserialize_with = "names::mode")]
-    pub mode: String,
+    /// The blend mode, by name. A [`Blend`], not a [`Mode`]: the isovalue is kept apart in
+    /// [`Self::iso`], so that it survives a visit to another mode.
+    #[serde(with = "names")]
+    pub mode: Blend,
     /// The isovalue of `iso` (kept, and ignored, in the other modes).
     #[serde(default)]
     pub iso: Option<f64>,
@@ -264,7 +264,7 @@ impl Default for RenderState {
     fn default() -> Self {
         let s = Settings::default();
         RenderState {
-            mode: s.mode.name().into(),
+            mode: s.mode.blend(),
             iso: None,
             accel: s.accel,
             integrator: s.integrator,
@@ -298,17 +298,17 @@ impl RenderState {
     /// The blend mode: the name with the isovalue if the name is `iso`.
     pub fn mode(&self) -> Result<Mode, ModeError> {
         let iso = self.iso.filter(|_| self.needs_iso());
-        Mode::from_name(&self.mode, iso)
+        Mode::of(self.mode, iso)
     }
 
     /// True when the mode is a projection (MIP, MinIP, average), the ones with a window.
     pub fn is_projection(&self) -> bool {
-        Mode::from_name(&self.mode, None).is_ok_and(|m| m.is_projection())
+        self.mode.is_projection()
     }
 
     /// True when the mode is `iso`, the one that takes a value.
     pub fn needs_iso(&self) -> bool {
-        Mode::from_name(&self.mode, None) == Err(ModeError::IsoWithoutValue)
+        self.mode == Blend::Iso
     }
 
     /// The renderer's settings for a volume whose smallest spacing is `min_spacing`, checked by
@@ -361,7 +361,6 @@ mod names {
 
     use serde::de::Error;
     use serde::{Deserialize, Deserializer, Serializer};
-    use vge_render::{Mode, ModeError};
 
     pub fn serialize<T: Display, S: Serializer>(value: &T, s: S) -> Result<S::Ok, S::Error> {
         s.collect_str(value)
@@ -373,15 +372,6 @@ mod names {
         D: Deserializer<'de>,
     {
         String::deserialize(d)?.parse().map_err(D::Error::custom)
-    }
-
-    /// A mode's name, refused here (with its place in the file) when it is not in the table.
-    pub fn mode<'de, D: Deserializer<'de>>(d: D) -> Result<String, D::Error> {
-        let name = String::deserialize(d)?;
-        match Mode::from_name(&name, None) {
-            Err(ModeError::Unknown(e)) => Err(D::Error::custom(e)),
-            _ => Ok(name),
-        }
     }
 }
 
@@ -499,7 +489,7 @@ mod tests {
                 ..CameraState::default()
             },
             render: RenderState {
-                mode: "mip".into(),
+                mode: Blend::Mip,
                 crop: Some(([1.0, 2.0, 3.0], [4.0, 5.0, 6.0])),
                 ..RenderState::default()
             },
@@ -666,14 +656,14 @@ mod tests {
             ),
             (
                 RenderState {
-                    mode: "iso".into(),
+                    mode: Blend::Iso,
                     ..r.clone()
                 },
                 "iso value",
             ),
             (
                 RenderState {
-                    mode: "iso".into(),
+                    mode: Blend::Iso,
                     iso: Some(f64::NAN),
                     ..r.clone()
                 },
@@ -685,7 +675,7 @@ mod tests {
         }
         // An isovalue left from mode iso does not bother the others.
         let mip = RenderState {
-            mode: "mip".into(),
+            mode: Blend::Mip,
             iso: Some(3.0),
             ..RenderState::default()
         };
@@ -696,7 +686,7 @@ mod tests {
     #[test]
     fn projections_take_the_session_window_or_the_automatic_one() {
         let mut mip = RenderState {
-            mode: "mip".into(),
+            mode: Blend::Mip,
             ..RenderState::default()
         };
         assert!(mip.is_projection());

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use eframe::egui::{self, Color32};
-use vge_render::{Accel, Integrator, Mode, Up};
+use vge_render::{Accel, Blend, Integrator, Up};
 use vge_transfer::PRESETS;
 
 use super::{App, Status, load_async, next_free};
@@ -119,11 +119,11 @@ impl App {
         let r = &mut self.s.render;
         let (lo, hi) = self.vol.stats.range;
         egui::ComboBox::from_label("blend mode")
-            .selected_text(r.mode.clone())
+            .selected_text(r.mode.name())
             .show_ui(ui, |ui| {
-                for m in Mode::NAMES {
-                    if ui.selectable_label(r.mode == *m, *m).clicked() {
-                        r.mode = m.to_string();
+                for &m in Blend::ALL {
+                    if ui.selectable_label(r.mode == m, m.name()).clicked() {
+                        r.mode = m;
                         if r.needs_iso() && r.iso.is_none() {
                             r.iso = Some((lo + hi) / 2.0);
                         }
