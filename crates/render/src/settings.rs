@@ -323,13 +323,15 @@ pub enum Window {
     /// [`PROJECTED_TAIL`] and 1 − [`PROJECTED_TAIL`] quantiles over the pixels whose rays
     /// sampled the volume, as ImageJ's auto-contrast does on a projection (the voxels'
     /// histogram would not do: nearly every ray of a MIP through a head crosses the skull).
-    /// [`crate::Frame::window`] reports the window used.
-    #[default]
+    /// [`crate::Frame::window`] reports the window used. What the CLI, the viewer and Python
+    /// take when no window is given.
     Auto,
     /// Grey from `[lo, hi]` (in the volume's units: black at `lo`, white at `hi`, linear
     /// between).
     Range([f64; 2]),
-    /// Through the transfer function's colour and opacity (`--colormap tf`).
+    /// Through the transfer function's colour and opacity (`--colormap tf`; the library's
+    /// default, as before windows were made).
+    #[default]
     Table,
 }
 
@@ -535,7 +537,7 @@ impl Default for Settings {
             jitter: None,
             reference: false,
             simd: Simd::Auto,
-            window: Window::Auto,
+            window: Window::Table,
         }
     }
 }
