@@ -73,15 +73,8 @@ impl Field<'_> {
             f[a] = (x - c as f32).min(1.0);
         }
         let step = |a: usize, n: usize| if i[a] + 1 < n { 1 } else { 0 };
-        let (sx, sy, sz) = (step(0, nx), step(1, ny) * nx, step(2, nz) * nx * ny);
-        let b = i[0] + nx * (i[1] + ny * i[2]);
-        let v = self.values;
-        let l = |a: f32, b: f32, t: f32| a + (b - a) * t;
-        let x00 = l(v[b], v[b + sx], f[0]);
-        let x10 = l(v[b + sy], v[b + sy + sx], f[0]);
-        let x01 = l(v[b + sz], v[b + sz + sx], f[0]);
-        let x11 = l(v[b + sz + sy], v[b + sz + sy + sx], f[0]);
-        l(l(x00, x10, f[1]), l(x01, x11, f[1]), f[2])
+        let strides = (step(0, nx), step(1, ny) * nx, step(2, nz) * nx * ny);
+        self.trilinear(i[0] + nx * (i[1] + ny * i[2]), strides, f)
     }
 
     /// [`Field::value`] at a point `p` whose cell lies inside the grid (each coordinate within
@@ -91,8 +84,13 @@ impl Field<'_> {
         let [nx, ny, _] = self.dims;
         let c = p.map(|x| x as usize);
         let f = [0, 1, 2].map(|a| p[a] - c[a] as f32);
-        let (sx, sy, sz) = (1, nx, nx * ny);
-        let b = c[0] + nx * (c[1] + ny * c[2]);
+        self.trilinear(c[0] + nx * (c[1] + ny * c[2]), (1, nx, nx * ny), f)
+    }
+
+    /// The trilinear blend of the cube at voxel `b` whose corners lie `strides` (x, y, z) apart,
+    /// at fractions `f`.
+    #[inline(always)]
+    fn trilinear(&self, b: usize, (sx, sy, sz): (usize, usize, usize), f: [f32; 3]) -> f32 {
         let v = self.values;
         let l = |a: f32, b: f32, t: f32| a + (b - a) * t;
         let x00 = l(v[b], v[b + sx], f[0]);
