@@ -311,7 +311,6 @@ pub fn mode_error(e: ModeError) -> anyhow::Error {
     match e {
         ModeError::IsoWithoutValue => anyhow::anyhow!("--mode iso needs --iso VALUE"),
         ModeError::ValueWithoutIso => anyhow::anyhow!("--iso only applies to --mode iso"),
-        ModeError::Unknown(u) => anyhow::anyhow!("--mode: {u}"),
     }
 }
 

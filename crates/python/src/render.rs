@@ -80,16 +80,12 @@ impl PyRenderer {
                         };
                         ms += f.stats.ms;
                         images.push(f.image);
-                        last = Some(f.stats);
-                        // A turntable keeps the first frame's automatic window (as the CLI).
-                        if let Some(w) = f.window {
-                            s.window = vge_render::Window::Range(w);
-                        }
+                        s.window = s.window.keeping(f.window);
+                        last = Some((f.stats, f.window));
                     }
-                    let window = s.window.range().filter(|_| s.mode.is_projection());
                     // The receiver waits for this message (or for the sender to go, if the
                     // frame panicked).
-                    let _ = tx.send(last.map(|last| Rendered {
+                    let _ = tx.send(last.map(|(last, window)| Rendered {
                         images,
                         last,
                         ms,

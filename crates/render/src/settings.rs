@@ -210,10 +210,6 @@ impl Blend {
 }
 
 impl Mode {
-    /// The names of the modes, as the CLI and sessions spell them ([`Blend::NAMES`]); `iso`
-    /// takes a value besides.
-    pub const NAMES: &'static [&'static str] = Blend::NAMES;
-
     /// This mode's blend (without the iso value).
     pub fn blend(self) -> Blend {
         match self {
@@ -246,23 +242,15 @@ impl Mode {
         Ok(mode)
     }
 
-    /// The mode called `name` ([`Blend`]'s names) with iso value `iso`, as [`Mode::of`].
-    pub fn from_name(name: &str, iso: Option<f64>) -> Result<Mode, ModeError> {
-        Mode::of(name.parse().map_err(ModeError::Unknown)?, iso)
-    }
-
     /// True for the projections (MIP, MinIP, average), which look at every value.
     pub fn is_projection(self) -> bool {
         matches!(self, Mode::Mip | Mode::Minip | Mode::Average)
     }
 }
 
-/// A mode name and iso value that do not fit together.
+/// A blend and iso value that do not fit together.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum ModeError {
-    /// Not a mode's name.
-    #[error(transparent)]
-    Unknown(UnknownName),
     /// Mode `iso` without a value.
     #[error("mode iso needs an iso value")]
     IsoWithoutValue,
@@ -342,6 +330,13 @@ impl Window {
             Window::Range(r) => Some(r),
             _ => None,
         }
+    }
+
+    /// The window of the frames after one shown through `used` ([`crate::Frame::window`]):
+    /// `used`, so that a turntable keeps its first frame's automatic window and does not
+    /// flicker; `self` when the frame had none.
+    pub fn keeping(self, used: Option<[f64; 2]>) -> Window {
+        used.map_or(self, Window::Range)
     }
 }
 
@@ -558,21 +553,18 @@ mod tests {
         for (i, n) in Integrator::ALL.iter().zip(Integrator::NAMES) {
             assert_eq!(n.parse::<Integrator>().unwrap(), *i);
         }
-        for n in Mode::NAMES {
+        for n in Blend::NAMES {
             let iso = (*n == "iso").then_some(5.0);
-            assert_eq!(Mode::from_name(n, iso).unwrap().name(), *n);
+            assert_eq!(Mode::of(n.parse().unwrap(), iso).unwrap().name(), *n);
         }
         let e = "fast".parse::<Accel>().unwrap_err().to_string();
         assert_eq!(
             e,
             "accel 'fast' is not one of none, leap, leap+ert, adaptive"
         );
+        assert_eq!(Mode::of(Blend::Iso, None), Err(ModeError::IsoWithoutValue));
         assert_eq!(
-            Mode::from_name("iso", None),
-            Err(ModeError::IsoWithoutValue)
-        );
-        assert_eq!(
-            Mode::from_name("mip", Some(1.0)),
+            Mode::of(Blend::Mip, Some(1.0)),
             Err(ModeError::ValueWithoutIso)
         );
     }

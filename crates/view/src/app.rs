@@ -256,7 +256,7 @@ impl App {
         let mut settings = self.s.render.settings(self.vol.volume.min_spacing())?;
         if key.preview
             && settings.window == Window::Auto
-            && let Some((_, _, w)) = self.auto_window_of(settings.mode)
+            && let Some(w) = self.auto_window_of(settings.mode)
         {
             settings.window = Window::Range(w);
         }
@@ -286,9 +286,9 @@ impl App {
     }
 
     /// The automatic window of the last frame at rest, if it was of `mode` and this volume.
-    pub(crate) fn auto_window_of(&self, mode: Mode) -> Option<(Mode, u64, [f64; 2])> {
-        self.auto_window
-            .filter(|&(m, v, _)| m == mode && v == self.volume_id)
+    pub(crate) fn auto_window_of(&self, mode: Mode) -> Option<[f64; 2]> {
+        let (m, v, w) = self.auto_window?;
+        (m == mode && v == self.volume_id).then_some(w)
     }
 
     /// Posts a frame of the current state if it is not already on its way.

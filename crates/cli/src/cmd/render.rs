@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Result, anyhow, bail};
 use serde_json::json;
-use vge_render::{Camera, Frame, Prepared, Window, write_apng};
+use vge_render::{Camera, Frame, Prepared, write_apng};
 
 use crate::args::SceneArgs;
 use crate::cmd::info::significant;
@@ -257,10 +257,7 @@ fn render_frames(out: &Path, job: &Job, prep: &Prepared, cameras: &[Camera]) -> 
         let frame = job
             .renderer
             .render(prep, cam, job.plan.width, job.plan.height, &settings);
-        // A turntable keeps the first frame's automatic window: its frames do not flicker.
-        if let Some(w) = frame.window {
-            settings.window = Window::Range(w);
-        }
+        settings.window = settings.window.keeping(frame.window);
         if cameras.len() > 1 {
             let p = numbered(out, i);
             check_output(&p, Kind::Png)?;

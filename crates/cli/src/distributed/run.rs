@@ -197,8 +197,7 @@ pub fn run(a: &Args) -> Result<()> {
         traffic.rounds += tr.rounds;
         if let Some(parts) = parts {
             let (image, window) = renderer.finish(&prep, &shown, &parts, w, h);
-            // A turntable keeps the first frame's automatic window, as one process does.
-            shown.window = window.map_or(shown.window, vge_render::Window::Range);
+            shown.window = shown.window.keeping(window);
             images.push(image);
         }
     }

@@ -113,9 +113,7 @@ impl App {
     fn blend_section(&mut self, ui: &mut egui::Ui) -> bool {
         let mut changed = false;
         // The last frame at rest's automatic window, for the window and level sliders.
-        let auto = (self.s.render.mode().ok())
-            .and_then(|m| self.auto_window_of(m))
-            .map(|(_, _, w)| w);
+        let auto = (self.s.render.mode().ok()).and_then(|m| self.auto_window_of(m));
         let r = &mut self.s.render;
         let (lo, hi) = self.vol.stats.range;
         egui::ComboBox::from_label("blend mode")
