@@ -175,9 +175,9 @@ pub struct SceneArgs {
     #[arg(long, allow_negative_numbers = true, help_heading = "Rendering")]
     pub iso: Option<f64>,
     /// Projections (mip, minip, average): the window width, with --level: values from
-    /// LEVEL - W/2 (black) to LEVEL + W/2 (white) [default: from the histogram of the voxels that
-    /// are not background: the 0.5-99.5 percentiles, a MIP's up to the top 0.05 %, a MinIP's
-    /// down to the bottom 0.05 %]
+    /// LEVEL - W/2 (black) to LEVEL + W/2 (white) [default: from the frame's projected values:
+    /// their 0.5-99.5 percentiles over the pixels whose rays met the volume, at least a twentieth
+    /// of the value range wide; a turntable keeps its first frame's]
     #[arg(
         long,
         value_name = "W",
