@@ -83,23 +83,18 @@ pub fn available_memory() -> Option<u64> {
 }
 
 /// About how many bytes a [`Renderer`] of a volume of `dims` voxels of type `dtype` holds, with
-/// the maps a frame prepares: the sample grid's words (value and gradient, 4, 5 or 16 bytes as
-/// the type needs) in bricks with their one-voxel apron, and per cell four bytes: the distance
+/// the maps a frame prepares: the sample grid's words (value and gradient, in the word of the
+/// type's format: 4, 5 or 16 bytes) in bricks with their one-voxel apron, and per cell four bytes: the distance
 /// map (made in the seed's buffer) and its copy in the grid's cell order, which exist together
 /// while a frame is prepared, and the step codes per voxel and per cell (adaptive steps); the
 /// seed is made from the grid two voxel slices at a time, and no per-cell value ranges are
 /// kept. An upper bound; the volume itself is not counted. For the check against a memory
 /// budget before a renderer is built; saturates rather than overflows.
 pub fn memory_estimate(dims: [usize; 3], dtype: vge_volume::DType) -> u64 {
-    use vge_volume::DType;
     let stored = dims.map(|n| n.max(2) as u64);
     let cells = stored.map(|n| n - 1);
     let bricks = cells.map(|c| c.div_ceil(crate::grid::BRICK as u64));
-    let word = match dtype {
-        DType::U8 | DType::I8 => 4,
-        DType::U16 | DType::I16 => 5,
-        _ => 16,
-    };
+    let word = crate::grid::Format::of(dtype).word_bytes() as u64;
     let prod = |v: [u64; 3]| v[0].saturating_mul(v[1]).saturating_mul(v[2]);
     let words = prod(bricks).saturating_mul(crate::grid::BRICK_WORDS as u64);
     words

@@ -222,7 +222,7 @@ impl<'a> PacketFrame<'a> {
             path,
             words,
             format: W::FORMAT,
-            cube_limit: (words.len() / std::mem::size_of::<W>()) as i32 - kernel::CORNERS[7],
+            cube_limit: (words.len() / std::mem::size_of::<W>()) as i32 - kernel::cube::CORNERS[7],
             unit: grid.gradient_unit(),
             bricks,
             max_cell: grid.max_cell_f(),
