@@ -4,35 +4,18 @@
 
 use std::fmt;
 use std::path::PathBuf;
-use std::str::FromStr;
 
 use anyhow::Result;
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use vge_render::{
     Accel, AxisView, Blend, ClipPlane, Encoder, Integrator, MAX_CLIP_PLANES, MAX_STEP_VOXELS,
-    MemoryLayout, ModeError, SettingsError, Simd, Up,
+    MemoryLayout, ModeError, NameTable, SettingsError, Simd, Up,
 };
 use vge_transfer::TransferFunction;
 
-/// A library enum with a name table (`NAMES[i]` parses to `ALL[i]`).
-pub trait Named: FromStr + Clone + Send + Sync + 'static {
-    /// The names, as the library spells them.
-    const NAMES: &'static [&'static str];
-}
-
-macro_rules! named {
-    ($($ty:ty),+) => {
-        $(impl Named for $ty {
-            const NAMES: &'static [&'static str] = <$ty>::NAMES;
-        })+
-    };
-}
-named!(Accel, Blend, Encoder, Integrator, MemoryLayout, Simd);
-named!(vge_sim::Refill, vge_sim::Sort, vge_sim::MemLayout);
-
 /// A clap parser for a library enum: its names are the possible values (so `--help` and the
 /// errors list them), and the field gets the enum itself.
-pub fn names<T: Named>() -> impl TypedValueParser<Value = T> {
+pub fn names<T: NameTable>() -> impl TypedValueParser<Value = T> {
     PossibleValuesParser::new(T::NAMES.iter().copied()).map(|s| match s.parse::<T>() {
         Ok(v) => v,
         Err(_) => unreachable!("'{s}' is in the name table it was checked against"),
@@ -140,11 +123,11 @@ pub struct SceneArgs {
     /// Put the camera on an axis looking at the centre: +x, -x, +y, -y, +z, -z; or, in the
     /// patient's LPS frame (DICOM; x towards the left, y posterior, z superior), anterior,
     /// posterior, left, right, superior, inferior (the eye on that side, as Slicer's A P L R S I)
-    #[arg(long, value_name = "AXIS|SIDE", value_parser = parse_view, allow_hyphen_values = true, help_heading = "Camera")]
+    #[arg(long, value_name = "AXIS|SIDE", value_parser = parse_named::<AxisView>, allow_hyphen_values = true, help_heading = "Camera")]
     pub view: Option<AxisView>,
     /// The world axis kept pointing up in the picture, and the one --azimuth turns about:
     /// +x, -x, +y, -y, +z, -z [default: +z]
-    #[arg(long, value_name = "AXIS", value_parser = parse_up, allow_hyphen_values = true, help_heading = "Camera")]
+    #[arg(long, value_name = "AXIS", value_parser = parse_named::<Up>, allow_hyphen_values = true, help_heading = "Camera")]
     pub up: Option<Up>,
     /// Turn the picture counter-clockwise by this many degrees about the view direction.
     #[arg(
@@ -302,16 +285,28 @@ pub fn flag_error(e: SettingsError) -> anyhow::Error {
         SettingsError::Window => {
             "--window must be positive and --level, --range finite, LO below HI".into()
         }
+        SettingsError::WindowWithoutProjection => {
+            "--window, --level and --range apply to --mode mip, minip and average".into()
+        }
+        SettingsError::Mode(ModeError::IsoWithoutValue) => "--mode iso needs --iso VALUE".into(),
+        SettingsError::Mode(ModeError::ValueWithoutIso) => {
+            "--iso only applies to --mode iso".into()
+        }
+        SettingsError::CropInverted { axis, lo, hi } => {
+            let a = ["X", "Y", "Z"][axis];
+            format!("--crop: {a}0 = {lo} is above {a}1 = {hi} (the box is X0,Y0,Z0,X1,Y1,Z1)")
+        }
+        SettingsError::CropOutside { axis, lo, hi, last } => {
+            let a = ["X", "Y", "Z"][axis];
+            format!("--crop: {a} {lo}..{hi} lies outside the volume's voxels 0..{last} along {a}")
+        }
+        SettingsError::IsoOutside { iso, lo, hi } => {
+            format!(
+                "--iso {iso} is outside the volume's values {lo} .. {hi}: no surface would be found"
+            )
+        }
     };
     anyhow::Error::msg(msg)
-}
-
-/// The message of a `--mode` and `--iso` that do not fit together.
-pub fn mode_error(e: ModeError) -> anyhow::Error {
-    match e {
-        ModeError::IsoWithoutValue => anyhow::anyhow!("--mode iso needs --iso VALUE"),
-        ModeError::ValueWithoutIso => anyhow::anyhow!("--iso only applies to --mode iso"),
-    }
 }
 
 /// `N` (square) or `WxH`, each from 1 to 16384.
@@ -375,19 +370,11 @@ fn parse_plane(s: &str) -> Result<ClipPlane, String> {
     })
 }
 
-fn parse_up(s: &str) -> Result<Up, String> {
+/// An up axis, or an axis view by axis or, in LPS, by the patient's side the eye is on (any
+/// case, or its initial): the name table's own parser, which also takes the aliases that a
+/// list of possible values would refuse.
+fn parse_named<T: NameTable>(s: &str) -> Result<T, vge_render::UnknownName> {
     s.parse()
-}
-
-/// An axis view by axis or, in LPS, by the patient's side the eye is on (any case, or its
-/// initial).
-fn parse_view(s: &str) -> Result<AxisView, String> {
-    AxisView::from_name(s).ok_or_else(|| {
-        format!(
-            "'{s}' is not one of +x, -x, +y, -y, +z, -z, anterior, posterior, left, right, \
-             superior, inferior"
-        )
-    })
 }
 
 /// `black`, `white` or `R,G,B` (0..255), as linear 0..1.
@@ -423,26 +410,30 @@ mod tests {
     #[test]
     fn enum_options_parse_into_the_library_enums_with_its_defaults() {
         let d = Cli::try_parse_from(["vge"]).unwrap().scene;
+        let o = d.frame_options().unwrap();
         let s = vge_render::Settings::default();
         assert_eq!(
-            (d.accel(), d.encoder, d.integrator(), d.layout),
+            (o.accel(), d.encoder, o.integrator(), d.layout),
             (s.accel, s.encoder, s.integrator, MemoryLayout::default())
         );
         // An acceleration given makes the paper's fixed step the default; an integrator given
         // stays.
-        let c = Cli::try_parse_from(["vge", "--accel", "leap+ert"])
-            .unwrap()
-            .scene;
-        assert_eq!(c.integrator(), Integrator::Rectangle);
-        let c = Cli::try_parse_from(["vge", "--accel", "leap", "--integrator", "refined"]);
-        assert_eq!(c.unwrap().scene.integrator(), Integrator::Refined);
+        let options = |args: &[&str]| {
+            let c = Cli::try_parse_from(std::iter::once("vge").chain(args.iter().copied()));
+            c.unwrap().scene.frame_options().unwrap()
+        };
+        assert_eq!(
+            options(&["--accel", "leap+ert"]).integrator(),
+            Integrator::Rectangle
+        );
+        let both = options(&["--accel", "leap", "--integrator", "refined"]);
+        assert_eq!(both.integrator(), Integrator::Refined);
         assert_eq!(
             (d.shading, d.projection),
             (Switch::On, ProjectionKind::Perspective)
         );
         for (a, n) in Accel::ALL.iter().zip(Accel::NAMES) {
-            let c = Cli::try_parse_from(["vge", "--accel", n]).unwrap();
-            assert_eq!(c.scene.accel(), *a);
+            assert_eq!(options(&["--accel", n]).accel(), *a);
         }
         assert!(Cli::try_parse_from(["vge", "--accel", "warp"]).is_err());
         assert!(Cli::try_parse_from(["vge", "--shading", "maybe"]).is_err());
@@ -459,7 +450,7 @@ mod tests {
             "at most 6 --clip planes"
         );
         assert_eq!(
-            mode_error(ModeError::IsoWithoutValue).to_string(),
+            flag_error(SettingsError::Mode(ModeError::IsoWithoutValue)).to_string(),
             "--mode iso needs --iso VALUE"
         );
     }

@@ -7,12 +7,13 @@ use std::path::Path;
 use anyhow::{Context, Result, anyhow, bail};
 use vge_io::Loaded;
 use vge_render::{
-    Accel, Camera, Integrator, Mode, Orbit, Prepared, Renderer, Settings, Shading, Window,
+    Accel, AccelAlone, Camera, FrameOptions, Orbit, Prepared, Renderer, Settings, ShadingOptions,
+    Window,
 };
 use vge_transfer::{TransferFunction, VolumeStats};
 use vge_volume::Geometry;
 
-use crate::args::{Colormap, ProjectionKind, SceneArgs, flag_error, mode_error};
+use crate::args::{Colormap, ProjectionKind, SceneArgs, flag_error};
 use crate::input::{self, LoadArgs};
 use crate::scene::Scene;
 use crate::stepcache::VolumeKey;
@@ -118,21 +119,6 @@ pub fn resolve_tf_for(
 }
 
 impl SceneArgs {
-    /// The accelerations: as given, else leap+ERT.
-    pub fn accel(&self) -> Accel {
-        self.accel.unwrap_or(Accel::LeapErt)
-    }
-
-    /// The integrator: as given; else refinement below one step, unless an acceleration is
-    /// given (`--accel leap+ert` is the paper's fixed step, the rectangle rule).
-    pub fn integrator(&self) -> Integrator {
-        self.integrator.unwrap_or(if self.accel.is_some() {
-            Integrator::Rectangle
-        } else {
-            Integrator::Refined
-        })
-    }
-
     /// Loads the volume (or the scene's) and resolves TF, settings and cameras; `frames` > 1 asks
     /// for a turntable of that many frames around the vertical axis.
     pub fn job(&self, path: Option<&Path>, load: &LoadArgs, frames: usize) -> Result<Job> {
@@ -201,10 +187,10 @@ impl SceneArgs {
             )?,
         };
         let min_spacing = facts.geometry.min_spacing();
-        self.check_against(facts.geometry.dims, facts.stats.range)?;
-        let mut settings = self.settings(min_spacing)?;
-        settings.window = self.window(settings.mode)?;
-        settings.validate(min_spacing).map_err(flag_error)?;
+        let mut settings = self
+            .frame_options()?
+            .settings_for(facts.geometry.dims, facts.stats.range, min_spacing)
+            .map_err(flag_error)?;
         let (width, height, cameras) = match scene {
             Some(s) => {
                 self.apply_scene(&mut settings, s);
@@ -235,41 +221,6 @@ impl SceneArgs {
         })
     }
 
-    /// The options that only make sense against the volume's values and size: a crop box with
-    /// its low corner below its high one that meets the voxels, an isovalue the values reach.
-    fn check_against(&self, dims: [usize; 3], range: (f64, f64)) -> Result<()> {
-        if let Some((lo, hi)) = self.crop {
-            for a in 0..3 {
-                let axis = ["X", "Y", "Z"][a];
-                if lo[a] > hi[a] {
-                    bail!(
-                        "--crop: {axis}0 = {} is above {axis}1 = {} (the box is X0,Y0,Z0,X1,Y1,Z1)",
-                        lo[a],
-                        hi[a]
-                    );
-                }
-                let last = (dims[a].max(2) - 1) as f64;
-                if hi[a] < 0.0 || lo[a] > last {
-                    bail!(
-                        "--crop: {axis} {}..{} lies outside the volume's voxels 0..{} along {axis}",
-                        lo[a],
-                        hi[a],
-                        dims[a] - 1
-                    );
-                }
-            }
-        }
-        if let Some(iso) = self.iso {
-            let (lo, hi) = range;
-            if iso.is_finite() && !(lo..=hi).contains(&iso) {
-                bail!(
-                    "--iso {iso} is outside the volume's values {lo} .. {hi}: no surface would be found"
-                );
-            }
-        }
-        Ok(())
-    }
-
     /// The camera options are numbers that make a picture: finite angles, a positive zoom, a
     /// field of view the camera takes.
     fn check_camera(&self) -> Result<()> {
@@ -292,49 +243,50 @@ impl SceneArgs {
         Ok(())
     }
 
-    /// The frame settings the options describe, checked, for a volume whose smallest voxel
-    /// spacing is `min_spacing` (the unit of `--step`).
-    fn settings(&self, min_spacing: f64) -> Result<Settings> {
-        let settings = Settings {
-            mode: Mode::of(self.mode, self.iso).map_err(mode_error)?,
-            accel: self.accel(),
-            epsilon: self.epsilon,
+    /// The frame's options as the flags give them, for the library to resolve
+    /// ([`FrameOptions::settings_for`]); the flags that contradict each other are refused here.
+    pub fn frame_options(&self) -> Result<FrameOptions> {
+        Ok(FrameOptions {
+            mode: self.mode,
+            iso: self.iso,
+            accel: self.accel,
+            integrator: self.integrator,
+            accel_alone: AccelAlone::PaperStep,
             encoder: self.encoder,
+            epsilon: self.epsilon,
             refine_tolerance: self.refine_tolerance,
-            integrator: self.integrator(),
-            step: self.step * min_spacing,
+            step: self.step,
             ert: self.ert,
-            shading: self
-                .shading
-                .on()
-                .then(|| self.shading_over(Shading::default())),
+            shading: self.shading.on().then_some(self.shading_given()),
             background: self.background,
             crop: self.crop,
             planes: self.clip.clone(),
             jitter: self.jitter,
             reference: self.reference,
             simd: self.simd,
-            window: Window::Auto,
-        };
-        settings.validate(min_spacing).map_err(flag_error)?;
-        Ok(settings)
+            window: self.window()?,
+        })
     }
 
-    /// The projection window the options ask for: the one given, the transfer function's
-    /// table with `--colormap tf`, or the automatic one (from the frame's projected values:
-    /// [`Window::Auto`]). Outside projections there is none to give.
-    fn window(&self, mode: Mode) -> Result<Window> {
+    /// The shading weights and light given on the command line.
+    fn shading_given(&self) -> ShadingOptions {
+        ShadingOptions {
+            ambient: self.ambient,
+            diffuse: self.diffuse,
+            specular: self.specular,
+            shininess: self.shininess,
+            light: self.light,
+        }
+    }
+
+    /// The projection window the flags ask for: the range given (`--range`, or `--window` and
+    /// `--level`), the transfer function's table with `--colormap tf`, or the automatic one.
+    fn window(&self) -> Result<Window> {
         let given = match (self.window, self.level, self.range) {
             (Some(w), Some(l), _) => Some([l - w / 2.0, l + w / 2.0]),
             (_, _, r) => r,
         };
-        if !mode.is_projection() {
-            if given.is_some() {
-                bail!("--window, --level and --range apply to --mode mip, minip and average");
-            }
-            return Ok(Window::Auto);
-        }
-        if self.colormap == Colormap::Tf {
+        if self.colormap == Colormap::Tf && self.mode.is_projection() {
             if given.is_some() {
                 bail!(
                     "--colormap tf shows the transfer function: --window, --level and --range do not apply"
@@ -342,23 +294,7 @@ impl SceneArgs {
             }
             return Ok(Window::Table);
         }
-        if let Some(w) = self.window
-            && (w.is_nan() || w <= 0.0)
-        {
-            return Err(flag_error(vge_render::SettingsError::Window));
-        }
         Ok(given.map_or(Window::Auto, Window::Range))
-    }
-
-    /// `base` with the shading options given on the command line in place of its values.
-    fn shading_over(&self, base: Shading) -> Shading {
-        Shading {
-            ambient: self.ambient.unwrap_or(base.ambient),
-            diffuse: self.diffuse.unwrap_or(base.diffuse),
-            specular: self.specular.unwrap_or(base.specular),
-            shininess: self.shininess.unwrap_or(base.shininess),
-            light: self.light.or(base.light),
-        }
     }
 
     /// A scene's settings out of range, named as the scene's fields (the step also as
@@ -393,7 +329,7 @@ impl SceneArgs {
     fn apply_scene(&self, settings: &mut Settings, s: &Scene) {
         settings.step = s.step * self.step;
         settings.shading = if self.shading.on() {
-            s.shading.map(|sh| self.shading_over(sh))
+            s.shading.map(|sh| self.shading_given().over(sh))
         } else {
             None
         };

@@ -4,8 +4,8 @@
 
 use pyo3::prelude::*;
 use vge_render::{
-    Accel, AxisView, Blend, Camera, Encoder, Integrator, Mode, Orbit, Settings, Shading, Simd, Up,
-    Window,
+    AccelAlone, AxisView, Blend, Camera, Encoder, FrameOptions, Orbit, Settings, ShadingOptions,
+    Up, Window,
 };
 use vge_volume::Geometry;
 
@@ -51,9 +51,10 @@ pub struct Options {
     pub simd: String,
 }
 
-pub fn named<T: std::str::FromStr>(what: &str, s: &str, names: &[&str]) -> PyResult<T> {
-    s.parse::<T>()
-        .map_err(|_| value_error(format!("{what} '{s}' is not one of {}", names.join(", "))))
+/// A name of one of the library's name tables (mode, accel, view, ...), or a `ValueError`
+/// saying which names there are.
+pub fn parse_name<T: std::str::FromStr<Err = vge_render::UnknownName>>(s: &str) -> PyResult<T> {
+    s.parse::<T>().map_err(|e| value_error(e.to_string()))
 }
 
 /// A background given as "black", "white" or (R, G, B) in 0..255.
@@ -80,122 +81,54 @@ pub fn background(ob: &Bound<'_, PyAny>) -> PyResult<[f32; 3]> {
     ])
 }
 
-fn axis_view(s: &str) -> PyResult<AxisView> {
-    AxisView::from_name(s).ok_or_else(|| {
-        value_error(format!(
-            "view '{s}' is not +x, -x, +y, -y, +z, -z, left, right, posterior, anterior, superior or inferior"
-        ))
-    })
-}
-
 impl Options {
-    /// The frame settings, checked, for a volume of `geometry` and `range`.
+    /// The frame settings, checked, for a volume of `geometry` and `range`: the library's
+    /// resolution of the options ([`FrameOptions::settings_for`]), as the command line's.
     pub fn settings(&self, geometry: &Geometry, range: (f64, f64)) -> PyResult<Settings> {
-        let mode = Mode::of(self.mode, self.iso).map_err(value_error)?;
-        let accel: Option<Accel> = self
-            .accel
-            .as_deref()
-            .map(|a| named("accel", a, Accel::NAMES))
-            .transpose()?;
-        let integrator = match &self.integrator {
-            Some(i) => named("integrator", i, Integrator::NAMES)?,
-            // Unlike the command line, where naming `--accel` also chooses the paper's fixed
-            // step: in Python an acceleration changes nothing but the acceleration.
-            None => Integrator::Refined,
-        };
-        let min_spacing = geometry.min_spacing();
-        self.check_against(geometry.dims, range)?;
-        let mut settings = Settings {
-            mode,
-            accel: accel.unwrap_or(Accel::LeapErt),
-            epsilon: self.epsilon,
+        let options = FrameOptions {
+            mode: self.mode,
+            iso: self.iso,
+            accel: self.accel.as_deref().map(parse_name).transpose()?,
+            integrator: self.integrator.as_deref().map(parse_name).transpose()?,
+            accel_alone: AccelAlone::OnlyAccel,
             encoder: Encoder::Heuristic,
+            epsilon: self.epsilon,
             refine_tolerance: self.refine_tolerance,
-            integrator,
-            step: self.step * min_spacing,
+            step: self.step,
             ert: self.ert,
-            shading: self.shading.then(|| {
-                let d = Shading::default();
-                Shading {
-                    ambient: self.ambient.unwrap_or(d.ambient),
-                    diffuse: self.diffuse.unwrap_or(d.diffuse),
-                    specular: self.specular.unwrap_or(d.specular),
-                    shininess: self.shininess.unwrap_or(d.shininess),
-                    light: self.light.or(d.light),
-                }
+            shading: self.shading.then_some(ShadingOptions {
+                ambient: self.ambient,
+                diffuse: self.diffuse,
+                specular: self.specular,
+                shininess: self.shininess,
+                light: self.light,
             }),
             background: self.background,
             crop: self.crop,
             planes: Vec::new(),
             jitter: self.jitter,
             reference: self.reference,
-            simd: named("simd", &self.simd, Simd::NAMES)?,
-            window: Window::Auto,
+            simd: parse_name(&self.simd)?,
+            window: self.window()?,
         };
-        settings.window = self.window(mode)?;
-        settings.validate(min_spacing).map_err(value_error)?;
-        Ok(settings)
+        options
+            .settings_for(geometry.dims, range, geometry.min_spacing())
+            .map_err(value_error)
     }
 
-    fn window(&self, mode: Mode) -> PyResult<Window> {
-        if !mode.is_projection() {
-            if self.window.is_some() {
-                return Err(value_error(
-                    "window applies to mode 'mip', 'minip' and 'average'",
-                ));
-            }
-            return Ok(Window::Auto);
-        }
+    /// The window `window` and `colormap` ask for (a range outside the projections is refused
+    /// by the library).
+    fn window(&self) -> PyResult<Window> {
         match self.colormap.as_str() {
-            "tf" if self.window.is_some() => Err(value_error(
+            "tf" if self.window.is_some() && self.mode.is_projection() => Err(value_error(
                 "colormap 'tf' shows the transfer function: window does not apply",
             )),
-            "tf" => Ok(Window::Table),
-            "gray" => match self.window {
-                Some([lo, hi]) if lo.is_finite() && hi.is_finite() && lo < hi => {
-                    Ok(Window::Range([lo, hi]))
-                }
-                Some(w) => Err(value_error(format!(
-                    "window {w:?} is not (low, high) with low below high"
-                ))),
-                None => Ok(Window::Auto),
-            },
+            "tf" if self.mode.is_projection() => Ok(Window::Table),
+            "tf" | "gray" => Ok(self.window.map_or(Window::Auto, Window::Range)),
             c => Err(value_error(format!(
                 "colormap '{c}' is not 'gray' (the window's grey ramp) or 'tf'"
             ))),
         }
-    }
-
-    fn check_against(&self, dims: [usize; 3], (lo, hi): (f64, f64)) -> PyResult<()> {
-        if let Some((a, b)) = self.crop {
-            for k in 0..3 {
-                let axis = ["x", "y", "z"][k];
-                if a[k] > b[k] {
-                    return Err(value_error(format!(
-                        "crop: {axis}0 = {} is above {axis}1 = {} (the box is (x0, y0, z0), (x1, y1, z1))",
-                        a[k], b[k]
-                    )));
-                }
-                let last = (dims[k].max(2) - 1) as f64;
-                if b[k] < 0.0 || a[k] > last {
-                    return Err(value_error(format!(
-                        "crop: {axis} {}..{} lies outside the volume's voxels 0..{}",
-                        a[k],
-                        b[k],
-                        dims[k] - 1
-                    )));
-                }
-            }
-        }
-        if let Some(iso) = self.iso
-            && iso.is_finite()
-            && !(lo..=hi).contains(&iso)
-        {
-            return Err(value_error(format!(
-                "iso {iso} is outside the volume's values {lo} .. {hi}: no surface would be found"
-            )));
-        }
-        Ok(())
     }
 
     /// One camera per frame: `frames` around the vertical axis from `azimuth`, or on `view`'s
@@ -235,12 +168,12 @@ impl Options {
                 )));
             }
         };
-        let view = self.view.as_deref().map(axis_view).transpose()?;
-        let up = self
-            .up
+        let view = self
+            .view
             .as_deref()
-            .map(|u| named::<Up>("up", u, &Up::NAMES))
+            .map(parse_name::<AxisView>)
             .transpose()?;
+        let up = self.up.as_deref().map(parse_name::<Up>).transpose()?;
         if view.is_some() && frames > 1 {
             return Err(value_error(
                 "view and a turntable do not combine (a turntable orbits)",

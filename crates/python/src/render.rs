@@ -11,11 +11,11 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use vge_render::{Blend, Camera, Image, MemoryLayout, Prepared, Renderer, Settings};
+use vge_render::{Camera, Image, MemoryLayout, Prepared, Renderer, Settings};
 use vge_transfer::VolumeStats;
 
 use crate::error::{image_error, value_error};
-use crate::options::{Options, background, named};
+use crate::options::{Options, background, parse_name};
 use crate::tf::PyTf;
 use crate::volume::PyVolume;
 
@@ -248,7 +248,7 @@ impl PyRenderer {
             roll,
             projection,
             fov,
-            mode: named("mode", &mode, Blend::NAMES)?,
+            mode: parse_name(&mode)?,
             iso,
             window,
             colormap,

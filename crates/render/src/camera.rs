@@ -48,22 +48,15 @@ pub enum AxisView {
     NegZ,
 }
 
-impl AxisView {
-    /// The view from its name: an axis (`+x`, `x`, `-x`, ...) or, in LPS, the patient's side
-    /// the eye is on (`left`, `right`, `posterior`, `anterior`, `superior`, `inferior`, or
-    /// their initials); any case.
-    pub fn from_name(s: &str) -> Option<AxisView> {
-        Some(match s.to_ascii_lowercase().as_str() {
-            "+x" | "x" | "left" | "l" => AxisView::PosX,
-            "-x" | "right" | "r" => AxisView::NegX,
-            "+y" | "y" | "posterior" | "p" => AxisView::PosY,
-            "-y" | "anterior" | "a" => AxisView::NegY,
-            "+z" | "z" | "superior" | "s" => AxisView::PosZ,
-            "-z" | "inferior" | "i" => AxisView::NegZ,
-            _ => return None,
-        })
-    }
-}
+// The view by an axis or, in LPS, by the patient's side the eye is on (or its initial).
+crate::name_table!(AxisView, "view", [
+    PosX => "+x" | "x" | "left" | "l",
+    NegX => "-x" | "right" | "r",
+    PosY => "+y" | "y" | "posterior" | "p",
+    NegY => "-y" | "anterior" | "a",
+    PosZ => "+z" | "z" | "superior" | "s",
+    NegZ => "-z" | "inferior" | "i",
+]);
 
 /// A world axis as the camera's up: the axis an orbit turns about, and the one the picture
 /// keeps pointing up.
@@ -84,28 +77,16 @@ pub enum Up {
     NegZ,
 }
 
+crate::name_table!(Up, "up", [
+    PosX => "+x" | "x",
+    NegX => "-x",
+    PosY => "+y" | "y",
+    NegY => "-y",
+    PosZ => "+z" | "z",
+    NegZ => "-z",
+]);
+
 impl Up {
-    /// The names, as `--up` takes them.
-    pub const NAMES: [&'static str; 6] = ["+x", "-x", "+y", "-y", "+z", "-z"];
-
-    /// The axis from its name (`+x`, `x`, `-x`, ...).
-    pub fn from_name(s: &str) -> Option<Up> {
-        Some(match s {
-            "+x" | "x" => Up::PosX,
-            "-x" => Up::NegX,
-            "+y" | "y" => Up::PosY,
-            "-y" => Up::NegY,
-            "+z" | "z" => Up::PosZ,
-            "-z" => Up::NegZ,
-            _ => return None,
-        })
-    }
-
-    /// Its name.
-    pub fn name(self) -> &'static str {
-        Self::NAMES[self as usize]
-    }
-
     /// The orbit's frame as signed world axes `(axis, sign)`: the side (where a positive azimuth
     /// moves the eye), the look direction at azimuth 0, and up; side = look × up. For +z: +x,
     /// +y, +z (azimuth 0 looks along +y).
@@ -126,19 +107,6 @@ impl Up {
         let mut v = [0.0; 3];
         v[a] = sign;
         v
-    }
-}
-
-impl std::fmt::Display for Up {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for Up {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Up, String> {
-        Up::from_name(s).ok_or_else(|| format!("'{s}' is not one of {}", Up::NAMES.join(", ")))
     }
 }
 
@@ -597,6 +565,46 @@ mod tests {
     }
 
     #[test]
+    fn views_and_up_axes_parse_by_axis_side_or_initial_and_errors_list_them() {
+        for (s, want) in [
+            ("+x", AxisView::PosX),
+            ("x", AxisView::PosX),
+            ("left", AxisView::PosX),
+            ("L", AxisView::PosX),
+            ("right", AxisView::NegX),
+            ("Posterior", AxisView::PosY),
+            ("-y", AxisView::NegY),
+            ("anterior", AxisView::NegY),
+            ("A", AxisView::NegY),
+            ("superior", AxisView::PosZ),
+            ("-z", AxisView::NegZ),
+            ("i", AxisView::NegZ),
+        ] {
+            assert_eq!(s.parse::<AxisView>(), Ok(want), "{s}");
+        }
+        for (s, want) in [
+            ("+z", Up::PosZ),
+            ("z", Up::PosZ),
+            ("-Z", Up::NegZ),
+            ("y", Up::PosY),
+        ] {
+            assert_eq!(s.parse::<Up>(), Ok(want), "{s}");
+        }
+        assert_eq!(Up::NegZ.to_string(), "-z");
+        assert!("left".parse::<Up>().is_err() && "front".parse::<AxisView>().is_err());
+        assert_eq!(
+            "q".parse::<Up>().unwrap_err().to_string(),
+            "up 'q' is not one of +x, -x, +y, -y, +z, -z (or x, y, z)"
+        );
+        let e = "front".parse::<AxisView>().unwrap_err().to_string();
+        assert!(
+            e.starts_with("view 'front' is not one of +x, -x, +y, -y, +z, -z (or x, left, l, ")
+                && e.contains("anterior"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn every_up_axis_stays_up_and_the_default_is_unchanged() {
         let g = Geometry::new([30, 20, 10], [1.0, 1.5, 2.0]);
         for (az, el) in [(0.0, 0.0), (37.0, 15.0), (-120.0, -40.0), (10.0, 90.0)] {
@@ -606,8 +614,8 @@ mod tests {
                 ..Orbit::default()
             };
             assert_eq!(Camera::orbit_about(&g, &o, Up::PosZ), Camera::orbit(&g, &o));
-            for name in Up::NAMES {
-                let up = Up::from_name(name).unwrap();
+            for &up in Up::ALL {
+                let name = up.name();
                 let c = Camera::orbit_about(&g, &o, up);
                 let (_, pic_up) = image_axes(&c);
                 let u = up.vector();

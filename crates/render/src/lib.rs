@@ -38,6 +38,7 @@ mod composite;
 mod grid;
 mod image;
 mod metrics;
+mod options;
 mod packet;
 mod part;
 mod potential;
@@ -65,13 +66,14 @@ pub use image::{
     write_file,
 };
 pub use metrics::{Metrics, SizeMismatch, compare, heatmap, ssim};
+pub use options::{AccelAlone, FrameOptions, ShadingOptions};
 pub use packet::PacketWork;
 pub use part::{Part, empty_part, merge};
 pub use prepare::Prepared;
 pub use renderer::{Frame, PartFrame, Renderer, Stats, available_memory, memory_estimate};
 pub use settings::{
     Accel, Blend, DEFAULT_EPSILON, DEFAULT_ERT, DEFAULT_REFINE_TOLERANCE, Encoder, Integrator,
-    MAX_CLIP_PLANES, MAX_STEP_VOXELS, MIN_STEP_VOXELS, MemoryLayout, Mode, ModeError,
+    MAX_CLIP_PLANES, MAX_STEP_VOXELS, MIN_STEP_VOXELS, MemoryLayout, Mode, ModeError, NameTable,
     PROJECTED_TAIL, REFERENCE_REFINEMENT, Settings, SettingsError, Simd, UnknownName, Window,
 };
 pub use shade::Shading;

@@ -114,7 +114,7 @@ impl Simd {
 
 /// A name that is not in an enum's table.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("{what} '{given}' is not one of {}", .choices.join(", "))]
+#[error("{what} '{given}' is not one of {}{}", .choices.join(", "), also(.aliases))]
 pub struct UnknownName {
     /// What was named ("mode", "accel", ...).
     pub what: &'static str,
@@ -122,20 +122,43 @@ pub struct UnknownName {
     pub given: String,
     /// The names accepted.
     pub choices: &'static [&'static str],
+    /// Other spellings accepted for them (`x` for `+x`, `anterior` for `-y`).
+    pub aliases: &'static [&'static str],
 }
 
-/// Gives an enum one name table: `NAMES[i]` is the name of `ALL[i]`, and `FromStr` (error
-/// [`UnknownName`]) and `Display` use exactly these, so every place that spells an option (the
-/// CLI, sessions, the simulator's TOML, the step-map cache) agrees. Used for the renderer's
-/// settings here and for the simulator's parameters in vge-sim.
+fn also(aliases: &[&str]) -> String {
+    if aliases.is_empty() {
+        String::new()
+    } else {
+        format!(" (or {})", aliases.join(", "))
+    }
+}
+
+/// An enum with a name table ([`name_table!`]): what generic code (the CLI's value parsers) needs
+/// of it.
+pub trait NameTable: std::str::FromStr<Err = UnknownName> + Copy + Send + Sync + 'static {
+    /// The names, in the order of the values.
+    const NAMES: &'static [&'static str];
+    /// The other spellings accepted.
+    const ALIASES: &'static [&'static str];
+}
+
+/// Gives an enum one name table: `NAMES[i]` is the name of `ALL[i]`, `FromStr` (error
+/// [`UnknownName`]) takes exactly these and the aliases written after a name
+/// (`PosX => "+x" | "x"`), in any ASCII case, and `Display` writes the name, so every place that
+/// spells an option (the CLI, sessions, Python, the simulator's TOML, the step-map cache) agrees.
+/// Names and aliases are lowercase. Used for the renderer's settings and cameras here, for the
+/// simulator's parameters in vge-sim and for the CLI's distributed options.
 #[macro_export]
 macro_rules! name_table {
-    ($ty:ident, $what:literal, [$($variant:ident => $name:literal),+ $(,)?]) => {
+    ($ty:ident, $what:literal, [$($variant:ident => $name:literal $(| $alias:literal)*),+ $(,)?]) => {
         impl $ty {
             /// Every value, in the order of [`Self::NAMES`].
             pub const ALL: &'static [$ty] = &[$($ty::$variant),+];
             /// The names, as the CLI, sessions and caches spell them.
             pub const NAMES: &'static [&'static str] = &[$($name),+];
+            /// The other spellings `FromStr` takes.
+            pub const ALIASES: &'static [&'static str] = &[$($($alias,)*)+];
 
             /// This value's name.
             pub fn name(self) -> &'static str {
@@ -148,12 +171,13 @@ macro_rules! name_table {
         impl ::std::str::FromStr for $ty {
             type Err = $crate::UnknownName;
             fn from_str(s: &str) -> ::std::result::Result<Self, $crate::UnknownName> {
-                match s {
-                    $($name => Ok($ty::$variant),)+
+                match s.to_ascii_lowercase().as_str() {
+                    $($name $(| $alias)* => Ok($ty::$variant),)+
                     _ => Err($crate::UnknownName {
                         what: $what,
                         given: s.to_string(),
                         choices: Self::NAMES,
+                        aliases: Self::ALIASES,
                     }),
                 }
             }
@@ -163,6 +187,11 @@ macro_rules! name_table {
             fn fmt(&self, f: &mut ::std::fmt::Formatter<'_>) -> ::std::fmt::Result {
                 f.write_str(self.name())
             }
+        }
+
+        impl $crate::NameTable for $ty {
+            const NAMES: &'static [&'static str] = <$ty>::NAMES;
+            const ALIASES: &'static [&'static str] = <$ty>::ALIASES;
         }
     };
 }
@@ -368,9 +397,48 @@ pub const MIN_STEP_VOXELS: f64 = 1.0 / 64.0;
 /// The most clip planes a frame takes.
 pub const MAX_CLIP_PLANES: usize = 6;
 
-/// A setting out of its range; the message names the setting as the CLI and sessions do.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+/// A setting out of its range; the message names the setting as Python and sessions do (the
+/// command line names its flags instead).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum SettingsError {
+    /// A blend mode and iso value that do not fit together.
+    #[error(transparent)]
+    Mode(#[from] ModeError),
+    /// A crop box whose low corner is above its high one along `axis` (0, 1, 2: x, y, z).
+    #[error("crop: {}0 = {lo} is above {}1 = {hi}", AXES[*.axis], AXES[*.axis])]
+    CropInverted {
+        /// The axis.
+        axis: usize,
+        /// The low corner's coordinate.
+        lo: f64,
+        /// The high corner's.
+        hi: f64,
+    },
+    /// A crop box that misses the voxels `0..=last` along `axis`.
+    #[error("crop: {} {lo}..{hi} lies outside the volume's voxels 0..{last}", AXES[*.axis])]
+    CropOutside {
+        /// The axis.
+        axis: usize,
+        /// The box's low coordinate.
+        lo: f64,
+        /// Its high one.
+        hi: f64,
+        /// The last voxel along the axis.
+        last: usize,
+    },
+    /// An iso value outside the volume's values `lo ..= hi`.
+    #[error("iso {iso} is outside the volume's values {lo} .. {hi}: no surface would be found")]
+    IsoOutside {
+        /// The iso value.
+        iso: f64,
+        /// The volume's lowest value.
+        lo: f64,
+        /// Its highest.
+        hi: f64,
+    },
+    /// A window range outside the projections.
+    #[error("a window applies to mode mip, minip and average")]
+    WindowWithoutProjection,
     /// The step.
     #[error("step must be in [1/64, 64] (in units of the smallest voxel spacing)")]
     Step,
@@ -405,6 +473,9 @@ pub enum SettingsError {
     #[error("the window must be finite with its low value below its high one")]
     Window,
 }
+
+/// The axes' names in messages.
+const AXES: [&str; 3] = ["x", "y", "z"];
 
 impl Settings {
     /// The opacity at which rays stop: the ERT threshold with early termination, else never.
@@ -542,21 +613,52 @@ mod tests {
     use super::*;
 
     #[test]
-    fn every_name_round_trips_and_unknown_names_list_the_choices() {
-        for (a, n) in Accel::ALL.iter().zip(Accel::NAMES) {
-            assert_eq!(a.name(), *n);
-            assert_eq!(n.parse::<Accel>().unwrap(), *a);
+    fn names_parse_as_users_spell_them_and_unknown_names_list_the_choices() {
+        // What the docs, the README and old sessions spell, written out (not taken from the
+        // tables, so a renamed entry fails here).
+        let accel = [
+            ("none", Accel::None),
+            ("leap", Accel::Leap),
+            ("leap+ert", Accel::LeapErt),
+            ("LEAP+ERT", Accel::LeapErt),
+            ("adaptive", Accel::Adaptive),
+        ];
+        for (s, want) in accel {
+            assert_eq!(s.parse::<Accel>(), Ok(want), "{s}");
+            assert_eq!(want.to_string(), s.to_ascii_lowercase());
         }
-        for (e, n) in Encoder::ALL.iter().zip(Encoder::NAMES) {
-            assert_eq!(n.parse::<Encoder>().unwrap(), *e);
+        let integrator = [
+            ("rectangle", Integrator::Rectangle),
+            ("preintegrated", Integrator::PreIntegrated),
+            ("Refined", Integrator::Refined),
+        ];
+        for (s, want) in integrator {
+            assert_eq!(s.parse::<Integrator>(), Ok(want), "{s}");
         }
-        for (i, n) in Integrator::ALL.iter().zip(Integrator::NAMES) {
-            assert_eq!(n.parse::<Integrator>().unwrap(), *i);
+        for (s, want) in [
+            ("heuristic", Encoder::Heuristic),
+            ("sequential", Encoder::HeuristicSequential),
+            ("exhaustive", Encoder::Exhaustive),
+        ] {
+            assert_eq!(s.parse::<Encoder>(), Ok(want), "{s}");
         }
-        for n in Blend::NAMES {
-            let iso = (*n == "iso").then_some(5.0);
-            assert_eq!(Mode::of(n.parse().unwrap(), iso).unwrap().name(), *n);
+        for (s, want) in [
+            ("composite", Blend::Composite),
+            ("MIP", Blend::Mip),
+            ("minip", Blend::Minip),
+            ("average", Blend::Average),
+            ("iso", Blend::Iso),
+        ] {
+            assert_eq!(s.parse::<Blend>(), Ok(want), "{s}");
         }
+        for s in ["leap-ert", "leap ert", "", " leap", "compositing", "max"] {
+            assert!(
+                s.parse::<Accel>().is_err() && s.parse::<Blend>().is_err(),
+                "{s}"
+            );
+        }
+        assert_eq!(Mode::of(Blend::Iso, Some(5.0)).unwrap().name(), "iso");
+        assert_eq!(Mode::of(Blend::Mip, None).unwrap().name(), "mip");
         let e = "fast".parse::<Accel>().unwrap_err().to_string();
         assert_eq!(
             e,

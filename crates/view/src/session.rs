@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use vge_io::{LoadOptions, RawParams};
 use vge_render::{
-    Accel, Blend, Camera, Integrator, Mode, ModeError, Orbit, Settings, Shading, Up, Window,
+    Accel, Blend, Camera, FrameOptions, Integrator, Mode, ModeError, Orbit, Settings, Shading,
+    ShadingOptions, Up, Window,
 };
 use vge_transfer::TransferFunction;
 use vge_volume::Rescale;
@@ -314,7 +315,7 @@ impl RenderState {
     /// The renderer's settings for a volume whose smallest spacing is `min_spacing`, checked by
     /// [`Settings::validate`] (and the size, which is the session's own).
     pub fn settings(&self, min_spacing: f64) -> Result<Settings, String> {
-        let mode = self.mode().map_err(|e| e.to_string())?;
+        self.mode().map_err(|e| e.to_string())?;
         if !(1..=MAX_SIZE).contains(&self.width) || !(1..=MAX_SIZE).contains(&self.height) {
             return Err(format!("width and height must be 1..={MAX_SIZE}"));
         }
@@ -327,29 +328,27 @@ impl RenderState {
                     vge_render::DEFAULT_MAX_PIXELS
                 )
             })?;
-        let mut settings = Settings {
-            mode,
-            accel: self.accel,
-            integrator: self.integrator,
+        let options = FrameOptions {
+            mode: self.mode,
+            iso: self.iso.filter(|_| self.needs_iso()),
+            accel: Some(self.accel),
+            integrator: Some(self.integrator),
             epsilon: self.epsilon,
             step: self.step,
             ert: self.ert,
-            shading: self.shading.map(|s| Shading {
-                ambient: s.ambient,
-                diffuse: s.diffuse,
-                specular: s.specular,
-                shininess: s.shininess,
+            shading: self.shading.map(|s| ShadingOptions {
+                ambient: Some(s.ambient),
+                diffuse: Some(s.diffuse),
+                specular: Some(s.specular),
+                shininess: Some(s.shininess),
                 light: None,
             }),
             background: self.background,
             crop: self.crop,
             window: self.window.map_or(Window::Auto, Window::Range),
-            ..Settings::default()
+            ..FrameOptions::default()
         };
-        // The session's step is already in voxels: checked as such, exactly, then made world
-        // units (dividing the scaled step again could round 64 voxels past the bound).
-        settings.validate(1.0).map_err(|e| e.to_string())?;
-        settings.step *= min_spacing;
+        let settings = options.settings(min_spacing).map_err(|e| e.to_string())?;
         Ok(settings)
     }
 }

@@ -6,7 +6,7 @@ use anyhow::{Result, anyhow, bail};
 use serde_json::json;
 use vge_render::{Camera, Frame, Prepared, write_apng};
 
-use crate::args::SceneArgs;
+use crate::args::{SceneArgs, names};
 use crate::cmd::info::significant;
 use crate::input::LoadArgs;
 use crate::job::Job;
@@ -48,8 +48,8 @@ pub struct Args {
     /// swap (rounds of 2: a power-of-two number of ranks), or direct send (one round).
     #[arg(
         long,
-        value_enum,
-        default_value = "radix-k",
+        default_value_t = Compositing::RadixK,
+        value_parser = names::<Compositing>(),
         help_heading = "Distributed"
     )]
     pub compositing: Compositing,
@@ -93,31 +93,27 @@ fn parse_timeout(s: &str) -> Result<f64, String> {
 }
 
 /// `--compositing`: the sort-last schedule of a distributed render.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Compositing {
-    // No `///` on the values: clap would list them in `--help` instead of `[possible values]`.
+    /// Radix-k rounds (any number of ranks).
     RadixK,
+    /// Binary swap (a power of two).
     BinarySwap,
+    /// Every rank sends to every other at once.
     DirectSend,
 }
+
+vge_render::name_table!(Compositing, "compositing", [
+    RadixK => "radix-k",
+    BinarySwap => "binary-swap",
+    DirectSend => "direct-send",
+]);
 
 /// `--termination`: whether a distributed render's ranks take the opacity in front of them.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Termination {
     Global,
     Local,
-}
-
-#[cfg_attr(not(feature = "mpi"), allow(dead_code))]
-impl Compositing {
-    /// The name `--compositing` takes.
-    pub fn name(self) -> &'static str {
-        match self {
-            Compositing::RadixK => "radix-k",
-            Compositing::BinarySwap => "binary-swap",
-            Compositing::DirectSend => "direct-send",
-        }
-    }
 }
 
 /// The JSON statistics of a frame.

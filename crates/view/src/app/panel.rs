@@ -95,9 +95,8 @@ impl App {
         egui::ComboBox::from_label("up")
             .selected_text(c.up.name())
             .show_ui(ui, |ui| {
-                for name in Up::NAMES {
-                    let up = Up::from_name(name).expect("a name of the table");
-                    if ui.selectable_label(c.up == up, name).clicked() {
+                for &up in Up::ALL {
+                    if ui.selectable_label(c.up == up, up.name()).clicked() {
                         c.up = up;
                         changed = true;
                     }
