@@ -50,11 +50,11 @@ mod seed;
 mod settings;
 mod shade;
 mod simd;
-mod stepmap;
 mod tile;
 mod trace;
 mod walk;
 mod window;
+mod work;
 
 pub use brick::{Brick, KdTree, SplitError, footprint, ghost_layers, radix_factors};
 pub use camera::{
@@ -67,16 +67,16 @@ pub use image::{
 };
 pub use metrics::{Metrics, SizeMismatch, compare, heatmap, ssim};
 pub use options::{AccelAlone, FrameOptions, ShadingOptions};
-pub use packet::PacketWork;
 pub use part::{Part, empty_part, merge};
 pub use prepare::Prepared;
-pub use renderer::{Frame, PartFrame, Renderer, Stats, available_memory, memory_estimate};
+pub use renderer::stepmap_tables;
+pub use renderer::{Frame, FrameTrace, PartFrame, Renderer, available_memory, memory_estimate};
 pub use settings::{
     Accel, Blend, DEFAULT_EPSILON, DEFAULT_ERT, DEFAULT_REFINE_TOLERANCE, Encoder, Integrator,
     MAX_CLIP_PLANES, MAX_STEP_VOXELS, MIN_STEP_VOXELS, MemoryLayout, Mode, ModeError, NameTable,
     PROJECTED_TAIL, REFERENCE_REFINEMENT, Settings, SettingsError, Simd, UnknownName, Window,
 };
 pub use shade::Shading;
-pub use stepmap::stepmap_tables;
-pub use trace::{FrameTrace, NO_VISIT, RayRecord, Trace, Visit};
+pub use trace::{NO_VISIT, RayRecord, Trace, Visit};
 pub use walk::{ClipPlane, Counts};
+pub use work::{PacketWork, Stats};

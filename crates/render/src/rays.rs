@@ -9,8 +9,11 @@ use crate::camera::RayGen;
 use crate::shade::ShadeFrame;
 use crate::walk::{IndexRay, RaySpace, lattice, plane_span, span_in};
 
+/// The edge of the ray bundles (tiles) that walk together: 8x8, the VGE's.
+pub(crate) const BUNDLE: usize = 8;
+
 /// The most rays in a bundle.
-pub(crate) const MAX_RAYS: usize = crate::tile::BUNDLE * crate::tile::BUNDLE;
+pub(crate) const MAX_RAYS: usize = BUNDLE * BUNDLE;
 
 /// Array length: room past the last ray for a packet-wide load starting at any packet of a
 /// bundle (the entries past `n` hold empty rays).
@@ -56,7 +59,7 @@ pub(crate) struct BundleRays {
 type Lane64 = [f64; MAX_RAYS];
 
 impl BundleRays {
-    /// The rays of the pixels `x0..x1` x `y0..y1` (at most [`BUNDLE`](crate::tile::BUNDLE) on
+    /// The rays of the pixels `x0..x1` x `y0..y1` (at most [`BUNDLE`] on
     /// each side), samples `step` apart, each with its lattice offset from `offset(x, y)`.
     // The loops index a dozen parallel arrays by ray; iterators over all of them would hide
     // the plain counted loops that vectorize.

@@ -103,12 +103,25 @@ impl Simd {
     /// True when this CPU runs `self` (`Auto` and `Scalar` run everywhere; a packet path needs
     /// its instruction set, which only x86-64 CPUs have).
     pub fn is_available(self) -> bool {
-        crate::packet::missing(self).is_none()
+        self.missing_feature().is_none()
     }
 
-    /// The CPU feature `self` needs and this CPU lacks (`AVX-512F`, `AVX2`).
+    /// The CPU feature `self` needs and this CPU lacks (`AVX-512F`, `AVX2`): the features the
+    /// packet paths detect (`packet/isa.rs`, `Isa::detect`), asked of the same detector.
     pub fn missing_feature(self) -> Option<&'static str> {
-        crate::packet::missing(self)
+        #[cfg(target_arch = "x86_64")]
+        let has = |simd: Simd| match simd {
+            Simd::Avx512 => is_x86_feature_detected!("avx512f"),
+            Simd::Avx2 => is_x86_feature_detected!("avx2"),
+            Simd::Auto | Simd::Scalar => true,
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let has = |simd: Simd| matches!(simd, Simd::Auto | Simd::Scalar);
+        match self {
+            Simd::Avx512 if !has(self) => Some("AVX-512F"),
+            Simd::Avx2 if !has(self) => Some("AVX2"),
+            _ => None,
+        }
     }
 }
 
@@ -134,7 +147,7 @@ fn also(aliases: &[&str]) -> String {
     }
 }
 
-/// An enum with a name table ([`name_table!`]): what generic code (the CLI's value parsers) needs
+/// An enum with a name table ([`name_table!`](crate::name_table!)): what generic code (the CLI's value parsers) needs
 /// of it.
 pub trait NameTable: std::str::FromStr<Err = UnknownName> + Copy + Send + Sync + 'static {
     /// The names, in the order of the values.
@@ -571,7 +584,7 @@ impl Settings {
         if self.planes.len() > MAX_CLIP_PLANES || !self.planes.iter().all(plane_ok) {
             return Err(SettingsError::Planes);
         }
-        if let Some(missing) = crate::packet::missing(self.simd) {
+        if let Some(missing) = self.simd.missing_feature() {
             return Err(SettingsError::Simd(missing));
         }
         if self

@@ -10,17 +10,15 @@ use crate::camera::RayGen;
 use crate::classify::Classifier;
 use crate::composite::{Accum, Adaptive, Composite, PreIntegrated, Reference, over_background};
 use crate::grid::{Layout, Word};
-use crate::packet::{Lane, PacketFrame, PacketWork};
+use crate::packet::{Lane, PacketFrame};
 use crate::prepare::Prepared;
-use crate::rays::BundleRays;
+use crate::rays::{BUNDLE, BundleRays};
 use crate::refine::Refined;
 use crate::settings::{Accel, Integrator, Mode, Settings, Window};
 use crate::shade::ShadeFrame;
 use crate::trace::{NO_VISIT, RayRecord, Trace, Visit};
-use crate::walk::{Counts, IndexRay, Medium, RaySpace, Visitor, Walker};
-
-/// The edge of the ray bundles (tiles) that walk together: 8x8, the VGE's.
-pub(crate) const BUNDLE: usize = 8;
+use crate::walk::{IndexRay, Medium, RaySpace, Visitor, Walker};
+use crate::work::Tile;
 
 /// Lattice steps a ray may run ahead of the slowest one in its bundle.
 const BAND: u32 = 4;
@@ -44,18 +42,6 @@ pub(crate) struct Ctx<'a, W: Word, L: Layout> {
     /// A brick's frame behind others: per pixel the transmittance in front (row by row), and
     /// the frame's width.
     pub front: Option<(&'a [f32], usize)>,
-}
-
-/// A rendered tile: its pixels row by row, what its walks cost, and (when recording) their trace.
-#[derive(Default)]
-pub(crate) struct Tile {
-    /// Pixels (`[r, g, b, 0]`), or a brick's parts (`part::Part`).
-    pub px: Vec<[f32; 4]>,
-    pub counts: Counts,
-    pub hit: u64,
-    /// What the packet walk did.
-    pub packets: PacketWork,
-    pub trace: Trace,
 }
 
 /// A deterministic per-pixel value in 0..1 (splitmix64).

@@ -1,8 +1,6 @@
 //! The record of a frame's ray walks, for the VGE simulator: per ray its visits (the cell read,
 //! sample or leap, the segments composited) linked in walk order, stored flat so the simulator
-//! streams them; and [`FrameTrace`], the record with the frame it belongs to.
-
-use crate::renderer::Frame;
+//! streams them (`FrameTrace`, in renderer.rs, holds one with the frame it belongs to).
 
 /// One visit of a ray: the cell whose cube (or distance value) it read, whether the cube was
 /// sampled (rather than a leap), what the visit composited, and the ray parameter t (world units)
@@ -107,21 +105,4 @@ impl Trace {
         r.visits += 1;
         self.visits.push(v);
     }
-}
-
-/// A frame's rays, as the VGE would process them: bundle (8x8 tile) by bundle in row-major tile
-/// order, the rays of a bundle row by row; with the image and statistics of the same frame.
-pub struct FrameTrace {
-    /// The frame.
-    pub frame: Frame,
-    /// The rays' walks.
-    pub trace: Trace,
-    /// Rays per bundle edge (8).
-    pub bundle: usize,
-    /// The opacity at which rays terminated (infinite without early termination).
-    pub ert: f32,
-    /// The background the pixels were composited over.
-    pub background: [f32; 3],
-    /// Voxels along x, y, z of the sampled grid (cells + 1).
-    pub dims: [usize; 3],
 }

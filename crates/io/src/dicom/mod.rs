@@ -46,6 +46,7 @@
 //! (a box of a series); this file drives them.
 
 mod attributes;
+mod elements;
 mod geometry;
 mod header;
 mod pixels;
@@ -54,7 +55,6 @@ mod rescale;
 mod scan;
 mod series;
 mod syntax;
-mod walk;
 
 use std::path::{Path, PathBuf};
 
@@ -166,7 +166,7 @@ fn skip_files_without_pixels(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dicom::walk::long_vr;
+    use crate::dicom::elements::long_vr;
     use dicom_core::VR;
 
     /// An explicit VR little endian element.

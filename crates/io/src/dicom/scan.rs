@@ -14,8 +14,8 @@ use dicom_core::{Tag, VR};
 use dicom_dictionary_std::{StandardDataDictionary, tags};
 
 use super::attributes::element;
+use super::elements::{ElementCoding, ElementWalker, UNDEFINED, long_vr};
 use super::syntax::{Encoding, Syntax, syntax};
-use super::walk::{ElementCoding, UNDEFINED, Walker, long_vr};
 use crate::error::{Error, ErrorKind, Result};
 
 /// The pixel data element as located by the scan (ranges index the data set bytes).
@@ -230,14 +230,14 @@ pub(super) fn scan(path: &Path, bytes: &[u8]) -> Result<Scan> {
     };
     let mut seen = Seen::default();
     let walked = match &inflated {
-        Some(data) => Walker {
+        Some(data) => ElementWalker {
             path,
             buf: data,
             inflated: true,
             until_pixels: false,
         }
         .dataset(0, data.len(), syntax.coding(), 0, false, Some(&mut seen)),
-        None => Walker {
+        None => ElementWalker {
             path,
             buf: bytes,
             inflated: false,
@@ -286,7 +286,7 @@ pub(super) fn scan_header(path: &Path, head: &[u8]) -> Option<Scan> {
         return None;
     }
     let mut seen = Seen::default();
-    Walker {
+    ElementWalker {
         path,
         buf: head,
         inflated: false,
@@ -313,7 +313,7 @@ pub(super) fn scan_header(path: &Path, head: &[u8]) -> Option<Scan> {
 /// The start of a file: its transfer syntax, where the data set starts, and for a file without
 /// meta information the padding skipped before it.
 fn begin(path: &Path, bytes: &[u8]) -> Result<(&'static Syntax, usize, Option<usize>)> {
-    let w = Walker {
+    let w = ElementWalker {
         path,
         buf: bytes,
         inflated: false,

@@ -2,7 +2,7 @@
 //! explicit VR, byte order, deflated, encapsulated pixel data) and, for the ones vge cannot decode,
 //! why not, so that an unsupported file is refused with a message naming its syntax.
 
-use super::walk::ElementCoding;
+use super::elements::ElementCoding;
 
 /// How the data set is encoded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -3,17 +3,18 @@
 //! IEEE order. The entry points at the end compile it for AVX-512F and for AVX2.
 
 use super::isa::Isa;
-use super::{BUNDLE_RAYS, PacketFrame, PacketWork};
+use super::{BUNDLE_RAYS, PacketFrame};
 use crate::grid::{BRICK, BRICK_CELLS};
 use crate::rays::BundleRays;
 use crate::shade::SPEC_BINS;
 use crate::walk::{LEAP_MARGIN, LEAP_MAX};
+use crate::work::PacketWork;
 
 pub(super) mod cube;
-mod refine;
+mod refine_lanes;
 
 use cube::{locate, locate_at, sample_cube, sample_value};
-use refine::Refine;
+use refine_lanes::Refine;
 
 /// The most packets a bundle has: 64 rays in packets of 8 (AVX2).
 const MAX_PACKETS: usize = BUNDLE_RAYS / 8;

@@ -9,7 +9,7 @@
 //! compositing and termination. The projections (MIP, MinIP, average) sample the value alone
 //! at every lattice point, as `Projection` does.
 //!
-//! Refinement below one step (`kernel/refine.rs`) runs on the same rounds: a lane whose
+//! Refinement below one step (`kernel/refine_lanes.rs`) runs on the same rounds: a lane whose
 //! interval jumps walks its tree of halvings, its midpoints sampled with the other lanes'
 //! lattice points.
 //!
@@ -31,8 +31,8 @@ use crate::prepare::Prepared;
 use crate::rays::{BundleRays, MAX_RAYS};
 use crate::settings::{Integrator, Settings, Simd};
 use crate::shade::ShadeFrame;
-use crate::tile::Tile;
 use crate::walk::Medium;
+use crate::work::{PacketWork, Tile};
 
 /// Rays per bundle: the packets of a bundle are in flight together.
 const BUNDLE_RAYS: usize = MAX_RAYS;
@@ -72,29 +72,6 @@ fn path(simd: Simd) -> Option<Path> {
         let _ = simd;
         None
     }
-}
-
-/// The CPU feature a forced `simd` needs and this CPU lacks.
-pub(crate) fn missing(simd: Simd) -> Option<&'static str> {
-    match simd {
-        Simd::Avx512 if path(simd).is_none() => Some("AVX-512F"),
-        Simd::Avx2 if path(simd).is_none() => Some("AVX2"),
-        _ => None,
-    }
-}
-
-/// What the packet walk did in a frame.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct PacketWork {
-    /// Rays walked as packets (the rest took the scalar walk).
-    pub rays: u64,
-    /// Packet sample steps: each samples every live lane of its packet once (a lattice point,
-    /// or a refining lane's midpoint), so the packets' samples over `steps` is the mean number
-    /// of live lanes per step.
-    pub steps: u64,
-    /// Packet locate steps: each finds the cell of every lane still looking for its next
-    /// sample, and leaps or steps over it when it is empty.
-    pub locates: u64,
 }
 
 impl std::ops::AddAssign for PacketWork {

@@ -4,7 +4,7 @@
 //! data, as a malformed structure when it runs past its enclosing item), so dicom-rs is only ever
 //! given files whose structure holds; on the way the walk notes what the scan needs (the pixel
 //! data's location, the SOP class and modality). A header read walks a file's first bytes only up
-//! to the pixel data and leaves its value unchecked ([`Walker::until_pixels`]).
+//! to the pixel data and leaves its value unchecked ([`ElementWalker::until_pixels`]).
 
 use std::ops::Range;
 use std::path::Path;
@@ -61,7 +61,7 @@ pub(super) fn long_vr(vr: VR) -> bool {
 }
 
 /// A structural walk over the elements of one buffer.
-pub(super) struct Walker<'a> {
+pub(super) struct ElementWalker<'a> {
     pub(super) path: &'a Path,
     pub(super) buf: &'a [u8],
     /// The buffer is an inflated data set, so offsets are not file offsets.
@@ -93,7 +93,7 @@ fn trimmed_text(b: &[u8]) -> String {
         .to_string()
 }
 
-impl Walker<'_> {
+impl ElementWalker<'_> {
     fn u16(&self, p: usize, big: bool) -> u16 {
         let b = [self.buf[p], self.buf[p + 1]];
         if big {

@@ -1,7 +1,8 @@
 //! The renderer: a volume's sample grid ([`Renderer`]), and the frame:
 //! one ray per pixel in 8x8 tiles (the paper's ray bundles) over threads, gathered in order so
-//! any thread count gives the same bytes. Tiles are scheduled in `tile.rs`; what the
-//! transfer function prepares is in `prepare.rs`; the step-map glue in `stepmap.rs`.
+//! any thread count gives the same bytes. Tiles are scheduled in `tile.rs`; a transfer
+//! function's maps are built in `maps.rs` (what they are: `prepare.rs`); a brick's frame of
+//! parts in `brick_frame.rs`; the step-map glue in `encode.rs`.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -14,14 +15,22 @@ use crate::brick::Brick;
 use crate::camera::Camera;
 use crate::grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
 use crate::image::Image;
-use crate::packet::{PacketFrame, PacketWork};
+use crate::packet::PacketFrame;
 use crate::part::Part;
 use crate::prepare::Prepared;
+use crate::rays::BUNDLE;
 use crate::settings::{MemoryLayout, Settings, Window};
 use crate::shade::ShadeFrame;
-use crate::tile::{BUNDLE, Ctx, Tile};
-use crate::trace::{FrameTrace, Trace};
+use crate::tile::Ctx;
+use crate::trace::Trace;
 use crate::walk::{Counts, Medium, RaySpace, Seams};
+use crate::work::{PacketWork, Stats, Tile};
+
+mod brick_frame;
+mod encode;
+mod maps;
+
+pub use encode::stepmap_tables;
 
 /// The sample grid in one of its layouts and storage types.
 pub(crate) enum Grids {
@@ -44,34 +53,6 @@ macro_rules! with_grid {
     };
 }
 pub(crate) use with_grid;
-
-/// What a frame cost.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Stats {
-    /// Wall-clock milliseconds of the ray casting.
-    pub ms: f64,
-    /// Rays cast (one per pixel).
-    pub rays: u64,
-    /// Rays that entered the volume.
-    pub rays_hit: u64,
-    /// Work counts summed over rays.
-    pub counts: Counts,
-    /// Voxels in the volume.
-    pub voxels: u64,
-    /// What the SIMD packet walk did (rays not walked as packets took the scalar walk).
-    pub packets: PacketWork,
-}
-
-impl Stats {
-    /// Samples per voxel of the volume (the paper's "% of voxels" / 100).
-    pub fn samples_per_voxel(&self) -> f64 {
-        self.counts.samples as f64 / self.voxels.max(1) as f64
-    }
-    /// Visits (samples and leaps) per voxel.
-    pub fn visits_per_voxel(&self) -> f64 {
-        self.counts.visits as f64 / self.voxels.max(1) as f64
-    }
-}
 
 /// The memory this machine has available now (Linux's MemAvailable), if it says: what a
 /// renderer's [`memory_estimate`] is checked against when no budget is given.
@@ -120,6 +101,23 @@ pub struct PartFrame {
     pub parts: Vec<Part>,
     /// The brick's cost.
     pub stats: Stats,
+}
+
+/// A frame's rays, as the VGE would process them: bundle (8x8 tile) by bundle in row-major tile
+/// order, the rays of a bundle row by row; with the image and statistics of the same frame.
+pub struct FrameTrace {
+    /// The frame.
+    pub frame: Frame,
+    /// The rays' walks.
+    pub trace: Trace,
+    /// Rays per bundle edge (8).
+    pub bundle: usize,
+    /// The opacity at which rays terminated (infinite without early termination).
+    pub ert: f32,
+    /// The background the pixels were composited over.
+    pub background: [f32; 3],
+    /// Voxels along x, y, z of the sampled grid (cells + 1).
+    pub dims: [usize; 3],
 }
 
 /// A rendered frame.

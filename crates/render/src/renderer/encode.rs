@@ -9,8 +9,8 @@ use rayon::prelude::*;
 use vge_accel::{Algorithm, DistanceMap};
 use vge_transfer::{Lut, TransferFunction};
 
+use super::{Renderer, with_grid};
 use crate::grid::{Layout, SampleGrid, Word};
-use crate::renderer::{Renderer, with_grid};
 use crate::settings::{Encoder, Settings};
 
 impl Renderer {

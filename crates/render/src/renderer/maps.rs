@@ -1,0 +1,164 @@
+//! Preparing a frame's maps for a transfer function ([`Prepared`]): the tables, the emptiness
+//! mask, the distance maps, refinement's potential, the step codes; and when they are stale.
+
+use std::time::Instant;
+
+use vge_accel::DistanceMap;
+use vge_transfer::{Lut, TransferFunction};
+
+use super::Renderer;
+use crate::potential::{Peaks, Potential};
+use crate::prepare::Prepared;
+use crate::settings::{Integrator, Mode, Settings};
+use crate::walk::BLOCK;
+
+/// True when settings `s` refine (composite mode, refined integrator): the frame needs the
+/// potential map.
+fn refines(s: &Settings) -> bool {
+    matches!(s.mode, Mode::Composite) && s.integrator == Integrator::Refined && !s.reference
+}
+
+impl Renderer {
+    /// Tabulates `tf` for the settings' step and builds the distance map when leaping (and the
+    /// step map for adaptive sampling).
+    pub fn prepare(&self, tf: &TransferFunction, s: &Settings) -> Prepared {
+        self.prepare_with(tf, s, None)
+    }
+
+    /// Like [`Renderer::prepare`], with the step codes given (e.g. from a cache) instead of
+    /// encoded; they must have one code per voxel of [`Renderer::voxel_dims`].
+    pub fn prepare_with(
+        &self,
+        tf: &TransferFunction,
+        s: &Settings,
+        codes: Option<Vec<u8>>,
+    ) -> Prepared {
+        let lut = Lut::new(tf, self.domain, s.step);
+        let unit_lut = Lut::new(tf, self.domain, tf.unit_distance);
+        let leap = s.leaps();
+        let t0 = Instant::now();
+        // The mask as the distance map's seed (0 where visible), transformed in its own buffer;
+        // when refining, each cell's potential from the same pass over the grid.
+        let peaks = refines(s).then(|| Peaks::new(&unit_lut));
+        let mut potential = None;
+        let mask = match s.mode {
+            _ if !leap => None,
+            Mode::Composite => {
+                let visible = vge_accel::visible_test(&lut);
+                match &peaks {
+                    Some(p) => {
+                        let (seed, pot) = self.cell_map_pair(|l, h| {
+                            (if visible(l, h) { 0 } else { u8::MAX }, p.of(l, h))
+                        });
+                        potential = Some(pot);
+                        Some(seed)
+                    }
+                    None => Some(self.seed(visible)),
+                }
+            }
+            Mode::Iso(v) => Some(self.seed(vge_accel::iso_test(
+                self.domain.bin((v - self.domain.offset) as f32),
+            ))),
+            // Projections look at every value; emptiness under the TF does not bound them.
+            Mode::Mip | Mode::Minip | Mode::Average => None,
+        };
+        if let Some(p) = &peaks
+            && potential.is_none()
+        {
+            potential = Some(self.cell_order(self.cell_map(|l, h| p.of(l, h))));
+        }
+        // The potential map is in the grid's cell order.
+        let potential = potential.map(|c| Potential::new(c, tf, s.step));
+        let mask_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let t1 = Instant::now();
+        let blocks = mask
+            .as_ref()
+            .map(|m| DistanceMap::coarse_of_seed(m, self.cell_dims(), BLOCK));
+        let mut dist = mask.map(|m| DistanceMap::from_seed(m, self.cell_dims()));
+        // The map in the grid's cell order, in its own buffer; adaptive steps encode from the
+        // x-fastest map, which is then kept too.
+        let cells = if s.adaptive() {
+            dist.as_ref().map(|d| self.cell_order(d.d.clone()))
+        } else {
+            dist.take().map(|d| self.cell_order(d.d))
+        };
+        let distance_ms = t1.elapsed().as_secs_f64() * 1e3;
+        let t2 = Instant::now();
+        let given = codes.filter(|c| c.len() == self.voxel_dims().iter().product::<usize>());
+        let (codes, cell_codes) = match (&dist, s.adaptive()) {
+            (Some(d), true) => {
+                let codes =
+                    given.unwrap_or_else(|| self.encode(&lut, &d.d, s.epsilon, s.encoder, s.step));
+                let cc = vge_accel::cell_codes(&codes, self.voxel_dims(), self.cell_dims());
+                (Some(codes), Some(self.cell_order(cc)))
+            }
+            _ => (None, None),
+        };
+        let encode_ms = t2.elapsed().as_secs_f64() * 1e3;
+        Prepared {
+            lut,
+            unit_lut,
+            cells,
+            blocks,
+            codes,
+            cell_codes,
+            potential,
+            encode_ms,
+            mask_ms,
+            distance_ms,
+            tf: tf.clone(),
+            mode: s.mode,
+            step: s.step,
+        }
+    }
+
+    /// `p` made for step `s.step` instead of its own, without building its maps again: the
+    /// tables for the new step, the emptiness and distance maps as they are. `None` when the
+    /// maps would differ: another TF or mode, adaptive steps (their codes depend on the step),
+    /// refinement from maps made without its potential, or a table whose visible bins are not
+    /// the same at the new step (an opacity that rounds to zero at one step and not at the
+    /// other).
+    pub fn restep(&self, p: &Prepared, tf: &TransferFunction, s: &Settings) -> Option<Prepared> {
+        if p.tf != *tf || p.mode != s.mode || s.adaptive() || p.codes.is_some() {
+            return None;
+        }
+        if p.cells.is_some() != (s.leaps() && matches!(s.mode, Mode::Composite | Mode::Iso(_)))
+            || (refines(s) && p.potential.is_none())
+        {
+            return None;
+        }
+        let lut = Lut::new(tf, self.domain, s.step);
+        if !lut.same_visibility(&p.lut) {
+            return None;
+        }
+        Some(Prepared {
+            lut,
+            unit_lut: p.unit_lut.clone(),
+            cells: p.cells.clone(),
+            blocks: p.blocks.clone(),
+            codes: None,
+            cell_codes: None,
+            potential: p
+                .potential
+                .as_ref()
+                .filter(|_| refines(s))
+                .map(|m| m.restep(tf, s.step)),
+            encode_ms: 0.0,
+            mask_ms: 0.0,
+            distance_ms: 0.0,
+            tf: tf.clone(),
+            mode: s.mode,
+            step: s.step,
+        })
+    }
+
+    /// True if `p` was prepared for this transfer function and these settings.
+    pub fn is_prepared_for(&self, p: &Prepared, tf: &TransferFunction, s: &Settings) -> bool {
+        let leap = s.leaps();
+        p.tf == *tf
+            && p.mode == s.mode
+            && p.step == s.step
+            && (p.cells.is_some() == leap || !matches!(s.mode, Mode::Composite | Mode::Iso(_)))
+            && p.potential.is_some() == refines(s)
+    }
+}
