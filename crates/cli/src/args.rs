@@ -3,15 +3,18 @@
 //! [`SettingsError`] into the flag a user typed.
 
 use std::fmt;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use vge_render::{
     Accel, AxisView, Blend, ClipPlane, Encoder, Integrator, MAX_CLIP_PLANES, MAX_STEP_VOXELS,
     MemoryLayout, ModeError, NameTable, SettingsError, Simd, Up,
 };
-use vge_transfer::TransferFunction;
+use vge_transfer::{TransferFunction, VolumeStats};
+
+/// What follows the preset's name in the name of an automatic choice: `soft (auto)`.
+pub const AUTO_SUFFIX: &str = " (auto)";
 
 /// A clap parser for a library enum: its names are the possible values (so `--help` and the
 /// errors list them), and the field gets the enum itself.
@@ -83,9 +86,9 @@ impl TfArgs {
         self.preset.is_some() || self.tf.is_some()
     }
 
-    /// The transfer function for `vol` and its name ([`crate::job::resolve_tf`]).
+    /// The transfer function for `vol` and its name ([`resolve_tf`]).
     pub fn resolve(&self, vol: &vge_volume::Volume) -> Result<(TransferFunction, String)> {
-        crate::job::resolve_tf(self.preset.as_deref(), self.tf.as_deref(), vol)
+        resolve_tf(self.preset.as_deref(), self.tf.as_deref(), vol)
     }
 }
 
@@ -394,6 +397,45 @@ pub fn parse_background(s: &str) -> Result<[f32; 3], String> {
             ])
         }
     }
+}
+
+/// The transfer function a user asked for: a preset, a file, or the automatic choice; and its
+/// name for reports.
+pub fn resolve_tf(
+    preset: Option<&str>,
+    file: Option<&Path>,
+    vol: &vge_volume::Volume,
+) -> Result<(TransferFunction, String)> {
+    resolve_tf_for(preset, file, &VolumeStats::of(vol))
+}
+
+/// [`resolve_tf`] for a volume of statistics `stats`.
+pub fn resolve_tf_for(
+    preset: Option<&str>,
+    file: Option<&Path>,
+    stats: &VolumeStats,
+) -> Result<(TransferFunction, String)> {
+    Ok(match (preset, file) {
+        (Some(p), _) => {
+            let tf = vge_transfer::preset(p, stats)?;
+            if let Some(w) = vge_transfer::preset_mismatch(&p.to_ascii_lowercase(), stats) {
+                eprintln!("warning: {w}");
+            }
+            (tf, p.to_string())
+        }
+        (None, Some(f)) => {
+            let text =
+                vge_volume::read_text(f).with_context(|| format!("reading {}", f.display()))?;
+            (
+                TransferFunction::from_json(&text, &f.display().to_string())?,
+                f.display().to_string(),
+            )
+        }
+        (None, None) => (
+            vge_transfer::auto(stats),
+            format!("{}{AUTO_SUFFIX}", vge_transfer::auto_name(stats)),
+        ),
+    })
 }
 
 #[cfg(test)]

@@ -36,9 +36,6 @@ pub struct Job {
     pub plan: Plan,
 }
 
-/// What follows the preset's name in the name of an automatic choice: `soft (auto)`.
-pub const AUTO_SUFFIX: &str = " (auto)";
-
 /// What a job needs to know of its volume apart from its voxels: the geometry, the type and
 /// the values' statistics (of the whole volume, when a process holds only a brick of it).
 #[derive(Clone, Debug)]
@@ -77,45 +74,6 @@ pub struct Plan {
     pub height: usize,
     /// Cameras, one per frame.
     pub cameras: Vec<Camera>,
-}
-
-/// The transfer function a user asked for: a preset, a file, or the automatic choice; and its
-/// name for reports.
-pub fn resolve_tf(
-    preset: Option<&str>,
-    file: Option<&Path>,
-    vol: &vge_volume::Volume,
-) -> Result<(TransferFunction, String)> {
-    resolve_tf_for(preset, file, &VolumeStats::of(vol))
-}
-
-/// [`resolve_tf`] for a volume of statistics `stats`.
-pub fn resolve_tf_for(
-    preset: Option<&str>,
-    file: Option<&Path>,
-    stats: &VolumeStats,
-) -> Result<(TransferFunction, String)> {
-    Ok(match (preset, file) {
-        (Some(p), _) => {
-            let tf = vge_transfer::preset(p, stats)?;
-            if let Some(w) = vge_transfer::preset_mismatch(&p.to_ascii_lowercase(), stats) {
-                eprintln!("warning: {w}");
-            }
-            (tf, p.to_string())
-        }
-        (None, Some(f)) => {
-            let text =
-                vge_volume::read_text(f).with_context(|| format!("reading {}", f.display()))?;
-            (
-                TransferFunction::from_json(&text, &f.display().to_string())?,
-                f.display().to_string(),
-            )
-        }
-        (None, None) => (
-            vge_transfer::auto(stats),
-            format!("{}{AUTO_SUFFIX}", vge_transfer::auto_name(stats)),
-        ),
-    })
 }
 
 impl SceneArgs {
@@ -180,7 +138,7 @@ impl SceneArgs {
         }
         let (tf, tf_name) = match scene {
             Some(s) if !self.transfer.given() => (s.tf.clone(), format!("scene {}", s.name)),
-            _ => resolve_tf_for(
+            _ => crate::args::resolve_tf_for(
                 self.transfer.preset.as_deref(),
                 self.transfer.tf.as_deref(),
                 &facts.stats,
@@ -316,7 +274,7 @@ impl SceneArgs {
                     "{}: sampling.sample_distance {}{times} is {} voxels of {min_spacing}: {e}",
                     s.path.display(),
                     s.step,
-                    crate::cmd::info::significant(s.step * self.step / min_spacing, 3),
+                    crate::numbers::significant(s.step * self.step / min_spacing, 3),
                 )
             }
             e => anyhow!("{}: {e}", s.path.display()),

@@ -4,9 +4,9 @@
 
 mod args;
 mod cmd;
-mod distributed;
 mod input;
 mod job;
+mod numbers;
 mod output;
 mod plot;
 mod stepcache;
@@ -95,7 +95,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         // A distributed render failed; rank 0 has said why.
         #[cfg(feature = "mpi")]
-        Err(e) if e.is::<distributed::Reported>() => ExitCode::FAILURE,
+        Err(e) if e.is::<cmd::render::distributed::Reported>() => ExitCode::FAILURE,
         Err(e) => {
             eprintln!("error: {e}");
             for cause in e.chain().skip(1) {

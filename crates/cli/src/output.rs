@@ -1,6 +1,6 @@
 //! The guard every command that writes images passes first: never replace a user's file.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Result, bail};
 
@@ -41,4 +41,22 @@ pub fn check_output(path: &Path, kind: Kind) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// What `--force` asks of a writer: to replace a file that exists (never, without it).
+pub fn existing(force: bool) -> vge_io::Existing {
+    if force {
+        vge_io::Existing::Replace
+    } else {
+        vge_io::Existing::Refuse
+    }
+}
+
+/// `out.png` -> `out_007.png`.
+pub fn numbered(out: &Path, i: usize) -> PathBuf {
+    let stem = out.file_stem().unwrap_or_default().to_string_lossy();
+    let ext = out
+        .extension()
+        .map_or(String::from("png"), |e| e.to_string_lossy().into_owned());
+    out.with_file_name(format!("{stem}_{i:03}.{ext}"))
 }

@@ -41,7 +41,7 @@ use std::path::{Path, PathBuf};
 
 pub use error::{Error, ErrorKind, Location, Result};
 pub use stream::NrrdStream;
-pub use write::{SaveFormat, save};
+pub use write::{Existing, SaveFormat, save};
 
 use vge_volume::{DType, Geometry, Volume};
 

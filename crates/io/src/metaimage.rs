@@ -294,7 +294,10 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
             let mut g = whole.clone();
             g.dims = [0, 1, 2].map(|a| r.hi[a] - r.lo[a]);
             g.origin = whole.index_to_world(r.lo.map(|x| x as f64));
-            (g, vge_volume::VoxelData::from_bytes(dtype, &bytes, f.big))
+            (
+                g,
+                vge_volume::VoxelData::from_bytes(dtype, &bytes, vge_volume::Endian::big_if(f.big)),
+            )
         }
     };
     let mut volume =
@@ -491,7 +494,7 @@ fn read_data(
     Ok(if layout.codec == Codec::Ascii {
         VoxelData::F64(ascii).map_to(dtype, |v| v)
     } else {
-        VoxelData::from_bytes(dtype, &bytes, big)
+        VoxelData::from_bytes(dtype, &bytes, vge_volume::Endian::big_if(big))
     })
 }
 

@@ -604,7 +604,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     // An error about the .img of a pair names the .hdr too (via is a no-op for a single file).
     let bytes = read_bytes(&data_path, &layout, count * p.dtype.size())
         .map_err(|e| e.via(path, "image file"))?;
-    let data = VoxelData::from_bytes(p.dtype, &bytes, h.big_endian);
+    let data = VoxelData::from_bytes(p.dtype, &bytes, vge_volume::Endian::big_if(h.big_endian));
     drop(bytes);
     let geometry = Geometry::new(p.dims.map(|d| d as usize), p.spacing);
     let mut volume = Volume::new(geometry, data)

@@ -659,7 +659,10 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
             let mut g = whole.clone();
             g.dims = [0, 1, 2].map(|a| r.hi[a] - r.lo[a]);
             g.origin = whole.index_to_world(r.lo.map(|x| x as f64));
-            (g, VoxelData::from_bytes(shape.dtype, &bytes, big_endian))
+            (
+                g,
+                VoxelData::from_bytes(shape.dtype, &bytes, vge_volume::Endian::big_if(big_endian)),
+            )
         }
     };
     let mut volume =
@@ -714,7 +717,7 @@ fn read_data(
             bytes.extend_from_slice(&part);
             pb.inc(1);
         }
-        VoxelData::from_bytes(dtype, &bytes, big_endian)
+        VoxelData::from_bytes(dtype, &bytes, vge_volume::Endian::big_if(big_endian))
     };
     pb.finish_and_clear();
     Ok(data)

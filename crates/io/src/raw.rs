@@ -84,7 +84,7 @@ pub(crate) fn read_file(path: &Path, p: &RawParams, opts: &LoadOptions) -> Resul
     }
     let volume = Volume::new(
         geometry(p),
-        VoxelData::from_bytes(p.dtype, &data, p.big_endian),
+        VoxelData::from_bytes(p.dtype, &data, vge_volume::Endian::big_if(p.big_endian)),
     )
     .map_err(|e| volume_error(path, Location::File, e))?;
     let volume = finish(path, volume, p)?;
@@ -137,7 +137,7 @@ pub(crate) fn read_slices(
     pb.finish_and_clear();
     let volume = Volume::new(
         geometry(p),
-        VoxelData::from_bytes(p.dtype, &data, p.big_endian),
+        VoxelData::from_bytes(p.dtype, &data, vge_volume::Endian::big_if(p.big_endian)),
     )
     .map_err(|e| volume_error(dir, Location::File, e))?;
     let volume = finish(dir, volume, p)?;

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use vge_volume::{DType, Geometry};
 
 use crate::error::{Error, ErrorKind, Result};
-use crate::write::{data_name, nrrd_header_of, tempfile_in};
+use crate::write::{Existing, data_name, nrrd_header_of, tempfile_in};
 
 /// Where the voxels go: the file as it is, or through gzip.
 enum Sink {
@@ -50,14 +50,14 @@ pub struct NrrdStream {
 impl NrrdStream {
     /// Starts `path` (`.nrrd`: attached; `.nhdr`: a header beside a `.raw` data file, `.raw.gz`
     /// with `gzip`) for the voxels of `dtype` on grid `geometry`, in `units` if given. Refuses
-    /// another extension, and a file that exists unless `force`.
+    /// another extension, and a file that exists unless `existing` is [`Existing::Replace`].
     pub fn create(
         path: &Path,
         geometry: &Geometry,
         dtype: DType,
         units: Option<&str>,
         gzip: bool,
-        force: bool,
+        existing: Existing,
     ) -> Result<NrrdStream> {
         let name = path
             .file_name()
@@ -83,7 +83,7 @@ impl NrrdStream {
         let encoding = if gzip { "gzip" } else { "raw" };
         let data = detached.then(|| data_name(path, if gzip { ".raw.gz" } else { ".raw" }));
         let targets: Vec<PathBuf> = data.iter().cloned().chain([path.to_path_buf()]).collect();
-        if !force {
+        if existing == Existing::Refuse {
             for t in &targets {
                 if t.exists() || t.is_symlink() {
                     return Err(Error::file(
@@ -218,8 +218,15 @@ mod tests {
             ("d.nrrd", true),
         ] {
             let p = d.path().join(name);
-            let mut s =
-                NrrdStream::create(&p, &geometry(), DType::U16, Some("HU"), gzip, false).unwrap();
+            let mut s = NrrdStream::create(
+                &p,
+                &geometry(),
+                DType::U16,
+                Some("HU"),
+                gzip,
+                Existing::Refuse,
+            )
+            .unwrap();
             s.write(&bytes[..10]).unwrap();
             s.write(&bytes[10..]).unwrap();
             let files = s.finish().unwrap();
@@ -246,13 +253,14 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         let p = d.path().join("x.nrrd");
         std::fs::write(&p, b"mine").unwrap();
-        let e = NrrdStream::create(&p, &geometry(), DType::U8, None, false, false)
+        let e = NrrdStream::create(&p, &geometry(), DType::U8, None, false, Existing::Refuse)
             .err()
             .unwrap();
         assert_eq!(e.kind(), ErrorKind::Exists, "{e}");
         assert_eq!(std::fs::read(&p).unwrap(), b"mine");
         // Too many bytes, then too few: refused, and the file is untouched.
-        let mut s = NrrdStream::create(&p, &geometry(), DType::U8, None, false, true).unwrap();
+        let mut s =
+            NrrdStream::create(&p, &geometry(), DType::U8, None, false, Existing::Replace).unwrap();
         assert!(s.write(&[0; 13]).is_err());
         s.write(&[0; 5]).unwrap();
         let e = s.finish().err().unwrap();
@@ -266,7 +274,7 @@ mod tests {
             DType::U8,
             None,
             false,
-            false,
+            Existing::Refuse,
         );
         assert!(e.is_err());
     }

@@ -477,7 +477,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     let layout = Layout::raw(h.data_start);
     let data = if h.binary {
         let bytes = read_bytes(path, &layout, count * h.dtype.size())?;
-        VoxelData::from_bytes(h.dtype, &bytes, true)
+        VoxelData::from_bytes(h.dtype, &bytes, vge_volume::Endian::Big)
     } else {
         read_ascii(
             path,

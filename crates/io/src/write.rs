@@ -55,10 +55,19 @@ pub(crate) fn data_name(path: &Path, ext: &str) -> PathBuf {
     path.with_file_name(format!("{stem}{ext}"))
 }
 
+/// What a writer does with a file that is already there.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Existing {
+    /// Refuses to write (the default: vge never overwrites without `--force`).
+    Refuse,
+    /// Replaces it.
+    Replace,
+}
+
 /// Writes `volume` to `path` in the format its extension names, atomically (each file is written
-/// beside its target and renamed into place). Refuses to replace existing files unless `force`.
+/// beside its target and renamed into place). Refuses to replace existing files unless `existing` is [`Existing::Replace`].
 /// Returns the files written (header first).
-pub fn save(volume: &Volume, path: &Path, force: bool) -> Result<Vec<PathBuf>> {
+pub fn save(volume: &Volume, path: &Path, existing: Existing) -> Result<Vec<PathBuf>> {
     let format = SaveFormat::from_path(path).ok_or_else(|| {
         Error::file(
             ErrorKind::Unsupported,
@@ -109,7 +118,7 @@ pub fn save(volume: &Volume, path: &Path, force: bool) -> Result<Vec<PathBuf>> {
             outputs.push((data, raw));
         }
     }
-    if !force {
+    if existing == Existing::Refuse {
         for (p, _) in &outputs {
             if p.exists() {
                 return Err(Error::file(
@@ -293,7 +302,7 @@ mod tests {
         v.meta.units = Some("HU".into());
         for name in ["a.nrrd", "b.nhdr", "c.mha", "d.mhd"] {
             let p = d.path().join(name);
-            let files = save(&v, &p, false).unwrap();
+            let files = save(&v, &p, Existing::Refuse).unwrap();
             assert!(files.iter().all(|f| f.exists()));
             let back = crate::load(&p, &LoadOptions::default()).unwrap().volume;
             assert_eq!(back.data(), v.data(), "{name}");
@@ -311,14 +320,14 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         let p = d.path().join("x.nhdr");
         std::fs::write(d.path().join("x.raw.gz"), b"precious").unwrap();
-        let e = save(&sample(), &p, false).unwrap_err();
+        let e = save(&sample(), &p, Existing::Refuse).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::Exists);
         assert!(!p.exists(), "nothing written when one output exists");
         assert_eq!(
             std::fs::read(d.path().join("x.raw.gz")).unwrap(),
             b"precious"
         );
-        save(&sample(), &p, true).unwrap();
+        save(&sample(), &p, Existing::Replace).unwrap();
         let left: Vec<_> = std::fs::read_dir(d.path()).unwrap().collect();
         assert_eq!(left.len(), 2, "no temporary files left behind");
     }

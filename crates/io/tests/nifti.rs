@@ -143,7 +143,7 @@ fn kmeans_t1_loads() {
     )
     .unwrap();
     assert_eq!(raw.len(), 352 + 128 * 128 * 62 * 2);
-    let want = VoxelData::from_bytes(DType::I16, &raw[352..], false);
+    let want = VoxelData::from_bytes(DType::I16, &raw[352..], vge_volume::Endian::Little);
     assert!(v.data() == &want, "voxels differ");
     let mean: f64 = (0..want.len()).map(|i| want.get_f64(i)).sum::<f64>() / want.len() as f64;
     assert!(

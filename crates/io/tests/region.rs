@@ -76,14 +76,22 @@ fn regions_equal_the_whole_volume_cut() {
         ("d.nhdr", true),
     ] {
         let p = dir.path().join(name);
-        let mut s = NrrdStream::create(&p, v.geometry(), v.dtype(), None, gzip, false).unwrap();
+        let mut s = NrrdStream::create(
+            &p,
+            v.geometry(),
+            v.dtype(),
+            None,
+            gzip,
+            vge_io::Existing::Refuse,
+        )
+        .unwrap();
         s.write(&v.data().to_le_bytes()).unwrap();
         s.finish().unwrap();
         check(&p, true);
     }
     for name in ["e.mha", "f.mhd", "g.nhdr"] {
         let p = dir.path().join(name);
-        vge_io::save(&v, &p, false).unwrap();
+        vge_io::save(&v, &p, vge_io::Existing::Refuse).unwrap();
         check(&p, true);
     }
     // TIFF: a multi-page file and a folder of slices decode only the region's pages.

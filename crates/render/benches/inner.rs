@@ -75,7 +75,11 @@ fn bench(cr: &mut Criterion) {
         panic!("u8 engine")
     };
     let tf = semi();
-    let lut = Lut::new(&tf, Domain::new(-128.0, 127.0, true, 1.0, 128.0), 1.0);
+    let lut = Lut::new(
+        &tf,
+        Domain::new(-128.0, 127.0, vge_transfer::Values::Integers, 1.0, 128.0),
+        1.0,
+    );
     let mut g = cr.benchmark_group("inner");
     g.sample_size(20);
     let mut out = vec![0f32; 64 * 64];

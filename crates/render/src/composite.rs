@@ -349,7 +349,11 @@ mod tests {
             unit_distance: 1.0,
             gradient_opacity: None,
         };
-        Lut::new(&tf, Domain::new(0.0, 255.0, true, 1.0, 0.0), 1.0)
+        Lut::new(
+            &tf,
+            Domain::new(0.0, 255.0, vge_transfer::Values::Integers, 1.0, 0.0),
+            1.0,
+        )
     }
 
     fn visitor<'a>(lut: &'a Lut, shade: &'a ShadeFrame) -> Adaptive<'a, false> {

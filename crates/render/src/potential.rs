@@ -111,7 +111,7 @@ mod tests {
             unit_distance: 2.0,
             gradient_opacity: None,
         };
-        let domain = Domain::new(0.0, 99.0, true, 1.0, 0.0);
+        let domain = Domain::new(0.0, 99.0, vge_transfer::Values::Integers, 1.0, 0.0);
         let lut = Lut::new(&tf, domain, tf.unit_distance);
         let p = Peaks::new(&lut);
         let codes = &p.levels[0];

@@ -396,6 +396,25 @@ pub const DEFAULT_ERT: f32 = 0.98;
 /// The default error bound of the adaptive step codes (see docs/paper-reproduction.md).
 pub const DEFAULT_EPSILON: f32 = 0.01;
 
+/// The visitor a frame's rays are walked by ([`Settings::visitor`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum VisitorKind {
+    /// The ground truth: f64, the exact TF, at a finer step.
+    Reference,
+    /// Adaptive steps by the rectangle rule.
+    Adaptive,
+    /// Refinement below one step.
+    Refined,
+    /// Pre-integrated segments.
+    PreIntegrated,
+    /// The rectangle rule.
+    Rectangle,
+    /// MIP, MinIP or average.
+    Projection,
+    /// The first crossing of this value.
+    Iso(f64),
+}
+
 /// How much finer the reference samples than the frame's step.
 pub const REFERENCE_REFINEMENT: f64 = 16.0;
 
@@ -510,15 +529,33 @@ impl Settings {
         self.accel == Accel::Adaptive && !self.reference
     }
 
+    /// Which visitor walks the rays: the one place that decides it. The order is the rule:
+    /// the reference first (it overrides the accelerations and the integrator: ground truth
+    /// whatever they say), then the mode, then for compositing adaptive sampling (whose step
+    /// codes bound the rectangle rule), then the integrator.
+    pub(crate) fn visitor(&self) -> VisitorKind {
+        match self.mode {
+            Mode::Composite if self.reference => VisitorKind::Reference,
+            Mode::Composite => match (self.accel, self.integrator) {
+                (Accel::Adaptive, Integrator::Rectangle) => VisitorKind::Adaptive,
+                (_, Integrator::Refined) => VisitorKind::Refined,
+                (_, Integrator::PreIntegrated) => VisitorKind::PreIntegrated,
+                (_, Integrator::Rectangle) => VisitorKind::Rectangle,
+            },
+            Mode::Mip | Mode::Minip | Mode::Average => VisitorKind::Projection,
+            Mode::Iso(v) => VisitorKind::Iso(v),
+        }
+    }
+
     /// True when these settings may walk rays as packets (composite with the rectangle rule or
     /// refinement, not the reference, not adaptive; or a projection; packets not refused); the
     /// grid and the CPU decide the rest.
     pub fn packets_allowed(&self) -> bool {
-        let composite = self.mode == Mode::Composite
-            && matches!(self.integrator, Integrator::Rectangle | Integrator::Refined)
-            && !self.reference
-            && self.accel != Accel::Adaptive;
-        self.simd != Simd::Scalar && (composite || self.mode.is_projection())
+        let kind = self.visitor();
+        // Refinement's packets cannot take adaptive steps (it refines the lattice's intervals).
+        let composite = matches!(kind, VisitorKind::Rectangle)
+            || (kind == VisitorKind::Refined && self.accel != Accel::Adaptive);
+        self.simd != Simd::Scalar && (composite || kind == VisitorKind::Projection)
     }
 
     /// The distance between the samples actually taken: the step, or the reference's finer one.

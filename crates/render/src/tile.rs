@@ -14,7 +14,7 @@ use crate::packet::{Lane, PacketFrame};
 use crate::prepare::Prepared;
 use crate::rays::{BUNDLE, BundleRays};
 use crate::refine::Refined;
-use crate::settings::{Accel, Integrator, Mode, Settings, Window};
+use crate::settings::{Mode, Settings, VisitorKind, Window};
 use crate::shade::ShadeFrame;
 use crate::trace::{NO_VISIT, RayRecord, Trace, Visit};
 use crate::walk::{IndexRay, Medium, RaySpace, Visitor, Walker};
@@ -214,8 +214,8 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
             step: r.step,
         };
         let (s, walk) = (self.s, self.leaping);
-        match s.mode {
-            Mode::Composite if s.reference => self.bundle::<_, REC>(
+        match s.visitor() {
+            VisitorKind::Reference => self.bundle::<_, REC>(
                 rays,
                 self.plain,
                 |_, r, d| Reference {
@@ -238,9 +238,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 },
                 tile,
             ),
-            Mode::Composite
-                if s.accel == Accel::Adaptive && s.integrator == Integrator::Rectangle =>
-            {
+            VisitorKind::Adaptive => {
                 let make = |i: usize, r: &IndexRay, d| Adaptive {
                     cls: cls(r, d),
                     prev: None,
@@ -249,14 +247,14 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 };
                 self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.ended(&over), tile)
             }
-            Mode::Composite if s.integrator == Integrator::Refined => {
+            VisitorKind::Refined => {
                 let make = |i: usize, r: &IndexRay, d| {
                     let tol = (s.refine_tolerance, self.prep.potential.as_ref());
                     Refined::new(cls(r, d), walk.grid(), *r, tol, (ert[i], t_in[i]))
                 };
                 self.bundle::<_, REC>(rays, walk, make, |v, _| v.ended(&over), tile)
             }
-            Mode::Composite if s.integrator == Integrator::PreIntegrated => {
+            VisitorKind::PreIntegrated => {
                 let make = |i: usize, r: &IndexRay, d| PreIntegrated {
                     cls: cls(r, d),
                     prev: None,
@@ -264,21 +262,21 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                 };
                 self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.ended(&over), tile)
             }
-            Mode::Composite => {
+            VisitorKind::Rectangle => {
                 let make = |i: usize, r: &IndexRay, d| Composite {
                     cls: cls(r, d),
                     acc: Accum::<REC>::new(ert[i]),
                 };
                 self.bundle::<_, REC>(rays, walk, make, |v, _| v.acc.ended(&over), tile)
             }
-            Mode::Mip | Mode::Minip | Mode::Average => self.bundle::<_, REC>(
+            VisitorKind::Projection => self.bundle::<_, REC>(
                 rays,
                 self.plain,
                 |_, _, _| Projection::new(),
                 |v, _| self.projection(v, PART),
                 tile,
             ),
-            Mode::Iso(iso) => {
+            VisitorKind::Iso(iso) => {
                 let iso = (iso - self.domain.offset) as f32;
                 let make = |_, r: &IndexRay, _| Iso::new(walk.grid(), r, iso);
                 let finish = |v: &Iso<'_, W, L>, d| match self.iso_colour(v, d) {

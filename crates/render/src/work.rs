@@ -58,3 +58,13 @@ impl Stats {
         self.counts.visits as f64 / self.voxels.max(1) as f64
     }
 }
+
+/// What a frame's rays give: pixels over the background, or parts (a brick's, or a projection's
+/// values before its automatic window is known) to be merged and finished.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Output {
+    /// Pixels.
+    Pixels,
+    /// Parts ([`crate::Part`]).
+    Parts,
+}

@@ -7,13 +7,13 @@
 //! for value ranges. [`preset`] gives the named presets, [`auto`] the default.
 //!
 //! ```
-//! use vge_transfer::{Domain, Lut, TransferFunction};
+//! use vge_transfer::{Domain, Lut, TransferFunction, Values};
 //!
 //! let tf = TransferFunction::from_json(
 //!     r#"{"opacity": [[0, 0], [100, 0.5]], "color": [[0, 1, 0.5, 0]], "unit_distance": 1.0}"#,
 //!     "inline",
 //! ).unwrap();
-//! let half_step = Lut::new(&tf, Domain::new(0.0, 255.0, true, 1.0, 0.0), 0.5);
+//! let half_step = Lut::new(&tf, Domain::new(0.0, 255.0, Values::Integers, 1.0, 0.0), 0.5);
 //! let a = half_step.lookup(100.0)[3] as f64;
 //! assert!((1.0 - (1.0 - a) * (1.0 - a) - 0.5).abs() < 1e-6); // two half steps = one unit
 //! ```
@@ -23,7 +23,7 @@ mod lut;
 mod presets;
 mod tf;
 
-pub use lut::{Domain, Lut, MAX_BINS, correct_opacity};
+pub use lut::{Domain, Lut, MAX_BINS, Values, correct_opacity};
 pub use presets::{PRESETS, VolumeStats, auto, auto_name, otsu, preset, preset_mismatch};
 pub use tf::TransferFunction;
 

@@ -26,16 +26,25 @@ pub struct Domain {
     pub offset: f64,
 }
 
+/// What values a domain's data takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Values {
+    /// Whole numbers (integer voxel types): whole bins per step.
+    Integers,
+    /// Any real number (float voxel types): the most bins.
+    Reals,
+}
+
 /// The most bins a table has.
 pub const MAX_BINS: usize = 65536;
 
 impl Domain {
-    /// A domain over stored values `lo..=hi`; `integer` data gets whole bins per step.
-    pub fn new(lo: f64, hi: f64, integer: bool, slope: f64, offset: f64) -> Domain {
+    /// A domain over stored values `lo..=hi`; [`Values::Integers`] get whole bins per step.
+    pub fn new(lo: f64, hi: f64, values: Values, slope: f64, offset: f64) -> Domain {
         let span = (hi - lo).max(0.0);
         let (scale, bins) = if span == 0.0 {
             (1.0, 1)
-        } else if integer {
+        } else if values == Values::Integers {
             let k = ((MAX_BINS - 1) as f64 / span).floor().clamp(1.0, 4.0);
             let bins = ((span * k).round() as usize + 1).min(MAX_BINS);
             (k, bins)
@@ -249,15 +258,15 @@ mod tests {
 
     #[test]
     fn domain_resolution() {
-        let d = Domain::new(0.0, 255.0, true, 1.0, 0.0);
+        let d = Domain::new(0.0, 255.0, Values::Integers, 1.0, 0.0);
         assert_eq!(d.bins, 1021);
         assert_eq!(d.bin(127.3), 509);
         assert_eq!(d.bin(-5.0), 0);
         assert_eq!(d.bin(1e9), 1020);
-        let d16 = Domain::new(0.0, 65535.0, true, 1.0, -32768.0);
+        let d16 = Domain::new(0.0, 65535.0, Values::Integers, 1.0, -32768.0);
         assert_eq!(d16.bins, 65536);
         assert_eq!(d16.physical(0), -32768.0);
-        let d = Domain::new(0.0, 3272.0, true, 1.0, 0.0);
+        let d = Domain::new(0.0, 3272.0, Values::Integers, 1.0, 0.0);
         assert_eq!(d.scale, 4.0);
     }
 
@@ -274,7 +283,7 @@ mod tests {
     fn narrow_peaks_are_visible_in_their_bins() {
         // A peak on [118, 122] only.
         let t = tf(vec![[117.9, 0.0], [118.0, 1.0], [122.0, 1.0], [122.1, 0.0]]);
-        let l = Lut::new(&t, Domain::new(0.0, 255.0, true, 1.0, 0.0), 1.0);
+        let l = Lut::new(&t, Domain::new(0.0, 255.0, Values::Integers, 1.0, 0.0), 1.0);
         let b = |v: f32| l.domain.bin(v);
         assert!(l.any_visible(b(100.0), b(140.0)));
         assert!(!l.any_visible(b(0.0), b(117.0)));

@@ -3,17 +3,17 @@
 
 mod panel;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, channel};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use eframe::egui::{self, Color32, Key, Pos2, Rect, TextureOptions, Vec2};
-use vge_render::{Image, Integrator, Mode, Renderer, Window};
+use vge_render::{Integrator, Mode, Renderer, Window};
 use vge_transfer::VolumeStats;
 use vge_volume::{Histogram, Volume};
 
-use crate::script::{Next, Script};
+use crate::script::{Next, Script, write_screenshot};
 use crate::session::{CameraState, Session, VolumeSource};
 use crate::tfedit::EditState;
 use crate::worker::{Done, Request, Worker};
@@ -648,17 +648,6 @@ fn next_free(stem: &str, ext: &str) -> PathBuf {
         .map(|i| PathBuf::from(format!("{stem}-{i:03}.{ext}")))
         .find(|p| !p.exists())
         .expect("a free name")
-}
-
-/// Writes a screenshot; never replaces a file that is not an image.
-pub(crate) fn write_screenshot(img: &Image, path: &Path) -> Result<(), String> {
-    if !vge_render::may_replace(path) {
-        return Err(format!(
-            "{}: exists and is not a PNG or PFM image; not overwritten",
-            path.display()
-        ));
-    }
-    img.write_png(path).map_err(|e| e.to_string())
 }
 
 #[cfg(test)]

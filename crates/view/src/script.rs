@@ -14,7 +14,6 @@ use std::time::{Duration, Instant};
 use eframe::egui;
 use vge_render::Image;
 
-use crate::app::write_screenshot;
 use crate::{Outcome, Session};
 
 /// A scripted run.
@@ -171,6 +170,17 @@ fn window_image(img: &egui::ColorImage) -> Image {
         *d = [px.r(), px.g(), px.b()].map(|v| v as f32 / 255.0);
     }
     im
+}
+
+/// Writes a screenshot; never replaces a file that is not an image.
+pub(crate) fn write_screenshot(img: &Image, path: &Path) -> Result<(), String> {
+    if !vge_render::may_replace(path) {
+        return Err(format!(
+            "{}: exists and is not a PNG or PFM image; not overwritten",
+            path.display()
+        ));
+    }
+    img.write_png(path).map_err(|e| e.to_string())
 }
 
 #[cfg(test)]

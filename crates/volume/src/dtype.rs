@@ -220,6 +220,23 @@ macro_rules! with_voxels {
     };
 }
 
+/// The byte order of multi-byte voxels in a file.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Endian {
+    /// Least significant byte first (x86, most files).
+    #[default]
+    Little,
+    /// Most significant byte first.
+    Big,
+}
+
+impl Endian {
+    /// `Big` when `big`: for headers that say so with a flag.
+    pub fn big_if(big: bool) -> Endian {
+        if big { Endian::Big } else { Endian::Little }
+    }
+}
+
 impl VoxelData {
     /// The voxel type.
     pub fn dtype(&self) -> DType {
@@ -252,7 +269,8 @@ impl VoxelData {
 
     /// Decodes packed bytes of type `dtype` in the given byte order.
     /// `bytes.len()` must be a multiple of the type size; the remainder is ignored.
-    pub fn from_bytes(dtype: DType, bytes: &[u8], big_endian: bool) -> VoxelData {
+    pub fn from_bytes(dtype: DType, bytes: &[u8], endian: Endian) -> VoxelData {
+        let big_endian = endian == Endian::Big;
         fn decode<T: Voxel>(bytes: &[u8], big: bool) -> Vec<T> {
             let n = T::DTYPE.size();
             let chunks = bytes.chunks_exact(n);
@@ -341,9 +359,9 @@ mod tests {
     fn bytes_round_trip_both_endians() {
         let v = VoxelData::I16(vec![-1024, 0, 2248, i16::MIN, i16::MAX]);
         let le = v.to_le_bytes();
-        assert_eq!(VoxelData::from_bytes(DType::I16, &le, false), v);
+        assert_eq!(VoxelData::from_bytes(DType::I16, &le, Endian::Little), v);
         let be: Vec<u8> = le.chunks(2).flat_map(|c| [c[1], c[0]]).collect();
-        assert_eq!(VoxelData::from_bytes(DType::I16, &be, true), v);
+        assert_eq!(VoxelData::from_bytes(DType::I16, &be, Endian::Big), v);
     }
 
     #[test]

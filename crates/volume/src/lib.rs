@@ -24,7 +24,7 @@ mod geometry;
 mod slice;
 mod volume;
 
-pub use dtype::{DType, UnknownDType, Voxel, VoxelData};
+pub use dtype::{DType, Endian, UnknownDType, Voxel, VoxelData};
 pub use file::{MAX_TEXT_BYTES, open_regular, read_regular, read_text};
 pub use geometry::{Geometry, IDENTITY};
 pub use slice::VoxelSlice;

@@ -8,6 +8,7 @@ use serde_json::json;
 
 use crate::args::SceneArgs;
 use crate::input::LoadArgs;
+use crate::numbers::median;
 
 /// Arguments of `vge bench`.
 #[derive(clap::Args)]
@@ -43,18 +44,6 @@ pub struct FrameArgs {
     pub view: SceneArgs,
     #[command(flatten)]
     pub load: LoadArgs,
-}
-
-/// Median of a non-empty list.
-pub fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let n = s.len();
-    if n % 2 == 1 {
-        s[n / 2]
-    } else {
-        (s[n / 2 - 1] + s[n / 2]) / 2.0
-    }
 }
 
 /// Runs `vge bench`.

@@ -63,7 +63,7 @@ pub fn run(a: Args) -> Result<()> {
             .converted(t, a.rescale == Rescale::Auto)
             .map_err(|e| anyhow::anyhow!("{}: cannot convert to {t}: {e}", a.input.display()))?;
     }
-    let written = vge_io::save(&volume, &a.output, a.force)?;
+    let written = vge_io::save(&volume, &a.output, crate::output::existing(a.force))?;
     for f in &written {
         eprintln!("wrote {}", f.display());
     }

@@ -121,7 +121,7 @@ pub fn run(a: Args) -> Result<()> {
             ..vol.geometry().clone()
         };
         let v = Volume::new(geom, VoxelData::U8(codes))?;
-        let written = vge_io::save(&v, o, a.force)?;
+        let written = vge_io::save(&v, o, crate::output::existing(a.force))?;
         out["out"] = json!(
             written
                 .iter()

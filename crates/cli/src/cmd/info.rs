@@ -7,6 +7,7 @@ use serde_json::json;
 use vge_io::Loaded;
 
 use crate::input::{self, LoadArgs};
+use crate::numbers::significant;
 
 /// Arguments of `vge info`.
 #[derive(clap::Args)]
@@ -70,25 +71,6 @@ fn fmt3(v: [f64; 3]) -> String {
 /// `1.40625`, `7.5e-16` is `0`), no trailing zeros. `--json` keeps full precision.
 fn human(v: f64) -> String {
     significant(v, 6)
-}
-
-/// `v` to at most `sig` significant digits (and at most 12 decimals), without trailing zeros;
-/// magnitudes below 1e-9 are 0.
-pub(crate) fn significant(v: f64, sig: i32) -> String {
-    if !v.is_finite() {
-        return v.to_string();
-    }
-    if v.abs() < 1e-9 {
-        return "0".into();
-    }
-    let digits = (sig - 1 - v.abs().log10().floor() as i32).clamp(0, 12) as usize;
-    let s = format!("{v:.digits$}");
-    let s = if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
-    };
-    if s == "-0" { "0".into() } else { s }
 }
 
 /// Runs `vge info`.

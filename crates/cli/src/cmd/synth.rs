@@ -251,8 +251,14 @@ pub fn run(a: Args) -> Result<()> {
     let geometry = Geometry::new(dims, a.spacing);
     let units =
         (a.kind == Kind::Phantom && dtype != DType::U8 && dtype != DType::U16).then_some("HU");
-    let mut stream =
-        vge_io::NrrdStream::create(&a.output, &geometry, dtype, units, a.gzip, a.force)?;
+    let mut stream = vge_io::NrrdStream::create(
+        &a.output,
+        &geometry,
+        dtype,
+        units,
+        a.gzip,
+        crate::output::existing(a.force),
+    )?;
     let pb = indicatif::ProgressBar::with_draw_target(
         Some(dims[2] as u64),
         indicatif::ProgressDrawTarget::stderr(),

@@ -94,7 +94,7 @@ fn initial(a: &Args) -> Result<(Session, vge_volume::Volume, String)> {
     let preset = match (&a.transfer.preset, &a.transfer.tf) {
         (Some(p), _) => p.to_ascii_lowercase(),
         (None, Some(_)) => String::new(),
-        (None, None) => name.trim_end_matches(crate::job::AUTO_SUFFIX).to_string(),
+        (None, None) => name.trim_end_matches(crate::args::AUTO_SUFFIX).to_string(),
     };
     let path = path.canonicalize().unwrap_or(path);
     let s = Session {

@@ -13,7 +13,7 @@ pub(crate) use word::PACKED_GRADIENT_MAX;
 pub use word::{Format, Packed16, Word};
 
 use build::{build, shift_of};
-use vge_transfer::Domain;
+use vge_transfer::{Domain, Values};
 use vge_volume::VoxelSlice;
 
 /// Value and gradient words of a volume in layout `L`.
@@ -95,11 +95,15 @@ impl<L: Layout> AnyGrid<L> {
         let dtype = voxels.dtype();
         let shift = shift_of(dtype);
         let (lo, hi) = range;
-        let integer = !dtype.is_float();
+        let values = if dtype.is_float() {
+            Values::Reals
+        } else {
+            Values::Integers
+        };
         let domain = Domain::new(
             lo - shift as f64,
             hi - shift as f64,
-            integer,
+            values,
             1.0,
             shift as f64,
         );
@@ -226,7 +230,11 @@ mod tests {
     #[test]
     fn every_type_is_stored_in_the_format_it_names() {
         for dtype in DType::ALL {
-            let data = VoxelData::from_bytes(dtype, &vec![0; 8 * dtype.size()], false);
+            let data = VoxelData::from_bytes(
+                dtype,
+                &vec![0; 8 * dtype.size()],
+                vge_volume::Endian::Little,
+            );
             let (g, _) = AnyGrid::<Linear>::from_voxels([2, 2, 2], data.as_slice(), (0.0, 1.0));
             assert_eq!(g.format(), Format::of(dtype), "{dtype:?}");
             let words = match &g {

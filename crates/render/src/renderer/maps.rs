@@ -9,13 +9,13 @@ use vge_transfer::{Lut, TransferFunction};
 use super::Renderer;
 use crate::potential::{Peaks, Potential};
 use crate::prepare::Prepared;
-use crate::settings::{Integrator, Mode, Settings};
+use crate::settings::{Mode, Settings, VisitorKind};
 use crate::walk::BLOCK;
 
 /// True when settings `s` refine (composite mode, refined integrator): the frame needs the
 /// potential map.
 fn refines(s: &Settings) -> bool {
-    matches!(s.mode, Mode::Composite) && s.integrator == Integrator::Refined && !s.reference
+    s.visitor() == VisitorKind::Refined
 }
 
 impl Renderer {

@@ -19,12 +19,12 @@ use crate::packet::PacketFrame;
 use crate::part::Part;
 use crate::prepare::Prepared;
 use crate::rays::BUNDLE;
-use crate::settings::{MemoryLayout, Settings, Window};
+use crate::settings::{MemoryLayout, Settings, VisitorKind, Window};
 use crate::shade::ShadeFrame;
 use crate::tile::Ctx;
 use crate::trace::Trace;
 use crate::walk::{Counts, Medium, RaySpace, Seams};
-use crate::work::{PacketWork, Stats, Tile};
+use crate::work::{Output, PacketWork, Stats, Tile};
 
 mod brick_frame;
 mod encode;
@@ -374,7 +374,7 @@ impl Renderer {
         let mut run = Run::new(&mut trace, None);
         run.front = front;
         let (parts, counts, hit, packets) = self
-            .dispatch::<false>(prep, camera, (width, height, true), s, run)
+            .dispatch::<false>(prep, camera, (width, height, Output::Parts), s, run)
             .expect("parts without a stop flag always finish");
         PartFrame {
             parts,
@@ -407,8 +407,9 @@ impl Renderer {
         // The automatic window comes from the projected values: the frame is made of parts,
         // then finished through the window they give.
         let auto = s.mode.is_projection() && s.window == Window::Auto;
+        let out = if auto { Output::Parts } else { Output::Pixels };
         let (px, counts, hit, packets) =
-            self.dispatch::<REC>(prep, camera, (width, height, auto), s, run)?;
+            self.dispatch::<REC>(prep, camera, (width, height, out), s, run)?;
         let (image, window) = if auto {
             self.finish(prep, s, &px, width, height)
         } else {
@@ -457,7 +458,7 @@ impl Renderer {
         &self,
         prep: &Prepared,
         camera: &Camera,
-        size: (usize, usize, bool),
+        size: (usize, usize, Output),
         s: &Settings,
         run: Run<'_>,
     ) -> Option<(Vec<[f32; 4]>, Counts, u64, PacketWork)> {
@@ -486,10 +487,7 @@ impl Renderer {
                 hi,
                 shift: b.start.map(|x| x as f64),
                 // The visitors that integrate between samples close their last interval.
-                tail: matches!(s.mode, crate::Mode::Iso(_))
-                    || (s.mode == crate::Mode::Composite
-                        && s.integrator == crate::Integrator::Refined
-                        && !s.reference),
+                tail: matches!(s.visitor(), VisitorKind::Iso(_) | VisitorKind::Refined),
             });
         }
         space
@@ -500,7 +498,7 @@ impl Renderer {
         grid: &SampleGrid<W, L>,
         prep: &Prepared,
         camera: &Camera,
-        (width, height, parts): (usize, usize, bool),
+        (width, height, out): (usize, usize, Output),
         s: &Settings,
         run: Run<'_>,
     ) -> Option<(Vec<[f32; 4]>, Counts, u64, PacketWork)> {
@@ -519,7 +517,7 @@ impl Renderer {
             space,
             shade: &shade,
             packets,
-            parts,
+            parts: out == Output::Parts,
             s,
             domain: self.domain,
             front: run.front.map(|f| (f, width)),

@@ -18,8 +18,8 @@ use vge_transfer::TransferFunction;
 use vge_volume::{DType, Volume};
 
 use self::report::write_report;
-use crate::cmd::bench::median;
 use crate::cmd::encode::sample_voxels;
+use crate::numbers::median;
 
 /// Arguments of `vge bench paper`.
 #[derive(clap::Args)]

@@ -279,7 +279,7 @@ fn simulate_tf_classes(a: &Args, job: &mut Job, cfg: &Config) -> Result<Vec<TfRo
     pb.set_message("TF classes");
     let mut rows = Vec::new();
     for (xi, class) in CLASSES.iter().enumerate() {
-        let (tf, name) = crate::job::resolve_tf_for(Some(class), None, &job.facts.stats)?;
+        let (tf, name) = crate::args::resolve_tf_for(Some(class), None, &job.facts.stats)?;
         (job.plan.tf, job.plan.tf_name) = (tf, name);
         for &accel in &TF_ACCELS {
             job.plan.settings.accel = accel;

@@ -22,11 +22,12 @@ use vge_render::{
 };
 use vge_transfer::VolumeStats;
 
+use super::super::flags::{Args, Compositing, Termination};
 use super::mpi::Mpi;
 pub use super::mpi::Reported;
 use super::schedule;
-use crate::cmd::render::{Args, Compositing, Termination};
 use crate::job::Facts;
+use crate::output::numbered;
 use crate::output::{Kind, check_output};
 use crate::scene::Scene;
 
@@ -162,7 +163,7 @@ pub fn run(a: &Args) -> Result<()> {
     drop(vol);
     let prep = renderer.prepare(&plan.tf, &plan.settings);
     let build_ms = t_build.elapsed().as_secs_f64() * 1e3;
-    let cameras = mpi.check(crate::cmd::render::cameras(a, &plan.cameras))?;
+    let cameras = mpi.check(a.cameras(&plan.cameras))?;
     let s = &plan.settings;
     let (w, h) = (plan.width, plan.height);
     let mut images = Vec::new();
@@ -288,7 +289,7 @@ fn outputs(a: &Args, rank: usize, frames: usize) -> Result<()> {
     }
     if frames > 1 {
         for i in 0..frames {
-            check_output(&crate::cmd::render::numbered(&a.out, i), Kind::Png)?;
+            check_output(&numbered(&a.out, i), Kind::Png)?;
         }
     }
     Ok(())
@@ -360,7 +361,7 @@ fn facts(mpi: &Mpi, vol: &vge_volume::Volume, s: &Share, whole: vge_volume::Geom
 fn write(a: &Args, images: &[vge_render::Image]) -> Result<()> {
     if images.len() > 1 {
         for (i, img) in images.iter().enumerate() {
-            img.write_png(&crate::cmd::render::numbered(&a.out, i))?;
+            img.write_png(&numbered(&a.out, i))?;
         }
         write_apng(&a.out, images, 100)?;
     } else if let Some(img) = images.first() {

@@ -1,120 +1,19 @@
 //! `vge render`: one image (or a turntable) of a volume.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use anyhow::{Result, anyhow, bail};
+use anyhow::{Result, bail};
 use serde_json::json;
 use vge_render::{Camera, Frame, Prepared, write_apng};
 
-use crate::args::{SceneArgs, names};
-use crate::cmd::info::significant;
-use crate::input::LoadArgs;
 use crate::job::Job;
-use crate::output::{Kind, check_output};
+use crate::numbers::significant;
+use crate::output::{Kind, check_output, numbered};
 
-/// Arguments of `vge render`.
-#[derive(clap::Args)]
-pub struct Args {
-    /// The volume (file or folder). Default: the embedded engine CT.
-    pub path: Option<PathBuf>,
-    /// The PNG to write.
-    #[arg(long, default_value = "vge.png", help_heading = "Output")]
-    pub out: PathBuf,
-    /// Also write the linear float image (RGB PFM).
-    #[arg(long, value_name = "FILE", help_heading = "Output")]
-    pub out_float: Option<PathBuf>,
-    /// Render N frames around the volume: OUT_000.png ... and an animated PNG at OUT.
-    #[arg(long, value_name = "N", help_heading = "Output")]
-    pub turntable: Option<usize>,
-    /// Which frame of a --scene to render.
-    #[arg(long, value_name = "K", help_heading = "Scene")]
-    pub frame: Option<usize>,
-    /// Render a `vge view` session (volume, TF, camera, settings and size) exactly as the viewer
-    /// showed it.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["path", "scene", "preset", "tf", "turntable"], help_heading = "Scene")]
-    pub session: Option<PathBuf>,
-    /// Print the statistics.
-    #[arg(long, help_heading = "Output")]
-    pub stats: bool,
-    /// Print the statistics as one JSON object.
-    #[arg(long, help_heading = "Output")]
-    pub json: bool,
-    /// Render over MPI ranks (started by mpirun): each rank reads and renders one brick of
-    /// the volume, the bricks' images are composited sort-last and rank 0 writes the outputs.
-    /// Needs a vge built with `--features mpi`.
-    #[arg(long, help_heading = "Distributed")]
-    pub distributed: bool,
-    /// How the ranks' images composite: radix-k (rounds of at most --radix images), binary
-    /// swap (rounds of 2: a power-of-two number of ranks), or direct send (one round).
-    #[arg(
-        long,
-        default_value_t = Compositing::RadixK,
-        value_parser = names::<Compositing>(),
-        help_heading = "Distributed"
-    )]
-    pub compositing: Compositing,
-    /// Where a brick's rays stop and refine in compositing mode: `global` (each rank first
-    /// takes the opacity of the bricks in front of it that overlap it on screen, so its rays
-    /// terminate and refine as one process's do: the same picture, but a rank waits for the
-    /// ranks in front), or `local` (every rank on its own at once: no waiting, its rays
-    /// integrate as if nothing were in front, a picture up to about 0.2 % E_rel from one
-    /// process's and closer to the converged one).
-    #[arg(
-        long,
-        value_enum,
-        default_value = "global",
-        help_heading = "Distributed"
-    )]
-    pub termination: Termination,
-    /// The most images a radix-k round composites.
-    #[arg(
-        long,
-        value_name = "K",
-        default_value_t = 4,
-        help_heading = "Distributed"
-    )]
-    pub radix: usize,
-    /// How long a rank waits for the others at a step before it ends the run (a rank that
-    /// died or never started would otherwise hang it).
-    #[arg(long, value_name = "SECONDS", default_value_t = 600.0, value_parser = parse_timeout, help_heading = "Distributed")]
-    pub rank_timeout: f64,
-    #[command(flatten)]
-    pub view: SceneArgs,
-    #[command(flatten)]
-    pub load: LoadArgs,
-}
+pub mod distributed;
+mod flags;
 
-/// `--rank-timeout`: a positive, finite number of seconds, at most a day.
-fn parse_timeout(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(t) if t > 0.0 && t <= 86_400.0 => Ok(t),
-        _ => Err(format!("'{s}' is not a number of seconds from 0 to 86400")),
-    }
-}
-
-/// `--compositing`: the sort-last schedule of a distributed render.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Compositing {
-    /// Radix-k rounds (any number of ranks).
-    RadixK,
-    /// Binary swap (a power of two).
-    BinarySwap,
-    /// Every rank sends to every other at once.
-    DirectSend,
-}
-
-vge_render::name_table!(Compositing, "compositing", [
-    RadixK => "radix-k",
-    BinarySwap => "binary-swap",
-    DirectSend => "direct-send",
-]);
-
-/// `--termination`: whether a distributed render's ranks take the opacity in front of them.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Termination {
-    Global,
-    Local,
-}
+pub use flags::Args;
 
 /// The JSON statistics of a frame.
 pub fn stats_json(job: &Job, frame: &Frame, prep_ms: (f64, f64, f64)) -> serde_json::Value {
@@ -154,7 +53,7 @@ pub fn stats_json(job: &Job, frame: &Frame, prep_ms: (f64, f64, f64)) -> serde_j
 pub fn run(a: Args) -> Result<()> {
     if a.distributed {
         #[cfg(feature = "mpi")]
-        return crate::distributed::run(&a);
+        return distributed::run(&a);
         #[cfg(not(feature = "mpi"))]
         bail!(
             "--distributed: this vge was built without MPI; build it with `cargo build --release --features mpi` (Open MPI and libclang installed) and start it with mpirun"
@@ -171,7 +70,7 @@ pub fn run(a: Args) -> Result<()> {
         Some(p) => Job::from_session(p)?,
         None => a.view.job(a.path.as_deref(), &a.load, frames)?,
     };
-    let cameras = cameras(&a, &job.plan.cameras)?;
+    let cameras = a.cameras(&job.plan.cameras)?;
     check_output(&a.out, Kind::Png)?;
     if let Some(f) = &a.out_float {
         check_output(f, Kind::Pfm)?;
@@ -213,21 +112,6 @@ pub fn run(a: Args) -> Result<()> {
         eprintln!("{}", summary(&a.out, &job, &done));
     }
     Ok(())
-}
-
-/// The cameras to render: the job's, or one frame of a scene (`--frame K`, else its first unless
-/// `--turntable` asks for its path).
-pub fn cameras(a: &Args, all: &[Camera]) -> Result<Vec<Camera>> {
-    let mut cameras = all.to_vec();
-    if let Some(k) = a.frame {
-        let c = *cameras
-            .get(k)
-            .ok_or_else(|| anyhow!("--frame {k}: the scene has {} frames", cameras.len()))?;
-        cameras = vec![c];
-    } else if a.view.scene.is_some() && a.turntable.is_none() {
-        cameras.truncate(1);
-    }
-    Ok(cameras)
 }
 
 /// What the frames of a run came to.
@@ -326,15 +210,6 @@ fn count(n: f64) -> String {
     } else {
         format!("{n:.0}")
     }
-}
-
-/// `out.png` -> `out_007.png`.
-pub fn numbered(out: &Path, i: usize) -> PathBuf {
-    let stem = out.file_stem().unwrap_or_default().to_string_lossy();
-    let ext = out
-        .extension()
-        .map_or(String::from("png"), |e| e.to_string_lossy().into_owned());
-    out.with_file_name(format!("{stem}_{i:03}.{ext}"))
 }
 
 #[cfg(test)]
