@@ -340,7 +340,7 @@ pub fn check_memory(dims: [usize; 3], dtype: vge_volume::DType, budget: Option<u
     let need = vge_render::memory_estimate(dims, dtype);
     let (limit, what) = match budget {
         Some(b) => (b, "the limit of --max-memory"),
-        None => match vge_render::available_memory() {
+        None => match vge_io::available_memory() {
             Some(a) => (a, "the memory available (set a budget with --max-memory)"),
             None => return Ok(()),
         },
@@ -363,8 +363,8 @@ pub fn check_memory(dims: [usize; 3], dtype: vge_volume::DType, budget: Option<u
 }
 
 /// A `vge view` session and its volume, loaded.
-pub fn read_session(path: &Path) -> Result<(vge_view::Session, Loaded)> {
-    let s = vge_view::Session::read(path).map_err(anyhow::Error::msg)?;
+pub fn read_session(path: &Path) -> Result<(vge_session::Session, Loaded)> {
+    let s = vge_session::Session::read(path).map_err(anyhow::Error::msg)?;
     let o = s.volume.options().map_err(anyhow::Error::msg)?;
     let loaded = vge_io::load(&s.volume.path, &o)
         .with_context(|| format!("{}: loading its volume", path.display()))?;

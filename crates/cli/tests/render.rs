@@ -213,31 +213,12 @@ fn turntable_writes_frames_and_an_animated_png() {
 }
 
 #[test]
-fn every_mode_and_camera_option_runs() {
+fn every_mode_and_camera_option_runs_and_changes_the_picture_as_it_says() {
+    // Each option set must run and change the picture as it says: every picture differs from
+    // the default one and from every other; the ones that say more are checked for it.
     let d = tempfile::tempdir().unwrap();
-    let out = d.path().join("m.png");
-    for extra in [
-        vec!["--mode", "mip"],
-        vec!["--mode", "minip"],
-        vec!["--mode", "average"],
-        vec!["--mode", "iso", "--iso", "150"],
-        vec!["--view", "-z", "--projection", "parallel"],
-        vec!["--accel", "none", "--shading", "off"],
-        vec!["--crop", "0,0,0,128,128,64", "--clip", "128,128,64,1,0,0"],
-        vec![
-            "--jitter",
-            "3",
-            "--background",
-            "white",
-            "--integrator",
-            "preintegrated",
-        ],
-        vec![
-            "--fov", "45", "--zoom", "2", "--pan", "0.1,-0.1", "--light", "1,0,1",
-        ],
-        vec!["--preset", "opaque", "--step", "0.5", "--ert", "0.9"],
-        vec!["--reference"],
-    ] {
+    let render = |extra: &[&str]| {
+        let out = d.path().join("m.png");
         let mut args: Vec<std::ffi::OsString> = vec![
             "render".into(),
             "--size".into(),
@@ -248,6 +229,63 @@ fn every_mode_and_camera_option_runs() {
         args.extend(extra.iter().map(|s| s.into()));
         let r = vge(&args);
         assert_eq!(r.code, 0, "{extra:?}: {}", r.stderr);
+        vge_render::Image::read(&out, vge_render::DEFAULT_MAX_PIXELS).unwrap()
+    };
+    let lit = |img: &vge_render::Image| {
+        img.rgb
+            .iter()
+            .filter(|p| p.iter().any(|&c| c > 0.02))
+            .count()
+    };
+    let base = render(&[]);
+    let cases: &[&[&str]] = &[
+        &["--mode", "mip"],
+        &["--mode", "minip"],
+        &["--mode", "average"],
+        &["--mode", "iso", "--iso", "150"],
+        &["--view", "-z", "--projection", "parallel"],
+        &["--accel", "none", "--shading", "off"],
+        &["--crop", "0,0,0,128,128,64", "--clip", "128,128,64,1,0,0"],
+        &[
+            "--jitter",
+            "3",
+            "--background",
+            "white",
+            "--integrator",
+            "preintegrated",
+        ],
+        &[
+            "--fov", "45", "--zoom", "2", "--pan", "0.1,-0.1", "--light", "1,0,1",
+        ],
+        &["--preset", "opaque", "--step", "0.5", "--ert", "0.9"],
+        &["--reference"],
+    ];
+    let mut seen = vec![(&[][..], base.rgb.clone())];
+    for &extra in cases {
+        let img = render(extra);
+        for (other, rgb) in &seen {
+            assert_ne!(&img.rgb, rgb, "{extra:?} gives the picture of {other:?}");
+        }
+        match extra[0] {
+            // A white background shows at the corner, where no ray meets the engine.
+            "--jitter" => assert_eq!(img.rgb[0], [1.0; 3], "{extra:?}"),
+            // Cropped to an eighth and clipped: less of the engine is on screen.
+            "--crop" => assert!(
+                lit(&img) < lit(&base),
+                "{extra:?}: {} of {}",
+                lit(&img),
+                lit(&base)
+            ),
+            // Twice as near: more of the picture is the engine.
+            "--fov" => assert!(
+                lit(&img) > lit(&base),
+                "{extra:?}: {} of {}",
+                lit(&img),
+                lit(&base)
+            ),
+            _ => {}
+        }
+        seen.push((extra, img.rgb));
     }
 }
 

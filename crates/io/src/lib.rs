@@ -25,6 +25,7 @@ mod detect;
 mod dicom;
 mod error;
 mod header;
+mod memory;
 mod metaimage;
 mod nifti;
 mod nrrd;
@@ -40,6 +41,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 pub use error::{Error, ErrorKind, Location, Result};
+pub use memory::available_memory;
 pub use stream::NrrdStream;
 pub use write::{Existing, SaveFormat, save};
 

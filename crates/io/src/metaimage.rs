@@ -10,7 +10,7 @@ use vge_volume::{DType, Geometry, IDENTITY, Volume, VoxelData};
 
 use crate::error::{Error, ErrorKind, Location, Result};
 use crate::header::{self, Line};
-use crate::payload::{Codec, Layout, Skip, check_dims, read_ascii, read_bytes};
+use crate::payload::{Codec, Placement, Skip, check_dims, read_ascii, read_bytes};
 use crate::{Format, LoadOptions, Loaded, progress, volume_error};
 
 /// Keys that may open a MetaImage header.
@@ -267,7 +267,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     let rest = &lines[data_idx + 1..];
     let (files, start) = data_files(path, &data_value, data_line, rest, header_end, count)?;
     let per_file = header::per_file(path, data_line, count, files.len())?;
-    let layout = Layout {
+    let layout = Placement {
         start,
         line_skip: 0,
         skip: if start > 0 { Skip::None } else { f.header_size },
@@ -459,7 +459,7 @@ fn data_files(
 fn read_data(
     path: &Path,
     files: &[PathBuf],
-    layout: &Layout,
+    layout: &Placement,
     per_file: usize,
     dtype: DType,
     big: bool,

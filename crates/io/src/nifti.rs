@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use vge_volume::{DType, Geometry, IDENTITY, Rescale, Volume, VoxelData};
 
 use crate::error::{Error, ErrorKind, Location, Result};
-use crate::payload::{Codec, Layout, Skip, check_dims, read_bytes};
+use crate::payload::{Codec, Placement, Skip, check_dims, read_bytes};
 use crate::{Format, LoadOptions, Loaded, volume_error};
 
 /// Size of a NIfTI-1 header.
@@ -589,16 +589,16 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         (path.to_path_buf(), gz)
     };
     let layout = if data_gz {
-        Layout {
+        Placement {
             skip: Skip::Bytes(p.vox_offset),
             codec: Codec::Gzip,
             field: "header field vox_offset",
-            ..Layout::raw(0)
+            ..Placement::raw(0)
         }
     } else {
-        Layout {
+        Placement {
             field: "header field vox_offset",
-            ..Layout::raw(p.vox_offset)
+            ..Placement::raw(p.vox_offset)
         }
     };
     // An error about the .img of a pair names the .hdr too (via is a no-op for a single file).

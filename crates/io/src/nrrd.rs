@@ -11,7 +11,7 @@ use vge_volume::{DType, Geometry, IDENTITY, Volume, VoxelData};
 use crate::error::{Error, ErrorKind, Location, Result};
 use crate::header::{self, Line};
 use crate::payload::{
-    Codec, Layout, Numbered, Skip, check_dims, read_ascii, read_bytes, read_region,
+    Codec, Numbered, Placement, Skip, check_dims, read_ascii, read_bytes, read_region,
 };
 use crate::{Format, LoadOptions, Loaded, progress, volume_error};
 
@@ -627,7 +627,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     // Checked before a pattern is expanded: no more files than the volume has voxels.
     let per_file = header::per_file(path, data_line, shape.count, files.len())?;
     let files = files.into_paths(path, data_line)?;
-    let layout = Layout {
+    let layout = Placement {
         start,
         line_skip: f.line_skip,
         skip: f.byte_skip,
@@ -685,7 +685,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
 fn read_data(
     path: &Path,
     files: &[PathBuf],
-    layout: &Layout,
+    layout: &Placement,
     per_file: usize,
     shape: &Shape,
     big_endian: bool,

@@ -44,7 +44,7 @@ pub(crate) enum Skip {
 
 /// Where one file's data starts and how it is laid out.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Layout {
+pub(crate) struct Placement {
     /// Byte offset where the data part of the file begins (after an attached header).
     pub start: u64,
     /// Lines to skip first (NRRD `line skip`).
@@ -58,10 +58,10 @@ pub(crate) struct Layout {
     pub field: &'static str,
 }
 
-impl Layout {
+impl Placement {
     /// Raw data starting at `start`.
-    pub fn raw(start: u64) -> Layout {
-        Layout {
+    pub fn raw(start: u64) -> Placement {
+        Placement {
             start,
             line_skip: 0,
             skip: Skip::Bytes(0),
@@ -131,7 +131,7 @@ fn open(path: &Path) -> Result<(File, u64)> {
 /// data) the byte skip. Returns the reader, the offset reached and the bytes left in the file.
 fn seek_to_data(
     path: &Path,
-    layout: &Layout,
+    layout: &Placement,
     expected: u64,
 ) -> Result<(BufReader<File>, u64, u64)> {
     let (f, len) = open(path)?;
@@ -189,7 +189,7 @@ fn seek_to_data(
 }
 
 /// Reads exactly `expected` decoded bytes of binary data from one file.
-pub(crate) fn read_bytes(path: &Path, layout: &Layout, expected: usize) -> Result<Vec<u8>> {
+pub(crate) fn read_bytes(path: &Path, layout: &Placement, expected: usize) -> Result<Vec<u8>> {
     let expected64 = expected as u64;
     let (r, pos, left) = seek_to_data(path, layout, expected64)?;
     let truncated = |got: u64, what: &str| {
@@ -301,7 +301,7 @@ fn corrupt(path: &Path, pos: u64, name: &str, e: std::io::Error) -> Error {
 /// Reads `count` whitespace-separated numbers as voxels of `dtype`.
 pub(crate) fn read_ascii(
     path: &Path,
-    layout: &Layout,
+    layout: &Placement,
     count: usize,
     dtype: DType,
 ) -> Result<VoxelData> {
@@ -470,7 +470,7 @@ impl Forward for Box<dyn Read + '_> {
 /// (it stops at the box's last byte, so the stream's checksum is not verified).
 pub(crate) fn read_region(
     path: &Path,
-    layout: &Layout,
+    layout: &Placement,
     dims: [u64; 3],
     vsize: usize,
     (lo, hi): ([u64; 3], [u64; 3]),
@@ -615,9 +615,9 @@ mod tests {
         let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
         e.write_all(&[7u8; 1000]).unwrap();
         std::fs::write(&p, e.finish().unwrap()).unwrap();
-        let l = Layout {
+        let l = Placement {
             codec: Codec::Gzip,
-            ..Layout::raw(0)
+            ..Placement::raw(0)
         };
         assert_eq!(read_bytes(&p, &l, 1000).unwrap(), vec![7u8; 1000]);
         let err = read_bytes(&p, &l, 1 << 40).unwrap_err();
@@ -631,7 +631,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("x.raw");
         std::fs::write(&p, b"junk line\nmore\nABCD").unwrap();
-        let mut l = Layout::raw(0);
+        let mut l = Placement::raw(0);
         l.skip = Skip::FromEnd;
         assert_eq!(read_bytes(&p, &l, 2).unwrap(), b"CD");
         l.skip = Skip::Bytes(0);
@@ -648,9 +648,9 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("x.txt");
         std::fs::write(&p, "1 2\n3.0 -4").unwrap();
-        let l = Layout {
+        let l = Placement {
             codec: Codec::Ascii,
-            ..Layout::raw(0)
+            ..Placement::raw(0)
         };
         assert_eq!(
             read_ascii(&p, &l, 4, DType::I16).unwrap(),

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use vge_volume::{Geometry, Volume, VoxelData};
 
 use crate::error::{Error, ErrorKind, Location, Result};
-use crate::payload::{Layout, check_dims, read_bytes};
+use crate::payload::{Placement, check_dims, read_bytes};
 use crate::{Format, LoadOptions, Loaded, RawParams, progress, volume_error};
 
 fn geometry(p: &RawParams) -> Geometry {
@@ -40,10 +40,10 @@ fn finish(path: &Path, volume: Volume, p: &RawParams) -> Result<Volume> {
 }
 
 /// Raw data after `--raw-offset`.
-fn layout(offset: u64) -> Layout {
-    Layout {
+fn layout(offset: u64) -> Placement {
+    Placement {
         field: "--raw-offset",
-        ..Layout::raw(offset)
+        ..Placement::raw(offset)
     }
 }
 

@@ -11,7 +11,7 @@ use std::path::Path;
 use vge_volume::{DType, Geometry, IDENTITY, Volume, VoxelData};
 
 use crate::error::{Error, ErrorKind, Location, Result};
-use crate::payload::{Codec, Layout, check_dims, read_ascii, read_bytes};
+use crate::payload::{Codec, Placement, check_dims, read_ascii, read_bytes};
 use crate::{Format, LoadOptions, Loaded, volume_error};
 
 /// Longest header line accepted, in bytes.
@@ -474,14 +474,14 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     let f = vge_volume::open_regular(path).map_err(|e| Error::io(path, e))?;
     let h = parse_header(path, BufReader::new(f))?;
     let count = check_dims(path, Location::Line(h.dims_line), h.dims, opts.max_voxels)?;
-    let layout = Layout::raw(h.data_start);
+    let layout = Placement::raw(h.data_start);
     let data = if h.binary {
         let bytes = read_bytes(path, &layout, count * h.dtype.size())?;
         VoxelData::from_bytes(h.dtype, &bytes, vge_volume::Endian::Big)
     } else {
         read_ascii(
             path,
-            &Layout {
+            &Placement {
                 codec: Codec::Ascii,
                 ..layout
             },

@@ -155,7 +155,7 @@ impl PyRenderer {
         let g = volume.geometry().clone();
         let dtype = volume.with_voxels(py, |v| v.dtype())?;
         let need = vge_render::memory_estimate(g.dims, dtype);
-        if let Some(limit) = max_memory.or_else(vge_render::available_memory)
+        if let Some(limit) = max_memory.or_else(vge_io::available_memory)
             && need > limit
         {
             let [x, y, z] = g.dims;

@@ -60,6 +60,12 @@ pub fn to_u8(v: f32) -> u8 {
 }
 
 impl Image {
+    /// The pixels' channels as bit patterns, row by row: two images are the same bytes when
+    /// these are equal (`-0.0` and `0.0`, or two NaNs, are not confused as `==` would).
+    pub fn bits(&self) -> Vec<u32> {
+        self.rgb.iter().flatten().map(|v| v.to_bits()).collect()
+    }
+
     /// A `width` x `height` image filled with `c`.
     pub fn new(width: usize, height: usize, c: [f32; 3]) -> Image {
         Image {

@@ -15,10 +15,6 @@ fn rect() -> Settings {
     }
 }
 
-fn bits(rgb: &[[f32; 3]]) -> Vec<u32> {
-    rgb.iter().flatten().map(|v| v.to_bits()).collect()
-}
-
 #[test]
 fn at_epsilon_zero_adaptive_is_leap_ert_bit_for_bit() {
     let vol = common::engine();
@@ -49,7 +45,7 @@ fn at_epsilon_zero_adaptive_is_leap_ert_bit_for_bit() {
             let a = r.render(&r.prepare(&tf, &base), &cam, 48, 40, &base);
             let b = r.render(&r.prepare(&tf, &ad), &cam, 48, 40, &ad);
             assert!(
-                bits(&a.image.rgb) == bits(&b.image.rgb),
+                a.image.bits() == b.image.bits(),
                 "{p}: ε = 0 changed the image"
             );
         }

@@ -7,16 +7,12 @@ mod common;
 use vge_render::{Accel, Camera, Integrator, Mode, Orbit, Renderer, Settings};
 use vge_transfer::{PRESETS, VolumeStats, preset};
 
-fn bits(rgb: &[[f32; 3]]) -> Vec<u32> {
-    rgb.iter().flatten().map(|v| v.to_bits()).collect()
-}
-
 /// The first pixel where two images differ in any bit.
 fn first_difference(a: &[[f32; 3]], b: &[[f32; 3]]) -> Option<(usize, [f32; 3], [f32; 3])> {
     a.iter()
         .zip(b)
         .enumerate()
-        .find(|(_, (p, q))| bits(&[**p]) != bits(&[**q]))
+        .find(|(_, (p, q))| p.map(f32::to_bits) != q.map(f32::to_bits))
         .map(|(i, (p, q))| (i, *p, *q))
 }
 
@@ -124,7 +120,7 @@ fn identical_bytes_with_1_2_and_8_threads() {
                     .num_threads(n)
                     .build()
                     .unwrap();
-                pool.install(|| bits(&r.render(&prep, &cam, 50, 37, &s).image.rgb))
+                pool.install(|| r.render(&prep, &cam, 50, 37, &s).image.bits())
             })
             .collect();
         assert!(images[0] == images[1], "1 and 2 threads differ");
@@ -161,7 +157,7 @@ fn restepped_maps_render_as_maps_prepared_for_the_step() {
                 r.render(&q, &cam, 48, 40, &twice).image,
                 r.render(&fresh, &cam, 48, 40, &twice).image,
             );
-            assert_eq!(bits(&a.rgb), bits(&b.rgb), "{name} {mode:?}");
+            assert_eq!(a.bits(), b.bits(), "{name} {mode:?}");
         }
     }
     // Adaptive steps' codes depend on the step: never restepped.

@@ -8,10 +8,6 @@ mod common;
 use vge_render::{Accel, Integrator, Mode, Renderer, Settings, Simd};
 use vge_transfer::{PRESETS, VolumeStats, preset};
 
-fn bits(rgb: &[[f32; 3]]) -> Vec<u32> {
-    rgb.iter().flatten().map(|v| v.to_bits()).collect()
-}
-
 /// The packet paths this CPU has; each one it lacks is named on stderr, so that a run (under
 /// CI too) says which paths it did not check.
 fn packet_paths() -> Vec<Simd> {
@@ -98,7 +94,7 @@ fn packets_equal_the_scalar_walk_bit_for_bit() {
                                  {integrator:?}, shaded {shaded}, {simd:?}"
                             );
                             assert!(
-                                bits(&a.image.rgb) == bits(&b.image.rgb),
+                                a.image.bits() == b.image.bits(),
                                 "{what}: the packet image differs"
                             );
                             assert_eq!(a.stats.counts, b.stats.counts, "{what}: counts differ");
@@ -150,7 +146,7 @@ fn projection_packets_equal_the_scalar_walk_bit_for_bit() {
                             let b = r.render(prep, cam, 37, 29, &packets);
                             let what = format!("{name}, {p}, {mode:?}, {jitter:?}, {simd:?}");
                             assert!(
-                                bits(&a.image.rgb) == bits(&b.image.rgb),
+                                a.image.bits() == b.image.bits(),
                                 "{what}: the packet image differs"
                             );
                             assert_eq!(a.stats.counts, b.stats.counts, "{what}: counts differ");

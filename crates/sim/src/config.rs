@@ -28,7 +28,7 @@ pub enum Sort {
 /// How a voxel memory's addresses map to its rows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]
-pub enum MemLayout {
+pub enum RowLayout {
     /// A row holds a brick of `row_brick`³ half-resolution voxels (ALGORITHMS.md §4.3).
     Bricked,
     /// A row holds `row_brick`³ consecutive half-resolution voxels, x fastest.
@@ -37,7 +37,7 @@ pub enum MemLayout {
 
 vge_render::name_table!(Refill, "refill", [Strict => "strict", Watermark => "watermark"]);
 vge_render::name_table!(Sort, "sort", [Depth => "depth", Fifo => "fifo"]);
-vge_render::name_table!(MemLayout, "mem_layout", [Bricked => "bricked", Linear => "linear"]);
+vge_render::name_table!(RowLayout, "mem_layout", [Bricked => "bricked", Linear => "linear"]);
 
 /// Every parameter of the model. Defaults: ALGORITHMS.md §4.2-4.3 (SDRAM-era timings at
 /// 100 MHz; the paper gives only the 10 ns clock, the 8x8 bundles and depth sorting).
@@ -70,7 +70,7 @@ pub struct Config {
     /// Edge, in half-resolution voxels, of the brick that one memory row holds (8: 16³ voxels).
     pub row_brick: usize,
     /// Rows as bricks or as runs of consecutive addresses.
-    pub layout: MemLayout,
+    pub layout: RowLayout,
     /// Cycles to update the ray position (t += code · Δs) and test its bounds.
     pub update: u32,
     /// Back end: trilinear interpolation.
@@ -100,7 +100,7 @@ impl Default for Config {
             mem_miss: 10,
             banks: 4,
             row_brick: 8,
-            layout: MemLayout::Bricked,
+            layout: RowLayout::Bricked,
             update: 2,
             interpolate: 3,
             gradient: 3,
@@ -241,9 +241,9 @@ mod tests {
             let c = Config::from_toml(&format!("sort = \"{n}\"\n"), "t").unwrap();
             assert_eq!((c.sort, n.parse::<Sort>().unwrap()), (*o, *o));
         }
-        for (l, n) in MemLayout::ALL.iter().zip(MemLayout::NAMES) {
+        for (l, n) in RowLayout::ALL.iter().zip(RowLayout::NAMES) {
             let c = Config::from_toml(&format!("layout = \"{n}\"\n"), "t").unwrap();
-            assert_eq!((c.layout, n.parse::<MemLayout>().unwrap()), (*l, *l));
+            assert_eq!((c.layout, n.parse::<RowLayout>().unwrap()), (*l, *l));
         }
     }
 }

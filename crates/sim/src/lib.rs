@@ -20,7 +20,7 @@ mod memory;
 mod pipeline;
 mod tournament;
 
-pub use config::{Config, ConfigError, MemLayout, Refill, Sort};
+pub use config::{Config, ConfigError, Refill, RowLayout, Sort};
 use pipeline::Pipeline;
 use serde::Serialize;
 use vge_render::{FrameTrace, Image};

@@ -1,7 +1,7 @@
 //! The voxel memory: 8 memories interleaved by voxel parity, so that any 2x2x2 cube reads one
 //! voxel from each; in each memory, banks with one open row each (ALGORITHMS.md §4.3).
 
-use crate::config::{Config, MemLayout};
+use crate::config::{Config, RowLayout};
 
 /// The state of the 8 memories' banks.
 #[derive(Clone, Debug)]
@@ -9,7 +9,7 @@ pub(crate) struct Memory {
     banks: usize,
     /// log2 of the row brick's edge.
     shift: u32,
-    layout: MemLayout,
+    layout: RowLayout,
     /// Half-resolution voxels along x, y (z is not needed).
     half: [usize; 2],
     /// Bricks along x, y.
@@ -62,11 +62,11 @@ impl Memory {
     #[inline(always)]
     fn row(&self, h: [usize; 3]) -> u32 {
         match self.layout {
-            MemLayout::Bricked => {
+            RowLayout::Bricked => {
                 let b = h.map(|x| x >> self.shift);
                 (b[0] + self.bricks[0] * (b[1] + self.bricks[1] * b[2])) as u32
             }
-            MemLayout::Linear => {
+            RowLayout::Linear => {
                 ((h[0] + self.half[0] * (h[1] + self.half[1] * h[2])) / self.row_words) as u32
             }
         }
@@ -106,7 +106,7 @@ impl Memory {
             }
         };
         match self.layout {
-            MemLayout::Bricked => {
+            RowLayout::Bricked => {
                 // The row index and the bank key are sums of one term per axis: per axis and
                 // offset o in {0, 1}, voxel c + o's parity bit, its brick's row term and its
                 // bank term.
@@ -130,7 +130,7 @@ impl Memory {
                     *p = ((self.brick_bank(a.2 + b.2 + d.2) * 8 + m) as u32, row);
                 }
             }
-            MemLayout::Linear => {
+            RowLayout::Linear => {
                 for (o, p) in plan.iter_mut().enumerate() {
                     let v = [c[0] + (o & 1), c[1] + ((o >> 1) & 1), c[2] + ((o >> 2) & 1)];
                     let m = (v[0] & 1) | (v[1] & 1) << 1 | (v[2] & 1) << 2;
@@ -146,7 +146,7 @@ impl Memory {
     /// still opening a row until cycle `t` (the request is refused and nothing changes).
     #[inline(always)]
     pub(crate) fn read(&mut self, now: u64, cell: [u16; 3]) -> Result<u32, u64> {
-        if self.layout == MemLayout::Bricked {
+        if self.layout == RowLayout::Bricked {
             // Most cubes lie in one brick: one row, the same bank of all 8 memories.
             let c = cell.map(|x| x as usize);
             let b0 = c.map(|x| x >> 1 >> self.shift);

@@ -17,10 +17,6 @@ fn engine() -> vge_volume::Volume {
     vge_io::load(&p, &o).unwrap().volume
 }
 
-fn bits(rgb: &[[f32; 3]]) -> Vec<u32> {
-    rgb.iter().flatten().map(|v| v.to_bits()).collect()
-}
-
 #[test]
 fn the_simulator_composites_the_renderers_image_and_counts_its_samples() {
     let vol = engine();
@@ -64,7 +60,7 @@ fn the_simulator_composites_the_renderers_image_and_counts_its_samples() {
                 let plain = r.render(&prep, &cam, 60, 44, &s);
                 let what = format!("{p} {accel:?} {integrator:?} {perspective:?}");
                 assert!(
-                    bits(&trace.frame.image.rgb) == bits(&plain.image.rgb),
+                    trace.frame.image.bits() == plain.image.bits(),
                     "{what}: tracing changed the image"
                 );
                 let c = plain.stats.counts;
@@ -73,7 +69,7 @@ fn the_simulator_composites_the_renderers_image_and_counts_its_samples() {
                     let rep = simulate(&trace, cfg);
                     assert_eq!(rep.mismatches, 0, "{what}");
                     assert!(
-                        bits(&rep.image.rgb) == bits(&plain.image.rgb),
+                        rep.image.bits() == plain.image.bits(),
                         "{what}: the simulator's image differs"
                     );
                     assert_eq!(

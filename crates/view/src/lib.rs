@@ -14,7 +14,6 @@
 
 mod app;
 mod script;
-pub mod session;
 pub mod tfedit;
 pub mod worker;
 
@@ -22,7 +21,8 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
 pub use script::Headless;
-pub use session::Session;
+pub use vge_session as session;
+pub use vge_session::Session;
 use vge_volume::Volume;
 
 /// How to open the window.

@@ -41,7 +41,8 @@ pub struct FrameArgs {
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]
-    pub view: SceneArgs,
+    // The frame's options (scene, camera, settings).
+    pub options: SceneArgs,
     #[command(flatten)]
     pub load: LoadArgs,
 }
@@ -58,9 +59,9 @@ fn frame(a: FrameArgs) -> Result<()> {
     if a.frames == 0 {
         bail!("--frames must be at least 1");
     }
-    let job = a.view.job(a.path.as_deref(), &a.load, a.frames)?;
+    let job = a.options.job(a.path.as_deref(), &a.load, a.frames)?;
     let t0 = std::time::Instant::now();
-    let (prep, _) = job.prepare(a.view.no_cache);
+    let (prep, _) = job.prepare(a.options.no_cache);
     let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
     let cams = &job.plan.cameras;
     let pb = indicatif::ProgressBar::with_draw_target(
@@ -126,7 +127,7 @@ fn frame(a: FrameArgs) -> Result<()> {
         "accel": job.plan.settings.accel.name(),
         "integrator": job.plan.settings.integrator.name(),
         "simd": job.plan.settings.simd.name(),
-        "scene": a.view.scene.as_ref().map(|p| p.display().to_string()),
+        "scene": a.options.scene.as_ref().map(|p| p.display().to_string()),
     });
     if a.json {
         println!("{out}");

@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use serde_json::json;
-use vge_view::session::{CameraState, RenderState, VolumeSource};
-use vge_view::{Headless, Options, Session};
+use vge_session::{CameraState, RenderState, Session, VolumeSource};
+use vge_view::{Headless, Options};
 
 use crate::args::{Switch, TfArgs, parse_size};
 use crate::input::{self, LoadArgs};

@@ -54,15 +54,6 @@ macro_rules! with_grid {
 }
 pub(crate) use with_grid;
 
-/// The memory this machine has available now (Linux's MemAvailable), if it says: what a
-/// renderer's [`memory_estimate`] is checked against when no budget is given.
-pub fn available_memory() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb.saturating_mul(1024))
-}
-
 /// About how many bytes a [`Renderer`] of a volume of `dims` voxels of type `dtype` holds, with
 /// the maps a frame prepares: the sample grid's words (value and gradient, in the word of the
 /// type's format: 4, 5 or 16 bytes) in bricks with their one-voxel apron, and per cell four bytes: the distance

@@ -75,7 +75,8 @@ pub struct Args {
     #[arg(long, value_name = "SECONDS", default_value_t = 600.0, value_parser = parse_timeout, help_heading = "Distributed")]
     pub rank_timeout: f64,
     #[command(flatten)]
-    pub view: SceneArgs,
+    // The frame's options (scene, camera, settings).
+    pub options: SceneArgs,
     #[command(flatten)]
     pub load: LoadArgs,
 }
@@ -122,7 +123,7 @@ impl Args {
                 .get(k)
                 .ok_or_else(|| anyhow!("--frame {k}: the scene has {} frames", cameras.len()))?;
             cameras = vec![c];
-        } else if self.view.scene.is_some() && self.turntable.is_none() {
+        } else if self.options.scene.is_some() && self.turntable.is_none() {
             cameras.truncate(1);
         }
         Ok(cameras)

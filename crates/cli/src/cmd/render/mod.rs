@@ -63,19 +63,19 @@ pub fn run(a: Args) -> Result<()> {
     if a.turntable == Some(0) {
         bail!("--turntable needs at least 1 frame");
     }
-    if a.frame.is_some() && a.view.scene.is_none() {
+    if a.frame.is_some() && a.options.scene.is_none() {
         bail!("--frame selects a frame of a --scene");
     }
     let job = match &a.session {
         Some(p) => Job::from_session(p)?,
-        None => a.view.job(a.path.as_deref(), &a.load, frames)?,
+        None => a.options.job(a.path.as_deref(), &a.load, frames)?,
     };
     let cameras = a.cameras(&job.plan.cameras)?;
     check_output(&a.out, Kind::Png)?;
     if let Some(f) = &a.out_float {
         check_output(f, Kind::Pfm)?;
     }
-    let (prep, cache) = job.prepare(a.view.no_cache);
+    let (prep, cache) = job.prepare(a.options.no_cache);
     let done = render_frames(&a.out, &job, &prep, &cameras)?;
     let frame = &done.last;
     if let Some(f) = &a.out_float {

@@ -47,7 +47,8 @@ pub struct Args {
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     #[command(flatten)]
-    pub view: SceneArgs,
+    // The frame's options (scene, camera, settings).
+    pub options: SceneArgs,
     #[command(flatten)]
     pub load: LoadArgs,
 }
@@ -106,7 +107,7 @@ fn trace(job: &Job, no_cache: bool) -> Result<FrameTrace> {
 pub fn run(mut a: Args) -> Result<()> {
     let cfg = config(a.config.as_deref(), &a.hw)?;
     // The pipeline composites by the rectangle rule unless told otherwise.
-    a.view
+    a.options
         .integrator
         .get_or_insert(vge_render::Integrator::Rectangle);
     if let Some(dir) = &a.out {
@@ -121,7 +122,7 @@ pub fn run(mut a: Args) -> Result<()> {
             Some(s) => check_outputs(dir, &[&format!("{s}.json"), &format!("{s}.png")])?,
         }
     }
-    let mut job = a.view.job_keyed(a.path.as_deref(), &a.load, 1, true)?;
+    let mut job = a.options.job_keyed(a.path.as_deref(), &a.load, 1, true)?;
     match a.sweep.as_deref() {
         None => single(&a, &job, &cfg),
         Some("tf") => sweep_tf(&a, &mut job, &cfg),
@@ -169,7 +170,7 @@ fn config_json(c: &Config) -> Value {
 }
 
 fn single(a: &Args, job: &Job, cfg: &Config) -> Result<()> {
-    let t = trace(job, a.view.no_cache)?;
+    let t = trace(job, a.options.no_cache)?;
     let t0 = Instant::now();
     let r = simulate(&t, cfg);
     let sim_s = t0.elapsed().as_secs_f64();

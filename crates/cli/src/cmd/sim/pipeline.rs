@@ -5,7 +5,7 @@ use std::path::Path;
 
 use crate::args::names;
 use anyhow::{Context, Result};
-use vge_sim::{Config, MemLayout, Refill, Sort};
+use vge_sim::{Config, Refill, RowLayout, Sort};
 
 /// Every pipeline parameter (defaults: docs/vge-sim.md).
 #[derive(clap::Args, Default)]
@@ -51,8 +51,8 @@ pub struct HwArgs {
     #[arg(long, help_heading = "Pipeline")]
     pub row_brick: Option<usize>,
     /// Row layout: bricked or linear [default: bricked].
-    #[arg(long, value_parser = names::<MemLayout>(), help_heading = "Pipeline")]
-    pub mem_layout: Option<MemLayout>,
+    #[arg(long, value_parser = names::<RowLayout>(), help_heading = "Pipeline")]
+    pub mem_layout: Option<RowLayout>,
     /// Cycles to update a ray's position and test its bounds [default: 2].
     #[arg(long, help_heading = "Pipeline")]
     pub update: Option<u32>,

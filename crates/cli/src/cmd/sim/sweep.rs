@@ -119,7 +119,7 @@ pub(super) fn sweep(a: &Args, job: &Job, cfg: &Config, spec: &str) -> Result<()>
             runs.push((ci, x, with(base, &name, x)?));
         }
     }
-    let t = trace(job, a.view.no_cache)?;
+    let t = trace(job, a.options.no_cache)?;
     let pb = progress(runs.len());
     pb.set_message(format!("sweeping {name}"));
     let reports: Vec<Point> = runs
@@ -252,7 +252,7 @@ type TfRow = (usize, &'static str, Accel, Report);
 
 /// Frame rate per TF class with and without adaptive sampling.
 pub(super) fn sweep_tf(a: &Args, job: &mut Job, cfg: &Config) -> Result<()> {
-    if a.view.transfer.given() {
+    if a.options.transfer.given() {
         bail!(
             "--sweep tf runs the opaque, semi and transparent presets itself: drop --tf / --preset"
         );
@@ -283,7 +283,7 @@ fn simulate_tf_classes(a: &Args, job: &mut Job, cfg: &Config) -> Result<Vec<TfRo
         (job.plan.tf, job.plan.tf_name) = (tf, name);
         for &accel in &TF_ACCELS {
             job.plan.settings.accel = accel;
-            let t = trace(job, a.view.no_cache)?;
+            let t = trace(job, a.options.no_cache)?;
             let r = simulate(&t, cfg);
             pb.inc(1);
             rows.push((xi, *class, accel, r));

@@ -72,10 +72,10 @@ fn refuse(a: &Args) -> Result<()> {
             "--distributed renders a volume from its options; a --session is rendered by one process"
         );
     }
-    if a.view.scene.is_some() && a.path.is_none() {
+    if a.options.scene.is_some() && a.path.is_none() {
         bail!("--distributed reads the volume by its path: give it with the --scene");
     }
-    let v = &a.view;
+    let v = &a.options;
     if v.reference || v.accel == Some(Accel::Adaptive) {
         bail!(
             "--distributed renders with --accel none, leap or leap+ert, not the adaptive step or the reference"
@@ -108,7 +108,7 @@ pub fn run(a: &Args) -> Result<()> {
     mpi.check(refuse(a))?;
     let frames = a.turntable.unwrap_or(1);
     mpi.check(outputs(a, rank, frames))?;
-    let scene = mpi.check(a.view.scene.as_deref().map(Scene::read).transpose())?;
+    let scene = mpi.check(a.options.scene.as_deref().map(Scene::read).transpose())?;
     let path = mpi.check(match &a.path {
         Some(p) => Ok(p.clone()),
         None => crate::input::default_volume_path(),
@@ -117,8 +117,8 @@ pub fn run(a: &Args) -> Result<()> {
     let (whole, dtype) = mpi.check(header(&path, &opts))?;
     let factors = mpi.check(rounds(a.compositing, a.radix, n))?;
     let step = match &scene {
-        Some(s) => s.step * a.view.step,
-        None => a.view.step * whole.min_spacing(),
+        Some(s) => s.step * a.options.step,
+        None => a.options.step * whole.min_spacing(),
     };
     let ghost = ghost_layers(&whole, step);
     let tree_factors: Vec<usize> = factors.iter().rev().copied().collect();
@@ -151,7 +151,7 @@ pub fn run(a: &Args) -> Result<()> {
     let read_ms = t_read.elapsed().as_secs_f64() * 1e3;
     let vol = loaded.volume;
     let facts = facts(&mpi, &vol, &share, whole.clone());
-    let plan = mpi.check(a.view.plan(&facts, scene.as_ref(), frames))?;
+    let plan = mpi.check(a.options.plan(&facts, scene.as_ref(), frames))?;
     let brick = Brick {
         whole: whole.clone(),
         range: facts.stats.range,
@@ -159,7 +159,7 @@ pub fn run(a: &Args) -> Result<()> {
         owned: share.owned,
     };
     let t_build = Instant::now();
-    let renderer = Renderer::for_brick(&vol, brick, a.view.layout);
+    let renderer = Renderer::for_brick(&vol, brick, a.options.layout);
     drop(vol);
     let prep = renderer.prepare(&plan.tf, &plan.settings);
     let build_ms = t_build.elapsed().as_secs_f64() * 1e3;
@@ -298,7 +298,7 @@ fn outputs(a: &Args, rank: usize, frames: usize) -> Result<()> {
 /// This rank's memory against `--max-memory`: its brick's voxels as read and the renderer
 /// built from them (grid, maps), before the brick is read.
 fn budget(a: &Args, share: &Share, dtype: vge_volume::DType, rank: usize) -> Result<()> {
-    let Some(limit) = a.view.max_memory else {
+    let Some(limit) = a.options.max_memory else {
         return Ok(());
     };
     let dims = share.dims();

@@ -2,7 +2,7 @@
 //! back byte for byte.
 
 use vge_render::{Accel, Mode};
-use vge_view::Session;
+use vge_session::Session;
 
 /// Files written by the viewer before the settings took their names from vge-render's tables.
 const OLD: [(&str, &str); 2] = [

@@ -1,6 +1,8 @@
 //! The viewer's whole state as a plain JSON file: the volume and how to load it, the transfer
 //! function, the camera and the render settings. `vge render --session FILE` renders exactly what
-//! the viewer showed.
+//! the viewer showed. A crate of its own, without a window, so that whatever reads or writes a
+//! session (the CLI, the viewer) does not need the GUI.
+#![forbid(unsafe_code)]
 
 use std::path::{Path, PathBuf};
 
