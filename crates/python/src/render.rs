@@ -40,15 +40,24 @@ struct Rendered {
 
 impl PyRenderer {
     /// The prepared state for `tf` and `s`, from the cache when they are the last ones.
+    ///
+    /// The cache's lock is taken only with the GIL held and never held while the GIL is
+    /// released: the maps are built outside it. (Building them under the lock deadlocked two
+    /// threads sharing a renderer: one held the lock and waited for the GIL after building,
+    /// the other held the GIL and waited for the lock.) Two threads asking for new maps at
+    /// once may both build them; the last one stays cached.
     fn prepared(&self, py: Python<'_>, tf: &PyTf, s: &Settings) -> Arc<Prepared> {
         let key = format!("{}\n{s:?}", tf.tf.to_json());
-        let mut cache = self.prepared.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some((k, p)) = cache.as_ref()
-            && *k == key
         {
-            return p.clone();
+            let cache = self.prepared.lock().unwrap_or_else(|e| e.into_inner());
+            if let Some((k, p)) = cache.as_ref()
+                && *k == key
+            {
+                return p.clone();
+            }
         }
         let p = Arc::new(py.detach(|| self.renderer.prepare(&tf.tf, s)));
+        let mut cache = self.prepared.lock().unwrap_or_else(|e| e.into_inner());
         *cache = Some((key, p.clone()));
         p
     }

@@ -6,6 +6,8 @@ from __future__ import annotations
 import _thread
 import pathlib
 import signal
+import subprocess
+import sys
 import threading
 import time
 from typing import Any, Dict, List
@@ -91,6 +93,41 @@ def test_the_renderer_reuses_its_maps_between_frames() -> None:
     assert np.array_equal(a, c) and not np.array_equal(a, b)
     d = r.render(size=64, tf="ct-bone")
     assert not np.array_equal(a, d)
+
+
+TWO_THREADS = """
+import sys, threading
+import numpy as np
+import vge
+engine = sys.argv[1]
+for _ in range(3):
+    r = vge.Renderer(vge.read(engine))
+    out = {}
+    def work(tf):
+        out[tf] = r.render(size=48, tf=tf)
+    threads = [threading.Thread(target=work, args=(tf,)) for tf in ("opaque", "semi")]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert set(out) == {"opaque", "semi"}
+    assert not np.array_equal(out["opaque"], out["semi"])
+    # Each is the picture one thread alone gets.
+    assert np.array_equal(out["semi"], vge.Renderer(vge.read(engine)).render(size=48, tf="semi"))
+print("ok")
+"""
+
+
+def test_two_threads_sharing_a_renderer_do_not_deadlock_while_maps_are_built() -> None:
+    # The first frame, with two transfer functions at once: each thread builds maps while the
+    # other waits for them. A deadlock holds the GIL, so no thread of this process could time
+    # it out: the threads run in a child process, which must finish in time.
+    try:
+        r = subprocess.run([sys.executable, "-c", TWO_THREADS, str(ENGINE)],
+                           capture_output=True, text=True, timeout=180)
+    except subprocess.TimeoutExpired:
+        pytest.fail("two threads sharing a renderer deadlocked (no frame within 180 s)")
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr
 
 
 def test_rendering_releases_the_gil() -> None:
