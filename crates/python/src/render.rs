@@ -10,7 +10,7 @@ use std::time::Duration;
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList};
 use vge_render::{Camera, Image, MemoryLayout, Prepared, Renderer, Settings};
 use vge_transfer::VolumeStats;
 
@@ -32,10 +32,10 @@ pub struct PyRenderer {
 /// The frames of one call and the statistics of the last.
 struct Rendered {
     images: Vec<Image>,
-    last: vge_render::Stats,
+    /// Each frame's statistics and the grey window a projection frame was shown through.
+    frames: Vec<(vge_render::Stats, Option<[f64; 2]>)>,
+    /// Milliseconds of all frames.
     ms: f64,
-    /// The grey window the projection frames were shown through.
-    window: Option<[f64; 2]>,
 }
 
 impl PyRenderer {
@@ -79,27 +79,23 @@ impl PyRenderer {
                 let flag = &stop;
                 let worker = scope.spawn(move || {
                     let mut images = Vec::with_capacity(cameras.len());
+                    let mut frames = Vec::with_capacity(cameras.len());
                     let mut ms = 0.0;
-                    let mut last = None;
                     let mut s = s.clone();
                     for cam in cameras {
                         let Some(f) = self.renderer.render_until(prep, cam, size, &s, flag) else {
-                            last = None;
+                            frames.clear();
                             break;
                         };
                         ms += f.stats.ms;
                         images.push(f.image);
                         s.window = s.window.keeping(f.window);
-                        last = Some((f.stats, f.window));
+                        frames.push((f.stats, f.window));
                     }
                     // The receiver waits for this message (or for the sender to go, if the
                     // frame panicked).
-                    let _ = tx.send(last.map(|(last, window)| Rendered {
-                        images,
-                        last,
-                        ms,
-                        window,
-                    }));
+                    let _ =
+                        tx.send((!frames.is_empty()).then_some(Rendered { images, frames, ms }));
                 });
                 let mut interrupted = None;
                 let done = loop {
@@ -191,7 +187,7 @@ impl PyRenderer {
     }
 
     /// Renders `frames` frames (a turntable when more than one) and returns them as arrays
-    /// with the last frame's statistics.
+    /// with each frame's statistics (one dict per frame).
     #[pyo3(signature = (
         tf, *, width=512, height=512, frames=1, azimuth=None, elevation=None, zoom=1.5, pan=None,
         view=None, up=None, roll=0.0, projection="perspective".to_string(), fov=30.0, mode="composite".to_string(),
@@ -239,7 +235,7 @@ impl PyRenderer {
         crop: Option<([f64; 3], [f64; 3])>,
         simd: String,
         float: bool,
-    ) -> PyResult<(Vec<Bound<'py, PyAny>>, Bound<'py, PyDict>)> {
+    ) -> PyResult<(Vec<Bound<'py, PyAny>>, Bound<'py, PyList>)> {
         if frames == 0 {
             return Err(value_error("frames must be at least 1"));
         }
@@ -292,36 +288,39 @@ impl PyRenderer {
             .iter()
             .map(|im| to_array(py, im, float))
             .collect::<PyResult<Vec<_>>>()?;
-        let s = &r.last;
-        let d = PyDict::new(py);
-        d.set_item("ms", s.ms)?;
-        d.set_item("frames_ms", r.ms)?;
-        d.set_item("rays", s.rays)?;
-        d.set_item("rays_hit", s.rays_hit)?;
-        d.set_item("samples", s.counts.samples)?;
-        d.set_item("visits", s.counts.visits)?;
-        d.set_item("leaps", s.counts.leaps)?;
-        d.set_item("terminated", s.counts.terminated)?;
-        d.set_item("samples_per_voxel", s.samples_per_voxel())?;
-        d.set_item("visits_per_voxel", s.visits_per_voxel())?;
-        d.set_item("voxels", s.voxels)?;
-        d.set_item("dims", g.dims)?;
-        d.set_item("format", self.format)?;
-        d.set_item("width", o.width)?;
-        d.set_item("height", o.height)?;
-        d.set_item("tf", tf.name.clone())?;
-        d.set_item("step", settings.step)?;
-        d.set_item("accel", settings.accel.name())?;
-        d.set_item("integrator", settings.integrator.name())?;
-        d.set_item("simd", settings.simd.name())?;
-        d.set_item("packet_rays", s.packets.rays)?;
-        d.set_item("packet_steps", s.packets.steps)?;
-        d.set_item("reference", settings.reference)?;
-        d.set_item("window", r.window)?;
-        d.set_item("mask_ms", prep.mask_ms)?;
-        d.set_item("distance_ms", prep.distance_ms)?;
-        d.set_item("encode_ms", prep.encode_ms)?;
-        Ok((images, d))
+        let stats = PyList::empty(py);
+        for (s, window) in &r.frames {
+            let d = PyDict::new(py);
+            d.set_item("ms", s.ms)?;
+            d.set_item("frames_ms", r.ms)?;
+            d.set_item("rays", s.rays)?;
+            d.set_item("rays_hit", s.rays_hit)?;
+            d.set_item("samples", s.counts.samples)?;
+            d.set_item("visits", s.counts.visits)?;
+            d.set_item("leaps", s.counts.leaps)?;
+            d.set_item("terminated", s.counts.terminated)?;
+            d.set_item("samples_per_voxel", s.samples_per_voxel())?;
+            d.set_item("visits_per_voxel", s.visits_per_voxel())?;
+            d.set_item("voxels", s.voxels)?;
+            d.set_item("dims", g.dims)?;
+            d.set_item("format", self.format)?;
+            d.set_item("width", o.width)?;
+            d.set_item("height", o.height)?;
+            d.set_item("tf", tf.name.clone())?;
+            d.set_item("step", settings.step)?;
+            d.set_item("accel", settings.accel.name())?;
+            d.set_item("integrator", settings.integrator.name())?;
+            d.set_item("simd", settings.simd.name())?;
+            d.set_item("packet_rays", s.packets.rays)?;
+            d.set_item("packet_steps", s.packets.steps)?;
+            d.set_item("reference", settings.reference)?;
+            d.set_item("window", *window)?;
+            d.set_item("mask_ms", prep.mask_ms)?;
+            d.set_item("distance_ms", prep.distance_ms)?;
+            d.set_item("encode_ms", prep.encode_ms)?;
+            stats.append(d)?;
+        }
+        Ok((images, stats))
     }
 
     /// Voxels along x, y, z.

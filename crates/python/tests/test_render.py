@@ -130,6 +130,19 @@ def test_two_threads_sharing_a_renderer_do_not_deadlock_while_maps_are_built() -
     assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr
 
 
+def test_each_turntable_frame_has_its_own_statistics() -> None:
+    r = vge.Renderer(vge.read(ENGINE))
+    frames = list(r.turntable(4, size=48))
+    stats = [f.stats for f in frames]
+    assert len({id(s) for s in stats}) == 4, "one dict per frame"
+    # Four views of the engine take different numbers of samples.
+    assert len({s["samples"] for s in stats}) > 1, stats
+    assert r.stats == stats[-1]
+    # A frame's statistics are the ones that frame alone gets from the same camera.
+    one = vge.Renderer(vge.read(ENGINE)).render(size=48, azimuth=90, elevation=15)
+    assert one.stats["samples"] in {s["samples"] for s in stats}
+
+
 def test_rendering_releases_the_gil() -> None:
     r = vge.Renderer(vge.read(ENGINE))
     r.render(size=64)  # the maps are made before the timed frame

@@ -551,9 +551,9 @@ class Renderer:
         images, stats = self._native.render(
             t._native, width=w, height=h, frames=n, background=background, float=dtype == "float32", **kw
         )
-        stats = dict(stats)
-        self.stats = stats
-        frames = [Frame(a, stats) for a in images]
+        # Each frame its own statistics; the renderer's are the last frame's.
+        frames = [Frame(a, dict(st)) for a, st in zip(images, stats)]
+        self.stats = dict(stats[-1])
         self._last = frames
         return frames
 
