@@ -171,7 +171,7 @@ pub(crate) fn normalize(a: [f64; 3]) -> [f64; 3] {
 
 /// The world-space centre and bounding radius of a grid's voxel centres.
 pub fn bounds(g: &Geometry) -> ([f64; 3], f64) {
-    // A one-voxel-thin axis is a slab one voxel thick (stored twice, see grid.rs).
+    // A one-voxel-thin axis is a slab one voxel thick (stored twice, see grid/build.rs).
     let hi = g.dims.map(|n| (n.max(2) - 1) as f64);
     let centre = g.index_to_world([hi[0] / 2.0, hi[1] / 2.0, hi[2] / 2.0]);
     let corner = g.index_to_world(hi);

@@ -1,6 +1,6 @@
 //! The record of a frame's ray walks, for the VGE simulator: per ray its visits (the cell read,
 //! sample or leap, the segments composited) linked in walk order, stored flat so the simulator
-//! streams them (`FrameTrace`, in renderer.rs, holds one with the frame it belongs to).
+//! streams them (`FrameTrace`, in renderer/mod.rs, holds one with the frame it belongs to).
 
 /// One visit of a ray: the cell whose cube (or distance value) it read, whether the cube was
 /// sampled (rather than a leap), what the visit composited, and the ray parameter t (world units)

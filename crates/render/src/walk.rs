@@ -143,7 +143,7 @@ impl RaySpace {
             inv: invert(m),
             origin: g.origin,
             lo: [0.0; 3],
-            // A one-voxel-thin axis is stored twice (grid.rs): a slab one voxel thick.
+            // A one-voxel-thin axis is stored twice (grid/build.rs): a slab one voxel thick.
             hi: g.dims.map(|n| (n.max(2) - 1) as f64),
             planes: Vec::new(),
             seams: None,
@@ -653,7 +653,7 @@ mod medium_tests {
             panic!("u8 data makes an i8 grid")
         };
         let n = g.layout().cell_count();
-        // The cube read (grid.rs, sample_base) rests on this: x neighbours adjacent, the
+        // The cube read (grid/sample.rs, sample_base) rests on this: x neighbours adjacent, the
         // offsets increasing, the last one the largest.
         let o = g.layout().corners();
         assert!((0..4).all(|i| o[2 * i + 1] == o[2 * i] + 1), "{o:?}");
