@@ -8,6 +8,7 @@
 #![forbid(unsafe_code)]
 
 mod error;
+mod image;
 mod options;
 mod render;
 mod tf;
@@ -22,8 +23,9 @@ fn _vge(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<tf::PyTf>()?;
     m.add_class::<render::PyRenderer>()?;
     m.add_function(wrap_pyfunction!(volume::read, m)?)?;
-    m.add_function(wrap_pyfunction!(render::save_png, m)?)?;
-    m.add_function(wrap_pyfunction!(render::read_image, m)?)?;
+    m.add_function(wrap_pyfunction!(image::save_image, m)?)?;
+    m.add_function(wrap_pyfunction!(image::read_image, m)?)?;
+    m.add_function(wrap_pyfunction!(image::encode_png, m)?)?;
     m.add_function(wrap_pyfunction!(render::check_background, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -1,20 +1,19 @@
 //! `vge._vge.Renderer`: the sample grid and maps of one volume, kept between frames; frames
 //! rendered with the GIL released and stopped by Ctrl-C.
 
-use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::RecvTimeoutError;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use vge_render::{Camera, Image, MemoryLayout, Prepared, Renderer, Settings};
 use vge_transfer::VolumeStats;
 
-use crate::error::{image_error, value_error};
+use crate::error::value_error;
+use crate::image::to_array;
 use crate::options::{Options, background, parse_name};
 use crate::tf::PyTf;
 use crate::volume::PyVolume;
@@ -122,25 +121,6 @@ impl PyRenderer {
             })
         })
     }
-}
-
-/// An image as an (H, W, 4) array: 8-bit sRGB with alpha 255, or linear float with alpha 1.
-fn to_array<'py>(py: Python<'py>, im: &Image, float: bool) -> PyResult<Bound<'py, PyAny>> {
-    let (w, h) = (im.width, im.height);
-    Ok(if float {
-        let v: Vec<f32> = im
-            .rgb
-            .iter()
-            .flat_map(|p| [p[0], p[1], p[2], 1.0])
-            .collect();
-        PyArray1::from_vec(py, v).reshape([h, w, 4])?.into_any()
-    } else {
-        let mut v = vec![255u8; w * h * 4];
-        for (o, p) in v.chunks_exact_mut(4).zip(&im.rgb) {
-            o[..3].copy_from_slice(&p.map(vge_render::to_u8));
-        }
-        PyArray1::from_vec(py, v).reshape([h, w, 4])?.into_any()
-    })
 }
 
 #[pymethods]
@@ -328,80 +308,6 @@ impl PyRenderer {
     fn dims(&self) -> [usize; 3] {
         self.renderer.geometry().dims
     }
-}
-
-/// An (H, W, 3 or 4) uint8 array as an image (alpha is not stored: vge's images are opaque).
-fn image_of(a: &Bound<'_, PyAny>) -> PyResult<Image> {
-    let a = a
-        .cast::<numpy::PyArray3<u8>>()
-        .map_err(|_| value_error("an image is an (H, W, 3) or (H, W, 4) uint8 array"))?;
-    let ro = a.readonly();
-    let v = ro.as_array();
-    let (h, w, c) = v.dim();
-    if !(c == 3 || c == 4) || h == 0 || w == 0 {
-        return Err(value_error(format!(
-            "an image is an (H, W, 3) or (H, W, 4) uint8 array, not shape ({h}, {w}, {c})"
-        )));
-    }
-    let mut im = Image::new(w, h, [0.0; 3]);
-    for (i, p) in im.rgb.iter_mut().enumerate() {
-        let (y, x) = (i / w, i % w);
-        *p = [0, 1, 2].map(|k| f32::from(v[[y, x, k]]) / 255.0);
-    }
-    Ok(im)
-}
-
-/// Writes images as a PNG (one) or an animated PNG (several, `delay_ms` apart), refusing to
-/// replace a file that is not an image vge could have written.
-#[pyfunction]
-#[pyo3(signature = (path, images, delay_ms=100))]
-pub fn save_png(path: PathBuf, images: Vec<Bound<'_, PyAny>>, delay_ms: u16) -> PyResult<()> {
-    if path.is_dir() {
-        return Err(pyo3::exceptions::PyIsADirectoryError::new_err(format!(
-            "{}: is a folder",
-            path.display()
-        )));
-    }
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    if ext.as_deref() != Some("png") {
-        return Err(value_error(format!(
-            "{}: vge writes PNG images; name the file .png",
-            path.display()
-        )));
-    }
-    if !vge_render::may_replace(&path) {
-        return Err(pyo3::exceptions::PyFileExistsError::new_err(format!(
-            "{}: exists and is not a PNG or PFM image; vge will not overwrite it",
-            path.display()
-        )));
-    }
-    let frames = images.iter().map(image_of).collect::<PyResult<Vec<_>>>()?;
-    match frames.as_slice() {
-        [] => Err(value_error("no image to save")),
-        [one] => one.write_png(&path).map_err(image_error),
-        many => {
-            if many
-                .iter()
-                .any(|f| (f.width, f.height) != (many[0].width, many[0].height))
-            {
-                return Err(value_error("an animation's frames must all be one size"));
-            }
-            vge_render::write_apng(&path, many, delay_ms).map_err(image_error)
-        }
-    }
-}
-
-/// Reads a PNG or PFM image as an (H, W, 4) array (uint8, or float32 for a PFM).
-#[pyfunction]
-pub fn read_image<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyAny>> {
-    let im = Image::read(&path, vge_render::DEFAULT_MAX_PIXELS).map_err(image_error)?;
-    let pfm = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("pfm"));
-    to_array(py, &im, pfm)
 }
 
 /// A background argument checked (for the Python side's own use).

@@ -36,6 +36,7 @@ __all__ = [
     "read",
     "render",
     "read_image",
+    "show",
     "COLORMAPS",
     "PRESETS",
 ]
@@ -436,7 +437,7 @@ def _volume(v: Any) -> Volume:
 def _png_bytes(frames: "Sequence[np.ndarray]", delay_ms: int = 100) -> bytes:
     with tempfile.TemporaryDirectory() as d:
         p = os.path.join(d, "frame.png")
-        _vge.save_png(p, [_as_u8(f) for f in frames], delay_ms)
+        _vge.save_image(p, [_as_u8(f) for f in frames], delay_ms)
         with open(p, "rb") as f:
             return f.read()
 
@@ -472,7 +473,7 @@ class Frame(np.ndarray):
 
     def save(self, path: PathLike) -> None:
         """Writes the image as a PNG, the same bytes as ``vge render --out``."""
-        _vge.save_png(os.fspath(path), [_as_u8(np.asarray(self))], 100)
+        _vge.save_image(os.fspath(path), [_as_u8(np.asarray(self))], 100)
 
 
 def _size(size: Union[int, Tuple[int, int]]) -> Tuple[int, int]:
@@ -501,7 +502,7 @@ class Turntable(list):  # type: ignore[type-arg]
         """Writes the frames as an animated PNG, ``delay_ms`` apart (the same bytes as
         ``vge render --turntable N --out``)."""
         d = self.delay_ms if delay_ms is None else delay_ms
-        _vge.save_png(os.fspath(path), [_as_u8(np.asarray(f)) for f in self], d)
+        _vge.save_image(os.fspath(path), [_as_u8(np.asarray(f)) for f in self], d)
 
 
 class Renderer:
@@ -614,7 +615,7 @@ class Renderer:
         file that is not an image is never replaced."""
         if not self._last:
             self.render()
-        _vge.save_png(os.fspath(path), [_as_u8(np.asarray(f)) for f in self._last], delay_ms)
+        _vge.save_image(os.fspath(path), [_as_u8(np.asarray(f)) for f in self._last], delay_ms)
 
     def _repr_png_(self) -> bytes:
         if not self._last:
@@ -639,3 +640,14 @@ def read_image(path: PathLike) -> np.ndarray:
     """A PNG (uint8) or PFM (float32) image as an (H, W, 4) array (what ``vge render`` wrote)."""
     a: np.ndarray = _vge.read_image(os.fspath(path))
     return a
+
+
+def show(volume_or_renderer: Union[Volume, Renderer, np.ndarray], **options: Any) -> Any:
+    """A live view in Jupyter: drag to orbit, wheel to zoom, shift-drag to pan, double-click to
+    reset, beside controls for the TF, opacity, blend mode, window, shading and size. Needs
+    anywidget (``pip install anywidget``). ``options`` are `Renderer.render`'s; returns the
+    widget (``vge._widget.Viewer``), whose camera and settings are traits (``w.azimuth = 40``)
+    and whose ``w.renderer.render(**w.render_options)`` is the frame it shows. See docs/python.md."""
+    from ._widget import show as _show
+
+    return _show(volume_or_renderer, **options)
