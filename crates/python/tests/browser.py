@@ -165,6 +165,8 @@ class Page:
             "full": d.get("full") == "1",
             "camera": json.loads(d.get("camera", "null")),
             "latencies": json.loads(d.get("latencies", "[]")),
+            "widths": json.loads(d.get("widths", "[]")),
+            "renders": json.loads(d.get("renders", "[]")),
         }
 
     def canvas_pixels(self) -> np.ndarray:
@@ -195,6 +197,36 @@ class Page:
         m.up()
         if shift:
             self.page.keyboard.up("Shift")
+
+    def hand(self, dx: float, seconds: float, rate: float = 60.0) -> float:
+        """A drag by `dx` pixels across the canvas over `seconds`, as a hand makes it: pointer
+        events dispatched in the page at `rate` a second (Playwright's own mouse waits for
+        each event's round trip, slower than a hand when the page is busy). Returns the
+        drag's length in seconds, as the page timed it."""
+        ms: float = self.page.eval_on_selector(
+            ".vge-show canvas",
+            """(c, [dx, seconds, rate]) => new Promise((done) => {
+                const r = c.getBoundingClientRect();
+                const x0 = r.left + r.width / 2, y = r.top + r.height / 2;
+                const ev = (type, x) => c.dispatchEvent(new PointerEvent(type, {
+                    bubbles: true, clientX: x, clientY: y, pointerId: 7, button: 0, buttons: 1 }));
+                const n = Math.round(seconds * rate);
+                const t0 = performance.now();
+                ev("pointerdown", x0);
+                let i = 0;
+                const tick = setInterval(() => {
+                    i += 1;
+                    ev("pointermove", x0 + (dx * i) / n);
+                    if (i >= n) {
+                        clearInterval(tick);
+                        ev("pointerup", x0 + dx);
+                        done(performance.now() - t0);
+                    }
+                }, 1000 / rate);
+            })""",
+            [dx, seconds, rate],
+        )
+        return ms / 1000
 
     def settle(self, timeout_s: float = 120.0) -> Dict[str, Any]:
         """Waits for a full-size frame that stays the one shown for a second."""

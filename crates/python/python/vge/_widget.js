@@ -8,6 +8,7 @@
 // moves `interacting` is true (the kernel renders smaller); 250 ms after it stops, false.
 
 const REST_MS = 250;
+const SEND_MS = 15;
 
 function el(tag, attrs = {}, ...kids) {
   const e = document.createElement(tag);
@@ -20,7 +21,8 @@ function el(tag, attrs = {}, ...kids) {
 }
 
 function labelled(text, input) {
-  return el("label", { class: "vge-field" }, el("span", {}, text), input);
+  const row = input.type === "checkbox" ? " vge-check" : "";
+  return el("label", { class: `vge-field${row}` }, el("span", {}, text), input);
 }
 
 function render({ model, el: root }) {
@@ -107,24 +109,33 @@ function render({ model, el: root }) {
   // The camera: changes are kept here and sent once an animation frame.
   let request = model.get("request");
   const sentAt = new Map(); // request -> time of the first mouse event it carries
+  const sentTime = new Map(); // request -> time it was sent
   let pendingSince = null;
   let scheduled = false;
   let restTimer = null;
+  // ipywidgets sends a model's changes one message at a time, the next when the kernel has
+  // answered the last: cameras that come meanwhile are merged into one (the newest wins).
+  // (Custom messages, which are not held back, were slower on two cores: the browser, busy
+  // with twice the messages and their kernel-status replies, fell behind the mouse.)
   function send() {
     scheduled = false;
     if (pendingSince === null) return;
+    lastSend = performance.now();
     request += 1;
     sentAt.set(request, pendingSince);
+    sentTime.set(request, performance.now());
     pendingSince = null;
     model.set("request", request);
     model.save_changes();
   }
+  let lastSend = -Infinity;
   function moved() {
     if (pendingSince === null) pendingSince = performance.now();
     if (!model.get("interacting")) model.set("interacting", true);
+    // At most one camera a SEND_MS: now, or when that has passed since the last.
     if (!scheduled) {
       scheduled = true;
-      requestAnimationFrame(send);
+      setTimeout(send, Math.max(0, SEND_MS - (performance.now() - lastSend)));
     }
     clearTimeout(restTimer);
     restTimer = setTimeout(rest, REST_MS);
@@ -141,7 +152,9 @@ function render({ model, el: root }) {
 
   let dragging = null;
   canvas.addEventListener("pointerdown", (e) => {
-    canvas.setPointerCapture(e.pointerId);
+    try {
+      canvas.setPointerCapture(e.pointerId); // moves outside the canvas still turn it
+    } catch (_) {} // (a synthetic pointer has nothing to capture)
     dragging = { x: e.clientX, y: e.clientY, pan: e.shiftKey || e.button === 1 };
     e.preventDefault();
   });
@@ -195,7 +208,10 @@ function render({ model, el: root }) {
   let shown = -1;
   let frames = 0;
   const latencies = [];
-  let drawing = Promise.resolve();
+  const widths = []; // of the frames drawn, the last 200
+  // Per frame: render, kernel (render and PNG), waited in the kernel, mouse-to-screen,
+  // camera-sent-to-frame-arrived and arrived-to-drawn milliseconds (scripts/widget-speed.py).
+  const renders = [];
   function frame() {
     const info = model.get("frame_info");
     if (info.error) {
@@ -206,8 +222,29 @@ function render({ model, el: root }) {
     const data = model.get("_frame");
     if (!data || data.byteLength === 0 || info.request < shown) return;
     const blob = new Blob([data], { type: "image/png" });
-    drawing = drawing.then(async () => {
-      const bmp = await createImageBitmap(blob);
+    const arrived = performance.now();
+    newest = { blob, info, arrived };
+    if (decoding) return; // drawn when the frame being decoded is
+    decoding = true;
+    drawNewest();
+  }
+  let newest = null;
+  let decoding = false;
+  async function drawNewest() {
+    while (newest !== null) {
+      const { blob, info, arrived } = newest;
+      newest = null;
+      let bmp;
+      try {
+        bmp = await createImageBitmap(blob);
+      } catch (e) {
+        readout.textContent = `a frame could not be decoded: ${e}`;
+        continue;
+      }
+      if (info.request < shown) {
+        bmp.close();
+        continue;
+      }
       if (canvas.width !== bmp.width || canvas.height !== bmp.height) {
         canvas.width = bmp.width;
         canvas.height = bmp.height;
@@ -233,13 +270,22 @@ function render({ model, el: root }) {
       root.dataset.full = info.full ? "1" : "0";
       root.dataset.camera = JSON.stringify(info.camera);
       root.dataset.latencies = JSON.stringify(latencies.map((x) => Math.round(x)));
+      widths.push(info.width);
+      if (widths.length > 200) widths.shift();
+      root.dataset.widths = JSON.stringify(widths);
+      const st = sentTime.get(info.request);
+      for (const k of sentTime.keys()) if (k <= info.request) sentTime.delete(k);
+      renders.push([Math.round(info.render_ms), Math.round(info.ms), Math.round(info.waited_ms), Math.round(latency ?? -1), st === undefined ? -1 : Math.round(arrived - st), Math.round(performance.now() - arrived)]);
+      if (renders.length > 200) renders.shift();
+      root.dataset.renders = JSON.stringify(renders);
       readout.classList.remove("vge-error");
       const mega = (info.samples / 1e6).toFixed(1);
       const lat = latency === null ? "" : ` · ${Math.round(latency)} ms to the screen`;
       readout.textContent =
         `${info.width}x${info.height}${info.full ? "" : " (moving)"} · ` +
         `${info.render_ms.toFixed(0)} ms render · ${mega} M samples${lat}`;
-    });
+    }
+    decoding = false;
   }
   model.on("change:_frame", frame);
   model.on("change:frame_info", () => {

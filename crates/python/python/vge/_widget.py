@@ -53,10 +53,10 @@ class Viewer(anywidget.AnyWidget):
     _esm = _HERE / "_widget.js"
     _css = _HERE / "_widget.css"
 
-    azimuth = t.Float(0.0).tag(sync=True)
-    elevation = t.Float(15.0).tag(sync=True)
-    zoom = t.Float(1.5).tag(sync=True)
-    pan = t.List(t.Float(), default_value=[0.0, 0.0], minlen=2, maxlen=2).tag(sync=True)
+    azimuth = t.Float(0.0).tag(sync=True, echo_update=False)
+    elevation = t.Float(15.0).tag(sync=True, echo_update=False)
+    zoom = t.Float(1.5).tag(sync=True, echo_update=False)
+    pan = t.List(t.Float(), default_value=[0.0, 0.0], minlen=2, maxlen=2).tag(sync=True, echo_update=False)
     size = t.Int(512).tag(sync=True)
     tf = t.Unicode("").tag(sync=True)
     opacity = t.Float(1.0).tag(sync=True)
@@ -64,9 +64,9 @@ class Viewer(anywidget.AnyWidget):
     window = t.List(t.Float(), default_value=None, allow_none=True, minlen=2, maxlen=2).tag(sync=True)
     shading = t.Bool(True).tag(sync=True)
     #: Set by the browser while the mouse moves the camera (frames are then smaller).
-    interacting = t.Bool(False).tag(sync=True)
+    interacting = t.Bool(False).tag(sync=True, echo_update=False)
     #: The browser's count of camera changes; each frame says which one it shows (for latency).
-    request = t.Int(0).tag(sync=True)
+    request = t.Int(0).tag(sync=True, echo_update=False)
 
     # Read-only for the browser: the choices, the value range, the first camera, the frame.
     tf_names = t.List(t.Unicode()).tag(sync=True)
@@ -214,6 +214,7 @@ class Viewer(anywidget.AnyWidget):
         except (ValueError, OSError) as e:
             self.frame_info = {"error": str(e)}
             return
+        state["since"] = time.perf_counter()
         with self._cv:
             self._want = state
             self._cv.notify()
@@ -243,6 +244,7 @@ class Viewer(anywidget.AnyWidget):
             fit = math.sqrt(self.interactive_ms / (self._px_ms * full * full))
             size = max(32, min(full, int(full * min(1.0, fit)) // 8 * 8))
         t0 = time.perf_counter()
+        waited = (t0 - s["since"]) * 1e3 if "since" in s else 0.0
         frame = self.renderer.render(**self._options(s, size))
         png = _vge.encode_png(np.asarray(frame))
         ms = (time.perf_counter() - t0) * 1e3
@@ -257,6 +259,7 @@ class Viewer(anywidget.AnyWidget):
             "scale": size / full,
             "render_ms": frame.stats["ms"],
             "ms": ms,
+            "waited_ms": waited,
             "samples": frame.stats["samples"],
             "request": s["request"],
             "camera": {k: s[k] for k in ("azimuth", "elevation", "zoom", "pan")},
