@@ -1,7 +1,7 @@
 //! `vge._vge.Renderer`: the sample grid and maps of one volume, kept between frames; frames
 //! rendered with the GIL released and stopped by Ctrl-C.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::sync::mpsc::RecvTimeoutError;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -9,7 +9,7 @@ use std::time::Duration;
 use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use vge_render::{Camera, Image, MemoryLayout, Prepared, Renderer, Settings};
+use vge_render::{Camera, Image, MemoryLayout, Prepared, Renderer, Settings, Watch};
 use vge_transfer::VolumeStats;
 
 use crate::error::value_error;
@@ -26,6 +26,10 @@ pub struct PyRenderer {
     format: &'static str,
     /// The TF-dependent state of the last frame's TF and settings, reused while they stay.
     prepared: Mutex<Option<(String, Arc<Prepared>)>>,
+    /// Worker threads of every frame (`Renderer(threads=)`); None: rayon's, one per core.
+    threads: Option<usize>,
+    /// The thread pools made for `threads` counts so far.
+    pools: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>>,
 }
 
 /// The frames of one call and the statistics of the last.
@@ -45,7 +49,13 @@ impl PyRenderer {
     /// threads sharing a renderer: one held the lock and waited for the GIL after building,
     /// the other held the GIL and waited for the lock.) Two threads asking for new maps at
     /// once may both build them; the last one stays cached.
-    fn prepared(&self, py: Python<'_>, tf: &PyTf, s: &Settings) -> Arc<Prepared> {
+    fn prepared(
+        &self,
+        py: Python<'_>,
+        tf: &PyTf,
+        s: &Settings,
+        pool: Option<&rayon::ThreadPool>,
+    ) -> Arc<Prepared> {
         let key = format!("{}\n{s:?}", tf.tf.to_json());
         {
             let cache = self.prepared.lock().unwrap_or_else(|e| e.into_inner());
@@ -55,14 +65,20 @@ impl PyRenderer {
                 return p.clone();
             }
         }
-        let p = Arc::new(py.detach(|| self.renderer.prepare(&tf.tf, s)));
+        let build = || self.renderer.prepare(&tf.tf, s);
+        let p = Arc::new(py.detach(|| match pool {
+            Some(pool) => pool.install(build),
+            None => build(),
+        }));
         let mut cache = self.prepared.lock().unwrap_or_else(|e| e.into_inner());
         *cache = Some((key, p.clone()));
         p
     }
 
-    /// Renders `cameras` with the GIL released, checking for Ctrl-C (and other signals) every
-    /// 20 ms meanwhile; a signal's exception stops the frame and is raised.
+    /// Renders `cameras` with the GIL released (on `pool`'s threads when given), checking for
+    /// Ctrl-C (and other signals) every 20 ms meanwhile and telling `progress` (called with
+    /// the bundles of rays done and their total) when more are done; a signal's exception, or
+    /// one the callback raises, stops the frame and is raised.
     fn frames(
         &self,
         py: Python<'_>,
@@ -70,44 +86,66 @@ impl PyRenderer {
         cameras: &[Camera],
         size: (usize, usize),
         s: &Settings,
+        watch: Watched<'_>,
     ) -> PyResult<Rendered> {
-        let stop = AtomicBool::new(false);
+        let w = Watch::default();
+        let total = Watch::bundles(size.0, size.1) * cameras.len();
+        let Watched { progress, pool } = watch;
         py.detach(|| {
             std::thread::scope(|scope| {
                 let (tx, rx) = std::sync::mpsc::channel();
-                let flag = &stop;
+                let w = &w;
                 let worker = scope.spawn(move || {
-                    let mut images = Vec::with_capacity(cameras.len());
-                    let mut frames = Vec::with_capacity(cameras.len());
-                    let mut ms = 0.0;
-                    let mut s = s.clone();
-                    for cam in cameras {
-                        let Some(f) = self.renderer.render_until(prep, cam, size, &s, flag) else {
-                            frames.clear();
-                            break;
-                        };
-                        ms += f.stats.ms;
-                        images.push(f.image);
-                        s.window = s.window.keeping(f.window);
-                        frames.push((f.stats, f.window));
-                    }
+                    let run = || {
+                        let mut images = Vec::with_capacity(cameras.len());
+                        let mut frames = Vec::with_capacity(cameras.len());
+                        let mut ms = 0.0;
+                        let mut s = s.clone();
+                        for cam in cameras {
+                            let Some(f) = self.renderer.render_until(prep, cam, size, &s, w) else {
+                                frames.clear();
+                                break;
+                            };
+                            ms += f.stats.ms;
+                            images.push(f.image);
+                            s.window = s.window.keeping(f.window);
+                            frames.push((f.stats, f.window));
+                        }
+                        (!frames.is_empty()).then_some(Rendered { images, frames, ms })
+                    };
+                    let r = match pool {
+                        Some(p) => p.install(run),
+                        None => run(),
+                    };
                     // The receiver waits for this message (or for the sender to go, if the
                     // frame panicked).
-                    let _ =
-                        tx.send((!frames.is_empty()).then_some(Rendered { images, frames, ms }));
+                    let _ = tx.send(r);
                 });
                 let mut interrupted = None;
+                let mut told = usize::MAX;
+                let mut tell = |done: usize| -> PyResult<()> {
+                    match &progress {
+                        Some(p) if done != told => {
+                            told = done;
+                            Python::attach(|py| p.bind(py).call1((done, total)).map(drop))
+                        }
+                        _ => Ok(()),
+                    }
+                };
                 let done = loop {
                     match rx.recv_timeout(Duration::from_millis(20)) {
                         Ok(r) => break r,
                         Err(RecvTimeoutError::Disconnected) => break None,
                         Err(RecvTimeoutError::Timeout) => {}
                     }
-                    if interrupted.is_none()
-                        && let Err(e) = Python::attach(|py| py.check_signals())
-                    {
-                        stop.store(true, Ordering::Relaxed);
-                        interrupted = Some(e);
+                    if interrupted.is_none() {
+                        let now = w.bundles_done.load(Ordering::Relaxed);
+                        let checked =
+                            Python::attach(|py| py.check_signals()).and_then(|()| tell(now));
+                        if let Err(e) = checked {
+                            w.stop.store(true, Ordering::Relaxed);
+                            interrupted = Some(e);
+                        }
                     }
                 };
                 if worker.join().is_err() {
@@ -115,24 +153,55 @@ impl PyRenderer {
                 }
                 match (interrupted, done) {
                     (Some(e), _) => Err(e),
-                    (None, Some(r)) => Ok(r),
+                    (None, Some(r)) => tell(total).map(|()| r),
                     (None, None) => Err(value_error("the frame was stopped")),
                 }
             })
         })
     }
+
+    /// A pool of `threads` workers, made once per count and kept.
+    fn pool(&self, threads: Option<usize>) -> PyResult<Option<Arc<rayon::ThreadPool>>> {
+        let Some(n) = threads.or(self.threads) else {
+            return Ok(None);
+        };
+        if n == 0 || n > 4096 {
+            return Err(value_error(format!(
+                "threads is 1..4096 (or None for one per core), not {n}"
+            )));
+        }
+        let mut pools = self.pools.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((_, p)) = pools.iter().find(|(k, _)| *k == n) {
+            return Ok(Some(p.clone()));
+        }
+        let p = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .thread_name(|i| format!("vge-{i}"))
+            .build()
+            .map_err(|e| value_error(format!("threads={n}: {e}")))?;
+        let p = Arc::new(p);
+        pools.push((n, p.clone()));
+        Ok(Some(p))
+    }
+}
+
+/// What watches a call's frames: the progress callback and the pool they run on.
+struct Watched<'a> {
+    progress: Option<Py<PyAny>>,
+    pool: Option<&'a rayon::ThreadPool>,
 }
 
 #[pymethods]
 impl PyRenderer {
     /// Builds the sample grid of `volume` (values and gradients, the voxels read in place).
     #[new]
-    #[pyo3(signature = (volume, layout="bricked", max_memory=None))]
+    #[pyo3(signature = (volume, layout="bricked", max_memory=None, threads=None))]
     fn new(
         py: Python<'_>,
         volume: &PyVolume,
         layout: &str,
         max_memory: Option<u64>,
+        threads: Option<usize>,
     ) -> PyResult<Self> {
         let layout: MemoryLayout = layout
             .parse()
@@ -163,6 +232,8 @@ impl PyRenderer {
             stats,
             format: volume.format_name(),
             prepared: Mutex::new(None),
+            threads,
+            pools: Mutex::new(Vec::new()),
         })
     }
 
@@ -174,7 +245,8 @@ impl PyRenderer {
         iso=None, window=None, colormap="gray".to_string(), accel=None, integrator=None, step=1.0,
         ert=vge_render::DEFAULT_ERT, refine_tolerance=vge_render::DEFAULT_REFINE_TOLERANCE,
         epsilon=vge_render::DEFAULT_EPSILON, reference=false, jitter=None, shading=true,
-        light=None, ambient=None, diffuse=None, specular=None, shininess=None, background=None, crop=None, simd="auto".to_string(), float=false
+        light=None, ambient=None, diffuse=None, specular=None, shininess=None, background=None, crop=None, simd="auto".to_string(), float=false,
+        threads=None, progress=None
     ))]
     #[allow(clippy::too_many_arguments)] // Python's keyword arguments, one per option.
     fn render<'py>(
@@ -215,6 +287,8 @@ impl PyRenderer {
         crop: Option<([f64; 3], [f64; 3])>,
         simd: String,
         float: bool,
+        threads: Option<usize>,
+        progress: Option<Py<PyAny>>,
     ) -> PyResult<(Vec<Bound<'py, PyAny>>, Bound<'py, PyList>)> {
         if frames == 0 {
             return Err(value_error("frames must be at least 1"));
@@ -261,8 +335,13 @@ impl PyRenderer {
         let g = self.renderer.geometry().clone();
         let settings = o.settings(&g, self.stats.range)?;
         let cameras = o.cameras(&g, frames)?;
-        let prep = self.prepared(py, tf, &settings);
-        let r = self.frames(py, &prep, &cameras, (o.width, o.height), &settings)?;
+        let pool = self.pool(threads)?;
+        let prep = self.prepared(py, tf, &settings, pool.as_deref());
+        let watched = Watched {
+            progress,
+            pool: pool.as_deref(),
+        };
+        let r = self.frames(py, &prep, &cameras, (o.width, o.height), &settings, watched)?;
         let images = r
             .images
             .iter()

@@ -126,9 +126,17 @@ impl PyVolume {
 }
 
 /// A geometry from Python's numbers, checked.
-fn geometry(dims: [usize; 3], spacing: [f64; 3], origin: [f64; 3]) -> PyResult<Geometry> {
+fn geometry(
+    dims: [usize; 3],
+    spacing: [f64; 3],
+    origin: [f64; 3],
+    direction: Option<[[f64; 3]; 3]>,
+) -> PyResult<Geometry> {
     let mut g = Geometry::new(dims, spacing);
     g.origin = origin;
+    if let Some(d) = direction {
+        g.direction = d;
+    }
     g.validate().map_err(value_error)?;
     Ok(g)
 }
@@ -137,12 +145,13 @@ fn geometry(dims: [usize; 3], spacing: [f64; 3], origin: [f64; 3]) -> PyResult<G
 impl PyVolume {
     /// A volume over a C-contiguous 3-D array indexed `[z][y][x]`, read in place.
     #[new]
-    #[pyo3(signature = (array, spacing, origin, units=None))]
+    #[pyo3(signature = (array, spacing, origin, units=None, direction=None))]
     fn new(
         array: &Bound<'_, PyUntypedArray>,
         spacing: [f64; 3],
         origin: [f64; 3],
         units: Option<String>,
+        direction: Option<[[f64; 3]; 3]>,
     ) -> PyResult<Self> {
         if array.ndim() != 3 {
             return Err(value_error(format!(
@@ -157,7 +166,7 @@ impl PyVolume {
             return Err(value_error(format!("the array is empty (shape {s:?})")));
         }
         let dims = [s[2], s[1], s[0]];
-        let g = geometry(dims, spacing, origin)?;
+        let g = geometry(dims, spacing, origin, direction)?;
         // The type and layout are checked now, not at the first render.
         array_voxels(array, |_| ())?;
         Ok(PyVolume {
@@ -187,7 +196,8 @@ impl PyVolume {
         self.geometry().origin
     }
 
-    /// Direction cosines: row i is the world direction of the index axis i.
+    /// Direction cosines, row-major: column i is the world direction of the index axis i (as
+    /// ITK's and SimpleITK's direction matrix).
     #[getter]
     fn direction(&self) -> [[f64; 3]; 3] {
         self.geometry().direction

@@ -19,9 +19,8 @@ from conftest import ENGINE
         (np.zeros((0, 4, 4), np.uint8), ValueError, "empty"),
         (np.full((4, 4, 4), np.nan, np.float32), ValueError, "no finite value"),
         (np.empty((2, 2, 2), dtype=object), TypeError, "object"),
-        (np.zeros((2, 2, 2), bool), TypeError, "bool"),
+        (np.full((2, 2, 2), 1 << 40, np.int64), TypeError, "outside int32: cast it"),
         (np.zeros((2, 2, 2), np.complex64), TypeError, "complex"),
-        (np.zeros((2, 2, 2), np.float16), TypeError, "float16"),
     ],
 )
 def test_bad_arrays_raise(array: np.ndarray, exc: type, words: str) -> None:
@@ -90,7 +89,7 @@ def test_bad_presets_colormaps_and_files(tmp_path: pathlib.Path) -> None:
     with pytest.raises(ValueError, match="unknown preset"):
         vge.TransferFunction.preset("ct-bones", v)
     with pytest.raises(ValueError, match="unknown colormap"):
-        vge.TransferFunction.from_colormap("jet", clim=(0, 1))
+        vge.TransferFunction.from_colormap("hot-pink", clim=(0, 1))
     with pytest.raises(ValueError, match="clim"):
         vge.TransferFunction.from_colormap("viridis", clim=(1, 1))
     with pytest.raises(ValueError, match="shape"):

@@ -70,7 +70,7 @@ pub use options::{AccelAlone, FrameOptions, ShadingOptions};
 pub use part::{Part, empty_part, merge};
 pub use prepare::Prepared;
 pub use renderer::stepmap_tables;
-pub use renderer::{Frame, FrameTrace, PartFrame, Renderer, memory_estimate};
+pub use renderer::{Frame, FrameTrace, PartFrame, Renderer, Watch, memory_estimate};
 pub use settings::{
     Accel, Blend, DEFAULT_EPSILON, DEFAULT_ERT, DEFAULT_REFINE_TOLERANCE, Encoder, Integrator,
     MAX_CLIP_PLANES, MAX_STEP_VOXELS, MIN_STEP_VOXELS, MemoryLayout, Mode, ModeError, NameTable,

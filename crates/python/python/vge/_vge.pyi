@@ -8,7 +8,12 @@ __version__: str
 
 class Volume:
     def __init__(
-        self, array: np.ndarray, spacing: Sequence[float], origin: Sequence[float], units: Optional[str] = None
+        self,
+        array: np.ndarray,
+        spacing: Sequence[float],
+        origin: Sequence[float],
+        units: Optional[str] = None,
+        direction: Optional[Sequence[Sequence[float]]] = None,
     ) -> None: ...
     @property
     def dims(self) -> Tuple[int, int, int]: ...
@@ -43,7 +48,9 @@ class TransferFunction:
     def color_at(self, v: float) -> Tuple[float, float, float]: ...
 
 class Renderer:
-    def __init__(self, volume: Volume, layout: str = "bricked", max_memory: Optional[int] = None) -> None: ...
+    def __init__(
+        self, volume: Volume, layout: str = "bricked", max_memory: Optional[int] = None, threads: Optional[int] = None
+    ) -> None: ...
     @property
     def dims(self) -> Tuple[int, int, int]: ...
     def render(
@@ -55,6 +62,8 @@ class Renderer:
         frames: int = 1,
         background: Any = None,
         float: bool = False,
+        threads: Optional[int] = None,
+        progress: Any = None,
         **options: Any,
     ) -> Tuple["list[np.ndarray]", "list[dict[str, Any]]"]: ...
 

@@ -28,7 +28,8 @@ except ImportError as e:  # pragma: no cover - exercised only without the extra 
         "vge.show needs anywidget (and Jupyter): pip install anywidget, or pip install 'vge[notebook]'"
     ) from e
 
-from . import PRESETS, Frame, Renderer, TransferFunction, Volume, _vge
+from . import _vge
+from ._api import PRESETS, Frame, Renderer, TransferFunction, Volume
 
 _HERE = pathlib.Path(__file__).parent
 

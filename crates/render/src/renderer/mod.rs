@@ -4,7 +4,7 @@
 //! function's maps are built in `maps.rs` (what they are: `prepare.rs`); a brick's frame of
 //! parts in `brick_frame.rs`; the step-map glue in `encode.rs`.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -304,16 +304,18 @@ impl Renderer {
         .expect("a frame without a stop flag always finishes")
     }
 
-    /// [`Renderer::render`] that gives up, returning `None`, soon after `stop` is set (it is
-    /// read before each bundle of rays): a caller on another thread (Python's Ctrl-C) ends a
-    /// long frame early. A frame that finishes is the same as [`Renderer::render`]'s.
+    /// [`Renderer::render`] watched from another thread: it gives up, returning `None`, soon
+    /// after `watch.stop` is set (read before each bundle of rays), so that a caller (Python's
+    /// Ctrl-C) ends a long frame early, and counts the bundles done in `watch.bundles_done`
+    /// (of [`Watch::bundles`]) for a progress bar. A frame that finishes is the same as
+    /// [`Renderer::render`]'s.
     pub fn render_until(
         &self,
         prep: &Prepared,
         camera: &Camera,
         (width, height): (usize, usize),
         s: &Settings,
-        stop: &AtomicBool,
+        watch: &Watch,
     ) -> Option<Frame> {
         self.frame::<false>(
             prep,
@@ -321,7 +323,7 @@ impl Renderer {
             width,
             height,
             s,
-            Run::new(&mut Trace::default(), Some(stop)),
+            Run::new(&mut Trace::default(), Some(watch)),
         )
     }
 
@@ -515,11 +517,17 @@ impl Renderer {
         };
         const T: usize = BUNDLE;
         let (tx, ty) = (width.div_ceil(T), height.div_ceil(T));
-        let stopped = || run.stop.is_some_and(|f| f.load(Ordering::Relaxed));
+        let stopped = || run.watch.is_some_and(|w| w.stop.load(Ordering::Relaxed));
         let tiles: Vec<Tile> = (0..tx * ty)
             .into_par_iter()
             .map(|i| {
-                (!stopped()).then(|| ctx.tile::<REC>((i % tx) * T, (i / tx) * T, width, height))
+                (!stopped()).then(|| {
+                    let tile = ctx.tile::<REC>((i % tx) * T, (i / tx) * T, width, height);
+                    if let Some(w) = run.watch {
+                        w.bundles_done.fetch_add(1, Ordering::Relaxed);
+                    }
+                    tile
+                })
             })
             .collect::<Option<_>>()?;
         let mut image = vec![[0.0f32; 4]; width * height];
@@ -544,19 +552,35 @@ impl Renderer {
     }
 }
 
-/// Where a frame's walk goes (the trace, recorded when `REC`) and the flag that stops it.
+/// A frame seen from another thread: the flag that stops it and the bundles of rays done.
+#[derive(Debug, Default)]
+pub struct Watch {
+    /// Set to stop the frame (it returns `None` soon after).
+    pub stop: AtomicBool,
+    /// Bundles of rays rendered so far (of [`Watch::bundles`] a frame).
+    pub bundles_done: AtomicUsize,
+}
+
+impl Watch {
+    /// The bundles of rays of a `width` x `height` frame: what `bundles_done` counts up to.
+    pub fn bundles(width: usize, height: usize) -> usize {
+        width.div_ceil(BUNDLE) * height.div_ceil(BUNDLE)
+    }
+}
+
+/// Where a frame's walk goes (the trace, recorded when `REC`) and the watch that stops it.
 struct Run<'t> {
     trace: &'t mut Trace,
-    stop: Option<&'t AtomicBool>,
+    watch: Option<&'t Watch>,
     /// A brick's frame behind others: each pixel's transmittance in front of the brick.
     front: Option<&'t [f32]>,
 }
 
 impl<'t> Run<'t> {
-    fn new(trace: &'t mut Trace, stop: Option<&'t AtomicBool>) -> Run<'t> {
+    fn new(trace: &'t mut Trace, watch: Option<&'t Watch>) -> Run<'t> {
         Run {
             trace,
-            stop,
+            watch,
             front: None,
         }
     }
@@ -606,10 +630,16 @@ mod tests {
         let pb = borrowed.prepare(&tf, &s);
         let b = borrowed.render(&pb, &cam, 40, 30, &s);
         assert_eq!(a.image, b.image);
-        let go = AtomicBool::new(false);
+        let go = Watch::default();
         let c = borrowed.render_until(&pb, &cam, (40, 30), &s, &go).unwrap();
         assert_eq!(c.image, b.image);
-        let stop = AtomicBool::new(true);
+        // Every bundle of the frame is counted, once.
+        assert_eq!(
+            go.bundles_done.load(Ordering::Relaxed),
+            Watch::bundles(40, 30)
+        );
+        let stop = Watch::default();
+        stop.stop.store(true, Ordering::Relaxed);
         assert!(
             borrowed
                 .render_until(&pb, &cam, (40, 30), &s, &stop)
