@@ -152,21 +152,21 @@ class Page:
 
     def widget(self, timeout_ms: int = 180_000) -> Any:
         """The widget's root element, once it shows a frame."""
-        self.page.wait_for_selector(".vge-show[data-frames]", timeout=timeout_ms)
+        self.page.wait_for_selector(".vge-show.vge-drawn", timeout=timeout_ms)
         return self.page.locator(".vge-show").first
 
     def state(self) -> Dict[str, Any]:
-        """The widget's data attributes: frames drawn, the request shown, full or not, the
+        """The widget's state (its element's vgeState): frames drawn, the request shown, full or not, the
         camera of the frame shown, the latencies measured."""
-        d: Dict[str, str] = self.page.eval_on_selector(".vge-show", "e => ({...e.dataset})")
+        d: Dict[str, Any] = self.page.eval_on_selector(".vge-show", "e => e.vgeState || {}")
         return {
-            "frames": int(d.get("frames", "0")),
-            "shown": int(d.get("shown", "-1")),
-            "full": d.get("full") == "1",
-            "camera": json.loads(d.get("camera", "null")),
-            "latencies": json.loads(d.get("latencies", "[]")),
-            "widths": json.loads(d.get("widths", "[]")),
-            "renders": json.loads(d.get("renders", "[]")),
+            "frames": int(d.get("frames", 0)),
+            "shown": int(d.get("shown", -1)),
+            "full": bool(d.get("full", False)),
+            "camera": d.get("camera"),
+            "latencies": list(d.get("latencies", [])),
+            "widths": list(d.get("widths", [])),
+            "renders": list(d.get("renders", [])),
         }
 
     def canvas_pixels(self) -> np.ndarray:

@@ -27,6 +27,8 @@ def test_a_drag_in_jupyterlab_turns_the_volume_and_shows_the_renderers_frame(tmp
     with Lab(tmp_path) as lab:
         page = Page(lab, "show.ipynb")
         try:
+            # vge's server extension (installed with the package) is on: no Nagle delay.
+            assert "kernel websockets send small messages at once (TCP_NODELAY)" in lab.logs()
             page.run_all()
             page.widget()
             first = page.settle()

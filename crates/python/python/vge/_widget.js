@@ -265,27 +265,38 @@ function render({ model, el: root }) {
         latencies.push(latency);
         if (latencies.length > 200) latencies.shift();
       }
-      root.dataset.frames = String(frames);
-      root.dataset.shown = String(shown);
-      root.dataset.full = info.full ? "1" : "0";
-      root.dataset.camera = JSON.stringify(info.camera);
-      root.dataset.latencies = JSON.stringify(latencies.map((x) => Math.round(x)));
       widths.push(info.width);
       if (widths.length > 200) widths.shift();
-      root.dataset.widths = JSON.stringify(widths);
       const st = sentTime.get(info.request);
       for (const k of sentTime.keys()) if (k <= info.request) sentTime.delete(k);
-      renders.push([Math.round(info.render_ms), Math.round(info.ms), Math.round(info.waited_ms), Math.round(latency ?? -1), st === undefined ? -1 : Math.round(arrived - st), Math.round(performance.now() - arrived)]);
+      renders.push([
+        Math.round(info.render_ms),
+        Math.round(info.ms),
+        Math.round(info.waited_ms),
+        Math.round(latency ?? -1),
+        st === undefined ? -1 : Math.round(arrived - st),
+        Math.round(performance.now() - arrived),
+      ]);
       if (renders.length > 200) renders.shift();
-      root.dataset.renders = JSON.stringify(renders);
-      readout.classList.remove("vge-error");
-      const mega = (info.samples / 1e6).toFixed(1);
-      const lat = latency === null ? "" : ` · ${Math.round(latency)} ms to the screen`;
-      readout.textContent =
+      // For tests and scripts/widget-speed.py: a property, not attributes (changing an
+      // element's attributes every frame restyles the page, which cost frames on two cores).
+      root.vgeState = { frames, shown, full: info.full, camera: info.camera, latencies, widths, renders };
+      root.classList.add("vge-drawn");
+      const text =
         `${info.width}x${info.height}${info.full ? "" : " (moving)"} · ` +
-        `${info.render_ms.toFixed(0)} ms render · ${mega} M samples${lat}`;
+        `${info.render_ms.toFixed(0)} ms render · ${(info.samples / 1e6).toFixed(1)} M samples` +
+        (latency === null ? "" : ` · ${Math.round(latency)} ms to the screen`);
+      showText(text, info.full);
     }
     decoding = false;
+  }
+  // The readout, at most four times a second while moving (each change lays the page out).
+  let textAt = 0;
+  function showText(text, now) {
+    if (!now && performance.now() - textAt < 250) return;
+    textAt = performance.now();
+    readout.classList.remove("vge-error");
+    readout.textContent = text;
   }
   model.on("change:_frame", frame);
   model.on("change:frame_info", () => {

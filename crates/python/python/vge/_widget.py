@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import pathlib
 import threading
 import time
@@ -80,6 +81,11 @@ class Viewer(anywidget.AnyWidget):
 
     #: The time an interactive frame aims for, in milliseconds.
     interactive_ms: float = 45.0
+    #: Worker threads of the frames while the mouse moves: all cores but one, which is left to
+    #: the browser and the Jupyter server (on a small machine they share the kernel's cores;
+    #: measured on two cores: 17.5 frames a second and 206 ms mouse to screen, against 15.4 and
+    #: 224 ms with both cores rendering).
+    interactive_threads: int = max(1, (os.cpu_count() or 2) - 1)
 
     def __init__(self, renderer: Renderer, tf: Union[TransferFunction, str, None], options: Dict[str, Any]) -> None:
         traits = {k: options.pop(k) for k in _TRAITS if k in options}
@@ -246,7 +252,10 @@ class Viewer(anywidget.AnyWidget):
             size = max(32, min(full, int(full * min(1.0, fit)) // 8 * 8))
         t0 = time.perf_counter()
         waited = (t0 - s["since"]) * 1e3 if "since" in s else 0.0
-        frame = self.renderer.render(**self._options(s, size))
+        opts = self._options(s, size)
+        if size < full:
+            opts["threads"] = self.interactive_threads
+        frame = self.renderer.render(**opts)
         png = _vge.encode_png(np.asarray(frame))
         ms = (time.perf_counter() - t0) * 1e3
         px_ms = frame.stats["ms"] / (size * size)
