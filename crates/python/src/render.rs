@@ -6,6 +6,7 @@ use std::sync::mpsc::RecvTimeoutError;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -17,6 +18,14 @@ use crate::image::to_array;
 use crate::options::{Options, background, parse_name};
 use crate::tf::PyTf;
 use crate::volume::PyVolume;
+
+/// What `render` returns: the images, each frame's statistics, and the depth images (none
+/// unless asked for).
+type RenderedPy<'py> = (
+    Vec<Bound<'py, PyAny>>,
+    Bound<'py, PyList>,
+    Vec<Bound<'py, PyAny>>,
+);
 
 /// A volume's renderer (see the Python class `vge.Renderer`).
 #[pyclass(name = "Renderer", module = "vge._vge", frozen)]
@@ -35,6 +44,8 @@ pub struct PyRenderer {
 /// The frames of one call and the statistics of the last.
 struct Rendered {
     images: Vec<Image>,
+    /// Each frame's depth image, when asked for (`Renderer::depth`).
+    depths: Vec<Vec<f32>>,
     /// Each frame's statistics and the grey window a projection frame was shown through.
     frames: Vec<(vge_render::Stats, Option<[f64; 2]>)>,
     /// Milliseconds of all frames.
@@ -89,8 +100,13 @@ impl PyRenderer {
         watch: Watched<'_>,
     ) -> PyResult<Rendered> {
         let w = Watch::default();
-        let total = Watch::bundles(size.0, size.1) * cameras.len();
-        let Watched { progress, pool } = watch;
+        let Watched {
+            progress,
+            pool,
+            depth,
+        } = watch;
+        let passes = if depth.is_some() { 2 } else { 1 };
+        let total = Watch::bundles(size.0, size.1) * cameras.len() * passes;
         py.detach(|| {
             std::thread::scope(|scope| {
                 let (tx, rx) = std::sync::mpsc::channel();
@@ -98,6 +114,7 @@ impl PyRenderer {
                 let worker = scope.spawn(move || {
                     let run = || {
                         let mut images = Vec::with_capacity(cameras.len());
+                        let mut depths = Vec::new();
                         let mut frames = Vec::with_capacity(cameras.len());
                         let mut ms = 0.0;
                         let mut s = s.clone();
@@ -106,12 +123,25 @@ impl PyRenderer {
                                 frames.clear();
                                 break;
                             };
+                            if let Some(t) = depth {
+                                let d = self.renderer.depth(prep, cam, size, &s, t, Some(w));
+                                let Some(d) = d else {
+                                    frames.clear();
+                                    break;
+                                };
+                                depths.push(d);
+                            }
                             ms += f.stats.ms;
                             images.push(f.image);
                             s.window = s.window.keeping(f.window);
                             frames.push((f.stats, f.window));
                         }
-                        (!frames.is_empty()).then_some(Rendered { images, frames, ms })
+                        (!frames.is_empty()).then_some(Rendered {
+                            images,
+                            depths,
+                            frames,
+                            ms,
+                        })
                     };
                     let r = match pool {
                         Some(p) => p.install(run),
@@ -185,10 +215,12 @@ impl PyRenderer {
     }
 }
 
-/// What watches a call's frames: the progress callback and the pool they run on.
+/// What watches a call's frames: the progress callback and the pool they run on; and the
+/// depth images' threshold, when they are asked for.
 struct Watched<'a> {
     progress: Option<Py<PyAny>>,
     pool: Option<&'a rayon::ThreadPool>,
+    depth: Option<f32>,
 }
 
 #[pymethods]
@@ -246,7 +278,7 @@ impl PyRenderer {
         ert=vge_render::DEFAULT_ERT, refine_tolerance=vge_render::DEFAULT_REFINE_TOLERANCE,
         epsilon=vge_render::DEFAULT_EPSILON, reference=false, jitter=None, shading=true,
         light=None, ambient=None, diffuse=None, specular=None, shininess=None, background=None, crop=None, simd="auto".to_string(), float=false,
-        threads=None, progress=None
+        threads=None, progress=None, depth=None
     ))]
     #[allow(clippy::too_many_arguments)] // Python's keyword arguments, one per option.
     fn render<'py>(
@@ -289,7 +321,14 @@ impl PyRenderer {
         float: bool,
         threads: Option<usize>,
         progress: Option<Py<PyAny>>,
-    ) -> PyResult<(Vec<Bound<'py, PyAny>>, Bound<'py, PyList>)> {
+        depth: Option<f32>,
+    ) -> PyResult<RenderedPy<'py>> {
+        if depth.is_some_and(|t| !(t > 0.0 && t <= 1.0)) {
+            return Err(value_error(format!(
+                "depth is the opacity at which a ray's depth is taken, in (0, 1], not {}",
+                depth.unwrap_or_default()
+            )));
+        }
         if frames == 0 {
             return Err(value_error("frames must be at least 1"));
         }
@@ -340,12 +379,22 @@ impl PyRenderer {
         let watched = Watched {
             progress,
             pool: pool.as_deref(),
+            depth,
         };
         let r = self.frames(py, &prep, &cameras, (o.width, o.height), &settings, watched)?;
         let images = r
             .images
             .iter()
             .map(|im| to_array(py, im, float))
+            .collect::<PyResult<Vec<_>>>()?;
+        let depths = r
+            .depths
+            .into_iter()
+            .map(|d| {
+                Ok(PyArray1::from_vec(py, d)
+                    .reshape([o.height, o.width])?
+                    .into_any())
+            })
             .collect::<PyResult<Vec<_>>>()?;
         let stats = PyList::empty(py);
         for (s, window) in &r.frames {
@@ -379,7 +428,7 @@ impl PyRenderer {
             d.set_item("encode_ms", prep.encode_ms)?;
             stats.append(d)?;
         }
-        Ok((images, stats))
+        Ok((images, stats, depths))
     }
 
     /// Voxels along x, y, z.

@@ -157,3 +157,28 @@ def test_frames_save_as_npy_pfm_and_tiff(tmp_path: pathlib.Path) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         f.save(tmp_path / "again.png")
+
+
+def test_a_depth_image_gives_each_pixels_first_hit() -> None:
+    z, y, x = np.ogrid[0:64, 0:64, 0:64]
+    def ball(cy: float) -> vge.Volume:
+        a = (((x - 31.5) ** 2 + (y - cy) ** 2 + (z - 31.5) ** 2) <= 144) * 200
+        return vge.Volume(a.astype(np.uint8))
+    tf = vge.TransferFunction([(100, 0), (101, 1)])
+    far = vge.Renderer(ball(31.5), tf).render(size=33, azimuth=0, elevation=0, depth=True)
+    near = vge.Renderer(ball(21.5), tf).render(size=33, azimuth=0, elevation=0, depth=True)
+    assert far.depth is not None and near.depth is not None
+    assert far.depth.shape == (33, 33) and far.depth.dtype == np.float32
+    # The camera looks along +y: the ball 10 voxels lower in y is 10 world units nearer.
+    assert abs(far.depth[16, 16] - near.depth[16, 16] - 10) <= 1
+    # Where the picture is black no ray hit: NaN, and only there.
+    hit = far[:, :, :3].sum(axis=2) > 0
+    assert np.array_equal(np.isfinite(far.depth), hit)
+    # The picture is the same with or without its depth; a slice has none.
+    plain = vge.Renderer(ball(31.5), tf).render(size=33, azimuth=0, elevation=0)
+    assert plain.depth is None and np.array_equal(plain, far)
+    part = far[4:8]
+    assert isinstance(part, vge.Frame) and part.depth is None
+    for bad in (0, 1.5, -0.1, "near"):
+        with pytest.raises(ValueError, match="depth is True, False or the opacity"):
+            vge.render(ball(31.5), tf, size=8, depth=bad)

@@ -35,6 +35,7 @@ mod brick;
 mod camera;
 mod classify;
 mod composite;
+mod depth;
 mod grid;
 mod image;
 mod metrics;

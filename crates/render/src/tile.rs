@@ -9,6 +9,7 @@ use crate::blend::{Iso, Projection};
 use crate::camera::RayGen;
 use crate::classify::Classifier;
 use crate::composite::{Accum, Adaptive, Composite, PreIntegrated, Reference, over_background};
+use crate::depth::FirstHit;
 use crate::grid::{Layout, Word};
 use crate::packet::{Lane, PacketFrame};
 use crate::prepare::Prepared;
@@ -106,16 +107,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
     ) -> Tile {
         let (x1, y1) = ((x0 + BUNDLE).min(width), (y0 + BUNDLE).min(height));
         let s = self.s;
-        let offset = |x, y| s.jitter.map_or(0.0, |seed| jitter(seed, x, y) * s.step);
-        let mut b = BundleRays::new(
-            &self.rays,
-            &self.space,
-            self.shade,
-            (x0, x1),
-            (y0, y1),
-            s.sample_step(),
-            offset,
-        );
+        let mut b = self.bundle_rays((x0, x1), (y0, y1));
         b.ert.fill(s.termination());
         if let Some((front, w)) = self.front
             && s.mode == Mode::Composite
@@ -135,6 +127,60 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         } else {
             self.pixels::<REC, false>(&b, &mut tile);
         }
+        tile
+    }
+
+    /// The rays of the bundle of pixels `xs` x `ys` (half-open), with the frame's jitter.
+    #[inline(always)]
+    fn bundle_rays(&self, xs: (usize, usize), ys: (usize, usize)) -> BundleRays {
+        let s = self.s;
+        let offset = |x, y| s.jitter.map_or(0.0, |seed| jitter(seed, x, y) * s.step);
+        BundleRays::new(
+            &self.rays,
+            &self.space,
+            self.shade,
+            xs,
+            ys,
+            s.sample_step(),
+            offset,
+        )
+    }
+
+    /// The depths of the tile whose top-left pixel is `(x0, y0)` (see [`crate::depth`]): each
+    /// ray's distance at which its opacity reaches `threshold`, NaN where it never does, in the
+    /// first channel of the tile's pixels.
+    pub fn depth_tile(
+        &self,
+        (x0, y0): (usize, usize),
+        (width, height): (usize, usize),
+        threshold: f32,
+    ) -> Tile {
+        let b = self.bundle_rays(
+            (x0, (x0 + BUNDLE).min(width)),
+            (y0, (y0 + BUNDLE).min(height)),
+        );
+        let mut tile = Tile {
+            hit: b.hits(),
+            px: Vec::with_capacity(b.n),
+            ..Tile::default()
+        };
+        let rays: Vec<(IndexRay, [f64; 3])> = (0..b.n).map(|i| b.ray(i)).collect();
+        let make = |_, r: &IndexRay, d| FirstHit {
+            cls: Classifier {
+                lut: &self.prep.lut,
+                shade: self.shade,
+                ray: self.shade.ray(d),
+                // Opacity only: the colour is not wanted.
+                shading: false,
+                gradient_opacity: self.prep.lut.has_gradient_opacity(),
+                step: r.step,
+            },
+            threshold,
+            a: 0.0,
+            t: None,
+        };
+        let finish = |v: &FirstHit<'_>, _| [v.t.unwrap_or(f32::NAN), 0.0, 0.0, 0.0];
+        self.bundle::<_, false>(&rays, self.leaping, make, finish, &mut tile);
         tile
     }
 

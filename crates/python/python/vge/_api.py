@@ -497,14 +497,19 @@ class Frame(np.ndarray):
     RGB with alpha 1) that also carries its ``stats`` and shows itself in Jupyter."""
 
     stats: "dict[str, Any]"
+    #: With ``render(depth=True)``: the (H, W) float32 depth image (see `Renderer.render`).
+    depth: Optional[np.ndarray]
 
     def __new__(cls, array: np.ndarray, stats: "dict[str, Any]") -> "Frame":
         obj = np.asarray(array).view(cls)
         obj.stats = stats
+        obj.depth = None
         return obj
 
     def __array_finalize__(self, obj: Any) -> None:
         self.stats = getattr(obj, "stats", {})
+        # A slice or a copy of a frame is not the picture the depth image is of.
+        self.depth = None
 
     def _repr_png_(self) -> Optional[bytes]:
         # A slice or a reduction of a frame is still a Frame: only an image shows as one.
@@ -576,6 +581,16 @@ class Turntable(list):  # type: ignore[type-arg]
         d = self.delay_ms if delay_ms is None else delay_ms
         _vge.save_image(os.fspath(path), [_as_u8(np.asarray(f)) for f in self], d)
 
+
+
+def _depth(d: Any) -> Optional[float]:
+    if d is None or d is False:
+        return None
+    if d is True:
+        return 0.5
+    if isinstance(d, (int, float, np.floating, np.integer)) and 0 < float(d) <= 1:
+        return float(d)
+    raise ValueError(f"depth is True, False or the opacity at which a ray's depth is taken, in (0, 1], not {d!r}")
 
 
 def _threads(n: Any) -> Optional[int]:
@@ -667,15 +682,18 @@ class Renderer:
         if jitter is not None and (not isinstance(jitter, (int, np.integer)) or isinstance(jitter, bool) or not 0 <= jitter < 1 << 64):
             raise ValueError(f"jitter is None or a seed, a whole number 0 .. 2**64 - 1, not {jitter!r}")
         kw["threads"] = _threads(kw.get("threads"))
+        kw["depth"] = _depth(kw.get("depth"))
         tell, done = _progress(kw.pop("progress", None), n)
         try:
-            images, stats = self._native.render(
+            images, stats, depths = self._native.render(
                 t._native, width=w, height=h, frames=n, background=background, float=dtype == "float32", progress=tell, **kw
             )
         finally:
             done()
         # Each frame its own statistics; the renderer's are the last frame's.
         frames = [Frame(a, dict(st)) for a, st in zip(images, stats)]
+        for f, d in zip(frames, depths):
+            f.depth = d
         self.stats = dict(stats[-1])
         self._last = frames
         return frames
@@ -710,7 +728,12 @@ class Renderer:
         ``specular``, ``shininess``, ``background`` ("black",
         "white" or (R, G, B) in 0..255), ``crop=((x0, y0, z0), (x1, y1, z1))`` in voxels, and
         ``simd`` ("auto", "avx512", "avx2", "scalar"). ``tf`` overrides the renderer's TF for
-        this frame. ``threads`` sets the worker threads of this frame. ``progress=True`` shows a
+        this frame. ``depth=True`` also gives the frame's depth image as ``frame.depth``: an
+        (H, W) float32 array of each pixel's distance along its ray, in world units from the
+        camera's eye (from the plane through it, for a parallel projection), at which the
+        opacity composited front to back first reaches one half (``depth=0.05``, say, takes
+        the first faint material instead), to within one step; NaN where no ray reaches it.
+        ``threads`` sets the worker threads of this frame. ``progress=True`` shows a
         progress bar (tqdm's, in a notebook too, where tqdm is installed; else a line on
         stderr); a callable is called with (done, total) bundles of 8x8 rays as they finish.
         The frame's statistics are in ``.stats`` (as ``vge render --json``)."""

@@ -27,6 +27,7 @@ use crate::walk::{Counts, Medium, RaySpace, Seams};
 use crate::work::{Output, PacketWork, Stats, Tile};
 
 mod brick_frame;
+mod depth;
 mod encode;
 mod maps;
 
