@@ -182,3 +182,31 @@ def test_a_depth_image_gives_each_pixels_first_hit() -> None:
     for bad in (0, 1.5, -0.1, "near"):
         with pytest.raises(ValueError, match="depth is True, False or the opacity"):
             vge.render(ball(31.5), tf, size=8, depth=bad)
+
+
+def test_progress_true_drives_a_tqdm_bar_where_tqdm_is_installed(monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+    import types
+
+    bars: List[Any] = []
+
+    class Bar:  # tqdm's API as vge uses it: total, n, update(), close()
+        def __init__(self, total: int, desc: str, unit: str, leave: bool) -> None:
+            self.total, self.n, self.desc, self.closed = total, 0, desc, False
+            bars.append(self)
+
+        def update(self, k: int) -> None:
+            assert k >= 0
+            self.n += k
+
+        def close(self) -> None:
+            self.closed = True
+
+    auto = types.ModuleType("tqdm.auto")
+    auto.tqdm = Bar  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "tqdm", types.ModuleType("tqdm"))
+    monkeypatch.setitem(sys.modules, "tqdm.auto", auto)
+    vge.Renderer(vge.read(ENGINE)).turntable(3, size=64, progress=True)
+    (bar,) = bars
+    assert bar.desc == "rendering 3 frames" and bar.closed
+    assert bar.total == bar.n == 3 * 8 * 8
