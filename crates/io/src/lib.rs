@@ -25,6 +25,7 @@ mod detect;
 mod dicom;
 mod error;
 mod header;
+mod labels;
 mod memory;
 mod metaimage;
 mod nifti;
@@ -41,6 +42,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 pub use error::{Error, ErrorKind, Location, Result};
+pub use labels::{Label, LabelFormat, LabelTable, MAX_LABEL};
 pub use memory::available_memory;
 pub use stream::NrrdStream;
 pub use write::{Existing, SaveFormat, save};
