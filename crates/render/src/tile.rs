@@ -130,6 +130,19 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         tile
     }
 
+    /// The classifier of ray `r` of view direction `d`, shading or not.
+    #[inline(always)]
+    fn classifier(&self, r: &IndexRay, d: [f64; 3], shading: bool) -> Classifier<'_> {
+        Classifier {
+            lut: &self.prep.lut,
+            shade: self.shade,
+            ray: self.shade.ray(d),
+            shading,
+            gradient_opacity: self.prep.lut.has_gradient_opacity(),
+            step: r.step,
+        }
+    }
+
     /// The rays of the bundle of pixels `xs` x `ys` (half-open), with the frame's jitter.
     #[inline(always)]
     fn bundle_rays(&self, xs: (usize, usize), ys: (usize, usize)) -> BundleRays {
@@ -166,15 +179,8 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         };
         let rays: Vec<(IndexRay, [f64; 3])> = (0..b.n).map(|i| b.ray(i)).collect();
         let make = |_, r: &IndexRay, d| FirstHit {
-            cls: Classifier {
-                lut: &self.prep.lut,
-                shade: self.shade,
-                ray: self.shade.ray(d),
-                // Opacity only: the colour is not wanted.
-                shading: false,
-                gradient_opacity: self.prep.lut.has_gradient_opacity(),
-                step: r.step,
-            },
+            // Opacity only: the colour is not wanted.
+            cls: self.classifier(r, d, false),
             threshold,
             a: 0.0,
             t: None,
@@ -251,14 +257,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
         let rays = &rays[..];
         // Each ray's termination opacity and transmittance in front (`BundleRays::behind`).
         let (ert, t_in) = (&b.ert, &b.t_in);
-        let cls = |r: &IndexRay, d: [f64; 3]| Classifier {
-            lut: &self.prep.lut,
-            shade: self.shade,
-            ray: self.shade.ray(d),
-            shading: self.s.shading.is_some(),
-            gradient_opacity: self.prep.lut.has_gradient_opacity(),
-            step: r.step,
-        };
+        let cls = |r: &IndexRay, d: [f64; 3]| self.classifier(r, d, self.s.shading.is_some());
         let (s, walk) = (self.s, self.leaping);
         match s.visitor() {
             VisitorKind::Reference => self.bundle::<_, REC>(

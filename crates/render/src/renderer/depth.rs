@@ -1,19 +1,13 @@
 //! [`Renderer::depth`]: a frame's depth image (see `crate::depth`).
 
-use std::sync::atomic::Ordering;
-
-use rayon::prelude::*;
-
-use super::{Renderer, Watch, with_grid};
+use super::{Renderer, Watch, pixel_index, tiles_of, with_grid};
 use crate::camera::Camera;
 use crate::grid::{Layout, SampleGrid, Word};
 use crate::prepare::Prepared;
-use crate::rays::BUNDLE;
 use crate::settings::Settings;
 use crate::shade::ShadeFrame;
 use crate::tile::Ctx;
 use crate::walk::Medium;
-use crate::work::Tile;
 
 impl Renderer {
     /// The depth image of the frame [`Renderer::render`] draws with the same arguments: per
@@ -67,27 +61,13 @@ impl Renderer {
             domain: self.domain,
             front: None,
         };
-        let (tx, ty) = (width.div_ceil(BUNDLE), height.div_ceil(BUNDLE));
-        let stopped = || watch.is_some_and(|w| w.stop.load(Ordering::Relaxed));
-        let tiles: Vec<Tile> = (0..tx * ty)
-            .into_par_iter()
-            .map(|i| {
-                (!stopped()).then(|| {
-                    let at = ((i % tx) * BUNDLE, (i / tx) * BUNDLE);
-                    let tile = ctx.depth_tile(at, (width, height), threshold);
-                    if let Some(w) = watch {
-                        w.bundles_done.fetch_add(1, Ordering::Relaxed);
-                    }
-                    tile
-                })
-            })
-            .collect::<Option<_>>()?;
+        let tiles = tiles_of((width, height), watch, |x0, y0| {
+            ctx.depth_tile((x0, y0), (width, height), threshold)
+        })?;
         let mut depth = vec![f32::NAN; width * height];
         for (i, tile) in tiles.into_iter().enumerate() {
-            let (x0, y0) = ((i % tx) * BUNDLE, (i / tx) * BUNDLE);
-            let w = BUNDLE.min(width - x0);
             for (j, p) in tile.px.into_iter().enumerate() {
-                depth[(y0 + j / w) * width + x0 + j % w] = p[0];
+                depth[pixel_index(i, j, width)] = p[0];
             }
         }
         Some(depth)

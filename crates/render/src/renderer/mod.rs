@@ -516,30 +516,16 @@ impl Renderer {
             domain: self.domain,
             front: run.front.map(|f| (f, width)),
         };
-        const T: usize = BUNDLE;
-        let (tx, ty) = (width.div_ceil(T), height.div_ceil(T));
-        let stopped = || run.watch.is_some_and(|w| w.stop.load(Ordering::Relaxed));
-        let tiles: Vec<Tile> = (0..tx * ty)
-            .into_par_iter()
-            .map(|i| {
-                (!stopped()).then(|| {
-                    let tile = ctx.tile::<REC>((i % tx) * T, (i / tx) * T, width, height);
-                    if let Some(w) = run.watch {
-                        w.bundles_done.fetch_add(1, Ordering::Relaxed);
-                    }
-                    tile
-                })
-            })
-            .collect::<Option<_>>()?;
+        let tiles = tiles_of((width, height), run.watch, |x0, y0| {
+            ctx.tile::<REC>(x0, y0, width, height)
+        })?;
         let mut image = vec![[0.0f32; 4]; width * height];
         let mut counts = Counts::default();
         let mut hit = 0;
         let mut packets = PacketWork::default();
         for (i, tile) in tiles.into_iter().enumerate() {
-            let (x0, y0) = ((i % tx) * T, (i / tx) * T);
-            let w = T.min(width - x0);
             for (j, p) in tile.px.into_iter().enumerate() {
-                image[(y0 + j / w) * width + x0 + j % w] = p;
+                image[pixel_index(i, j, width)] = p;
             }
             counts += tile.counts;
             hit += tile.hit;
@@ -551,6 +537,39 @@ impl Renderer {
         }
         Some((image, counts, hit, packets))
     }
+}
+
+/// The tiles of a `width` x `height` frame, `BUNDLE` pixels a side, row by row, each made by
+/// `make(x0, y0)` of its top-left pixel, in parallel; `None` once `watch` says stop (read
+/// before each tile), and each tile made counted in its `bundles_done`.
+fn tiles_of(
+    (width, height): (usize, usize),
+    watch: Option<&Watch>,
+    make: impl Fn(usize, usize) -> Tile + Sync,
+) -> Option<Vec<Tile>> {
+    let (tx, ty) = (width.div_ceil(BUNDLE), height.div_ceil(BUNDLE));
+    let stopped = || watch.is_some_and(|w| w.stop.load(Ordering::Relaxed));
+    (0..tx * ty)
+        .into_par_iter()
+        .map(|i| {
+            (!stopped()).then(|| {
+                let tile = make((i % tx) * BUNDLE, (i / tx) * BUNDLE);
+                if let Some(w) = watch {
+                    w.bundles_done.fetch_add(1, Ordering::Relaxed);
+                }
+                tile
+            })
+        })
+        .collect()
+}
+
+/// Where pixel `j` of tile `i` (of [`tiles_of`], its pixels row by row) lies in a frame
+/// `width` wide, row by row.
+fn pixel_index(i: usize, j: usize, width: usize) -> usize {
+    let tx = width.div_ceil(BUNDLE);
+    let (x0, y0) = ((i % tx) * BUNDLE, (i / tx) * BUNDLE);
+    let w = BUNDLE.min(width - x0);
+    (y0 + j / w) * width + x0 + j % w
 }
 
 /// A frame seen from another thread: the flag that stops it and the bundles of rays done.
