@@ -137,8 +137,7 @@ fn label_value(field: &str) -> Result<u32, String> {
 }
 
 /// A number in `lo..=hi` named `what`.
-fn number(field: Option<&str>, what: &str, lo: f64, hi: f64) -> Result<f64, String> {
-    let f = field.ok_or_else(|| format!("{what} is missing"))?;
+fn number(f: &str, what: &str, lo: f64, hi: f64) -> Result<f64, String> {
     let v: f64 = f
         .parse()
         .map_err(|_| format!("{what} '{f}' is not a number"))?;
@@ -167,11 +166,11 @@ fn itk_row(row: &str) -> Result<(u32, Label), String> {
     }
     let value = label_value(f[0])?;
     let rgb = [
-        number(Some(f[1]), "red", 0.0, 255.0)?,
-        number(Some(f[2]), "green", 0.0, 255.0)?,
-        number(Some(f[3]), "blue", 0.0, 255.0)?,
+        number(f[1], "red", 0.0, 255.0)?,
+        number(f[2], "green", 0.0, 255.0)?,
+        number(f[3], "blue", 0.0, 255.0)?,
     ];
-    let opacity = number(Some(f[4]), "opacity (A)", 0.0, 1.0)?;
+    let opacity = number(f[4], "opacity (A)", 0.0, 1.0)?;
     let visible = match f[5] {
         "0" => false,
         "1" => true,
@@ -200,7 +199,7 @@ fn slicer_row(row: &str) -> Result<(u32, Label), String> {
         return Err(format!("{} fields: {FORM}", f.len()));
     }
     let value = label_value(f[0])?;
-    let c = |i: usize, what: &str| number(Some(f[i]), what, 0.0, 255.0).map(|v| (v / 255.0) as f32);
+    let c = |i: usize, what: &str| number(f[i], what, 0.0, 255.0).map(|v| (v / 255.0) as f32);
     let opacity = c(5, "alpha")?;
     Ok((
         value,

@@ -39,27 +39,26 @@ fn image_of(a: &Bound<'_, PyAny>) -> PyResult<Image> {
             _ => Err(value_error(format!("{WHAT}, not shape {dims:?}"))),
         }
     };
-    if let Ok(a) = a.cast::<numpy::PyArray3<u8>>() {
+    /// The image of a typed array, each channel through `linear`.
+    fn of<T: numpy::Element + Copy>(
+        a: &Bound<'_, numpy::PyArray3<T>>,
+        (h, w): (usize, usize),
+        linear: impl Fn(T) -> f32,
+    ) -> Image {
         let ro = a.readonly();
         let v = ro.as_array();
-        let (h, w) = shape(a.shape())?;
         let mut im = Image::new(w, h, [0.0; 3]);
         for (i, p) in im.rgb.iter_mut().enumerate() {
             let (y, x) = (i / w, i % w);
-            *p = [0, 1, 2].map(|k| f32::from(v[[y, x, k]]) / 255.0);
+            *p = [0, 1, 2].map(|k| linear(v[[y, x, k]]));
         }
-        return Ok(im);
+        im
+    }
+    if let Ok(a) = a.cast::<numpy::PyArray3<u8>>() {
+        return Ok(of(a, shape(a.shape())?, |c| f32::from(c) / 255.0));
     }
     if let Ok(a) = a.cast::<numpy::PyArray3<f32>>() {
-        let ro = a.readonly();
-        let v = ro.as_array();
-        let (h, w) = shape(a.shape())?;
-        let mut im = Image::new(w, h, [0.0; 3]);
-        for (i, p) in im.rgb.iter_mut().enumerate() {
-            let (y, x) = (i / w, i % w);
-            *p = [0, 1, 2].map(|k| v[[y, x, k]]);
-        }
-        return Ok(im);
+        return Ok(of(a, shape(a.shape())?, |c| c));
     }
     Err(value_error(WHAT))
 }
@@ -79,8 +78,13 @@ fn check_target(path: &Path) -> PyResult<()> {
             path.display()
         )));
     }
-    let tiff_ok =
-        || std::fs::read(path).is_ok_and(|b| b.starts_with(b"II*\0") || b.starts_with(b"MM\0*"));
+    // A TIFF is told by its first four bytes (the file is not read further).
+    let tiff_ok = || {
+        let mut head = [0u8; 4];
+        std::fs::File::open(path)
+            .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut head))
+            .is_ok_and(|()| head == *b"II*\0" || head == *b"MM\0*")
+    };
     if !vge_render::may_replace(path) && !tiff_ok() {
         return Err(pyo3::exceptions::PyFileExistsError::new_err(format!(
             "{}: exists and is not a PNG, PFM or TIFF image; vge will not overwrite it",
@@ -172,14 +176,10 @@ pub fn encode_png<'py>(py: Python<'py>, image: Bound<'py, PyAny>) -> PyResult<Bo
             "an image is an (H, W, 3) or (H, W, 4) uint8 array, not shape ({h}, {w}, {c})"
         )));
     }
-    let rgb: Vec<u8> = v
-        .outer_iter()
-        .flat_map(|row| {
-            row.outer_iter()
-                .flat_map(|p| [p[0], p[1], p[2]])
-                .collect::<Vec<_>>()
-        })
-        .collect();
+    let mut rgb = Vec::with_capacity(h * w * 3);
+    for p in v.rows() {
+        rgb.extend_from_slice(&[p[0], p[1], p[2]]);
+    }
     let bytes = py.detach(|| -> Result<Vec<u8>, png::EncodingError> {
         let mut buf = Vec::with_capacity(rgb.len() / 2);
         {

@@ -501,9 +501,8 @@ class Frame(np.ndarray):
     depth: Optional[np.ndarray]
 
     def __new__(cls, array: np.ndarray, stats: "dict[str, Any]") -> "Frame":
-        obj = np.asarray(array).view(cls)
+        obj = np.asarray(array).view(cls)  # __array_finalize__ sets depth to None
         obj.stats = stats
-        obj.depth = None
         return obj
 
     def __array_finalize__(self, obj: Any) -> None:
