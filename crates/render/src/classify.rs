@@ -6,7 +6,9 @@
 
 use vge_transfer::Lut;
 
+use crate::labels::LabelSampler;
 use crate::shade::{ShadeFrame, ShadeRay};
+use crate::walk::IndexRay;
 
 /// What a sample is, optically, over one step.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -31,13 +33,28 @@ pub(crate) struct Classifier<'a> {
     pub gradient_opacity: bool,
     /// The step, world units (the opacity of `alpha` is over this distance).
     pub step: f32,
+    /// The frame's labels and the ray in the scan's index space (where a sample at `t` lies).
+    pub labels: Option<(LabelSampler<'a>, IndexRay)>,
 }
 
 impl Classifier<'_> {
-    /// The sample `s` (value, gradient per voxel step) through the table, with gradient opacity
-    /// and shading.
+    /// The sample `s` (value, gradient per voxel step) at distance `t` along the ray through
+    /// the table, with gradient opacity and shading, and the labels there (labels/optics.rs).
     #[inline(always)]
-    pub fn classify(&self, s: [f32; 4]) -> Classified {
+    pub fn classify(&self, s: [f32; 4], t: f32) -> Classified {
+        let c = self.classify_scan(s);
+        match &self.labels {
+            None => c,
+            Some((labels, ray)) => {
+                let light = self.shading.then_some((self.shade, &self.ray));
+                labels.merge(ray.position(t), c, light)
+            }
+        }
+    }
+
+    /// The scan's part of [`Classifier::classify`]: the sample through the table.
+    #[inline(always)]
+    fn classify_scan(&self, s: [f32; 4]) -> Classified {
         let bin = self.lut.domain.bin(s[0]);
         let e = self.lut.rgba[bin];
         let mut c = Classified {

@@ -113,8 +113,8 @@ impl<const LOG: bool> Visitor for Composite<'_, LOG> {
     }
 
     #[inline(always)]
-    fn sample(&mut self, _k: u32, _t: f32, s: [f32; 4]) -> bool {
-        let c = self.cls.classify(s);
+    fn sample(&mut self, _k: u32, t: f32, s: [f32; 4]) -> bool {
+        let c = self.cls.classify(s, t);
         if c.transparent {
             return true;
         }
@@ -177,10 +177,10 @@ impl<const LOG: bool> Visitor for Adaptive<'_, LOG> {
     }
 
     #[inline(always)]
-    fn sample_step(&mut self, k: u32, _t: f32, s: [f32; 4], next: u32) -> bool {
+    fn sample_step(&mut self, k: u32, t: f32, s: [f32; 4], next: u32) -> bool {
         let Classified {
             alpha, sigma, rgb, ..
-        } = self.cls.classify(s);
+        } = self.cls.classify(s, t);
         if !self.close(k, sigma, rgb) {
             return false;
         }
@@ -365,6 +365,7 @@ mod tests {
                 shading: false,
                 gradient_opacity: false,
                 step: 1.0,
+                labels: None,
             },
             prev: None,
             acc: Accum::new(f32::INFINITY),

@@ -21,7 +21,7 @@ pub(crate) struct FirstHit<'a> {
 impl Visitor for FirstHit<'_> {
     #[inline(always)]
     fn sample(&mut self, _k: u32, t: f32, s: [f32; 4]) -> bool {
-        let c = self.cls.classify(s);
+        let c = self.cls.classify(s, t);
         if c.transparent {
             return true;
         }

@@ -38,6 +38,7 @@ mod composite;
 mod depth;
 mod grid;
 mod image;
+mod labels;
 mod metrics;
 mod options;
 mod packet;
@@ -65,6 +66,9 @@ pub use composite::{composite_segment, over_background};
 pub use image::{
     DEFAULT_MAX_PIXELS, Image, ImageError, check_pixel_budget, may_replace, to_u8, write_apng,
     write_file,
+};
+pub use labels::{
+    LabelError, LabelLook, LabelMap, LabelStyle, MAX_LABEL_VALUE, MAX_LABELS, palette,
 };
 pub use metrics::{Metrics, SizeMismatch, compare, heatmap, ssim};
 pub use options::{AccelAlone, FrameOptions, ShadingOptions};

@@ -7,6 +7,7 @@
 use vge_accel::DistanceMap;
 use vge_transfer::{Lut, TransferFunction};
 
+use crate::labels::LabelOptics;
 use crate::potential::Potential;
 use crate::settings::{Accel, Mode, Settings};
 use crate::walk::LeapMap;
@@ -28,6 +29,8 @@ pub struct Prepared {
     pub(crate) cell_codes: Option<Vec<u8>>,
     /// Refinement: each cell's potential (potential.rs), in the grid's cell order.
     pub(crate) potential: Option<Potential>,
+    /// The labels' optics, when the renderer has labels and the mode composites.
+    pub(crate) labels: Option<LabelOptics>,
     /// Milliseconds to encode the step map.
     pub encode_ms: f64,
     /// Milliseconds to build the emptiness mask.

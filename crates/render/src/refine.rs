@@ -117,12 +117,13 @@ impl<W: Word, L: Layout> Refined<'_, W, L> {
     /// The optics at lattice coordinate `kf` (fractional), sampled.
     #[inline(always)]
     fn at(&mut self, kf: f32) -> End {
-        let p = self.ray.position(self.ray.t_at(kf));
+        let t = self.ray.t_at(kf);
+        let p = self.ray.position(t);
         self.extra += 1;
         let s = self.grid.sample(p);
         End {
             slope: self.slope(s),
-            ..End::of(&self.cls.classify(s))
+            ..End::of(&self.cls.classify(s, t))
         }
     }
 
@@ -218,14 +219,14 @@ impl<W: Word, L: Layout> Visitor for Refined<'_, W, L> {
 
     /// The walk located the sample's cell already: its potential is read there.
     #[inline(always)]
-    fn sample_in(&mut self, k: u32, _t: f32, s: [f32; 4], next: u32, cell: usize) -> bool {
+    fn sample_in(&mut self, k: u32, t: f32, s: [f32; 4], next: u32, cell: usize) -> bool {
         // A lattice point in an empty cell (potential 0) is what a leap makes it: an end with
         // nothing, its slope included, so that leaping never changes a pixel.
         let pot = self.potential_of(cell);
         let e = End {
             pot,
             slope: if pot > 0.0 { self.slope(s) } else { 0.0 },
-            ..End::of(&self.cls.classify(s))
+            ..End::of(&self.cls.classify(s, t))
         };
         if self.open.is_some() {
             self.close(e);

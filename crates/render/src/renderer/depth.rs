@@ -56,6 +56,7 @@ impl Renderer {
             space: self.ray_space(s),
             shade: &shade,
             packets: None,
+            labels: self.label_sampler(prep),
             parts: false,
             s,
             domain: self.domain,

@@ -7,6 +7,7 @@ use vge_accel::DistanceMap;
 use vge_transfer::{Lut, TransferFunction};
 
 use super::Renderer;
+use crate::labels::LabelOptics;
 use crate::potential::{Peaks, Potential};
 use crate::prepare::Prepared;
 use crate::settings::{Mode, Settings, VisitorKind};
@@ -69,6 +70,20 @@ impl Renderer {
         }
         // The potential map is in the grid's cell order.
         let potential = potential.map(|c| Potential::new(c, tf, s.step));
+        let labels = self.label_optics(tf, s);
+        // A cell where a visible label may show is not empty, whatever the TF says.
+        let mask = match (mask, &labels) {
+            (Some(mut m), Some(l)) if s.mode == Mode::Composite && !l.none_visible() => {
+                let map = self.labels.as_ref().expect("optics come from a map");
+                for (m, v) in m.iter_mut().zip(l.visible_cells(map)) {
+                    if v {
+                        *m = 0;
+                    }
+                }
+                Some(m)
+            }
+            (m, _) => m,
+        };
         let mask_ms = t0.elapsed().as_secs_f64() * 1e3;
         let t1 = Instant::now();
         let blocks = mask
@@ -103,6 +118,7 @@ impl Renderer {
             codes,
             cell_codes,
             potential,
+            labels,
             encode_ms,
             mask_ms,
             distance_ms,
@@ -120,6 +136,9 @@ impl Renderer {
     /// other).
     pub fn restep(&self, p: &Prepared, tf: &TransferFunction, s: &Settings) -> Option<Prepared> {
         if p.tf != *tf || p.mode != s.mode || s.adaptive() || p.codes.is_some() {
+            return None;
+        }
+        if p.labels.as_ref().map(|l| &l.style) != self.label_optics_style(s) {
             return None;
         }
         if p.cells.is_some() != (s.leaps() && matches!(s.mode, Mode::Composite | Mode::Iso(_)))
@@ -143,6 +162,7 @@ impl Renderer {
                 .as_ref()
                 .filter(|_| refines(s))
                 .map(|m| m.restep(tf, s.step)),
+            labels: self.label_optics(tf, s),
             encode_ms: 0.0,
             mask_ms: 0.0,
             distance_ms: 0.0,
@@ -160,5 +180,26 @@ impl Renderer {
             && p.step == s.step
             && (p.cells.is_some() == leap || !matches!(s.mode, Mode::Composite | Mode::Iso(_)))
             && p.potential.is_some() == refines(s)
+            && p.labels.as_ref().map(|l| &l.style) == self.label_optics_style(s)
+    }
+
+    /// The labels' optics for `tf` and settings `s`: when the renderer has labels and the mode
+    /// composites.
+    fn label_optics(&self, tf: &TransferFunction, s: &Settings) -> Option<LabelOptics> {
+        self.label_optics_style(s)?;
+        let map = self.labels.as_ref()?;
+        let width = (self.range.1 - self.range.0).abs().max(1e-12) as f32;
+        Some(LabelOptics::new(
+            map,
+            &self.label_style,
+            s.step as f32,
+            tf.unit_distance as f32,
+            width,
+        ))
+    }
+
+    /// The label style a frame of settings `s` is prepared with (`None`: no labels).
+    fn label_optics_style(&self, s: &Settings) -> Option<&crate::labels::LabelStyle> {
+        (self.labels.is_some() && s.mode == Mode::Composite).then_some(&self.label_style)
     }
 }

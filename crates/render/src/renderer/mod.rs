@@ -15,6 +15,7 @@ use crate::brick::Brick;
 use crate::camera::Camera;
 use crate::grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
 use crate::image::Image;
+use crate::labels::{LabelError, LabelMap, LabelSampler, LabelStyle};
 use crate::packet::PacketFrame;
 use crate::part::Part;
 use crate::prepare::Prepared;
@@ -84,6 +85,10 @@ pub struct Renderer {
     voxels: u64,
     /// When the grid is a brick of a larger volume: where it lies (`geometry` is the whole's).
     brick: Option<Brick>,
+    /// A segmentation on the grid, rendered with the scan in the same rays.
+    pub(crate) labels: Option<LabelMap>,
+    /// How its labels look.
+    pub(crate) label_style: LabelStyle,
 }
 
 /// A brick's frame: each pixel's part (row by row), to be composited with the other bricks'
@@ -210,7 +215,53 @@ impl Renderer {
             range,
             voxels: voxels.len() as u64,
             brick,
+            labels: None,
+            label_style: LabelStyle::default(),
         }
+    }
+
+    /// Renders `labels` (a label volume on this renderer's grid, [`LabelMap::new`] with its
+    /// geometry) with the scan from now on, in composite mode; `None` removes them. Prepared
+    /// maps are stale after it ([`Renderer::is_prepared_for`]). Errors when the map was made for
+    /// another grid or the renderer is a brick's (labels are a whole volume's).
+    pub fn set_labels(&mut self, labels: Option<LabelMap>) -> Result<(), LabelError> {
+        if let Some(m) = &labels {
+            if self.brick.is_some() {
+                return Err(LabelError::Geometry(
+                    "labels are rendered with a whole volume, not a brick of one".into(),
+                ));
+            }
+            if m.dims() != self.voxel_dims() {
+                return Err(LabelError::Geometry(format!(
+                    "the label map was made for a grid of {:?} voxels, the scan's has {:?}",
+                    m.dims(),
+                    self.voxel_dims()
+                )));
+            }
+        }
+        self.labels = labels;
+        Ok(())
+    }
+
+    /// The labels rendered with the scan.
+    pub fn labels(&self) -> Option<&LabelMap> {
+        self.labels.as_ref()
+    }
+
+    /// Sets how the labels look (prepared maps are stale after a change).
+    pub fn set_label_style(&mut self, style: LabelStyle) {
+        self.label_style = style;
+    }
+
+    /// How the labels look.
+    pub fn label_style(&self) -> &LabelStyle {
+        &self.label_style
+    }
+
+    /// The label sampler of a frame prepared as `prep`: when it has visible labels.
+    pub(crate) fn label_sampler<'a>(&'a self, prep: &'a Prepared) -> Option<LabelSampler<'a>> {
+        let optics = prep.labels.as_ref().filter(|o| !o.none_visible())?;
+        Some(LabelSampler::new(self.labels.as_ref()?, optics))
     }
 
     /// Voxels along x, y, z of the sample grid, the step map's dims (thin axes are stored twice).
@@ -502,8 +553,11 @@ impl Renderer {
         let plain = Medium::new(grid, None).expect("a grid without maps always fits");
         let leaping = Medium::new(grid, prep.leap_map(s))
             .unwrap_or_else(|e| panic!("the prepared maps are for another grid: {e}"));
-        let packets = PacketFrame::new(&leaping, prep, &shade, s);
+        let labels = self.label_sampler(prep);
+        // The packet walk has no labels: a frame with visible ones takes the scalar walk.
+        let packets = PacketFrame::new(&leaping, prep, &shade, s).filter(|_| labels.is_none());
         let ctx = Ctx {
+            labels,
             leaping,
             plain,
             prep,

@@ -1,0 +1,229 @@
+//! What a frame makes of a label map: each label's optics over the frame's step
+//! ([`LabelOptics`]), the label sample at a point of a ray ([`LabelSampler`]) and the cells in
+//! which a visible label may show (folded into the emptiness the walk leaps over, so leaping
+//! stays lossless).
+//!
+//! The rule of one ray: at a sample inside a visible label, the label is a second medium in the
+//! same place as the scan's: extinctions add (`σ = σ_scan + σ_label`), the opacities of the step
+//! combine as `1 - (1 - α_scan)(1 - α_label)`, and the colour is the extinction-weighted mean of
+//! the scan's shaded colour and the label's, shaded by the label surface's normal. An opaque
+//! label (opacity 1) thus reads as a coloured surface inside a semi-transparent scan, in its
+//! place in depth; a half-transparent one as tinted glass.
+
+use super::{LabelMap, LabelStyle};
+use crate::classify::Classified;
+use crate::shade::{ShadeFrame, ShadeRay};
+
+/// The opacity an opaque label is given: its extinction stays finite (1 - 2^-20: a step of a
+/// tenth of the unit distance is then 75 % opaque, a whole unit 99.9999 %).
+const OPAQUE: f32 = 1.0 - 1.0 / (1 << 20) as f32;
+
+/// Each label index's optics for one frame.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct LabelOptics {
+    /// Per index: colour.
+    rgb: Vec<[f32; 3]>,
+    /// Per index: opacity of one step.
+    alpha: Vec<f32>,
+    /// Per index: extinction per world unit.
+    sigma: Vec<f32>,
+    /// Per index: shown (index 0, the background, never).
+    pub visible: Vec<bool>,
+    /// Occupancy gradients (per voxel step, 0..1) in the scan's value units, as shading wants.
+    grad_scale: f32,
+    /// The style they were made from.
+    pub style: LabelStyle,
+}
+
+impl LabelOptics {
+    /// The optics of `map`'s labels under `style` for a frame of step `step` (world units), the
+    /// opacities over `unit` (the TF's unit distance); `grad_scale` makes an occupancy gradient
+    /// one in the scan's value units (its range).
+    pub fn new(map: &LabelMap, style: &LabelStyle, step: f32, unit: f32, grad_scale: f32) -> Self {
+        let looks: Vec<_> = map.values().iter().map(|&v| style.look(v)).collect();
+        let sigma: Vec<f32> = looks
+            .iter()
+            .map(|l| -(1.0 - l.opacity.min(OPAQUE)).ln() / unit)
+            .collect();
+        LabelOptics {
+            rgb: looks.iter().map(|l| l.rgb).collect(),
+            alpha: sigma
+                .iter()
+                .map(|s| 1.0 - crate::classify::exp_neg(s * step))
+                .collect(),
+            sigma,
+            visible: looks.iter().map(|l| l.visible).collect(),
+            grad_scale,
+            style: style.clone(),
+        }
+    }
+
+    /// True when no label is visible: the frame is the scan's alone.
+    pub fn none_visible(&self) -> bool {
+        !self.visible.iter().any(|&v| v)
+    }
+
+    /// Per cell of `map` (x fastest over its cells), whether a visible label may show in it:
+    /// a corner's visible occupancy reaches one half (the trilinear blend never exceeds its
+    /// largest corner).
+    pub fn visible_cells(&self, map: &LabelMap) -> Vec<bool> {
+        use rayon::prelude::*;
+        let d = map.dims;
+        let cells = d.map(|n| n - 1);
+        let shows = |w: u16| w & 0xff >= 127 && self.visible[(w >> 8) as usize];
+        let voxel: Vec<bool> = map.words.par_iter().map(|&w| shows(w)).collect();
+        let mut out = vec![false; cells[0] * cells[1] * cells[2]];
+        out.par_chunks_mut(cells[0] * cells[1])
+            .enumerate()
+            .for_each(|(z, plane)| {
+                for y in 0..cells[1] {
+                    for x in 0..cells[0] {
+                        let mut any = false;
+                        for c in 0..8 {
+                            let (dx, dy, dz) = (c & 1, c >> 1 & 1, c >> 2);
+                            any |= voxel[x + dx + d[0] * (y + dy + d[1] * (z + dz))];
+                        }
+                        plane[x + cells[0] * y] = any;
+                    }
+                }
+            });
+        out
+    }
+}
+
+/// Samples a label map under a frame's optics.
+#[derive(Clone, Copy)]
+pub(crate) struct LabelSampler<'a> {
+    words: &'a [u16],
+    dims: [usize; 3],
+    max_cell: [f32; 3],
+    optics: &'a LabelOptics,
+}
+
+impl<'a> LabelSampler<'a> {
+    /// The sampler of `map` under `optics`.
+    pub fn new(map: &'a LabelMap, optics: &'a LabelOptics) -> Self {
+        LabelSampler {
+            words: &map.words,
+            dims: map.dims,
+            max_cell: map.dims.map(|n| (n - 2) as f32),
+            optics,
+        }
+    }
+
+    /// At scan index-space point `p`: the visible occupancy (0..1), its gradient (per voxel
+    /// step) and the label index of the largest occupancy (0 where none).
+    #[allow(clippy::manual_clamp)]
+    #[inline]
+    pub fn occupancy(&self, p: [f32; 3]) -> (f32, [f32; 3], usize) {
+        let mut c = [0usize; 3];
+        let mut f = [0f32; 3];
+        for a in 0..3 {
+            // max/min map NaN to the bounds, as the grid's locate does.
+            let x = p[a].max(0.0).min(self.max_cell[a]);
+            c[a] = x as usize;
+            f[a] = (p[a] - c[a] as f32).max(0.0).min(1.0);
+        }
+        let [nx, ny, _] = self.dims;
+        let base = c[0] + nx * (c[1] + ny * c[2]);
+        let (sy, sz) = (nx, nx * ny);
+        let offsets = [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1];
+        let mut w = [0u16; 8];
+        for (k, o) in offsets.iter().enumerate() {
+            w[k] = self.words[base + o];
+        }
+        if w.iter().all(|&x| x == 0) {
+            return (0.0, [0.0; 3], 0);
+        }
+        let mut v = [0f32; 8];
+        for k in 0..8 {
+            let l = (w[k] >> 8) as usize;
+            if self.optics.visible[l] {
+                v[k] = (w[k] & 0xff) as f32 * (1.0 / 255.0);
+            }
+        }
+        let [fx, fy, fz] = f;
+        let (gx, gy, gz) = (1.0 - fx, 1.0 - fy, 1.0 - fz);
+        // The trilinear weight of each corner.
+        let wt = [
+            gx * gy * gz,
+            fx * gy * gz,
+            gx * fy * gz,
+            fx * fy * gz,
+            gx * gy * fz,
+            fx * gy * fz,
+            gx * fy * fz,
+            fx * fy * fz,
+        ];
+        let total: f32 = (0..8).map(|k| wt[k] * v[k]).sum();
+        let grad = [
+            gy * gz * (v[1] - v[0])
+                + fy * gz * (v[3] - v[2])
+                + gy * fz * (v[5] - v[4])
+                + fy * fz * (v[7] - v[6]),
+            gx * gz * (v[2] - v[0])
+                + fx * gz * (v[3] - v[1])
+                + gx * fz * (v[6] - v[4])
+                + fx * fz * (v[7] - v[5]),
+            gx * gy * (v[4] - v[0])
+                + fx * gy * (v[5] - v[1])
+                + gx * fy * (v[6] - v[2])
+                + fx * fy * (v[7] - v[3]),
+        ];
+        // The label of the largest blended occupancy among the corners' labels.
+        let (mut best, mut most) = (0usize, 0.0f32);
+        for k in 0..8 {
+            let l = (w[k] >> 8) as usize;
+            if v[k] <= 0.0 || l == best {
+                continue;
+            }
+            let o: f32 = (0..8)
+                .filter(|&j| (w[j] >> 8) as usize == l)
+                .map(|j| wt[j] * v[j])
+                .sum();
+            if o > most || (o == most && l < best) {
+                (best, most) = (l, o);
+            }
+        }
+        (total, grad, best)
+    }
+
+    /// The label's optics at scan index-space point `p` merged into the scan's classified
+    /// sample `c` (see the module doc), shaded under `light` (unshaded: `None`).
+    #[inline]
+    pub fn merge(
+        &self,
+        p: [f32; 3],
+        c: Classified,
+        light: Option<(&ShadeFrame, &ShadeRay)>,
+    ) -> Classified {
+        let (o, g, l) = self.occupancy(p);
+        if o < 0.5 || l == 0 {
+            return c;
+        }
+        let op = self.optics;
+        let rgb = match light {
+            Some((frame, ray)) => {
+                // The gradient in the scan's value units, as the light's flat threshold wants.
+                let g = g.map(|x| x * op.grad_scale);
+                let (d, sp) = frame.light(ray, g, frame.magnitude(g));
+                op.rgb[l].map(|c| (c * d + sp).min(1.0))
+            }
+            None => op.rgb[l],
+        };
+        let sl = op.sigma[l];
+        let (sc, ac) = if c.transparent {
+            (0.0, 0.0)
+        } else {
+            (c.sigma, c.alpha)
+        };
+        let sigma = sc + sl;
+        let inv = 1.0 / sigma;
+        Classified {
+            alpha: 1.0 - (1.0 - ac) * (1.0 - op.alpha[l]),
+            sigma,
+            rgb: [0, 1, 2].map(|i| (sc * c.rgb[i] + sl * rgb[i]) * inv),
+            transparent: false,
+        }
+    }
+}
