@@ -99,6 +99,9 @@ pub struct SceneArgs {
     #[command(flatten)]
     pub transfer: TfArgs,
 
+    #[command(flatten)]
+    pub labels: crate::labels::LabelArgs,
+
     /// Image size: N (square) or WxH.
     #[arg(long, value_name = "N|WxH", default_value = "512", value_parser = parse_size, help_heading = "Camera")]
     pub size: (usize, usize),

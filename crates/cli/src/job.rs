@@ -114,9 +114,15 @@ impl SceneArgs {
         let plan = self.plan(&facts, scene.as_ref(), frames)?;
         check_memory(vol.dims(), vol.dtype(), self.max_memory)?;
         let volume_key = (key || plan.settings.adaptive()).then(|| VolumeKey::of(vol));
-        let renderer = Renderer::with_layout(vol, self.layout);
+        let mut renderer = Renderer::with_layout(vol, self.layout);
         // The voxels are in the renderer's grid now: the volume goes.
         drop(loaded.volume);
+        if let Some(labels) = self
+            .labels
+            .load(&facts.geometry, load.max_voxels, &plan.settings)?
+        {
+            labels.apply(&mut renderer)?;
+        }
         Ok(Job {
             format: loaded.format,
             facts,

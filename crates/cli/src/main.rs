@@ -6,6 +6,7 @@ mod args;
 mod cmd;
 mod input;
 mod job;
+mod labels;
 mod numbers;
 mod output;
 mod plot;

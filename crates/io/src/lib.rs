@@ -33,6 +33,7 @@ mod nrrd;
 mod payload;
 mod progress;
 mod raw;
+mod segments;
 mod stream;
 mod tiff;
 mod vtk;
@@ -44,6 +45,7 @@ use std::path::{Path, PathBuf};
 pub use error::{Error, ErrorKind, Location, Result};
 pub use labels::{Label, LabelFormat, LabelTable, MAX_LABEL};
 pub use memory::available_memory;
+pub use segments::segment_table;
 pub use stream::NrrdStream;
 pub use write::{Existing, SaveFormat, save};
 

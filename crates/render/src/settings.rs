@@ -547,6 +547,24 @@ impl Settings {
         }
     }
 
+    /// What of these settings keeps a frame from drawing labels (`None`: they are drawn): the
+    /// labels are composited by the refined integrator and the rectangle rule, on the walk with
+    /// leaping and termination or without; the reference, pre-integration and adaptive steps
+    /// (whose step codes know nothing of labels) do not draw them, nor do the other modes.
+    pub fn labels_unsupported(&self) -> Option<&'static str> {
+        if self.accel == Accel::Adaptive {
+            return Some("adaptive steps (--accel adaptive)");
+        }
+        match self.visitor() {
+            VisitorKind::Refined | VisitorKind::Rectangle => None,
+            VisitorKind::Reference => Some("--reference"),
+            VisitorKind::PreIntegrated => Some("pre-integration"),
+            VisitorKind::Projection => Some("a projection"),
+            VisitorKind::Iso(_) => Some("the iso-surface"),
+            VisitorKind::Adaptive => Some("adaptive steps (--accel adaptive)"),
+        }
+    }
+
     /// True when these settings may walk rays as packets (composite with the rectangle rule or
     /// refinement, not the reference, not adaptive; or a projection; packets not refused); the
     /// grid and the CPU decide the rest.

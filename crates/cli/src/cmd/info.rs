@@ -21,6 +21,13 @@ pub struct Args {
     /// Histogram bins.
     #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=4096))]
     pub bins: u32,
+    /// The volume is a segmentation: list its label values, names and voxel counts (a
+    /// 3D Slicer .seg.nrrd's segments are listed without it).
+    #[arg(long)]
+    pub labels: bool,
+    /// Names for the labels listed: an ITK-SNAP, Slicer or JSON label table.
+    #[arg(long, value_name = "FILE")]
+    pub label_colors: Option<PathBuf>,
     #[command(flatten)]
     pub load: LoadArgs,
 }
@@ -80,15 +87,63 @@ pub fn run(a: Args) -> Result<()> {
         Some(p) => p.clone(),
         None => input::default_volume_path()?,
     };
+    let labels = labels_of(&a, &loaded, &path)?;
     if a.json {
-        println!(
-            "{}",
-            serde_json::to_string(&to_json(&loaded, &path, a.bins as usize))?
-        );
+        let mut j = to_json(&loaded, &path, a.bins as usize);
+        if let Some(l) = &labels {
+            j["labels"] = l
+                .iter()
+                .map(|(v, name, n)| json!({"value": v, "name": name, "voxels": n}))
+                .collect();
+        }
+        println!("{}", serde_json::to_string(&j)?);
     } else {
         print_text(&loaded, &path, a.bins as usize);
+        if let Some(l) = &labels {
+            let fg = l.iter().filter(|(v, _, _)| *v != 0).count();
+            println!("labels     {fg}");
+            for (v, name, n) in l {
+                let name = if *v == 0 { "(background)" } else { name };
+                println!("  {v:>8}  {name:<24} {n} voxels");
+            }
+        }
     }
     Ok(())
+}
+
+/// The label values, names and voxel counts when the volume is a segmentation: `--labels`, a
+/// `--label-colors` table, or a `.seg.nrrd`'s segments.
+fn labels_of(
+    a: &Args,
+    l: &Loaded,
+    path: &std::path::Path,
+) -> Result<Option<Vec<(u32, String, u64)>>> {
+    use anyhow::Context;
+    let segments = vge_io::segment_table(path).ok().flatten();
+    let table = match &a.label_colors {
+        Some(p) => Some(
+            vge_io::LabelTable::read(p)
+                .with_context(|| format!("--label-colors {}", p.display()))?
+                .0,
+        ),
+        None => segments,
+    };
+    if !a.labels && table.is_none() {
+        return Ok(None);
+    }
+    let v = &l.volume;
+    let counts = vge_render::label_counts(v.dims(), v.data().as_slice())
+        .with_context(|| format!("{}: not a label volume", path.display()))?;
+    let table = table.unwrap_or_default();
+    Ok(Some(
+        counts
+            .into_iter()
+            .map(|(v, n)| {
+                let name = table.labels.get(&v).map_or("", |l| l.name.as_str());
+                (v, name.to_string(), n)
+            })
+            .collect(),
+    ))
 }
 
 fn to_json(l: &Loaded, path: &std::path::Path, bins: usize) -> serde_json::Value {

@@ -142,6 +142,21 @@ impl LabelMap {
     }
 }
 
+/// Each label value of a label volume's voxels and how many voxels hold it, in value order
+/// (the background 0 first, when present): what `vge info` lists. Checked as [`LabelMap::new`]
+/// checks them.
+pub fn label_counts(
+    dims: [usize; 3],
+    voxels: VoxelSlice<'_>,
+) -> Result<Vec<(u32, u64)>, LabelError> {
+    let (_, values, counts) = resample::dense(dims, voxels)?;
+    Ok(values
+        .into_iter()
+        .zip(counts)
+        .filter(|&(v, n)| v != 0 || n > 0)
+        .collect())
+}
+
 /// How one label looks.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LabelLook {
@@ -161,8 +176,8 @@ pub struct LabelStyle {
     pub looks: BTreeMap<u32, LabelLook>,
     /// Multiplies every label's opacity (0..1).
     pub opacity: f32,
-    /// Label values shown regardless of their look's `visible` (`--show-labels`).
-    pub shown: Vec<u32>,
+    /// When given, only these label values show, whatever their looks say (`--show-labels`).
+    pub shown: Option<Vec<u32>>,
     /// Label values hidden (`--hide-labels`, applied after `shown`).
     pub hidden: Vec<u32>,
 }
@@ -172,7 +187,7 @@ impl Default for LabelStyle {
         LabelStyle {
             looks: BTreeMap::new(),
             opacity: 1.0,
-            shown: Vec::new(),
+            shown: None,
             hidden: Vec::new(),
         }
     }
@@ -187,8 +202,8 @@ impl LabelStyle {
             opacity: 1.0,
             visible: true,
         });
-        if self.shown.contains(&value) {
-            l.visible = true;
+        if let Some(only) = &self.shown {
+            l.visible = only.contains(&value);
         }
         if self.hidden.contains(&value) {
             l.visible = false;

@@ -1,0 +1,200 @@
+//! `--labels SEG` and its options: a segmentation read, checked and placed on the scan's grid
+//! (`vge_render::LabelMap`), its colours from `--label-colors`, a `.seg.nrrd`'s segments or the
+//! palette, and the labels shown, hidden and their opacity.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use vge_io::{LabelTable, LoadOptions};
+use vge_render::{LabelLook, LabelMap, LabelStyle, Renderer, Settings};
+
+/// The label options shared by `render`, `bench frame` and `view`.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct LabelArgs {
+    /// A segmentation to render with the scan, in the same rays: an integer label volume in
+    /// any format vge reads (3D Slicer's .seg.nrrd with its segments' names and colours),
+    /// placed by its own geometry (another grid, spacing or extent than the scan's is fine).
+    #[arg(long, value_name = "FILE", help_heading = "Labels")]
+    pub labels: Option<PathBuf>,
+    /// The labels' colours: an ITK-SNAP label description file (IDX R G B A VIS MSH "LABEL"),
+    /// a 3D Slicer colour table (index name r g b a) or vge's JSON [default: a .seg.nrrd's
+    /// segment colours, else a distinct colour per label].
+    #[arg(
+        long,
+        value_name = "FILE",
+        requires = "labels",
+        help_heading = "Labels"
+    )]
+    pub label_colors: Option<PathBuf>,
+    /// Show only these labels: values, ranges (3-7) or names, comma-separated.
+    #[arg(
+        long,
+        value_name = "LIST",
+        requires = "labels",
+        help_heading = "Labels"
+    )]
+    pub show_labels: Option<String>,
+    /// Hide these labels: values, ranges (3-7) or names, comma-separated.
+    #[arg(
+        long,
+        value_name = "LIST",
+        requires = "labels",
+        help_heading = "Labels"
+    )]
+    pub hide_labels: Option<String>,
+    /// Multiply every label's opacity by this (0 .. 1).
+    #[arg(long, value_name = "X", default_value_t = 1.0, value_parser = parse_unit, requires = "labels", help_heading = "Labels")]
+    pub label_opacity: f32,
+}
+
+/// A number in 0..=1.
+fn parse_unit(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
+        _ => Err(format!("'{s}' is not a number from 0 to 1")),
+    }
+}
+
+/// A segmentation ready for a renderer: the map on the scan's grid and the labels' style.
+pub struct Labels {
+    /// The label volume on the scan's grid.
+    pub map: LabelMap,
+    /// How the labels look.
+    pub style: LabelStyle,
+    /// The segmentation file.
+    pub path: PathBuf,
+}
+
+impl LabelArgs {
+    /// The segmentation for a scan placed by `scan`, or `None` without `--labels`; `settings`
+    /// must composite with an integrator that draws labels.
+    pub fn load(
+        &self,
+        scan: &vge_volume::Geometry,
+        max_voxels: u64,
+        settings: &Settings,
+    ) -> Result<Option<Labels>> {
+        let Some(path) = &self.labels else {
+            return Ok(None);
+        };
+        check_settings(settings)?;
+        let opts = LoadOptions {
+            max_voxels,
+            progress: true,
+            ..LoadOptions::default()
+        };
+        let loaded =
+            vge_io::load(path, &opts).with_context(|| format!("--labels {}", path.display()))?;
+        let vol = &loaded.volume;
+        let map = LabelMap::new(vol.geometry(), vol.data().as_slice(), scan)
+            .with_context(|| format!("--labels {}", path.display()))?;
+        let table = match &self.label_colors {
+            Some(p) => {
+                LabelTable::read(p)
+                    .with_context(|| format!("--label-colors {}", p.display()))?
+                    .0
+            }
+            None => vge_io::segment_table(path)
+                .ok()
+                .flatten()
+                .unwrap_or_default(),
+        };
+        let style = self.style(&table, map.values())?;
+        Ok(Some(Labels {
+            map,
+            style,
+            path: path.clone(),
+        }))
+    }
+
+    /// The labels' style: the table's looks, the shown and hidden lists, the opacity.
+    fn style(&self, table: &LabelTable, present: &[u32]) -> Result<LabelStyle> {
+        let looks = table
+            .labels
+            .iter()
+            .map(|(&v, l)| {
+                (
+                    v,
+                    LabelLook {
+                        rgb: l.rgb,
+                        opacity: l.opacity,
+                        visible: l.visible,
+                    },
+                )
+            })
+            .collect();
+        let list = |flag: &str, s: &Option<String>| -> Result<Option<Vec<u32>>> {
+            s.as_deref()
+                .map(|s| parse_labels(s, table, present).with_context(|| format!("--{flag}")))
+                .transpose()
+        };
+        Ok(LabelStyle {
+            looks,
+            opacity: self.label_opacity,
+            shown: list("show-labels", &self.show_labels)?,
+            hidden: list("hide-labels", &self.hide_labels)?.unwrap_or_default(),
+        })
+    }
+}
+
+impl Labels {
+    /// Gives the renderer the labels.
+    pub fn apply(self, renderer: &mut Renderer) -> Result<()> {
+        renderer
+            .set_labels(Some(self.map))
+            .with_context(|| format!("--labels {}", self.path.display()))?;
+        renderer.set_label_style(self.style);
+        Ok(())
+    }
+}
+
+/// Refuses settings whose frames would not draw the labels.
+fn check_settings(s: &Settings) -> Result<()> {
+    if let Some(what) = s.labels_unsupported() {
+        bail!(
+            "--labels: labels are drawn in composite mode by the refined integrator (the default) or the rectangle rule, with leap+ERT, leap or no acceleration; not with {what}"
+        );
+    }
+    Ok(())
+}
+
+/// A list of labels: values, ranges `a-b`, names (case-insensitive, from `table`) or `all`,
+/// comma-separated; each must be one of the labels `present` or the table's.
+fn parse_labels(s: &str, table: &LabelTable, present: &[u32]) -> Result<Vec<u32>> {
+    let known = |v: u32| present.contains(&v) || table.labels.contains_key(&v);
+    let mut out = Vec::new();
+    for item in s.split(',').map(str::trim).filter(|x| !x.is_empty()) {
+        if item.eq_ignore_ascii_case("all") {
+            out.extend(present.iter().copied().filter(|&v| v != 0));
+            continue;
+        }
+        if let Some((a, b)) = item.split_once('-')
+            && let (Ok(a), Ok(b)) = (a.trim().parse::<u32>(), b.trim().parse::<u32>())
+        {
+            if a > b {
+                bail!("'{item}': the range is empty");
+            }
+            out.extend((a..=b).filter(|&v| known(v)));
+            continue;
+        }
+        if let Ok(v) = item.parse::<u32>() {
+            if !known(v) {
+                bail!("label {v} is not in the segmentation (it holds {present:?})");
+            }
+            out.push(v);
+            continue;
+        }
+        let by_name: Vec<u32> = table
+            .labels
+            .iter()
+            .filter(|(_, l)| l.name.eq_ignore_ascii_case(item))
+            .map(|(&v, _)| v)
+            .collect();
+        if by_name.is_empty() {
+            let names: Vec<&str> = table.labels.values().map(|l| l.name.as_str()).collect();
+            bail!("'{item}' is neither a label value nor a label's name ({names:?})");
+        }
+        out.extend(by_name);
+    }
+    Ok(out)
+}
