@@ -69,6 +69,19 @@ pub struct ShadeRay {
     hw: [f64; 3],
 }
 
+impl ShadeRay {
+    /// A ray's shading vectors as the packet walk holds them (`l`, `h`; the f64 reference's
+    /// world vectors are not kept there and stay zero: only the reference reads them).
+    pub(crate) fn of_lanes(l: [f32; 3], h: [f32; 3]) -> ShadeRay {
+        ShadeRay {
+            l,
+            h,
+            lw: [0.0; 3],
+            hw: [0.0; 3],
+        }
+    }
+}
+
 impl ShadeFrame {
     /// Shading for a volume with geometry `g` and value range `range`.
     pub fn new(p: Shading, g: &Geometry, range: (f64, f64)) -> ShadeFrame {

@@ -3,7 +3,9 @@
 
 use std::collections::BTreeMap;
 
-use vge_render::{Accel, Camera, LabelLook, LabelMap, LabelStyle, Orbit, Renderer, Settings, Simd};
+use vge_render::{
+    Accel, Camera, Integrator, LabelLook, LabelMap, LabelStyle, Orbit, Renderer, Settings, Simd,
+};
 use vge_transfer::TransferFunction;
 use vge_volume::{Geometry, Volume, VoxelData, VoxelSlice};
 
@@ -177,12 +179,52 @@ fn leaping_termination_and_threads_change_no_pixel_with_labels() {
         .flat_map(|(a, b)| (0..3).map(move |i| (a[i] - b[i]).abs()))
         .fold(0.0f32, f32::max);
     assert!(worst <= 0.02, "{worst}");
-    // The same frame on the scalar walk forced (labelled frames never take packets).
-    let s = Settings {
-        simd: Simd::Scalar,
-        ..base.clone()
-    };
-    assert_eq!(frame(&r, &tf, 30.0, &s), want);
+}
+
+#[test]
+fn labelled_packets_are_the_scalar_walk_bit_for_bit() {
+    let (_, tf) = faint();
+    let (g, v) = labels([N; 3], 1.0, two_spheres);
+    for hide in [false, true] {
+        let r = renderer(&g, &v, hide);
+        for integrator in [Integrator::Refined, Integrator::Rectangle] {
+            for shading in [true, false] {
+                let base = Settings {
+                    integrator,
+                    shading: if shading {
+                        Some(Default::default())
+                    } else {
+                        None
+                    },
+                    ..Settings::default()
+                };
+                let at = |simd| {
+                    let s = Settings {
+                        simd,
+                        ..base.clone()
+                    };
+                    let cam = Camera::orbit(
+                        r.geometry(),
+                        &Orbit {
+                            azimuth: 30.0,
+                            ..Orbit::default()
+                        },
+                    );
+                    r.render(&r.prepare(&tf, &s), &cam, 64, 64, &s)
+                };
+                let scalar = at(Simd::Scalar);
+                for simd in Simd::PACKETS.into_iter().filter(|s| s.is_available()) {
+                    let f = at(simd);
+                    assert!(f.stats.packets.rays > 0, "{simd:?} took the scalar walk");
+                    assert_eq!(
+                        f.image.rgb, scalar.image.rgb,
+                        "{integrator:?} {simd:?} hide {hide}"
+                    );
+                    assert_eq!(f.stats.counts, scalar.stats.counts);
+                }
+            }
+        }
+    }
 }
 
 /// The radius at which the occupancy crosses 1/2 along direction `d` from `c`, by bisection.

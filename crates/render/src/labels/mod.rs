@@ -18,7 +18,7 @@
 mod optics;
 mod resample;
 
-pub(crate) use optics::{LabelOptics, LabelSampler};
+pub(crate) use optics::{LabelNear, LabelOptics, LabelSampler};
 
 use std::collections::BTreeMap;
 

@@ -33,6 +33,18 @@ pub(crate) struct LabelOptics {
     grad_scale: f32,
     /// The style they were made from.
     pub style: LabelStyle,
+    /// Per cell, whether a visible label may show there.
+    pub near: LabelNear,
+}
+
+/// Per cell of a label map (x fastest), 1 where a visible label may show, else 0; padded with
+/// zeros to a multiple of 4 bytes, so that the packet walk reads it as aligned dwords.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub(crate) struct LabelNear {
+    /// The bytes.
+    pub map: Vec<u8>,
+    /// Cells along x, y, z.
+    pub cells: [usize; 3],
 }
 
 impl LabelOptics {
@@ -55,7 +67,19 @@ impl LabelOptics {
             visible: looks.iter().map(|l| l.visible).collect(),
             grad_scale,
             style: style.clone(),
+            near: LabelNear::default(),
         }
+    }
+
+    /// The optics with their map of the cells where a visible label may show (`visible_cells`).
+    pub fn with_near(mut self, map: &LabelMap) -> Self {
+        let mut bytes: Vec<u8> = self.visible_cells(map).into_iter().map(u8::from).collect();
+        bytes.resize(bytes.len().next_multiple_of(4), 0);
+        self.near = LabelNear {
+            map: bytes,
+            cells: map.dims.map(|n| n - 1),
+        };
+        self
     }
 
     /// True when no label is visible: the frame is the scan's alone.
@@ -66,7 +90,7 @@ impl LabelOptics {
     /// Per cell of `map` (x fastest over its cells), whether a visible label may show in it:
     /// a corner's visible occupancy reaches one half (the trilinear blend never exceeds its
     /// largest corner).
-    pub fn visible_cells(&self, map: &LabelMap) -> Vec<bool> {
+    fn visible_cells(&self, map: &LabelMap) -> Vec<bool> {
         use rayon::prelude::*;
         let d = map.dims;
         let cells = d.map(|n| n - 1);

@@ -11,6 +11,7 @@ use crate::walk::{LEAP_MARGIN, LEAP_MAX};
 use crate::work::PacketWork;
 
 pub(super) mod cube;
+mod labels;
 mod refine_lanes;
 
 use cube::{locate, locate_at, sample_cube, sample_value};
@@ -228,8 +229,13 @@ impl<S: Isa> Packet<S> {
     fn sample(&mut self, x: S, f: &PacketFrame<'_>) {
         let ones = x.splat_i(1);
         let sample = self.take_ready(x);
-        let o = optics(x, f, &self.r, self.word, self.fr, sample);
-        let stop = self.composite(x, o.visible, o.alpha, o.rgb);
+        let at = (self.word, self.fr, x.to_f(self.k));
+        let o = optics(x, f, &self.r, at, sample);
+        let shown = o
+            .merged
+            .as_ref()
+            .map_or(o.visible, |m| x.or(o.visible, m.lanes));
+        let stop = self.composite(x, shown, o.alpha, o.rgb);
         if x.bits(stop) != 0 {
             self.counts[3] = x.add_on_i(stop, self.counts[3], ones);
             self.live = x.andnot(self.live, stop);
@@ -361,17 +367,19 @@ struct Optics<S: Isa> {
     factor: Option<S::F>,
     /// The trilinear gradient.
     g: [S::F; 3],
+    /// The lanes a label changed, with their extinction.
+    merged: Option<labels::Merged<S>>,
 }
 
-/// The optics of each lane of `sample` at its cube's first word `word` and fraction `fr`: the
-/// trilinear value and gradient, the table, gradient opacity and shading on the visible lanes.
+/// The optics of each lane of `sample` at its cube's first word `word` and fraction `fr`, at
+/// lattice coordinate `kf`: the trilinear value and gradient, the table, gradient opacity and
+/// shading on the visible lanes, and the labels there.
 #[inline(always)]
 fn optics<S: Isa>(
     x: S,
     f: &PacketFrame<'_>,
     r: &Lanes<S>,
-    word: S::I,
-    fr: [S::F; 3],
+    (word, fr, kf): (S::I, [S::F; 3], S::F),
     sample: S::M,
 ) -> Optics<S> {
     let s = sample_cube(x, f, word, fr, sample);
@@ -388,6 +396,16 @@ fn optics<S: Isa>(
             rgb = shade(x, f, gv, mag, rgb, visible, r.l, r.h);
         }
     }
+    let merged = labels::merge(
+        x,
+        f,
+        r,
+        kf,
+        sample,
+        (visible, bin, factor),
+        &mut alpha,
+        &mut rgb,
+    );
     Optics {
         alpha,
         rgb,
@@ -395,6 +413,7 @@ fn optics<S: Isa>(
         bin,
         factor,
         g: gv,
+        merged,
     }
 }
 

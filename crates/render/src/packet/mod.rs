@@ -27,6 +27,7 @@
 )]
 
 use crate::grid::{Format, Layout, Word};
+use crate::labels::{LabelNear, LabelSampler};
 use crate::prepare::Prepared;
 use crate::rays::{BundleRays, MAX_RAYS};
 use crate::settings::{Integrator, Settings, Simd};
@@ -128,6 +129,8 @@ pub(crate) struct PacketFrame<'a> {
     potential: Option<(&'a [u8], &'a [f32; 256])>,
     /// The table's extinction per bin (refinement integrates it).
     sigma: &'a [f32],
+    /// The frame's visible labels and the cells they may show in (kernel/labels.rs).
+    labels: Option<(LabelSampler<'a>, &'a LabelNear)>,
 }
 
 impl<'a> PacketFrame<'a> {
@@ -223,7 +226,34 @@ impl<'a> PacketFrame<'a> {
             refine: refine.then_some(s.refine_tolerance),
             potential,
             sigma: &prep.lut.sigma,
+            labels: None,
         })
+    }
+
+    /// The frame with its visible labels (`labels`, under `prep`'s optics): `None` when their
+    /// map of cells does not fit the grid.
+    pub fn with_labels(
+        mut self,
+        labels: Option<LabelSampler<'a>>,
+        prep: &'a Prepared,
+    ) -> Option<PacketFrame<'a>> {
+        let Some(sampler) = labels else {
+            return Some(self);
+        };
+        let near = &prep.labels.as_ref()?.near;
+        let cells = near.cells;
+        let fits = near.map.len() % 4 == 0
+            && near.map.len() >= cells.iter().product::<usize>()
+            && cells.iter().product::<usize>() < i32::MAX as usize
+            && cells
+                .iter()
+                .zip(self.max_cell)
+                .all(|(&n, m)| n >= 1 && (n - 1) as f32 == m);
+        if !fits {
+            return None;
+        }
+        self.labels = Some((sampler, near));
+        Some(self)
     }
 
     /// The bundle's rays, as packets in flight together, into `tile`: each ray's pixel is

@@ -74,9 +74,8 @@ impl Renderer {
         // A cell where a visible label may show is not empty, whatever the TF says.
         let mask = match (mask, &labels) {
             (Some(mut m), Some(l)) if s.mode == Mode::Composite && !l.none_visible() => {
-                let map = self.labels.as_ref().expect("optics come from a map");
-                for (m, v) in m.iter_mut().zip(l.visible_cells(map)) {
-                    if v {
+                for (m, &v) in m.iter_mut().zip(&l.near.map) {
+                    if v != 0 {
                         *m = 0;
                     }
                 }
@@ -189,13 +188,16 @@ impl Renderer {
         self.label_optics_style(s)?;
         let map = self.labels.as_ref()?;
         let width = (self.range.1 - self.range.0).abs().max(1e-12) as f32;
-        Some(LabelOptics::new(
-            map,
-            &self.label_style,
-            s.step as f32,
-            tf.unit_distance as f32,
-            width,
-        ))
+        Some(
+            LabelOptics::new(
+                map,
+                &self.label_style,
+                s.step as f32,
+                tf.unit_distance as f32,
+                width,
+            )
+            .with_near(map),
+        )
     }
 
     /// The label style a frame of settings `s` is prepared with (`None`: no labels).

@@ -554,8 +554,8 @@ impl Renderer {
         let leaping = Medium::new(grid, prep.leap_map(s))
             .unwrap_or_else(|e| panic!("the prepared maps are for another grid: {e}"));
         let labels = self.label_sampler(prep);
-        // The packet walk has no labels: a frame with visible ones takes the scalar walk.
-        let packets = PacketFrame::new(&leaping, prep, &shade, s).filter(|_| labels.is_none());
+        let packets =
+            PacketFrame::new(&leaping, prep, &shade, s).and_then(|p| p.with_labels(labels, prep));
         let ctx = Ctx {
             labels,
             leaping,

@@ -101,19 +101,23 @@ fn end_at<S: Isa>(
     x: S,
     f: &PacketFrame<'_>,
     r: &Lanes<S>,
-    word: S::I,
-    fr: [S::F; 3],
+    at: (S::I, [S::F; 3], S::F),
     sample: S::M,
 ) -> EndV<S> {
     let zero = x.splat(0.0);
-    let o = optics(x, f, r, word, fr, sample);
+    let o = optics(x, f, r, at, sample);
     // SAFETY: classify's bins are below the colour table's length, which the extinction table
     // shares (asserted by PacketFrame::new).
     let mut sigma = unsafe { x.gather_f(f.sigma.as_ptr(), o.bin, o.visible) };
     if let Some(factor) = o.factor {
         sigma = x.blend(o.visible, sigma, x.mul(sigma, factor));
     }
-    let seen = x.and(o.visible, x.and(x.gt(o.alpha, zero), x.gt(sigma, zero)));
+    let mut visible = o.visible;
+    if let Some(m) = &o.merged {
+        sigma = x.blend(m.lanes, sigma, m.sigma);
+        visible = x.or(visible, m.lanes);
+    }
+    let seen = x.and(visible, x.and(x.gt(o.alpha, zero), x.gt(sigma, zero)));
     let mut rgb = o.rgb;
     for c in rgb.iter_mut() {
         *c = x.blend(seen, zero, *c);
@@ -220,18 +224,19 @@ impl<S: Isa> Packet<S> {
     ) {
         let lattice = self.take_ready(x);
         let sub = rf.wait;
-        let (mut word, mut fr) = (self.word, self.fr);
+        let (mut word, mut fr, mut kf) = (self.word, self.fr, x.to_f(self.k));
         if x.bits(sub) != 0 {
             let half = x.shr::<1>(rf.w);
             let mid = x.add(rf.a0, x.mul(x.to_f(x.add_i(rf.j, half)), x.splat(0.125)));
             let (w2, f2, _, _) = locate_at(x, f, &self.r, mid, maxc);
             word = x.blend_i(sub, word, w2);
+            kf = x.blend(sub, kf, mid);
             for (v, n) in fr.iter_mut().zip(f2) {
                 *v = x.blend(sub, *v, n);
             }
             self.counts[1] = x.add_on_i(sub, self.counts[1], x.splat_i(1));
         }
-        let mut e = end_at(x, f, &self.r, word, fr, x.or(lattice, sub));
+        let mut e = end_at(x, f, &self.r, (word, fr, kf), x.or(lattice, sub));
         let zero = x.splat(0.0);
         // A lattice point in an empty cell ends its interval as a leap would (`Refined`): no
         // slope. With leaping no lattice sample lies in an empty cell; without, its cell's
