@@ -85,8 +85,8 @@ pub(super) fn merge<S: Isa>(
         if m != scan {
             changed |= 1 << i;
             a2[i] = m.alpha;
-            for ch in 0..3 {
-                c2[ch][i] = m.rgb[ch];
+            for (c, v) in c2.iter_mut().zip(m.rgb) {
+                c[i] = v;
             }
             s2[i] = m.sigma;
         }
