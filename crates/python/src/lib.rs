@@ -9,6 +9,7 @@
 
 mod error;
 mod image;
+mod labels;
 mod options;
 mod render;
 mod tf;

@@ -227,13 +227,22 @@ struct Watched<'a> {
 impl PyRenderer {
     /// Builds the sample grid of `volume` (values and gradients, the voxels read in place).
     #[new]
-    #[pyo3(signature = (volume, layout="bricked", max_memory=None, threads=None))]
+    #[pyo3(signature = (
+        volume, layout="bricked", max_memory=None, threads=None, labels=None, label_colors=None,
+        show_labels=None, hide_labels=None, label_opacity=1.0
+    ))]
+    #[allow(clippy::too_many_arguments)] // Python's keyword arguments, one per option.
     fn new(
         py: Python<'_>,
         volume: &PyVolume,
         layout: &str,
         max_memory: Option<u64>,
         threads: Option<usize>,
+        labels: Option<&PyVolume>,
+        label_colors: Option<crate::labels::Colors>,
+        show_labels: Option<Vec<crate::labels::LabelRef>>,
+        hide_labels: Option<Vec<crate::labels::LabelRef>>,
+        label_opacity: f32,
     ) -> PyResult<Self> {
         let layout: MemoryLayout = layout
             .parse()
@@ -259,14 +268,31 @@ impl PyRenderer {
         let stats = volume.stats(py)?;
         // The grid is read with the GIL held, so that no Python thread writes the array meanwhile.
         let renderer = volume.with_voxels(py, |v| Renderer::from_voxels(&g, v, layout))?;
+        let mut renderer = renderer.map_err(value_error)?;
+        if let Some(l) = labels {
+            let options = (show_labels, hide_labels, label_opacity);
+            let (map, style) = crate::labels::labels_for(py, &g, l, label_colors, options)?;
+            renderer
+                .set_labels(Some(map))
+                .map_err(|e| value_error(format!("labels: {e}")))?;
+            renderer.set_label_style(style);
+        }
         Ok(PyRenderer {
-            renderer: renderer.map_err(value_error)?,
+            renderer,
             stats,
             format: volume.format_name(),
             prepared: Mutex::new(None),
             threads,
             pools: Mutex::new(Vec::new()),
         })
+    }
+
+    /// The labels' values and voxel counts (the background 0 first), empty without labels.
+    fn label_counts(&self) -> Vec<(u32, u64)> {
+        self.renderer
+            .labels()
+            .map(|m| m.counts().collect())
+            .unwrap_or_default()
     }
 
     /// Renders `frames` frames (a turntable when more than one) and returns them as arrays
@@ -373,6 +399,15 @@ impl PyRenderer {
         };
         let g = self.renderer.geometry().clone();
         let settings = o.settings(&g, self.stats.range)?;
+        if self.renderer.labels().is_some()
+            && let Some(what) = settings.labels_unsupported()
+        {
+            return Err(value_error(format!(
+                "labels are drawn in composite mode by the refined integrator (the default) or integrator='rectangle', with accel 'leap+ert', 'leap' or 'none'; not with {}",
+                what.replace("--reference", "reference=True")
+                    .replace("--accel adaptive", "accel='adaptive'")
+            )));
+        }
         let cameras = o.cameras(&g, frames)?;
         let pool = self.pool(threads)?;
         let prep = self.prepared(py, tf, &settings, pool.as_deref());

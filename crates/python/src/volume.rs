@@ -95,6 +95,14 @@ impl PyVolume {
         }
     }
 
+    /// The path the volume was read from (`None` for an array).
+    pub fn path(&self) -> Option<&str> {
+        match &self.src {
+            Source::Loaded { path, .. } => Some(path),
+            Source::Array { .. } => None,
+        }
+    }
+
     /// The reader's name (`numpy` for an array).
     pub fn format_name(&self) -> &'static str {
         match &self.src {

@@ -467,6 +467,82 @@ def _caller_level() -> int:
     return level
 
 
+def _labels(labels: Any, scan: Volume) -> Optional[Volume]:
+    """A segmentation as a Volume: a file's, a Volume, or an integer array (of the scan's shape:
+    placed as the scan; else at spacing 1 from the origin, as ``Volume(array)``)."""
+    if labels is None or isinstance(labels, Volume):
+        return labels
+    if isinstance(labels, (str, os.PathLike)):
+        return read(labels)
+    if isinstance(labels, np.ndarray):
+        if labels.dtype.kind not in "uib":
+            raise TypeError(f"labels is an integer array (a label map), not {labels.dtype}")
+        if labels.shape == scan.shape:
+            return Volume(labels, spacing=scan.spacing, origin=scan.origin, direction=scan.direction)
+        return Volume(labels)
+    raise TypeError(f"labels is a vge.Volume, an integer numpy array or a path, not {type(labels).__name__}")
+
+
+def _label_colors(c: Any) -> Any:
+    """``label_colors=``: a table file's path, or ``{value: look}`` with a look ``(r, g, b)``,
+    ``(r, g, b, opacity)`` or ``{"color": (r, g, b), "opacity": 1, "visible": True, "name": ""}``,
+    colours 0 .. 1; as the native module takes it."""
+    if c is None:
+        return None
+    if isinstance(c, (str, os.PathLike)):
+        return os.fspath(c)
+    if not isinstance(c, dict):
+        raise TypeError(f"label_colors is a path or a dict of label value to colour, not {type(c).__name__}")
+    looks = []
+    for value, look in c.items():
+        if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or not 0 <= value < 1 << 24:
+            raise ValueError(f"label_colors: {value!r} is not a label value 0 .. 2**24 - 1")
+        opacity, visible, name = 1.0, True, ""
+        if isinstance(look, dict):
+            unknown = set(look) - {"color", "opacity", "visible", "name"}
+            if unknown:
+                raise ValueError(f"label_colors[{value}]: unknown keys {sorted(unknown)} (color, opacity, visible, name)")
+            rgb = look.get("color", (1.0, 1.0, 1.0))
+            opacity = look.get("opacity", 1.0)
+            visible = bool(look.get("visible", True))
+            name = str(look.get("name", ""))
+        else:
+            seq = list(look)
+            if len(seq) == 4:
+                seq, opacity = seq[:3], seq[3]
+            rgb = seq
+        try:
+            rgb = [float(x) for x in rgb]
+        except (TypeError, ValueError):
+            raise ValueError(f"label_colors[{value}]: a colour is 3 numbers 0 .. 1, not {look!r}") from None
+        if len(rgb) != 3 or not all(0.0 <= x <= 1.0 for x in rgb):
+            raise ValueError(f"label_colors[{value}]: a colour is 3 numbers 0 .. 1, not {look!r}")
+        looks.append((int(value), (rgb[0], rgb[1], rgb[2]), _unit(f"label_colors[{value}] opacity", opacity), visible, name))
+    return looks
+
+
+def _label_list(what: str, labels: Any) -> Optional["list[Union[int, str]]"]:
+    if labels is None:
+        return None
+    if isinstance(labels, (str, int, np.integer)):
+        labels = [labels]
+    out: "list[Union[int, str]]" = []
+    for x in labels:
+        if isinstance(x, str):
+            out.append(x)
+        elif isinstance(x, (int, np.integer)) and not isinstance(x, bool) and 0 <= x < 1 << 24:
+            out.append(int(x))
+        else:
+            raise ValueError(f"{what}: {x!r} is neither a label value nor a label's name")
+    return out
+
+
+def _unit(what: str, x: Any) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)) or not 0.0 <= float(x) <= 1.0:
+        raise ValueError(f"{what} is a number from 0 to 1, not {x!r}")
+    return float(x)
+
+
 def _volume(v: Any) -> Volume:
     if isinstance(v, Volume):
         return v
@@ -639,6 +715,15 @@ class Renderer:
     settings stay the same. Rendering releases the GIL, and Ctrl-C stops a frame. ``threads``
     is the number of worker threads of every frame (default: one per core; a frame's
     ``threads=`` overrides it); the image is the same whatever the count.
+
+    ``labels`` renders a segmentation with the scan, in the same rays (docs/labels.md): a
+    `Volume`, a file's path (any format vge reads; a 3D Slicer ``.seg.nrrd`` brings its
+    segments' names and colours) or an integer array (of the scan's shape: placed as the scan).
+    It is placed by its own geometry. ``label_colors`` is a table file (ITK-SNAP, Slicer, JSON)
+    or ``{value: (r, g, b) | (r, g, b, opacity) | {"color", "opacity", "visible", "name"}}``
+    (colours 0 .. 1; without it, a distinct colour each); ``show_labels`` shows only the labels
+    listed (values or names), ``hide_labels`` hides those listed; ``label_opacity`` multiplies
+    every label's opacity. The same options give the same bytes as ``vge render --labels``.
     """
 
     def __init__(
@@ -649,10 +734,29 @@ class Renderer:
         layout: str = "bricked",
         max_memory: Optional[int] = None,
         threads: Optional[int] = None,
+        labels: Union[Volume, np.ndarray, PathLike, None] = None,
+        label_colors: Any = None,
+        show_labels: Optional[Iterable[Union[int, str]]] = None,
+        hide_labels: Optional[Iterable[Union[int, str]]] = None,
+        label_opacity: float = 1.0,
     ) -> None:
         self.volume = _volume(volume)
         self.tf = self._tf(tf)
-        self._native = _vge.Renderer(self.volume._native, layout, max_memory, _threads(threads))
+        lab = _labels(labels, self.volume)
+        self.labels = lab
+        if lab is None and (label_colors is not None or show_labels is not None or hide_labels is not None or label_opacity != 1.0):
+            raise ValueError("label_colors, show_labels, hide_labels and label_opacity need labels=")
+        self._native = _vge.Renderer(
+            self.volume._native,
+            layout,
+            max_memory,
+            _threads(threads),
+            None if lab is None else lab._native,
+            _label_colors(label_colors),
+            _label_list("show_labels", show_labels),
+            _label_list("hide_labels", hide_labels),
+            _unit("label_opacity", label_opacity),
+        )
         non_finite = self.volume.non_finite
         if non_finite:
             lo, hi = self.volume.range
@@ -662,6 +766,12 @@ class Renderer:
             )
         self.stats: Optional["dict[str, Any]"] = None
         self._last: "list[Frame]" = []
+
+    @property
+    def label_counts(self) -> "dict[int, int]":
+        """Each label value of ``labels`` and how many of its voxels hold it (0, the
+        background, included); empty without labels."""
+        return dict(self._native.label_counts())
 
     def _tf(self, tf: Union[TransferFunction, str, None]) -> TransferFunction:
         if tf is None:

@@ -1,6 +1,6 @@
 """Type stub of vge's native module (crates/python/src). Use the documented API in `vge`."""
 
-from typing import Any, Optional, Sequence, Tuple
+from typing import Any, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -49,8 +49,18 @@ class TransferFunction:
 
 class Renderer:
     def __init__(
-        self, volume: Volume, layout: str = "bricked", max_memory: Optional[int] = None, threads: Optional[int] = None
+        self,
+        volume: Volume,
+        layout: str = "bricked",
+        max_memory: Optional[int] = None,
+        threads: Optional[int] = None,
+        labels: Optional[Volume] = None,
+        label_colors: Any = None,
+        show_labels: Optional["list[Union[int, str]]"] = None,
+        hide_labels: Optional["list[Union[int, str]]"] = None,
+        label_opacity: float = 1.0,
     ) -> None: ...
+    def label_counts(self) -> "list[Tuple[int, int]]": ...
     @property
     def dims(self) -> Tuple[int, int, int]: ...
     def render(
