@@ -58,9 +58,14 @@ def main():
     out.mkdir(parents=True, exist_ok=True)
     ct, f = read_mha(src)
     labels = segment(ct)
-    # Half resolution: every second voxel, the spacing doubled, the origin unchanged (voxel
-    # centres at the CT's even voxels).
-    half = np.ascontiguousarray(labels[::2, ::2, ::2])
+    # Half resolution: a label per 2x2x2 block of the CT (bone where any voxel of the block
+    # is bone, so that thin ribs stay; else vessels where any is), the spacing doubled and the
+    # origin unchanged (the coarse voxel centres at the CT's even voxels).
+    nz, ny, nx = (d - d % 2 for d in labels.shape)
+    blocks = labels[:nz, :ny, :nx].reshape(nz // 2, 2, ny // 2, 2, nx // 2, 2)
+    bone_any = (blocks == 1).any(axis=(1, 3, 5))
+    vessel_any = (blocks == 2).any(axis=(1, 3, 5))
+    half = np.where(bone_any, 1, np.where(vessel_any, 2, 0)).astype(np.uint8)
     m = [float(x) for x in f["TransformMatrix"].split()]
     sp = [float(x) * 2 for x in f["ElementSpacing"].split()]
     origin = [float(x) for x in f["Offset"].split()]

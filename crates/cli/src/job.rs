@@ -111,15 +111,25 @@ impl SceneArgs {
         };
         let vol = &loaded.volume;
         let facts = Facts::of(vol);
-        let plan = self.plan(&facts, scene.as_ref(), frames)?;
+        let mut plan = self.plan(&facts, scene.as_ref(), frames)?;
+        if self.labels.labels_only {
+            plan.tf = crate::labels::transparent_tf();
+            plan.tf_name = "none (--labels-only)".into();
+        }
         check_memory(vol.dims(), vol.dtype(), self.max_memory)?;
         let volume_key = (key || plan.settings.adaptive()).then(|| VolumeKey::of(vol));
+        // The volume read, by the path given (a scene's own volume: its first file).
+        let scan_path = match path {
+            Some(p) => p.to_path_buf(),
+            None if scene.is_some() => loaded.files.first().cloned().unwrap_or_default(),
+            None => input::default_volume_path()?,
+        };
         let mut renderer = Renderer::with_layout(vol, self.layout);
         // The voxels are in the renderer's grid now: the volume goes.
         drop(loaded.volume);
-        if let Some(labels) = self
-            .labels
-            .load(&facts.geometry, load.max_voxels, &plan.settings)?
+        if let Some(labels) =
+            self.labels
+                .load(&facts.geometry, load.max_voxels, &plan.settings, &scan_path)?
         {
             labels.apply(&mut renderer)?;
         }

@@ -42,6 +42,10 @@ pub struct LabelArgs {
         help_heading = "Labels"
     )]
     pub hide_labels: Option<String>,
+    /// Draw the labels alone: the scan is made fully transparent. Without --labels the volume
+    /// itself is the label map (`vge render seg.nrrd --labels-only`).
+    #[arg(long, help_heading = "Labels")]
+    pub labels_only: bool,
     /// Multiply every label's opacity by this (0 .. 1).
     #[arg(long, value_name = "X", default_value_t = 1.0, value_parser = parse_unit, requires = "labels", help_heading = "Labels")]
     pub label_opacity: f32,
@@ -66,16 +70,20 @@ pub struct Labels {
 }
 
 impl LabelArgs {
-    /// The segmentation for a scan placed by `scan`, or `None` without `--labels`; `settings`
-    /// must composite with an integrator that draws labels.
+    /// The segmentation for a scan placed by `scan` (read from `scan_path`), or `None` without
+    /// `--labels` or `--labels-only`; `settings` must composite with an integrator that draws
+    /// labels.
     pub fn load(
         &self,
         scan: &vge_volume::Geometry,
         max_voxels: u64,
         settings: &Settings,
+        scan_path: &std::path::Path,
     ) -> Result<Option<Labels>> {
-        let Some(path) = &self.labels else {
-            return Ok(None);
+        let path = match (&self.labels, self.labels_only) {
+            (Some(p), _) => p,
+            (None, true) => scan_path,
+            (None, false) => return Ok(None),
         };
         check_settings(settings)?;
         let opts = LoadOptions {
@@ -103,7 +111,7 @@ impl LabelArgs {
         Ok(Some(Labels {
             map,
             style,
-            path: path.clone(),
+            path: path.to_path_buf(),
         }))
     }
 
@@ -135,6 +143,12 @@ impl LabelArgs {
             hidden: list("hide-labels", &self.hide_labels)?.unwrap_or_default(),
         })
     }
+}
+
+/// The scan's TF under `--labels-only`: nothing of the scan shows.
+pub fn transparent_tf() -> vge_transfer::TransferFunction {
+    vge_transfer::TransferFunction::from_json(r#"{"opacity": [[0, 0], [1, 0]]}"#, "--labels-only")
+        .expect("a valid TF")
 }
 
 impl Labels {

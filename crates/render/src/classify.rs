@@ -6,7 +6,7 @@
 
 use vge_transfer::Lut;
 
-use crate::labels::LabelSampler;
+use crate::labels::Extras;
 use crate::shade::{ShadeFrame, ShadeRay};
 use crate::walk::IndexRay;
 
@@ -33,21 +33,23 @@ pub(crate) struct Classifier<'a> {
     pub gradient_opacity: bool,
     /// The step, world units (the opacity of `alpha` is over this distance).
     pub step: f32,
-    /// The frame's labels and the ray in the scan's index space (where a sample at `t` lies).
-    pub labels: Option<(LabelSampler<'a>, IndexRay)>,
+    /// The frame's labels and overlay, and the ray in the scan's index space (where a sample
+    /// at `t` lies).
+    pub extras: Option<(Extras<'a>, IndexRay)>,
 }
 
 impl Classifier<'_> {
     /// The sample `s` (value, gradient per voxel step) at distance `t` along the ray through
-    /// the table, with gradient opacity and shading, and the labels there (labels/optics.rs).
+    /// the table, with gradient opacity and shading, and the overlay and labels there
+    /// (labels/optics.rs).
     #[inline(always)]
     pub fn classify(&self, s: [f32; 4], t: f32) -> Classified {
         let c = self.classify_scan(s);
-        match &self.labels {
+        match &self.extras {
             None => c,
-            Some((labels, ray)) => {
+            Some((extras, ray)) => {
                 let light = self.shading.then_some((self.shade, &self.ray));
-                labels.merge(ray.position(t), c, light)
+                extras.merge(ray.position(t), c, light)
             }
         }
     }

@@ -365,7 +365,7 @@ mod tests {
                 shading: false,
                 gradient_opacity: false,
                 step: 1.0,
-                labels: None,
+                extras: None,
             },
             prev: None,
             acc: Accum::new(f32::INFINITY),

@@ -68,7 +68,8 @@ pub use image::{
     write_file,
 };
 pub use labels::{
-    LabelError, LabelLook, LabelMap, LabelStyle, MAX_LABEL_VALUE, MAX_LABELS, label_counts, palette,
+    LabelError, LabelLook, LabelMap, LabelStyle, MAX_LABEL_VALUE, MAX_LABELS, Overlay,
+    label_counts, palette,
 };
 pub use metrics::{Metrics, SizeMismatch, compare, heatmap, ssim};
 pub use options::{AccelAlone, FrameOptions, ShadingOptions};

@@ -7,7 +7,7 @@
 use vge_accel::DistanceMap;
 use vge_transfer::{Lut, TransferFunction};
 
-use crate::labels::LabelOptics;
+use crate::labels::{LabelNear, LabelOptics, OverlayOptics};
 use crate::potential::Potential;
 use crate::settings::{Accel, Mode, Settings};
 use crate::walk::LeapMap;
@@ -31,6 +31,10 @@ pub struct Prepared {
     pub(crate) potential: Option<Potential>,
     /// The labels' optics, when the renderer has labels and the mode composites.
     pub(crate) labels: Option<LabelOptics>,
+    /// The overlay's table, when the renderer has an overlay and the mode composites.
+    pub(crate) overlay: Option<OverlayOptics>,
+    /// The cells where a visible label or the overlay may show, with either.
+    pub(crate) near: Option<LabelNear>,
     /// Milliseconds to encode the step map.
     pub encode_ms: f64,
     /// Milliseconds to build the emptiness mask.

@@ -11,7 +11,7 @@ use crate::classify::Classifier;
 use crate::composite::{Accum, Adaptive, Composite, PreIntegrated, Reference, over_background};
 use crate::depth::FirstHit;
 use crate::grid::{Layout, Word};
-use crate::labels::LabelSampler;
+use crate::labels::Extras;
 use crate::packet::{Lane, PacketFrame};
 use crate::prepare::Prepared;
 use crate::rays::{BUNDLE, BundleRays};
@@ -37,8 +37,8 @@ pub(crate) struct Ctx<'a, W: Word, L: Layout> {
     pub shade: &'a ShadeFrame,
     /// The packet walk's frame, when the settings, grid and CPU take it.
     pub packets: Option<PacketFrame<'a>>,
-    /// The frame's labels, when it has visible ones.
-    pub labels: Option<LabelSampler<'a>>,
+    /// The frame's visible labels and overlay, when it has them.
+    pub extras: Option<Extras<'a>>,
     /// Each ray gives its part (`part::Part`) instead of its pixel: a brick's frame.
     pub parts: bool,
     pub s: &'a Settings,
@@ -143,7 +143,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
             shading,
             gradient_opacity: self.prep.lut.has_gradient_opacity(),
             step: r.step,
-            labels: self.labels.map(|l| (l, *r)),
+            extras: self.extras.map(|l| (l, *r)),
         }
     }
 

@@ -331,3 +331,78 @@ fn bad_label_volumes_are_refused_with_what_is_wrong() {
     let mut r = Renderer::new(&other);
     assert!(r.set_labels(Some(m)).is_err());
 }
+
+/// A scan nothing of which shows, a hot blob overlay on a 2x coarser grid at the centre, and a
+/// green label sphere at y = 10 (in front of the blob from azimuth 0).
+fn blob_scene() -> (Renderer, TransferFunction) {
+    let scan = Volume::new(
+        Geometry::new([N; 3], [1.0; 3]),
+        VoxelData::U8(vec![0; N * N * N]),
+    )
+    .unwrap();
+    let none = TransferFunction::from_json(r#"{"opacity": [[0, 0], [255, 0]]}"#, "t").unwrap();
+    let g = Geometry::new([N / 2; 3], [2.0; 3]);
+    let mut v = Vec::new();
+    for z in 0..N / 2 {
+        for y in 0..N / 2 {
+            for x in 0..N / 2 {
+                let p = [x, y, z].map(|i| i as f64 * 2.0 - 23.5);
+                let r2: f64 = p.iter().map(|c| c * c).sum();
+                v.push((10.0 * (-r2 / 32.0).exp()) as f32);
+            }
+        }
+    }
+    let hot = TransferFunction::from_json(
+        r#"{"opacity": [[0, 0], [2, 0], [10, 0.5]], "color": [[0, 1, 0.1, 0], [10, 1, 0.1, 0]]}"#,
+        "hot",
+    )
+    .unwrap();
+    let overlay = vge_render::Overlay::new(&g, VoxelSlice::F32(&v), scan.geometry()).unwrap();
+    let mut r = Renderer::new(&scan);
+    r.set_overlay(Some((overlay, hot))).unwrap();
+    let (lg, lv) = labels([N; 3], 1.0, |p| ball(p, [23.5, 10.0, 23.5], 5.0) as u8);
+    let map = LabelMap::new(&lg, VoxelSlice::U8(&lv), scan.geometry()).unwrap();
+    r.set_labels(Some(map)).unwrap();
+    let look = LabelLook {
+        rgb: GREEN,
+        opacity: 1.0,
+        visible: true,
+    };
+    r.set_label_style(LabelStyle {
+        looks: BTreeMap::from([(1, look)]),
+        ..LabelStyle::default()
+    });
+    (r, none)
+}
+
+#[test]
+fn an_overlay_glows_at_its_place_in_depth_with_the_labels() {
+    let (r, none) = blob_scene();
+    let s = Settings::default();
+    // From azimuth 0 the opaque label hides the blob's centre; from 180 the blob lies in front
+    // of the label and reddens it.
+    // (Red and green less blue: the label's highlight is white.)
+    let front = frame(&r, &none, 0.0, &s)[32 * 64 + 32];
+    assert!(hue(front).1 > 0.4 && hue(front).0 < 0.01, "{front:?}");
+    let back = frame(&r, &none, 180.0, &s)[32 * 64 + 32];
+    assert!(hue(back).0 > 0.3 && hue(back).1 > 0.05, "{back:?}");
+    // Beside the label, the blob alone.
+    let side = frame(&r, &none, 90.0, &s);
+    assert!(side.iter().any(|&p| hue(p).0 > 0.3 && hue(p).1 < 0.1));
+    // Leaping skips only what neither the scan, the label nor the overlay shows in; packets are
+    // the scalar walk.
+    let at = |accel, simd| {
+        let s = Settings {
+            accel,
+            simd,
+            ..Settings::default()
+        };
+        frame(&r, &none, 180.0, &s)
+    };
+    let all = at(Accel::None, Simd::Scalar);
+    assert_eq!(at(Accel::Leap, Simd::Scalar), all);
+    for simd in Simd::PACKETS.into_iter().filter(|s| s.is_available()) {
+        assert_eq!(at(Accel::Leap, simd), all, "{simd:?}");
+        assert_eq!(at(Accel::None, simd), all, "{simd:?}");
+    }
+}

@@ -16,9 +16,12 @@
 //! (measured against analytic spheres in the tests).
 
 mod optics;
+mod overlay;
 mod resample;
 
-pub(crate) use optics::{LabelNear, LabelOptics, LabelSampler};
+pub(crate) use optics::{Extras, LabelNear, LabelOptics, LabelSampler};
+pub use overlay::Overlay;
+pub(crate) use overlay::{OverlayOptics, OverlaySampler};
 
 use std::collections::BTreeMap;
 

@@ -10,6 +10,7 @@
 //! label (opacity 1) thus reads as a coloured surface inside a semi-transparent scan, in its
 //! place in depth; a half-transparent one as tinted glass.
 
+use super::overlay::OverlaySampler;
 use super::{LabelMap, LabelStyle};
 use crate::classify::Classified;
 use crate::shade::{ShadeFrame, ShadeRay};
@@ -33,12 +34,11 @@ pub(crate) struct LabelOptics {
     grad_scale: f32,
     /// The style they were made from.
     pub style: LabelStyle,
-    /// Per cell, whether a visible label may show there.
-    pub near: LabelNear,
 }
 
-/// Per cell of a label map (x fastest), 1 where a visible label may show, else 0; padded with
-/// zeros to a multiple of 4 bytes, so that the packet walk reads it as aligned dwords.
+/// Per cell of the scan's grid (x fastest), 1 where a visible label or the overlay may show,
+/// else 0; padded with zeros to a multiple of 4 bytes, so that the packet walk reads it as
+/// aligned dwords.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub(crate) struct LabelNear {
     /// The bytes.
@@ -67,19 +67,7 @@ impl LabelOptics {
             visible: looks.iter().map(|l| l.visible).collect(),
             grad_scale,
             style: style.clone(),
-            near: LabelNear::default(),
         }
-    }
-
-    /// The optics with their map of the cells where a visible label may show (`visible_cells`).
-    pub fn with_near(mut self, map: &LabelMap) -> Self {
-        let mut bytes: Vec<u8> = self.visible_cells(map).into_iter().map(u8::from).collect();
-        bytes.resize(bytes.len().next_multiple_of(4), 0);
-        self.near = LabelNear {
-            map: bytes,
-            cells: map.dims.map(|n| n - 1),
-        };
-        self
     }
 
     /// True when no label is visible: the frame is the scan's alone.
@@ -90,7 +78,7 @@ impl LabelOptics {
     /// Per cell of `map` (x fastest over its cells), whether a visible label may show in it:
     /// a corner's visible occupancy reaches one half (the trilinear blend never exceeds its
     /// largest corner).
-    fn visible_cells(&self, map: &LabelMap) -> Vec<bool> {
+    pub fn visible_cells(&self, map: &LabelMap) -> Vec<bool> {
         use rayon::prelude::*;
         let d = map.dims;
         let cells = d.map(|n| n - 1);
@@ -112,6 +100,51 @@ impl LabelOptics {
                 }
             });
         out
+    }
+}
+
+impl LabelNear {
+    /// The map of `cells` (x fastest) from each cell's `shows`, OR-ed over the lists.
+    pub fn of(cells: [usize; 3], shows: &[Vec<bool>]) -> LabelNear {
+        let n = cells.iter().product::<usize>();
+        let mut map = vec![0u8; n.next_multiple_of(4)];
+        for list in shows {
+            for (m, &v) in map.iter_mut().zip(list) {
+                *m |= u8::from(v);
+            }
+        }
+        LabelNear { map, cells }
+    }
+}
+
+/// What a ray meets besides the scan: the frame's visible labels and its overlay, merged into
+/// each sample overlay first, then labels.
+#[derive(Clone, Copy)]
+pub(crate) struct Extras<'a> {
+    /// The visible labels.
+    pub labels: Option<LabelSampler<'a>>,
+    /// The overlay.
+    pub overlay: Option<OverlaySampler<'a>>,
+}
+
+impl Extras<'_> {
+    /// What is at scan index-space point `p` merged into the scan's sample `c`, the labels
+    /// shaded under `light`.
+    #[inline]
+    pub fn merge(
+        &self,
+        p: [f32; 3],
+        c: Classified,
+        light: Option<(&ShadeFrame, &ShadeRay)>,
+    ) -> Classified {
+        let c = match &self.overlay {
+            Some(o) => o.merge(p, c),
+            None => c,
+        };
+        match &self.labels {
+            Some(l) => l.merge(p, c, light),
+            None => c,
+        }
     }
 }
 
@@ -235,19 +268,26 @@ impl<'a> LabelSampler<'a> {
             }
             None => op.rgb[l],
         };
-        let sl = op.sigma[l];
-        let (sc, ac) = if c.transparent {
-            (0.0, 0.0)
-        } else {
-            (c.sigma, c.alpha)
-        };
-        let sigma = sc + sl;
-        let inv = 1.0 / sigma;
-        Classified {
-            alpha: 1.0 - (1.0 - ac) * (1.0 - op.alpha[l]),
-            sigma,
-            rgb: [0, 1, 2].map(|i| (sc * c.rgb[i] + sl * rgb[i]) * inv),
-            transparent: false,
-        }
+        two_media(c, op.sigma[l], op.alpha[l], rgb)
+    }
+}
+
+/// The rule of one ray: the sample `c` of the scan (and whatever was merged before) and a second
+/// medium of extinction `sigma`, step opacity `alpha` and colour `rgb` in the same place:
+/// extinctions add, opacities combine, colours weighted by extinction.
+#[inline]
+pub(crate) fn two_media(c: Classified, sigma: f32, alpha: f32, rgb: [f32; 3]) -> Classified {
+    let (sc, ac) = if c.transparent {
+        (0.0, 0.0)
+    } else {
+        (c.sigma, c.alpha)
+    };
+    let total = sc + sigma;
+    let inv = 1.0 / total;
+    Classified {
+        alpha: 1.0 - (1.0 - ac) * (1.0 - alpha),
+        sigma: total,
+        rgb: [0, 1, 2].map(|i| (sc * c.rgb[i] + sigma * rgb[i]) * inv),
+        transparent: false,
     }
 }

@@ -27,7 +27,7 @@
 )]
 
 use crate::grid::{Format, Layout, Word};
-use crate::labels::{LabelNear, LabelSampler};
+use crate::labels::{Extras, LabelNear};
 use crate::prepare::Prepared;
 use crate::rays::{BundleRays, MAX_RAYS};
 use crate::settings::{Integrator, Settings, Simd};
@@ -129,8 +129,9 @@ pub(crate) struct PacketFrame<'a> {
     potential: Option<(&'a [u8], &'a [f32; 256])>,
     /// The table's extinction per bin (refinement integrates it).
     sigma: &'a [f32],
-    /// The frame's visible labels and the cells they may show in (kernel/labels.rs).
-    labels: Option<(LabelSampler<'a>, &'a LabelNear)>,
+    /// The frame's visible labels and overlay, and the cells they may show in
+    /// (kernel/labels.rs).
+    labels: Option<(Extras<'a>, &'a LabelNear)>,
 }
 
 impl<'a> PacketFrame<'a> {
@@ -230,17 +231,17 @@ impl<'a> PacketFrame<'a> {
         })
     }
 
-    /// The frame with its visible labels (`labels`, under `prep`'s optics): `None` when their
-    /// map of cells does not fit the grid.
-    pub fn with_labels(
+    /// The frame with its visible labels and overlay (`extras`, under `prep`'s optics):
+    /// `None` when their map of cells does not fit the grid.
+    pub fn with_extras(
         mut self,
-        labels: Option<LabelSampler<'a>>,
+        extras: Option<Extras<'a>>,
         prep: &'a Prepared,
     ) -> Option<PacketFrame<'a>> {
-        let Some(sampler) = labels else {
+        let Some(sampler) = extras else {
             return Some(self);
         };
-        let near = &prep.labels.as_ref()?.near;
+        let near = prep.near.as_ref()?;
         let cells = near.cells;
         let fits = near.map.len() % 4 == 0
             && near.map.len() >= cells.iter().product::<usize>()

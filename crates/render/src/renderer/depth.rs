@@ -56,7 +56,7 @@ impl Renderer {
             space: self.ray_space(s),
             shade: &shade,
             packets: None,
-            labels: self.label_sampler(prep),
+            extras: self.extras(prep),
             parts: false,
             s,
             domain: self.domain,

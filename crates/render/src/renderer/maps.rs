@@ -7,7 +7,7 @@ use vge_accel::DistanceMap;
 use vge_transfer::{Lut, TransferFunction};
 
 use super::Renderer;
-use crate::labels::LabelOptics;
+use crate::labels::{LabelNear, LabelOptics, OverlayOptics};
 use crate::potential::{Peaks, Potential};
 use crate::prepare::Prepared;
 use crate::settings::{Mode, Settings, VisitorKind};
@@ -70,11 +70,11 @@ impl Renderer {
         }
         // The potential map is in the grid's cell order.
         let potential = potential.map(|c| Potential::new(c, tf, s.step));
-        let labels = self.label_optics(tf, s);
-        // A cell where a visible label may show is not empty, whatever the TF says.
-        let mask = match (mask, &labels) {
-            (Some(mut m), Some(l)) if s.mode == Mode::Composite && !l.none_visible() => {
-                for (m, &v) in m.iter_mut().zip(&l.near.map) {
+        let (labels, overlay, near) = self.extra_optics(tf, s);
+        // A cell where a visible label or the overlay may show is not empty, whatever the TF says.
+        let mask = match (mask, &near) {
+            (Some(mut m), Some(n)) => {
+                for (m, &v) in m.iter_mut().zip(&n.map) {
                     if v != 0 {
                         *m = 0;
                     }
@@ -118,6 +118,8 @@ impl Renderer {
             cell_codes,
             potential,
             labels,
+            overlay,
+            near,
             encode_ms,
             mask_ms,
             distance_ms,
@@ -137,7 +139,7 @@ impl Renderer {
         if p.tf != *tf || p.mode != s.mode || s.adaptive() || p.codes.is_some() {
             return None;
         }
-        if p.labels.as_ref().map(|l| &l.style) != self.label_optics_style(s) {
+        if !self.same_extras(p, s) {
             return None;
         }
         if p.cells.is_some() != (s.leaps() && matches!(s.mode, Mode::Composite | Mode::Iso(_)))
@@ -161,7 +163,9 @@ impl Renderer {
                 .as_ref()
                 .filter(|_| refines(s))
                 .map(|m| m.restep(tf, s.step)),
-            labels: self.label_optics(tf, s),
+            labels: self.extra_optics(tf, s).0,
+            overlay: p.overlay.clone(),
+            near: p.near.clone(),
             encode_ms: 0.0,
             mask_ms: 0.0,
             distance_ms: 0.0,
@@ -179,7 +183,50 @@ impl Renderer {
             && p.step == s.step
             && (p.cells.is_some() == leap || !matches!(s.mode, Mode::Composite | Mode::Iso(_)))
             && p.potential.is_some() == refines(s)
-            && p.labels.as_ref().map(|l| &l.style) == self.label_optics_style(s)
+            && self.same_extras(p, s)
+    }
+
+    /// True when `p`'s labels and overlay are this renderer's for settings `s`.
+    fn same_extras(&self, p: &Prepared, s: &Settings) -> bool {
+        p.labels.as_ref().map(|l| &l.style) == self.label_optics_style(s)
+            && p.overlay.as_ref().map(|o| &o.tf) == self.overlay_tf(s)
+    }
+
+    /// The overlay's TF a frame of settings `s` is prepared with (`None`: no overlay).
+    fn overlay_tf(&self, s: &Settings) -> Option<&TransferFunction> {
+        self.overlay
+            .as_ref()
+            .filter(|_| s.mode == Mode::Composite)
+            .map(|(_, tf)| tf)
+    }
+
+    /// The labels' optics, the overlay's table and the cells either may show in, for `tf` and
+    /// settings `s`.
+    fn extra_optics(
+        &self,
+        tf: &TransferFunction,
+        s: &Settings,
+    ) -> (
+        Option<LabelOptics>,
+        Option<OverlayOptics>,
+        Option<LabelNear>,
+    ) {
+        let labels = self.label_optics(tf, s);
+        let overlay = self
+            .overlay_tf(s)
+            .zip(self.overlay.as_ref())
+            .map(|(t, (o, _))| OverlayOptics::new(o, t, s.step));
+        let mut shows = Vec::new();
+        if let (Some(l), Some(m)) = (&labels, &self.labels)
+            && !l.none_visible()
+        {
+            shows.push(l.visible_cells(m));
+        }
+        if let (Some(o), Some((ov, _))) = (&overlay, &self.overlay) {
+            shows.push(o.visible_cells(ov));
+        }
+        let near = (!shows.is_empty()).then(|| LabelNear::of(self.cell_dims(), &shows));
+        (labels, overlay, near)
     }
 
     /// The labels' optics for `tf` and settings `s`: when the renderer has labels and the mode
@@ -188,16 +235,13 @@ impl Renderer {
         self.label_optics_style(s)?;
         let map = self.labels.as_ref()?;
         let width = (self.range.1 - self.range.0).abs().max(1e-12) as f32;
-        Some(
-            LabelOptics::new(
-                map,
-                &self.label_style,
-                s.step as f32,
-                tf.unit_distance as f32,
-                width,
-            )
-            .with_near(map),
-        )
+        Some(LabelOptics::new(
+            map,
+            &self.label_style,
+            s.step as f32,
+            tf.unit_distance as f32,
+            width,
+        ))
     }
 
     /// The label style a frame of settings `s` is prepared with (`None`: no labels).

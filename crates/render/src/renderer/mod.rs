@@ -15,7 +15,9 @@ use crate::brick::Brick;
 use crate::camera::Camera;
 use crate::grid::{AnyGrid, Bricked, Layout, Linear, SampleGrid, Word};
 use crate::image::Image;
-use crate::labels::{LabelError, LabelMap, LabelSampler, LabelStyle};
+use crate::labels::{
+    Extras, LabelError, LabelMap, LabelSampler, LabelStyle, Overlay, OverlaySampler,
+};
 use crate::packet::PacketFrame;
 use crate::part::Part;
 use crate::prepare::Prepared;
@@ -26,6 +28,7 @@ use crate::tile::Ctx;
 use crate::trace::Trace;
 use crate::walk::{Counts, Medium, RaySpace, Seams};
 use crate::work::{Output, PacketWork, Stats, Tile};
+use vge_transfer::TransferFunction;
 
 mod brick_frame;
 mod depth;
@@ -89,6 +92,8 @@ pub struct Renderer {
     pub(crate) labels: Option<LabelMap>,
     /// How its labels look.
     pub(crate) label_style: LabelStyle,
+    /// A second intensity volume on the grid and its transfer function.
+    pub(crate) overlay: Option<(Overlay, TransferFunction)>,
 }
 
 /// A brick's frame: each pixel's part (row by row), to be composited with the other bricks'
@@ -217,6 +222,7 @@ impl Renderer {
             brick,
             labels: None,
             label_style: LabelStyle::default(),
+            overlay: None,
         }
     }
 
@@ -258,10 +264,47 @@ impl Renderer {
         &self.label_style
     }
 
-    /// The label sampler of a frame prepared as `prep`: when it has visible labels.
-    pub(crate) fn label_sampler<'a>(&'a self, prep: &'a Prepared) -> Option<LabelSampler<'a>> {
-        let optics = prep.labels.as_ref().filter(|o| !o.none_visible())?;
-        Some(LabelSampler::new(self.labels.as_ref()?, optics))
+    /// Renders `overlay` (a second intensity volume on this renderer's grid, [`Overlay::new`]
+    /// with its geometry) through `tf` with the scan from now on, in composite mode; `None`
+    /// removes it. Errors when it was made for another grid or the renderer is a brick's.
+    pub fn set_overlay(
+        &mut self,
+        overlay: Option<(Overlay, TransferFunction)>,
+    ) -> Result<(), LabelError> {
+        if let Some((o, _)) = &overlay {
+            if self.brick.is_some() {
+                return Err(LabelError::Geometry(
+                    "an overlay is rendered with a whole volume, not a brick of one".into(),
+                ));
+            }
+            if o.dims() != self.voxel_dims() {
+                return Err(LabelError::Geometry(format!(
+                    "the overlay was made for a grid of {:?} voxels, the scan's has {:?}",
+                    o.dims(),
+                    self.voxel_dims()
+                )));
+            }
+        }
+        self.overlay = overlay;
+        Ok(())
+    }
+
+    /// The overlay and its transfer function.
+    pub fn overlay(&self) -> Option<&(Overlay, TransferFunction)> {
+        self.overlay.as_ref()
+    }
+
+    /// What a frame prepared as `prep` meets besides the scan: its visible labels, its overlay.
+    pub(crate) fn extras<'a>(&'a self, prep: &'a Prepared) -> Option<Extras<'a>> {
+        let labels = match (&self.labels, prep.labels.as_ref()) {
+            (Some(m), Some(o)) if !o.none_visible() => Some(LabelSampler::new(m, o)),
+            _ => None,
+        };
+        let overlay = match (&self.overlay, prep.overlay.as_ref()) {
+            (Some((ov, _)), Some(o)) => Some(OverlaySampler::new(ov, o)),
+            _ => None,
+        };
+        (labels.is_some() || overlay.is_some()).then_some(Extras { labels, overlay })
     }
 
     /// Voxels along x, y, z of the sample grid, the step map's dims (thin axes are stored twice).
@@ -553,11 +596,11 @@ impl Renderer {
         let plain = Medium::new(grid, None).expect("a grid without maps always fits");
         let leaping = Medium::new(grid, prep.leap_map(s))
             .unwrap_or_else(|e| panic!("the prepared maps are for another grid: {e}"));
-        let labels = self.label_sampler(prep);
+        let extras = self.extras(prep);
         let packets =
-            PacketFrame::new(&leaping, prep, &shade, s).and_then(|p| p.with_labels(labels, prep));
+            PacketFrame::new(&leaping, prep, &shade, s).and_then(|p| p.with_extras(extras, prep));
         let ctx = Ctx {
-            labels,
+            extras,
             leaping,
             plain,
             prep,

@@ -1,6 +1,6 @@
-//! A frame's labels on the packet walk: the lanes of a sample round whose point lies in a cell
-//! a visible label may show in (a byte map per cell, gathered) are merged with their label one
-//! by one, by the scalar code itself (`LabelSampler::merge`, fed the lane's point, its scan
+//! A frame's labels and overlay on the packet walk: the lanes of a sample round whose point lies
+//! in a cell a visible label or the overlay may show in (a byte map per cell, gathered) are
+//! merged one by one by the scalar code itself (`Extras::merge`, fed the lane's point, its scan
 //! optics and its shading vectors), so a lane's optics are the scalar walk's bit for bit. Most
 //! lanes of a frame are nowhere near a label: they cost the gather.
 
@@ -29,7 +29,7 @@ pub(super) fn merge<S: Isa>(
     alpha: &mut S::F,
     rgb: &mut [S::F; 3],
 ) -> Option<Merged<S>> {
-    let (labels, near) = f.labels.as_ref()?;
+    let (extras, near) = f.labels.as_ref()?;
     // The point, as `IndexRay::position(t_at(kf))` and the kernel's `locate_at`.
     let t = x.add(r.offset, x.mul(kf, r.step));
     let zero = x.splat(0.0);
@@ -81,7 +81,7 @@ pub(super) fn merge<S: Isa>(
         };
         let ray = ShadeRay::of_lanes([l[0][i], l[1][i], l[2][i]], [h[0][i], h[1][i], h[2][i]]);
         let light = f.shading.then_some((f.shade, &ray));
-        let m = labels.merge([ps[0][i], ps[1][i], ps[2][i]], scan, light);
+        let m = extras.merge([ps[0][i], ps[1][i], ps[2][i]], scan, light);
         if m != scan {
             changed |= 1 << i;
             a2[i] = m.alpha;
