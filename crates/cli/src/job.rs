@@ -133,6 +133,12 @@ impl SceneArgs {
         {
             labels.apply(&mut renderer)?;
         }
+        if let Some(o) =
+            self.labels
+                .load_overlay(&facts.geometry, load.max_voxels, &plan.settings)?
+        {
+            renderer.set_overlay(Some(o)).context("--overlay")?;
+        }
         Ok(Job {
             format: loaded.format,
             facts,

@@ -1,4 +1,4 @@
-//! `--labels SEG` and its options: a segmentation read, checked and placed on the scan's grid
+//! `--labels SEG` and `--overlay FILE` and their options: a segmentation read, checked and placed on the scan's grid
 //! (`vge_render::LabelMap`), its colours from `--label-colors`, a `.seg.nrrd`'s segments or the
 //! palette, and the labels shown, hidden and their opacity.
 
@@ -6,7 +6,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use vge_io::{LabelTable, LoadOptions};
-use vge_render::{LabelLook, LabelMap, LabelStyle, Renderer, Settings};
+use vge_render::{LabelLook, LabelMap, LabelStyle, Overlay, Renderer, Settings};
+use vge_transfer::TransferFunction;
 
 /// The label options shared by `render`, `bench frame` and `view`.
 #[derive(clap::Args, Clone, Debug, Default)]
@@ -46,6 +47,19 @@ pub struct LabelArgs {
     /// itself is the label map (`vge render seg.nrrd --labels-only`).
     #[arg(long, help_heading = "Labels")]
     pub labels_only: bool,
+    /// A second intensity volume (PET on CT, a dose) drawn with the scan in the same rays
+    /// through its own --overlay-tf, placed by its own geometry.
+    #[arg(long, value_name = "FILE", help_heading = "Labels")]
+    pub overlay: Option<PathBuf>,
+    /// The overlay's transfer function: a TF file or a preset's name [default: a hot ramp,
+    /// transparent below the middle of the overlay's range, half opaque at its top].
+    #[arg(
+        long,
+        value_name = "FILE|PRESET",
+        requires = "overlay",
+        help_heading = "Labels"
+    )]
+    pub overlay_tf: Option<String>,
     /// Multiply every label's opacity by this (0 .. 1).
     #[arg(long, value_name = "X", default_value_t = 1.0, value_parser = parse_unit, requires = "labels", help_heading = "Labels")]
     pub label_opacity: f32,
@@ -70,6 +84,47 @@ pub struct Labels {
 }
 
 impl LabelArgs {
+    /// The overlay for a scan placed by `scan` with its TF, or `None` without `--overlay`.
+    pub fn load_overlay(
+        &self,
+        scan: &vge_volume::Geometry,
+        max_voxels: u64,
+        settings: &Settings,
+    ) -> Result<Option<(Overlay, TransferFunction)>> {
+        let Some(path) = &self.overlay else {
+            return Ok(None);
+        };
+        if let Some(what) = settings.labels_unsupported() {
+            bail!(
+                "--overlay: an overlay is drawn in composite mode by the refined integrator (the default) or the rectangle rule, with leap+ERT, leap or no acceleration; not with {what}"
+            );
+        }
+        let opts = LoadOptions {
+            max_voxels,
+            progress: true,
+            ..LoadOptions::default()
+        };
+        let at = || format!("--overlay {}", path.display());
+        let loaded = vge_io::load(path, &opts).with_context(at)?;
+        let vol = &loaded.volume;
+        let stats = vge_transfer::VolumeStats::of(vol);
+        let tf = match &self.overlay_tf {
+            None => hot(stats.range),
+            Some(t) if std::path::Path::new(t).is_file() => {
+                crate::args::resolve_tf_for(None, Some(std::path::Path::new(t)), &stats)
+                    .context("--overlay-tf")?
+                    .0
+            }
+            Some(t) => {
+                crate::args::resolve_tf_for(Some(t), None, &stats)
+                    .context("--overlay-tf")?
+                    .0
+            }
+        };
+        let overlay = Overlay::new(vol.geometry(), vol.data().as_slice(), scan).with_context(at)?;
+        Ok(Some((overlay, tf)))
+    }
+
     /// The segmentation for a scan placed by `scan` (read from `scan_path`), or `None` without
     /// `--labels` or `--labels-only`; `settings` must composite with an integrator that draws
     /// labels.
@@ -145,9 +200,20 @@ impl LabelArgs {
     }
 }
 
+/// The overlay's default TF over its value range `(lo, hi)`: transparent below the middle, then
+/// rising to half opaque at the top, from red through orange to yellow.
+fn hot((lo, hi): (f64, f64)) -> TransferFunction {
+    let (mid, top) = (lo + 0.5 * (hi - lo), hi.max(lo + 1e-9));
+    let json = serde_json::json!({
+        "opacity": [[lo, 0.0], [mid, 0.0], [top, 0.5]],
+        "color": [[mid, 0.9, 0.1, 0.0], [lo + 0.75 * (hi - lo), 1.0, 0.5, 0.0], [top, 1.0, 1.0, 0.3]],
+    });
+    TransferFunction::from_json(&json.to_string(), "hot (overlay default)").expect("a valid TF")
+}
+
 /// The scan's TF under `--labels-only`: nothing of the scan shows.
-pub fn transparent_tf() -> vge_transfer::TransferFunction {
-    vge_transfer::TransferFunction::from_json(r#"{"opacity": [[0, 0], [1, 0]]}"#, "--labels-only")
+pub fn transparent_tf() -> TransferFunction {
+    TransferFunction::from_json(r#"{"opacity": [[0, 0], [1, 0]]}"#, "--labels-only")
         .expect("a valid TF")
 }
 

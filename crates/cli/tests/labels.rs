@@ -449,3 +449,101 @@ fn bad_label_input_is_refused_with_what_and_where() {
     assert_eq!(r.code, 2, "needs --labels: {}", r.stderr);
     assert!(!Path::new(out).exists(), "no picture from bad input");
 }
+
+/// A float NRRD of `n`³ voxels of `spacing`, values `f(world point)`.
+fn float_nrrd(
+    dir: &Path,
+    name: &str,
+    n: usize,
+    spacing: f64,
+    f: impl Fn([f64; 3]) -> f32,
+) -> PathBuf {
+    let mut bytes = format!(
+        "NRRD0004\ntype: float\ndimension: 3\nsizes: {n} {n} {n}\nspacings: {spacing} {spacing} {spacing}\nencoding: raw\nendian: little\n\n"
+    )
+    .into_bytes();
+    for z in 0..n {
+        for y in 0..n {
+            for x in 0..n {
+                bytes.extend(f([x, y, z].map(|i| i as f64 * spacing)).to_le_bytes());
+            }
+        }
+    }
+    write(dir, name, &bytes)
+}
+
+#[test]
+fn an_overlay_is_drawn_through_its_own_tf_in_the_same_rays() {
+    let s = scene();
+    let d = s.dir.path();
+    // A hot blob at the centre, on a grid twice as coarse, and the front label sphere before it.
+    let blob = float_nrrd(d, "blob.nrrd", 24, 2.0, |p| {
+        let r2: f64 = p.iter().map(|c| (c - 23.5).powi(2)).sum();
+        (10.0 * (-r2 / 32.0).exp()) as f32
+    });
+    let front = nrrd(d, "front.nrrd", 48, 1.0, "", |p| {
+        ball(p, [23.5, 10.0, 23.5], 5.0) as u8
+    });
+    let run = |az: &str, extra: &[&str]| {
+        let mut args = vec!["--overlay", blob.to_str().unwrap()];
+        args.extend(extra);
+        centre(&s, &front, &s.colors, az, &args)
+    };
+    let at = |img: &Image| hue(img.rgb[32 * 64 + 32]);
+    // The default TF: the blob glows red to yellow behind the red label from 0, alone (the label
+    // behind it) from 180 it is orange-yellow: red and green both above blue.
+    let back = run("180", &[]);
+    let (r, g) = at(&back);
+    assert!(r > 0.2 && g > 0.05, "{r} {g}");
+    // A preset by name, and a TF file.
+    let tf = write(
+        d,
+        "blue.json",
+        br#"{"opacity": [[0, 0], [2, 0], [10, 0.8]], "color": [[0, 0, 0, 1]]}"#,
+    );
+    let img = run("180", &["--overlay-tf", tf.to_str().unwrap()]);
+    let p = img.rgb[32 * 64 + 32];
+    assert!(p[2] > p[0] + 0.2, "blue overlay: {p:?}");
+    // Refused: an unknown preset, an overlay away from the scan, a projection.
+    let out = d.join("o2.png");
+    let scan = s.scan.to_str().unwrap();
+    let r = vge(&[
+        "render",
+        scan,
+        "--overlay",
+        blob.to_str().unwrap(),
+        "--overlay-tf",
+        "no-such",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_fails(&r, &["--overlay-tf", "no-such"]);
+    let away = nrrd(
+        d,
+        "far.nrrd",
+        4,
+        1.0,
+        "space origin: (900,0,0)\nspace: left-posterior-superior",
+        |_| 1,
+    );
+    let r = vge(&[
+        "render",
+        scan,
+        "--overlay",
+        away.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_fails(&r, &["far.nrrd", "does not overlap"]);
+    let r = vge(&[
+        "render",
+        scan,
+        "--overlay",
+        blob.to_str().unwrap(),
+        "--mode",
+        "mip",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_fails(&r, &["--overlay", "projection"]);
+}
