@@ -229,7 +229,7 @@ impl PyRenderer {
     #[new]
     #[pyo3(signature = (
         volume, layout="bricked", max_memory=None, threads=None, labels=None, label_colors=None,
-        show_labels=None, hide_labels=None, label_opacity=1.0
+        show_labels=None, hide_labels=None, label_opacity=1.0, overlay=None, overlay_tf=None
     ))]
     #[allow(clippy::too_many_arguments)] // Python's keyword arguments, one per option.
     fn new(
@@ -243,6 +243,8 @@ impl PyRenderer {
         show_labels: Option<Vec<crate::labels::LabelRef>>,
         hide_labels: Option<Vec<crate::labels::LabelRef>>,
         label_opacity: f32,
+        overlay: Option<&PyVolume>,
+        overlay_tf: Option<&PyTf>,
     ) -> PyResult<Self> {
         let layout: MemoryLayout = layout
             .parse()
@@ -276,6 +278,15 @@ impl PyRenderer {
                 .set_labels(Some(map))
                 .map_err(|e| value_error(format!("labels: {e}")))?;
             renderer.set_label_style(style);
+        }
+        if let (Some(o), Some(tf)) = (overlay, overlay_tf) {
+            let og = o.geometry().clone();
+            let ov = o
+                .with_voxels(py, |v| vge_render::Overlay::new(&og, v, &g))?
+                .map_err(|e| value_error(format!("overlay: {e}")))?;
+            renderer
+                .set_overlay(Some((ov, tf.tf.clone())))
+                .map_err(|e| value_error(format!("overlay: {e}")))?;
         }
         Ok(PyRenderer {
             renderer,
@@ -399,11 +410,11 @@ impl PyRenderer {
         };
         let g = self.renderer.geometry().clone();
         let settings = o.settings(&g, self.stats.range)?;
-        if self.renderer.labels().is_some()
+        if (self.renderer.labels().is_some() || self.renderer.overlay().is_some())
             && let Some(what) = settings.labels_unsupported()
         {
             return Err(value_error(format!(
-                "labels are drawn in composite mode by the refined integrator (the default) or integrator='rectangle', with accel 'leap+ert', 'leap' or 'none'; not with {}",
+                "labels and overlays are drawn in composite mode by the refined integrator (the default) or integrator='rectangle', with accel 'leap+ert', 'leap' or 'none'; not with {}",
                 what.replace("--reference", "reference=True")
                     .replace("--accel adaptive", "accel='adaptive'")
             )));

@@ -122,3 +122,37 @@ def test_what_cannot_be_drawn_is_refused_by_name() -> None:
         r.render(16, mode="mip")
     with pytest.raises(ValueError, match="reference=True"):
         r.render(16, reference=True)
+
+
+def test_an_overlay_is_the_cli_png_byte_for_byte(cli: pathlib.Path, tmp_path: pathlib.Path, chest: tuple) -> None:
+    """A synthetic hot spot (a Gaussian at the aorta's arch, on a 3x coarser grid) on the
+    chest CT, with its labels: the CLI's PNG, whatever front end."""
+    ct_path, seg, _ = chest
+    ct = vge.read(ct_path)
+    n = 40
+    z, y, x = np.mgrid[0:n, 0:n, 0:n].astype(np.float32)
+    blob = 10.0 * np.exp(-((x - 20) ** 2 + (y - 20) ** 2 + (z - 20) ** 2) / 30.0)
+    sp = tuple(3 * s for s in ct.spacing)
+    hot = vge.Volume(blob.astype(np.float32), spacing=sp, origin=ct.origin, direction=ct.direction)
+    path = tmp_path / "hot.nrrd"
+    # The same overlay as a file for the command line.
+    cols = [[ct.direction[r][a] * sp[a] for r in range(3)] for a in range(3)]
+    header = (
+        "NRRD0004\ntype: float\ndimension: 3\nspace: left-posterior-superior\n"
+        f"sizes: {n} {n} {n}\nspace directions: "
+        + " ".join("(" + ",".join(repr(v) for v in c) + ")" for c in cols)
+        + "\nspace origin: (" + ",".join(repr(float(o)) for o in ct.origin) + ")\nencoding: raw\nendian: little\n\n"
+    )
+    path.write_bytes(header.encode() + blob.astype("<f4").tobytes())
+    want = tmp_path / "cli.png"
+    run_cli(cli, "render", str(ct_path), "--labels", str(seg), "--overlay", str(path), "--size", "96",
+            "--preset", "transparent", "--out", str(want))
+    r = vge.Renderer(ct, "transparent", labels=seg, overlay=hot)
+    a = r.render(96)
+    got = tmp_path / "py.png"
+    r.save(got)
+    assert got.read_bytes() == want.read_bytes()
+    plain = vge.Renderer(ct, "transparent", labels=seg).render(96)
+    assert not np.array_equal(a, plain), "the overlay shows"
+    with pytest.raises(ValueError, match="overlay_tf needs overlay"):
+        vge.Renderer(ct, overlay_tf="hot")

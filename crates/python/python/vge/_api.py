@@ -483,6 +483,37 @@ def _labels(labels: Any, scan: Volume) -> Optional[Volume]:
     raise TypeError(f"labels is a vge.Volume, an integer numpy array or a path, not {type(labels).__name__}")
 
 
+def _overlay(v: Any, scan: Volume) -> Optional[Volume]:
+    """An overlay as a Volume: a file's, a Volume, or an array (of the scan's shape: placed as
+    the scan)."""
+    if v is None or isinstance(v, Volume):
+        return v
+    if isinstance(v, (str, os.PathLike)):
+        return read(v)
+    if isinstance(v, np.ndarray):
+        if v.shape == scan.shape:
+            return Volume(v, spacing=scan.spacing, origin=scan.origin, direction=scan.direction)
+        return Volume(v)
+    raise TypeError(f"overlay is a vge.Volume, a numpy array or a path, not {type(v).__name__}")
+
+
+def _overlay_tf(tf: Any, ov: Volume) -> TransferFunction:
+    """``overlay_tf=``: a TF, a preset's name, or None for the default hot ramp over the
+    overlay's upper half (as ``vge render --overlay``'s)."""
+    if isinstance(tf, TransferFunction):
+        return tf
+    if isinstance(tf, str):
+        return TransferFunction.preset(tf, ov)
+    if tf is None:
+        lo, hi = ov.range
+        mid, top = lo + 0.5 * (hi - lo), max(hi, lo + 1e-9)
+        return TransferFunction(
+            [(lo, 0.0), (mid, 0.0), (top, 0.5)],
+            color=[(mid, 0.9, 0.1, 0.0), (lo + 0.75 * (hi - lo), 1.0, 0.5, 0.0), (top, 1.0, 1.0, 0.3)],
+        )
+    raise TypeError(f"overlay_tf is a vge.TransferFunction, a preset's name or None, not {type(tf).__name__}")
+
+
 def _label_colors(c: Any) -> Any:
     """``label_colors=``: a table file's path, or ``{value: look}`` with a look ``(r, g, b)``,
     ``(r, g, b, opacity)`` or ``{"color": (r, g, b), "opacity": 1, "visible": True, "name": ""}``,
@@ -723,7 +754,10 @@ class Renderer:
     or ``{value: (r, g, b) | (r, g, b, opacity) | {"color", "opacity", "visible", "name"}}``
     (colours 0 .. 1; without it, a distinct colour each); ``show_labels`` shows only the labels
     listed (values or names), ``hide_labels`` hides those listed; ``label_opacity`` multiplies
-    every label's opacity. The same options give the same bytes as ``vge render --labels``.
+    every label's opacity. ``overlay`` is a second intensity volume (PET on CT; a `Volume`, a
+    path or an array of the scan's shape) drawn in the same rays through ``overlay_tf`` (a
+    `TransferFunction` or a preset's name; default: a hot ramp over its upper half). The same
+    options give the same bytes as ``vge render --labels ... --overlay ...``.
     """
 
     def __init__(
@@ -739,6 +773,8 @@ class Renderer:
         show_labels: Optional[Iterable[Union[int, str]]] = None,
         hide_labels: Optional[Iterable[Union[int, str]]] = None,
         label_opacity: float = 1.0,
+        overlay: Union[Volume, np.ndarray, PathLike, None] = None,
+        overlay_tf: Union[TransferFunction, str, None] = None,
     ) -> None:
         self.volume = _volume(volume)
         self.tf = self._tf(tf)
@@ -746,6 +782,11 @@ class Renderer:
         self.labels = lab
         if lab is None and (label_colors is not None or show_labels is not None or hide_labels is not None or label_opacity != 1.0):
             raise ValueError("label_colors, show_labels, hide_labels and label_opacity need labels=")
+        ov = _overlay(overlay, self.volume)
+        self.overlay = ov
+        if ov is None and overlay_tf is not None:
+            raise ValueError("overlay_tf needs overlay=")
+        ov_tf = _overlay_tf(overlay_tf, ov) if ov is not None else None
         self._native = _vge.Renderer(
             self.volume._native,
             layout,
@@ -756,6 +797,8 @@ class Renderer:
             _label_list("show_labels", show_labels),
             _label_list("hide_labels", hide_labels),
             _unit("label_opacity", label_opacity),
+            None if ov is None else ov._native,
+            None if ov_tf is None else ov_tf._native,
         )
         non_finite = self.volume.non_finite
         if non_finite:

@@ -59,6 +59,8 @@ class Renderer:
         show_labels: Optional["list[Union[int, str]]"] = None,
         hide_labels: Optional["list[Union[int, str]]"] = None,
         label_opacity: float = 1.0,
+        overlay: Optional[Volume] = None,
+        overlay_tf: Optional[TransferFunction] = None,
     ) -> None: ...
     def label_counts(self) -> "list[Tuple[int, int]]": ...
     @property
