@@ -79,6 +79,8 @@ pub struct Labels {
     pub map: LabelMap,
     /// How the labels look.
     pub style: LabelStyle,
+    /// The labels' names, by value, where the table gives them.
+    pub names: std::collections::BTreeMap<u32, String>,
     /// The segmentation file.
     pub path: PathBuf,
 }
@@ -163,9 +165,15 @@ impl LabelArgs {
                 .unwrap_or_default(),
         };
         let style = self.style(&table, map.values())?;
+        let names = table
+            .labels
+            .iter()
+            .map(|(&v, l)| (v, l.name.clone()))
+            .collect();
         Ok(Some(Labels {
             map,
             style,
+            names,
             path: path.to_path_buf(),
         }))
     }

@@ -547,3 +547,39 @@ fn an_overlay_is_drawn_through_its_own_tf_in_the_same_rays() {
     ]);
     assert_fails(&r, &["--overlay", "projection"]);
 }
+
+#[test]
+fn the_viewer_draws_the_labels_its_panel_lists() {
+    // The viewer needs a display (CI runs the tests under xvfb-run).
+    if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none() {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI runs the tests under xvfb-run"
+        );
+        eprintln!("skipping: no DISPLAY");
+        return;
+    }
+    let s = scene();
+    let shot = s.dir.path().join("view.png");
+    let r = vge(&[
+        "view",
+        s.scan.to_str().unwrap(),
+        "--labels",
+        s.labels.to_str().unwrap(),
+        "--label-colors",
+        s.colors.to_str().unwrap(),
+        "--tf",
+        s.dir.path().join("faint.json").to_str().unwrap(),
+        "--frames",
+        "3",
+        "--size",
+        "64",
+        "--screenshot",
+        shot.to_str().unwrap(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let img = Image::read(&shot, DEFAULT_MAX_PIXELS).unwrap();
+    // The default view (azimuth 0): the red front label at the centre.
+    let (red, green) = hue(img.rgb[32 * 64 + 32]);
+    assert!(red > 0.4 && green < 0.05, "{red} {green}");
+}

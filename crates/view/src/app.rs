@@ -173,6 +173,44 @@ pub(crate) struct App {
     loading: Option<Receiver<Result<Loaded, String>>>,
     screenshot: Option<PendingShot>,
     script: Option<Script>,
+    /// The segmentation's labels and their look, while the first volume is shown.
+    labels: Option<LabelPanel>,
+}
+
+/// The labels in the side panel: each label's value, name and look, and the opacity factor.
+pub(crate) struct LabelPanel {
+    /// The look every frame is drawn in (every present label's look explicit).
+    pub style: vge_render::LabelStyle,
+    /// The labels present (value, name), the background left out.
+    pub rows: Vec<(u32, String)>,
+}
+
+impl LabelPanel {
+    pub(crate) fn new(l: &crate::Labels) -> LabelPanel {
+        let values: Vec<u32> = l.map.values().iter().copied().filter(|&v| v != 0).collect();
+        // The shown and hidden lists and the palette made explicit per label, so that the
+        // panel edits one look each.
+        let looks = values
+            .iter()
+            .map(|&v| {
+                let mut look = l.style.look(v);
+                look.opacity = l.style.looks.get(&v).map_or(1.0, |x| x.opacity);
+                (v, look)
+            })
+            .collect();
+        LabelPanel {
+            style: vge_render::LabelStyle {
+                looks,
+                opacity: l.style.opacity,
+                shown: None,
+                hidden: Vec::new(),
+            },
+            rows: values
+                .iter()
+                .map(|v| (*v, l.names.get(v).cloned().unwrap_or_default()))
+                .collect(),
+        }
+    }
 }
 
 impl App {
@@ -181,6 +219,7 @@ impl App {
         vol: Loaded,
         o: Options,
         outcome: Arc<Mutex<Outcome>>,
+        labels: Option<LabelPanel>,
     ) -> App {
         let ctx = cc.egui_ctx.clone();
         let worker = Worker::start(move || ctx.request_repaint());
@@ -210,6 +249,7 @@ impl App {
             loading: None,
             screenshot: None,
             script: o.headless.map(|spec| Script::new(spec, outcome)),
+            labels,
         }
     }
 
@@ -282,6 +322,11 @@ impl App {
             height: key.height.max(1),
             full: key.full_quality,
             preview: key.preview,
+            label_style: self
+                .labels
+                .as_ref()
+                .filter(|_| self.volume_id == 1)
+                .map(|l| l.style.clone()),
         })
     }
 

@@ -42,6 +42,21 @@ pub struct Options {
     /// The name of the preset the transfer function came from (`--preset`, or the automatic
     /// one), shown in the preset box; empty when it came from elsewhere.
     pub preset: String,
+    /// A segmentation drawn with the volume (`vge view --labels`), its look edited in the panel.
+    pub labels: Option<Labels>,
+    /// An overlay drawn with the volume through its TF (`vge view --overlay`).
+    pub overlay: Option<(vge_render::Overlay, vge_transfer::TransferFunction)>,
+}
+
+/// A segmentation for the window: the label map on the volume's grid, the labels' look, and
+/// their names.
+pub struct Labels {
+    /// The label map ([`vge_render::LabelMap::new`] for the volume given to [`run`]).
+    pub map: vge_render::LabelMap,
+    /// How the labels look at the start.
+    pub style: vge_render::LabelStyle,
+    /// The labels' names, by value, where a table gives them.
+    pub names: std::collections::BTreeMap<u32, String>,
 }
 
 /// What a run measured.
@@ -89,7 +104,21 @@ pub fn run(volume: Volume, o: Options) -> anyhow::Result<Outcome> {
     let outcome = Arc::new(Mutex::new(Outcome::default()));
     let out = outcome.clone();
     let source = o.session.volume.clone();
-    let loaded = app::Loaded::new(volume, source);
+    let mut loaded = app::Loaded::new(volume, source);
+    let labels = o.labels.as_ref().map(app::LabelPanel::new);
+    if let Some(l) = &o.labels {
+        // The window is the renderer's only user yet: it takes the map before it is shared.
+        std::sync::Arc::get_mut(&mut loaded.renderer)
+            .expect("a new renderer has one owner")
+            .set_labels(Some(l.map.clone()))
+            .map_err(|e| anyhow::anyhow!("--labels: {e}"))?;
+    }
+    if let Some(ov) = &o.overlay {
+        std::sync::Arc::get_mut(&mut loaded.renderer)
+            .expect("a new renderer has one owner")
+            .set_overlay(Some(ov.clone()))
+            .map_err(|e| anyhow::anyhow!("--overlay: {e}"))?;
+    }
     let native = eframe::NativeOptions {
         viewport: eframe::egui::ViewportBuilder::default()
             .with_inner_size(o.window)
@@ -100,7 +129,7 @@ pub fn run(volume: Volume, o: Options) -> anyhow::Result<Outcome> {
     eframe::run_native(
         "vge",
         native,
-        Box::new(move |cc| Ok(Box::new(app::App::new(cc, loaded, o, out)))),
+        Box::new(move |cc| Ok(Box::new(app::App::new(cc, loaded, o, out, labels)))),
     )
     .map_err(|e| anyhow::anyhow!("the window could not open ({e}): {NO_DISPLAY_HINT}"))?;
     let o = outcome.lock().expect("outcome").clone();

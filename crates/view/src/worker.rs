@@ -9,7 +9,7 @@
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Instant;
 
-use vge_render::{Accel, Camera, Image, Mode, Prepared, Renderer, Settings};
+use vge_render::{Accel, Camera, Image, LabelStyle, Mode, Prepared, Renderer, Settings};
 use vge_transfer::TransferFunction;
 
 /// One frame to render.
@@ -30,6 +30,8 @@ pub struct Request {
     pub full: bool,
     /// A preview while the view moves (level of detail).
     pub preview: bool,
+    /// How the renderer's labels look (`None`: the renderer's own look, or no labels).
+    pub label_style: Option<LabelStyle>,
 }
 
 /// A finished frame.
@@ -60,6 +62,7 @@ struct MapKey {
     accel: Accel,
     epsilon: u32,
     step: u64,
+    labels: Option<LabelStyle>,
 }
 
 impl MapKey {
@@ -70,6 +73,7 @@ impl MapKey {
             && self.mode == o.mode
             && self.accel == o.accel
             && self.epsilon == o.epsilon
+            && self.labels == o.labels
     }
 
     fn of(r: &Request) -> MapKey {
@@ -80,6 +84,7 @@ impl MapKey {
             accel: r.settings.accel,
             epsilon: r.settings.epsilon.to_bits(),
             step: r.settings.step.to_bits(),
+            labels: r.label_style.clone(),
         }
     }
 }
@@ -187,12 +192,12 @@ fn run(shared: Arc<(Mutex<Slot>, Condvar)>, wake: Wake) {
         }
         if prep.is_none() && !building {
             m.lock().expect("render slot").building = true;
-            let (ren, tf, s) = (r.renderer.clone(), r.tf.clone(), r.settings.clone());
+            let (req, s) = (r.clone(), r.settings.clone());
             let (shared, wake, key) = (shared.clone(), wake.clone(), key.clone());
             std::thread::Builder::new()
                 .name("vge-maps".into())
                 .spawn(move || {
-                    let p = ren.prepare(&tf, &s);
+                    let p = prepare(&req, &s);
                     let (m, c) = &*shared;
                     let mut g = m.lock().expect("render slot");
                     g.maps = Some((key, p));
@@ -223,7 +228,7 @@ fn run(shared: Arc<(Mutex<Slot>, Condvar)>, wake: Wake) {
                 if !g.building {
                     // The builder was busy with older maps: build these now.
                     drop(g);
-                    prep = Some(Arc::new(r.renderer.prepare(&r.tf, &r.settings)));
+                    prep = Some(Arc::new(prepare(&r, &r.settings)));
                     ready = Some((key.clone(), prep.clone().expect("just built")));
                     break;
                 }
@@ -237,7 +242,7 @@ fn run(shared: Arc<(Mutex<Slot>, Condvar)>, wake: Wake) {
                     accel: Accel::None,
                     ..r.settings.clone()
                 };
-                let p = r.renderer.prepare(&r.tf, &safe);
+                let p = prepare(&r, &safe);
                 safe_last = Some(r.clone());
                 // A stopgap frame: at most a quarter of the pixels, so that the map builder
                 // gets the cores.
@@ -250,6 +255,14 @@ fn run(shared: Arc<(Mutex<Slot>, Condvar)>, wake: Wake) {
         };
         m.lock().expect("render slot").done = Some(done);
         wake();
+    }
+}
+
+/// The maps of request `r` under settings `s`, its labels in the request's look.
+fn prepare(r: &Request, s: &Settings) -> Prepared {
+    match &r.label_style {
+        Some(style) => r.renderer.prepare_labelled(&r.tf, style, s),
+        None => r.renderer.prepare(&r.tf, s),
     }
 }
 
@@ -326,6 +339,7 @@ mod tests {
             height: 40,
             full,
             preview: false,
+            label_style: None,
         };
         let expected = {
             let p = ren.prepare(&tf, &settings);

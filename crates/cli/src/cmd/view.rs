@@ -55,6 +55,8 @@ pub struct Args {
     #[arg(long, requires = "frames")]
     pub json: bool,
     #[command(flatten)]
+    pub labels: crate::labels::LabelArgs,
+    #[command(flatten)]
     pub load: LoadArgs,
 }
 
@@ -125,9 +127,26 @@ pub fn run(a: Args) -> Result<()> {
         crate::output::check_output(p, crate::output::Kind::Png)?;
     }
     vge_view::check_display()?;
-    let (session, volume, preset) = initial(&a)?;
+    let (mut session, volume, preset) = initial(&a)?;
     crate::job::check_memory(volume.dims(), volume.dtype(), None)?;
+    let settings = vge_render::Settings::default();
+    let g = volume.geometry().clone();
+    let scan_path = session.volume.path.clone();
+    let labels = a
+        .labels
+        .load(&g, a.load.max_voxels, &settings, &scan_path)?
+        .map(|l| vge_view::Labels {
+            map: l.map,
+            style: l.style,
+            names: l.names,
+        });
+    let overlay = a.labels.load_overlay(&g, a.load.max_voxels, &settings)?;
+    if a.labels.labels_only {
+        session.tf = crate::labels::transparent_tf();
+    }
     let o = Options {
+        labels,
+        overlay,
         preset,
         session,
         window: [a.window.0 as f32, a.window.1 as f32],

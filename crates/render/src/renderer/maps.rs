@@ -7,7 +7,7 @@ use vge_accel::DistanceMap;
 use vge_transfer::{Lut, TransferFunction};
 
 use super::Renderer;
-use crate::labels::{LabelNear, LabelOptics, OverlayOptics};
+use crate::labels::{LabelNear, LabelOptics, LabelStyle, OverlayOptics};
 use crate::potential::{Peaks, Potential};
 use crate::prepare::Prepared;
 use crate::settings::{Mode, Settings, VisitorKind};
@@ -31,6 +31,29 @@ impl Renderer {
     pub fn prepare_with(
         &self,
         tf: &TransferFunction,
+        s: &Settings,
+        codes: Option<Vec<u8>>,
+    ) -> Prepared {
+        self.prepare_styled(tf, &self.label_style, s, codes)
+    }
+
+    /// Like [`Renderer::prepare`] with the labels drawn in `style` instead of the renderer's
+    /// own ([`Renderer::set_label_style`]): for a caller that shares the renderer between
+    /// threads and changes the labels' look per frame (the viewer). [`Renderer::is_prepared_for`]
+    /// compares with the renderer's own style.
+    pub fn prepare_labelled(
+        &self,
+        tf: &TransferFunction,
+        style: &LabelStyle,
+        s: &Settings,
+    ) -> Prepared {
+        self.prepare_styled(tf, style, s, None)
+    }
+
+    fn prepare_styled(
+        &self,
+        tf: &TransferFunction,
+        style: &LabelStyle,
         s: &Settings,
         codes: Option<Vec<u8>>,
     ) -> Prepared {
@@ -70,7 +93,7 @@ impl Renderer {
         }
         // The potential map is in the grid's cell order.
         let potential = potential.map(|c| Potential::new(c, tf, s.step));
-        let (labels, overlay, near) = self.extra_optics(tf, s);
+        let (labels, overlay, near) = self.extra_optics(tf, s, style);
         // A cell where a visible label or the overlay may show is not empty, whatever the TF says.
         let mask = match (mask, &near) {
             (Some(mut m), Some(n)) => {
@@ -139,7 +162,10 @@ impl Renderer {
         if p.tf != *tf || p.mode != s.mode || s.adaptive() || p.codes.is_some() {
             return None;
         }
-        if !self.same_extras(p, s) {
+        // The labels keep the style `p` was made with (the viewer's may not be the renderer's).
+        if p.labels.is_some() != self.label_optics_style(s).is_some()
+            || p.overlay.as_ref().map(|o| &o.tf) != self.overlay_tf(s)
+        {
             return None;
         }
         if p.cells.is_some() != (s.leaps() && matches!(s.mode, Mode::Composite | Mode::Iso(_)))
@@ -163,7 +189,10 @@ impl Renderer {
                 .as_ref()
                 .filter(|_| refines(s))
                 .map(|m| m.restep(tf, s.step)),
-            labels: self.extra_optics(tf, s).0,
+            labels: p
+                .labels
+                .as_ref()
+                .and_then(|l| self.label_optics(tf, s, &l.style)),
             overlay: p.overlay.clone(),
             near: p.near.clone(),
             encode_ms: 0.0,
@@ -206,12 +235,13 @@ impl Renderer {
         &self,
         tf: &TransferFunction,
         s: &Settings,
+        style: &LabelStyle,
     ) -> (
         Option<LabelOptics>,
         Option<OverlayOptics>,
         Option<LabelNear>,
     ) {
-        let labels = self.label_optics(tf, s);
+        let labels = self.label_optics(tf, s, style);
         let overlay = self
             .overlay_tf(s)
             .zip(self.overlay.as_ref())
@@ -231,13 +261,18 @@ impl Renderer {
 
     /// The labels' optics for `tf` and settings `s`: when the renderer has labels and the mode
     /// composites.
-    fn label_optics(&self, tf: &TransferFunction, s: &Settings) -> Option<LabelOptics> {
+    fn label_optics(
+        &self,
+        tf: &TransferFunction,
+        s: &Settings,
+        style: &LabelStyle,
+    ) -> Option<LabelOptics> {
         self.label_optics_style(s)?;
         let map = self.labels.as_ref()?;
         let width = (self.range.1 - self.range.0).abs().max(1e-12) as f32;
         Some(LabelOptics::new(
             map,
-            &self.label_style,
+            style,
             s.step as f32,
             tf.unit_distance as f32,
             width,
@@ -245,7 +280,7 @@ impl Renderer {
     }
 
     /// The label style a frame of settings `s` is prepared with (`None`: no labels).
-    fn label_optics_style(&self, s: &Settings) -> Option<&crate::labels::LabelStyle> {
+    fn label_optics_style(&self, s: &Settings) -> Option<&LabelStyle> {
         (self.labels.is_some() && s.mode == Mode::Composite).then_some(&self.label_style)
     }
 }

@@ -18,6 +18,10 @@ impl App {
         ui.separator();
         let mut changed = self.transfer_section(ui);
         ui.separator();
+        if self.labels.is_some() && self.volume_id == 1 {
+            changed |= self.labels_section(ui);
+            ui.separator();
+        }
         changed |= self.blend_section(ui);
         ui.separator();
         changed |= self.camera_section(ui);
@@ -86,6 +90,39 @@ impl App {
             });
         ui.label("opacity (√ scale) over the log histogram");
         changed | tfedit::editor(ui, &mut self.s.tf, &self.vol.hist, &mut self.edit)
+    }
+
+    /// The segmentation's labels: per label a visibility box with its value and name and a
+    /// colour swatch to change it; the opacity of all.
+    fn labels_section(&mut self, ui: &mut egui::Ui) -> bool {
+        let Some(l) = &mut self.labels else {
+            return false;
+        };
+        let mut changed = false;
+        ui.label("labels");
+        changed |= ui
+            .add(egui::Slider::new(&mut l.style.opacity, 0.0..=1.0).text("label opacity"))
+            .changed();
+        egui::ScrollArea::vertical()
+            .id_salt("labels")
+            .max_height(160.0)
+            .show(ui, |ui| {
+                for (v, name) in &l.rows {
+                    let Some(look) = l.style.looks.get_mut(v) else {
+                        continue;
+                    };
+                    ui.horizontal(|ui| {
+                        changed |= ui.color_edit_button_rgb(&mut look.rgb).changed();
+                        let text = if name.is_empty() {
+                            v.to_string()
+                        } else {
+                            format!("{v} {name}")
+                        };
+                        changed |= ui.checkbox(&mut look.visible, text).changed();
+                    });
+                }
+            });
+        changed
     }
 
     /// Which world axis is up (the orbit turns about it) and the roll.
