@@ -408,7 +408,17 @@ impl Job {
             .validate()
             .map_err(|e| anyhow!("{}: camera: {e}", path.display()))?;
         check_memory(vol.dims(), vol.dtype(), None)?;
-        let renderer = Renderer::new(vol);
+        let mut renderer = Renderer::new(vol);
+        if let Some(l) = &s.labels {
+            if let Some(what) = settings.labels_unsupported() {
+                bail!(
+                    "{}: labels are drawn in composite mode by the refined integrator or the rectangle rule; not with {what}",
+                    path.display()
+                );
+            }
+            crate::labels::from_session(l, vol.geometry(), vge_io::DEFAULT_MAX_VOXELS, path)?
+                .apply(&mut renderer)?;
+        }
         let volume_key = settings.adaptive().then(|| VolumeKey::of(vol));
         let facts = Facts::of(vol);
         Ok(Job {

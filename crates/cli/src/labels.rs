@@ -208,6 +208,39 @@ impl LabelArgs {
     }
 }
 
+/// The segmentation a session names (`vge_session::LabelsState`), for a scan placed by `scan`;
+/// errors name the session file.
+pub fn from_session(
+    state: &vge_session::LabelsState,
+    scan: &vge_volume::Geometry,
+    max_voxels: u64,
+    session: &std::path::Path,
+) -> Result<Labels> {
+    let at = || format!("{}: labels {}", session.display(), state.path.display());
+    let opts = LoadOptions {
+        max_voxels,
+        progress: true,
+        ..LoadOptions::default()
+    };
+    let loaded = vge_io::load(&state.path, &opts).with_context(at)?;
+    let vol = &loaded.volume;
+    let map = LabelMap::new(vol.geometry(), vol.data().as_slice(), scan).with_context(at)?;
+    let names = vge_io::segment_table(&state.path)
+        .ok()
+        .flatten()
+        .unwrap_or_default()
+        .labels
+        .into_iter()
+        .map(|(v, l)| (v, l.name))
+        .collect();
+    Ok(Labels {
+        map,
+        style: state.style(),
+        names,
+        path: state.path.clone(),
+    })
+}
+
 /// The overlay's default TF over its value range `(lo, hi)`: transparent below the middle, then
 /// rising to half opaque at the top, from red through orange to yellow.
 fn hot((lo, hi): (f64, f64)) -> TransferFunction {

@@ -561,13 +561,21 @@ fn the_viewer_draws_the_labels_its_panel_lists() {
     }
     let s = scene();
     let shot = s.dir.path().join("view.png");
+    let session = s.dir.path().join("labels-session.json");
+    // The front label hidden by the colour file: the session keeps that look.
+    let hidden = write(
+        s.dir.path(),
+        "hidden.txt",
+        ITK.replace("1  1  1    \"front\"", "0  1  1    \"front\"")
+            .as_bytes(),
+    );
     let r = vge(&[
         "view",
         s.scan.to_str().unwrap(),
         "--labels",
         s.labels.to_str().unwrap(),
         "--label-colors",
-        s.colors.to_str().unwrap(),
+        hidden.to_str().unwrap(),
         "--tf",
         s.dir.path().join("faint.json").to_str().unwrap(),
         "--frames",
@@ -576,10 +584,28 @@ fn the_viewer_draws_the_labels_its_panel_lists() {
         "64",
         "--screenshot",
         shot.to_str().unwrap(),
+        "--save-session",
+        session.to_str().unwrap(),
     ]);
     assert_eq!(r.code, 0, "{}", r.stderr);
     let img = Image::read(&shot, DEFAULT_MAX_PIXELS).unwrap();
-    // The default view (azimuth 0): the red front label at the centre.
+    // The default view (azimuth 0): the front label hidden, the green one behind it shows.
     let (red, green) = hue(img.rgb[32 * 64 + 32]);
-    assert!(red > 0.4 && green < 0.05, "{red} {green}");
+    assert!(green > 0.4 && red < 0.05, "{red} {green}");
+    // The session renders the same labels in the same look.
+    let text = std::fs::read_to_string(&session).unwrap();
+    assert!(text.contains("\"labels\""), "{text}");
+    let again = s.dir.path().join("again.png");
+    let r = vge(&[
+        "render",
+        "--session",
+        session.to_str().unwrap(),
+        "--out",
+        again.to_str().unwrap(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let img = Image::read(&again, DEFAULT_MAX_PIXELS).unwrap();
+    let c = img.rgb[(img.height / 2) * img.width + img.width / 2];
+    let (red, green) = hue(c);
+    assert!(green > 0.4 && red < 0.05, "session: {c:?}");
 }

@@ -383,6 +383,82 @@ pub struct Session {
     pub tf: TransferFunction,
     pub camera: CameraState,
     pub render: RenderState,
+    /// A segmentation drawn with the volume, and its labels' look.
+    pub labels: Option<LabelsState>,
+}
+
+/// A session's segmentation: its file and each label's look (sessions before it have none).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LabelsState {
+    /// The label volume's file.
+    pub path: PathBuf,
+    /// Each label's look, by value.
+    pub looks: Vec<LabelLookState>,
+    /// The factor on every label's opacity, 0..1.
+    pub opacity: f32,
+}
+
+/// One label's look in a session.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LabelLookState {
+    /// The label value.
+    pub value: u32,
+    /// Colour, 0..1 each.
+    pub color: [f32; 3],
+    /// Opacity over the TF's unit distance, 0..1.
+    pub opacity: f32,
+    /// Shown.
+    pub visible: bool,
+}
+
+impl LabelsState {
+    /// The one check: label values up to 2^24 - 1, colours and opacities in 0..1.
+    pub fn validate(&self) -> Result<(), String> {
+        let unit = |x: f32| (0.0..=1.0).contains(&x);
+        if !unit(self.opacity) {
+            return Err(format!("labels: opacity {} is not in 0..1", self.opacity));
+        }
+        for l in &self.looks {
+            if l.value > vge_render::MAX_LABEL_VALUE {
+                return Err(format!(
+                    "labels: value {} is larger than {}",
+                    l.value,
+                    vge_render::MAX_LABEL_VALUE
+                ));
+            }
+            if !l.color.iter().all(|&c| unit(c)) || !unit(l.opacity) {
+                return Err(format!(
+                    "labels: label {}: colour and opacity are 0..1",
+                    l.value
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The labels' look as the renderer takes it.
+    pub fn style(&self) -> vge_render::LabelStyle {
+        vge_render::LabelStyle {
+            looks: self
+                .looks
+                .iter()
+                .map(|l| {
+                    (
+                        l.value,
+                        vge_render::LabelLook {
+                            rgb: l.color,
+                            opacity: l.opacity,
+                            visible: l.visible,
+                        },
+                    )
+                })
+                .collect(),
+            opacity: self.opacity,
+            ..vge_render::LabelStyle::default()
+        }
+    }
 }
 
 /// A session file as stored (the TF in vge's TF JSON).
@@ -394,6 +470,8 @@ struct Stored {
     tf: serde_json::Value,
     camera: CameraState,
     render: RenderState,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    labels: Option<LabelsState>,
 }
 
 impl Session {
@@ -405,6 +483,7 @@ impl Session {
             tf: self.tf.to_json(),
             camera: self.camera.clone(),
             render: self.render.clone(),
+            labels: self.labels.clone(),
         };
         serde_json::to_string_pretty(&s).expect("a session serialises") + "\n"
     }
@@ -426,11 +505,15 @@ impl Session {
         s.camera
             .validate()
             .map_err(|e| format!("{source}: camera: {e}"))?;
+        if let Some(l) = &s.labels {
+            l.validate().map_err(|e| format!("{source}: {e}"))?;
+        }
         Ok(Session {
             volume: s.volume,
             tf,
             camera: s.camera,
             render: s.render,
+            labels: s.labels,
         })
     }
 
@@ -494,7 +577,33 @@ mod tests {
                 crop: Some(([1.0, 2.0, 3.0], [4.0, 5.0, 6.0])),
                 ..RenderState::default()
             },
+            labels: None,
         }
+    }
+
+    #[test]
+    fn labels_survive_a_round_trip_and_bad_looks_are_refused() {
+        let mut s = session();
+        s.labels = Some(LabelsState {
+            path: "seg.nrrd".into(),
+            looks: vec![LabelLookState {
+                value: 3,
+                color: [0.5, 0.25, 1.0],
+                opacity: 0.75,
+                visible: false,
+            }],
+            opacity: 0.5,
+        });
+        let back = Session::from_json(&s.to_json(), "t.json").unwrap();
+        assert_eq!(back, s);
+        let style = back.labels.as_ref().unwrap().style();
+        assert!(!style.look(3).visible);
+        assert_eq!(style.look(3).opacity, 0.375);
+        // A session without labels has none (the older files).
+        assert!(!session().to_json().contains("labels"));
+        let bad = s.to_json().replace("0.75", "1.5");
+        let e = Session::from_json(&bad, "t.json").unwrap_err();
+        assert!(e.contains("label 3"), "{e}");
     }
 
     #[test]

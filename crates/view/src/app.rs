@@ -183,6 +183,8 @@ pub(crate) struct LabelPanel {
     pub style: vge_render::LabelStyle,
     /// The labels present (value, name), the background left out.
     pub rows: Vec<(u32, String)>,
+    /// The label volume's file.
+    pub path: PathBuf,
 }
 
 impl LabelPanel {
@@ -209,6 +211,26 @@ impl LabelPanel {
                 .iter()
                 .map(|v| (*v, l.names.get(v).cloned().unwrap_or_default()))
                 .collect(),
+            path: l.path.clone(),
+        }
+    }
+
+    /// The labels as a session keeps them.
+    pub(crate) fn state(&self) -> crate::session::LabelsState {
+        crate::session::LabelsState {
+            path: self.path.clone(),
+            looks: self
+                .style
+                .looks
+                .iter()
+                .map(|(&value, l)| crate::session::LabelLookState {
+                    value,
+                    color: l.rgb,
+                    opacity: l.opacity,
+                    visible: l.visible,
+                })
+                .collect(),
+            opacity: self.style.opacity,
         }
     }
 }
@@ -273,6 +295,11 @@ impl App {
     fn session(&self) -> Session {
         let mut s = self.s.clone();
         s.volume = self.vol.source.clone();
+        s.labels = self
+            .labels
+            .as_ref()
+            .filter(|_| self.volume_id == 1)
+            .map(LabelPanel::state);
         s
     }
 

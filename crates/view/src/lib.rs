@@ -57,6 +57,8 @@ pub struct Labels {
     pub style: vge_render::LabelStyle,
     /// The labels' names, by value, where a table gives them.
     pub names: std::collections::BTreeMap<u32, String>,
+    /// The label volume's file (a saved session names it).
+    pub path: std::path::PathBuf,
 }
 
 /// What a run measured.

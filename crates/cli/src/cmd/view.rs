@@ -111,6 +111,7 @@ fn initial(a: &Args) -> Result<(Session, vge_volume::Volume, String)> {
             },
         },
         render: RenderState::default(),
+        labels: None,
     };
     Ok((s, loaded.volume, preset))
 }
@@ -132,14 +133,20 @@ pub fn run(a: Args) -> Result<()> {
     let settings = vge_render::Settings::default();
     let g = volume.geometry().clone();
     let scan_path = session.volume.path.clone();
-    let labels = a
-        .labels
-        .load(&g, a.load.max_voxels, &settings, &scan_path)?
-        .map(|l| vge_view::Labels {
-            map: l.map,
-            style: l.style,
-            names: l.names,
-        });
+    let labels = match (&session.labels, &a.session) {
+        (Some(state), Some(file)) if a.labels.labels.is_none() => Some(
+            crate::labels::from_session(state, &g, a.load.max_voxels, file)?,
+        ),
+        _ => a
+            .labels
+            .load(&g, a.load.max_voxels, &settings, &scan_path)?,
+    }
+    .map(|l| vge_view::Labels {
+        map: l.map,
+        style: l.style,
+        names: l.names,
+        path: l.path.canonicalize().unwrap_or(l.path),
+    });
     let overlay = a.labels.load_overlay(&g, a.load.max_voxels, &settings)?;
     if a.labels.labels_only {
         session.tf = crate::labels::transparent_tf();
