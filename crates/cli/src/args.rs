@@ -3,18 +3,17 @@
 //! [`SettingsError`] into the flag a user typed.
 
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use vge_render::{
     Accel, AxisView, Blend, ClipPlane, Encoder, Integrator, MAX_CLIP_PLANES, MAX_STEP_VOXELS,
     MemoryLayout, ModeError, NameTable, SettingsError, Simd, Up,
 };
-use vge_transfer::{TransferFunction, VolumeStats};
+use vge_transfer::TransferFunction;
 
-/// What follows the preset's name in the name of an automatic choice: `soft (auto)`.
-pub const AUTO_SUFFIX: &str = " (auto)";
+pub use crate::tf_choice::{AUTO_SUFFIX, resolve_tf, resolve_tf_for};
 
 /// A clap parser for a library enum: its names are the possible values (so `--help` and the
 /// errors list them), and the field gets the enum itself.
@@ -400,45 +399,6 @@ pub fn parse_background(s: &str) -> Result<[f32; 3], String> {
             ])
         }
     }
-}
-
-/// The transfer function a user asked for: a preset, a file, or the automatic choice; and its
-/// name for reports.
-pub fn resolve_tf(
-    preset: Option<&str>,
-    file: Option<&Path>,
-    vol: &vge_volume::Volume,
-) -> Result<(TransferFunction, String)> {
-    resolve_tf_for(preset, file, &VolumeStats::of(vol))
-}
-
-/// [`resolve_tf`] for a volume of statistics `stats`.
-pub fn resolve_tf_for(
-    preset: Option<&str>,
-    file: Option<&Path>,
-    stats: &VolumeStats,
-) -> Result<(TransferFunction, String)> {
-    Ok(match (preset, file) {
-        (Some(p), _) => {
-            let tf = vge_transfer::preset(p, stats)?;
-            if let Some(w) = vge_transfer::preset_mismatch(&p.to_ascii_lowercase(), stats) {
-                eprintln!("warning: {w}");
-            }
-            (tf, p.to_string())
-        }
-        (None, Some(f)) => {
-            let text =
-                vge_volume::read_text(f).with_context(|| format!("reading {}", f.display()))?;
-            (
-                TransferFunction::from_json(&text, &f.display().to_string())?,
-                f.display().to_string(),
-            )
-        }
-        (None, None) => (
-            vge_transfer::auto(stats),
-            format!("{}{AUTO_SUFFIX}", vge_transfer::auto_name(stats)),
-        ),
-    })
 }
 
 #[cfg(test)]

@@ -113,12 +113,12 @@ impl LabelArgs {
         let tf = match &self.overlay_tf {
             None => hot(stats.range),
             Some(t) if std::path::Path::new(t).is_file() => {
-                crate::args::resolve_tf_for(None, Some(std::path::Path::new(t)), &stats)
+                crate::tf_choice::resolve_tf_for(None, Some(std::path::Path::new(t)), &stats)
                     .context("--overlay-tf")?
                     .0
             }
             Some(t) => {
-                crate::args::resolve_tf_for(Some(t), None, &stats)
+                crate::tf_choice::resolve_tf_for(Some(t), None, &stats)
                     .context("--overlay-tf")?
                     .0
             }

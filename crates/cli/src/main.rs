@@ -11,6 +11,7 @@ mod numbers;
 mod output;
 mod plot;
 mod stepcache;
+mod tf_choice;
 
 use vge_cli::scene;
 

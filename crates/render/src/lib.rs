@@ -36,6 +36,7 @@ mod camera;
 mod classify;
 mod composite;
 mod depth;
+mod extinction;
 mod grid;
 mod image;
 mod labels;

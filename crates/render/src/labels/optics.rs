@@ -12,7 +12,7 @@
 
 use super::overlay::OverlaySampler;
 use super::{LabelMap, LabelStyle};
-use crate::classify::Classified;
+use crate::extinction::Classified;
 use crate::shade::{ShadeFrame, ShadeRay};
 
 /// The opacity an opaque label is given: its extinction stays finite (1 - 2^-20: a step of a
@@ -61,7 +61,7 @@ impl LabelOptics {
             rgb: looks.iter().map(|l| l.rgb).collect(),
             alpha: sigma
                 .iter()
-                .map(|s| 1.0 - crate::classify::exp_neg(s * step))
+                .map(|s| 1.0 - crate::extinction::exp_neg(s * step))
                 .collect(),
             sigma,
             visible: looks.iter().map(|l| l.visible).collect(),

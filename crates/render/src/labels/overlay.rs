@@ -11,7 +11,7 @@ use vge_volume::{Geometry, Voxel, VoxelSlice};
 
 use super::LabelError;
 use super::optics::two_media;
-use crate::classify::Classified;
+use crate::extinction::Classified;
 use crate::walk::RaySpace;
 
 /// An intensity volume on a scan's grid.
