@@ -48,4 +48,3 @@ pub fn resolve_tf_for(
         ),
     })
 }
-
