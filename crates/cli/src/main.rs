@@ -67,7 +67,28 @@ enum Command {
 /// The most worker threads `--threads` starts (each has its own stack; billions never start).
 const MAX_THREADS: usize = 1024;
 
+/// Output piped into a reader that stops early (`vge info | head -3`) ends the run quietly:
+/// Rust ignores SIGPIPE, so printing to the closed pipe panics; this hook turns exactly that
+/// panic into a silent exit, as a program killed by SIGPIPE would end, and leaves every other
+/// panic to the default hook.
+fn quiet_on_closed_stdout() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let p = info.payload();
+        let msg = p
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| p.downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if msg.starts_with("failed printing to stdout") && msg.contains("Broken pipe") {
+            std::process::exit(141);
+        }
+        default(info);
+    }));
+}
+
 fn main() -> ExitCode {
+    quiet_on_closed_stdout();
     let cli = Cli::parse();
     if let Some(n) = cli.threads {
         if !(1..=MAX_THREADS).contains(&n) {

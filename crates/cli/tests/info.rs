@@ -61,3 +61,27 @@ fn help_lists_the_commands() {
         r.stdout
     );
 }
+
+#[test]
+fn a_reader_that_closes_the_pipe_early_ends_the_output_without_a_panic() {
+    use std::process::{Command, Stdio};
+    // `vge info | head -0`: the read end is closed before vge writes (it reads the volume first).
+    let mut child = Command::new(env!("CARGO_BIN_EXE_vge"))
+        .args(["info", "--bins", "4096"])
+        .arg(engine())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    // The exit status of a program ended by SIGPIPE, as a shell shows it (128 + 13), or 0 when
+    // the output fitted before the pipe closed.
+    assert!(
+        matches!(out.status.code(), Some(141) | Some(0)),
+        "{:?}",
+        out.status
+    );
+}
