@@ -27,6 +27,57 @@ use std::collections::BTreeMap;
 
 use vge_volume::{Geometry, VoxelSlice};
 
+/// Where scan index-space point `p` falls on a grid of `dims` stored voxels (x fastest) with
+/// `max_cell` (cells - 1) per axis: its cell's first voxel index, the fraction inside the cell
+/// (clamped to the grid as the sample grid's `locate` clamps, NaN to the bounds), and the
+/// offsets of the cell's 8 corners (x fastest) from that voxel. Shared by the label map's and
+/// the overlay's samplers, which lie on the scan's grid.
+#[allow(clippy::manual_clamp)]
+#[inline]
+pub(crate) fn cell_at(
+    p: [f32; 3],
+    dims: [usize; 3],
+    max_cell: [f32; 3],
+) -> (usize, [f32; 3], [usize; 8]) {
+    let mut c = [0usize; 3];
+    let mut f = [0f32; 3];
+    for a in 0..3 {
+        // max/min map NaN to the bounds, as the grid's locate does.
+        let x = p[a].max(0.0).min(max_cell[a]);
+        c[a] = x as usize;
+        f[a] = (p[a] - c[a] as f32).max(0.0).min(1.0);
+    }
+    let [nx, ny, _] = dims;
+    let (sy, sz) = (nx, nx * ny);
+    let base = c[0] + nx * (c[1] + ny * c[2]);
+    (
+        base,
+        f,
+        [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1],
+    )
+}
+
+/// Per cell of a grid of `dims` stored voxels (cells x fastest), `f` of the voxel indices of
+/// its 8 corners (x fastest), cells in parallel by z.
+pub(crate) fn per_cell(dims: [usize; 3], f: impl Fn([usize; 8]) -> bool + Sync) -> Vec<bool> {
+    use rayon::prelude::*;
+    let cells = dims.map(|n| n - 1);
+    let (sy, sz) = (dims[0], dims[0] * dims[1]);
+    let corners = [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1];
+    let mut out = vec![false; cells[0] * cells[1] * cells[2]];
+    out.par_chunks_mut(cells[0] * cells[1])
+        .enumerate()
+        .for_each(|(z, plane)| {
+            for y in 0..cells[1] {
+                for x in 0..cells[0] {
+                    let base = x + dims[0] * (y + dims[1] * z);
+                    plane[x + cells[0] * y] = f(corners.map(|o| base + o));
+                }
+            }
+        });
+    out
+}
+
 /// The largest label value (labels are read as 24-bit values: ITK-SNAP's and Slicer's range).
 pub const MAX_LABEL_VALUE: u32 = (1 << 24) - 1;
 
@@ -98,17 +149,7 @@ impl LabelMap {
         voxels: VoxelSlice<'_>,
         scan: &Geometry,
     ) -> Result<LabelMap, LabelError> {
-        labels
-            .validate()
-            .map_err(|e| LabelError::Geometry(e.to_string()))?;
-        let n = labels.voxel_count().unwrap_or(usize::MAX);
-        if voxels.len() != n {
-            return Err(LabelError::Geometry(format!(
-                "{} voxels for dimensions {:?}",
-                voxels.len(),
-                labels.dims
-            )));
-        }
+        resample::check_fill(labels, &voxels)?;
         let (dense, values, counts) = resample::dense(labels.dims, voxels)?;
         resample::check_overlap(labels, scan)?;
         let dims = scan.dims.map(|n| n.max(2));

@@ -11,7 +11,7 @@
 //! place in depth; a half-transparent one as tinted glass.
 
 use super::overlay::OverlaySampler;
-use super::{LabelMap, LabelStyle};
+use super::{LabelMap, LabelStyle, cell_at, per_cell};
 use crate::extinction::Classified;
 use crate::shade::{ShadeFrame, ShadeRay};
 
@@ -79,27 +79,10 @@ impl LabelOptics {
     /// a corner's visible occupancy reaches one half (the trilinear blend never exceeds its
     /// largest corner).
     pub fn visible_cells(&self, map: &LabelMap) -> Vec<bool> {
-        use rayon::prelude::*;
-        let d = map.dims;
-        let cells = d.map(|n| n - 1);
         let shows = |w: u16| w & 0xff >= 127 && self.visible[(w >> 8) as usize];
-        let voxel: Vec<bool> = map.words.par_iter().map(|&w| shows(w)).collect();
-        let mut out = vec![false; cells[0] * cells[1] * cells[2]];
-        out.par_chunks_mut(cells[0] * cells[1])
-            .enumerate()
-            .for_each(|(z, plane)| {
-                for y in 0..cells[1] {
-                    for x in 0..cells[0] {
-                        let mut any = false;
-                        for c in 0..8 {
-                            let (dx, dy, dz) = (c & 1, c >> 1 & 1, c >> 2);
-                            any |= voxel[x + dx + d[0] * (y + dy + d[1] * (z + dz))];
-                        }
-                        plane[x + cells[0] * y] = any;
-                    }
-                }
-            });
-        out
+        per_cell(map.dims, |corners| {
+            corners.iter().any(|&i| shows(map.words[i]))
+        })
     }
 }
 
@@ -170,21 +153,9 @@ impl<'a> LabelSampler<'a> {
 
     /// At scan index-space point `p`: the visible occupancy (0..1), its gradient (per voxel
     /// step) and the label index of the largest occupancy (0 where none).
-    #[allow(clippy::manual_clamp)]
     #[inline]
     pub fn occupancy(&self, p: [f32; 3]) -> (f32, [f32; 3], usize) {
-        let mut c = [0usize; 3];
-        let mut f = [0f32; 3];
-        for a in 0..3 {
-            // max/min map NaN to the bounds, as the grid's locate does.
-            let x = p[a].max(0.0).min(self.max_cell[a]);
-            c[a] = x as usize;
-            f[a] = (p[a] - c[a] as f32).max(0.0).min(1.0);
-        }
-        let [nx, ny, _] = self.dims;
-        let base = c[0] + nx * (c[1] + ny * c[2]);
-        let (sy, sz) = (nx, nx * ny);
-        let offsets = [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1];
+        let (base, f, offsets) = cell_at(p, self.dims, self.max_cell);
         let mut w = [0u16; 8];
         for (k, o) in offsets.iter().enumerate() {
             w[k] = self.words[base + o];

@@ -9,8 +9,8 @@ use rayon::prelude::*;
 use vge_transfer::{Domain, Lut, TransferFunction, Values};
 use vge_volume::{Geometry, Voxel, VoxelSlice};
 
-use super::LabelError;
 use super::optics::two_media;
+use super::{LabelError, cell_at, per_cell};
 use crate::extinction::Classified;
 use crate::walk::RaySpace;
 
@@ -32,16 +32,7 @@ impl Overlay {
         voxels: VoxelSlice<'_>,
         scan: &Geometry,
     ) -> Result<Overlay, LabelError> {
-        geometry
-            .validate()
-            .map_err(|e| LabelError::Geometry(e.to_string()))?;
-        if voxels.len() != geometry.voxel_count().unwrap_or(usize::MAX) {
-            return Err(LabelError::Geometry(format!(
-                "{} voxels for dimensions {:?}",
-                voxels.len(),
-                geometry.dims
-            )));
-        }
+        super::resample::check_fill(geometry, &voxels)?;
         super::resample::check_overlap(geometry, scan)?;
         let (range, _) = voxels.value_range();
         let dims = scan.dims.map(|n| n.max(2));
@@ -134,31 +125,19 @@ impl OverlayOptics {
     /// Per cell of `ov` (x fastest), whether the table may show anything in it (its corners'
     /// values, a bin of margin either side, as the scan's emptiness test).
     pub fn visible_cells(&self, ov: &Overlay) -> Vec<bool> {
-        let d = ov.dims;
-        let cells = d.map(|n| n - 1);
         let last = self.lut.domain.bins - 1;
-        let mut out = vec![false; cells[0] * cells[1] * cells[2]];
-        out.par_chunks_mut(cells[0] * cells[1])
-            .enumerate()
-            .for_each(|(z, plane)| {
-                for y in 0..cells[1] {
-                    for x in 0..cells[0] {
-                        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-                        for c in 0..8 {
-                            let (dx, dy, dz) = (c & 1, c >> 1 & 1, c >> 2);
-                            let v = ov.values[x + dx + d[0] * (y + dy + d[1] * (z + dz))];
-                            lo = lo.min(v);
-                            hi = hi.max(v);
-                        }
-                        if lo <= hi {
-                            let (l, h) = (self.lut.domain.bin(lo), self.lut.domain.bin(hi));
-                            plane[x + cells[0] * y] =
-                                self.lut.any_visible(l.saturating_sub(1), (h + 1).min(last));
-                        }
-                    }
-                }
-            });
-        out
+        per_cell(ov.dims, |corners| {
+            let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+            for i in corners {
+                lo = lo.min(ov.values[i]);
+                hi = hi.max(ov.values[i]);
+            }
+            // All corners outside the overlay (NaN): nothing shows.
+            lo <= hi && {
+                let (l, h) = (self.lut.domain.bin(lo), self.lut.domain.bin(hi));
+                self.lut.any_visible(l.saturating_sub(1), (h + 1).min(last))
+            }
+        })
     }
 }
 
@@ -185,25 +164,15 @@ impl<'a> OverlaySampler<'a> {
     /// The overlay at scan index-space point `p` merged into the classified sample `c` (the
     /// rule of one ray); `c` itself where the overlay is absent (any corner outside it) or its
     /// table transparent.
-    #[allow(clippy::manual_clamp)]
     #[inline]
     pub fn merge(&self, p: [f32; 3], c: Classified) -> Classified {
-        let mut cell = [0usize; 3];
-        let mut f = [0f32; 3];
-        for a in 0..3 {
-            let x = p[a].max(0.0).min(self.max_cell[a]);
-            cell[a] = x as usize;
-            f[a] = (p[a] - cell[a] as f32).max(0.0).min(1.0);
-        }
-        let [nx, ny, _] = self.dims;
-        let base = cell[0] + nx * (cell[1] + ny * cell[2]);
-        let (sy, sz) = (nx, nx * ny);
-        let at = |o: usize| self.values[base + o];
+        let (base, f, o) = cell_at(p, self.dims, self.max_cell);
+        let at = |k: usize| self.values[base + o[k]];
         let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
         let x00 = lerp(at(0), at(1), f[0]);
-        let x10 = lerp(at(sy), at(sy + 1), f[0]);
-        let x01 = lerp(at(sz), at(sz + 1), f[0]);
-        let x11 = lerp(at(sz + sy), at(sz + sy + 1), f[0]);
+        let x10 = lerp(at(2), at(3), f[0]);
+        let x01 = lerp(at(4), at(5), f[0]);
+        let x11 = lerp(at(6), at(7), f[0]);
         let v = lerp(lerp(x00, x10, f[1]), lerp(x01, x11, f[1]), f[2]);
         if v.is_nan() {
             return c;

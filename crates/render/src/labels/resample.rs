@@ -80,6 +80,21 @@ pub(super) fn dense(
     Ok((dense, vals, counts))
 }
 
+/// An error unless `g` is a valid geometry that `voxels` fill exactly (a label volume's or an
+/// overlay's).
+pub(super) fn check_fill(g: &Geometry, voxels: &VoxelSlice<'_>) -> Result<(), LabelError> {
+    g.validate()
+        .map_err(|e| LabelError::Geometry(e.to_string()))?;
+    if voxels.len() != g.voxel_count().unwrap_or(usize::MAX) {
+        return Err(LabelError::Geometry(format!(
+            "{} voxels for dimensions {:?}",
+            voxels.len(),
+            g.dims
+        )));
+    }
+    Ok(())
+}
+
 /// The world bounding box of a grid's voxel centres.
 fn world_box(g: &Geometry) -> ([f64; 3], [f64; 3]) {
     let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
