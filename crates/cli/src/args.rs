@@ -241,9 +241,19 @@ pub struct SceneArgs {
     /// Specular exponent (default 16).
     #[arg(long, value_name = "W", help_heading = "Shading")]
     pub shininess: Option<f32>,
-    /// Direction towards the light, world X,Y,Z (default: a headlight).
+    /// Direction towards the light, world X,Y,Z (default: a headlight; with --shadows, from
+    /// the upper left of the first frame's camera).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true, help_heading = "Shading")]
     pub light: Option<[f64; 3]>,
+    /// Shadows: the light reaching each sample through the volume (docs/lighting.md).
+    #[arg(long, value_enum, default_value_t = Switch::Off, help_heading = "Shading")]
+    pub shadows: Switch,
+    /// Ambient occlusion: the opacity around a sample darkens it.
+    #[arg(long, value_enum, default_value_t = Switch::Off, help_heading = "Shading")]
+    pub ao: Switch,
+    /// Ambient occlusion's radius, voxels (1..=32).
+    #[arg(long, value_name = "VOXELS", default_value_t = vge_render::DEFAULT_AO_RADIUS, help_heading = "Shading")]
+    pub ao_radius: f32,
     /// Background: black, white or R,G,B (0..255).
     #[arg(long, default_value = "black", value_parser = parse_background, help_heading = "Output")]
     pub background: [f32; 3],
@@ -278,8 +288,9 @@ pub fn flag_error(e: SettingsError) -> anyhow::Error {
         SettingsError::RefineTolerance => "--refine-tolerance must be in (0, 1]".into(),
         SettingsError::Iso => "--iso must be a finite number".into(),
         SettingsError::Shading => "--ambient, --diffuse and --specular must be in 0..=100, \
-                                   --shininess in 0..=10000"
+                                   --shininess in 0..=10000, --light not zero"
             .into(),
+        SettingsError::AoRadius => "--ao-radius must be in 1..=32 voxels".into(),
         SettingsError::Background => "--background components must be 0..255".into(),
         SettingsError::Crop => "--crop bounds must be finite, each low at most its high".into(),
         // The parser refuses non-finite and zero normals, so only the count is left.

@@ -191,6 +191,9 @@ impl SceneArgs {
         if self.view.is_some() && frames > 1 {
             bail!("--view and --turntable do not combine (a turntable orbits)");
         }
+        if let Some(c) = cameras.first() {
+            settings.light_from(c);
+        }
         Ok(Plan {
             tf,
             tf_name,
@@ -256,6 +259,9 @@ impl SceneArgs {
             specular: self.specular,
             shininess: self.shininess,
             light: self.light,
+            shadows: Some(self.shadows.on()),
+            ao: Some(self.ao.on()),
+            ao_radius: Some(self.ao_radius),
         }
     }
 
@@ -399,11 +405,12 @@ impl Job {
         let (s, loaded) = read_session(path)?;
         let vol = &loaded.volume;
         let min_spacing = vol.min_spacing();
-        let settings = s
+        let mut settings = s
             .render
             .settings(min_spacing)
             .map_err(|e| anyhow!("{}: render: {e}", path.display()))?;
         let cameras = vec![s.camera.camera(vol.geometry())];
+        settings.light_from(&cameras[0]);
         cameras[0]
             .validate()
             .map_err(|e| anyhow!("{}: camera: {e}", path.display()))?;

@@ -75,7 +75,7 @@ impl Scene {
                 diffuse: num(sh, "diffuse", path)? as f32,
                 specular: num(sh, "specular", path)? as f32,
                 shininess: num(sh, "specular_power", path)? as f32,
-                light: None,
+                ..Shading::default()
             })
         } else {
             None

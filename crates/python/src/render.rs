@@ -314,7 +314,7 @@ impl PyRenderer {
         iso=None, window=None, colormap="gray".to_string(), accel=None, integrator=None, step=1.0,
         ert=vge_render::DEFAULT_ERT, refine_tolerance=vge_render::DEFAULT_REFINE_TOLERANCE,
         epsilon=vge_render::DEFAULT_EPSILON, reference=false, jitter=None, shading=true,
-        light=None, ambient=None, diffuse=None, specular=None, shininess=None, background=None, crop=None, simd="auto".to_string(), float=false,
+        light=None, shadows=false, ao=false, ao_radius=None, ambient=None, diffuse=None, specular=None, shininess=None, background=None, crop=None, simd="auto".to_string(), float=false,
         threads=None, progress=None, depth=None
     ))]
     #[allow(clippy::too_many_arguments)] // Python's keyword arguments, one per option.
@@ -348,6 +348,9 @@ impl PyRenderer {
         jitter: Option<u64>,
         shading: bool,
         light: Option<[f64; 3]>,
+        shadows: bool,
+        ao: bool,
+        ao_radius: Option<f32>,
         ambient: Option<f32>,
         diffuse: Option<f32>,
         specular: Option<f32>,
@@ -397,6 +400,9 @@ impl PyRenderer {
             jitter,
             shading,
             light,
+            shadows,
+            ao,
+            ao_radius,
             ambient,
             diffuse,
             specular,
@@ -409,7 +415,7 @@ impl PyRenderer {
             simd,
         };
         let g = self.renderer.geometry().clone();
-        let settings = o.settings(&g, self.stats.range)?;
+        let mut settings = o.settings(&g, self.stats.range)?;
         if (self.renderer.labels().is_some() || self.renderer.overlay().is_some())
             && let Some(what) = settings.labels_unsupported()
         {
@@ -420,6 +426,8 @@ impl PyRenderer {
             )));
         }
         let cameras = o.cameras(&g, frames)?;
+        // Shadows without a light: from the first frame's camera, as on the command line.
+        settings.light_from(&cameras[0]);
         let pool = self.pool(threads)?;
         let prep = self.prepared(py, tf, &settings, pool.as_deref());
         let watched = Watched {
@@ -468,6 +476,7 @@ impl PyRenderer {
             d.set_item("packet_rays", s.packets.rays)?;
             d.set_item("packet_steps", s.packets.steps)?;
             d.set_item("reference", settings.reference)?;
+            d.set_item("light_ms", prep.light_ms)?;
             d.set_item("window", *window)?;
             d.set_item("mask_ms", prep.mask_ms)?;
             d.set_item("distance_ms", prep.distance_ms)?;

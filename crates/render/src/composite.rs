@@ -7,8 +7,9 @@
 use vge_transfer::TransferFunction;
 
 use crate::classify::{Classified, Classifier, exp_neg};
+use crate::light::{LightMap, ShadowRays};
 use crate::shade::{ShadeFrame, ShadeRay, light_f64};
-use crate::walk::Visitor;
+use crate::walk::{IndexRay, Visitor};
 
 /// Front-to-back accumulation with early termination, shared by every compositing visitor so
 /// that they do the same arithmetic (adaptive sampling at ε = 0 is leap+ERT bit for bit). With
@@ -232,7 +233,7 @@ impl<const LOG: bool> Visitor for PreIntegrated<'_, LOG> {
     const SEGMENTS: bool = true;
 
     #[inline(always)]
-    fn sample(&mut self, k: u32, _t: f32, s: [f32; 4]) -> bool {
+    fn sample(&mut self, k: u32, t: f32, s: [f32; 4]) -> bool {
         let v = s[0];
         let lut = self.cls.lut;
         let cur = lut.integral_at(v);
@@ -268,7 +269,7 @@ impl<const LOG: bool> Visitor for PreIntegrated<'_, LOG> {
             rgb = [e[0], e[1], e[2]];
         }
         if self.cls.shading || self.cls.gradient_opacity {
-            let (factor, shaded) = self.cls.surface(s, rgb);
+            let (factor, shaded) = self.cls.surface(s, rgb, self.cls.lit_at(t));
             if let Some(f) = factor {
                 tau *= f;
             }
@@ -295,7 +296,17 @@ pub(crate) struct Reference<'a> {
     pub step: f64,
     pub c: [f64; 3],
     pub a: f64,
+    /// The ray in index space, where the light map and the shadow rays are read.
+    pub at: IndexRay,
+    /// The frame's light map (its ambient visibility: the reference casts its own shadows).
+    pub lit: Option<&'a LightMap>,
+    /// Shadow rays, with shadows.
+    pub shadows: Option<&'a ShadowRays<'a>>,
 }
+
+/// Below this weight a reference sample's shadow ray is not cast (the sample adds less than
+/// it to its pixel, whatever its light).
+const NEGLIGIBLE: f64 = 1e-7;
 
 impl Reference<'_> {
     /// The pixel over background `bg`.
@@ -305,23 +316,32 @@ impl Reference<'_> {
 }
 
 impl Visitor for Reference<'_> {
-    fn sample(&mut self, _k: u32, _t: f32, s: [f32; 4]) -> bool {
+    fn sample(&mut self, _k: u32, t: f32, s: [f32; 4]) -> bool {
         let v = s[0] as f64 + self.offset;
         let a_unit = self.tf.opacity_at(v);
         if a_unit <= 0.0 {
             return true;
         }
         let g = [s[1] as f64, s[2] as f64, s[3] as f64];
-        let (diff, spec, mag) = light_f64(self.shade, &self.ray, g);
+        let (mut diff, mut spec, mag) = light_f64(self.shade, &self.ray, g, [1.0, 1.0]);
         let sigma = -(1.0 - a_unit.min(1.0 - 1e-6)).ln() / self.tf.unit_distance;
         let alpha = 1.0 - (-sigma * self.tf.gradient_factor(mag) * self.step).exp();
+        let w = (1.0 - self.a) * alpha;
+        if self.shading && (self.lit.is_some() || self.shadows.is_some()) {
+            let p = self.at.position(t);
+            let ao = self.lit.map_or(1.0, |m| m.at(p)[1] as f64);
+            let shadow = match self.shadows {
+                Some(r) if w > NEGLIGIBLE => r.transmittance(p.map(|x| x as f64)),
+                _ => 1.0,
+            };
+            (diff, spec, _) = light_f64(self.shade, &self.ray, g, [shadow, ao]);
+        }
         let col = self.tf.color_at(v);
         let rgb = if self.shading {
             col.map(|c| (c * diff + spec).min(1.0))
         } else {
             col
         };
-        let w = (1.0 - self.a) * alpha;
         for (c, x) in self.c.iter_mut().zip(rgb) {
             *c += w * x;
         }
@@ -366,6 +386,7 @@ mod tests {
                 gradient_opacity: false,
                 step: 1.0,
                 extras: None,
+                lit: None,
             },
             prev: None,
             acc: Accum::new(f32::INFINITY),

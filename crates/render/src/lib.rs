@@ -40,6 +40,7 @@ mod extinction;
 mod grid;
 mod image;
 mod labels;
+mod light;
 mod metrics;
 mod options;
 mod packet;
@@ -83,7 +84,7 @@ pub use settings::{
     MAX_CLIP_PLANES, MAX_STEP_VOXELS, MIN_STEP_VOXELS, MemoryLayout, Mode, ModeError, NameTable,
     PROJECTED_TAIL, REFERENCE_REFINEMENT, Settings, SettingsError, Simd, UnknownName, Window,
 };
-pub use shade::Shading;
+pub use shade::{AO_RADIUS_RANGE, DEFAULT_AO_RADIUS, Shading, camera_side_light};
 pub use trace::{NO_VISIT, RayRecord, Trace, Visit};
 pub use walk::{ClipPlane, Counts};
 pub use work::{PacketWork, Stats};

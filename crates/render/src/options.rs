@@ -104,8 +104,15 @@ pub struct ShadingOptions {
     pub specular: Option<f32>,
     /// The specular exponent.
     pub shininess: Option<f32>,
-    /// The light's direction (world space, towards the light); the headlight when not given.
+    /// The light's direction (world space, towards the light); the headlight when not given
+    /// (with shadows: [`Shading::resolved`]'s).
     pub light: Option<[f64; 3]>,
+    /// Shadows on or off.
+    pub shadows: Option<bool>,
+    /// Ambient occlusion on or off.
+    pub ao: Option<bool>,
+    /// The occlusion radius, voxels.
+    pub ao_radius: Option<f32>,
 }
 
 impl ShadingOptions {
@@ -117,6 +124,9 @@ impl ShadingOptions {
             specular: self.specular.unwrap_or(base.specular),
             shininess: self.shininess.unwrap_or(base.shininess),
             light: self.light.or(base.light),
+            shadows: self.shadows.unwrap_or(base.shadows),
+            ao: self.ao.unwrap_or(base.ao),
+            ao_radius: self.ao_radius.unwrap_or(base.ao_radius),
         }
     }
 }

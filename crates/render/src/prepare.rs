@@ -1,13 +1,17 @@
 //! What a transfer function prepares for a frame ([`Prepared`]): the tables for the step and for
 //! unit distance, the emptiness mask and the distance maps (cells in the grid's order, blocks),
-//! the refinement's potential map (potential.rs), and under adaptive sampling the step codes.
+//! the refinement's potential map (potential.rs), under adaptive sampling the step codes, and
+//! with shadows or ambient occlusion the light map (light/).
 //! Rebuilt when the TF, the mode, the step or the accelerations change;
 //! `Renderer::is_prepared_for` tells when; the renderer builds them (renderer/maps.rs).
+
+use std::sync::Arc;
 
 use vge_accel::DistanceMap;
 use vge_transfer::{Lut, TransferFunction};
 
 use crate::labels::{LabelNear, LabelOptics, OverlayOptics};
+use crate::light::LightMap;
 use crate::potential::Potential;
 use crate::settings::{Accel, Mode, Settings};
 use crate::walk::LeapMap;
@@ -35,6 +39,10 @@ pub struct Prepared {
     pub(crate) overlay: Option<OverlayOptics>,
     /// The cells where a visible label or the overlay may show, with either.
     pub(crate) near: Option<LabelNear>,
+    /// The light map, with shadows or ambient occlusion (shared: a new step keeps it).
+    pub(crate) light: Option<Arc<LightMap>>,
+    /// Milliseconds to build the light map (0 without one, or when kept from another frame's).
+    pub light_ms: f64,
     /// Milliseconds to encode the step map.
     pub encode_ms: f64,
     /// Milliseconds to build the emptiness mask.

@@ -487,8 +487,14 @@ pub enum SettingsError {
     #[error("the iso value must be finite")]
     Iso,
     /// Shading weights.
-    #[error("shading weights must be in 0..=100, the shininess in 0..=10000, the light finite")]
+    #[error(
+        "shading weights must be in 0..=100, the shininess in 0..=10000, the light finite and \
+         not zero"
+    )]
     Shading,
+    /// The ambient occlusion radius.
+    #[error("the occlusion radius must be in 1..=32 voxels")]
+    AoRadius,
     /// The background.
     #[error("background components must be in 0..=1")]
     Background,
@@ -516,6 +522,18 @@ impl Settings {
             self.ert
         } else {
             f32::INFINITY
+        }
+    }
+
+    /// With shadows and no light given: the light from `camera`'s upper left
+    /// ([`crate::camera_side_light`]), which the front ends take from the first frame's camera
+    /// (the light then stays put as a turntable turns, and the light map is built once).
+    pub fn light_from(&mut self, camera: &crate::Camera) {
+        if let Some(sh) = &mut self.shading
+            && sh.shadows
+            && sh.light.is_none()
+        {
+            sh.light = Some(crate::camera_side_light(camera));
         }
     }
 
@@ -614,9 +632,14 @@ impl Settings {
                 .iter()
                 .all(|x| x.is_finite() && (0.0..=100.0).contains(x));
             let shininess_ok = sh.shininess.is_finite() && (0.0..=10000.0).contains(&sh.shininess);
-            let light_ok = sh.light.is_none_or(|l| l.iter().all(|x| x.is_finite()));
+            let light_ok = sh
+                .light
+                .is_none_or(|l| l.iter().all(|x| x.is_finite()) && l != [0.0; 3]);
             if !(weights_ok && shininess_ok && light_ok) {
                 return Err(SettingsError::Shading);
+            }
+            if !crate::shade::AO_RADIUS_RANGE.contains(&sh.ao_radius) {
+                return Err(SettingsError::AoRadius);
             }
         }
         if !self
@@ -774,6 +797,14 @@ mod tests {
         assert_eq!(
             bad(&|s| s.shading.as_mut().unwrap().shininess = -1.0),
             SettingsError::Shading
+        );
+        assert_eq!(
+            bad(&|s| s.shading.as_mut().unwrap().light = Some([0.0; 3])),
+            SettingsError::Shading
+        );
+        assert_eq!(
+            bad(&|s| s.shading.as_mut().unwrap().ao_radius = 0.0),
+            SettingsError::AoRadius
         );
         assert_eq!(bad(&|s| s.background = [2.0; 3]), SettingsError::Background);
         assert_eq!(

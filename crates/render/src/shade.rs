@@ -1,10 +1,12 @@
 //! Blinn-Phong shading with the normalised gradient as normal, a headlight by default, two-sided
 //! (a volume's gradient sign says nothing about which side faces the viewer), and a smooth fade to
 //! unshaded where the gradient vanishes, so homogeneous regions neither turn NaN nor speckle.
+//! With shadows and ambient occlusion (light/), the light that reaches a sample and the ambient
+//! visibility around it scale the diffuse and specular terms, and the whole, at each sample.
 
 use vge_volume::Geometry;
 
-use crate::camera::{dot, normalize, scale};
+use crate::camera::{Camera, Orbit, cross, dot, normalize, scale, sub};
 
 /// Shading parameters (VTK's defaults in the peers' scenes: 0.15, 0.75, 0.25, 16).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -17,8 +19,49 @@ pub struct Shading {
     pub specular: f32,
     /// Specular exponent.
     pub shininess: f32,
-    /// Direction *towards* the light in world space; `None` is a headlight (from the eye).
+    /// Direction *towards* the light in world space; `None` is a headlight (from the eye), or
+    /// with [`Shading::shadows`] the light of [`Shading::resolved`].
     pub light: Option<[f64; 3]>,
+    /// Shadows: the light reaching each sample through the volume, by the transfer function's
+    /// opacity, from the directional light (light/).
+    pub shadows: bool,
+    /// Ambient occlusion: the opacity within [`Shading::ao_radius`] around a sample darkens it.
+    pub ao: bool,
+    /// The occlusion radius, in voxels of the smallest spacing ([`AO_RADIUS_RANGE`]).
+    pub ao_radius: f32,
+}
+
+/// The occlusion radius's range, voxels.
+pub const AO_RADIUS_RANGE: std::ops::RangeInclusive<f32> = 1.0..=32.0;
+
+/// The occlusion radius when none is given, voxels.
+pub const DEFAULT_AO_RADIUS: f32 = 6.0;
+
+impl Shading {
+    /// The shading a frame of a volume of geometry `g` is lit with: with shadows and no light
+    /// given, the light comes from [`camera_side_light`] of the volume's default view (a
+    /// headlight casts no shadow the camera sees, and a light that follows the camera would
+    /// need the light map rebuilt for every view). The front ends that know the camera give the
+    /// camera's own ([`camera_side_light`]).
+    pub fn resolved(self, g: &Geometry) -> Shading {
+        match (self.shadows, self.light) {
+            (true, None) => Shading {
+                light: Some(camera_side_light(&Camera::orbit(g, &Orbit::default()))),
+                ..self
+            },
+            _ => self,
+        }
+    }
+}
+
+/// A light for shadows seen from `camera`: from its upper left, in front (about 55 degrees off
+/// the view axis), so that the lit sides face the camera and the shadows fall to the lower
+/// right, where the camera sees them. World space, towards the light, unit length.
+pub fn camera_side_light(camera: &Camera) -> [f64; 3] {
+    let f = normalize(sub(camera.target, camera.eye));
+    let r = normalize(cross(f, camera.up));
+    let u = cross(r, f);
+    normalize([0, 1, 2].map(|i| -0.6 * r[i] + 0.6 * u[i] - 0.5 * f[i]))
 }
 
 impl Default for Shading {
@@ -29,6 +72,9 @@ impl Default for Shading {
             specular: 0.25,
             shininess: 16.0,
             light: None,
+            shadows: false,
+            ao: false,
+            ao_radius: DEFAULT_AO_RADIUS,
         }
     }
 }
@@ -168,10 +214,26 @@ impl ShadeFrame {
     /// `mag`: the shaded colour is `c * diffuse + specular`.
     #[inline(always)]
     pub fn light(&self, r: &ShadeRay, g: [f32; 3], mag: f32) -> (f32, f32) {
+        self.light_in(r, g, mag, [1.0, 1.0])
+    }
+
+    /// [`ShadeFrame::light`] at a sample that `lit` = (the light's transmittance to it, the
+    /// ambient visibility around it) of the light map reaches: the diffuse part and the
+    /// highlight scaled by the first, the whole by the second. Unlit (`[1, 1]`) it is
+    /// [`ShadeFrame::light`] exactly (a product with 1 is exact).
+    #[inline(always)]
+    pub(crate) fn light_in(
+        &self,
+        r: &ShadeRay,
+        g: [f32; 3],
+        mag: f32,
+        lit: [f32; 2],
+    ) -> (f32, f32) {
         let p = &self.p;
+        let [shadow, ao] = lit;
         // Fade from unshaded (as if lit head-on, no highlight) to shaded over [flat, 2 flat].
         if mag <= self.flat {
-            return (p.ambient + p.diffuse, 0.0);
+            return ((p.ambient + p.diffuse * shadow) * ao, 0.0);
         }
         let inv = 1.0 / mag;
         let w = ((mag - self.flat) * (1.0 / self.flat)).min(1.0);
@@ -183,31 +245,42 @@ impl ShadeFrame {
             let i = (ndh * (SPEC_BINS - 1) as f32).to_int_unchecked::<i32>() as usize;
             *self.spec.get_unchecked(i)
         };
-        let diffuse = p.ambient + p.diffuse * (w * ndl + (1.0 - w));
-        (diffuse, w * p.specular * spec)
+        let diffuse = (p.ambient + p.diffuse * (w * ndl + (1.0 - w)) * shadow) * ao;
+        (diffuse, w * p.specular * spec * shadow * ao)
     }
 }
 
-/// The same shading in f64, for the reference renderer (no tables).
-pub(crate) fn light_f64(f: &ShadeFrame, r: &ShadeRay, g: [f64; 3]) -> (f64, f64, f64) {
+/// The same shading in f64, for the reference renderer (no tables), at a sample that `lit`
+/// (shadow transmittance, ambient visibility) reaches: `(diffuse, specular, magnitude)`.
+pub(crate) fn light_f64(
+    f: &ShadeFrame,
+    r: &ShadeRay,
+    g: [f64; 3],
+    lit: [f64; 2],
+) -> (f64, f64, f64) {
     let m = &f.to_world;
     let w =
         [0, 1, 2].map(|i| m[i][0] as f64 * g[0] + m[i][1] as f64 * g[1] + m[i][2] as f64 * g[2]);
     let (l, h) = (r.lw, r.hw);
+    let [shadow, ao] = lit;
     let mag = dot(w, w).sqrt();
     let p = &f.p;
     let flat = f.flat as f64;
     let fade = ((mag - flat) / flat).clamp(0.0, 1.0);
     if fade == 0.0 {
-        return ((p.ambient + p.diffuse) as f64, 0.0, mag);
+        return (
+            (p.ambient as f64 + p.diffuse as f64 * shadow) * ao,
+            0.0,
+            mag,
+        );
     }
     let n = scale(w, 1.0 / mag);
     let ndl = dot(n, l).abs();
     let ndh = dot(n, h).abs().min(1.0);
-    let diffuse = p.ambient as f64 + p.diffuse as f64 * (fade * ndl + (1.0 - fade));
+    let diffuse = (p.ambient as f64 + p.diffuse as f64 * (fade * ndl + (1.0 - fade)) * shadow) * ao;
     (
         diffuse,
-        fade * p.specular as f64 * ndh.powf(p.shininess as f64),
+        fade * p.specular as f64 * ndh.powf(p.shininess as f64) * shadow * ao,
         mag,
     )
 }
@@ -232,7 +305,7 @@ mod tests {
         let g = [50.0, 0.0, 0.0];
         assert!((f.light(&r, g, f.magnitude(g)).0 - 0.15).abs() < 1e-6);
         // The f64 reference agrees.
-        let (d64, s64, m64) = light_f64(&f, &r, [0.0, -50.0, 0.0]);
+        let (d64, s64, m64) = light_f64(&f, &r, [0.0, -50.0, 0.0], [1.0, 1.0]);
         assert!((d64 - 0.9).abs() < 1e-6 && (s64 - 0.25).abs() < 1e-6 && m64 == 50.0);
     }
 

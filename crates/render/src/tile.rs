@@ -12,6 +12,7 @@ use crate::composite::{Accum, Adaptive, Composite, PreIntegrated, Reference, ove
 use crate::depth::FirstHit;
 use crate::grid::{Layout, Word};
 use crate::labels::Extras;
+use crate::light::ShadowRays;
 use crate::packet::{Lane, PacketFrame};
 use crate::prepare::Prepared;
 use crate::rays::{BUNDLE, BundleRays};
@@ -39,6 +40,8 @@ pub(crate) struct Ctx<'a, W: Word, L: Layout> {
     pub packets: Option<PacketFrame<'a>>,
     /// The frame's visible labels and overlay, when it has them.
     pub extras: Option<Extras<'a>>,
+    /// The reference's shadow rays, with shadows.
+    pub shadows: Option<&'a ShadowRays<'a>>,
     /// Each ray gives its part (`part::Part`) instead of its pixel: a brick's frame.
     pub parts: bool,
     pub s: &'a Settings,
@@ -144,6 +147,7 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
             gradient_opacity: self.prep.lut.has_gradient_opacity(),
             step: r.step,
             extras: self.extras.map(|l| (l, *r)),
+            lit: self.prep.light.as_deref().map(|m| (m, *r)),
         }
     }
 
@@ -276,6 +280,9 @@ impl<W: Word, L: Layout> Ctx<'_, W, L> {
                     step: r.step as f64,
                     c: [0.0; 3],
                     a: 0.0,
+                    at: *r,
+                    lit: self.prep.light.as_deref(),
+                    shadows: self.shadows,
                 },
                 |v, _| {
                     if PART {

@@ -157,6 +157,18 @@ impl RaySpace {
         self.inv.map(|r| dot(r, d))
     }
 
+    /// True when index-space point `p` of a volume of geometry `g` is in the kept box and on
+    /// the kept side of every plane.
+    pub(crate) fn keeps(&self, p: [f64; 3], g: &Geometry) -> bool {
+        let inside = (0..3).all(|a| p[a] >= self.lo[a] && p[a] <= self.hi[a]);
+        inside && {
+            let w = g.index_to_world(p);
+            self.planes
+                .iter()
+                .all(|c| dot(c.normal, sub(w, c.point)) >= 0.0)
+        }
+    }
+
     /// World direction to index space.
     #[inline(always)]
     pub fn dir_to_index(&self, d: [f64; 3]) -> [f64; 3] {

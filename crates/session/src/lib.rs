@@ -197,7 +197,9 @@ impl CameraState {
     }
 }
 
-/// Phong weights.
+/// Phong weights, the light, shadows and ambient occlusion. The light and the lighting are not
+/// written while they are the defaults (a headlight, both off), so that older files are
+/// written back unchanged.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShadeState {
@@ -205,6 +207,32 @@ pub struct ShadeState {
     pub diffuse: f32,
     pub specular: f32,
     pub shininess: f32,
+    /// Towards the light, world space; `None`: a headlight (with shadows: from the camera's
+    /// upper left, vge_render::Shading::resolved).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub light: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub shadows: bool,
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub ao: bool,
+    /// The occlusion radius, voxels.
+    #[serde(
+        default = "default_ao_radius",
+        skip_serializing_if = "is_default_ao_radius"
+    )]
+    pub ao_radius: f32,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
+}
+
+fn default_ao_radius() -> f32 {
+    vge_render::DEFAULT_AO_RADIUS
+}
+
+fn is_default_ao_radius(r: &f32) -> bool {
+    *r == vge_render::DEFAULT_AO_RADIUS
 }
 
 impl Default for ShadeState {
@@ -215,6 +243,10 @@ impl Default for ShadeState {
             diffuse: s.diffuse,
             specular: s.specular,
             shininess: s.shininess,
+            light: s.light,
+            shadows: s.shadows,
+            ao: s.ao,
+            ao_radius: s.ao_radius,
         }
     }
 }
@@ -343,7 +375,10 @@ impl RenderState {
                 diffuse: Some(s.diffuse),
                 specular: Some(s.specular),
                 shininess: Some(s.shininess),
-                light: None,
+                light: s.light,
+                shadows: Some(s.shadows),
+                ao: Some(s.ao),
+                ao_radius: Some(s.ao_radius),
             }),
             background: self.background,
             crop: self.crop,

@@ -75,6 +75,25 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
         self.unit
     }
 
+    /// The value and gradient (per voxel step, in sample units) of voxel `(x, y, z)`.
+    pub fn voxel_word(&self, x: usize, y: usize, z: usize) -> [f32; 4] {
+        let c = [
+            x.min(self.max_cell[0]),
+            y.min(self.max_cell[1]),
+            z.min(self.max_cell[2]),
+        ];
+        let base = self.layout.base(c.map(|v| v as u32));
+        let o = self.layout.corners();
+        let k = (x - c[0]) + 2 * (y - c[1]) + 4 * (z - c[2]);
+        let mut s = self.words[base + o[k]].unpack().to_array();
+        if W::FORMAT.scaled() {
+            for g in &mut s[1..] {
+                *g *= self.unit;
+            }
+        }
+        s
+    }
+
     /// The value (lane 0 of the word) of voxel `(x, y, z)`.
     pub fn voxel(&self, x: usize, y: usize, z: usize) -> f32 {
         let c = [

@@ -112,13 +112,13 @@ pub(crate) struct Extras<'a> {
 
 impl Extras<'_> {
     /// What is at scan index-space point `p` merged into the scan's sample `c`, the labels
-    /// shaded under `light`.
+    /// shaded under `light` (with the light map's transmittance and visibility there).
     #[inline]
     pub fn merge(
         &self,
         p: [f32; 3],
         c: Classified,
-        light: Option<(&ShadeFrame, &ShadeRay)>,
+        light: Option<(&ShadeFrame, &ShadeRay, [f32; 2])>,
     ) -> Classified {
         let c = match &self.overlay {
             Some(o) => o.merge(p, c),
@@ -223,7 +223,7 @@ impl<'a> LabelSampler<'a> {
         &self,
         p: [f32; 3],
         c: Classified,
-        light: Option<(&ShadeFrame, &ShadeRay)>,
+        light: Option<(&ShadeFrame, &ShadeRay, [f32; 2])>,
     ) -> Classified {
         let (o, g, l) = self.occupancy(p);
         if o < 0.5 || l == 0 {
@@ -231,10 +231,10 @@ impl<'a> LabelSampler<'a> {
         }
         let op = self.optics;
         let rgb = match light {
-            Some((frame, ray)) => {
+            Some((frame, ray, lit)) => {
                 // The gradient in the scan's value units, as the light's flat threshold wants.
                 let g = g.map(|x| x * op.grad_scale);
-                let (d, sp) = frame.light(ray, g, frame.magnitude(g));
+                let (d, sp) = frame.light_in(ray, g, frame.magnitude(g), lit);
                 op.rgb[l].map(|c| (c * d + sp).min(1.0))
             }
             None => op.rgb[l],

@@ -12,6 +12,7 @@ use crate::work::PacketWork;
 
 pub(super) mod cube;
 mod labels;
+pub(super) mod light;
 mod refine_lanes;
 
 use cube::{locate, locate_at, sample_cube, sample_value};
@@ -386,6 +387,11 @@ fn optics<S: Isa>(
     let (mut alpha, mut rgb, visible, bin) = classify(x, f, s[0], sample);
     let mut factor = None;
     let gv = [s[1], s[2], s[3]];
+    // The light map's, on every sampling lane (the labels shade with it too).
+    let lit = match &f.light {
+        Some(l) if f.shading => Some(light::lit(x, l, r, kf, sample)),
+        _ => None,
+    };
     if (f.shading || f.gradient.is_some()) && x.bits(visible) != 0 {
         let mag = magnitude(x, f, gv);
         if let Some(g) = &f.gradient {
@@ -393,7 +399,7 @@ fn optics<S: Isa>(
             (alpha, factor) = (a, Some(k));
         }
         if f.shading {
-            rgb = shade(x, f, gv, mag, rgb, visible, r.l, r.h);
+            rgb = shade(x, f, (gv, mag), rgb, visible, (r.l, r.h), lit);
         }
     }
     let merged = labels::merge(
@@ -403,6 +409,7 @@ fn optics<S: Isa>(
         kf,
         sample,
         (visible, bin, factor),
+        lit,
         &mut alpha,
         &mut rgb,
     );
@@ -627,18 +634,18 @@ fn exp_neg<S: Isa>(x: S, v: S::F) -> S::F {
     x.mul(pow, p)
 }
 
-/// `ShadeFrame::light` on gradient `gv`, applied to `rgb` as `Classifier::surface` does.
+/// `ShadeFrame::light_in` on gradient `gv` of magnitude `mag` for light and half vectors
+/// `l`, `h`, lit by the light map's `lit` (when the frame has one), applied to `rgb` as
+/// `Classifier::surface` does.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn shade<S: Isa>(
     x: S,
     f: &PacketFrame<'_>,
-    gv: [S::F; 3],
-    mag: S::F,
+    (gv, mag): ([S::F; 3], S::F),
     rgb: [S::F; 3],
     visible: S::M,
-    l: [S::F; 3],
-    h: [S::F; 3],
+    (l, h): ([S::F; 3], [S::F; 3]),
+    light: Option<[S::F; 2]>,
 ) -> [S::F; 3] {
     let sh = f.shade;
     let (zero, one) = (x.splat(0.0), x.splat(1.0));
@@ -659,10 +666,32 @@ fn shade<S: Isa>(
     // SAFETY: on lit lanes ndh is in 0..=1 (abs, min), so si is in 0..SPEC_BINS, the specular
     // table's length.
     let sp = unsafe { x.gather_f(sh.spec.as_ptr(), si, lit) };
-    let lit_diffuse = x.add(ambient, x.mul(diffuse, x.add(x.mul(w, ndl), x.sub(one, w))));
-    let lit_spec = x.mul(x.mul(w, specular), sp);
-    let dif = x.blend(lit, flat_diffuse, lit_diffuse);
-    let spc = x.blend(lit, zero, lit_spec);
+    let (dif, spc) = match light {
+        // Without a light map, `light_in`'s products with 1 left out (they are exact).
+        None => {
+            let lit_diffuse = x.add(ambient, x.mul(diffuse, x.add(x.mul(w, ndl), x.sub(one, w))));
+            let lit_spec = x.mul(x.mul(w, specular), sp);
+            (
+                x.blend(lit, flat_diffuse, lit_diffuse),
+                x.blend(lit, zero, lit_spec),
+            )
+        }
+        Some([shadow, ao]) => {
+            let flat_diffuse = x.mul(x.add(ambient, x.mul(diffuse, shadow)), ao);
+            let lit_diffuse = x.mul(
+                x.add(
+                    ambient,
+                    x.mul(x.mul(diffuse, x.add(x.mul(w, ndl), x.sub(one, w))), shadow),
+                ),
+                ao,
+            );
+            let lit_spec = x.mul(x.mul(x.mul(x.mul(w, specular), sp), shadow), ao);
+            (
+                x.blend(lit, flat_diffuse, lit_diffuse),
+                x.blend(lit, zero, lit_spec),
+            )
+        }
+    };
     let mut out = rgb;
     for c in out.iter_mut() {
         *c = x.min(x.add(x.mul(*c, dif), spc), one);

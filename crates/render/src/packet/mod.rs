@@ -132,6 +132,8 @@ pub(crate) struct PacketFrame<'a> {
     /// The frame's visible labels and overlay, and the cells they may show in
     /// (kernel/labels.rs).
     labels: Option<(Extras<'a>, &'a LabelNear)>,
+    /// The light map (shadows, ambient occlusion), when the frame has one (kernel/light.rs).
+    light: Option<kernel::light::LightLanes<'a>>,
 }
 
 impl<'a> PacketFrame<'a> {
@@ -228,7 +230,33 @@ impl<'a> PacketFrame<'a> {
             potential,
             sigma: &prep.lut.sigma,
             labels: None,
+            light: None,
         })
+        .and_then(|p| p.with_light(prep))
+    }
+
+    /// The frame with `prep`'s light map, when it has one: `None` when the map does not fit
+    /// the grid or the gathers' offsets.
+    fn with_light(mut self, prep: &'a Prepared) -> Option<PacketFrame<'a>> {
+        let Some(m) = prep.light.as_deref() else {
+            return Some(self);
+        };
+        let d = m.dims();
+        let bytes = m.data.as_flattened();
+        let fits = bytes.len() == 2 * d.iter().product::<usize>()
+            && bytes.len() < i32::MAX as usize
+            && m.max_cell_f() == self.max_cell
+            && d.iter().all(|&n| n >= 2);
+        if !fits {
+            return None;
+        }
+        self.light = Some(kernel::light::LightLanes {
+            bytes,
+            nx: d[0] as i32,
+            nxy: (d[0] * d[1]) as i32,
+            max_cell: self.max_cell,
+        });
+        Some(self)
     }
 
     /// The frame with its visible labels and overlay (`extras`, under `prep`'s optics):

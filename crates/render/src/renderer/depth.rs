@@ -44,11 +44,16 @@ impl Renderer {
         threshold: f32,
         watch: Option<&Watch>,
     ) -> Option<Vec<f32>> {
-        let shade = ShadeFrame::new(s.shading.unwrap_or_default(), &self.geometry, self.range);
+        let shade = ShadeFrame::new(
+            s.shading.unwrap_or_default().resolved(&self.geometry),
+            &self.geometry,
+            self.range,
+        );
         let plain = Medium::new(grid, None).expect("a grid without maps always fits");
         let leaping = Medium::new(grid, prep.leap_map(s))
             .unwrap_or_else(|e| panic!("the prepared maps are for another grid: {e}"));
         let ctx = Ctx {
+            shadows: None,
             leaping,
             plain,
             prep,

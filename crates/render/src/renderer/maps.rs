@@ -1,6 +1,7 @@
 //! Preparing a frame's maps for a transfer function ([`Prepared`]): the tables, the emptiness
 //! mask, the distance maps, refinement's potential, the step codes; and when they are stale.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use vge_accel::DistanceMap;
@@ -8,6 +9,7 @@ use vge_transfer::{Lut, TransferFunction};
 
 use super::Renderer;
 use crate::labels::{LabelNear, LabelOptics, LabelStyle, OverlayOptics};
+use crate::light::{LightKey, LightMap};
 use crate::potential::{Peaks, Potential};
 use crate::prepare::Prepared;
 use crate::settings::{Mode, Settings, VisitorKind};
@@ -132,7 +134,10 @@ impl Renderer {
             _ => (None, None),
         };
         let encode_ms = t2.elapsed().as_secs_f64() * 1e3;
+        let light = self.light_map(&lut, s);
         Prepared {
+            light_ms: light.as_ref().map_or(0.0, |l| l.ms),
+            light: light.map(Arc::new),
             lut,
             unit_lut,
             cells,
@@ -168,6 +173,9 @@ impl Renderer {
         {
             return None;
         }
+        if !self.same_light(p, s) {
+            return None;
+        }
         if p.cells.is_some() != (s.leaps() && matches!(s.mode, Mode::Composite | Mode::Iso(_)))
             || (refines(s) && p.potential.is_none())
         {
@@ -195,6 +203,8 @@ impl Renderer {
                 .and_then(|l| self.label_optics(tf, s, &l.style)),
             overlay: p.overlay.clone(),
             near: p.near.clone(),
+            light: p.light.clone(),
+            light_ms: 0.0,
             encode_ms: 0.0,
             mask_ms: 0.0,
             distance_ms: 0.0,
@@ -213,6 +223,39 @@ impl Renderer {
             && (p.cells.is_some() == leap || !matches!(s.mode, Mode::Composite | Mode::Iso(_)))
             && p.potential.is_some() == refines(s)
             && self.same_extras(p, s)
+            && self.same_light(p, s)
+    }
+
+    /// The light map settings `s` need (`None`: none, or a brick's, which has no light map:
+    /// the light's path crosses the other bricks).
+    pub(crate) fn light_key(&self, s: &Settings) -> Option<LightKey> {
+        if self.is_brick() {
+            return None;
+        }
+        LightKey::of(s, &self.geometry)
+    }
+
+    /// True when `p`'s light map is the one settings `s` need.
+    fn same_light(&self, p: &Prepared, s: &Settings) -> bool {
+        p.light.as_ref().map(|l| &l.key) == self.light_key(s).as_ref()
+    }
+
+    /// The light map settings `s` need, from table `lut`.
+    fn light_map(&self, lut: &Lut, s: &Settings) -> Option<LightMap> {
+        let key = self.light_key(s)?;
+        let shading = s.shading.unwrap_or_default().resolved(&self.geometry);
+        let shade = crate::shade::ShadeFrame::new(shading, &self.geometry, self.range);
+        let space = self.ray_space(s);
+        Some(
+            crate::renderer::with_grid!(&self.grid, g => LightMap::build(
+                g,
+                &self.geometry,
+                lut,
+                &shade,
+                &space,
+                key,
+            )),
+        )
     }
 
     /// True when `p`'s labels and overlay are this renderer's for settings `s`.

@@ -18,6 +18,7 @@ use crate::image::Image;
 use crate::labels::{
     Extras, LabelError, LabelMap, LabelSampler, LabelStyle, Overlay, OverlaySampler,
 };
+use crate::light::ShadowRays;
 use crate::packet::PacketFrame;
 use crate::part::Part;
 use crate::prepare::Prepared;
@@ -307,6 +308,11 @@ impl Renderer {
         (labels.is_some() || overlay.is_some()).then_some(Extras { labels, overlay })
     }
 
+    /// True when this renderer holds one brick of a larger volume ([`Renderer::for_brick`]).
+    pub fn is_brick(&self) -> bool {
+        self.brick.is_some()
+    }
+
     /// Voxels along x, y, z of the sample grid, the step map's dims (thin axes are stored twice).
     pub fn voxel_dims(&self) -> [usize; 3] {
         with_grid!(&self.grid, g => g.dims())
@@ -555,7 +561,7 @@ impl Renderer {
 
     /// The ray space of a frame: the whole volume's index space, the crop box kept, the clip
     /// planes; for a brick, its own box with the seams to the others.
-    fn ray_space(&self, s: &Settings) -> RaySpace {
+    pub(crate) fn ray_space(&self, s: &Settings) -> RaySpace {
         let mut space = RaySpace::new(&self.geometry);
         if let Some((lo, hi)) = s.crop {
             for a in 0..3 {
@@ -592,7 +598,30 @@ impl Renderer {
     ) -> Option<(Vec<[f32; 4]>, Counts, u64, PacketWork)> {
         let rays = camera.rays(width, height);
         let space = self.ray_space(s);
-        let shade = ShadeFrame::new(s.shading.unwrap_or_default(), &self.geometry, self.range);
+        let shading = s.shading.unwrap_or_default().resolved(&self.geometry);
+        let shade = ShadeFrame::new(shading, &self.geometry, self.range);
+        // The reference's shadow rays (the fast walk reads the light map instead).
+        let sample = |p: [f32; 3]| grid.sample(p);
+        let shadow_space = space.clone();
+        let shadow_rays = match shading.light {
+            Some(l)
+                if s.reference && shading.shadows && s.shading.is_some() && !self.is_brick() =>
+            {
+                let l = crate::camera::normalize(l);
+                Some(ShadowRays {
+                    sample: &sample,
+                    tf: &prep.tf,
+                    shade: &shade,
+                    offset: self.domain.offset,
+                    step: s.sample_step(),
+                    light: l,
+                    di: shadow_space.dir_to_index(l),
+                    space: &shadow_space,
+                    g: &self.geometry,
+                })
+            }
+            _ => None,
+        };
         let plain = Medium::new(grid, None).expect("a grid without maps always fits");
         let leaping = Medium::new(grid, prep.leap_map(s))
             .unwrap_or_else(|e| panic!("the prepared maps are for another grid: {e}"));
@@ -601,6 +630,7 @@ impl Renderer {
             PacketFrame::new(&leaping, prep, &shade, s).and_then(|p| p.with_extras(extras, prep));
         let ctx = Ctx {
             extras,
+            shadows: shadow_rays.as_ref(),
             leaping,
             plain,
             prep,

@@ -16,7 +16,7 @@ mod flags;
 pub use flags::Args;
 
 /// The JSON statistics of a frame.
-pub fn stats_json(job: &Job, frame: &Frame, prep_ms: (f64, f64, f64)) -> serde_json::Value {
+pub fn stats_json(job: &Job, frame: &Frame, prep_ms: (f64, f64, f64, f64)) -> serde_json::Value {
     let s = &frame.stats;
     json!({
         "ms": s.ms,
@@ -46,6 +46,10 @@ pub fn stats_json(job: &Job, frame: &Frame, prep_ms: (f64, f64, f64)) -> serde_j
         "mask_ms": prep_ms.0,
         "distance_ms": prep_ms.1,
         "encode_ms": prep_ms.2,
+        "light_ms": prep_ms.3,
+        "shadows": job.plan.settings.shading.is_some_and(|s| s.shadows),
+        "ao": job.plan.settings.shading.is_some_and(|s| s.ao),
+        "light": job.plan.settings.shading.and_then(|s| s.light),
     })
 }
 
@@ -84,7 +88,12 @@ pub fn run(a: Args) -> Result<()> {
     let mut j = stats_json(
         &job,
         frame,
-        (prep.mask_ms, prep.distance_ms, prep.encode_ms),
+        (
+            prep.mask_ms,
+            prep.distance_ms,
+            prep.encode_ms,
+            prep.light_ms,
+        ),
     );
     if let Some(c) = &cache {
         j["step_map_cached"] = serde_json::json!(c.hit);

@@ -26,6 +26,7 @@ pub(super) fn merge<S: Isa>(
     kf: S::F,
     sample: S::M,
     (visible, bin, factor): (S::M, S::I, Option<S::F>),
+    lit: Option<[S::F; 2]>,
     alpha: &mut S::F,
     rgb: &mut [S::F; 3],
 ) -> Option<Merged<S>> {
@@ -61,6 +62,7 @@ pub(super) fn merge<S: Isa>(
     let (l, h) = (r.l.map(|v| x.store(v)), r.h.map(|v| x.store(v)));
     let (vis, bins) = (x.bits(visible), x.store_i(bin));
     let factors = factor.map(|v| x.store(v));
+    let lits = lit.map(|[a, b]| [x.store(a), x.store(b)]);
     let (mut a2, mut c2, mut s2) = (a, cs, [0f32; 16]);
     let mut changed = 0u32;
     for i in (0..S::LANES).filter(|i| bits >> i & 1 == 1) {
@@ -80,7 +82,8 @@ pub(super) fn merge<S: Isa>(
             transparent: !shown,
         };
         let ray = ShadeRay::of_lanes([l[0][i], l[1][i], l[2][i]], [h[0][i], h[1][i], h[2][i]]);
-        let light = f.shading.then_some((f.shade, &ray));
+        let lit = lits.map_or([1.0, 1.0], |l| [l[0][i], l[1][i]]);
+        let light = f.shading.then_some((f.shade, &ray, lit));
         let m = extras.merge([ps[0][i], ps[1][i], ps[2][i]], scan, light);
         if m != scan {
             changed |= 1 << i;
