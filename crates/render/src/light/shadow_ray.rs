@@ -1,7 +1,7 @@
 //! The reference's shadows: at each sample a shadow ray towards the light, sampled at the
 //! reference's own step (a sixteenth of the frame's) with the exact transfer function, nothing
-//! cached, to where it leaves the kept space (the crop box and the clip planes: what they
-//! removed casts no shadow).
+//! cached, from the light map's bias out (sweep.rs) to where it leaves the kept space (the crop
+//! box and the clip planes: what they removed casts no shadow).
 
 use vge_transfer::TransferFunction;
 use vge_volume::Geometry;
@@ -38,13 +38,15 @@ impl ShadowRays<'_> {
         for plane in &self.space.planes {
             end = plane_span(plane, o, self.light, 0.0, end).1;
         }
-        if !(end > 0.0) {
+        // From as far out as the light map takes its light (sweep.rs).
+        let start = super::sweep::bias(self.di);
+        if !(end > start) {
             return 1.0;
         }
-        let n = (end / self.step).ceil() as u64;
+        let n = ((end - start) / self.step).ceil() as u64;
         let mut tau = 0.0;
         for j in 0..n {
-            let a = j as f64 * self.step;
+            let a = start + j as f64 * self.step;
             let b = (a + self.step).min(end);
             let m = 0.5 * (a + b);
             let q = [0, 1, 2].map(|i| (p[i] + m * self.di[i]) as f32);

@@ -4,11 +4,27 @@
 //! slice, the light entering unattenuated from outside the volume), attenuated over the slice
 //! step by the trapezoid of the two points' extinctions (Behrens and Ratering 1998 propagate
 //! light through slices the same way). Each slice's rows run in parallel.
+//!
+//! What a voxel keeps is the light [`BIAS_SLICES`] slices nearer the light along the light's
+//! direction: a surface's own material does not shadow it. (A sample on an opaque surface lies
+//! a little inside it, where the light has already crossed some of the surface; read there,
+//! every lit surface would darken with the angle of the light. Shadow maps add a bias for the
+//! same reason.) The reference's shadow rays start as far out ([`bias`]).
 
 use rayon::prelude::*;
 
 use super::byte;
 use crate::extinction::exp_neg;
+
+/// How many slices nearer the light a voxel's light is taken.
+pub(crate) const BIAS_SLICES: usize = 2;
+
+/// The world distance along the light at which a voxel's light is taken: [`BIAS_SLICES`]
+/// slices of the sweep, for the light's index-space direction `di` (voxels per world unit).
+pub(crate) fn bias(di: [f64; 3]) -> f64 {
+    let da = di.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    BIAS_SLICES as f64 / da
+}
 
 /// Fills byte 0 of `out` (x fastest, `dims`) with the transmittance from the light, whose
 /// direction in index space is `di` (voxels per world unit along the unit world direction
@@ -37,6 +53,10 @@ where
     let (sa, sb, sc) = (stride[a], stride[b], stride[c]);
     let mut prev = vec![(1f32, 0f32); nb * nc];
     let mut cur = vec![(1f32, 0f32); nb * nc];
+    // The slice BIAS_SLICES = 2 nearer the light, where what a voxel keeps is read.
+    let mut far = vec![(1f32, 0f32); nb * nc];
+    let mut kept = vec![1f32; nb * nc];
+    let (fb, fc) = (BIAS_SLICES as f32 * ob, BIAS_SLICES as f32 * oc);
     for step in 0..na {
         // The light enters from the +a side when it lies towards +a.
         let k = if di[a] > 0.0 { na - 1 - step } else { step };
@@ -53,13 +73,22 @@ where
                 };
             }
         });
+        if step >= BIAS_SLICES {
+            kept.par_chunks_mut(nb).enumerate().for_each(|(v, row)| {
+                for (u, e) in row.iter_mut().enumerate() {
+                    *e = bilinear(&far, nb, nc, u as f32 + fb, v as f32 + fc).0;
+                }
+            });
+        }
         for v in 0..nc {
-            let row = &cur[v * nb..(v + 1) * nb];
+            let row = &kept[v * nb..(v + 1) * nb];
             let at = k * sa + v * sc;
-            for (u, e) in row.iter().enumerate() {
-                out[at + u * sb][0] = byte(e.0);
+            for (u, &t) in row.iter().enumerate() {
+                out[at + u * sb][0] = byte(t);
             }
         }
+        // far <- prev <- cur (cur is rewritten whole next slice).
+        std::mem::swap(&mut far, &mut prev);
         std::mem::swap(&mut prev, &mut cur);
     }
 }
@@ -96,18 +125,25 @@ mod tests {
         let sigma = |x: usize, _: usize, _: usize| if (4..=5).contains(&x) { 0.5 } else { 0.0 };
         let mut out = vec![[255u8; 2]; 12 * 36];
         shadows(&sigma, dims, [1.0, 0.0, 0.0], &mut out);
-        let t = |x: usize| out[x + 12 * (3 + 6 * 3)][0] as f32 / 255.0;
+        // A voxel keeps the light two slices nearer the light (the bias): t(x) is what voxel
+        // x - 2 keeps.
+        let t = |x: usize| out[x - BIAS_SLICES + 12 * (3 + 6 * 3)][0] as f32 / 255.0;
         assert_eq!(t(11), 1.0);
         assert_eq!(t(6), 1.0);
         assert!((t(5) - (-0.25f32).exp()).abs() < 1.0 / 255.0, "{}", t(5));
         // Behind the slab: the trapezoid over 6 -> 5 (0.25), 5 -> 4 (0.5), 4 -> 3 (0.25).
         let want = (-1.0f32).exp();
-        assert!((t(2) - want).abs() < 1.0 / 255.0, "{} vs {want}", t(2));
-        assert!((t(0) - want).abs() < 1.0 / 255.0);
+        assert!((t(3) - want).abs() < 1.0 / 255.0, "{} vs {want}", t(3));
+        assert!((t(2) - want).abs() < 1.0 / 255.0);
         // Lit from -x instead, the far side is the other one.
         let mut out = vec![[255u8; 2]; 12 * 36];
         shadows(&sigma, dims, [-1.0, 0.0, 0.0], &mut out);
         assert_eq!(out[12 * 21][0], 255);
         assert!((out[11 + 12 * 21][0] as f32 / 255.0 - want).abs() < 1.0 / 255.0);
+        assert_eq!(
+            out[5 + 12 * 21][0],
+            255,
+            "the bias: voxel 5 keeps the light at 3"
+        );
     }
 }
