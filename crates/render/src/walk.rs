@@ -161,12 +161,13 @@ impl RaySpace {
     /// the kept side of every plane.
     pub(crate) fn keeps(&self, p: [f64; 3], g: &Geometry) -> bool {
         let inside = (0..3).all(|a| p[a] >= self.lo[a] && p[a] <= self.hi[a]);
-        inside && {
-            let w = g.index_to_world(p);
-            self.planes
-                .iter()
-                .all(|c| dot(c.normal, sub(w, c.point)) >= 0.0)
-        }
+        inside
+            && (self.planes.is_empty() || {
+                let w = g.index_to_world(p);
+                self.planes
+                    .iter()
+                    .all(|c| dot(c.normal, sub(w, c.point)) >= 0.0)
+            })
     }
 
     /// World direction to index space.

@@ -76,6 +76,7 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
     }
 
     /// The value and gradient (per voxel step, in sample units) of voxel `(x, y, z)`.
+    #[inline(always)]
     pub fn voxel_word(&self, x: usize, y: usize, z: usize) -> [f32; 4] {
         let c = [
             x.min(self.max_cell[0]),

@@ -9,6 +9,8 @@
 
 use std::time::Instant;
 
+use rayon::prelude::*;
+
 use vge_transfer::Lut;
 use vge_volume::Geometry;
 
@@ -22,6 +24,51 @@ mod shadow_ray;
 mod sweep;
 
 pub(crate) use shadow_ray::ShadowRays;
+
+/// A volume's voxels in the order of a sweep along axis `a`: slices along `a`, in each rows
+/// along `b`, across them `c` (the other two axes in increasing order).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Order {
+    pub a: usize,
+    pub b: usize,
+    pub c: usize,
+    /// Voxels along a, b, c.
+    pub n: [usize; 3],
+    /// The volume's voxels along x, y, z.
+    pub dims: [usize; 3],
+}
+
+impl Order {
+    /// The order of a sweep along axis `a` of a volume of `dims` voxels.
+    pub fn new(a: usize, dims: [usize; 3]) -> Order {
+        let (b, c) = match a {
+            0 => (1, 2),
+            1 => (0, 2),
+            _ => (0, 1),
+        };
+        Order {
+            a,
+            b,
+            c,
+            n: [dims[a], dims[b], dims[c]],
+            dims,
+        }
+    }
+
+    /// Where voxel `p` (x, y, z) is in this order.
+    #[inline(always)]
+    pub fn index(&self, p: [usize; 3]) -> usize {
+        p[self.b] + self.n[1] * (p[self.c] + self.n[2] * p[self.a])
+    }
+
+    /// The voxel (x, y, z) at slice `k`, row position `u`, row `v`.
+    #[inline(always)]
+    pub fn voxel(&self, k: usize, u: usize, v: usize) -> [usize; 3] {
+        let mut p = [0; 3];
+        (p[self.a], p[self.b], p[self.c]) = (k, u, v);
+        p
+    }
+}
 
 /// What a light map is made for: the shadows' light (unit, world space, towards the light),
 /// the occlusion radius (voxels), and the crop box and planes that cut the volume.
@@ -58,10 +105,28 @@ impl LightKey {
 pub(crate) struct LightMap {
     dims: [usize; 3],
     max_cell_f: [f32; 3],
+    /// A grid point `p` is the map's point `(p - offset) * scale` (1 and 0 at the grid's
+    /// resolution; 1/2 and 1/2 on a map of half the resolution, [`shrink_of`]).
+    scale: f32,
+    offset: f32,
     pub data: Vec<[u8; 2]>,
     pub key: LightKey,
     /// Milliseconds to build it.
     pub ms: f64,
+}
+
+/// Above this many voxels the light map has half the grid's resolution along each axis (an
+/// eighth of the voxels to sweep and blur: the build of a 256^3 volume within its budget; the
+/// light is smooth at that scale, and the sweep's bilinear steps blur it more anyway).
+pub(crate) const FULL_RESOLUTION_VOXELS: usize = 1 << 22;
+
+/// How many grid voxels along each axis one light-map voxel spans, for a grid of `dims`.
+pub(crate) fn shrink_of(dims: [usize; 3]) -> usize {
+    if dims.iter().product::<usize>() > FULL_RESOLUTION_VOXELS {
+        2
+    } else {
+        1
+    }
 }
 
 /// `x` in 0..=1 as a byte, rounded.
@@ -83,33 +148,65 @@ impl LightMap {
         key: LightKey,
     ) -> LightMap {
         let t0 = Instant::now();
-        let dims = grid.dims();
-        let sigma = Extinction {
-            grid,
-            lut,
-            shade,
-            g,
-            space,
-            gradient: lut.has_gradient_opacity(),
-        };
+        let full = grid.dims();
+        let shrink = shrink_of(full);
+        let dims = full.map(|n| n.div_ceil(shrink).max(2));
+        let sigma = Extinction::new(grid, lut, shade, g, space);
         let n = dims.iter().product::<usize>();
+        // The light's direction in the map's index space (its voxels per world unit along
+        // it), and the order the sweep takes the voxels in.
+        let di = key
+            .light
+            .map(|l| space.dir_to_index(l).map(|v| v / shrink as f64));
+        let order = Order::new(di.map_or(2, sweep::axis), dims);
+        // Each map voxel's extinction once, in that order (4 bytes a map voxel while the map
+        // is built): the grid's voxel, or on a coarser map the trilinear sample at the centre
+        // of the voxels it covers.
+        let mut ext = vec![0f32; n];
+        let [_, nb, nc] = order.n;
+        ext.par_chunks_mut(nb).enumerate().for_each(|(row, out)| {
+            let (k, v) = (row / nc, row % nc);
+            for (u, o) in out.iter_mut().enumerate() {
+                let p = order.voxel(k, u, v);
+                *o = if shrink == 1 {
+                    sigma.at(p)
+                } else {
+                    sigma.at_point(p.map(|i| (i * shrink) as f32 + 0.5 * (shrink - 1) as f32))
+                };
+            }
+        });
         let mut data = vec![[255u8; 2]; n];
-        if let Some(l) = key.light {
-            // The light's direction in index space: voxels per world unit along it.
-            let di = space.dir_to_index(l);
-            sweep::shadows(&|x, y, z| sigma.at(x, y, z), dims, di, &mut data);
+        if let Some(di) = di {
+            let t = sweep::shadows(&ext, order, di);
+            // Back to x fastest, row by row.
+            data.par_chunks_mut(dims[0])
+                .enumerate()
+                .for_each(|(r, row)| {
+                    let (y, z) = (r % dims[1], r / dims[1]);
+                    for (x, o) in row.iter_mut().enumerate() {
+                        o[0] = t[order.index([x, y, z])];
+                    }
+                });
         }
         if let Some(r) = key.ao_radius {
-            let h = g.min_spacing() as f32;
-            occlusion::ambient(&|x, y, z| sigma.at(x, y, z), dims, h, r, &mut data);
+            let h = (g.min_spacing() * shrink as f64) as f32;
+            occlusion::ambient(&ext, order, h, r / shrink as f32, &mut data);
         }
         LightMap {
             dims,
-            max_cell_f: dims.map(|d| (d.max(2) - 2) as f32),
+            max_cell_f: dims.map(|d| (d - 2) as f32),
+            scale: 1.0 / shrink as f32,
+            offset: 0.5 * (shrink - 1) as f32,
             data,
             key,
             ms: t0.elapsed().as_secs_f64() * 1e3,
         }
+    }
+
+    /// The map's voxel coordinate of the grid's index-space coordinate `p`:
+    /// `(p - offset) * scale` (exact on a map of the grid's resolution).
+    pub fn scale_offset(&self) -> (f32, f32) {
+        (self.scale, self.offset)
     }
 
     /// Voxels along x, y, z.
@@ -130,11 +227,12 @@ impl LightMap {
         let mut c = [0usize; 3];
         let mut f = [0f32; 3];
         for a in 0..3 {
+            let q = (p[a] - self.offset) * self.scale;
             // max/min map NaN to 0, so the conversion is in range.
-            let x = p[a].max(0.0).min(self.max_cell_f[a]);
+            let x = q.max(0.0).min(self.max_cell_f[a]);
             let i = x as i32;
             c[a] = i as usize;
-            f[a] = (p[a] - i as f32).max(0.0).min(1.0);
+            f[a] = (q - i as f32).max(0.0).min(1.0);
         }
         let (nx, nxy) = (self.dims[0], self.dims[0] * self.dims[1]);
         let base = c[0] + nx * (c[1] + self.dims[1] * c[2]);
@@ -158,25 +256,71 @@ impl LightMap {
 struct Extinction<'a, W: Word, L: Layout> {
     grid: &'a SampleGrid<W, L>,
     lut: &'a Lut,
+    /// Per bin, the extinction where the table's opacity is positive, else 0.
+    sigma: Vec<f32>,
     shade: &'a ShadeFrame,
     g: &'a Geometry,
     space: &'a RaySpace,
+    /// The kept space is less than the grid (a crop box or clip planes).
+    cut: bool,
     gradient: bool,
 }
 
-impl<W: Word, L: Layout> Extinction<'_, W, L> {
+impl<'a, W: Word, L: Layout> Extinction<'a, W, L> {
+    fn new(
+        grid: &'a SampleGrid<W, L>,
+        lut: &'a Lut,
+        shade: &'a ShadeFrame,
+        g: &'a Geometry,
+        space: &'a RaySpace,
+    ) -> Self {
+        let hi = grid.dims().map(|n| (n.max(2) - 1) as f64);
+        let whole = space.lo == [0.0; 3] && space.hi == hi;
+        Extinction {
+            grid,
+            lut,
+            sigma: lut
+                .sigma
+                .iter()
+                .zip(&lut.rgba)
+                .map(|(&s, e)| if e[3] > 0.0 { s } else { 0.0 })
+                .collect(),
+            shade,
+            g,
+            space,
+            cut: !whole || !space.planes.is_empty(),
+            gradient: lut.has_gradient_opacity(),
+        }
+    }
+
+    /// The extinction of the trilinear sample at index-space point `p`.
+    fn at_point(&self, p: [f32; 3]) -> f32 {
+        let s = self.grid.sample(p);
+        let mut sigma = self.sigma[self.lut.domain.bin(s[0])];
+        if sigma == 0.0 {
+            return 0.0;
+        }
+        if self.cut && !self.space.keeps(p.map(|v| v as f64), self.g) {
+            return 0.0;
+        }
+        if self.gradient {
+            sigma *= self
+                .lut
+                .gradient_factor(self.shade.magnitude([s[1], s[2], s[3]]));
+        }
+        sigma
+    }
+
     #[inline(always)]
-    fn at(&self, x: usize, y: usize, z: usize) -> f32 {
+    fn at(&self, [x, y, z]: [usize; 3]) -> f32 {
         let s = self.grid.voxel_word(x, y, z);
-        let bin = self.lut.domain.bin(s[0]);
-        if self.lut.rgba[bin][3] <= 0.0 {
+        let mut sigma = self.sigma[self.lut.domain.bin(s[0])];
+        if sigma == 0.0 {
             return 0.0;
         }
-        let p = [x as f64, y as f64, z as f64];
-        if !self.space.keeps(p, self.g) {
+        if self.cut && !self.space.keeps([x as f64, y as f64, z as f64], self.g) {
             return 0.0;
         }
-        let mut sigma = self.lut.sigma[bin];
         if self.gradient {
             sigma *= self
                 .lut

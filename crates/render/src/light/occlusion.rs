@@ -10,15 +10,13 @@
 
 use rayon::prelude::*;
 
-use super::{byte, opacity_of};
+use super::{Order, byte, opacity_of};
 
 /// Fills byte 1 of `out` (x fastest, `dims`) with the ambient visibility at each voxel for
-/// extinction `sigma(x, y, z)` per world unit, voxels `h` world units long, and an occlusion
-/// radius of `radius` voxels.
-pub(super) fn ambient<F>(sigma: &F, dims: [usize; 3], h: f32, radius: f32, out: &mut [[u8; 2]])
-where
-    F: Fn(usize, usize, usize) -> f32 + Sync,
-{
+/// each voxel's extinction `sigma` per world unit (in `order`), voxels `h` world units long, and
+/// an occlusion radius of `radius` voxels.
+pub(super) fn ambient(sigma: &[f32], order: Order, h: f32, radius: f32, out: &mut [[u8; 2]]) {
+    let dims = order.dims;
     let hd = dims.map(|n| n.div_ceil(2));
     let [hx, hy, hz] = hd;
     // Each half-resolution cell: the mean opacity of its (up to) 2x2x2 voxels.
@@ -33,7 +31,7 @@ where
                 for z in 2 * cz..(2 * cz + 2).min(dims[2]) {
                     for y in 2 * cy..(2 * cy + 2).min(dims[1]) {
                         for x in 2 * cx..(2 * cx + 2).min(dims[0]) {
-                            sum += opacity_of(sigma(x, y, z) * h);
+                            sum += opacity_of(sigma[order.index([x, y, z])] * h);
                             n += 1.0;
                         }
                     }
@@ -121,9 +119,17 @@ mod tests {
     fn a_flat_surface_keeps_its_light_and_a_corner_darkens() {
         // An opaque floor z < 8 and wall x < 8 of a 32^3 grid meet in a crevice along y.
         let n = 32;
-        let sigma = |x: usize, _: usize, z: usize| if z < 8 || x < 8 { 50.0 } else { 0.0 };
+        let sigma: Vec<f32> = (0..n * n * n)
+            .map(|i| {
+                if i / (n * n) < 8 || i % n < 8 {
+                    50.0
+                } else {
+                    0.0
+                }
+            })
+            .collect();
         let mut out = vec![[255u8; 2]; n * n * n];
-        ambient(&sigma, [n; 3], 1.0, 6.0, &mut out);
+        ambient(&sigma, Order::new(2, [n; 3]), 1.0, 6.0, &mut out);
         let a = |x: usize, y: usize, z: usize| out[x + n * (y + n * z)][1] as f32 / 255.0;
         // On the floor, far from the wall: lit; in the air far from both: lit.
         assert!(a(24, 16, 8) > 0.9, "floor {}", a(24, 16, 8));

@@ -28,6 +28,8 @@ pub(crate) struct ShadowRays<'a> {
     pub di: [f64; 3],
     pub space: &'a RaySpace,
     pub g: &'a Geometry,
+    /// Grid voxels per light-map voxel along each axis (`shrink_of`).
+    pub shrink: usize,
 }
 
 impl ShadowRays<'_> {
@@ -38,8 +40,9 @@ impl ShadowRays<'_> {
         for plane in &self.space.planes {
             end = plane_span(plane, o, self.light, 0.0, end).1;
         }
-        // From as far out as the light map takes its light (sweep.rs).
-        let start = super::sweep::bias(self.di);
+        // From as far out as the light map takes its light (sweep.rs), on a map of the
+        // resolution the fast walk's would have.
+        let start = super::sweep::bias(self.di.map(|v| v / self.shrink as f64));
         if !(end > start) {
             return 1.0;
         }

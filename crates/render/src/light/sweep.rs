@@ -13,7 +13,7 @@
 
 use rayon::prelude::*;
 
-use super::byte;
+use super::{Order, byte};
 use crate::extinction::exp_neg;
 
 /// How many slices nearer the light a voxel's light is taken.
@@ -26,91 +26,94 @@ pub(crate) fn bias(di: [f64; 3]) -> f64 {
     BIAS_SLICES as f64 / da
 }
 
-/// Fills byte 0 of `out` (x fastest, `dims`) with the transmittance from the light, whose
-/// direction in index space is `di` (voxels per world unit along the unit world direction
-/// towards the light), through the extinction `sigma(x, y, z)` per world unit of each voxel.
-pub(super) fn shadows<F>(sigma: &F, dims: [usize; 3], di: [f64; 3], out: &mut [[u8; 2]])
-where
-    F: Fn(usize, usize, usize) -> f32 + Sync,
-{
-    // The sweep's axis a, and the slice's axes b (along a row) and c (across rows).
-    let a = (0..3)
+/// The border of the sweep's slices, light entering unattenuated through it: the bilinear
+/// reads of the slice one nearer the light (offsets up to 1) and of the slice [`BIAS_SLICES`]
+/// nearer (up to 2) stay inside the padded slice without a test.
+const PAD: usize = 3;
+
+/// The axis a light of index-space direction `di` runs most along: the sweep's.
+pub(super) fn axis(di: [f64; 3]) -> usize {
+    (0..3)
         .max_by(|&i, &j| di[i].abs().total_cmp(&di[j].abs()))
-        .expect("three axes");
-    let (b, c) = match a {
-        0 => (1, 2),
-        1 => (0, 2),
-        _ => (0, 1),
-    };
+        .expect("three axes")
+}
+
+/// The transmittance from the light, as bytes, at each voxel in `order` (a sweep along
+/// [`axis`] of `di`), for a light whose direction in index space is `di` (voxels per world
+/// unit along the unit world direction towards the light), through each voxel's extinction
+/// `sigma` per world unit (in `order`).
+pub(super) fn shadows(sigma: &[f32], order: Order, di: [f64; 3]) -> Vec<u8> {
+    let (a, b, c) = (order.a, order.b, order.c);
+    let [na, nb, nc] = order.n;
+    let mut out = vec![255u8; sigma.len()];
     let da = di[a].abs();
     if !(da > 0.0 && da.is_finite()) {
-        return;
+        return out;
     }
     // Per slice towards the light: the row and column offsets, the world distance.
     let (ob, oc, ds) = ((di[b] / da) as f32, (di[c] / da) as f32, (1.0 / da) as f32);
-    let (na, nb, nc) = (dims[a], dims[b], dims[c]);
-    let stride = [1, dims[0], dims[0] * dims[1]];
-    let (sa, sb, sc) = (stride[a], stride[b], stride[c]);
-    let mut prev = vec![(1f32, 0f32); nb * nc];
-    let mut cur = vec![(1f32, 0f32); nb * nc];
-    // The slice BIAS_SLICES = 2 nearer the light, where what a voxel keeps is read.
-    let mut far = vec![(1f32, 0f32); nb * nc];
-    let mut kept = vec![1f32; nb * nc];
-    let (fb, fc) = (BIAS_SLICES as f32 * ob, BIAS_SLICES as f32 * oc);
+    // Padded slices of (transmittance, extinction), rows along b: this one, the one before
+    // (nearer the light), and the one BIAS_SLICES = 2 nearer, where a voxel's light is read.
+    let pb = nb + 2 * PAD;
+    let fresh = vec![(1f32, 0f32); pb * (nc + 2 * PAD)];
+    let (mut far, mut prev, mut cur) = (fresh.clone(), fresh.clone(), fresh);
+    let pad = PAD as f32;
+    let (fb, fc) = (BIAS_SLICES as f32 * ob + pad, BIAS_SLICES as f32 * oc + pad);
+    let (ob, oc) = (ob + pad, oc + pad);
+    let slice = nb * nc;
     for step in 0..na {
         // The light enters from the +a side when it lies towards +a.
         let k = if di[a] > 0.0 { na - 1 - step } else { step };
-        cur.par_chunks_mut(nb).enumerate().for_each(|(v, row)| {
-            for (u, e) in row.iter_mut().enumerate() {
-                let mut p = [0usize; 3];
-                (p[a], p[b], p[c]) = (k, u, v);
-                let s = sigma(p[0], p[1], p[2]);
-                *e = if step == 0 {
-                    (1.0, s)
-                } else {
-                    let (t, sq) = bilinear(&prev, nb, nc, u as f32 + ob, v as f32 + oc);
-                    (t * exp_neg(ds * 0.5 * (s + sq)), s)
-                };
-            }
-        });
-        if step >= BIAS_SLICES {
-            kept.par_chunks_mut(nb).enumerate().for_each(|(v, row)| {
-                for (u, e) in row.iter_mut().enumerate() {
-                    *e = bilinear(&far, nb, nc, u as f32 + fb, v as f32 + fc).0;
+        let here = &sigma[k * slice..(k + 1) * slice];
+        let rows = cur[PAD * pb..(PAD + nc) * pb].par_chunks_mut(pb);
+        rows.zip(here.par_chunks(nb))
+            .enumerate()
+            .for_each(|(v, (row, sig))| {
+                let row = &mut row[PAD..PAD + nb];
+                if step == 0 {
+                    for (e, &s) in row.iter_mut().zip(sig) {
+                        *e = (1.0, s);
+                    }
+                    return;
+                }
+                let qc = v as f32 + oc;
+                for (u, (e, &s)) in row.iter_mut().zip(sig).enumerate() {
+                    let (t, sq) = bilinear(&prev, pb, u as f32 + ob, qc);
+                    *e = (t * exp_neg(ds * 0.5 * (s + sq)), s);
                 }
             });
+        // What the voxels of slice k keep: the light BIAS_SLICES nearer the light.
+        if step >= BIAS_SLICES {
+            let far = &far;
+            out[k * slice..(k + 1) * slice]
+                .par_chunks_mut(nb)
+                .enumerate()
+                .for_each(|(v, row)| {
+                    let qc = v as f32 + fc;
+                    for (u, o) in row.iter_mut().enumerate() {
+                        *o = byte(bilinear(far, pb, u as f32 + fb, qc).0);
+                    }
+                });
         }
-        for v in 0..nc {
-            let row = &kept[v * nb..(v + 1) * nb];
-            let at = k * sa + v * sc;
-            for (u, &t) in row.iter().enumerate() {
-                out[at + u * sb][0] = byte(t);
-            }
-        }
-        // far <- prev <- cur (cur is rewritten whole next slice).
+        // far <- prev <- cur (cur's interior is rewritten whole by the next slice).
         std::mem::swap(&mut far, &mut prev);
         std::mem::swap(&mut prev, &mut cur);
     }
+    out
 }
 
-/// The (transmittance, extinction) of slice `s` (`nb` x `nc`, rows along b) at `(qb, qc)`,
-/// bilinear; outside the slice the light is unattenuated and the extinction zero.
+/// The (transmittance, extinction) of padded slice `s` (rows `pb` long) at padded coordinates
+/// `(qb, qc)`, bilinear (the border holds unattenuated light, zero extinction).
 #[inline(always)]
-fn bilinear(s: &[(f32, f32)], nb: usize, nc: usize, qb: f32, qc: f32) -> (f32, f32) {
-    let (fb, fc) = (qb.floor(), qc.floor());
-    let (tb, tc) = (qb - fb, qc - fc);
-    let (ib, ic) = (fb as i64, fc as i64);
-    let at = |i: i64, j: i64| {
-        if i >= 0 && j >= 0 && (i as usize) < nb && (j as usize) < nc {
-            s[j as usize * nb + i as usize]
-        } else {
-            (1.0, 0.0)
-        }
-    };
+fn bilinear(s: &[(f32, f32)], pb: usize, qb: f32, qc: f32) -> (f32, f32) {
+    // qb, qc >= PAD - BIAS_SLICES >= 1 and below the padded size less one: in range.
+    let (ib, ic) = (qb as usize, qc as usize);
+    let (tb, tc) = (qb - ib as f32, qc - ic as f32);
+    let i = ic * pb + ib;
     let lerp =
         |x: (f32, f32), y: (f32, f32), t: f32| (x.0 + (y.0 - x.0) * t, x.1 + (y.1 - x.1) * t);
-    let r0 = lerp(at(ib, ic), at(ib + 1, ic), tb);
-    let r1 = lerp(at(ib, ic + 1), at(ib + 1, ic + 1), tb);
+    let r0 = lerp(s[i], s[i + 1], tb);
+    let r1 = lerp(s[i + pb], s[i + pb + 1], tb);
     lerp(r0, r1, tc)
 }
 
@@ -122,9 +125,21 @@ mod tests {
     fn a_slab_attenuates_what_lies_behind_it_and_nothing_beside() {
         // A slab of extinction 0.5 per unit at x = 4..=5 of a 12 x 6 x 6 grid, lit from +x.
         let dims = [12, 6, 6];
-        let sigma = |x: usize, _: usize, _: usize| if (4..=5).contains(&x) { 0.5 } else { 0.0 };
-        let mut out = vec![[255u8; 2]; 12 * 36];
-        shadows(&sigma, dims, [1.0, 0.0, 0.0], &mut out);
+        // In the sweep's order along x: slices x, rows along y.
+        let order = Order::new(0, dims);
+        let sigma: Vec<f32> = (0..12 * 36)
+            .map(|i| {
+                if (4..=5).contains(&(i / 36)) {
+                    0.5
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let t = shadows(&sigma, order, [1.0, 0.0, 0.0]);
+        let out: Vec<[u8; 2]> = (0..12 * 36)
+            .map(|i| [t[order.index([i % 12, i / 12 % 6, i / 72])], 255])
+            .collect();
         // A voxel keeps the light two slices nearer the light (the bias): t(x) is what voxel
         // x - 2 keeps.
         let t = |x: usize| out[x - BIAS_SLICES + 12 * (3 + 6 * 3)][0] as f32 / 255.0;
@@ -136,8 +151,10 @@ mod tests {
         assert!((t(3) - want).abs() < 1.0 / 255.0, "{} vs {want}", t(3));
         assert!((t(2) - want).abs() < 1.0 / 255.0);
         // Lit from -x instead, the far side is the other one.
-        let mut out = vec![[255u8; 2]; 12 * 36];
-        shadows(&sigma, dims, [-1.0, 0.0, 0.0], &mut out);
+        let t = shadows(&sigma, order, [-1.0, 0.0, 0.0]);
+        let out: Vec<[u8; 2]> = (0..12 * 36)
+            .map(|i| [t[order.index([i % 12, i / 12 % 6, i / 72])], 255])
+            .collect();
         assert_eq!(out[12 * 21][0], 255);
         assert!((out[11 + 12 * 21][0] as f32 / 255.0 - want).abs() < 1.0 / 255.0);
         assert_eq!(

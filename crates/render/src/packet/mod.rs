@@ -245,16 +245,20 @@ impl<'a> PacketFrame<'a> {
         let bytes = m.data.as_flattened();
         let fits = bytes.len() == 2 * d.iter().product::<usize>()
             && bytes.len() < i32::MAX as usize
-            && m.max_cell_f() == self.max_cell
-            && d.iter().all(|&n| n >= 2);
+            && d.iter()
+                .zip(m.max_cell_f())
+                .all(|(&n, c)| n >= 2 && c == (n - 2) as f32);
         if !fits {
             return None;
         }
+        let (scale, offset) = m.scale_offset();
         self.light = Some(kernel::light::LightLanes {
             bytes,
             nx: d[0] as i32,
             nxy: (d[0] * d[1]) as i32,
-            max_cell: self.max_cell,
+            max_cell: m.max_cell_f(),
+            scale,
+            offset,
         });
         Some(self)
     }

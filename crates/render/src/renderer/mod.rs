@@ -618,6 +618,7 @@ impl Renderer {
                     di: shadow_space.dir_to_index(l),
                     space: &shadow_space,
                     g: &self.geometry,
+                    shrink: crate::light::shrink_of(self.voxel_dims()),
                 })
             }
             _ => None,

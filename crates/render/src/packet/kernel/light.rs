@@ -11,8 +11,11 @@ pub(in crate::packet) struct LightLanes<'a> {
     /// Voxels along x, and in an xy slice.
     pub nx: i32,
     pub nxy: i32,
-    /// The largest cell per axis (the sample grid's).
+    /// The map's largest cell per axis.
     pub max_cell: [f32; 3],
+    /// The map's point of a grid point: `(p - offset) * scale` (`LightMap::scale_offset`).
+    pub scale: f32,
+    pub offset: f32,
 }
 
 /// The (transmittance, ambient visibility) of each lane of `m` at lattice coordinate `kf`.
@@ -23,8 +26,10 @@ pub(super) fn lit<S: Isa>(x: S, l: &LightLanes<'_>, r: &Lanes<S>, kf: S::F, m: S
     let (zero, one) = (x.splat(0.0), x.splat(1.0));
     let mut c = [x.splat_i(0); 3];
     let mut fr = [zero; 3];
+    let (scale, offset) = (x.splat(l.scale), x.splat(l.offset));
     for ax in 0..3 {
         let p = x.sub(x.add(r.o[ax], x.mul(t, r.d[ax])), r.shift[ax]);
+        let p = x.mul(x.sub(p, offset), scale);
         c[ax] = x.trunc_i(x.min(x.max(p, zero), x.splat(l.max_cell[ax])));
         fr[ax] = x.min(x.max(x.sub(p, x.to_f(c[ax])), zero), one);
     }
