@@ -720,3 +720,72 @@ fn iso_surfaces_agree_across_steps_without_rings() {
     let e = m["e_rel"].as_f64().unwrap();
     assert!(e < 1.0, "E_rel {e} % between step 1 and 0.25");
 }
+
+#[test]
+fn shadows_and_occlusion_change_the_picture_and_are_reported() {
+    let d = tempfile::tempdir().unwrap();
+    let run = |name: &str, extra: &[&str]| {
+        let out = d.path().join(name);
+        let mut args = vec!["render", "--size", "64", "--json", "--out"];
+        let out_s = out.to_str().unwrap().to_string();
+        args.push(&out_s);
+        args.extend_from_slice(extra);
+        let v = json(&vge(&args));
+        (v, std::fs::read(&out).unwrap())
+    };
+    let (plain, a) = run("plain.png", &[]);
+    assert_eq!(
+        (plain["shadows"].as_bool(), plain["ao"].as_bool()),
+        (Some(false), Some(false))
+    );
+    assert_eq!(plain["light_ms"], 0.0);
+    let (lit, b) = run(
+        "lit.png",
+        &["--shadows", "on", "--ao", "on", "--ao-radius", "4"],
+    );
+    assert_eq!(
+        (lit["shadows"].as_bool(), lit["ao"].as_bool()),
+        (Some(true), Some(true))
+    );
+    assert!(lit["light_ms"].as_f64().unwrap() > 0.0, "{lit}");
+    // Without --light, shadows take the light from the first camera's upper left.
+    let l = lit["light"].as_array().expect("the light used");
+    assert_eq!(l.len(), 3);
+    assert_ne!(a, b, "shadows and occlusion changed nothing");
+    // The same light given, the same picture.
+    let given: Vec<String> = l.iter().map(|x| x.to_string()).collect();
+    let light = format!("--light={}", given.join(","));
+    let (_, c) = run(
+        "given.png",
+        &["--shadows", "on", "--ao", "on", "--ao-radius", "4", &light],
+    );
+    assert_eq!(b, c);
+    // Projections ignore them.
+    let (_, m1) = run("m1.png", &["--mode", "mip"]);
+    let (_, m2) = run(
+        "m2.png",
+        &["--mode", "mip", "--shadows", "on", "--ao", "on"],
+    );
+    assert_eq!(m1, m2);
+    // Bad values: named flags, exit 1.
+    let out = d.path().join("bad.png");
+    let bad = |extra: &[&str]| {
+        let mut args = vec!["render", "--size", "16", "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        vge(&args)
+    };
+    assert_fails(&bad(&["--ao", "on", "--ao-radius", "0"]), &["--ao-radius"]);
+    // The parser's own refusals (clap's usage errors, status 2).
+    for (args, flag) in [
+        (&["--shadows", "on", "--light=0,0,0"][..], "--light"),
+        (&["--shadows", "maybe"][..], "--shadows"),
+    ] {
+        let r = bad(args);
+        assert_eq!(r.code, 2, "{}", r.stderr);
+        assert!(
+            r.stderr.contains(flag) && !r.stderr.contains("panicked"),
+            "{}",
+            r.stderr
+        );
+    }
+}

@@ -642,6 +642,32 @@ mod tests {
     }
 
     #[test]
+    fn the_lighting_survives_a_round_trip_and_is_not_written_when_off() {
+        let mut s = session();
+        let plain = s.to_json();
+        assert!(
+            !plain.contains("shadows") && !plain.contains("ao_radius"),
+            "{plain}"
+        );
+        let sh = s.render.shading.as_mut().unwrap();
+        (sh.shadows, sh.ao, sh.ao_radius, sh.light) = (true, true, 9.0, Some([1.0, -1.0, 2.0]));
+        let back = Session::from_json(&s.to_json(), "t.json").unwrap();
+        assert_eq!(back, s);
+        let settings = back.render.settings(1.0).unwrap();
+        let lit = settings.shading.unwrap();
+        assert_eq!((lit.shadows, lit.ao, lit.ao_radius), (true, true, 9.0));
+        assert_eq!(lit.light, Some([1.0, -1.0, 2.0]));
+        // A radius out of range is the library's refusal.
+        s.render.shading.as_mut().unwrap().ao_radius = 100.0;
+        assert!(
+            s.render
+                .settings(1.0)
+                .unwrap_err()
+                .contains("occlusion radius")
+        );
+    }
+
+    #[test]
     fn a_session_survives_a_round_trip() {
         let s = session();
         let back = Session::from_json(&s.to_json(), "t.json").unwrap();

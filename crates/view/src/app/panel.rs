@@ -215,6 +215,70 @@ impl App {
                 .add(egui::Slider::new(&mut sh.shininess, 1.0..=128.0).text("shininess"))
                 .changed();
         }
+        changed |= self.light_section(ui);
+        changed
+    }
+
+    /// Shadows, ambient occlusion and the light's direction: a pad dragged to where the light
+    /// is, seen from the camera (centre: from the eye; the rim: from the side). The light map
+    /// is rebuilt off the UI thread with the frame's other maps (the worker's).
+    fn light_section(&mut self, ui: &mut egui::Ui) -> bool {
+        let camera = self.s.camera.camera(self.vol.volume.geometry());
+        let Some(sh) = &mut self.s.render.shading else {
+            return false;
+        };
+        let mut changed = false;
+        ui.horizontal(|ui| {
+            if ui.checkbox(&mut sh.shadows, "shadows").changed() {
+                if sh.shadows && sh.light.is_none() {
+                    sh.light = Some(vge_render::camera_side_light(&camera));
+                }
+                changed = true;
+            }
+            changed |= ui.checkbox(&mut sh.ao, "ambient occlusion").changed();
+        });
+        if sh.ao {
+            let range = vge_render::AO_RADIUS_RANGE;
+            changed |= ui
+                .add(egui::Slider::new(&mut sh.ao_radius, range).text("occlusion radius (voxels)"))
+                .changed();
+        }
+        ui.horizontal(|ui| {
+            let size = egui::vec2(72.0, 72.0);
+            let (rect, resp) = ui.allocate_exact_size(size, egui::Sense::click_and_drag());
+            let painter = ui.painter_at(rect);
+            let (c, radius) = (rect.center(), rect.width() / 2.0 - 2.0);
+            painter.circle_stroke(c, radius, (1.0, Color32::GRAY));
+            // The light in the camera's frame: right, up, towards the eye.
+            let basis = camera_basis(&camera);
+            let l = sh.light.map(normalize).unwrap_or(basis[2]);
+            let (u, v) = (dot(l, basis[0]), dot(l, basis[1]));
+            let dot_at = c + egui::vec2(u as f32, -v as f32) * radius;
+            painter.circle_filled(dot_at, 5.0, Color32::YELLOW);
+            if let Some(p) = resp.interact_pointer_pos()
+                && (resp.dragged() || resp.clicked())
+            {
+                let d = (p - c) / radius;
+                let (mut u, mut v) = (d.x as f64, -d.y as f64);
+                let r2 = u * u + v * v;
+                if r2 > 0.98 {
+                    let k = (0.98 / r2).sqrt();
+                    (u, v) = (u * k, v * k);
+                }
+                let w = (1.0 - u * u - v * v).max(0.0).sqrt();
+                let dir = [0, 1, 2].map(|i| u * basis[0][i] + v * basis[1][i] + w * basis[2][i]);
+                sh.light = Some(dir);
+                changed = true;
+            }
+            ui.vertical(|ui| {
+                ui.label("light: drag the pad");
+                if sh.light.is_some() && ui.button("headlight").clicked() {
+                    sh.light = None;
+                    sh.shadows = false;
+                    changed = true;
+                }
+            });
+        });
         changed
     }
 
@@ -381,4 +445,29 @@ fn choose<T: Copy + PartialEq>(
             }
         });
     changed
+}
+
+/// A camera's right, up and towards-the-eye unit vectors, world space.
+fn camera_basis(c: &vge_render::Camera) -> [[f64; 3]; 3] {
+    let f = normalize([0, 1, 2].map(|i| c.target[i] - c.eye[i]));
+    let r = normalize(cross(f, c.up));
+    let u = cross(r, f);
+    [r, u, f.map(|x| -x)]
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn normalize(a: [f64; 3]) -> [f64; 3] {
+    let n = dot(a, a).sqrt().max(1e-300);
+    a.map(|x| x / n)
 }

@@ -84,6 +84,11 @@ fn refuse(a: &Args) -> Result<()> {
     if v.integrator == Some(Integrator::PreIntegrated) {
         bail!("--distributed integrates by the rectangle rule or refinement, not pre-integration");
     }
+    if v.shadows.on() || v.ao.on() {
+        bail!(
+            "--distributed renders without --shadows and --ao: a brick's light comes through the bricks between it and the light, and its occlusion from its neighbours' voxels (docs/lighting.md)"
+        );
+    }
     Ok(())
 }
 
