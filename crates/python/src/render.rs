@@ -231,7 +231,7 @@ impl PyRenderer {
         volume, layout="bricked", max_memory=None, threads=None, labels=None, label_colors=None,
         show_labels=None, hide_labels=None, label_opacity=1.0, overlay=None, overlay_tf=None
     ))]
-    #[allow(clippy::too_many_arguments)] // Python's keyword arguments, one per option.
+    #[allow(clippy::too_many_arguments, clippy::fn_params_excessive_bools)] // Python's keyword arguments, one per option.
     fn new(
         py: Python<'_>,
         volume: &PyVolume,
@@ -317,7 +317,7 @@ impl PyRenderer {
         light=None, shadows=false, ao=false, ao_radius=None, ambient=None, diffuse=None, specular=None, shininess=None, background=None, crop=None, simd="auto".to_string(), float=false,
         threads=None, progress=None, depth=None
     ))]
-    #[allow(clippy::too_many_arguments)] // Python's keyword arguments, one per option.
+    #[allow(clippy::too_many_arguments, clippy::fn_params_excessive_bools)] // Python's keyword arguments, one per option.
     fn render<'py>(
         &self,
         py: Python<'py>,

@@ -876,7 +876,8 @@ class Renderer:
         ``accel`` ("none", "leap", "leap+ert", "adaptive"), ``integrator`` ("refined", the
         default whatever ``accel`` is, unlike the command line, where naming ``--accel`` also
         picks "rectangle"; "rectangle", "preintegrated"), ``ert``, ``refine_tolerance``, ``reference``,
-        ``jitter``, ``shading`` (True/False), ``light=(x, y, z)``, ``ambient``, ``diffuse``,
+        ``jitter``, ``shading`` (True/False), ``light=(x, y, z)``, ``shadows``, ``ao``,
+        ``ao_radius`` (voxels), ``ambient``, ``diffuse``,
         ``specular``, ``shininess``, ``background`` ("black",
         "white" or (R, G, B) in 0..255), ``crop=((x0, y0, z0), (x1, y1, z1))`` in voxels, and
         ``simd`` ("auto", "avx512", "avx2", "scalar"). ``tf`` overrides the renderer's TF for

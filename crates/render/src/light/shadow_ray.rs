@@ -43,7 +43,8 @@ impl ShadowRays<'_> {
         // From as far out as the light map takes its light (sweep.rs), on a map of the
         // resolution the fast walk's would have.
         let start = super::sweep::bias(self.di.map(|v| v / self.shrink as f64));
-        if !(end > start) {
+        // NaN (a degenerate span) casts no shadow either.
+        if end.is_nan() || end <= start {
             return 1.0;
         }
         let n = ((end - start) / self.step).ceil() as u64;
