@@ -477,6 +477,7 @@ impl PyRenderer {
             d.set_item("packet_steps", s.packets.steps)?;
             d.set_item("reference", settings.reference)?;
             d.set_item("light_ms", prep.light_ms)?;
+            d.set_item("light", settings.shading.and_then(|s| s.light))?;
             d.set_item("window", *window)?;
             d.set_item("mask_ms", prep.mask_ms)?;
             d.set_item("distance_ms", prep.distance_ms)?;

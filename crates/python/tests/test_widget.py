@@ -62,6 +62,24 @@ def test_the_widget_shows_the_renderers_frame_and_follows_its_traits() -> None:
         w.close()
 
 
+def test_shadows_keep_the_first_views_light_while_the_view_turns() -> None:
+    w = vge.show(vge.read(ENGINE), size=64, shadows=True)
+    try:
+        _settled(w)
+        light = w.render_options["light"]
+        first = w.frame.stats
+        assert first["light"] is not None and first["light_ms"] > 0
+        w.azimuth = 60.0
+        _wait(w, lambda: w.frame_info["camera"]["azimuth"] == 60.0)
+        _settled(w)
+        # The same light (so the prepared maps, the light map among them, are reused).
+        assert w.render_options["light"] == light
+        assert tuple(w.frame.stats["light"]) == light
+        assert np.array_equal(np.asarray(w.frame), w.renderer.render(**w.render_options))
+    finally:
+        w.close()
+
+
 def test_moving_frames_are_smaller_and_the_rest_is_full_size() -> None:
     w = vge.show(vge.read(ENGINE), size=256)
     try:

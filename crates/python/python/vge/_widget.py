@@ -256,6 +256,10 @@ class Viewer(anywidget.AnyWidget):
         if size < full:
             opts["threads"] = self.interactive_threads
         frame = self.renderer.render(**opts)
+        if self._extra.get("shadows") and self._extra.get("light") is None and frame.stats.get("light"):
+            # Shadows without a light: the first view's light stays (as a turntable's does), so
+            # that turning the view does not rebuild the light map every frame.
+            self._extra["light"] = tuple(frame.stats["light"])
         png = _vge.encode_png(np.asarray(frame))
         ms = (time.perf_counter() - t0) * 1e3
         px_ms = frame.stats["ms"] / (size * size)
