@@ -476,12 +476,8 @@ impl PyRenderer {
             d.set_item("packet_rays", s.packets.rays)?;
             d.set_item("packet_steps", s.packets.steps)?;
             d.set_item("reference", settings.reference)?;
-            d.set_item("light_ms", prep.light_ms)?;
-            d.set_item("light", settings.shading.and_then(|s| s.light))?;
             d.set_item("window", *window)?;
-            d.set_item("mask_ms", prep.mask_ms)?;
-            d.set_item("distance_ms", prep.distance_ms)?;
-            d.set_item("encode_ms", prep.encode_ms)?;
+            prep_stats(&d, &prep, &settings)?;
             stats.append(d)?;
         }
         Ok((images, stats, depths))
@@ -492,6 +488,15 @@ impl PyRenderer {
     fn dims(&self) -> [usize; 3] {
         self.renderer.geometry().dims
     }
+}
+
+/// A frame's statistics of its prepared maps: their build times and the light used.
+fn prep_stats(d: &Bound<'_, PyDict>, prep: &Prepared, settings: &Settings) -> PyResult<()> {
+    d.set_item("mask_ms", prep.mask_ms)?;
+    d.set_item("distance_ms", prep.distance_ms)?;
+    d.set_item("encode_ms", prep.encode_ms)?;
+    d.set_item("light_ms", prep.light_ms)?;
+    d.set_item("light", settings.shading.and_then(|s| s.light))
 }
 
 /// A background argument checked (for the Python side's own use).
