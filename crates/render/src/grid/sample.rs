@@ -97,14 +97,6 @@ impl<W: Word, L: Layout> SampleGrid<W, L> {
 
     /// The value (lane 0 of the word) of voxel `(x, y, z)`.
     pub fn voxel(&self, x: usize, y: usize, z: usize) -> f32 {
-        let c = [
-            x.min(self.max_cell[0]),
-            y.min(self.max_cell[1]),
-            z.min(self.max_cell[2]),
-        ];
-        let base = self.layout.base(c.map(|v| v as u32));
-        let o = self.layout.corners();
-        let k = (x - c[0]) + 2 * (y - c[1]) + 4 * (z - c[2]);
-        self.words[base + o[k]].unpack().to_array()[0]
+        self.voxel_word(x, y, z)[0]
     }
 }

@@ -295,30 +295,26 @@ impl<'a, W: Word, L: Layout> Extinction<'a, W, L> {
 
     /// The extinction of the trilinear sample at index-space point `p`.
     fn at_point(&self, p: [f32; 3]) -> f32 {
-        let s = self.grid.sample(p);
-        let mut sigma = self.sigma[self.lut.domain.bin(s[0])];
-        if sigma == 0.0 {
-            return 0.0;
-        }
-        if self.cut && !self.space.keeps(p.map(|v| v as f64), self.g) {
-            return 0.0;
-        }
-        if self.gradient {
-            sigma *= self
-                .lut
-                .gradient_factor(self.shade.magnitude([s[1], s[2], s[3]]));
-        }
-        sigma
+        self.of(self.grid.sample(p), p.map(|v| v as f64))
     }
 
+    /// The extinction of voxel `(x, y, z)`.
     #[inline(always)]
     fn at(&self, [x, y, z]: [usize; 3]) -> f32 {
-        let s = self.grid.voxel_word(x, y, z);
+        self.of(
+            self.grid.voxel_word(x, y, z),
+            [x as f64, y as f64, z as f64],
+        )
+    }
+
+    /// The extinction of sample `s` (value, gradient) at index-space point `p`.
+    #[inline(always)]
+    fn of(&self, s: [f32; 4], p: [f64; 3]) -> f32 {
         let mut sigma = self.sigma[self.lut.domain.bin(s[0])];
         if sigma == 0.0 {
             return 0.0;
         }
-        if self.cut && !self.space.keeps([x as f64, y as f64, z as f64], self.g) {
+        if self.cut && !self.space.keeps(p, self.g) {
             return 0.0;
         }
         if self.gradient {
