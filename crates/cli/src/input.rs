@@ -56,6 +56,13 @@ pub struct LoadArgs {
     /// Refuse volumes with more voxels than this (a guard against absurd headers).
     #[arg(long, value_name = "N", default_value_t = vge_io::DEFAULT_MAX_VOXELS, help_heading = "Input")]
     pub max_voxels: u64,
+    /// Of a file with a time axis (4-D NIfTI, NRRD or OME-Zarr), read this time point
+    /// (0-based; default the first). `vge info` lists them.
+    #[arg(long, value_name = "T", help_heading = "Input")]
+    pub time: Option<usize>,
+    /// Of a file with a channel axis, read this channel (0-based; default the first).
+    #[arg(long, value_name = "C", help_heading = "Input")]
+    pub channel: Option<usize>,
 }
 
 /// Three comma-separated `what`s.
@@ -153,6 +160,8 @@ impl LoadArgs {
             max_voxels: self.max_voxels,
             progress: true,
             region: None,
+            time: self.time,
+            channel: self.channel,
         })
     }
 }

@@ -88,6 +88,43 @@ pub struct LoadOptions {
     pub progress: bool,
     /// Read only this box of the volume's voxels (a brick of a distributed render).
     pub region: Option<Region>,
+    /// Of a file with a time axis (a 4-D NIfTI, a NRRD or OME-Zarr with a `time` axis), read
+    /// this time point (0-based); `None` reads the first. A file without one refuses any but 0.
+    pub time: Option<usize>,
+    /// Of a file with a channel axis, read this channel (0-based); `None` reads the first when
+    /// there is one.
+    pub channel: Option<usize>,
+}
+
+/// The axes beyond x, y, z a file holds, and which point of them was read ([`Loaded::series`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Series {
+    /// Time points in the file (1 when it has no time axis).
+    pub times: usize,
+    /// The time point read.
+    pub time: usize,
+    /// The time between points, in `time_unit`, when the file says.
+    pub time_step: Option<f64>,
+    /// The unit of `time_step` (`s`, `ms`, ...), when the file says.
+    pub time_unit: Option<String>,
+    /// Channels in the file (1 when it has no channel axis).
+    pub channels: usize,
+    /// The channel read.
+    pub channel: usize,
+}
+
+impl Series {
+    /// A series of `times` time points, `time` of them read, one channel.
+    pub fn of_times(times: usize, time: usize) -> Series {
+        Series {
+            times,
+            time,
+            time_step: None,
+            time_unit: None,
+            channels: 1,
+            channel: 0,
+        }
+    }
 }
 
 /// A box of a volume's voxels, `lo..hi` per axis (exclusive; `hi` is cut to the volume).
@@ -116,6 +153,8 @@ impl Default for LoadOptions {
             max_voxels: DEFAULT_MAX_VOXELS,
             progress: true,
             region: None,
+            time: None,
+            channel: None,
         }
     }
 }
@@ -176,18 +215,51 @@ pub struct Loaded {
     pub notes: Vec<String>,
     /// With [`LoadOptions::region`]: where the volume read lies in the whole.
     pub region: Option<RegionRead>,
+    /// The file's time and channel axes, when it has either (`None`: one 3-D volume).
+    pub series: Option<Series>,
 }
 
 /// Reads the volume at `path` (a file or a folder); with [`LoadOptions::region`], only that
 /// box of it (see [`Loaded::region`]).
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
-    cut(path, opts, detect::load(path, opts)?)
+    cut(path, opts, timed(path, opts, detect::load(path, opts)?)?)
 }
 
 /// Reads `path` with the reader for `format`, skipping detection (raw formats need
 /// [`LoadOptions::raw`]).
 pub fn load_as(path: &Path, format: Format, opts: &LoadOptions) -> Result<Loaded> {
-    cut(path, opts, detect::load_with(format, path, opts)?)
+    cut(
+        path,
+        opts,
+        timed(path, opts, detect::load_with(format, path, opts)?)?,
+    )
+}
+
+/// A time point or channel other than the first asked of a file that has no such axis: an
+/// error (the readers that know the axes check the point against them themselves).
+fn timed(path: &Path, opts: &LoadOptions, l: Loaded) -> Result<Loaded> {
+    let (times, channels) = l.series.as_ref().map_or((1, 1), |s| (s.times, s.channels));
+    for (what, asked, n) in [
+        ("time point", opts.time, times),
+        ("channel", opts.channel, channels),
+    ] {
+        if let Some(i) = asked.filter(|&i| i >= n) {
+            let has = if n == 1 {
+                format!(
+                    "it has no {what}s but the first (a {} file of one volume)",
+                    l.format
+                )
+            } else {
+                format!("it has {n} ({what}s 0..{})", n - 1)
+            };
+            return Err(Error::file(
+                ErrorKind::Header,
+                path,
+                format!("{what} {i} was asked for, but {has}"),
+            ));
+        }
+    }
+    Ok(l)
 }
 
 /// The box `region` of the dims `dims`, cut to them; an error when it is empty there.

@@ -313,6 +313,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         files,
         notes,
         region: region.map(|r| crate::RegionRead { whole, lo: r.lo }),
+        series: None,
     })
 }
 

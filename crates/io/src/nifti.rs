@@ -13,7 +13,7 @@ use vge_volume::{DType, Geometry, IDENTITY, Rescale, Volume, VoxelData};
 
 use crate::error::{Error, ErrorKind, Location, Result};
 use crate::payload::{Codec, Placement, Skip, check_dims, read_bytes};
-use crate::{Format, LoadOptions, Loaded, volume_error};
+use crate::{Format, LoadOptions, Loaded, Series, volume_error};
 
 /// Size of a NIfTI-1 header.
 const HDR: usize = 348;
@@ -202,6 +202,12 @@ struct Plan {
     /// Multiplier from the file's spatial unit to mm.
     unit_to_mm: f64,
     vox_offset: u64,
+    /// Time points (`dim[4]`) and channels (`dim[5]`, NIfTI's vector components); the volumes
+    /// lie time-major within a channel: volume `c * times + t`.
+    times: u64,
+    channels: u64,
+    /// Seconds per `pixdim[4]` unit, and its name, from `xyzt_units`.
+    time_unit: Option<&'static str>,
     notes: Vec<String>,
     warnings: Vec<String>,
 }
@@ -234,17 +240,24 @@ fn plan(path: &Path, h: &Header) -> Result<Plan> {
     }
     let size = |i: usize| if i <= n { h.dim[i] as u64 } else { 1 };
     let dims = [size(1), size(2), size(3)];
-    // At most 32767^4: it fits, but saturate rather than rely on that.
-    let extra: u64 = (4..=n).map(size).fold(1, u64::saturating_mul);
+    let (times, channels) = (size(4), size(5));
+    // At most 32767^2: it fits, but saturate rather than rely on that.
+    let extra: u64 = (6..=n).map(size).fold(1, u64::saturating_mul);
     if extra > 1 {
-        let shape: Vec<String> = (4..=n)
+        let shape: Vec<String> = (6..=n)
             .map(|i| format!("dim[{i}] = {}", h.dim[i]))
             .collect();
         notes.push(format!(
-            "the file holds {extra} volumes ({}); only the first was read",
+            "the file has axes beyond time and channel ({}); only their first volume is read",
             shape.join(", ")
         ));
     }
+    let time_unit = match h.xyzt_units & 0x38 {
+        8 => Some("s"),
+        16 => Some("ms"),
+        24 => Some("us"),
+        _ => None,
+    };
     let dtype = dtype_of(path, h.datatype)?;
     if h.bitpix as i64 != 8 * dtype.size() as i64 {
         warnings.push(format!(
@@ -324,6 +337,9 @@ fn plan(path: &Path, h: &Header) -> Result<Plan> {
         spacing,
         unit_to_mm,
         vox_offset,
+        times,
+        channels,
+        time_unit,
         notes,
         warnings,
     })
@@ -588,9 +604,24 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     } else {
         (path.to_path_buf(), gz)
     };
+    let series = series_of(path, &h, &p, opts)?;
+    // The volume read: `channel * times + time` whole volumes after vox_offset.
+    let index = (series.channel as u64) * p.times + series.time as u64;
+    let start = (count as u64)
+        .checked_mul(p.dtype.size() as u64)
+        .and_then(|b| b.checked_mul(index))
+        .and_then(|b| b.checked_add(p.vox_offset))
+        .ok_or_else(|| {
+            Error::at_byte(
+                ErrorKind::TooLarge,
+                path,
+                OFF_DIM as u64,
+                "the time point's byte offset overflows",
+            )
+        })?;
     let layout = if data_gz {
         Placement {
-            skip: Skip::Bytes(p.vox_offset),
+            skip: Skip::Bytes(start),
             codec: Codec::Gzip,
             field: "header field vox_offset",
             ..Placement::raw(0)
@@ -598,7 +629,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     } else {
         Placement {
             field: "header field vox_offset",
-            ..Placement::raw(p.vox_offset)
+            ..Placement::raw(start)
         }
     };
     // An error about the .img of a pair names the .hdr too (via is a no-op for a single file).
@@ -652,6 +683,12 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         how
     )];
     notes.extend(p.notes.iter().cloned());
+    if p.times > 1 || p.channels > 1 {
+        notes.push(format!(
+            "the file holds {} time points and {} channels (dim[4], dim[5]); time point {}, channel {} was read",
+            p.times, p.channels, series.time, series.channel
+        ));
+    }
     if !h.descrip.is_empty() {
         notes.push(format!(
             "description: {}",
@@ -668,6 +705,39 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         files,
         notes,
         region: None,
+        series: (p.times > 1 || p.channels > 1).then_some(series),
+    })
+}
+
+/// The time point and channel to read, checked against `dim[4]` and `dim[5]`, with the time
+/// step from `pixdim[4]` when the header gives a time unit.
+fn series_of(path: &Path, h: &Header, p: &Plan, opts: &LoadOptions) -> Result<Series> {
+    let pick = |asked: Option<usize>, n: u64, what: &str, field: usize| -> Result<usize> {
+        let i = asked.unwrap_or(0);
+        if i as u64 >= n {
+            return Err(Error::at_byte(
+                ErrorKind::Header,
+                path,
+                (OFF_DIM + 2 * field) as u64,
+                format!(
+                    "{what} {i} was asked for, but header field dim[{field}] = {n} ({what}s 0..{})",
+                    n - 1
+                ),
+            ));
+        }
+        Ok(i)
+    };
+    let time = pick(opts.time, p.times, "time point", 4)?;
+    let channel = pick(opts.channel, p.channels, "channel", 5)?;
+    let step = h.pixdim[4] as f64;
+    let known = p.times > 1 && p.time_unit.is_some() && step.is_finite() && step > 0.0;
+    Ok(Series {
+        times: p.times as usize,
+        time,
+        time_step: known.then_some(step),
+        time_unit: known.then(|| p.time_unit.unwrap_or_default().to_string()),
+        channels: p.channels as usize,
+        channel,
     })
 }
 
@@ -750,12 +820,19 @@ mod tests {
         let e = plan(p(), &parse_header(p(), &b).unwrap()).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::Header);
         assert!(e.message().contains("dim[1] = -5"), "{e}");
-        // A 4D file reads the first volume and says so.
+        // A 4-D file has time points; a 6-D one says its sixth axis is not read.
         let mut b = header(false);
         b[OFF_DIM..OFF_DIM + 2].copy_from_slice(&4i16.to_le_bytes());
         b[OFF_DIM + 8..OFF_DIM + 10].copy_from_slice(&10i16.to_le_bytes());
         let pl = plan(p(), &parse_header(p(), &b).unwrap()).unwrap();
-        assert!(pl.notes[0].contains("holds 10 volumes") && pl.notes[0].contains("only the first"));
+        assert_eq!((pl.times, pl.channels), (10, 1));
+        assert!(pl.notes.is_empty(), "{:?}", pl.notes);
+        b[OFF_DIM..OFF_DIM + 2].copy_from_slice(&6i16.to_le_bytes());
+        b[OFF_DIM + 10..OFF_DIM + 12].copy_from_slice(&2i16.to_le_bytes());
+        b[OFF_DIM + 12..OFF_DIM + 14].copy_from_slice(&3i16.to_le_bytes());
+        let pl = plan(p(), &parse_header(p(), &b).unwrap()).unwrap();
+        assert_eq!((pl.times, pl.channels), (10, 2));
+        assert!(pl.notes[0].contains("dim[6] = 3"), "{:?}", pl.notes);
         // dims beyond dim[0] are ignored.
         let mut b = header(false);
         b[OFF_DIM..OFF_DIM + 2].copy_from_slice(&2i16.to_le_bytes());

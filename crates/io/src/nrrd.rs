@@ -13,7 +13,7 @@ use crate::header::{self, Line};
 use crate::payload::{
     Codec, Numbered, Placement, Skip, check_dims, read_ascii, read_bytes, read_region,
 };
-use crate::{Format, LoadOptions, Loaded, progress, volume_error};
+use crate::{Format, LoadOptions, Loaded, Series, progress, volume_error};
 
 /// Maps a NRRD type name to a voxel type.
 pub(crate) fn parse_type(s: &str) -> Option<std::result::Result<DType, &'static str>> {
@@ -424,6 +424,10 @@ struct Shape {
     kept: Vec<usize>,
     dims: [u64; 3],
     count: usize,
+    /// Time points: the size of a 4-D NRRD's last axis when it is a time axis (its kind
+    /// `time`, `none` or `???`, or no kinds given), else 1. The time axis is the slowest: time
+    /// point `t` is the `t`-th whole volume of the data.
+    times: usize,
 }
 
 /// Reads the required fields (`last`: the last header line, named when one is missing) and
@@ -482,9 +486,16 @@ fn shape(path: &Path, f: &Fields, last: usize, opts: &LoadOptions) -> Result<Sha
             ));
         }
     }
+    // A 4-D NRRD whose last axis is time: the first three are space.
+    let timed = dimension == 4
+        && sizes[3] > 1
+        && f.kinds.as_ref().is_none_or(|(k, _)| {
+            matches!(k[3].to_ascii_lowercase().as_str(), "time" | "none" | "???")
+        });
+    let times = if timed { sizes[3] as usize } else { 1 };
     // Keep the (at most three) axes longer than 1; pad to three.
-    let kept: Vec<usize> = if dimension <= 3 {
-        (0..dimension).collect()
+    let kept: Vec<usize> = if dimension <= 3 || timed {
+        (0..dimension.min(3)).collect()
     } else {
         (0..dimension).filter(|&a| sizes[a] > 1).collect()
     };
@@ -510,6 +521,7 @@ fn shape(path: &Path, f: &Fields, last: usize, opts: &LoadOptions) -> Result<Sha
         kept,
         dims,
         count,
+        times,
     })
 }
 
@@ -625,7 +637,12 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         Some((v, _)) => (v, 0),
     };
     // Checked before a pattern is expanded: no more files than the volume has voxels.
-    let per_file = header::per_file(path, data_line, shape.count, files.len())?;
+    let per_file = header::per_file(
+        path,
+        data_line,
+        shape.count.saturating_mul(shape.times),
+        files.len(),
+    )?;
     let files = files.into_paths(path, data_line)?;
     let layout = Placement {
         start,
@@ -634,6 +651,9 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         codec: shape.codec,
         field: "byte skip",
     };
+    let time = opts.time.unwrap_or(0);
+    let (files, layout, per_file) =
+        time_point(path, data_line, &shape, time, files, layout, per_file)?;
     let whole = Geometry {
         dims: shape.dims.map(|d| d as usize),
         spacing,
@@ -677,7 +697,77 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         files,
         notes,
         region: region.map(|r| crate::RegionRead { whole, lo: r.lo }),
+        series: (shape.times > 1).then(|| Series {
+            time_step: f
+                .spacings
+                .as_ref()
+                .and_then(|(sp, _)| sp.get(3).copied())
+                .filter(|s| s.is_finite() && *s > 0.0),
+            ..Series::of_times(shape.times, time)
+        }),
     })
+}
+
+/// The data files and placement of time point `time` of a NRRD with a time axis (the
+/// slowest: each time point one whole volume of `shape.count` voxels), and the voxels read from
+/// each: one file's volumes past a byte skip grown by the earlier points, or the files of that
+/// point when each holds less than a volume. Without a time axis, what was given.
+fn time_point(
+    path: &Path,
+    line: usize,
+    shape: &Shape,
+    time: usize,
+    files: Vec<PathBuf>,
+    layout: Placement,
+    per_file: usize,
+) -> Result<(Vec<PathBuf>, Placement, usize)> {
+    if shape.times <= 1 {
+        return Ok((files, layout, per_file));
+    }
+    if time >= shape.times {
+        return Err(Error::header(
+            path,
+            line,
+            format!(
+                "time point {time} was asked for, but the time axis (sizes) has {} (0..{})",
+                shape.times,
+                shape.times - 1
+            ),
+        ));
+    }
+    let refuse = |why: &str| {
+        Err(Error::new(
+            ErrorKind::Unsupported,
+            path,
+            Location::Line(line),
+            format!("a time axis with {why} is not read: convert the file to raw or gzip data"),
+        ))
+    };
+    if shape.codec == Codec::Ascii {
+        return refuse("ASCII data");
+    }
+    if per_file < shape.count {
+        // Several files a time point.
+        let n = shape.count / per_file;
+        if !shape.count.is_multiple_of(per_file) {
+            return refuse("data files that split a time point");
+        }
+        return Ok((files[time * n..(time + 1) * n].to_vec(), layout, per_file));
+    }
+    // Whole time points a file: this point's file, past the points before it in that file.
+    let k = per_file / shape.count;
+    let before = ((time % k) * shape.count * shape.dtype.size()) as u64;
+    let skip = match layout.skip {
+        Skip::None => Skip::Bytes(before),
+        Skip::Bytes(b) => Skip::Bytes(b + before),
+        Skip::FromEnd if k == 1 => Skip::FromEnd,
+        Skip::FromEnd => return refuse("byte skip: -1 in a file of several time points"),
+    };
+    Ok((
+        vec![files[time / k].clone()],
+        Placement { skip, ..layout },
+        shape.count,
+    ))
 }
 
 /// Reads `per_file` voxels from each of `files` (the header itself for attached data), in order;

@@ -94,6 +94,7 @@ pub(crate) fn read_file(path: &Path, p: &RawParams, opts: &LoadOptions) -> Resul
         files: vec![path.to_path_buf()],
         notes,
         region: None,
+        series: None,
     })
 }
 
@@ -150,5 +151,6 @@ pub(crate) fn read_slices(
             slices.len()
         )],
         region: None,
+        series: None,
     })
 }

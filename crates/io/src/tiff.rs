@@ -499,6 +499,7 @@ fn build(
             files,
             notes,
             region: None,
+            series: None,
         });
     };
     // Only the region's pages were decoded: a slab of whole slices, cut to its x and y.
@@ -516,6 +517,7 @@ fn build(
         files,
         notes,
         region: Some(crate::RegionRead { whole, lo: r.lo }),
+        series: None,
     })
 }
 

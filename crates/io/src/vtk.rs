@@ -532,6 +532,7 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         files: vec![path.to_path_buf()],
         notes,
         region: None,
+        series: None,
     })
 }
 

@@ -333,10 +333,13 @@ fn scaling_orientation_and_units() {
         assert!((a - b).abs() < 1e-6, "{s:?}");
     }
 
-    // 4D: the first volume is read, with a note.
+    // 4-D: the first time point by default, any other by `time`, with the series given; the
+    // time step with its unit (xyzt_units 8 + 2: seconds, mm).
     let mut h = Hdr::new([4, 3, 2], 4, 16);
     h.dim[0] = 4;
     h.dim[4] = 2;
+    h.pixdim[4] = 2.5;
+    h.xyzt_units = 10;
     let second: Vec<u8> = data.iter().flat_map(|v| (v + 100).to_le_bytes()).collect();
     let p = write(
         dir.path(),
@@ -345,10 +348,28 @@ fn scaling_orientation_and_units() {
     );
     let l = load(&p, &common::opts()).unwrap();
     assert_eq!(l.volume.range(), (0.0, 23.0));
+    let series = l.series.expect("a time axis");
+    assert_eq!((series.times, series.time, series.channels), (2, 0, 1));
+    assert_eq!(
+        (series.time_step, series.time_unit.as_deref()),
+        (Some(2.5), Some("s"))
+    );
+    let at = |t| vge_io::LoadOptions {
+        time: Some(t),
+        ..common::opts()
+    };
+    assert_eq!(load(&p, &at(1)).unwrap().volume.range(), (100.0, 123.0));
+    let e = load(&p, &at(2)).unwrap_err();
     assert!(
-        l.notes.iter().any(|n| n.contains("only the first")),
-        "{:?}",
-        l.notes
+        e.message().contains("time point 2") && e.message().contains("dim[4] = 2"),
+        "{e}"
+    );
+    // A 3-D file has no time point 1.
+    let p3 = dir.path().join("m.nii");
+    let e = load(&p3, &at(1)).unwrap_err();
+    assert!(
+        e.message().contains("time point 1") && e.message().contains("0..0"),
+        "{e}"
     );
 }
 

@@ -328,13 +328,15 @@ impl PyVolume {
 
 /// Reads a volume file (or a DICOM/TIFF folder) with vge's readers.
 #[pyfunction]
-#[pyo3(signature = (path, raw=None, series=None, max_voxels=None))]
+#[pyo3(signature = (path, raw=None, series=None, max_voxels=None, time=None, channel=None))]
 pub fn read(
     py: Python<'_>,
     path: PathBuf,
     raw: Option<RawArgs>,
     series: Option<String>,
     max_voxels: Option<u64>,
+    time: Option<usize>,
+    channel: Option<usize>,
 ) -> PyResult<PyVolume> {
     let options = vge_io::LoadOptions {
         raw: raw.map(|r| r.0),
@@ -342,6 +344,8 @@ pub fn read(
         max_voxels: max_voxels.unwrap_or(vge_io::DEFAULT_MAX_VOXELS),
         progress: false,
         region: None,
+        time,
+        channel,
     };
     let loaded = py
         .detach(|| vge_io::load(&path, &options))

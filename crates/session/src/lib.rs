@@ -77,6 +77,8 @@ impl VolumeSource {
             max_voxels: self.max_voxels,
             progress: false,
             region: None,
+            time: None,
+            channel: None,
         })
     }
 

@@ -283,6 +283,7 @@ pub(super) fn build(
         files: used.iter().map(|&i| infos[i].path.clone()).collect(),
         notes,
         region,
+        series: None,
     })
 }
 
