@@ -34,6 +34,8 @@ pub struct Job {
     pub renderer: Renderer,
     /// What it renders: TF, settings, image size, cameras.
     pub plan: Plan,
+    /// The file's time and channel axes, when it has them.
+    pub series: Option<vge_io::Series>,
 }
 
 /// What a job needs to know of its volume apart from its voxels: the geometry, the type and
@@ -145,6 +147,7 @@ impl SceneArgs {
             volume_key,
             renderer,
             plan,
+            series: loaded.series,
         })
     }
 
@@ -441,6 +444,7 @@ impl Job {
                 height: s.render.height,
                 cameras,
             },
+            series: loaded.series,
         })
     }
 

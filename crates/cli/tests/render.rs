@@ -789,3 +789,84 @@ fn shadows_and_occlusion_change_the_picture_and_are_reported() {
         );
     }
 }
+
+/// The time-series fixtures (nibabel's 4-D NIfTI, pynrrd's 4-D NRRD and each point alone).
+fn time_fixture(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../io/tests/data/time")
+        .join(name)
+}
+
+#[test]
+fn a_time_point_renders_as_that_point_saved_alone() {
+    let d = tempfile::tempdir().unwrap();
+    let render = |file: &str, extra: &[&str], out: &str| {
+        let out = d.path().join(out);
+        let mut args: Vec<std::ffi::OsString> = vec![
+            "render".into(),
+            time_fixture(file).into(),
+            "--size".into(),
+            "48".into(),
+            "--azimuth".into(),
+            "30".into(),
+            "--out".into(),
+            out.clone().into(),
+        ];
+        args.extend(extra.iter().map(Into::into));
+        let r = vge(&args.iter().map(|a| a.as_os_str()).collect::<Vec<_>>());
+        assert_eq!(r.code, 0, "{}", r.stderr);
+        std::fs::read(out).unwrap()
+    };
+    let alone = render("ball_t2.nrrd", &[], "alone.png");
+    for file in ["ball4d.nii.gz", "ball4d.nrrd"] {
+        assert_eq!(render(file, &["--time", "2"], "t2.png"), alone, "{file}");
+        assert_ne!(render(file, &["--time", "0"], "t0.png"), alone, "{file}");
+    }
+    // The series: one frame a point, each the point rendered alone (a fixed window, so the
+    // first point's automatic one is not what differs), and an animated PNG of them.
+    let mip = ["--mode", "mip", "--range", "0,1100"];
+    let out = d.path().join("series.png");
+    let mut args: Vec<std::ffi::OsString> = vec![
+        "render".into(),
+        time_fixture("ball4d.nrrd").into(),
+        "--time-series".into(),
+        "--size".into(),
+        "48".into(),
+        "--azimuth".into(),
+        "30".into(),
+        "--json".into(),
+        "--out".into(),
+        out.clone().into(),
+    ];
+    args.extend(mip.iter().map(Into::into));
+    let r = vge(&args.iter().map(|a| a.as_os_str()).collect::<Vec<_>>());
+    assert_eq!(json(&r)["frames"], 3);
+    for t in 0..3 {
+        let mut extra = vec!["--time".to_string(), t.to_string()];
+        extra.extend(mip.iter().map(|s| s.to_string()));
+        let extra: Vec<&str> = extra.iter().map(String::as_str).collect();
+        let one = render("ball4d.nrrd", &extra, "one.png");
+        let frame = std::fs::read(d.path().join(format!("series_{t:03}.png"))).unwrap();
+        assert_eq!(frame, one, "time point {t}");
+    }
+    let apng = std::fs::read(&out).unwrap();
+    assert!(apng.windows(4).any(|w| w == b"acTL"), "an animated PNG");
+    // A file of one volume has no series, and no time point 1.
+    let r = vge(&[
+        "render".as_ref(),
+        time_fixture("ball_t0.nrrd").as_os_str(),
+        "--time-series".as_ref(),
+        "--out".as_ref(),
+        d.path().join("no.png").as_os_str(),
+    ]);
+    assert_eq!(r.code, 1);
+    assert!(r.stderr.contains("has no time axis"), "{}", r.stderr);
+    let r = vge(&[
+        "info".as_ref(),
+        time_fixture("ball_t0.nrrd").as_os_str(),
+        "--time".as_ref(),
+        "1".as_ref(),
+    ]);
+    assert_eq!(r.code, 1);
+    assert!(r.stderr.contains("time point 1"), "{}", r.stderr);
+}

@@ -302,6 +302,23 @@ fn plan(path: &Path, h: &Header) -> Result<Plan> {
     for s in &mut spacing {
         *s *= unit_to_mm;
     }
+    let vox_offset = vox_offset_of(path, h, &mut warnings)?;
+    Ok(Plan {
+        dims,
+        dtype,
+        spacing,
+        unit_to_mm,
+        vox_offset,
+        times,
+        channels,
+        time_unit,
+        notes,
+        warnings,
+    })
+}
+
+/// The checked byte offset of the voxels (`vox_offset`; a single file's zero is read as 352).
+fn vox_offset_of(path: &Path, h: &Header, warnings: &mut Vec<String>) -> Result<u64> {
     let vo = h.vox_offset;
     if !(vo.is_finite() && vo >= 0.0 && vo.fract() == 0.0 && (vo as f64) < 1e15) {
         return Err(Error::at_byte(
@@ -331,18 +348,7 @@ fn plan(path: &Path, h: &Header) -> Result<Plan> {
             ));
         }
     }
-    Ok(Plan {
-        dims,
-        dtype,
-        spacing,
-        unit_to_mm,
-        vox_offset,
-        times,
-        channels,
-        time_unit,
-        notes,
-        warnings,
-    })
+    Ok(vox_offset)
 }
 
 /// An affine split into origin, unit direction columns and column lengths.

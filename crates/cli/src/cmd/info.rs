@@ -167,9 +167,44 @@ fn to_json(l: &Loaded, path: &std::path::Path, bins: usize) -> serde_json::Value
         "bytes": v.size_in_bytes(),
         "renderer_bytes": vge_render::memory_estimate(g.dims, v.dtype()),
         "histogram": {"min": h.min, "max": h.max, "counts": h.counts},
+        "time": l.series.as_ref().map(|s| json!({
+            "points": s.times,
+            "read": s.time,
+            "step": s.time_step,
+            "unit": s.time_unit,
+        })),
+        "channels": l.series.as_ref().map(|s| json!({"count": s.channels, "read": s.channel})),
         "notes": l.notes,
         "warnings": v.meta.warnings,
     })
+}
+
+/// `time       3 points (0..2), 2.5 s apart; point 1 read`, and the channels' line, when the
+/// file has those axes.
+fn series_lines(s: &vge_io::Series) -> Vec<String> {
+    let mut lines = Vec::new();
+    if s.times > 1 {
+        let apart = match (s.time_step, &s.time_unit) {
+            (Some(t), Some(u)) => format!(", {} {u} apart", human(t)),
+            (Some(t), None) => format!(", {} apart", human(t)),
+            _ => String::new(),
+        };
+        lines.push(format!(
+            "time       {} points (0..{}){apart}; point {} read (--time T)",
+            s.times,
+            s.times - 1,
+            s.time
+        ));
+    }
+    if s.channels > 1 {
+        lines.push(format!(
+            "channels   {} (0..{}); channel {} read (--channel C)",
+            s.channels,
+            s.channels - 1,
+            s.channel
+        ));
+    }
+    lines
 }
 
 fn print_text(l: &Loaded, path: &std::path::Path, bins: usize) {
@@ -190,6 +225,9 @@ fn print_text(l: &Loaded, path: &std::path::Path, bins: usize) {
         d[2],
         v.voxel_count()
     );
+    for line in l.series.iter().flat_map(series_lines) {
+        println!("{line}");
+    }
     println!("type       {}", v.dtype());
     println!("spacing    {} mm", fmt3(g.spacing));
     println!(

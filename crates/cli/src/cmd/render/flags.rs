@@ -22,6 +22,13 @@ pub struct Args {
     /// Render N frames around the volume: OUT_000.png ... and an animated PNG at OUT.
     #[arg(long, value_name = "N", help_heading = "Output")]
     pub turntable: Option<usize>,
+    /// Render every time point of a file with a time axis (a 4-D NIfTI, NRRD or OME-Zarr),
+    /// with the same camera and transfer function: OUT_000.png ... and an animated PNG at OUT.
+    #[arg(long, conflicts_with_all = ["turntable", "time", "distributed", "session"], help_heading = "Output")]
+    pub time_series: bool,
+    /// Milliseconds each frame of an animated PNG shows.
+    #[arg(long, value_name = "MS", default_value_t = 100, value_parser = clap::value_parser!(u16).range(1..), help_heading = "Output")]
+    pub frame_ms: u16,
     /// Which frame of a --scene to render.
     #[arg(long, value_name = "K", help_heading = "Scene")]
     pub frame: Option<usize>,

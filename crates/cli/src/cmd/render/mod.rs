@@ -12,6 +12,7 @@ use crate::output::{Kind, check_output, numbered};
 
 pub mod distributed;
 mod flags;
+mod series;
 
 pub use flags::Args;
 
@@ -70,7 +71,7 @@ pub fn run(a: Args) -> Result<()> {
     if a.frame.is_some() && a.options.scene.is_none() {
         bail!("--frame selects a frame of a --scene");
     }
-    let job = match &a.session {
+    let mut job = match &a.session {
         Some(p) => Job::from_session(p)?,
         None => a.options.job(a.path.as_deref(), &a.load, frames)?,
     };
@@ -79,22 +80,22 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(f) = &a.out_float {
         check_output(f, Kind::Pfm)?;
     }
-    let (prep, cache) = job.prepare(a.options.no_cache);
-    let done = render_frames(&a.out, &job, &prep, &cameras)?;
+    let (prep, cache, done) = if a.time_series {
+        (None, None, series::render(&a, &mut job)?)
+    } else {
+        let (prep, cache) = job.prepare(a.options.no_cache);
+        let done = render_frames(&a.out, &job, &prep, &cameras, a.frame_ms)?;
+        (Some(prep), cache, done)
+    };
+    let prep_ms = prep.map_or((0.0, 0.0, 0.0, 0.0), |p| {
+        (p.mask_ms, p.distance_ms, p.encode_ms, p.light_ms)
+    });
     let frame = &done.last;
     if let Some(f) = &a.out_float {
         frame.image.write_pfm(f)?;
     }
-    let mut j = stats_json(
-        &job,
-        frame,
-        (
-            prep.mask_ms,
-            prep.distance_ms,
-            prep.encode_ms,
-            prep.light_ms,
-        ),
-    );
+    let mut j = stats_json(&job, frame, prep_ms);
+    j["frames"] = json!(done.frames);
     if let Some(c) = &cache {
         j["step_map_cached"] = serde_json::json!(c.hit);
         j["step_map_file"] = serde_json::json!(c.path.display().to_string());
@@ -137,7 +138,13 @@ struct Rendered {
 
 /// Renders one frame per camera and writes them: a still to `out`; a turntable's frames to
 /// `OUT_000.png` ... and all of them as an animated PNG at `out`.
-fn render_frames(out: &Path, job: &Job, prep: &Prepared, cameras: &[Camera]) -> Result<Rendered> {
+fn render_frames(
+    out: &Path,
+    job: &Job,
+    prep: &Prepared,
+    cameras: &[Camera],
+    frame_ms: u16,
+) -> Result<Rendered> {
     let mut images = Vec::new();
     let mut last: Option<Frame> = None;
     let (mut ms, mut samples) = (0.0, 0);
@@ -159,7 +166,7 @@ fn render_frames(out: &Path, job: &Job, prep: &Prepared, cameras: &[Camera]) -> 
     }
     let last = last.expect("at least one camera");
     if images.len() > 1 {
-        write_apng(out, &images, 100)?;
+        write_apng(out, &images, frame_ms)?;
     } else {
         last.image.write_png(out)?;
     }
