@@ -108,9 +108,11 @@ pub struct SceneArgs {
     /// animated PNG is written) have more pixels than this; checked before rendering.
     #[arg(long, value_name = "N", default_value_t = vge_render::DEFAULT_MAX_PIXELS, help_heading = "Camera")]
     pub max_pixels: u64,
-    /// Refuse volumes whose renderer would need more memory than this many bytes (the sample
-    /// grid and its maps, estimated before they are built; default: the memory available).
-    #[arg(long, value_name = "BYTES", help_heading = "Camera")]
+    /// The memory the render may use, in bytes or with a binary suffix (512M, 2G; default:
+    /// the memory available). A volume whose renderer (its voxels, the sample grid and its
+    /// maps) does not fit renders out of core, brick by brick, from a file read by region
+    /// (NRRD, MetaImage, TIFF, DICOM, OME-Zarr); other formats are refused.
+    #[arg(long, value_name = "BYTES", value_parser = parse_bytes, help_heading = "Camera")]
     pub max_memory: Option<u64>,
     /// Degrees around the vertical (z) axis; 0 looks along +y [default: 0; a single slice is
     /// seen face-on unless --azimuth or --elevation is given]
@@ -412,9 +414,44 @@ pub fn parse_background(s: &str) -> Result<[f32; 3], String> {
     }
 }
 
+/// A number of bytes, with an optional binary suffix: `1048576`, `512K`, `512M`, `2G`, `1T`.
+pub fn parse_bytes(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let (digits, shift) = match t.char_indices().last() {
+        Some((i, c)) if c.is_ascii_alphabetic() => {
+            let shift = match c.to_ascii_uppercase() {
+                'K' => 10,
+                'M' => 20,
+                'G' => 30,
+                'T' => 40,
+                _ => return Err(format!("'{s}': the suffix is K, M, G or T (binary)")),
+            };
+            (&t[..i], shift)
+        }
+        _ => (t, 0),
+    };
+    let n: u64 = digits
+        .parse()
+        .map_err(|_| format!("'{s}' is not a number of bytes (like 536870912 or 512M)"))?;
+    n.checked_mul(1u64 << shift)
+        .filter(|&b| b > 0)
+        .ok_or_else(|| format!("'{s}' is not a positive number of bytes below 2^64"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn byte_counts_take_binary_suffixes() {
+        assert_eq!(parse_bytes("512M"), Ok(512 << 20));
+        assert_eq!(parse_bytes("2g"), Ok(2 << 30));
+        assert_eq!(parse_bytes("1048576"), Ok(1 << 20));
+        assert!(parse_bytes("12Q").unwrap_err().contains("suffix"));
+        assert!(parse_bytes("0").is_err());
+        assert!(parse_bytes("M").is_err());
+        assert!(parse_bytes("99999999999T").is_err());
+    }
     use clap::Parser;
 
     #[derive(Parser)]

@@ -10,6 +10,7 @@ mod labels;
 mod numbers;
 mod output;
 mod plot;
+mod rss;
 mod stepcache;
 mod tf_choice;
 

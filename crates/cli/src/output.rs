@@ -60,3 +60,16 @@ pub fn numbered(out: &Path, i: usize) -> PathBuf {
         .map_or(String::from("png"), |e| e.to_string_lossy().into_owned());
     out.with_file_name(format!("{stem}_{i:03}.{ext}"))
 }
+
+/// A progress bar on stderr of `n` steps named `what` (hidden when stderr is not a terminal).
+pub fn progress(n: u64, what: &str) -> indicatif::ProgressBar {
+    let pb =
+        indicatif::ProgressBar::with_draw_target(Some(n), indicatif::ProgressDrawTarget::stderr());
+    pb.set_style(
+        indicatif::ProgressStyle::with_template(&format!(
+            "{what} [{{bar:30}}] {{pos}}/{{len}} {{elapsed}}"
+        ))
+        .expect("template"),
+    );
+    pb
+}

@@ -870,3 +870,103 @@ fn a_time_point_renders_as_that_point_saved_alone() {
     assert_eq!(r.code, 1);
     assert!(r.stderr.contains("time point 1"), "{}", r.stderr);
 }
+
+/// `vge render ARGS --json`, its exit code asserted 0; the JSON it printed.
+fn render_json(args: &[std::ffi::OsString]) -> serde_json::Value {
+    let mut all: Vec<std::ffi::OsString> = vec!["render".into()];
+    all.extend_from_slice(args);
+    all.push("--json".into());
+    json(&vge(&all))
+}
+
+#[test]
+fn out_of_core_renders_the_in_core_picture_within_its_budget() {
+    let d = tempfile::tempdir().unwrap();
+    let vol = d.path().join("phantom.nrrd");
+    let r = vge(&[
+        "synth".as_ref(),
+        "phantom".as_ref(),
+        vol.as_os_str(),
+        "--size".as_ref(),
+        "144,128,112".as_ref(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let file = |name: &str| d.path().join(name).into_os_string();
+    let read = |p: &std::ffi::OsString| {
+        vge_render::Image::read(p.as_ref(), vge_render::DEFAULT_MAX_PIXELS).unwrap()
+    };
+    for (mode, frames) in [("composite", "2"), ("mip", "1")] {
+        let common: Vec<std::ffi::OsString> = [
+            "--size",
+            "96",
+            "--mode",
+            mode,
+            "--turntable",
+            frames,
+            "--elevation",
+            "25",
+        ]
+        .iter()
+        .map(Into::into)
+        .chain([vol.clone().into_os_string()])
+        .collect();
+        let (inside, outside) = (
+            file(&format!("in-{mode}.pfm")),
+            file(&format!("out-{mode}.pfm")),
+        );
+        let mut a = common.clone();
+        a.extend([
+            "--out".into(),
+            file(&format!("in-{mode}.png")),
+            "--out-float".into(),
+            inside.clone(),
+        ]);
+        let j = render_json(&a);
+        assert!(j["out_of_core"].is_null(), "in core: {j}");
+        let mut b = common.clone();
+        b.extend([
+            "--out".into(),
+            file(&format!("out-{mode}.png")),
+            "--out-float".into(),
+            outside.clone(),
+            "--max-memory".into(),
+            "34M".into(),
+        ]);
+        let j = render_json(&b);
+        assert_eq!(j["out_of_core"], true, "{j}");
+        let bricks = j["bricks"].as_u64().unwrap();
+        assert!(bricks >= 4, "{j}");
+        // A turntable reads each brick once when they all fit at once, else once a frame.
+        let loads = j["brick_loads"].as_u64().unwrap();
+        assert!(loads >= bricks && loads <= bricks * 2, "{j}");
+        let peak = j["peak_rss"].as_u64().unwrap();
+        assert!(peak <= 34 << 20, "peak {peak} bytes resident: {j}");
+        let m = vge_render::compare(&read(&inside), &read(&outside), [0.0; 3]).unwrap();
+        assert!(m.e_rel <= 0.05, "{mode}: E_rel {} %", m.e_rel);
+    }
+    // What a brick cannot do is refused by name.
+    let r = vge(&[
+        "render".as_ref(),
+        vol.as_os_str(),
+        "--max-memory".as_ref(),
+        "40M".as_ref(),
+        "--shadows".as_ref(),
+        "on".as_ref(),
+        "--out".as_ref(),
+        file("no.png").as_os_str(),
+    ]);
+    assert_eq!(r.code, 1);
+    assert!(
+        r.stderr.contains("out of core") && r.stderr.contains("--shadows"),
+        "{}",
+        r.stderr
+    );
+    let r = vge(&[
+        "render".as_ref(),
+        vol.as_os_str(),
+        "--max-memory".as_ref(),
+        "12Q".as_ref(),
+    ]);
+    assert_eq!(r.code, 2);
+    assert!(r.stderr.contains("suffix"), "{}", r.stderr);
+}

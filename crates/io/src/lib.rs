@@ -196,6 +196,33 @@ impl Format {
     }
 }
 
+impl Format {
+    /// Whether [`LoadOptions::region`] reads only that box of a file of this format (one data
+    /// file of binary voxels: the other voxels are sought past or decoded past, never held),
+    /// rather than the whole volume cut. What an out-of-core render needs.
+    pub fn reads_regions(self) -> bool {
+        matches!(
+            self,
+            Format::Nrrd | Format::MetaImage | Format::Tiff | Format::Dicom
+        )
+    }
+}
+
+/// The reader [`load`] would use for the file `path`, from its first bytes or its extension
+/// (raw data with [`LoadOptions::raw`]), without reading its voxels; `None` for a folder, whose
+/// reader depends on what it holds, and for a file no reader recognises.
+pub fn format_of(path: &Path, opts: &LoadOptions) -> Result<Option<Format>> {
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if meta.is_dir() {
+        return Ok(None);
+    }
+    if opts.raw.is_some() {
+        return Ok(Some(Format::Raw));
+    }
+    let head = detect::read_head(path)?;
+    Ok(detect::sniff(path, &head))
+}
+
 impl fmt::Display for Format {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())

@@ -12,6 +12,7 @@ use crate::output::{Kind, check_output, numbered};
 
 pub mod distributed;
 mod flags;
+mod out_of_core;
 mod series;
 
 pub use flags::Args;
@@ -67,6 +68,9 @@ pub fn run(a: Args) -> Result<()> {
     let frames = a.turntable.unwrap_or(1);
     if a.turntable == Some(0) {
         bail!("--turntable needs at least 1 frame");
+    }
+    if let Some(need) = out_of_core::needed(&a)? {
+        return out_of_core::run(&a, &need);
     }
     if a.frame.is_some() && a.options.scene.is_none() {
         bail!("--frame selects a frame of a --scene");

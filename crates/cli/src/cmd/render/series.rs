@@ -33,7 +33,7 @@ pub(super) fn render(a: &Args, job: &mut Job) -> Result<Rendered> {
         .map_err(|e| anyhow::anyhow!("--time-series of {times} frames: {e}"))?;
     let camera = *job.plan.cameras.first().expect("a camera");
     let mut settings = job.plan.settings.clone();
-    let pb = progress(times as u64);
+    let pb = crate::output::progress(times as u64, "time points");
     let (mut images, mut last): (Vec<_>, Option<Frame>) = (Vec::new(), None);
     let (mut ms, mut samples) = (0.0, 0);
     for t in 0..times {
@@ -75,14 +75,4 @@ pub(super) fn render(a: &Args, job: &mut Job) -> Result<Rendered> {
         ms,
         samples,
     })
-}
-
-fn progress(n: u64) -> indicatif::ProgressBar {
-    let pb =
-        indicatif::ProgressBar::with_draw_target(Some(n), indicatif::ProgressDrawTarget::stderr());
-    pb.set_style(
-        indicatif::ProgressStyle::with_template("time points [{bar:30}] {pos}/{len} {elapsed}")
-            .expect("template"),
-    );
-    pb
 }

@@ -29,6 +29,7 @@ use super::schedule;
 use crate::job::Facts;
 use crate::output::numbered;
 use crate::output::{Kind, check_output};
+use crate::rss::peak_rss;
 use crate::scene::Scene;
 
 /// FNV-1a of the command line: ranks started with other options disagree on it.
@@ -40,14 +41,6 @@ fn argv_hash() -> u64 {
         }
     }
     h
-}
-
-/// The peak resident memory of this process (Linux's VmHWM), in bytes.
-fn peak_rss() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = text.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
 }
 
 /// The compositing rounds for `n` ranks.
