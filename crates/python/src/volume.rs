@@ -24,6 +24,8 @@ pub enum Source {
         notes: Vec<String>,
         /// The path the user gave.
         path: String,
+        /// The file's time points (1 without a time axis).
+        times: usize,
     },
     /// A C-contiguous 3-D numpy array, z slowest (`[z][y][x]`), read in place: never copied.
     Array {
@@ -184,6 +186,16 @@ impl PyVolume {
                 units,
             },
         })
+    }
+
+    /// Time points in the file the volume was read from (1 without a time axis, and for an
+    /// array).
+    #[getter]
+    fn times(&self) -> usize {
+        match &self.src {
+            Source::Loaded { times, .. } => *times,
+            _ => 1,
+        }
     }
 
     /// Voxels along x, y, z.
@@ -357,6 +369,7 @@ pub fn read(
             files: loaded.files,
             notes: loaded.notes,
             path: path.display().to_string(),
+            times: loaded.series.map_or(1, |s| s.times),
         },
     })
 }

@@ -132,3 +132,29 @@ def test_histogram_counts_every_finite_voxel() -> None:
     assert v.non_finite == 1 and v.range == (1.0, 999.0)
     ref, _ = np.histogram(a[np.isfinite(a)], bins=10, range=(1.0, 999.0))
     assert np.array_equal(counts, ref)
+
+
+TIME = pathlib.Path(__file__).resolve().parents[2] / "io" / "tests" / "data" / "time"
+
+
+def test_a_time_point_of_a_file_and_of_a_4d_array() -> None:
+    """nibabel's 4-D NIfTI: each time point is that point saved alone; a 4-D array's point is
+    the same volume; points the data lacks are ValueErrors."""
+    for t in range(3):
+        alone = vge.read(TIME / f"ball_t{t}.nrrd")
+        point = vge.read(TIME / "ball4d.nii.gz", time=t)
+        assert point.times == 3 and alone.times == 1
+        assert np.array_equal(point.to_numpy(), alone.to_numpy())
+    series = np.stack([vge.read(TIME / f"ball_t{t}.nrrd").to_numpy() for t in range(3)])
+    for t in range(3):
+        a = vge.Volume(series, axes="tzyx", time=t)
+        b = vge.Volume(np.moveaxis(series, 0, -1).transpose(2, 1, 0, 3), axes="xyzt", time=t)
+        assert a.times == 3 and b.times == 3
+        assert np.array_equal(a.to_numpy(), series[t])
+        assert np.array_equal(b.to_numpy("zyx"), series[t])
+    with pytest.raises(ValueError, match="time point 3"):
+        vge.read(TIME / "ball4d.nii.gz", time=3)
+    with pytest.raises(ValueError, match="time is a time point 0..2"):
+        vge.Volume(series, axes="tzyx", time=3)
+    with pytest.raises(ValueError, match="one time point"):
+        vge.Volume(series[0], time=1)

@@ -102,6 +102,10 @@ class Volume:
     are the world directions of the x, y and z index axes (SimpleITK's ``GetDirection()`` as
     it is; nibabel's ``affine[:3, :3]`` with each column divided by its spacing).
 
+    A 4-D array is a time series: ``axes="tzyx"`` (``array[t][z][y][x]``) or ``axes="xyzt"``
+    (nibabel's 4-D ``get_fdata()``), and ``time`` (default 0) picks the time point the volume
+    is; ``times`` says how many the array has (1 for a 3-D array).
+
     Other types are converted, in one copy: bool to uint8, int64 and uint64 (numpy's default
     integers) to int32 or uint32 when every value fits (else a `TypeError` says to cast to
     float32), float16 to float32. A numpy masked array's masked voxels take the smallest
@@ -109,6 +113,7 @@ class Volume:
     """
 
     copied: bool
+    times: int
 
     def __init__(
         self,
@@ -118,15 +123,31 @@ class Volume:
         axes: str = "zyx",
         units: Optional[str] = None,
         direction: Any = None,
+        time: Optional[int] = None,
     ) -> None:
         if units is not None and not isinstance(units, str):
             raise TypeError(f"units is a string such as 'HU', not {type(units).__name__}")
-        if axes not in ("zyx", "xyz"):
-            raise ValueError(f"axes is 'zyx' (array[z][y][x]) or 'xyz' (array[x][y][z]), not {axes!r}")
+        if axes not in ("zyx", "xyz", "tzyx", "xyzt"):
+            raise ValueError(
+                f"axes is 'zyx' (array[z][y][x]), 'xyz' (array[x][y][z]), or for a time series "
+                f"'tzyx' or 'xyzt', not {axes!r}"
+            )
         copied = False
         if isinstance(array, np.ma.MaskedArray):
             array, copied = _unmasked(array), True
         a = np.asarray(array)
+        times = 1
+        if len(axes) == 4:
+            if a.ndim != 4:
+                raise ValueError(f"axes={axes!r} is a 4-D array; this one has {a.ndim} dimensions (shape {a.shape})")
+            times = a.shape[0] if axes == "tzyx" else a.shape[3]
+            t = 0 if time is None else time
+            if isinstance(t, bool) or not isinstance(t, (int, np.integer)) or not 0 <= t < times:
+                raise ValueError(f"time is a time point 0..{times - 1} of the array's {times}, not {time!r}")
+            a = a[t] if axes == "tzyx" else a[..., t]
+            axes = axes.replace("t", "")
+        elif time not in (None, 0):
+            raise ValueError(f"time {time!r}: a 3-D array has one time point (a 4-D one takes axes='tzyx' or 'xyzt')")
         if a.dtype.newbyteorder("=") not in _TYPES:
             a = _castable(a)
             copied = True
@@ -150,6 +171,7 @@ class Volume:
         self._native = _vge.Volume(a, sp, org, units, dirs)
         self._axes = axes
         self.copied = copied
+        self.times = times
 
     @classmethod
     def _of(cls, native: _vge.Volume) -> "Volume":
@@ -157,6 +179,7 @@ class Volume:
         v._native = native
         v._axes = "zyx"
         v.copied = False
+        v.times = native.times
         return v
 
     @property
@@ -254,15 +277,22 @@ def read(
     *,
     series: Optional[str] = None,
     max_voxels: Optional[int] = None,
+    time: Optional[int] = None,
+    channel: Optional[int] = None,
     **raw: Any,
 ) -> Volume:
     """Reads a volume file or folder with vge's readers: NRRD, MetaImage, NIfTI, VTK, TIFF
     stacks, DICOM series (the largest, or ``series=UID``), and headerless raw data described by
     ``dims=(x, y, z), dtype="u16", endian="little"`` (and ``spacing``, ``offset``, ``rescale=
-    (slope, intercept)``, ``units``). A file that cannot be opened raises `OSError`; one that is
-    malformed, truncated or too large (``max_voxels``) raises `ValueError`, naming the file and
-    the place."""
-    return Volume._of(_vge.read(os.fspath(path), raw or None, series, max_voxels))
+    (slope, intercept)``, ``units``). Of a file with a time axis (a 4-D NIfTI, a NRRD with a
+    time axis) ``time`` picks the point (default the first; the volume's ``times`` says how
+    many there are), of one with channels ``channel``. A file that cannot be opened raises
+    `OSError`; one that is malformed, truncated or too large (``max_voxels``), or lacks the
+    time point asked for, raises `ValueError`, naming the file and the place."""
+    for name, v in (("time", time), ("channel", channel)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 0):
+            raise ValueError(f"{name} is a non-negative integer, not {v!r}")
+    return Volume._of(_vge.read(os.fspath(path), raw or None, series, max_voxels, time, channel))
 
 
 def _finite_points(name: str, pts: Any, width: int) -> "list[list[float]]":
