@@ -32,6 +32,9 @@ pub struct VolumeSource {
     pub series: Option<String>,
     /// The voxel limit.
     pub max_voxels: u64,
+    /// Of a file with a time axis, the time point shown (`None`: the first).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time: Option<usize>,
 }
 
 /// [`RawParams`] in plain fields.
@@ -77,7 +80,7 @@ impl VolumeSource {
             max_voxels: self.max_voxels,
             progress: false,
             region: None,
-            time: None,
+            time: self.time,
             channel: None,
         })
     }
@@ -97,6 +100,7 @@ impl VolumeSource {
             }),
             series: o.series.clone(),
             max_voxels: o.max_voxels,
+            time: o.time,
         }
     }
 }
@@ -597,6 +601,7 @@ mod tests {
                 }),
                 series: None,
                 max_voxels: 1000,
+                time: None,
             },
             tf: TransferFunction {
                 opacity: vec![[0.0, 0.0], [100.0, 0.5]],

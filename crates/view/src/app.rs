@@ -33,10 +33,12 @@ pub(crate) struct Loaded {
     pub hist: Histogram,
     pub stats: VolumeStats,
     pub source: VolumeSource,
+    /// The file's time points (1 without a time axis).
+    pub times: usize,
 }
 
 impl Loaded {
-    pub(crate) fn new(volume: Volume, source: VolumeSource) -> Loaded {
+    pub(crate) fn new(volume: Volume, source: VolumeSource, times: usize) -> Loaded {
         let renderer = Arc::new(Renderer::new(&volume));
         let stats = VolumeStats::of(&volume);
         let hist = stats.histogram.clone();
@@ -46,6 +48,7 @@ impl Loaded {
             hist,
             stats,
             source,
+            times,
         }
     }
 }
@@ -57,7 +60,10 @@ fn load_async(source: VolumeSource) -> Receiver<Result<Loaded, String>> {
         let r = source
             .options()
             .and_then(|o| vge_io::load(&source.path, &o).map_err(|e| e.to_string()))
-            .map(|l| Loaded::new(l.volume, source.clone()));
+            .map(|l| {
+                let times = l.series.map_or(1, |s| s.times);
+                Loaded::new(l.volume, source.clone(), times)
+            });
         let _ = tx.send(r);
     });
     rx
@@ -175,6 +181,8 @@ pub(crate) struct App {
     script: Option<Script>,
     /// The segmentation's labels and their look, while the first volume is shown.
     labels: Option<LabelPanel>,
+    /// The time point shown and whether the series plays.
+    play: crate::playback::Playback,
 }
 
 /// The labels in the side panel: each label's value, name and look, and the opacity factor.
@@ -249,6 +257,7 @@ impl App {
             preset: o.preset.clone(),
             load_path: vol.source.path.display().to_string(),
             session_path: "vge-session.json".into(),
+            play: crate::playback::Playback::new(vol_time(&o.session)),
             s: o.session,
             vol,
             volume_id: 1,
@@ -483,14 +492,32 @@ impl App {
         };
         self.status = Some(Status::Info(format!("opened {}", l.source.path.display())));
         self.load_path = l.source.path.display().to_string();
-        if self.s.volume != l.source {
+        // Another time point of the same file keeps the transfer function and the crop.
+        let other_time = VolumeSource {
+            time: self.s.volume.time,
+            ..l.source.clone()
+        };
+        if self.s.volume != other_time {
             self.s.tf = vge_transfer::auto(&l.stats);
             self.s.render.crop = None;
         }
         self.s.volume = l.source.clone();
+        self.play.time = l.source.time.unwrap_or(0);
         self.vol = l;
         self.volume_id += 1;
         self.changed();
+    }
+
+    /// Starts loading time point `t` of the volume shown.
+    pub(crate) fn load_time(&mut self, t: usize) {
+        if self.loading.is_some() {
+            return;
+        }
+        let source = VolumeSource {
+            time: Some(t),
+            ..self.vol.source.clone()
+        };
+        self.loading = Some(load_async(source));
     }
 
     fn keys(&mut self, ctx: &egui::Context) {
@@ -690,6 +717,21 @@ impl eframe::App for App {
             }
             self.receive(&ctx, d);
         }
+        // Playing: the next time point once this one's frame at rest is on screen (and the
+        // frame interval has passed): the series never runs ahead of what was shown.
+        let at_rest = self
+            .shown
+            .is_some_and(|k| k.generation == self.generation && k.full_quality);
+        if let Some(t) = self.play.next(
+            self.vol.times,
+            at_rest && self.loading.is_none(),
+            Instant::now(),
+        ) {
+            self.load_time(t);
+        }
+        if self.play.playing {
+            ctx.request_repaint_after(Duration::from_millis(30));
+        }
         if let Some(script) = &self.script {
             script.watch(&ctx);
         }
@@ -714,6 +756,11 @@ impl eframe::App for App {
     }
 }
 
+/// The time point a session shows.
+fn vol_time(s: &Session) -> usize {
+    s.volume.time.unwrap_or(0)
+}
+
 /// `stem-NNN.ext` in the working folder, the first that does not exist.
 fn next_free(stem: &str, ext: &str) -> PathBuf {
     (1..)
@@ -736,6 +783,7 @@ mod tests {
                 raw: None,
                 series: None,
                 max_voxels: 1 << 20,
+                time: None,
             });
             let e = rx
                 .recv_timeout(Duration::from_secs(20))

@@ -13,6 +13,7 @@
 #![forbid(unsafe_code)]
 
 mod app;
+mod playback;
 mod script;
 pub mod tfedit;
 pub mod worker;
@@ -46,6 +47,9 @@ pub struct Options {
     pub labels: Option<Labels>,
     /// An overlay drawn with the volume through its TF (`vge view --overlay`).
     pub overlay: Option<(vge_render::Overlay, vge_transfer::TransferFunction)>,
+    /// The time points of the volume's file (1 without a time axis): more than one shows a
+    /// time slider and play/pause.
+    pub times: usize,
 }
 
 /// A segmentation for the window: the label map on the volume's grid, the labels' look, and
@@ -106,7 +110,7 @@ pub fn run(volume: Volume, o: Options) -> anyhow::Result<Outcome> {
     let outcome = Arc::new(Mutex::new(Outcome::default()));
     let out = outcome.clone();
     let source = o.session.volume.clone();
-    let mut loaded = app::Loaded::new(volume, source);
+    let mut loaded = app::Loaded::new(volume, source, o.times);
     let labels = o.labels.as_ref().map(app::LabelPanel::new);
     if let Some(l) = &o.labels {
         // The window is the renderer's only user yet: it takes the map before it is shared.

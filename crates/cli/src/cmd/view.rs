@@ -79,12 +79,13 @@ fn face_on(dims: [usize; 3]) -> Option<CameraState> {
     })
 }
 
-/// The session a command line describes, its volume, and the preset its TF came from (empty
-/// for a session or a TF file).
-fn initial(a: &Args) -> Result<(Session, vge_volume::Volume, String)> {
+/// The session a command line describes, its volume, the preset its TF came from (empty
+/// for a session or a TF file), and the file's time points.
+fn initial(a: &Args) -> Result<(Session, vge_volume::Volume, String, usize)> {
     if let Some(p) = &a.session {
         let (s, loaded) = read_session(p)?;
-        return Ok((s, loaded.volume, String::new()));
+        let times = loaded.series.map_or(1, |s| s.times);
+        return Ok((s, loaded.volume, String::new(), times));
     }
     let path = match &a.path {
         Some(p) => p.clone(),
@@ -113,7 +114,8 @@ fn initial(a: &Args) -> Result<(Session, vge_volume::Volume, String)> {
         render: RenderState::default(),
         labels: None,
     };
-    Ok((s, loaded.volume, preset))
+    let times = loaded.series.map_or(1, |s| s.times);
+    Ok((s, loaded.volume, preset, times))
 }
 
 /// Runs `vge view`.
@@ -128,7 +130,7 @@ pub fn run(a: Args) -> Result<()> {
         crate::output::check_output(p, crate::output::Kind::Png)?;
     }
     vge_view::check_display()?;
-    let (mut session, volume, preset) = initial(&a)?;
+    let (mut session, volume, preset, times) = initial(&a)?;
     crate::job::check_memory(volume.dims(), volume.dtype(), None)?;
     let settings = vge_render::Settings::default();
     let g = volume.geometry().clone();
@@ -152,6 +154,7 @@ pub fn run(a: Args) -> Result<()> {
         session.tf = crate::labels::transparent_tf();
     }
     let o = Options {
+        times,
         labels,
         overlay,
         preset,

@@ -50,6 +50,7 @@ impl App {
             .map(|f| f.to_string_lossy().into_owned())
             .unwrap_or_default();
         ui.label(format!("{name} · {}x{}x{}", dims[0], dims[1], dims[2]));
+        self.time_row(ui);
         ui.horizontal(|ui| {
             ui.text_edit_singleline(&mut self.load_path);
             if ui.button("Open").clicked() && self.loading.is_none() {
@@ -58,11 +59,37 @@ impl App {
                     raw: None,
                     series: None,
                     max_voxels: self.vol.source.max_voxels,
+                    time: None,
                 };
                 self.loading = Some(load_async(source));
                 self.status = Some(Status::Info("loading…".into()));
             }
         });
+    }
+
+    /// A time series' point (a slider) and play/pause: playing steps to the next point only
+    /// once the frame of this one is shown.
+    fn time_row(&mut self, ui: &mut egui::Ui) {
+        let times = self.vol.times;
+        if times < 2 {
+            return;
+        }
+        ui.horizontal(|ui| {
+            let label = if self.play.playing { "Pause" } else { "Play" };
+            if ui.button(label).clicked() {
+                self.play.toggle();
+            }
+            let mut t = self.play.time;
+            let slider = egui::Slider::new(&mut t, 0..=times - 1).text(format!("time of {times}"));
+            if ui.add(slider).changed() {
+                self.play.playing = false;
+                self.play.time = t;
+                self.load_time(t);
+            }
+        });
+        if self.loading.is_some() {
+            ui.label("loading the time point…");
+        }
     }
 
     /// A preset, and the opacity editor over the histogram.
