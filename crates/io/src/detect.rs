@@ -6,7 +6,7 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, ErrorKind, Result};
-use crate::{Format, LoadOptions, Loaded, dicom, metaimage, nifti, nrrd, raw, tiff, vtk};
+use crate::{Format, LoadOptions, Loaded, dicom, metaimage, nifti, nrrd, raw, tiff, vtk, zarr};
 
 /// Bytes read from the start of a file to recognise it.
 const HEAD: usize = 1024;
@@ -55,6 +55,7 @@ fn load_as(f: Format, path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         Format::Dicom => dicom::read_files(&[path.to_path_buf()], opts),
         Format::Vtk => vtk::read(path, opts),
         Format::Tiff => tiff::read(path, opts),
+        Format::OmeZarr => zarr::read_level(path, 0, opts),
         Format::Raw | Format::RawSlices => unreachable!("raw data is never sniffed"),
     }
 }
@@ -184,6 +185,9 @@ pub(crate) fn numbered_slices(files: &[PathBuf]) -> Vec<PathBuf> {
 }
 
 fn load_dir(dir: &Path, opts: &LoadOptions) -> Result<Loaded> {
+    if opts.raw.is_none() && zarr::is_ome_zarr(dir) {
+        return zarr::read_level(dir, 0, opts);
+    }
     let files = list_files(dir)?;
     if let Some(p) = &opts.raw {
         let slices = numbered_slices(&files);
@@ -258,7 +262,8 @@ fn load_dir(dir: &Path, opts: &LoadOptions) -> Result<Loaded> {
                 Err(Error::file(
                     ErrorKind::Format,
                     dir,
-                    "the folder holds no images vge recognises (DICOM, TIFF, NRRD, MetaImage, NIfTI, VTK)",
+                    "the folder holds no images vge recognises (DICOM, TIFF, NRRD, MetaImage, NIfTI, VTK, \
+                     OME-Zarr)",
                 ))
             }
         }

@@ -4,8 +4,11 @@
 //! first and by extension second, and reports which reader it used ([`Format`]). Readers: NRRD
 //! (attached/detached, raw/gzip/bzip2/ASCII, `%d` patterns and `LIST`), MetaImage (`.mha`/`.mhd`,
 //! zlib), NIfTI-1 (`.nii`, `.nii.gz`), DICOM (series folders, single and multi-frame files), legacy VTK
-//! structured points, TIFF (multi-page or a folder of slices), and headerless raw data (a file or a
-//! folder of numbered slices) described by [`RawParams`]. [`save`] writes NRRD and MetaImage.
+//! structured points, TIFF (multi-page or a folder of slices), OME-Zarr (a `.ome.zarr` folder: 0.4
+//! on Zarr v2 and 0.5 on Zarr v3, sharded or not, blosc/zstd/gzip; level 0 read, any level and only
+//! a region's chunks through [`zarr::read_level`]), and headerless raw data (a file or a folder of
+//! numbered slices) described by [`RawParams`]. [`save`] writes NRRD and MetaImage;
+//! [`zarr::write_pyramid`] writes an OME-Zarr multiscale pyramid slab by slab (docs/big-data.md).
 //!
 //! Every error ([`Error`]) names the file and the header line or byte offset (and, for a file read
 //! through another, such as a detached header's data file or a file of a DICOM series folder, that
@@ -38,6 +41,7 @@ mod stream;
 mod tiff;
 mod vtk;
 mod write;
+pub mod zarr;
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -178,6 +182,8 @@ pub enum Format {
     Raw,
     /// Headerless raw data, a folder of numbered slice files.
     RawSlices,
+    /// An OME-Zarr image (0.4 on Zarr v2, 0.5 on Zarr v3): a folder, level 0 read.
+    OmeZarr,
 }
 
 impl Format {
@@ -192,6 +198,7 @@ impl Format {
             Format::Tiff => "tiff",
             Format::Raw => "raw",
             Format::RawSlices => "raw-slices",
+            Format::OmeZarr => "ome-zarr",
         }
     }
 }
