@@ -636,3 +636,22 @@ fn a_level_out_of_range_is_named() {
     );
     assert!(e.path().ends_with(".zattrs"));
 }
+
+#[test]
+fn the_fuzz_seeds_parse() {
+    // fuzz/corpus/zarr_meta: the fixtures' and vge's own group metadata, and a hand-written
+    // one with every axis kind and a multiscale-level transform.
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/corpus/zarr_meta");
+    let mut n = 0;
+    for e in fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        let m = zarr::parse_multiscales(&fs::read(&p).unwrap(), &p).unwrap();
+        assert!(m.datasets.iter().all(|d| d.scale.len() == m.axes.len()));
+        n += 1;
+    }
+    assert!(n >= 5);
+    let p = dir.join("whole_transform_zattrs");
+    let m = zarr::parse_multiscales(&fs::read(&p).unwrap(), &p).unwrap();
+    assert_eq!(m.axes, "tczyx");
+    assert_eq!(m.datasets[0].scale, vec![5.0, 1.0, 2e-6, 800.0, 0.5]);
+}
