@@ -655,3 +655,65 @@ fn the_fuzz_seeds_parse() {
     assert_eq!(m.axes, "tczyx");
     assert_eq!(m.datasets[0].scale, vec![5.0, 1.0, 2e-6, 800.0, 0.5]);
 }
+
+/// A source that records the slabs asked of it.
+struct Recording<'a> {
+    inner: VolumeSlabs<'a>,
+    asked: Vec<(usize, usize)>,
+}
+
+impl zarr::Slabs for Recording<'_> {
+    fn geometry(&self) -> &Geometry {
+        self.inner.geometry()
+    }
+    fn dtype(&self) -> DType {
+        self.inner.dtype()
+    }
+    fn units(&self) -> Option<&str> {
+        self.inner.units()
+    }
+    fn read_slab(&mut self, z0: usize, z1: usize) -> vge_io::Result<VoxelData> {
+        self.asked.push((z0, z1));
+        self.inner.read_slab(z0, z1)
+    }
+}
+
+#[test]
+fn the_source_is_read_once_a_slab_at_a_time() {
+    let v = synthetic(DType::U16);
+    let d = tempfile::tempdir().unwrap();
+    for (shard, depth) in [(None, 8), (Some(16), 16)] {
+        let mut src = Recording {
+            inner: VolumeSlabs::new(&v),
+            asked: Vec::new(),
+        };
+        let wo = WriteOptions {
+            progress: false,
+            chunk: 8,
+            shard,
+            ..WriteOptions::default()
+        };
+        let out = d.path().join(format!("{depth}.ome.zarr"));
+        zarr::write_pyramid(&mut src, &out, &wo, Existing::Refuse).unwrap();
+        let want: Vec<(usize, usize)> = (0..33)
+            .step_by(depth)
+            .map(|z| (z, (z + depth).min(33)))
+            .collect();
+        assert_eq!(
+            src.asked, want,
+            "each z slice once, in order, {depth} at a time"
+        );
+    }
+}
+
+#[test]
+fn a_level_too_large_points_at_one_that_fits() {
+    let o = LoadOptions {
+        max_voxels: 1000,
+        ..opts()
+    };
+    let e = zarr::read_level(&fixture("v04_blosc.ome.zarr"), 0, &o).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::TooLarge);
+    assert!(e.to_string().contains("level 1 (10x8x6) fits"), "{e}");
+    zarr::read_level(&fixture("v04_blosc.ome.zarr"), 1, &o).unwrap();
+}

@@ -379,7 +379,8 @@ pub fn read_level(path: &Path, level: usize, opts: &LoadOptions) -> Result<Loade
         Location::File,
         dims.map(|d| d as u64),
         opts.max_voxels,
-    )?;
+    )
+    .map_err(|e| coarser_hint(e, &o.pyramid, level, opts.max_voxels))?;
     check_chunks(file, array, opts.max_voxels)?;
     let ranges: Vec<std::ops::Range<u64>> = axes
         .chars()
@@ -432,6 +433,31 @@ pub fn read_level(path: &Path, level: usize, opts: &LoadOptions) -> Result<Loade
         }),
         series,
     })
+}
+
+/// A level too large to read: says which coarser level would fit, when one does.
+fn coarser_hint(e: Error, p: &Pyramid, level: usize, max_voxels: u64) -> Error {
+    let fits = p.levels.iter().enumerate().skip(level + 1).find(|(_, l)| {
+        l.dims
+            .iter()
+            .try_fold(1u64, |a, &d| a.checked_mul(d as u64))
+            .is_some_and(|n| n <= max_voxels)
+    });
+    match fits {
+        Some((k, l)) if e.kind() == ErrorKind::TooLarge => Error::new(
+            e.kind(),
+            e.path(),
+            e.location().clone(),
+            format!(
+                "{}; level {k} ({}x{}x{}) fits, or read a region",
+                e.message(),
+                l.dims[0],
+                l.dims[1],
+                l.dims[2]
+            ),
+        ),
+        _ => e,
+    }
 }
 
 /// Refuses an array whose chunks (inner chunks when sharded) hold more voxels than
