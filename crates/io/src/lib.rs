@@ -210,7 +210,7 @@ impl Format {
     pub fn reads_regions(self) -> bool {
         matches!(
             self,
-            Format::Nrrd | Format::MetaImage | Format::Tiff | Format::Dicom
+            Format::Nrrd | Format::MetaImage | Format::Tiff | Format::Dicom | Format::OmeZarr
         )
     }
 }

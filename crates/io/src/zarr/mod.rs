@@ -22,7 +22,7 @@ use crate::error::Result;
 pub use meta::{Dataset, Multiscales, parse_multiscales};
 pub(crate) use read::is_ome_zarr;
 pub use read::{open, read_level};
-pub use slabs::{LevelSlabs, VolumeSlabs};
+pub use slabs::{FileSlabs, LevelSlabs, VolumeSlabs};
 pub use write::write_pyramid;
 
 /// An OME-Zarr multiscale image: its levels, finest first, and its time and channel axes.

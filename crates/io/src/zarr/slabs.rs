@@ -60,6 +60,94 @@ impl Slabs for VolumeSlabs<'_> {
     }
 }
 
+/// A volume file read a slab at a time through [`crate::LoadOptions::region`], so a volume
+/// larger than memory streams into [`super::write_pyramid`]: for a format whose reader reads
+/// regions ([`crate::Format::reads_regions`]) only the slab's voxels are held. The options'
+/// time point and channel are kept; the slabs' type is the first slab's (every slab is checked
+/// against it).
+pub struct FileSlabs {
+    path: PathBuf,
+    opts: crate::LoadOptions,
+    geometry: Geometry,
+    dtype: DType,
+    units: Option<String>,
+}
+
+impl FileSlabs {
+    /// The file at `path` read with `opts` (its region is replaced slab by slab); its geometry
+    /// and type from a one-voxel read.
+    pub fn open(path: &Path, opts: &crate::LoadOptions) -> Result<FileSlabs> {
+        let probe = crate::LoadOptions {
+            region: Some(crate::Region {
+                lo: [0; 3],
+                hi: [1; 3],
+            }),
+            ..opts.clone()
+        };
+        let head = crate::load(path, &probe)?;
+        let geometry = head
+            .region
+            .as_ref()
+            .map_or_else(|| head.volume.geometry().clone(), |r| r.whole.clone());
+        Ok(FileSlabs {
+            path: path.to_path_buf(),
+            opts: opts.clone(),
+            geometry,
+            dtype: head.volume.dtype(),
+            units: head.volume.meta.units.clone(),
+        })
+    }
+}
+
+impl Slabs for FileSlabs {
+    fn geometry(&self) -> &Geometry {
+        &self.geometry
+    }
+
+    fn dtype(&self) -> DType {
+        self.dtype
+    }
+
+    fn units(&self) -> Option<&str> {
+        self.units.as_deref()
+    }
+
+    fn read_slab(&mut self, z0: usize, z1: usize) -> Result<VoxelData> {
+        let [nx, ny, nz] = self.geometry.dims;
+        let (z0, z1) = (z0.min(nz), z1.min(nz));
+        if z0 >= z1 {
+            return Ok(VoxelData::from_bytes(
+                self.dtype,
+                &[],
+                vge_volume::Endian::Little,
+            ));
+        }
+        let o = crate::LoadOptions {
+            region: Some(crate::Region {
+                lo: [0, 0, z0],
+                hi: [nx, ny, z1],
+            }),
+            progress: false,
+            ..self.opts.clone()
+        };
+        let v = crate::load(&self.path, &o)?.volume;
+        if v.dtype() != self.dtype || v.dims() != [nx, ny, z1 - z0] {
+            return Err(Error::file(
+                ErrorKind::Header,
+                &self.path,
+                format!(
+                    "slices {z0}..{z1} read as {:?} {} voxels, not {nx}x{ny}x{} {}",
+                    v.dims(),
+                    v.dtype(),
+                    z1 - z0,
+                    self.dtype
+                ),
+            ));
+        }
+        Ok(v.into_data())
+    }
+}
+
 /// One level of a Zarr array (the first time point and channel) as [`Slabs`]: what
 /// [`super::write_pyramid`] reads back to make the next level.
 pub struct LevelSlabs {
