@@ -627,6 +627,18 @@ fn a_voxel_type_vge_lacks_is_named() {
 }
 
 #[test]
+fn an_empty_axis_is_named() {
+    let (_d, p) = copy("v05_tzyx.ome.zarr");
+    for level in ["0", "1"] {
+        edit_json(&p.join(level).join("zarr.json"), |v| {
+            v["shape"][0] = json!(0)
+        });
+    }
+    let e = zarr::read_level(&p, 0, &opts()).unwrap_err();
+    assert!(e.to_string().contains("has a zero side"), "{e}");
+}
+
+#[test]
 fn a_level_out_of_range_is_named() {
     let e = zarr::read_level(&fixture("v04_blosc.ome.zarr"), 2, &opts()).unwrap_err();
     assert!(

@@ -178,7 +178,7 @@ fn describe(
         Ok(out)
     };
     let dims = xyz(array.shape())?;
-    if dims.contains(&0) {
+    if array.shape().contains(&0) {
         return Err(bad(format!(
             "the shape {:?} has a zero side",
             array.shape()
