@@ -430,6 +430,25 @@ mod tests {
         );
     }
 
+    proptest::proptest! {
+        /// What the fuzz target checks, on the seed with every axis kind, bytes replaced.
+        #[test]
+        fn mutated_metadata_parses_or_errs(edits in proptest::collection::vec((0usize..2000, 0u8..128), 1..6)) {
+            let mut bytes = V04.as_bytes().to_vec();
+            for (at, b) in edits {
+                let i = at % bytes.len();
+                bytes[i] = b;
+            }
+            if let Ok(m) = parse_multiscales(&bytes, Path::new("p")) {
+                for d in &m.datasets {
+                    proptest::prop_assert_eq!(d.scale.len(), m.axes.len());
+                    proptest::prop_assert!(d.scale.iter().all(|s| s.is_finite() && *s > 0.0));
+                    proptest::prop_assert!(check_path(&d.path).is_ok());
+                }
+            }
+        }
+    }
+
     #[test]
     fn refuses_with_the_field_named() {
         let cases = [
