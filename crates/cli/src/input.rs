@@ -63,6 +63,10 @@ pub struct LoadArgs {
     /// Of a file with a channel axis, read this channel (0-based; default the first).
     #[arg(long, value_name = "C", help_heading = "Input")]
     pub channel: Option<usize>,
+    /// Of an OME-Zarr pyramid, read this level (0, the default, is the finest; `vge info`
+    /// lists them).
+    #[arg(long, value_name = "L", help_heading = "Input")]
+    pub pyramid_level: Option<usize>,
 }
 
 /// Three comma-separated `what`s.
@@ -162,6 +166,7 @@ impl LoadArgs {
             region: None,
             time: self.time,
             channel: self.channel,
+            level: self.pyramid_level,
         })
     }
 }

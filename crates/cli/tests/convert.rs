@@ -136,3 +136,92 @@ fn unknown_output_extension_is_refused() {
         &["x.png", ".nrrd"],
     );
 }
+
+#[test]
+fn an_ome_zarr_pyramid_lists_its_levels_and_renders_as_its_source() {
+    let d = tempfile::tempdir().unwrap();
+    let nrrd = d.path().join("t.nrrd");
+    let r = vge(&[
+        "synth".as_ref(),
+        "phantom".as_ref(),
+        nrrd.as_os_str(),
+        "--size".as_ref(),
+        "70,60,50".as_ref(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let zarr = d.path().join("t.ome.zarr");
+    let r = vge(&[
+        "convert".as_ref(),
+        nrrd.as_os_str(),
+        zarr.as_os_str(),
+        "--chunk".as_ref(),
+        "16".as_ref(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(
+        r.stderr.contains("streaming"),
+        "a NRRD streams: {}",
+        r.stderr
+    );
+    let r = vge(&["info".as_ref(), zarr.as_os_str(), "--json".as_ref()]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let j: serde_json::Value = serde_json::from_str(r.stdout.trim()).unwrap();
+    assert_eq!(j["format"], "ome-zarr");
+    let levels = j["ome_zarr"]["levels"].as_array().unwrap();
+    assert!(levels.len() >= 3, "{j}");
+    assert_eq!(levels[0]["dims"], serde_json::json!([70, 60, 50]));
+    assert_eq!(levels[1]["dims"], serde_json::json!([35, 30, 25]));
+    // The same picture from the pyramid's level 0 as from its source; a coarser level differs.
+    let render = |input: &std::path::Path, extra: &[&str], name: &str| {
+        let out = d.path().join(name);
+        let mut args: Vec<std::ffi::OsString> = vec![
+            "render".into(),
+            input.into(),
+            "--size".into(),
+            "48".into(),
+            "--azimuth".into(),
+            "20".into(),
+            "--out".into(),
+            out.clone().into(),
+        ];
+        args.extend(extra.iter().map(Into::into));
+        let r = vge(&args);
+        assert_eq!(r.code, 0, "{}", r.stderr);
+        std::fs::read(out).unwrap()
+    };
+    let source = render(&nrrd, &[], "nrrd.png");
+    assert_eq!(render(&zarr, &[], "zarr.png"), source);
+    assert_ne!(
+        render(&zarr, &["--pyramid-level", "1"], "coarse.png"),
+        source
+    );
+    // Out of core from the store's chunks: the same picture.
+    assert_eq!(render(&zarr, &["--max-memory", "25M"], "ooc.png"), source);
+    let r = vge(&[
+        "render".as_ref(),
+        zarr.as_os_str(),
+        "--size".as_ref(),
+        "48".as_ref(),
+        "--max-memory".as_ref(),
+        "25M".as_ref(),
+        "--json".as_ref(),
+        "--out".as_ref(),
+        d.path().join("ooc2.png").as_os_str(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let j: serde_json::Value = serde_json::from_str(r.stdout.trim()).unwrap();
+    assert_eq!(j["out_of_core"], true, "{j}");
+    assert!(j["bricks"].as_u64().unwrap() >= 2, "{j}");
+    // A second convert refuses to overwrite; a level the pyramid lacks is named.
+    let r = vge(&["convert".as_ref(), nrrd.as_os_str(), zarr.as_os_str()]);
+    assert_eq!(r.code, 1);
+    assert!(r.stderr.contains("exists"), "{}", r.stderr);
+    let r = vge(&[
+        "info".as_ref(),
+        zarr.as_os_str(),
+        "--pyramid-level".as_ref(),
+        "9".as_ref(),
+    ]);
+    assert_eq!(r.code, 1);
+    assert!(r.stderr.contains("level 9"), "{}", r.stderr);
+}

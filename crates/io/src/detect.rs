@@ -55,7 +55,7 @@ fn load_as(f: Format, path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         Format::Dicom => dicom::read_files(&[path.to_path_buf()], opts),
         Format::Vtk => vtk::read(path, opts),
         Format::Tiff => tiff::read(path, opts),
-        Format::OmeZarr => zarr::read_level(path, 0, opts),
+        Format::OmeZarr => zarr::read_level(path, opts.level.unwrap_or(0), opts),
         Format::Raw | Format::RawSlices => unreachable!("raw data is never sniffed"),
     }
 }
@@ -186,7 +186,7 @@ pub(crate) fn numbered_slices(files: &[PathBuf]) -> Vec<PathBuf> {
 
 fn load_dir(dir: &Path, opts: &LoadOptions) -> Result<Loaded> {
     if opts.raw.is_none() && zarr::is_ome_zarr(dir) {
-        return zarr::read_level(dir, 0, opts);
+        return zarr::read_level(dir, opts.level.unwrap_or(0), opts);
     }
     let files = list_files(dir)?;
     if let Some(p) = &opts.raw {

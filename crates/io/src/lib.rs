@@ -98,6 +98,9 @@ pub struct LoadOptions {
     /// Of a file with a channel axis, read this channel (0-based); `None` reads the first when
     /// there is one.
     pub channel: Option<usize>,
+    /// Of a multiscale image (OME-Zarr), read this level (0: the finest, the default); other
+    /// formats have only level 0.
+    pub level: Option<usize>,
 }
 
 /// The axes beyond x, y, z a file holds, and which point of them was read ([`Loaded::series`]).
@@ -159,6 +162,7 @@ impl Default for LoadOptions {
             region: None,
             time: None,
             channel: None,
+            level: None,
         }
     }
 }
@@ -217,11 +221,12 @@ impl Format {
 
 /// The reader [`load`] would use for the file `path`, from its first bytes or its extension
 /// (raw data with [`LoadOptions::raw`]), without reading its voxels; `None` for a folder, whose
-/// reader depends on what it holds, and for a file no reader recognises.
+/// reader depends on what it holds (but an OME-Zarr folder), and for a file no reader
+/// recognises.
 pub fn format_of(path: &Path, opts: &LoadOptions) -> Result<Option<Format>> {
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
     if meta.is_dir() {
-        return Ok(None);
+        return Ok((opts.raw.is_none() && zarr::is_ome_zarr(path)).then_some(Format::OmeZarr));
     }
     if opts.raw.is_some() {
         return Ok(Some(Format::Raw));
@@ -272,6 +277,16 @@ pub fn load_as(path: &Path, format: Format, opts: &LoadOptions) -> Result<Loaded
 /// A time point or channel other than the first asked of a file that has no such axis: an
 /// error (the readers that know the axes check the point against them themselves).
 fn timed(path: &Path, opts: &LoadOptions, l: Loaded) -> Result<Loaded> {
+    if let Some(level) = opts.level.filter(|&k| k > 0 && l.format != Format::OmeZarr) {
+        return Err(Error::file(
+            ErrorKind::Header,
+            path,
+            format!(
+                "level {level} was asked for, but a {} file has one level (multiscale pyramids are OME-Zarr: vge convert writes them)",
+                l.format
+            ),
+        ));
+    }
     let (times, channels) = l.series.as_ref().map_or((1, 1), |s| (s.times, s.channels));
     for (what, asked, n) in [
         ("time point", opts.time, times),

@@ -340,7 +340,9 @@ impl PyVolume {
 
 /// Reads a volume file (or a DICOM/TIFF folder) with vge's readers.
 #[pyfunction]
-#[pyo3(signature = (path, raw=None, series=None, max_voxels=None, time=None, channel=None))]
+#[pyo3(signature = (path, raw=None, series=None, max_voxels=None, time=None, channel=None, level=None))]
+// Each of Python's keyword arguments is a parameter of the pyo3 function.
+#[allow(clippy::too_many_arguments)]
 pub fn read(
     py: Python<'_>,
     path: PathBuf,
@@ -349,6 +351,7 @@ pub fn read(
     max_voxels: Option<u64>,
     time: Option<usize>,
     channel: Option<usize>,
+    level: Option<usize>,
 ) -> PyResult<PyVolume> {
     let options = vge_io::LoadOptions {
         raw: raw.map(|r| r.0),
@@ -358,6 +361,7 @@ pub fn read(
         region: None,
         time,
         channel,
+        level,
     };
     let loaded = py
         .detach(|| vge_io::load(&path, &options))

@@ -82,6 +82,7 @@ impl VolumeSource {
             region: None,
             time: self.time,
             channel: None,
+            level: None,
         })
     }
 

@@ -88,8 +88,29 @@ pub fn run(a: Args) -> Result<()> {
         None => input::default_volume_path()?,
     };
     let labels = labels_of(&a, &loaded, &path)?;
+    let pyramid = match loaded.format {
+        vge_io::Format::OmeZarr => Some(vge_io::zarr::open(&path)?),
+        _ => None,
+    };
     if a.json {
         let mut j = to_json(&loaded, &path, a.bins as usize);
+        if let Some(p) = &pyramid {
+            j["ome_zarr"] = json!({
+                "version": p.version,
+                "name": p.name,
+                "level_read": a.load.pyramid_level.unwrap_or(0),
+                "levels": p.levels.iter().map(|l| json!({
+                    "path": l.path,
+                    "dims": l.dims,
+                    "spacing": l.spacing,
+                    "origin": l.origin,
+                    "chunk": l.chunk,
+                    "shard": l.shard,
+                    "dtype": l.dtype.name(),
+                    "codecs": l.codecs,
+                })).collect::<Vec<_>>(),
+            });
+        }
         if let Some(l) = &labels {
             j["labels"] = l
                 .iter()
@@ -99,6 +120,9 @@ pub fn run(a: Args) -> Result<()> {
         println!("{}", serde_json::to_string(&j)?);
     } else {
         print_text(&loaded, &path, a.bins as usize);
+        if let Some(p) = &pyramid {
+            print_levels(p, a.load.pyramid_level.unwrap_or(0));
+        }
         if let Some(l) = &labels {
             let fg = l.iter().filter(|(v, _, _)| *v != 0).count();
             println!("labels     {fg}");
@@ -283,6 +307,32 @@ fn print_text(l: &Loaded, path: &std::path::Path, bins: usize) {
     }
     for w in &v.meta.warnings {
         println!("warning    {w}");
+    }
+}
+
+/// An OME-Zarr pyramid's levels, one line each, the one read marked.
+fn print_levels(p: &vge_io::zarr::Pyramid, read: usize) {
+    println!(
+        "ome-zarr   {} ({} levels{}; --pyramid-level L reads another)",
+        p.version,
+        p.levels.len(),
+        p.name
+            .as_deref()
+            .map_or(String::new(), |n| format!(", image '{n}'"))
+    );
+    for (i, l) in p.levels.iter().enumerate() {
+        let [x, y, z] = l.dims;
+        let [cx, cy, cz] = l.chunk;
+        let shard = l.shard.map_or(String::new(), |[a, b, c]| {
+            format!(" in shards of {a}x{b}x{c}")
+        });
+        println!(
+            "  {} level {i}  {x} x {y} x {z}  spacing {} mm  chunks {cx}x{cy}x{cz}{shard}  {}  ({})",
+            if i == read { '*' } else { ' ' },
+            fmt3(l.spacing),
+            l.codecs,
+            l.path
+        );
     }
 }
 

@@ -279,6 +279,7 @@ def read(
     max_voxels: Optional[int] = None,
     time: Optional[int] = None,
     channel: Optional[int] = None,
+    level: Optional[int] = None,
     **raw: Any,
 ) -> Volume:
     """Reads a volume file or folder with vge's readers: NRRD, MetaImage, NIfTI, VTK, TIFF
@@ -286,13 +287,14 @@ def read(
     ``dims=(x, y, z), dtype="u16", endian="little"`` (and ``spacing``, ``offset``, ``rescale=
     (slope, intercept)``, ``units``). Of a file with a time axis (a 4-D NIfTI, a NRRD with a
     time axis) ``time`` picks the point (default the first; the volume's ``times`` says how
-    many there are), of one with channels ``channel``. A file that cannot be opened raises
+    many there are), of one with channels ``channel``; of an OME-Zarr pyramid (``.ome.zarr``
+    folders, 0.4 and 0.5) ``level`` picks the level (0, the default, is the finest). A file that cannot be opened raises
     `OSError`; one that is malformed, truncated or too large (``max_voxels``), or lacks the
     time point asked for, raises `ValueError`, naming the file and the place."""
-    for name, v in (("time", time), ("channel", channel)):
+    for name, v in (("time", time), ("channel", channel), ("level", level)):
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 0):
             raise ValueError(f"{name} is a non-negative integer, not {v!r}")
-    return Volume._of(_vge.read(os.fspath(path), raw or None, series, max_voxels, time, channel))
+    return Volume._of(_vge.read(os.fspath(path), raw or None, series, max_voxels, time, channel, level))
 
 
 def _finite_points(name: str, pts: Any, width: int) -> "list[list[float]]":
