@@ -637,12 +637,18 @@ pub(crate) fn read(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
         Some((v, _)) => (v, 0),
     };
     // Checked before a pattern is expanded: no more files than the volume has voxels.
-    let per_file = header::per_file(
-        path,
-        data_line,
-        shape.count.saturating_mul(shape.times),
-        files.len(),
-    )?;
+    let all = shape.count.checked_mul(shape.times).ok_or_else(|| {
+        Error::new(
+            ErrorKind::TooLarge,
+            path,
+            Location::Line(data_line),
+            format!(
+                "{} time points of {} voxels overflow",
+                shape.times, shape.count
+            ),
+        )
+    })?;
+    let per_file = header::per_file(path, data_line, all, files.len())?;
     let files = files.into_paths(path, data_line)?;
     let layout = Placement {
         start,
@@ -752,19 +758,28 @@ fn time_point(
         if !shape.count.is_multiple_of(per_file) {
             return refuse("data files that split a time point");
         }
-        return Ok((files[time * n..(time + 1) * n].to_vec(), layout, per_file));
+        let Some(point) = files.get(time * n..(time + 1) * n) else {
+            return refuse("fewer data files than time points");
+        };
+        return Ok((point.to_vec(), layout, per_file));
     }
     // Whole time points a file: this point's file, past the points before it in that file.
+    // (A skip past the file's end is the payload reader's named error.)
     let k = per_file / shape.count;
-    let before = ((time % k) * shape.count * shape.dtype.size()) as u64;
+    let before = ((time % k) as u64)
+        .saturating_mul(shape.count as u64)
+        .saturating_mul(shape.dtype.size() as u64);
     let skip = match layout.skip {
         Skip::None => Skip::Bytes(before),
-        Skip::Bytes(b) => Skip::Bytes(b + before),
+        Skip::Bytes(b) => Skip::Bytes(b.saturating_add(before)),
         Skip::FromEnd if k == 1 => Skip::FromEnd,
         Skip::FromEnd => return refuse("byte skip: -1 in a file of several time points"),
     };
+    let Some(file) = files.get(time / k) else {
+        return refuse("fewer data files than time points");
+    };
     Ok((
-        vec![files[time / k].clone()],
+        vec![file.clone()],
         Placement { skip, ..layout },
         shape.count,
     ))
