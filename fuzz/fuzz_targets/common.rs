@@ -16,8 +16,18 @@ pub fn run(data: &[u8], name: &str, format: Option<Format>) {
         progress: false,
         ..LoadOptions::default()
     };
-    let _ = match format {
-        Some(f) => vge_io::load_as(&path, f, &opts),
-        None => vge_io::load(&path, &opts),
+    let load = |opts: &LoadOptions| match format {
+        Some(f) => vge_io::load_as(&path, f, opts),
+        None => vge_io::load(&path, opts),
     };
+    let _ = load(&opts);
+    // And a later time point (and channel), picked by the input's last byte: the readers with
+    // a time axis seek or decode past the points before it.
+    if let Some(&b) = data.last() {
+        let _ = load(&LoadOptions {
+            time: Some((b & 7) as usize),
+            channel: Some((b >> 6) as usize),
+            ..opts
+        });
+    }
 }
