@@ -132,7 +132,8 @@ fn image_bombs_are_refused_from_the_header() {
     ]);
     assert_eq!(r.code, 0, "{}", r.stderr);
     assert!(std::fs::metadata(&sparse).unwrap().len() < 4096);
-    // A renderer too large for the memory budget is refused before it is built.
+    // A renderer too large for the memory budget, with no room for its bricks out of core
+    // either, is refused before anything is built.
     assert_fails(
         &vge(&[
             "render",
@@ -143,7 +144,13 @@ fn image_bombs_are_refused_from_the_header() {
             "--out",
             s(&small),
         ]),
-        &["256x256x128 u8", "needs about 0.07", "--max-memory"],
+        &[
+            "256x256x128 u8",
+            "needs about",
+            "--max-memory",
+            "out of core",
+            "no room",
+        ],
     );
     // A render too large for the budget is refused before the volume is read.
     assert_fails(

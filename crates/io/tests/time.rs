@@ -110,18 +110,33 @@ fn lying_time_axes_are_named_errors() {
     };
     // Two of three time points in the file: point 1 reads, point 2 is truncated.
     let p = write("short.nrrd", &head("2 2 2 3", ""), &[7u8; 16]);
-    assert_eq!(load(&p, &at(Some(1))).unwrap().volume.data().as_slice().len(), 8);
+    assert_eq!(
+        load(&p, &at(Some(1)))
+            .unwrap()
+            .volume
+            .data()
+            .as_slice()
+            .len(),
+        8
+    );
     let e = load(&p, &at(Some(2))).unwrap_err();
     assert_eq!(e.kind(), vge_io::ErrorKind::Truncated, "{e}");
     // Absurd time axes: no panic, no allocation, a named error.
-    for sizes in ["2 2 2 18446744073709551615", "4096 4096 4096 4503599627370496"] {
+    for sizes in [
+        "2 2 2 18446744073709551615",
+        "4096 4096 4096 4503599627370496",
+    ] {
         let p = write("huge.nrrd", &head(sizes, ""), &[0u8; 8]);
         for t in [None, Some(5), Some(usize::MAX)] {
             assert!(load(&p, &at(t)).is_err(), "{sizes} at {t:?}");
         }
     }
     // A point a file of ASCII numbers or of several files per point cannot give is refused.
-    let p = write("ascii.nrrd", &head("1 1 2 2", "").replace("raw", "ascii"), b"1 2 3 4");
+    let p = write(
+        "ascii.nrrd",
+        &head("1 1 2 2", "").replace("raw", "ascii"),
+        b"1 2 3 4",
+    );
     let e = load(&p, &at(Some(1))).unwrap_err();
     assert!(e.message().contains("ASCII"), "{e}");
 }

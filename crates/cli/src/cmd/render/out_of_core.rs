@@ -327,18 +327,19 @@ pub(super) fn run(a: &Args, n: &Need) -> Result<()> {
     vge_render::check_pixel_budget(w, h, frames, a.options.max_pixels)
         .map_err(|e| anyhow!("--size: {e}"))?;
     let fixed = fixed_bytes(n.size, frames);
-    let room = n
-        .budget
-        .checked_sub(fixed)
-        .filter(|r| *r > 0)
-        .ok_or_else(|| {
-            anyhow!(
-                "{} ({:.0} MB) leaves no room for bricks beside the frame's buffers ({:.0} MB)",
-                n.what,
-                n.budget as f64 / 1e6,
-                fixed as f64 / 1e6
-            )
-        })?;
+    let room = n.budget.checked_sub(fixed).filter(|r| *r > 0).ok_or_else(|| {
+        let [x, y, z] = n.whole.dims;
+        anyhow!(
+            "{}: this {x}x{y}x{z} {} volume needs about {:.2} GB in core, more than {} ({:.2} GB); out of core, the frame's buffers and the process ({:.0} MB) leave no room for its bricks: raise {}",
+            n.path.display(),
+            n.dtype,
+            n.in_core as f64 / 1e9,
+            n.what,
+            n.budget as f64 / 1e9,
+            fixed as f64 / 1e6,
+            n.what
+        )
+    })?;
     let step = match &scene {
         Some(s) => s.step * a.options.step,
         None => a.options.step * n.whole.min_spacing(),
