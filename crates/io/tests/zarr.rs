@@ -651,15 +651,20 @@ fn a_level_out_of_range_is_named() {
 
 #[test]
 fn the_fuzz_seeds_parse() {
-    // fuzz/corpus/zarr_meta: the fixtures' and vge's own group metadata, and a hand-written
-    // one with every axis kind and a multiscale-level transform.
+    // fuzz/corpus/zarr_meta: the seeds (the fixtures' and vge's own group metadata, and a
+    // hand-written one with every axis kind and a multiscale-level transform) parse; the
+    // fuzzer's own inputs beside them (hash-named) parse or are errors.
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/corpus/zarr_meta");
     let mut n = 0;
     for e in fs::read_dir(&dir).unwrap() {
         let p = e.unwrap().path();
-        let m = zarr::parse_multiscales(&fs::read(&p).unwrap(), &p).unwrap();
-        assert!(m.datasets.iter().all(|d| d.scale.len() == m.axes.len()));
-        n += 1;
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        let seed = name.ends_with("zattrs") || name.ends_with("zarr_json");
+        match zarr::parse_multiscales(&fs::read(&p).unwrap(), &p) {
+            Ok(m) => assert!(m.datasets.iter().all(|d| d.scale.len() == m.axes.len())),
+            Err(e) => assert!(!seed, "{name}: {e}"),
+        }
+        n += usize::from(seed);
     }
     assert!(n >= 5);
     let p = dir.join("whole_transform_zattrs");

@@ -173,17 +173,18 @@ impl TransferFunction {
         Ok(tf)
     }
 
-    /// vge's JSON form (the one `from_json` reads first).
+    /// vge's JSON form (the one `from_json` reads first), its keys in alphabetical order:
+    /// the same bytes whether or not serde_json keeps insertion order (its `preserve_order`
+    /// feature, which the zarrs crate turns on for the whole workspace).
     pub fn to_json(&self) -> Value {
-        let mut v = json!({
-            "opacity": self.opacity,
-            "color": self.color,
-            "unit_distance": self.unit_distance,
-        });
+        let mut m = serde_json::Map::new();
+        m.insert("color".into(), json!(self.color));
         if let Some(g) = &self.gradient_opacity {
-            v["gradient_opacity"] = json!(g);
+            m.insert("gradient_opacity".into(), json!(g));
         }
-        v
+        m.insert("opacity".into(), json!(self.opacity));
+        m.insert("unit_distance".into(), json!(self.unit_distance));
+        Value::Object(m)
     }
 }
 
