@@ -197,9 +197,10 @@ fn distributed_defaults_equal_the_single_process() {
     }
 }
 
-/// A phantom no single process may render under the budget renders on 4 ranks under it, each
-/// rank's peak memory a fraction of the single process's, and the picture is the single
-/// process's (rendered without the budget).
+/// A phantom no single process may render in core under the budget renders on 4 ranks under
+/// it, each rank's peak memory a fraction of the single process's, and the picture is the
+/// single process's (rendered without the budget). Under the budget the single process renders
+/// it out of core, brick by brick from the file, to the same picture.
 #[test]
 fn ranks_render_a_volume_none_of_them_could_hold() {
     let dir = tempfile::tempdir().unwrap();
@@ -228,18 +229,20 @@ fn ranks_render_a_volume_none_of_them_could_hold() {
         "rectangle",
     ];
     let single = dir.path().join("single.png");
+    let outside = dir.path().join("single-out-of-core.png");
     let mut args = vec![
         "render",
         s(&vol),
         "--out",
-        s(&single),
+        s(&outside),
         "--max-memory",
         &budget,
+        "--json",
     ];
     args.extend(common);
-    let o = vge(&args);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("--max-memory"), "{err}");
+    let j: Value = serde_json::from_str(&ok(&vge(&args), "out of core")).unwrap();
+    assert_eq!(j["out_of_core"], true, "{j}");
+    assert!(j["bricks"].as_u64().unwrap() >= 2, "{j}");
     let mut args = vec!["render", s(&vol), "--out", s(&single), "--json"];
     args.extend(common);
     ok(&vge(&args), "single without a budget");
@@ -267,6 +270,11 @@ fn ranks_render_a_volume_none_of_them_could_hold() {
     let j: Value = serde_json::from_str(&ok(&mpirun(4, &args), "4 ranks")).unwrap();
     let (e, max) = compare(&out, &single);
     assert!(e <= 0.05 && max <= 1.0, "E_rel {e} %, max {max}");
+    let (e, max) = compare(&outside, &single);
+    assert!(
+        e <= 0.05 && max <= 1.0,
+        "out of core: E_rel {e} %, max {max}"
+    );
     for r in j["per_rank"].as_array().unwrap() {
         let peak = r["peak_rss"].as_f64().unwrap();
         assert!(
