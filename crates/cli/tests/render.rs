@@ -970,3 +970,86 @@ fn out_of_core_renders_the_in_core_picture_within_its_budget() {
     assert_eq!(r.code, 2);
     assert!(r.stderr.contains("suffix"), "{}", r.stderr);
 }
+
+#[test]
+fn level_of_detail_keeps_the_frame_within_its_error_bound() {
+    let d = tempfile::tempdir().unwrap();
+    let zarr = d.path().join("engine.ome.zarr");
+    let r = vge(&[
+        "convert".as_ref(),
+        engine().as_os_str(),
+        zarr.as_os_str(),
+        "--chunk".as_ref(),
+        "32".as_ref(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let file = |name: &str| d.path().join(name).into_os_string();
+    let read = |p: &std::ffi::OsString| {
+        vge_render::Image::read(p.as_ref(), vge_render::DEFAULT_MAX_PIXELS).unwrap()
+    };
+    let common: Vec<std::ffi::OsString> = ["--size", "96", "--azimuth", "30", "--elevation", "20"]
+        .iter()
+        .map(Into::into)
+        .chain([zarr.clone().into_os_string()])
+        .collect();
+    let with = |extra: &[&str], name: &str| {
+        let mut a = common.clone();
+        a.extend(extra.iter().map(Into::into));
+        a.extend([
+            "--out".into(),
+            file(&format!("{name}.png")),
+            "--out-float".into(),
+            file(&format!("{name}.pfm")),
+        ]);
+        (render_json(&a), read(&file(&format!("{name}.pfm"))))
+    };
+    let (_, whole) = with(&[], "in-core");
+    // At 0 every brick is level 0: the in-core picture.
+    let (j, full) = with(&["--max-error", "0"], "full");
+    assert_eq!(
+        j["lod"]["frames"][0]["bricks_at_level"][0], j["bricks"],
+        "{j}"
+    );
+    let m = vge_render::compare(&full, &whole, [0.0; 3]).unwrap();
+    assert!(m.e_rel <= 0.05, "E_rel {} %", m.e_rel);
+    for e in [1.0, 3.0] {
+        let (j, lod) = with(&["--max-error", &e.to_string()], &format!("lod{e}"));
+        let f = &j["lod"]["frames"][0];
+        let bound = f["bound"].as_f64().unwrap();
+        assert!(bound <= e, "{j}");
+        let coarse: u64 = f["bricks_at_level"].as_array().unwrap()[1..]
+            .iter()
+            .map(|c| c.as_u64().unwrap())
+            .sum();
+        assert!(coarse > 0, "some brick coarser than level 0: {j}");
+        let m = vge_render::compare(&lod, &full, [0.0; 3]).unwrap();
+        assert!(
+            m.e_rel > 0.0 && m.e_rel <= e,
+            "--max-error {e}: E_rel {} % against full resolution (bound {bound}): {j}",
+            m.e_rel
+        );
+    }
+    // A file without a pyramid, or a percentage out of range, is refused.
+    let r = vge(&[
+        "render".as_ref(),
+        engine().as_os_str(),
+        "--max-error".as_ref(),
+        "1".as_ref(),
+        "--out".as_ref(),
+        file("no.png").as_os_str(),
+    ]);
+    assert_eq!(r.code, 1);
+    assert!(
+        r.stderr.contains("OME-Zarr pyramid") && r.stderr.contains("vge convert"),
+        "{}",
+        r.stderr
+    );
+    let r = vge(&[
+        "render".as_ref(),
+        zarr.as_os_str(),
+        "--max-error".as_ref(),
+        "150".as_ref(),
+    ]);
+    assert_eq!(r.code, 2);
+    assert!(r.stderr.contains("percentage"), "{}", r.stderr);
+}

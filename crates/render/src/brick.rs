@@ -23,6 +23,18 @@ pub struct Brick {
     /// The box of the whole volume's index space the brick renders, per axis `[lo, hi]` in
     /// voxel coordinates (a point on a seam belongs to the brick a ray enters there).
     pub owned: [[usize; 2]; 3],
+    /// The box it renders when that is not whole voxels of `whole`: a brick of a coarser level
+    /// of a pyramid, cut where a finer level's brick is ([`Brick::owned`] then holds it, its
+    /// ends rounded outwards). `None`: `owned` itself.
+    pub within: Option<[[f64; 2]; 3]>,
+}
+
+impl Brick {
+    /// The box of the whole's index space the brick renders, per axis `[lo, hi]`.
+    pub fn kept(&self) -> [[f64; 2]; 3] {
+        self.within
+            .unwrap_or(self.owned.map(|[lo, hi]| [lo as f64, hi as f64]))
+    }
 }
 
 /// A rectangle `[x0, x1, y0, y1]` (ends excluded) of a `width` x `height` frame of `camera`

@@ -73,7 +73,7 @@ pub use labels::{
     LabelError, LabelLook, LabelMap, LabelStyle, MAX_LABEL_VALUE, MAX_LABELS, Overlay,
     label_counts, palette,
 };
-pub use metrics::{Metrics, SizeMismatch, compare, heatmap, ssim};
+pub use metrics::{Metrics, SizeMismatch, compare, e_rel_estimate, heatmap, ssim};
 pub use options::{AccelAlone, FrameOptions, ShadingOptions};
 pub use part::{Part, empty_part, merge};
 pub use prepare::Prepared;

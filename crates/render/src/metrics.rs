@@ -112,6 +112,57 @@ pub fn compare(a: &Image, b: &Image, background: [f32; 3]) -> Result<Metrics, Si
     })
 }
 
+/// E_rel (%) of `a` against the reference `b` (over `background`) when the two are a sample
+/// of a larger frame's pixels, with the estimate's standard error (%): the ratio estimator
+/// R = Σd / Σo of the pixels' differences d = Σ|a − b| and reference signals o = Σ|b − background|
+/// (object pixels as [`compare`] takes them, every other pixel 0 and 0), whose standard error
+/// is sqrt(Σ(d − R o)² / (n (n − 1))) / ō (Cochran, *Sampling Techniques*, 6.9). `(0, 0)`
+/// when no pixel differs; infinite when only `a` has an object.
+pub fn e_rel_estimate(
+    a: &Image,
+    b: &Image,
+    background: [f32; 3],
+) -> Result<(f64, f64), SizeMismatch> {
+    if a.width != b.width || a.height != b.height {
+        return Err(SizeMismatch(a.width, a.height, b.width, b.height));
+    }
+    let mask = object_mask(a, b, background);
+    let pixel = |p: &[f32; 3], q: &[f32; 3]| {
+        let mut d = 0.0f64;
+        let mut o = 0.0f64;
+        for c in 0..3 {
+            d += (p[c] - q[c]).abs() as f64;
+            o += (q[c] - background[c]).abs() as f64;
+        }
+        (d, o)
+    };
+    let pairs: Vec<(f64, f64)> = a
+        .rgb
+        .iter()
+        .zip(&b.rgb)
+        .zip(&mask)
+        .map(|((p, q), &m)| if m { pixel(p, q) } else { (0.0, 0.0) })
+        .collect();
+    let (num, den) = pairs
+        .iter()
+        .fold((0.0, 0.0), |(n, d), (x, y)| (n + x, d + y));
+    if num == 0.0 {
+        return Ok((0.0, 0.0));
+    }
+    if den == 0.0 {
+        return Ok((f64::INFINITY, f64::INFINITY));
+    }
+    let n = pairs.len() as f64;
+    let r = num / den;
+    let ss: f64 = pairs.iter().map(|(d, o)| (d - r * o).powi(2)).sum();
+    let se = if n > 1.0 {
+        (ss / (n * (n - 1.0))).sqrt() / (den / n)
+    } else {
+        f64::INFINITY
+    };
+    Ok((100.0 * r, 100.0 * se))
+}
+
 /// The standard SSIM (Wang et al. 2004) of two images of `w` x `h` values in 0..1.
 pub fn ssim(x: &[f32], y: &[f32], w: usize, h: usize) -> f64 {
     const R: usize = 5; // 11x11
@@ -272,5 +323,24 @@ mod tests {
         let d = img(16, 16, |_, _| 0.25);
         let want = (2.0 * 0.5 * 0.25 + 1e-4) / (0.25 + 0.0625 + 1e-4);
         assert!((ssim(&c.luminance(), &d.luminance(), 16, 16) - want).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_estimate_of_a_whole_frame_is_its_e_rel() {
+        let bg = [0.0; 3];
+        let mut b = Image::new(20, 10, bg);
+        let mut a = Image::new(20, 10, bg);
+        for (i, (p, q)) in a.rgb.iter_mut().zip(b.rgb.iter_mut()).enumerate() {
+            let v = (i % 7) as f32 / 10.0;
+            *q = [v, v * 0.5, 0.2];
+            *p = [v * 1.1, v * 0.5, 0.2 + (i % 3) as f32 * 0.01];
+        }
+        let m = compare(&a, &b, bg).unwrap();
+        let (e, se) = e_rel_estimate(&a, &b, bg).unwrap();
+        assert!((e - m.e_rel).abs() < 1e-9, "{e} against {}", m.e_rel);
+        assert!(se > 0.0 && se < e, "{se}");
+        assert_eq!(e_rel_estimate(&b, &b, bg).unwrap(), (0.0, 0.0));
+        let empty = Image::new(20, 10, bg);
+        assert!(e_rel_estimate(&b, &empty, bg).unwrap().0.is_infinite());
     }
 }

@@ -38,6 +38,7 @@ impl Bricked {
                     range: vol.range(),
                     start,
                     owned: *b,
+                    within: None,
                 };
                 Renderer::for_brick(&part, brick, MemoryLayout::Bricked)
             })

@@ -572,9 +572,10 @@ impl Renderer {
         space.planes = s.planes.clone();
         if let Some(b) = &self.brick {
             let (lo, hi) = (space.lo, space.hi);
+            let kept = b.kept();
             for a in 0..3 {
-                space.lo[a] = lo[a].max(b.owned[a][0] as f64);
-                space.hi[a] = hi[a].min(b.owned[a][1] as f64);
+                space.lo[a] = lo[a].max(kept[a][0]);
+                space.hi[a] = hi[a].min(kept[a][1]);
             }
             space.seams = Some(Seams {
                 lo,
@@ -644,8 +645,24 @@ impl Renderer {
             domain: self.domain,
             front: run.front.map(|f| (f, width)),
         };
-        let tiles = tiles_of((width, height), run.watch, |x0, y0| {
-            ctx.tile::<REC>(x0, y0, width, height)
+        // A brick's rays meet it only inside its footprint: the other tiles hold empty parts.
+        let footprint = self
+            .brick
+            .as_ref()
+            .filter(|_| out == Output::Parts)
+            .map(|b| {
+                let margin = crate::brick::ghost_layers(&self.geometry, s.sample_step());
+                crate::brick::footprint(&self.geometry, camera, (width, height), b.owned, margin)
+            });
+        let tiles = tiles_of((width, height), run.watch, |x0, y0| match footprint {
+            Some(f) if !REC && !f.is_some_and(|r| meets(r, x0, y0)) => {
+                let n = (BUNDLE.min(width - x0)) * (BUNDLE.min(height - y0));
+                Tile {
+                    px: vec![crate::part::empty_part(s.mode); n],
+                    ..Tile::default()
+                }
+            }
+            _ => ctx.tile::<REC>(x0, y0, width, height),
         })?;
         let mut image = vec![[0.0f32; 4]; width * height];
         let mut counts = Counts::default();
@@ -689,6 +706,12 @@ fn tiles_of(
             })
         })
         .collect()
+}
+
+/// True when the tile whose top-left pixel is `(x0, y0)` overlaps the rectangle `[x0, x1, y0,
+/// y1]` (ends excluded).
+fn meets(r: [usize; 4], x0: usize, y0: usize) -> bool {
+    x0 < r[1] && x0 + BUNDLE > r[0] && y0 < r[3] && y0 + BUNDLE > r[2]
 }
 
 /// Where pixel `j` of tile `i` (of [`tiles_of`], its pixels row by row) lies in a frame

@@ -81,11 +81,25 @@ pub struct Args {
     /// died or never started would otherwise hang it).
     #[arg(long, value_name = "SECONDS", default_value_t = 600.0, value_parser = parse_timeout, help_heading = "Distributed")]
     pub rank_timeout: f64,
+    /// Level of detail: render each brick of an OME-Zarr pyramid at the coarsest level that
+    /// keeps the frame's E_rel against full resolution within PERCENT, by a bound estimated
+    /// on a probe of a sixteenth of the rays (docs/big-data.md). 0 renders every brick at
+    /// level 0.
+    #[arg(long, value_name = "PERCENT", value_parser = parse_max_error, conflicts_with_all = ["session", "time_series", "distributed", "pyramid_level"], help_heading = "Big data")]
+    pub max_error: Option<f64>,
     #[command(flatten)]
     // The frame's options (scene, camera, settings).
     pub options: SceneArgs,
     #[command(flatten)]
     pub load: LoadArgs,
+}
+
+/// `--max-error`: a percentage from 0 to 100.
+fn parse_max_error(s: &str) -> Result<f64, String> {
+    match s.trim_end_matches('%').parse::<f64>() {
+        Ok(e) if (0.0..=100.0).contains(&e) => Ok(e),
+        _ => Err(format!("'{s}' is not a percentage from 0 to 100")),
+    }
 }
 
 /// `--rank-timeout`: a positive, finite number of seconds, at most a day.

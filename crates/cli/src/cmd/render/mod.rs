@@ -12,6 +12,7 @@ use crate::output::{Kind, check_output, numbered};
 
 pub mod distributed;
 mod flags;
+mod lod;
 mod out_of_core;
 mod series;
 

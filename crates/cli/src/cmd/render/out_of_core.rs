@@ -39,9 +39,9 @@ const MAX_LEVELS: usize = 12;
 
 /// A volume that needs rendering out of core, and the budget it must keep.
 pub(super) struct Need {
-    path: PathBuf,
+    pub(super) path: PathBuf,
     opts: LoadOptions,
-    whole: Geometry,
+    pub(super) whole: Geometry,
     dtype: DType,
     /// What the in-core render would hold: the voxels read and the renderer built from them.
     in_core: u64,
@@ -49,7 +49,7 @@ pub(super) struct Need {
     /// Where the budget came from, for messages.
     what: &'static str,
     /// The frame's size and frames.
-    size: (usize, usize),
+    pub(super) size: (usize, usize),
     frames: usize,
 }
 
@@ -75,7 +75,10 @@ pub(super) fn needed(a: &Args) -> Result<Option<Need>> {
         progress: false,
         ..a.load.options()?
     };
-    if !vge_io::format_of(&path, &opts)?.is_some_and(vge_io::Format::reads_regions) {
+    let format = vge_io::format_of(&path, &opts)?;
+    if a.max_error.is_some() {
+        lod_source(&path, format)?;
+    } else if !format.is_some_and(vge_io::Format::reads_regions) {
         return Ok(None);
     }
     let (budget, what) = match a.options.max_memory {
@@ -96,7 +99,7 @@ pub(super) fn needed(a: &Args) -> Result<Option<Need>> {
         None => a.options.size,
     };
     let frames = a.turntable.unwrap_or(1);
-    if in_core.saturating_add(fixed_bytes(size, frames)) <= budget {
+    if a.max_error.is_none() && in_core.saturating_add(fixed_bytes(size, frames)) <= budget {
         return Ok(None);
     }
     Ok(Some(Need {
@@ -110,6 +113,27 @@ pub(super) fn needed(a: &Args) -> Result<Option<Need>> {
         size,
         frames,
     }))
+}
+
+/// Checks that `path` (of `format`) is a pyramid a level-of-detail render can choose from.
+fn lod_source(path: &std::path::Path, format: Option<vge_io::Format>) -> Result<()> {
+    let hint = || format!("`vge convert {} out.ome.zarr` writes one", path.display());
+    if format != Some(vge_io::Format::OmeZarr) {
+        bail!(
+            "--max-error chooses among the levels of an OME-Zarr pyramid, and {} is not one: {}",
+            path.display(),
+            hint()
+        );
+    }
+    let levels = vge_io::zarr::open(path)?.levels.len();
+    if levels < 2 {
+        bail!(
+            "--max-error chooses among the levels of an OME-Zarr pyramid, and {} has one level: {}",
+            path.display(),
+            hint()
+        );
+    }
+    Ok(())
 }
 
 /// The whole volume's geometry and type, from its header (a one-voxel region read).
@@ -132,13 +156,20 @@ fn header(path: &std::path::Path, opts: &LoadOptions) -> Result<(Geometry, DType
 
 /// The options an out-of-core render does not take, with why.
 fn refuse(a: &Args, n: &Need) -> Result<()> {
-    let why = format!(
-        "{} needs about {:.2} GB in core, more than {} ({:.2} GB), so it renders out of core, brick by brick",
-        n.path.display(),
-        n.in_core as f64 / 1e9,
-        n.what,
-        n.budget as f64 / 1e9
-    );
+    let why = if a.max_error.is_some() {
+        format!(
+            "--max-error renders {} brick by brick, each at a level of its pyramid",
+            n.path.display()
+        )
+    } else {
+        format!(
+            "{} needs about {:.2} GB in core, more than {} ({:.2} GB), so it renders out of core, brick by brick",
+            n.path.display(),
+            n.in_core as f64 / 1e9,
+            n.what,
+            n.budget as f64 / 1e9
+        )
+    };
     let o = &a.options;
     let refused = if o.reference {
         Some("--reference")
@@ -163,10 +194,13 @@ fn refuse(a: &Args, n: &Need) -> Result<()> {
 
 /// A brick: its box (voxel coordinates, `[lo, hi]` per axis) and the voxels read for it, its
 /// ghost layers included.
-struct Piece {
-    owned: [[usize; 2]; 3],
-    start: [usize; 3],
-    end: [usize; 3],
+#[derive(Clone)]
+pub(super) struct Piece {
+    pub(super) owned: [[usize; 2]; 3],
+    pub(super) start: [usize; 3],
+    pub(super) end: [usize; 3],
+    /// A coarser level's brick: the box it renders, not whole voxels ([`Brick::within`]).
+    pub(super) within: Option<[[f64; 2]; 3]>,
 }
 
 impl Piece {
@@ -175,15 +209,16 @@ impl Piece {
             owned,
             start: [0, 1, 2].map(|a| owned[a][0].saturating_sub(ghost[a])),
             end: [0, 1, 2].map(|a| (owned[a][1] + 1 + ghost[a]).min(dims[a])),
+            within: None,
         }
     }
 
-    fn dims(&self) -> [usize; 3] {
+    pub(super) fn dims(&self) -> [usize; 3] {
         [0, 1, 2].map(|a| self.end[a] - self.start[a])
     }
 
     /// The bytes it holds while it is built: its voxels as read and its renderer.
-    fn bytes(&self, dtype: DType) -> u64 {
+    pub(super) fn bytes(&self, dtype: DType) -> u64 {
         let d = self.dims();
         memory_estimate(d, dtype)
             + d.iter().map(|&n| n as u64).product::<u64>() * dtype.size() as u64
@@ -205,9 +240,9 @@ impl Piece {
     }
 }
 
-/// The fewest bricks (a power of two) whose largest fits `room` bytes.
-fn cut(n: &Need, ghost: [usize; 3], room: u64) -> Result<(KdTree, Vec<Piece>)> {
-    for levels in 1..=MAX_LEVELS {
+/// The fewest bricks (a power of two, at least `2^fewest`) whose largest fits `room` bytes.
+fn cut(n: &Need, ghost: [usize; 3], room: u64, fewest: usize) -> Result<(KdTree, Vec<Piece>)> {
+    for levels in fewest.max(1)..=MAX_LEVELS {
         let Ok(tree) = KdTree::new(n.whole.dims, &vec![2; levels], 2) else {
             break;
         };
@@ -279,20 +314,20 @@ fn facts(n: &Need, pieces: &[Piece]) -> Result<(Facts, f64)> {
     Ok((facts, t.elapsed().as_secs_f64() * 1e3))
 }
 
-/// Built bricks, the least recently used first.
-struct Cache {
-    held: Vec<(usize, Renderer, Prepared)>,
+/// Built bricks (brick, pyramid level), the least recently used first.
+pub(super) struct Cache {
+    pub(super) held: Vec<((usize, usize), Renderer, Prepared)>,
     capacity: usize,
     loads: usize,
     read_ms: f64,
 }
 
 impl Cache {
-    /// Brick `i`'s renderer, built now if it is not held (the least recently used one goes
-    /// first when the cache is full).
-    fn get(
+    /// Brick `i`'s renderer (brick, level), built now if it is not held (the least recently
+    /// used one goes first when the cache is full).
+    pub(super) fn get(
         &mut self,
-        i: usize,
+        i: (usize, usize),
         build: impl FnOnce() -> Result<(Renderer, Prepared)>,
     ) -> Result<usize> {
         if let Some(k) = self.held.iter().position(|h| h.0 == i) {
@@ -312,6 +347,24 @@ impl Cache {
     }
 }
 
+/// What the budget leaves for bricks besides the frame's buffers and the process.
+fn room_for_bricks(n: &Need) -> Result<u64> {
+    let fixed = fixed_bytes(n.size, n.frames);
+    n.budget.checked_sub(fixed).filter(|r| *r > 0).ok_or_else(|| {
+        let [x, y, z] = n.whole.dims;
+        anyhow!(
+            "{}: this {x}x{y}x{z} {} volume needs about {:.2} GB in core, more than {} ({:.2} GB); out of core, the frame's buffers and the process ({:.0} MB) leave no room for its bricks: raise {}",
+            n.path.display(),
+            n.dtype,
+            n.in_core as f64 / 1e9,
+            n.what,
+            n.budget as f64 / 1e9,
+            fixed as f64 / 1e6,
+            n.what
+        )
+    })
+}
+
 /// Renders `a` out of core (see the module doc).
 pub(super) fn run(a: &Args, n: &Need) -> Result<()> {
     refuse(a, n)?;
@@ -326,28 +379,28 @@ pub(super) fn run(a: &Args, n: &Need) -> Result<()> {
     let (w, h) = n.size;
     vge_render::check_pixel_budget(w, h, frames, a.options.max_pixels)
         .map_err(|e| anyhow!("--size: {e}"))?;
-    let fixed = fixed_bytes(n.size, frames);
-    let room = n.budget.checked_sub(fixed).filter(|r| *r > 0).ok_or_else(|| {
-        let [x, y, z] = n.whole.dims;
-        anyhow!(
-            "{}: this {x}x{y}x{z} {} volume needs about {:.2} GB in core, more than {} ({:.2} GB); out of core, the frame's buffers and the process ({:.0} MB) leave no room for its bricks: raise {}",
-            n.path.display(),
-            n.dtype,
-            n.in_core as f64 / 1e9,
-            n.what,
-            n.budget as f64 / 1e9,
-            fixed as f64 / 1e6,
-            n.what
-        )
-    })?;
+    let room = room_for_bricks(n)?;
     let step = match &scene {
         Some(s) => s.step * a.options.step,
         None => a.options.step * n.whole.min_spacing(),
     };
     let ghost = ghost_layers(&n.whole, step);
-    let (tree, pieces) = cut(n, ghost, room)?;
+    let fewest = if a.max_error.is_some() {
+        super::lod::FEWEST
+    } else {
+        1
+    };
+    let (tree, pieces) = cut(n, ghost, room, fewest)?;
     let (facts, stats_ms) = facts(n, &pieces)?;
     let plan = a.options.plan(&facts, scene.as_ref(), frames)?;
+    let mut lod = a
+        .max_error
+        .map(|e| super::lod::Lod::new(n, &pieces, &plan.settings, e))
+        .transpose()?;
+    let room = match &lod {
+        Some(l) => l.room(n, pieces.len(), room)?,
+        None => room,
+    };
     let cameras = a.cameras(&plan.cameras)?;
     check_output(&a.out, Kind::Png)?;
     if let Some(f) = &a.out_float {
@@ -376,79 +429,124 @@ pub(super) fn run(a: &Args, n: &Need) -> Result<()> {
             pieces: &pieces,
             ghost,
         };
-        let image = frame(
-            &bricks,
-            &mut cache,
-            (&facts, &plan, a),
-            cam,
-            &mut shown,
-            &mut spent,
-            &pb,
-        )?;
+        let image = match &mut lod {
+            Some(l) => l.frame(
+                &bricks,
+                &mut cache,
+                (&facts, &plan, a),
+                cam,
+                &mut shown,
+                &mut spent,
+                &pb,
+            )?,
+            None => frame(
+                &bricks,
+                &mut cache,
+                (&facts, &plan, a),
+                cam,
+                &mut shown,
+                &mut spent,
+                &pb,
+            )?,
+        };
         images.push(image);
     }
     pb.finish_and_clear();
     write(a, &images)?;
+    let done = Done {
+        bricks: pieces.len(),
+        largest,
+        cache: &cache,
+        spent: &spent,
+        frames: images.len(),
+        stats_ms,
+        total_ms: t0.elapsed().as_secs_f64() * 1e3,
+        lod: lod.as_ref(),
+    };
+    report(a, n, &plan, &done);
+    Ok(())
+}
+
+/// What an out-of-core run did, for its report.
+struct Done<'a> {
+    bricks: usize,
+    largest: u64,
+    cache: &'a Cache,
+    spent: &'a Spent,
+    frames: usize,
+    stats_ms: f64,
+    total_ms: f64,
+    lod: Option<&'a super::lod::Lod>,
+}
+
+/// Prints what the run did: one JSON object with `--json`, else a line.
+fn report(a: &Args, n: &Need, plan: &crate::job::Plan, d: &Done) {
+    let (w, h) = n.size;
+    let s = &plan.settings;
     let peak = crate::rss::peak_rss();
-    let total_ms = t0.elapsed().as_secs_f64() * 1e3;
     if a.json {
-        let j = json!({
+        let mut j = json!({
             "out_of_core": true,
             "budget": n.budget,
             "in_core_bytes": n.in_core,
-            "bricks": pieces.len(),
-            "brick_bytes_max": largest,
-            "cache_bricks": cache.capacity,
-            "brick_loads": cache.loads,
-            "stats_ms": stats_ms,
-            "load_build_ms": cache.read_ms,
-            "render_ms": spent.render_ms,
-            "total_ms": total_ms,
-            "samples": spent.samples,
+            "bricks": d.bricks,
+            "brick_bytes_max": d.largest,
+            "cache_bricks": d.cache.capacity,
+            "brick_loads": d.cache.loads,
+            "stats_ms": d.stats_ms,
+            "load_build_ms": d.cache.read_ms,
+            "render_ms": d.spent.render_ms,
+            "total_ms": d.total_ms,
+            "samples": d.spent.samples,
             "peak_rss": peak,
             "dims": n.whole.dims,
             "width": w,
             "height": h,
-            "frames": images.len(),
+            "frames": d.frames,
             "tf": plan.tf_name,
             "mode": s.mode.to_string(),
             "integrator": s.integrator.name(),
             "accel": s.accel.name(),
         });
+        if let Some(l) = d.lod {
+            j["lod"] = l.report();
+        }
         println!("{j}");
     } else {
         eprintln!(
             "wrote {} ({w}x{h}, {} frame{}) out of core: {} bricks ({} loads, {} held at once) within {} {:.0} MB, peak {:.0} MB resident; {:.0} ms ({:.0} rendering), TF {}",
             a.out.display(),
-            images.len(),
-            if images.len() > 1 { "s" } else { "" },
-            pieces.len(),
-            cache.loads,
-            cache.capacity.min(pieces.len()),
+            d.frames,
+            if d.frames > 1 { "s" } else { "" },
+            d.bricks,
+            d.cache.loads,
+            d.cache.capacity.min(d.bricks),
             n.what,
             n.budget as f64 / 1e6,
             peak.unwrap_or(0) as f64 / 1e6,
-            total_ms,
-            spent.render_ms,
+            d.total_ms,
+            d.spent.render_ms,
             plan.tf_name
         );
+        if let Some(l) = d.lod {
+            eprintln!("{}", l.summary());
+        }
     }
-    Ok(())
 }
 
 /// The rendering time and samples of a run's frames.
 #[derive(Default)]
-struct Spent {
-    render_ms: f64,
-    samples: u64,
+pub(super) struct Spent {
+    pub(super) render_ms: f64,
+    pub(super) samples: u64,
 }
 
 /// The volume's bricks: the tree, each brick's box and voxels, the ghost layers.
-struct Bricks<'a> {
-    need: &'a Need,
-    tree: &'a KdTree,
-    pieces: &'a [Piece],
-    ghost: [usize; 3],
+pub(super) struct Bricks<'a> {
+    pub(super) need: &'a Need,
+    pub(super) tree: &'a KdTree,
+    pub(super) pieces: &'a [Piece],
+    pub(super) ghost: [usize; 3],
 }
 
 /// One frame: the bricks a ray of `cam` meets, front to back, each behind the transmittance
@@ -474,7 +572,12 @@ fn frame(
         if footprint(&n.whole, cam, (w, h), p.owned, b.ghost).is_none() {
             continue;
         }
-        let k = cache.get(i, || build(n, p, facts, plan, a))?;
+        let at = At {
+            level: 0,
+            geometry: &n.whole,
+            settings: s,
+        };
+        let k = cache.get((i, 0), || build(n, p, &at, facts, plan, a))?;
         let (_, renderer, prep) = &cache.held[k];
         let frame = if s.mode == Mode::Composite {
             renderer.render_parts_behind(prep, cam, w, h, s, Some(&front))
@@ -501,10 +604,19 @@ fn frame(
     })
 }
 
-/// Reads brick `p` with its ghost layers and builds its renderer and maps.
-fn build(
+/// The pyramid level a brick is read and rendered at: its grid and the settings its rays take
+/// (level 0: the volume's own).
+pub(super) struct At<'a> {
+    pub(super) level: usize,
+    pub(super) geometry: &'a Geometry,
+    pub(super) settings: &'a vge_render::Settings,
+}
+
+/// Reads brick `p` (of level `at`) with its ghost layers and builds its renderer and maps.
+pub(super) fn build(
     n: &Need,
     p: &Piece,
+    at: &At,
     facts: &Facts,
     plan: &crate::job::Plan,
     a: &Args,
@@ -514,20 +626,29 @@ fn build(
             lo: p.start,
             hi: p.end,
         }),
+        level: if at.level > 0 {
+            Some(at.level)
+        } else {
+            n.opts.level
+        },
         ..n.opts.clone()
     };
     let vol = vge_io::load(&n.path, &o)
-        .with_context(|| format!("reading the brick at {:?}", p.start))?
+        .with_context(|| match at.level {
+            0 => format!("reading the brick at {:?}", p.start),
+            l => format!("reading the brick at {:?} of level {l}", p.start),
+        })?
         .volume;
     let brick = Brick {
-        whole: n.whole.clone(),
+        whole: at.geometry.clone(),
         range: facts.stats.range,
         start: p.start,
         owned: p.owned,
+        within: p.within,
     };
     let renderer = Renderer::for_brick(&vol, brick, a.options.layout);
     drop(vol);
-    let prep = renderer.prepare(&plan.tf, &plan.settings);
+    let prep = renderer.prepare(&plan.tf, at.settings);
     Ok((renderer, prep))
 }
 

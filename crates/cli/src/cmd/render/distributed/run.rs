@@ -155,6 +155,7 @@ pub fn run(a: &Args) -> Result<()> {
         range: facts.stats.range,
         start: share.start,
         owned: share.owned,
+        within: None,
     };
     let t_build = Instant::now();
     let renderer = Renderer::for_brick(&vol, brick, a.options.layout);
