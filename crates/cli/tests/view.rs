@@ -221,3 +221,72 @@ fn a_single_slice_opens_face_on_as_render_shows_it() {
         );
     }
 }
+
+#[test]
+fn a_pyramid_opens_coarse_and_refines_to_its_finest_level() {
+    if display().is_none() {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let zarr = d.path().join("engine.ome.zarr");
+    let r = vge(&[
+        "convert".as_ref(),
+        engine().as_os_str(),
+        zarr.as_os_str(),
+        "--chunk".as_ref(),
+        "32".as_ref(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let run = |extra: &[&str], name: &str| {
+        let (shot, sess) = (
+            d.path().join(format!("{name}.png")),
+            d.path().join(format!("{name}.json")),
+        );
+        let mut args: Vec<std::ffi::OsString> = vec![
+            "view".into(),
+            zarr.clone().into(),
+            "--frames".into(),
+            "3".into(),
+            "--size".into(),
+            "96x80".into(),
+            "--screenshot".into(),
+            shot.clone().into(),
+            "--save-session".into(),
+            sess.clone().into(),
+            "--json".into(),
+        ];
+        args.extend(extra.iter().map(Into::into));
+        let r = vge(&args);
+        assert_eq!(r.code, 0, "{}", r.stderr);
+        let v: serde_json::Value = serde_json::from_str(r.stdout.trim()).unwrap();
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&sess).unwrap()).unwrap();
+        (v, s, shot, sess)
+    };
+    // 256x256x128 voxels: level 1 (128x128x64) opens first, then level 0 replaces it.
+    let (v, s, shot, sess) = run(&[], "progressive");
+    assert_eq!(v["levels_shown"], serde_json::json!([1, 0]), "{v}");
+    assert!(
+        s["volume"]["level"].is_null(),
+        "the session is of level 0: {s}"
+    );
+    let again = d.path().join("again.png");
+    let r = vge(&[
+        "render".as_ref(),
+        "--session".as_ref(),
+        sess.as_os_str(),
+        "--out".as_ref(),
+        again.as_os_str(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let read =
+        |p: &std::path::Path| vge_render::Image::read(p, vge_render::DEFAULT_MAX_PIXELS).unwrap();
+    assert_eq!(read(&again).rgb, read(&shot).rgb);
+    // Off, or a level asked for, opens that level alone; the session keeps the level.
+    let (v, s, _, _) = run(&["--progressive", "off"], "off");
+    assert_eq!(v["levels_shown"], serde_json::json!([]), "{v}");
+    assert!(s["volume"]["level"].is_null(), "{s}");
+    let (v, s, _, _) = run(&["--pyramid-level", "2"], "two");
+    assert_eq!(v["levels_shown"], serde_json::json!([]), "{v}");
+    assert_eq!(s["volume"]["level"], 2, "{s}");
+}

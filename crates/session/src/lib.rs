@@ -35,6 +35,9 @@ pub struct VolumeSource {
     /// Of a file with a time axis, the time point shown (`None`: the first).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time: Option<usize>,
+    /// Of an OME-Zarr pyramid, the level shown (`None`: level 0, the finest).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub level: Option<usize>,
 }
 
 /// [`RawParams`] in plain fields.
@@ -82,7 +85,7 @@ impl VolumeSource {
             region: None,
             time: self.time,
             channel: None,
-            level: None,
+            level: self.level,
         })
     }
 
@@ -102,6 +105,7 @@ impl VolumeSource {
             series: o.series.clone(),
             max_voxels: o.max_voxels,
             time: o.time,
+            level: o.level.filter(|&l| l > 0),
         }
     }
 }
@@ -603,6 +607,7 @@ mod tests {
                 series: None,
                 max_voxels: 1000,
                 time: None,
+                level: None,
             },
             tf: TransferFunction {
                 opacity: vec![[0.0, 0.0], [100.0, 0.5]],

@@ -177,6 +177,11 @@ pub(crate) struct App {
     session_path: String,
     status: Option<Status>,
     loading: Option<Receiver<Result<Loaded, String>>>,
+    /// Progressive refinement: the pyramid level to load down to, while finer than the one
+    /// shown ([`Options::refine_to`]).
+    refine_to: Option<usize>,
+    /// The pyramid levels shown in turn while refining.
+    levels_shown: Vec<usize>,
     screenshot: Option<PendingShot>,
     script: Option<Script>,
     /// The segmentation's labels and their look, while the first volume is shown.
@@ -253,6 +258,10 @@ impl App {
     ) -> App {
         let ctx = cc.egui_ctx.clone();
         let worker = Worker::start(move || ctx.request_repaint());
+        let levels_shown = o
+            .refine_to
+            .map(|_| vec![vol.source.level.unwrap_or(0)])
+            .unwrap_or_default();
         App {
             preset: o.preset.clone(),
             load_path: vol.source.path.display().to_string(),
@@ -278,6 +287,8 @@ impl App {
             edit: EditState::default(),
             status: None,
             loading: None,
+            refine_to: o.refine_to,
+            levels_shown,
             screenshot: None,
             script: o.headless.map(|spec| Script::new(spec, outcome)),
             labels,
@@ -455,6 +466,11 @@ impl App {
     /// The scripted run's next step after a frame of the current state that took `ms`.
     fn script_step(&mut self, ctx: &egui::Context, ms: f64) {
         let lod_scale = self.lod.then_some(self.lod_scale);
+        // A scripted run counts its frames on the finest level: while refinement loads the
+        // next level it draws nothing more (the level's arrival draws the next frame).
+        if self.refining() {
+            return;
+        }
         let Some(next) = self.script.as_mut().map(|s| s.frame(ms, lod_scale)) else {
             return;
         };
@@ -477,7 +493,7 @@ impl App {
             (s.render.width, s.render.height) = (w, h);
         }
         if let Some(script) = &self.script {
-            script.finish(ctx, s);
+            script.finish(ctx, s, self.levels_shown.clone());
         }
     }
 
@@ -487,25 +503,71 @@ impl App {
             Ok(l) => l,
             Err(e) => {
                 self.status = Some(Status::Error(e));
+                self.refine_to = None;
                 return;
             }
         };
-        self.status = Some(Status::Info(format!("opened {}", l.source.path.display())));
+        self.status = Some(Status::Info(match l.source.level {
+            Some(k) => format!("opened {} (pyramid level {k})", l.source.path.display()),
+            None => format!("opened {}", l.source.path.display()),
+        }));
         self.load_path = l.source.path.display().to_string();
-        // Another time point of the same file keeps the transfer function and the crop.
+        // Another time point or pyramid level of the same file keeps the transfer function
+        // and the crop (a level's crop scaled to its voxels).
         let other_time = VolumeSource {
             time: self.s.volume.time,
+            level: self.s.volume.level,
             ..l.source.clone()
         };
         if self.s.volume != other_time {
             self.s.tf = vge_transfer::auto(&l.stats);
             self.s.render.crop = None;
+        } else if self.s.volume.level != l.source.level
+            && let Some((lo, hi)) = self.s.render.crop
+        {
+            let (from, to) = (self.vol.volume.dims(), l.volume.dims());
+            let f = |a: usize| (to[a].max(2) - 1) as f64 / (from[a].max(2) - 1) as f64;
+            let scale = |p: [f64; 3]| [p[0] * f(0), p[1] * f(1), p[2] * f(2)];
+            self.s.render.crop = Some((scale(lo), scale(hi)));
+        }
+        if self.refine_to.is_some() {
+            self.levels_shown.push(l.source.level.unwrap_or(0));
         }
         self.s.volume = l.source.clone();
         self.play.time = l.source.time.unwrap_or(0);
         self.vol = l;
         self.volume_id += 1;
         self.changed();
+    }
+
+    /// Progressive refinement: starts loading the next finer pyramid level while the one shown
+    /// is coarser than [`App::refine_to`] (not while another load or playback runs).
+    fn refine(&mut self) {
+        let Some(target) = self.refine_to else {
+            return;
+        };
+        let shown = self.vol.source.level.unwrap_or(0);
+        if shown <= target {
+            self.refine_to = None;
+            return;
+        }
+        if self.loading.is_some() || self.play.playing {
+            return;
+        }
+        let next = shown - 1;
+        let source = VolumeSource {
+            level: (next > 0).then_some(next),
+            ..self.vol.source.clone()
+        };
+        self.status = Some(Status::Info(format!(
+            "pyramid level {shown} shown; loading level {next}…"
+        )));
+        self.loading = Some(load_async(source));
+    }
+
+    /// True while progressive refinement has finer levels to load.
+    fn refining(&self) -> bool {
+        self.refine_to.is_some()
     }
 
     /// Starts loading time point `t` of the volume shown.
@@ -732,6 +794,7 @@ impl eframe::App for App {
         if self.play.playing {
             ctx.request_repaint_after(Duration::from_millis(30));
         }
+        self.refine();
         if let Some(script) = &self.script {
             script.watch(&ctx);
         }
@@ -784,6 +847,7 @@ mod tests {
                 series: None,
                 max_voxels: 1 << 20,
                 time: None,
+                level: None,
             });
             let e = rx
                 .recv_timeout(Duration::from_secs(20))

@@ -50,6 +50,11 @@ pub struct Options {
     /// The time points of the volume's file (1 without a time axis): more than one shows a
     /// time slider and play/pause.
     pub times: usize,
+    /// The volume given is a coarser level of an OME-Zarr pyramid (its session's
+    /// `volume.level`): load the finer levels one at a time on a helper thread, each shown as it
+    /// arrives with the view and transfer function kept, down to this one (progressive
+    /// refinement; the window never waits for a level).
+    pub refine_to: Option<usize>,
 }
 
 /// A segmentation for the window: the label map on the volume's grid, the labels' look, and
@@ -78,6 +83,8 @@ pub struct Outcome {
     pub lod_scale: f32,
     /// The screenshot written.
     pub screenshot: Option<PathBuf>,
+    /// The pyramid levels progressive refinement showed, in turn (empty without it).
+    pub levels: Vec<usize>,
     /// An error of the run (a screenshot that could not be written).
     pub error: Option<String>,
     /// The state at the end, its size that of the last full-quality frame.

@@ -133,8 +133,12 @@ impl Script {
 
     /// Ends the run: records the final `session` (`--save-session` writes it), takes the
     /// window's picture if asked, then closes the window.
-    pub(crate) fn finish(&self, ctx: &egui::Context, session: Session) {
-        self.outcome.lock().expect("outcome").session = Some(session);
+    pub(crate) fn finish(&self, ctx: &egui::Context, session: Session, levels: Vec<usize>) {
+        {
+            let mut o = self.outcome.lock().expect("outcome");
+            o.session = Some(session);
+            o.levels = levels;
+        }
         let Some(path) = self.spec.window_shot.clone() else {
             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
             return;

@@ -36,6 +36,11 @@ pub struct Args {
     /// The frame rate level of detail aims for.
     #[arg(long, default_value_t = 30.0)]
     pub target_fps: f32,
+    /// Of an OME-Zarr pyramid: open a coarse level at once (the finest of at most 128^3
+    /// voxels), then load and show the finer ones, one at a time, down to the finest that fits
+    /// in memory. Off, or with --pyramid-level, the level asked for (0 by default) is opened.
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    pub progressive: Switch,
     /// Headless run: draw N frames, then exit (with --orbit, turning the camera 360/N degrees a frame).
     #[arg(long, value_name = "N")]
     pub frames: Option<usize>,
@@ -79,19 +84,56 @@ fn face_on(dims: [usize; 3]) -> Option<CameraState> {
     })
 }
 
+/// Voxels of the level progressive refinement opens first (at most).
+const FIRST_LEVEL_VOXELS: u64 = 128 * 128 * 128;
+
+/// Progressive refinement of `path`: the level to open first and the finest to refine down to
+/// (the finest whose renderer fits in memory); `None` when the file is not a pyramid of more
+/// than one level, or the first would be level 0.
+fn progressive(a: &Args, path: &std::path::Path) -> Result<Option<(usize, usize)>> {
+    let opts = a.load.options()?;
+    if !a.progressive.on()
+        || a.session.is_some()
+        || a.load.pyramid_level.is_some()
+        || a.labels.labels.is_some()
+        || a.labels.overlay.is_some()
+        || vge_io::format_of(path, &opts)? != Some(vge_io::Format::OmeZarr)
+    {
+        return Ok(None);
+    }
+    let levels = vge_io::zarr::open(path)?.levels;
+    let voxels = |l: &vge_io::zarr::Level| l.dims.iter().map(|&d| d as u64).product::<u64>();
+    let first = levels
+        .iter()
+        .position(|l| voxels(l) <= FIRST_LEVEL_VOXELS)
+        .unwrap_or(levels.len() - 1);
+    let finest = levels
+        .iter()
+        .position(|l| crate::job::check_memory(l.dims, l.dtype, None).is_ok())
+        .unwrap_or(first)
+        .min(first);
+    Ok((first > finest).then_some((first, finest)))
+}
+
 /// The session a command line describes, its volume, the preset its TF came from (empty
-/// for a session or a TF file), and the file's time points.
-fn initial(a: &Args) -> Result<(Session, vge_volume::Volume, String, usize)> {
+/// for a session or a TF file), the file's time points, and the level progressive refinement
+/// goes down to.
+fn initial(a: &Args) -> Result<(Session, vge_volume::Volume, String, usize, Option<usize>)> {
     if let Some(p) = &a.session {
         let (s, loaded) = read_session(p)?;
         let times = loaded.series.map_or(1, |s| s.times);
-        return Ok((s, loaded.volume, String::new(), times));
+        return Ok((s, loaded.volume, String::new(), times, None));
     }
     let path = match &a.path {
         Some(p) => p.clone(),
         None => input::default_volume_path()?,
     };
-    let loaded = input::load(Some(&path), &a.load)?;
+    let refine = progressive(a, &path)?;
+    let mut load = a.load.clone();
+    if let Some((first, _)) = refine {
+        load.pyramid_level = Some(first);
+    }
+    let loaded = input::load(Some(&path), &load)?;
     let (tf, name) = a.transfer.resolve(&loaded.volume)?;
     // The preset in effect: the one asked for, or the automatic one; a TF file is none.
     let preset = match (&a.transfer.preset, &a.transfer.tf) {
@@ -101,7 +143,7 @@ fn initial(a: &Args) -> Result<(Session, vge_volume::Volume, String, usize)> {
     };
     let path = path.canonicalize().unwrap_or(path);
     let s = Session {
-        volume: VolumeSource::new(&path, &a.load.options()?),
+        volume: VolumeSource::new(&path, &load.options()?),
         tf,
         camera: match (a.up, face_on(loaded.volume.dims())) {
             // A single slice, face-on (as `vge render` shows it), unless an up is asked for.
@@ -115,7 +157,7 @@ fn initial(a: &Args) -> Result<(Session, vge_volume::Volume, String, usize)> {
         labels: None,
     };
     let times = loaded.series.map_or(1, |s| s.times);
-    Ok((s, loaded.volume, preset, times))
+    Ok((s, loaded.volume, preset, times, refine.map(|r| r.1)))
 }
 
 /// Runs `vge view`.
@@ -130,7 +172,7 @@ pub fn run(a: Args) -> Result<()> {
         crate::output::check_output(p, crate::output::Kind::Png)?;
     }
     vge_view::check_display()?;
-    let (mut session, volume, preset, times) = initial(&a)?;
+    let (mut session, volume, preset, times, refine_to) = initial(&a)?;
     crate::job::check_memory(volume.dims(), volume.dtype(), None)?;
     let settings = vge_render::Settings::default();
     let g = volume.geometry().clone();
@@ -155,6 +197,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     let o = Options {
         times,
+        refine_to,
         labels,
         overlay,
         preset,
@@ -188,6 +231,7 @@ pub fn run(a: Args) -> Result<()> {
                     "frames": out.frames, "fps": out.fps, "last_ms": out.last_ms,
                     "lod": a.lod.on(), "lod_scale": out.lod_scale,
                     "screenshot": out.screenshot,
+                    "levels_shown": out.levels,
                 })
             );
         } else {

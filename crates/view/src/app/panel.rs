@@ -60,6 +60,7 @@ impl App {
                     series: None,
                     max_voxels: self.vol.source.max_voxels,
                     time: None,
+                    level: None,
                 };
                 self.loading = Some(load_async(source));
                 self.status = Some(Status::Info("loading…".into()));
