@@ -264,6 +264,40 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded> {
     cut(path, opts, timed(path, opts, detect::load(path, opts)?)?)
 }
 
+/// What a volume is without its voxels: the whole grid, the voxel type and the values' units.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Header {
+    /// The whole volume's grid.
+    pub geometry: vge_volume::Geometry,
+    /// The voxel type.
+    pub dtype: vge_volume::DType,
+    /// The values' units (`HU`, ...), when the file says.
+    pub units: Option<String>,
+}
+
+/// The [`Header`] of the volume at `path` (of the time point, channel and level `opts` pick),
+/// by reading one voxel of it: cheap from a reader that reads regions
+/// ([`Format::reads_regions`]), a whole read from the others.
+pub fn probe(path: &Path, opts: &LoadOptions) -> Result<Header> {
+    let one = LoadOptions {
+        region: Some(Region {
+            lo: [0; 3],
+            hi: [1; 3],
+        }),
+        progress: false,
+        ..opts.clone()
+    };
+    let head = load(path, &one)?;
+    Ok(Header {
+        geometry: head
+            .region
+            .as_ref()
+            .map_or_else(|| head.volume.geometry().clone(), |r| r.whole.clone()),
+        dtype: head.volume.dtype(),
+        units: head.volume.meta.units.clone(),
+    })
+}
+
 /// Reads `path` with the reader for `format`, skipping detection (raw formats need
 /// [`LoadOptions::raw`]).
 pub fn load_as(path: &Path, format: Format, opts: &LoadOptions) -> Result<Loaded> {

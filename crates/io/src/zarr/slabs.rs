@@ -77,24 +77,13 @@ impl FileSlabs {
     /// The file at `path` read with `opts` (its region is replaced slab by slab); its geometry
     /// and type from a one-voxel read.
     pub fn open(path: &Path, opts: &crate::LoadOptions) -> Result<FileSlabs> {
-        let probe = crate::LoadOptions {
-            region: Some(crate::Region {
-                lo: [0; 3],
-                hi: [1; 3],
-            }),
-            ..opts.clone()
-        };
-        let head = crate::load(path, &probe)?;
-        let geometry = head
-            .region
-            .as_ref()
-            .map_or_else(|| head.volume.geometry().clone(), |r| r.whole.clone());
+        let head = crate::probe(path, opts)?;
         Ok(FileSlabs {
             path: path.to_path_buf(),
             opts: opts.clone(),
-            geometry,
-            dtype: head.volume.dtype(),
-            units: head.volume.meta.units.clone(),
+            geometry: head.geometry,
+            dtype: head.dtype,
+            units: head.units,
         })
     }
 }

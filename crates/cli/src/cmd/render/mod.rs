@@ -183,6 +183,26 @@ fn render_frames(
     })
 }
 
+/// Writes frames rendered by bricks (out of core, distributed): a still to `--out`, a
+/// turntable's frames to `OUT_000.png` ... and all of them as an animated PNG at `--out`
+/// (`--frame-ms` a frame); and the last as `--out-float`.
+fn write_frames(a: &Args, images: &[vge_render::Image]) -> Result<()> {
+    if images.len() > 1 {
+        for (i, img) in images.iter().enumerate() {
+            let p = numbered(&a.out, i);
+            check_output(&p, Kind::Png)?;
+            img.write_png(&p)?;
+        }
+        write_apng(&a.out, images, a.frame_ms)?;
+    } else if let Some(img) = images.first() {
+        img.write_png(&a.out)?;
+    }
+    if let (Some(f), Some(img)) = (&a.out_float, images.last()) {
+        img.write_pfm(f)?;
+    }
+    Ok(())
+}
+
 /// `wrote vge.png (512x512, 1 frame)`.
 fn wrote(out: &Path, job: &Job, frames: usize) -> String {
     format!(

@@ -20,14 +20,14 @@ use serde_json::json;
 use vge_io::{LoadOptions, Region};
 use vge_render::{
     Accel, Brick, Integrator, KdTree, Mode, Prepared, Renderer, empty_part, footprint,
-    ghost_layers, memory_estimate, merge, write_apng,
+    ghost_layers, memory_estimate, merge,
 };
 use vge_transfer::VolumeStats;
 use vge_volume::{DType, Geometry};
 
 use super::Args;
 use crate::job::Facts;
-use crate::output::{Kind, check_output, numbered};
+use crate::output::{Kind, check_output};
 
 /// What the process holds besides the bricks and the frame's buffers: the binary, the thread
 /// pool, the readers' buffers (measured: a 128x128 render of a 32^3 volume peaks at 13 MB
@@ -138,20 +138,8 @@ fn lod_source(path: &std::path::Path, format: Option<vge_io::Format>) -> Result<
 
 /// The whole volume's geometry and type, from its header (a one-voxel region read).
 fn header(path: &std::path::Path, opts: &LoadOptions) -> Result<(Geometry, DType)> {
-    let probe = LoadOptions {
-        region: Some(Region {
-            lo: [0; 3],
-            hi: [1; 3],
-        }),
-        ..opts.clone()
-    };
-    let head = vge_io::load(path, &probe)?;
-    let whole = head
-        .region
-        .as_ref()
-        .map(|r| r.whole.clone())
-        .expect("a region read says where it lies");
-    Ok((whole, head.volume.dtype()))
+    let head = vge_io::probe(path, opts)?;
+    Ok((head.geometry, head.dtype))
 }
 
 /// The options an out-of-core render does not take, with why.
@@ -452,7 +440,7 @@ pub(super) fn run(a: &Args, n: &Need) -> Result<()> {
         images.push(image);
     }
     pb.finish_and_clear();
-    write(a, &images)?;
+    super::write_frames(a, &images)?;
     let done = Done {
         bricks: pieces.len(),
         largest,
@@ -650,22 +638,4 @@ pub(super) fn build(
     drop(vol);
     let prep = renderer.prepare(&plan.tf, at.settings);
     Ok((renderer, prep))
-}
-
-/// A still, or a turntable's numbered frames and animated PNG; and the float image.
-fn write(a: &Args, images: &[vge_render::Image]) -> Result<()> {
-    if images.len() > 1 {
-        for (i, img) in images.iter().enumerate() {
-            let p = numbered(&a.out, i);
-            check_output(&p, Kind::Png)?;
-            img.write_png(&p)?;
-        }
-        write_apng(&a.out, images, a.frame_ms)?;
-    } else if let Some(img) = images.first() {
-        img.write_png(&a.out)?;
-    }
-    if let (Some(f), Some(img)) = (&a.out_float, images.last()) {
-        img.write_pfm(f)?;
-    }
-    Ok(())
 }

@@ -18,7 +18,6 @@ use serde_json::json;
 use vge_io::{LoadOptions, Region};
 use vge_render::{
     Accel, Brick, Integrator, KdTree, Mode, Renderer, footprint, ghost_layers, radix_factors,
-    write_apng,
 };
 use vge_transfer::VolumeStats;
 
@@ -214,8 +213,8 @@ pub fn run(a: &Args) -> Result<()> {
         front_ms,
     ];
     let all = mpi.gather_all(&mine);
-    let written = if rank == 0 { write(a, &images) } else { Ok(()) };
-    mpi.check(written)?;
+    let write = || super::super::write_frames(a, &images);
+    mpi.check(if rank == 0 { write() } else { Ok(()) })?;
     if rank == 0 {
         report(a, &plan, &tree, &factors, &all, (w, h, images.len()));
     }
@@ -257,21 +256,8 @@ fn header(
     path: &std::path::Path,
     opts: &LoadOptions,
 ) -> Result<(vge_volume::Geometry, vge_volume::DType)> {
-    let probe = LoadOptions {
-        region: Some(Region {
-            lo: [0; 3],
-            hi: [1; 3],
-        }),
-        progress: false,
-        ..opts.clone()
-    };
-    let head = vge_io::load(path, &probe)?;
-    let whole = head
-        .region
-        .as_ref()
-        .map(|r| r.whole.clone())
-        .expect("a region read says where it lies");
-    Ok((whole, head.volume.dtype()))
+    let head = vge_io::probe(path, opts)?;
+    Ok((head.geometry, head.dtype))
 }
 
 /// The outputs rank 0 writes, checked before anything is read.
@@ -354,22 +340,6 @@ fn facts(mpi: &Mpi, vol: &vge_volume::Volume, s: &Share, whole: vge_volume::Geom
         },
         non_finite: non_finite as usize,
     }
-}
-
-/// Rank 0 writes the frames: a still, or a turntable's numbered frames and animated PNG.
-fn write(a: &Args, images: &[vge_render::Image]) -> Result<()> {
-    if images.len() > 1 {
-        for (i, img) in images.iter().enumerate() {
-            img.write_png(&numbered(&a.out, i))?;
-        }
-        write_apng(&a.out, images, 100)?;
-    } else if let Some(img) = images.first() {
-        img.write_png(&a.out)?;
-    }
-    if let (Some(f), Some(img)) = (&a.out_float, images.last()) {
-        img.write_pfm(f)?;
-    }
-    Ok(())
 }
 
 /// Rank 0's report: the summary line, or with `--json` the statistics summed over the ranks
