@@ -1052,4 +1052,40 @@ fn level_of_detail_keeps_the_frame_within_its_error_bound() {
     ]);
     assert_eq!(r.code, 2);
     assert!(r.stderr.contains("percentage"), "{}", r.stderr);
+    // What the bricks cannot do is refused by name; so is a pyramid of one level.
+    let r = vge(&[
+        "render".as_ref(),
+        zarr.as_os_str(),
+        "--max-error".as_ref(),
+        "1".as_ref(),
+        "--shadows".as_ref(),
+        "on".as_ref(),
+        "--out".as_ref(),
+        file("no.png").as_os_str(),
+    ]);
+    assert_eq!(r.code, 1);
+    assert!(
+        r.stderr.contains("--max-error") && r.stderr.contains("--shadows"),
+        "{}",
+        r.stderr
+    );
+    let one = d.path().join("one.ome.zarr");
+    let r = vge(&[
+        "convert".as_ref(),
+        engine().as_os_str(),
+        one.as_os_str(),
+        "--levels".as_ref(),
+        "1".as_ref(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let r = vge(&[
+        "render".as_ref(),
+        one.as_os_str(),
+        "--max-error".as_ref(),
+        "1".as_ref(),
+        "--out".as_ref(),
+        file("no.png").as_os_str(),
+    ]);
+    assert_eq!(r.code, 1);
+    assert!(r.stderr.contains("has one level"), "{}", r.stderr);
 }
