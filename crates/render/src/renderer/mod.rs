@@ -655,16 +655,15 @@ impl Renderer {
                 crate::brick::footprint(&self.geometry, camera, (width, height), b.owned, margin)
             });
         let tiles = tiles_of((width, height), run.watch, |x0, y0| match footprint {
-            Some(f) if !REC && !f.is_some_and(|r| meets(r, x0, y0)) => {
-                let n = (BUNDLE.min(width - x0)) * (BUNDLE.min(height - y0));
-                Tile {
-                    px: vec![crate::part::empty_part(s.mode); n],
-                    ..Tile::default()
-                }
-            }
+            // No pixels: the frame's own are already empty parts.
+            Some(f) if !REC && !f.is_some_and(|r| meets(r, x0, y0)) => Tile::default(),
             _ => ctx.tile::<REC>(x0, y0, width, height),
         })?;
-        let mut image = vec![[0.0f32; 4]; width * height];
+        let blank = match footprint {
+            Some(_) => crate::part::empty_part(s.mode),
+            None => [0.0f32; 4],
+        };
+        let mut image = vec![blank; width * height];
         let mut counts = Counts::default();
         let mut hit = 0;
         let mut packets = PacketWork::default();

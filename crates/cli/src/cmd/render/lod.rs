@@ -34,7 +34,7 @@ use vge_render::{
 use vge_volume::Geometry;
 
 use super::Args;
-use super::out_of_core::{At, Bricks, Cache, Need, Piece, Spent, build};
+use super::out_of_core::{At, Bricks, Cache, Need, Piece, Spent, build, composite};
 use crate::job::{Facts, Plan};
 
 /// Levels of the k-d tree a level-of-detail render cuts at least (16 bricks).
@@ -175,7 +175,7 @@ impl Lod {
             return String::new();
         };
         format!(
-            "level of detail within {} % E_rel: bricks per level {} (finest first), estimated E_rel {:.2} %, bound {:.2} % ({:.0} ms probing)",
+            "level of detail within {} % E_rel: bricks per level {} (finest first), estimated E_rel {:.2} %, bound {:.2} % ({:.0} ms choosing, the bricks' loads included)",
             self.max_error,
             f["bricks_at_level"],
             f["estimate"].as_f64().unwrap_or(0.0),
@@ -211,15 +211,15 @@ impl Lod {
     ) -> Result<Image> {
         let (n, s) = (b.need, &plan.settings);
         let (w, h) = n.size;
-        let visible: Vec<usize> = b
+        let (visible, rects): (Vec<usize>, Vec<[usize; 4]>) = b
             .tree
             .visibility_order(&n.whole, cam)
             .into_iter()
-            .filter(|&i| {
+            .filter_map(|i| {
                 let p = &b.pieces[i];
-                footprint(&n.whole, cam, (w, h), p.owned, b.ghost).is_some()
+                footprint(&n.whole, cam, (w, h), p.owned, b.ghost).map(|r| (i, r))
             })
-            .collect();
+            .unzip();
         pb.inc((b.pieces.len() - visible.len()) as u64);
         let t = Instant::now();
         let choice = if self.max_error > 0.0 && !visible.is_empty() {
@@ -239,7 +239,7 @@ impl Lod {
         let mut acc = vec![empty_part(s.mode); w * h];
         let mut front = vec![1f32; w * h];
         let mut last = None;
-        for (&i, &l) in visible.iter().zip(&choice.levels) {
+        for ((&i, &l), &rect) in visible.iter().zip(&choice.levels).zip(&rects) {
             pb.inc(1);
             let lv = &self.levels[l];
             let at = At {
@@ -256,10 +256,7 @@ impl Lod {
             };
             spent.render_ms += frame.stats.ms;
             spent.samples += frame.stats.counts.samples;
-            for ((acc, t), part) in acc.iter_mut().zip(&mut front).zip(&frame.parts) {
-                merge(s.mode, s.termination(), acc, part);
-                *t *= 1.0 - part[3];
-            }
+            composite(s, rect, w, (&mut acc, &mut front), &frame.parts);
             last = Some(k);
         }
         let mut at_level = vec![0usize; self.levels.len()];

@@ -557,9 +557,9 @@ fn frame(
     for &i in &order {
         pb.inc(1);
         let p = &b.pieces[i];
-        if footprint(&n.whole, cam, (w, h), p.owned, b.ghost).is_none() {
+        let Some(rect) = footprint(&n.whole, cam, (w, h), p.owned, b.ghost) else {
             continue;
-        }
+        };
         let at = At {
             level: 0,
             geometry: &n.whole,
@@ -574,10 +574,7 @@ fn frame(
         };
         spent.render_ms += frame.stats.ms;
         spent.samples += frame.stats.counts.samples;
-        for ((acc, t), part) in acc.iter_mut().zip(&mut front).zip(&frame.parts) {
-            merge(s.mode, s.termination(), acc, part);
-            *t *= 1.0 - part[3];
-        }
+        composite(s, rect, w, (&mut acc, &mut front), &frame.parts);
         last = Some(k);
     }
     Ok(match last {
@@ -598,6 +595,26 @@ pub(super) struct At<'a> {
     pub(super) level: usize,
     pub(super) geometry: &'a Geometry,
     pub(super) settings: &'a vge_render::Settings,
+}
+
+/// Composites a brick's `parts` (of a frame `w` wide) behind `acc` and the transmittance
+/// `front` in front of it, in the rectangle `rect` (`[x0, x1, y0, y1]`, ends excluded) that
+/// holds every pixel it put anything into.
+pub(super) fn composite(
+    s: &vge_render::Settings,
+    rect: [usize; 4],
+    w: usize,
+    (acc, front): (&mut [vge_render::Part], &mut [f32]),
+    parts: &[vge_render::Part],
+) {
+    for y in rect[2]..rect[3] {
+        let row = y * w + rect[0]..y * w + rect[1];
+        let (a, t, p) = (&mut acc[row.clone()], &mut front[row.clone()], &parts[row]);
+        for ((acc, t), part) in a.iter_mut().zip(t).zip(p) {
+            merge(s.mode, s.termination(), acc, part);
+            *t *= 1.0 - part[3];
+        }
+    }
 }
 
 /// Reads brick `p` (of level `at`) with its ghost layers and builds its renderer and maps.
