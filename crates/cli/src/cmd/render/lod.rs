@@ -28,13 +28,11 @@ use std::time::Instant;
 
 use anyhow::{Result, bail};
 use serde_json::{Value, json};
-use vge_render::{
-    Image, Mode, Part, Settings, e_rel_estimate, empty_part, footprint, ghost_layers, merge,
-};
+use vge_render::{Part, Settings, e_rel_estimate, empty_part, ghost_layers, merge};
 use vge_volume::Geometry;
 
 use super::Args;
-use super::out_of_core::{At, Bricks, Cache, Need, Piece, Spent, build, composite};
+use super::out_of_core::{At, Cache, Need, Piece, build};
 use crate::job::{Facts, Plan};
 
 /// Levels of the k-d tree a level-of-detail render cuts at least (16 bricks).
@@ -61,6 +59,8 @@ pub(super) struct Lod {
     probe: (usize, usize),
     probe_ms: f64,
     probe_render_ms: f64,
+    /// The choice of the frame under way, until it is recorded.
+    chosen: Option<Choice>,
     frames: Vec<Value>,
 }
 
@@ -151,6 +151,7 @@ impl Lod {
             probe: (w.div_ceil(PROBE), h.div_ceil(PROBE)),
             probe_ms: 0.0,
             probe_render_ms: 0.0,
+            chosen: None,
             frames: Vec::new(),
         })
     }
@@ -196,34 +197,31 @@ impl Lod {
         })
     }
 
-    /// One frame (see the module doc): the bricks' levels chosen on the probe, then the frame
-    /// rendered at them.
-    #[allow(clippy::too_many_arguments)]
-    pub(super) fn frame(
+    /// Brick `i`'s piece and level `l` as the bricks are read and rendered at it.
+    pub(super) fn at(&self, i: usize, l: usize) -> (&Piece, At<'_>) {
+        let lv = &self.levels[l];
+        let at = At {
+            level: l,
+            geometry: &lv.geometry,
+            settings: &lv.settings,
+        };
+        (&lv.pieces[i], at)
+    }
+
+    /// The levels of a frame's `visible` bricks (front to back), chosen on the probe (see the
+    /// module doc); every brick at level 0 with `--max-error 0`.
+    pub(super) fn choose(
         &mut self,
-        b: &Bricks,
+        n: &Need,
+        visible: &[usize],
         cache: &mut Cache,
-        (facts, plan, a): (&Facts, &Plan, &Args),
+        ctx: (&Facts, &Plan, &Args),
         cam: &vge_render::Camera,
-        shown: &mut Settings,
-        spent: &mut Spent,
-        pb: &indicatif::ProgressBar,
-    ) -> Result<Image> {
-        let (n, s) = (b.need, &plan.settings);
-        let (w, h) = n.size;
-        let (visible, rects): (Vec<usize>, Vec<[usize; 4]>) = b
-            .tree
-            .visibility_order(&n.whole, cam)
-            .into_iter()
-            .filter_map(|i| {
-                let p = &b.pieces[i];
-                footprint(&n.whole, cam, (w, h), p.owned, b.ghost).map(|r| (i, r))
-            })
-            .unzip();
-        pb.inc((b.pieces.len() - visible.len()) as u64);
+        shown: &Settings,
+    ) -> Result<Vec<usize>> {
         let t = Instant::now();
         let choice = if self.max_error > 0.0 && !visible.is_empty() {
-            self.choose(n, &visible, cache, (facts, plan, a), cam, shown)?
+            self.probe_choice(n, visible, cache, ctx, cam, shown)?
         } else {
             Choice {
                 levels: vec![0; visible.len()],
@@ -235,32 +233,19 @@ impl Lod {
         };
         self.probe_ms += t.elapsed().as_secs_f64() * 1e3;
         self.probe_render_ms += choice.probe_render_ms;
-        let rendered = spent.render_ms;
-        let mut acc = vec![empty_part(s.mode); w * h];
-        let mut front = vec![1f32; w * h];
-        let mut last = None;
-        for ((&i, &l), &rect) in visible.iter().zip(&choice.levels).zip(&rects) {
-            pb.inc(1);
-            let lv = &self.levels[l];
-            let at = At {
-                level: l,
-                geometry: &lv.geometry,
-                settings: &lv.settings,
-            };
-            let k = cache.get((i, l), || build(n, &lv.pieces[i], &at, facts, plan, a))?;
-            let (_, renderer, prep) = &cache.held[k];
-            let frame = if s.mode == Mode::Composite {
-                renderer.render_parts_behind(prep, cam, w, h, &lv.settings, Some(&front))
-            } else {
-                renderer.render_parts(prep, cam, w, h, &lv.settings)
-            };
-            spent.render_ms += frame.stats.ms;
-            spent.samples += frame.stats.counts.samples;
-            composite(s, rect, w, (&mut acc, &mut front), &frame.parts);
-            last = Some(k);
-        }
+        let levels = choice.levels.clone();
+        self.chosen = Some(choice);
+        Ok(levels)
+    }
+
+    /// Records what the frame [`Lod::choose`] chose for (of `bricks` bricks, `visible` front to
+    /// back) came to, rendered in `render_ms`.
+    pub(super) fn record(&mut self, bricks: usize, visible: &[usize], render_ms: f64) {
+        let Some(choice) = self.chosen.take() else {
+            return;
+        };
         let mut at_level = vec![0usize; self.levels.len()];
-        let mut per_brick = vec![Value::Null; b.pieces.len()];
+        let mut per_brick = vec![Value::Null; bricks];
         for (&i, &l) in visible.iter().zip(&choice.levels) {
             at_level[l] += 1;
             per_brick[i] = json!(l);
@@ -272,22 +257,13 @@ impl Lod {
             "brick_levels": per_brick,
             "probe_samples": choice.probe_samples,
             "probe_render_ms": choice.probe_render_ms,
-            "render_ms": spent.render_ms - rendered,
+            "render_ms": render_ms,
         }));
-        Ok(match last {
-            Some(k) => {
-                let (_, renderer, prep) = &cache.held[k];
-                let (image, window) = renderer.finish(prep, shown, &acc, w, h);
-                shown.window = shown.window.keeping(window);
-                image
-            }
-            None => Image::new(w, h, s.background),
-        })
     }
 
     /// The levels of the `visible` bricks (front to back) that keep the probe's bound within
     /// the budget, coarsest first.
-    fn choose(
+    fn probe_choice(
         &self,
         n: &Need,
         visible: &[usize],
@@ -307,15 +283,11 @@ impl Lod {
         let mut probe_render_ms = 0.0;
         for &i in visible {
             let (mut ps, mut cs) = (Vec::new(), Vec::new());
-            for (l, lv) in self.levels.iter().enumerate() {
-                let at = At {
-                    level: l,
-                    geometry: &lv.geometry,
-                    settings: &lv.settings,
-                };
-                let k = cache.get((i, l), || build(n, &lv.pieces[i], &at, facts, plan, a))?;
+            for l in 0..n_levels {
+                let (piece, at) = self.at(i, l);
+                let k = cache.get((i, l), || build(n, piece, &at, facts, plan, a))?;
                 let (_, renderer, prep) = &cache.held[k];
-                let f = renderer.render_parts(prep, cam, pw, ph, &lv.settings);
+                let f = renderer.render_parts(prep, cam, pw, ph, at.settings);
                 probe_render_ms += f.stats.ms;
                 cs.push(f.stats.counts.samples.max(1));
                 ps.push(f.parts);

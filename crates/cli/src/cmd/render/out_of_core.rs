@@ -417,26 +417,14 @@ pub(super) fn run(a: &Args, n: &Need) -> Result<()> {
             pieces: &pieces,
             ghost,
         };
-        let image = match &mut lod {
-            Some(l) => l.frame(
-                &bricks,
-                &mut cache,
-                (&facts, &plan, a),
-                cam,
-                &mut shown,
-                &mut spent,
-                &pb,
-            )?,
-            None => frame(
-                &bricks,
-                &mut cache,
-                (&facts, &plan, a),
-                cam,
-                &mut shown,
-                &mut spent,
-                &pb,
-            )?,
-        };
+        let image = frame(
+            &bricks,
+            &mut cache,
+            (&facts, &plan, a),
+            cam,
+            (&mut shown, &mut spent, &pb),
+            lod.as_mut(),
+        )?;
         images.push(image);
     }
     pb.finish_and_clear();
@@ -524,58 +512,81 @@ fn report(a: &Args, n: &Need, plan: &crate::job::Plan, d: &Done) {
 
 /// The rendering time and samples of a run's frames.
 #[derive(Default)]
-pub(super) struct Spent {
-    pub(super) render_ms: f64,
-    pub(super) samples: u64,
+struct Spent {
+    render_ms: f64,
+    samples: u64,
 }
 
 /// The volume's bricks: the tree, each brick's box and voxels, the ghost layers.
-pub(super) struct Bricks<'a> {
-    pub(super) need: &'a Need,
-    pub(super) tree: &'a KdTree,
-    pub(super) pieces: &'a [Piece],
-    pub(super) ghost: [usize; 3],
+struct Bricks<'a> {
+    need: &'a Need,
+    tree: &'a KdTree,
+    pieces: &'a [Piece],
+    ghost: [usize; 3],
 }
 
-/// One frame: the bricks a ray of `cam` meets, front to back, each behind the transmittance
-/// of those in front, their parts composited; the picture through the window `shown` keeps.
+/// One frame: the bricks a ray of `cam` meets, front to back, each (at level 0, or at the
+/// level `lod` chooses) behind the transmittance of those in front, their parts composited;
+/// the picture through the window `shown` keeps.
 fn frame(
     b: &Bricks,
     cache: &mut Cache,
     (facts, plan, a): (&Facts, &crate::job::Plan, &Args),
     cam: &vge_render::Camera,
-    shown: &mut vge_render::Settings,
-    spent: &mut Spent,
-    pb: &indicatif::ProgressBar,
+    (shown, spent, pb): (
+        &mut vge_render::Settings,
+        &mut Spent,
+        &indicatif::ProgressBar,
+    ),
+    mut lod: Option<&mut super::lod::Lod>,
 ) -> Result<vge_render::Image> {
     let (n, s) = (b.need, &plan.settings);
     let (w, h) = n.size;
-    let order = b.tree.visibility_order(&n.whole, cam);
+    let (visible, rects): (Vec<usize>, Vec<[usize; 4]>) = b
+        .tree
+        .visibility_order(&n.whole, cam)
+        .into_iter()
+        .filter_map(|i| {
+            let p = &b.pieces[i];
+            footprint(&n.whole, cam, (w, h), p.owned, b.ghost).map(|r| (i, r))
+        })
+        .unzip();
+    pb.inc((b.pieces.len() - visible.len()) as u64);
+    let levels = match lod.as_deref_mut() {
+        Some(l) => l.choose(n, &visible, cache, (facts, plan, a), cam, shown)?,
+        None => vec![0; visible.len()],
+    };
+    let before = spent.render_ms;
     let mut acc = vec![empty_part(s.mode); w * h];
     let mut front = vec![1f32; w * h];
     let mut last = None;
-    for &i in &order {
+    for ((&i, &l), &rect) in visible.iter().zip(&levels).zip(&rects) {
         pb.inc(1);
-        let p = &b.pieces[i];
-        let Some(rect) = footprint(&n.whole, cam, (w, h), p.owned, b.ghost) else {
-            continue;
+        let (p, at) = match lod.as_deref() {
+            Some(lod) => lod.at(i, l),
+            None => (
+                &b.pieces[i],
+                At {
+                    level: 0,
+                    geometry: &n.whole,
+                    settings: s,
+                },
+            ),
         };
-        let at = At {
-            level: 0,
-            geometry: &n.whole,
-            settings: s,
-        };
-        let k = cache.get((i, 0), || build(n, p, &at, facts, plan, a))?;
+        let k = cache.get((i, l), || build(n, p, &at, facts, plan, a))?;
         let (_, renderer, prep) = &cache.held[k];
         let frame = if s.mode == Mode::Composite {
-            renderer.render_parts_behind(prep, cam, w, h, s, Some(&front))
+            renderer.render_parts_behind(prep, cam, w, h, at.settings, Some(&front))
         } else {
-            renderer.render_parts(prep, cam, w, h, s)
+            renderer.render_parts(prep, cam, w, h, at.settings)
         };
         spent.render_ms += frame.stats.ms;
         spent.samples += frame.stats.counts.samples;
         composite(s, rect, w, (&mut acc, &mut front), &frame.parts);
         last = Some(k);
+    }
+    if let Some(l) = lod {
+        l.record(b.pieces.len(), &visible, spent.render_ms - before);
     }
     Ok(match last {
         // The bricks' renderers share the whole volume's domain and range: any finishes.
@@ -600,7 +611,7 @@ pub(super) struct At<'a> {
 /// Composites a brick's `parts` (of a frame `w` wide) behind `acc` and the transmittance
 /// `front` in front of it, in the rectangle `rect` (`[x0, x1, y0, y1]`, ends excluded) that
 /// holds every pixel it put anything into.
-pub(super) fn composite(
+fn composite(
     s: &vge_render::Settings,
     rect: [usize; 4],
     w: usize,
