@@ -974,15 +974,7 @@ fn out_of_core_renders_the_in_core_picture_within_its_budget() {
 #[test]
 fn level_of_detail_keeps_the_frame_within_its_error_bound() {
     let d = tempfile::tempdir().unwrap();
-    let zarr = d.path().join("engine.ome.zarr");
-    let r = vge(&[
-        "convert".as_ref(),
-        engine().as_os_str(),
-        zarr.as_os_str(),
-        "--chunk".as_ref(),
-        "32".as_ref(),
-    ]);
-    assert_eq!(r.code, 0, "{}", r.stderr);
+    let zarr = engine_pyramid(d.path());
     let file = |name: &str| d.path().join(name).into_os_string();
     let read = |p: &std::ffi::OsString| {
         vge_render::Image::read(p.as_ref(), vge_render::DEFAULT_MAX_PIXELS).unwrap()
@@ -1038,12 +1030,7 @@ fn level_of_detail_keeps_the_frame_within_its_error_bound() {
         "--out".as_ref(),
         file("no.png").as_os_str(),
     ]);
-    assert_eq!(r.code, 1);
-    assert!(
-        r.stderr.contains("OME-Zarr pyramid") && r.stderr.contains("vge convert"),
-        "{}",
-        r.stderr
-    );
+    assert_fails(&r, &["OME-Zarr pyramid", "vge convert"]);
     let r = vge(&[
         "render".as_ref(),
         zarr.as_os_str(),
@@ -1063,12 +1050,7 @@ fn level_of_detail_keeps_the_frame_within_its_error_bound() {
         "--out".as_ref(),
         file("no.png").as_os_str(),
     ]);
-    assert_eq!(r.code, 1);
-    assert!(
-        r.stderr.contains("--max-error") && r.stderr.contains("--shadows"),
-        "{}",
-        r.stderr
-    );
+    assert_fails(&r, &["--max-error", "--shadows"]);
     let one = d.path().join("one.ome.zarr");
     let r = vge(&[
         "convert".as_ref(),
@@ -1086,6 +1068,5 @@ fn level_of_detail_keeps_the_frame_within_its_error_bound() {
         "--out".as_ref(),
         file("no.png").as_os_str(),
     ]);
-    assert_eq!(r.code, 1);
-    assert!(r.stderr.contains("has one level"), "{}", r.stderr);
+    assert_fails(&r, &["has one level"]);
 }

@@ -228,15 +228,7 @@ fn a_pyramid_opens_coarse_and_refines_to_its_finest_level() {
         return;
     }
     let d = tempfile::tempdir().unwrap();
-    let zarr = d.path().join("engine.ome.zarr");
-    let r = vge(&[
-        "convert".as_ref(),
-        engine().as_os_str(),
-        zarr.as_os_str(),
-        "--chunk".as_ref(),
-        "32".as_ref(),
-    ]);
-    assert_eq!(r.code, 0, "{}", r.stderr);
+    let zarr = engine_pyramid(d.path());
     let run = |extra: &[&str], name: &str| {
         let (shot, sess) = (
             d.path().join(format!("{name}.png")),

@@ -55,6 +55,21 @@ pub fn engine() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/engine/engine.nhdr")
 }
 
+/// The embedded engine as an OME-Zarr pyramid in `dir` (`vge convert --chunk 32`: 256x256x128,
+/// 128x128x64, 64x64x32, 32x32x16).
+pub fn engine_pyramid(dir: &Path) -> PathBuf {
+    let zarr = dir.join("engine.ome.zarr");
+    let r = vge(&[
+        "convert".as_ref(),
+        engine().as_os_str(),
+        zarr.as_os_str(),
+        "--chunk".as_ref(),
+        "32".as_ref(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    zarr
+}
+
 /// Writes `bytes` to `dir/name`.
 pub fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
     let p = dir.join(name);
